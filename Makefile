@@ -1,0 +1,87 @@
+# drillstring_sim developer commands. GNU make; Python 3.11 or newer.
+#   make run    live ROS 2 node on the default case (bag under bags/, Ctrl-C stops it)
+#   make test   default test suite (not slow)
+# PYTHON=python3.12 make ... picks the interpreter used to create .venv.
+
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+
+PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3.12 2>/dev/null \
+                  || command -v python3 2>/dev/null)
+VENV := .venv
+VPY := $(VENV)/bin/python
+STAMP := $(VENV)/.drillstring_sim-installed
+CONFIG ?= config/default.yaml
+PYTEST_ARGS ?=
+ARGS ?=
+
+.PHONY: help venv run offline test test-slow lint format bench validate docs clean
+
+help:
+	@echo "make run        live ROS 2 node sim_node on the default case (bag in bags/)"
+	@echo "make offline    drillstring-sim run $(CONFIG) --out runs/default"
+	@echo "make test       default test suite (not slow)"
+	@echo "make test-slow  slow tests only"
+	@echo "make lint       ruff check + ruff format --check"
+	@echo "make format     ruff format (and ruff check --fix)"
+	@echo "make bench      drillstring-sim bench --element-length 10 --dt 0.001"
+	@echo "make validate   drillstring-sim validate"
+	@echo "make docs       regenerate docs/config.md from the configuration schema"
+	@echo "make clean      remove build output, caches, runs/ and bags/ (keeps .venv)"
+
+# The virtual environment, created with a checked Python >= 3.11.
+$(VPY):
+	@if [ -z "$(PYTHON)" ]; then \
+	    echo "error: no python3.11, python3.12 or python3 found on PATH;" \
+	         "install Python >= 3.11 or run: make PYTHON=/path/to/python3.11 ..." >&2; exit 1; fi
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' || { \
+	    echo "error: $(PYTHON) is Python $$($(PYTHON) -c 'import platform; \
+	        print(platform.python_version())'); drillstring_sim needs Python >= 3.11" \
+	         "(run: make PYTHON=/path/to/python3.11 ...)" >&2; exit 1; }
+	$(PYTHON) -m venv $(VENV)
+
+# (Re)install the package with its dev extras whenever the packaging files change.
+$(STAMP): setup.py setup.cfg package.xml | $(VPY)
+	@$(VPY) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' || { \
+	    echo "error: $(VENV) uses Python < 3.11; remove it (rm -rf $(VENV)) and re-run" >&2; \
+	    exit 1; }
+	$(VPY) -m pip install -e '.[dev]'
+	@touch $@
+
+venv: $(STAMP)
+
+run: $(STAMP)
+	@echo "Starting the live node sim_node on the embedded default (config/default.yaml)."
+	@echo "Recording a bag under bags/<timestamp>/ (rosbag2 layout: metadata.yaml + .mcap)."
+	@echo "Press Ctrl-C to stop: the node finalises the bag and exits."
+	$(VENV)/bin/sim_node $(ARGS)
+
+offline: $(STAMP)
+	$(VENV)/bin/drillstring-sim run $(CONFIG) --out runs/default
+
+test: $(STAMP)
+	$(VPY) -m pytest $(PYTEST_ARGS)
+
+test-slow: $(STAMP)
+	$(VPY) -m pytest -m slow $(PYTEST_ARGS)
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: $(STAMP)
+	$(VENV)/bin/ruff check --fix .
+	$(VENV)/bin/ruff format .
+
+bench: $(STAMP)
+	$(VENV)/bin/drillstring-sim bench --element-length 10 --dt 0.001
+
+validate: $(STAMP)
+	$(VENV)/bin/drillstring-sim validate
+
+docs: $(STAMP)
+	$(VPY) -m drillstring_sim.config --markdown > docs/config.md
+
+clean:
+	rm -rf build install log dist runs bags .pytest_cache .ruff_cache *.egg-info
+	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +

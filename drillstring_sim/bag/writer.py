@@ -1,0 +1,411 @@
+"""rosbag2 (Jazzy, storage plugin ``mcap``) bag writer.
+
+The layout is what ``ros2 bag record -s mcap`` produces, so that rosbag2, Foxglove, ``rosbags``
+and ``mcap-ros2-support`` read the bag:
+
+- a folder with ``metadata.yaml`` (rosbag2 ``BagMetadata`` version 9) and ``<name>_0.mcap``;
+- MCAP profile ``ros2``; one schema per type (name ``pkg/msg/Type``, encoding ``ros2msg``, the
+  full ``.msg`` text with nested types, see :mod:`.msgdefs`); channels with message encoding
+  ``cdr`` and metadata ``offered_qos_profiles`` (YAML) and ``topic_type_hash`` (RIHS01);
+- an MCAP metadata record ``rosbag2`` holding the serialised bag metadata.
+
+Chunks are closed about every ``chunk_duration_s`` of log time (or of wall time, whichever comes
+first) and flushed to the operating system, so a writer killed with SIGKILL loses at most the open
+chunk; :func:`drillstring_sim.bag.repair.repair_bag` recovers the rest.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import IO, Any, Self
+
+import yaml
+from mcap.writer import CompressionType, Writer
+
+from drillstring_sim import __version__
+
+from . import msgdefs
+from .errors import BagWriteError
+
+METADATA_FILENAME = "metadata.yaml"
+METADATA_VERSION = 9
+STORAGE_IDENTIFIER = "mcap"
+SERIALIZATION_FORMAT = "cdr"
+ROS_DISTRO = "jazzy"
+PROFILE = "ros2"
+LIBRARY = f"drillstring_sim.bag {__version__} (rosbag2 mcap layout)"
+
+# rclpy's default publisher QoS (keep last 10, reliable, volatile, no deadline/lifespan) as
+# rosbag2 v9 writes it; "infinite" durations are rmw's 2^63 - 1 ns split into sec / nsec.
+_INFINITE = {"sec": 9223372036, "nsec": 854775807}
+DEFAULT_QOS_PROFILE: dict[str, Any] = {
+    "history": "keep_last",
+    "depth": 10,
+    "reliability": "reliable",
+    "durability": "volatile",
+    "deadline": dict(_INFINITE),
+    "lifespan": dict(_INFINITE),
+    "liveliness": "automatic",
+    "liveliness_lease_duration": dict(_INFINITE),
+    "avoid_ros_namespace_conventions": False,
+}
+
+_QOS_KEYS = frozenset(DEFAULT_QOS_PROFILE)
+
+_COMPRESSIONS = {
+    "none": CompressionType.NONE,
+    "": CompressionType.NONE,
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+}
+
+
+def qos_profiles_to_yaml(profiles: list[dict[str, Any]]) -> str:
+    """QoS profiles as the YAML text rosbag2 stores in ``offered_qos_profiles``."""
+    return yaml.safe_dump(profiles, sort_keys=False, default_flow_style=False).strip()
+
+
+DEFAULT_QOS_YAML = qos_profiles_to_yaml([DEFAULT_QOS_PROFILE])
+
+
+def parse_qos_yaml(qos_yaml: str, topic: str = "?") -> list[dict[str, Any]]:
+    """Parse and check an ``offered_qos_profiles`` YAML text (a list of profile mappings)."""
+    try:
+        data = yaml.safe_load(qos_yaml) if qos_yaml.strip() else []
+    except yaml.YAMLError as exc:
+        raise BagWriteError(f"topic {topic!r}: offered QoS is not valid YAML: {exc}") from exc
+    if not isinstance(data, list) or not all(isinstance(p, dict) for p in data):
+        raise BagWriteError(
+            f"topic {topic!r}: offered QoS YAML must be a list of profile mappings, "
+            f"got {type(data).__name__}"
+        )
+    for profile in data:
+        missing = sorted(_QOS_KEYS - set(profile))
+        if missing:
+            raise BagWriteError(f"topic {topic!r}: QoS profile lacks keys {missing}")
+    return data
+
+
+@dataclass
+class _Topic:
+    name: str
+    msg_type: str
+    channel_id: int
+    qos_yaml: str
+    qos_profiles: list[dict[str, Any]]
+    type_hash: str
+    message_count: int = 0
+
+
+def bag_metadata(
+    *,
+    relative_file: str,
+    topics: list[dict[str, Any]],
+    start_ns: int,
+    end_ns: int,
+    message_count: int,
+) -> dict[str, Any]:
+    """The ``rosbag2_bagfile_information`` mapping (version 9) of a single-file MCAP bag.
+
+    ``topics`` entries hold ``name``, ``type``, ``qos_profiles`` (list), ``type_hash`` and
+    ``message_count``.
+    """
+    duration = max(0, end_ns - start_ns) if message_count else 0
+    start = start_ns if message_count else 0
+    return {
+        "version": METADATA_VERSION,
+        "storage_identifier": STORAGE_IDENTIFIER,
+        "duration": {"nanoseconds": int(duration)},
+        "starting_time": {"nanoseconds_since_epoch": int(start)},
+        "message_count": int(message_count),
+        "topics_with_message_count": [
+            {
+                "topic_metadata": {
+                    "name": t["name"],
+                    "type": t["type"],
+                    "serialization_format": SERIALIZATION_FORMAT,
+                    "offered_qos_profiles": t["qos_profiles"],
+                    "type_description_hash": t["type_hash"],
+                },
+                "message_count": int(t["message_count"]),
+            }
+            for t in topics
+        ],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [relative_file],
+        "files": [
+            {
+                "path": relative_file,
+                "starting_time": {"nanoseconds_since_epoch": int(start)},
+                "duration": {"nanoseconds": int(duration)},
+                "message_count": int(message_count),
+            }
+        ],
+        "custom_data": None,
+        "ros_distro": ROS_DISTRO,
+    }
+
+
+def dump_metadata_yaml(info: dict[str, Any]) -> str:
+    """``metadata.yaml`` text: the mapping under the key ``rosbag2_bagfile_information``."""
+    return yaml.safe_dump(
+        {"rosbag2_bagfile_information": info}, sort_keys=False, default_flow_style=False
+    )
+
+
+def write_metadata_file(folder: Path, info: dict[str, Any]) -> Path:
+    """Write ``folder/metadata.yaml`` atomically (temporary file, then rename)."""
+    path = folder / METADATA_FILENAME
+    tmp = path.with_suffix(".yaml.tmp")
+    tmp.write_text(dump_metadata_yaml(info), encoding="utf-8")
+    tmp.replace(path)
+    return path
+
+
+class BagWriter:
+    """Write a rosbag2-layout MCAP bag incrementally; thread-safe.
+
+    ``folder`` is created if needed; it must not already hold ``metadata.yaml`` or the target
+    ``<storage_name>_0.mcap`` (default storage name: the folder name). ``compression`` is the
+    MCAP chunk compression: ``None`` or ``"zstd"`` (rosbag2's default), ``"lz4"`` or ``"none"``.
+    """
+
+    def __init__(
+        self,
+        folder: Path | str,
+        *,
+        storage_name: str | None = None,
+        chunk_duration_s: float = 1.0,
+        compression: str | None = None,
+        chunk_size_bytes: int = 4 * 1024 * 1024,
+    ) -> None:
+        self.folder = Path(folder)
+        if not (chunk_duration_s > 0.0):
+            raise BagWriteError(f"chunk_duration_s must be > 0, got {chunk_duration_s!r}")
+        if chunk_size_bytes <= 0:
+            raise BagWriteError(f"chunk_size_bytes must be > 0, got {chunk_size_bytes!r}")
+        key = "zstd" if compression is None else compression.lower()
+        if key not in _COMPRESSIONS:
+            raise BagWriteError(
+                f"compression {compression!r} is not one of None, 'zstd', 'lz4', 'none'"
+            )
+        name = storage_name if storage_name is not None else self.folder.resolve().name
+        if not name or "/" in name or name.startswith("."):
+            raise BagWriteError(f"storage_name {name!r} is not a valid file stem")
+        if self.folder.exists() and not self.folder.is_dir():
+            raise BagWriteError(f"bag folder {str(self.folder)!r} exists and is not a folder")
+        self.mcap_path = self.folder / f"{name}_0.mcap"
+        for existing in (self.folder / METADATA_FILENAME, self.mcap_path):
+            if existing.exists():
+                raise BagWriteError(
+                    f"bag folder {str(self.folder)!r} already holds {existing.name}: "
+                    "choose a new folder"
+                )
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._chunk_duration_ns = round(chunk_duration_s * 1e9)
+        self._chunk_wall_s = float(chunk_duration_s)
+        self._lock = threading.Lock()
+        self._topics: dict[str, _Topic] = {}
+        self._schemas: dict[str, int] = {}
+        self._stream: IO[bytes] = self.mcap_path.open("wb")
+        self._writer = Writer(
+            self._stream, chunk_size=chunk_size_bytes, compression=_COMPRESSIONS[key]
+        )
+        self._writer.start(profile=PROFILE, library=LIBRARY)
+        self._closed = False
+        self._start_ns: int | None = None
+        self._end_ns: int | None = None
+        self._count = 0
+        self._chunk_first_ns: int | None = None
+        self._chunk_wall_start = 0.0
+        self.metadata_path = self.folder / METADATA_FILENAME
+
+    # -- topics -----------------------------------------------------------------------------
+
+    def add_topic(
+        self,
+        topic: str,
+        msg_type: str,
+        qos_yaml: str | None = None,
+        *,
+        schema_text: str | None = None,
+        type_hash: str | None = None,
+    ) -> int:
+        """Declare a topic; returns its MCAP channel id (the same id again for a repeat).
+
+        ``topic`` is the fully qualified name (leading ``/``) as rosbag2 records it;
+        ``msg_type`` ``pkg/msg/Type``; ``qos_yaml`` the offered QoS profiles as rosbag2 YAML
+        (default: rclpy's default QoS). ``schema_text`` / ``type_hash`` override the definition
+        looked up from the installed ROS packages (used when copying a bag).
+        """
+        if not isinstance(topic, str) or not topic.startswith("/") or len(topic) < 2 or any(
+            c.isspace() for c in topic
+        ):
+            raise BagWriteError(
+                f"topic {topic!r} must be a fully qualified ROS name ('/name', no spaces)"
+            )
+        try:
+            full_type = msgdefs.normalize_type_name(msg_type)
+        except msgdefs.MessageTypeError as exc:
+            raise BagWriteError(f"topic {topic!r}: {exc}") from exc
+        qos_text = DEFAULT_QOS_YAML if qos_yaml is None else qos_yaml.strip()
+        profiles = parse_qos_yaml(qos_text, topic)
+        with self._lock:
+            self._check_open()
+            known = self._topics.get(topic)
+            if known is not None:
+                if known.msg_type != full_type:
+                    raise BagWriteError(
+                        f"topic {topic!r} already added with type {known.msg_type}, "
+                        f"not {full_type}"
+                    )
+                return known.channel_id
+            schema_id = self._schemas.get(full_type)
+            if schema_id is None:
+                if schema_text is None:
+                    try:
+                        schema_text = msgdefs.ros2msg_schema(full_type)
+                    except msgdefs.MessageTypeError as exc:
+                        raise BagWriteError(f"topic {topic!r}: {exc}") from exc
+                schema_id = self._writer.register_schema(
+                    name=full_type, encoding="ros2msg", data=schema_text.encode("utf-8")
+                )
+                self._schemas[full_type] = schema_id
+            digest = msgdefs.type_hash(full_type) if type_hash is None else type_hash
+            channel_id = self._writer.register_channel(
+                topic=topic,
+                message_encoding=SERIALIZATION_FORMAT,
+                schema_id=schema_id,
+                metadata={"offered_qos_profiles": qos_text, "topic_type_hash": digest},
+            )
+            self._topics[topic] = _Topic(
+                name=topic,
+                msg_type=full_type,
+                channel_id=channel_id,
+                qos_yaml=qos_text,
+                qos_profiles=profiles,
+                type_hash=digest,
+            )
+            return channel_id
+
+    @property
+    def topics(self) -> dict[str, str]:
+        """Declared topics: name -> ``pkg/msg/Type``."""
+        with self._lock:
+            return {name: t.msg_type for name, t in self._topics.items()}
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far."""
+        return self._count
+
+    # -- writing ----------------------------------------------------------------------------
+
+    def write(
+        self, topic: str, t_ns: int, data: bytes, *, publish_time_ns: int | None = None
+    ) -> None:
+        """Append one CDR-serialised message with log time ``t_ns`` (ns, >= 0)."""
+        t = int(t_ns)
+        if t < 0:
+            raise BagWriteError(f"topic {topic!r}: log time {t_ns!r} ns is negative")
+        if not isinstance(data, bytes | bytearray | memoryview):
+            raise BagWriteError(
+                f"topic {topic!r}: data must be CDR bytes, got {type(data).__name__}"
+            )
+        pub = t if publish_time_ns is None else int(publish_time_ns)
+        with self._lock:
+            self._check_open()
+            info = self._topics.get(topic)
+            if info is None:
+                raise BagWriteError(f"topic {topic!r} was not added (call add_topic first)")
+            self._writer.add_message(
+                channel_id=info.channel_id, log_time=t, data=bytes(data), publish_time=pub
+            )
+            info.message_count += 1
+            self._count += 1
+            self._start_ns = t if self._start_ns is None else min(self._start_ns, t)
+            self._end_ns = t if self._end_ns is None else max(self._end_ns, t)
+            if self._chunk_first_ns is None:
+                self._chunk_first_ns = t
+                self._chunk_wall_start = time.monotonic()
+            elif (
+                t - self._chunk_first_ns >= self._chunk_duration_ns
+                or time.monotonic() - self._chunk_wall_start >= self._chunk_wall_s
+            ):
+                self._flush_locked()
+
+    def flush(self) -> None:
+        """Close the open chunk and hand everything written to the operating system."""
+        with self._lock:
+            self._check_open()
+            self._flush_locked()
+
+    def _flush_locked(self) -> None:
+        self._writer.flush()
+        self._chunk_first_ns = None
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise BagWriteError(f"bag {str(self.mcap_path)!r} is already closed")
+
+    # -- closing ----------------------------------------------------------------------------
+
+    def metadata(self) -> dict[str, Any]:
+        """The ``rosbag2_bagfile_information`` mapping for what has been written so far."""
+        topics = [
+            {
+                "name": t.name,
+                "type": t.msg_type,
+                "qos_profiles": t.qos_profiles,
+                "type_hash": t.type_hash,
+                "message_count": t.message_count,
+            }
+            for t in self._topics.values()
+        ]
+        return bag_metadata(
+            relative_file=self.mcap_path.name,
+            topics=topics,
+            start_ns=self._start_ns or 0,
+            end_ns=self._end_ns or 0,
+            message_count=self._count,
+        )
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` has run."""
+        return self._closed
+
+    def close(self) -> None:
+        """Write the summary, footer and ``metadata.yaml``; a second call does nothing."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            info = self.metadata()
+            try:
+                self._writer.add_metadata(
+                    "rosbag2",
+                    {"serialized_metadata": yaml.safe_dump(
+                        info, sort_keys=False, default_flow_style=False
+                    )},
+                )
+                self._writer.finish()
+            finally:
+                self._stream.close()
+            write_metadata_file(self.folder, info)
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()

@@ -1,0 +1,165 @@
+"""``drillstring-sim bench``: speed of the coupled model, and of the live node (``--node``).
+
+The model benchmark runs the Table 4-6 string with every effect on (two-way coupling, wall
+contact, sea loads, stick-slip, heave compensator), after a warm-up (JIT compilation, first
+refreshes), and prints DOFs, steps per second, the real-time factor (simulated seconds per wall
+second) and where the time of one step goes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import timeit
+from typing import Any
+
+import numpy as np
+
+
+def _kernel_profile(sim) -> dict[str, float]:
+    """Median cost (us) of the pieces of one time step at the current state."""
+    from .model import integrator as it
+    from .model.banded import band_solve
+    from .model.element import GAUSS_S, GAUSS_W, internal_force
+
+    sy, st, w = sim.system, sim._st, sim._work
+    args = (
+        st.d, st.v, st.a, sy.mass_band, st.damp_band, sim._c_rigid, sy.elem, sy.flags,
+        GAUSS_S, GAUSS_W, sy.gravity_load_n, sy.node, sim._p, sim._idx, w["s"], w["r"].copy(),
+        w["diag"].copy(), w["knode"].copy(),
+    )
+    f = np.zeros(sy.n_dofs)
+    x = np.zeros(sy.n_dofs)
+
+    def med(fn, number: int) -> float:
+        return 1e6 * float(np.median(timeit.repeat(fn, number=number, repeat=5))) / number
+
+    saved = sim.save_state()
+    out = {
+        "residual_us": med(lambda: it.residual(*args), 300),
+        "internal_force_us": med(
+            lambda: internal_force(st.d, sy.elem, sy.flags, GAUSS_S, GAUSS_W, f), 300
+        ),
+        "banded_solve_us": med(lambda: band_solve(st.factor, f, x), 300),
+        "refresh_us": med(lambda: sim._refresh(st.d, st.v), 10),
+    }
+    sim.restore_state(saved)
+    return out
+
+
+def run_model_benchmark(
+    element_length_m: float, dt_s: float, duration_s: float, warmup_s: float = 1.0,
+    overrides: tuple[str, ...] = (),
+) -> dict[str, Any]:
+    """Time ``duration_s`` of simulated time at one mesh size; returns the figures."""
+    from .config import load_config
+    from .model import Simulator
+
+    cfg = load_config(
+        None,
+        [f"numerics.element_length_m={element_length_m}", f"numerics.dt_s={dt_s}",
+         f"numerics.output_period_s={max(dt_s, round(0.01 / dt_s) * dt_s)}", *overrides],
+    )
+    t0 = time.perf_counter()
+    sim = Simulator(cfg)
+    setup_s = time.perf_counter() - t0
+    n_out = max(1, round(warmup_s / sim.output_period_s))
+    for _ in range(n_out):
+        sim.advance()
+    n_out = max(1, round(duration_s / sim.output_period_s))
+    iters = 0
+    refreshes0 = sim._st.refreshes
+    t0 = time.perf_counter()
+    cpu0 = time.process_time()
+    stick_steps = 0
+    for _ in range(n_out):
+        out = sim.advance()
+        iters += out.newton_iterations_mean * out.steps
+        stick_steps += out.stick
+    wall = time.perf_counter() - t0
+    cpu = time.process_time() - cpu0
+    steps = n_out * sim.steps_per_output
+    sim_s = n_out * sim.output_period_s
+    res = {
+        "dofs": sim.info.dofs,
+        "elements": sim.info.n_elements,
+        "element_length_m": element_length_m,
+        "dt_s": sim.dt_s,
+        "simulated_s": sim_s,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "setup_s": setup_s,
+        "steps_per_s": steps / wall,
+        "real_time_factor": sim_s / wall,
+        "step_us": 1e6 * wall / steps,
+        "step_us_per_element": 1e6 * wall / steps / sim.info.n_elements,
+        "newton_corrections_per_step": iters / steps,
+        "refreshes_per_s": (sim._st.refreshes - refreshes0) / sim_s,
+        "stick_fraction": stick_steps / n_out,
+        "backend": sim.info.backend,
+    }
+    res.update(_kernel_profile(sim))
+    return res
+
+
+def _print_table(rows: list[dict[str, Any]]) -> None:
+    cols = [
+        ("dofs", "DOFs", "{:d}"), ("element_length_m", "elem m", "{:.1f}"),
+        ("dt_s", "dt s", "{:.4f}"), ("steps_per_s", "steps/s", "{:.0f}"),
+        ("real_time_factor", "RTF", "{:.2f}"), ("step_us", "us/step", "{:.1f}"),
+        ("step_us_per_element", "us/step/elem", "{:.3f}"),
+        ("newton_corrections_per_step", "corr/step", "{:.2f}"),
+        ("residual_us", "residual us", "{:.1f}"), ("banded_solve_us", "solve us", "{:.1f}"),
+        ("refresh_us", "refresh us", "{:.0f}"), ("refreshes_per_s", "refresh/s", "{:.1f}"),
+    ]
+    print("  ".join(h for _, h, _ in cols))
+    for r in rows:
+        print("  ".join(f.format(r[k]).rjust(len(h)) for k, h, f in cols))
+
+
+def _run(args: argparse.Namespace) -> int:
+    if args.node:
+        from .node.bench_node import run_node_benchmark
+
+        res = run_node_benchmark(duration_s=args.duration)
+        print(json.dumps(res, indent=2) if args.json else _format_node(res))
+        return 0
+    rows = [
+        run_model_benchmark(le, args.dt, args.duration, overrides=tuple(args.set))
+        for le in args.element_length
+    ]
+    if args.json:
+        print(json.dumps(rows[0] if len(rows) == 1 else rows, indent=2))
+    else:
+        _print_table(rows)
+    return 0
+
+
+def _format_node(res: dict[str, Any]) -> str:
+    return "\n".join(f"{k}: {v}" for k, v in res.items())
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``bench`` to the ``drillstring-sim`` parser."""
+    p = subparsers.add_parser(
+        "bench", help="benchmark the model (or the live node with --node)",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--element-length", type=float, nargs="+", default=[10.0], metavar="M",
+                   help="target element length(s) in m (several: one row each)")
+    p.add_argument("--dt", type=float, default=0.001, help="time step in s (default 0.001)")
+    p.add_argument("--duration", type=float, default=10.0,
+                   help="simulated seconds timed per size (default 10; node: wall seconds)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--node", action="store_true",
+                   help="benchmark the live node in real time (jitter, CPU, latency)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="config override (repeatable)")
+    p.set_defaults(func=_run)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(_run(argparse.Namespace(node=False, element_length=[10.0], dt=0.001,
+                                     duration=10.0, json=False, set=[])))

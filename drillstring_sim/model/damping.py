@@ -1,0 +1,184 @@
+"""Natural frequencies by direction and Rayleigh damping (eqs 34-37, MODEL_NOTES.md §4).
+
+Each direction (axial: m3, k2; lateral: m1 + m2, k1; torsion: m4, k3) gets
+alpha = 2 xi0 w_i w_j / (w_i + w_j), beta = 2 xi0 / (w_i + w_j) (eq 35) with w_i, w_j its
+``mode_i``-th and ``mode_j``-th natural frequencies (rad/s) of the linearised, pre-stressed
+system with the operating boundary conditions, computed here at set-up (never hard-coded).
+
+Eq 36b is dimensionally inconsistent (beta_u sqrt(beta_w) has units s^1.5); the coupling damping
+uses sqrt(beta_a beta_b) times the coupling tangent blocks (beta_w for the pure axial block k7),
+MODEL_NOTES.md §4. The eigenproblems are small dense ones on one direction's DOFs (set-up only).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .banded import band_matvec, band_to_dense, scatter_element_matrices
+from .mesh import DOF_PER_NODE, DU, TH, U, W
+from .system import StringSystem
+
+
+@dataclass(frozen=True)
+class Rayleigh:
+    """Rayleigh coefficients of one direction and the frequencies they were fitted to."""
+
+    alpha_1_s: float
+    beta_s: float
+    omega_i_rad_s: float
+    omega_j_rad_s: float
+
+
+def rayleigh(xi0: float, omega_i: float, omega_j: float) -> Rayleigh:
+    """Eq 35."""
+    return Rayleigh(
+        alpha_1_s=2.0 * xi0 * omega_i * omega_j / (omega_i + omega_j),
+        beta_s=2.0 * xi0 / (omega_i + omega_j),
+        omega_i_rad_s=omega_i,
+        omega_j_rad_s=omega_j,
+    )
+
+
+def _eig_hz(k: np.ndarray, m: np.ndarray, n_modes: int) -> np.ndarray:
+    """Lowest ``n_modes`` frequencies (Hz); a mode of non-positive stiffness (a static
+    instability of the linearisation, e.g. the compressed collar without wall contact) is
+    returned as a negative number -sqrt(-w^2)/2pi so that callers can tell and skip it."""
+    n_modes = min(n_modes, k.shape[0])
+    w2 = scipy.linalg.eigh(k, m, eigvals_only=True, subset_by_index=[0, n_modes - 1])
+    return np.sign(w2) * np.sqrt(np.abs(w2)) / (2.0 * math.pi)
+
+
+def _select(n_nodes: int, kinds: tuple[int, ...], drop: set[int]) -> np.ndarray:
+    dofs = [DOF_PER_NODE * i + k for i in range(n_nodes) for k in kinds]
+    return np.array([x for x in dofs if x not in drop])
+
+
+def axial_frequencies_hz(
+    system: StringSystem, n_modes: int, *, top: str, bit: str,
+    k_top_n_m: float = 0.0, k_bit_n_m: float = 0.0, tangent_band: np.ndarray | None = None,
+) -> np.ndarray:
+    """Axial natural frequencies. ``top``: 'fixed' | 'spring' | 'free'; ``bit``: 'rock' |
+    'free' | 'fixed'. With ``tangent_band`` the pre-stressed tangent is used, else k2."""
+    mesh = system.mesh
+    kd = band_to_dense(
+        tangent_band if tangent_band is not None
+        else scatter_element_matrices(system.directional.k_axial, mesh.n_dofs)
+    )
+    md = band_to_dense(scatter_element_matrices(system.directional.m_axial, mesh.n_dofs))
+    md[system.top_w, system.top_w] += system.cfg.string.top_mass_kg
+    drop: set[int] = set()
+    if top == "fixed":
+        drop.add(system.top_w)
+    elif top == "spring":
+        kd[system.top_w, system.top_w] += k_top_n_m
+    if bit == "fixed":
+        drop.add(system.bit_w)
+    elif bit == "rock":
+        kd[system.bit_w, system.bit_w] += k_bit_n_m
+    dofs = _select(mesh.n_nodes, (W,), drop)
+    return _eig_hz(kd[np.ix_(dofs, dofs)], md[np.ix_(dofs, dofs)], n_modes)
+
+
+def torsional_frequencies_hz(
+    system: StringSystem, n_modes: int, *, bit: str, tangent_band: np.ndarray | None = None
+) -> np.ndarray:
+    """Torsional natural frequencies with the top fixed (rotating frame); ``bit``: 'free' |
+    'stuck'."""
+    mesh = system.mesh
+    kd = band_to_dense(
+        tangent_band if tangent_band is not None
+        else scatter_element_matrices(system.directional.k_torsion, mesh.n_dofs)
+    )
+    md = band_to_dense(scatter_element_matrices(system.directional.m_torsion, mesh.n_dofs))
+    drop = {system.top_th}
+    if bit == "stuck":
+        drop.add(system.bit_th)
+    dofs = _select(mesh.n_nodes, (TH,), drop)
+    return _eig_hz(kd[np.ix_(dofs, dofs)], md[np.ix_(dofs, dofs)], n_modes)
+
+
+def lateral_frequencies_hz(
+    system: StringSystem, n_modes: int, tangent_band: np.ndarray | None = None
+) -> np.ndarray:
+    """Lateral (x-z plane) natural frequencies with top, mudline and bit held as in operation;
+    pre-stressed when ``tangent_band`` (the tangent at the static state) is given."""
+    mesh = system.mesh
+    kd = band_to_dense(
+        tangent_band if tangent_band is not None
+        else scatter_element_matrices(system.directional.k_lateral, mesh.n_dofs)
+    )
+    md = band_to_dense(scatter_element_matrices(system.directional.m_lateral, mesh.n_dofs))
+    drop = set(int(x) for x in system.top_lateral) | set(int(x) for x in system.lateral_fixed)
+    dofs = _select(mesh.n_nodes, (U, DU), drop)
+    return _eig_hz(kd[np.ix_(dofs, dofs)], md[np.ix_(dofs, dofs)], n_modes)
+
+
+@dataclass(frozen=True)
+class DampingModel:
+    """Directional Rayleigh damping and the coupling-damping factors."""
+
+    axial: Rayleigh
+    lateral: Rayleigh
+    torsion: Rayleigh
+    frequencies_hz: dict[str, list[float]]
+    linear_band: np.ndarray  # eq 36a, band storage
+    coupling_factors: np.ndarray  # (f_uw, f_wt, f_ww, f_ut) of eq 36b corrected
+    rigid_rotation_force: np.ndarray  # C @ (1 on theta DOFs): drag torque per unit spin rate
+    unstable_lateral_modes: int
+
+    def fluid_drag_torque_nm(self, spin_rad_s: float) -> float:
+        """Steady drag torque alpha m4 Omega of the mass-proportional torsional damping
+        (MODEL_NOTES.md §4); reported, since it acts as a drilling-fluid drag."""
+        return float(np.sum(self.rigid_rotation_force)) * spin_rad_s
+
+
+def build_damping(system: StringSystem, static_tangent_band: np.ndarray) -> DampingModel:
+    """Fit eq 35 per direction to the computed frequencies and assemble eq 36a."""
+    cfg = system.cfg
+    dc = cfg.damping
+    n = max(dc.mode_i, dc.mode_j)
+    comp = cfg.compensator
+    top_bc = "spring" if comp.enabled else "fixed"
+    f_ax = axial_frequencies_hz(
+        system, n, top=top_bc, bit="rock", k_top_n_m=system.k_gas_n_m,
+        k_bit_n_m=cfg.bit_rock.rock_stiffness_n_m, tangent_band=static_tangent_band,
+    )
+    f_lat = lateral_frequencies_hz(system, n, tangent_band=static_tangent_band)
+    f_tor = torsional_frequencies_hz(system, n, bit="free", tangent_band=static_tangent_band)
+    # The lateral linearisation about the static state has unstable modes where the collar is
+    # in compression and the wall is not yet touched (MODEL_NOTES.md §8): the fit skips them.
+    n_unstable = int(np.sum(f_lat <= 1e-6))
+    if n_unstable:
+        f_lat = lateral_frequencies_hz(system, n + n_unstable, tangent_band=static_tangent_band)
+    i, j = dc.mode_i - 1, dc.mode_j - 1
+    two_pi = 2.0 * math.pi
+    fits = (("axial", f_ax), ("lateral", f_lat[f_lat > 1e-6]), ("torsion", f_tor))
+    ray = {name: rayleigh(dc.ratio, two_pi * f[i], two_pi * f[j]) for name, f in fits}
+    dm = system.directional
+    ce = (
+        ray["lateral"].alpha_1_s * dm.m_lateral + ray["lateral"].beta_s * dm.k_lateral
+        + ray["axial"].alpha_1_s * dm.m_axial + ray["axial"].beta_s * dm.k_axial
+        + ray["torsion"].alpha_1_s * dm.m_torsion + ray["torsion"].beta_s * dm.k_torsion
+    )
+    band = scatter_element_matrices(ce, system.n_dofs)
+    bu, bw, bt = ray["lateral"].beta_s, ray["axial"].beta_s, ray["torsion"].beta_s
+    factors = (
+        np.array([math.sqrt(bu * bw), math.sqrt(bw * bt), bw, math.sqrt(bu * bt)])
+        if dc.coupling_damping else np.zeros(4)
+    )
+    ones_th = np.zeros(system.n_dofs)
+    ones_th[TH::DOF_PER_NODE] = 1.0
+    rigid = np.zeros(system.n_dofs)
+    band_matvec(band, ones_th, rigid)
+    return DampingModel(
+        axial=ray["axial"], lateral=ray["lateral"], torsion=ray["torsion"],
+        frequencies_hz={"axial": f_ax.tolist(), "lateral": f_lat.tolist(),
+                        "torsion": f_tor.tolist()},
+        linear_band=band, coupling_factors=factors, rigid_rotation_force=rigid,
+        unstable_lateral_modes=n_unstable,
+    )
+

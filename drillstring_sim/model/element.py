@@ -1,0 +1,472 @@
+"""The 2-node, 12-DOF ALT-coupled drill-string element (eqs 25-32, MODEL_NOTES.md §3).
+
+The strain energy per unit length is written once (``energy_density``) in terms of the six strain
+measures s = (a, p, q, P, Q, t) = (w', u', v', u'', v'', theta_z'):
+
+    EA/2 (a^2 + xi a (p^2 + q^2 + a^2)) + G I_p/2 t^2 + EI/2 (P^2 + Q^2)
+    + xi (EI a t^2 + 3/2 EI a (P^2 + Q^2) + (E - G) I t (p Q - P q))
+
+    + xi EA/8 (p^2 + q^2)^2
+
+which is eq 25 with the EI bracket corrected (3w'u'^2 -> 3w'u''^2, MODEL_NOTES.md §3) and with the
+quartic lateral term of the Green strain restored. That term is of the same order as the
+xi EA/2 a (p^2 + q^2) term the paper keeps (the tension strain a ~ 1e-3 is of the order of the
+squared slope p^2), and without it the energy is not convex once p^2 > a: the lateral stiffness
+of a string under a given tension N falls as (N - EA p^2/2) p and no static equilibrium exists
+for the paper's own current and drift (slopes ~0.1 rad in the seawater section; the Newton
+solve of eq 46 has a limit point at p = sqrt(2N/3EA) ~ 0.026 rad). With it, EA/2 (a + (p^2 +
+q^2)/2)^2 + EA/2 a^3 is the von Karman energy, the axial force is N = EA (a + (p^2 + q^2)/2 +
+3a^2/2) and the lateral stiffness is N p. This deviation is recorded in docs/model.md. The element
+internal force f = dV/dd and tangent K = d2V/dd2 follow from its gradient and Hessian in s,
+integrated with 3-point Gauss quadrature over the cubic-Hermite / linear shape functions of eq 27
+(exact for this energy). This is the two-way coupling of §2.5 done exactly; the one-way variants
+(i = 1, i = 2 of eq 31) and the linear model (xi = 0) are masks on the force rows:
+
+* ``two_way``: full gradient;
+* ``i1`` (lateral and torsional motion drive the axial DOFs): axial rows keep every term, the
+  lateral/torsional rows lose the tension-dependent terms (and the quartic term);
+* ``i2`` (tension stiffens the lateral and torsional DOFs): lateral/torsional rows keep every term,
+  the axial rows keep only EA a + 3/2 EA a^2 (k7), the lateral rows drop the quartic term (whose
+  role is to carry the axial shortening the i2 axial rows no longer see);
+* ``linear``: xi = 0.
+
+The Hessian used for the Newton matrix is always that of the full energy (symmetric); Newton
+converges on the masked residual. The coupling damping of eq 36b (corrected, MODEL_NOTES.md §4)
+weights the Hessian terms by their physical origin: u-w (k4, k5), w-theta (k6), w-w (k7) and
+u-theta (k8).
+
+Two implementations: a vectorised numpy one over elements and Gauss points (the reference, dense
+B matrices) and a compiled loop that uses the sparsity of B (2 or 4 non-zeros per strain row).
+Tests check that they agree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._jit import njit
+
+# Strain measure indices.
+SA, SP, SQ, SPP, SQQ, ST = range(6)
+
+# Element property columns (per element, see ``element_properties``).
+EL_L, EL_EA, EL_EI, EL_GJ, EL_EGI = range(5)
+N_EL_COLS = 5
+
+COUPLING_MODES = ("two_way", "i1", "i2", "linear")
+
+# 3-point Gauss-Legendre on [0, 1].
+GAUSS_S = np.array([0.5 - 0.5 * np.sqrt(0.6), 0.5, 0.5 + 0.5 * np.sqrt(0.6)])
+GAUSS_W = np.array([5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0])
+
+# Local DOF positions (eq 27 order u1 u1' v1 v1' w1 th1 u2 u2' v2 v2' w2 th2).
+U_LOC = np.array([0, 1, 6, 7])
+V_LOC = np.array([2, 3, 8, 9])
+W_LOC = np.array([4, 10])
+T_LOC = np.array([5, 11])
+
+
+def coupling_flags(mode: str) -> np.ndarray:
+    """(xi, c_ax, c_lt): nonlinearity factor and the two one-way masks for ``mode``."""
+    table = {
+        "two_way": (1.0, 1.0, 1.0),
+        "i1": (1.0, 1.0, 0.0),
+        "i2": (1.0, 0.0, 1.0),
+        "linear": (0.0, 0.0, 0.0),
+    }
+    if mode not in table:
+        raise ValueError(f"coupling mode {mode!r} not in {COUPLING_MODES}")
+    return np.array(table[mode])
+
+
+def element_properties(
+    length_m: np.ndarray, ea_n: np.ndarray, ei_nm2: np.ndarray, gj_nm2: np.ndarray,
+    egi_nm2: np.ndarray,
+) -> np.ndarray:
+    """Pack per-element stiffness data into the (n_el, N_EL_COLS) array the kernels use."""
+    return np.column_stack([length_m, ea_n, ei_nm2, gj_nm2, egi_nm2]).astype(np.float64)
+
+
+def hermite_derivatives(s: float, length_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """First and second z-derivatives of the cubic Hermite functions of eq 27 at s = z/l."""
+    ll = length_m
+    dn = np.array([(-6 * s + 6 * s**2) / ll, 1 - 4 * s + 3 * s**2, (6 * s - 6 * s**2) / ll,
+                   3 * s**2 - 2 * s])
+    ddn = np.array([(-6 + 12 * s) / ll**2, (-4 + 6 * s) / ll, (6 - 12 * s) / ll**2,
+                    (6 * s - 2) / ll])
+    return dn, ddn
+
+
+# ---------------------------------------------------------------------------------------------
+# The energy and its derivatives in strain space (one place for the physics).
+# ---------------------------------------------------------------------------------------------
+
+
+def energy_density(s: np.ndarray, props: np.ndarray, xi: float) -> np.ndarray:
+    """Corrected eq 25 strain energy per unit length; ``s`` (..., 6), ``props`` (..., 5)."""
+    a, p, q, pp, qq, t = (s[..., k] for k in range(6))
+    ea, ei, gj, egi = props[..., EL_EA], props[..., EL_EI], props[..., EL_GJ], props[..., EL_EGI]
+    return (
+        0.5 * ea * (a**2 + xi * a * (p**2 + q**2 + a**2))
+        + xi * 0.125 * ea * (p**2 + q**2) ** 2
+        + 0.5 * gj * t**2
+        + 0.5 * ei * (pp**2 + qq**2)
+        + xi * (ei * a * t**2 + 1.5 * ei * a * (pp**2 + qq**2) + egi * t * (p * qq - pp * q))
+    )
+
+
+@njit
+def strain_gradient(s, ea, ei, gj, egi, xi, c_ax, c_lt, g):
+    """dV/ds of the corrected eq 25 with the one-way masks; writes ``g`` (6)."""
+    a = s[0]
+    p = s[1]
+    q = s[2]
+    pp = s[3]
+    qq = s[4]
+    t = s[5]
+    g[0] = ea * a + xi * (
+        1.5 * ea * a * a
+        + c_ax * (0.5 * ea * (p * p + q * q) + ei * t * t + 1.5 * ei * (pp * pp + qq * qq))
+    )
+    lat2 = 0.5 * c_ax * c_lt * ea * (p * p + q * q)
+    g[1] = xi * (c_lt * ea * a * p + lat2 * p + egi * t * qq)
+    g[2] = xi * (c_lt * ea * a * q + lat2 * q - egi * t * pp)
+    g[3] = ei * pp + xi * (c_lt * 3.0 * ei * a * pp - egi * t * q)
+    g[4] = ei * qq + xi * (c_lt * 3.0 * ei * a * qq + egi * t * p)
+    g[5] = gj * t + xi * (c_lt * 2.0 * ei * a * t + egi * (p * qq - pp * q))
+
+
+@njit
+def strain_hessian(s, ea, ei, gj, egi, xi, fuw, fwt, fww, fut, h, hc):
+    """d2V/ds2 of the full (two-way) energy into ``h`` (6x6) and the coupling-damping
+    weighted nonlinear part into ``hc`` (MODEL_NOTES.md §4: u-w terms x fuw, w-theta x fwt,
+    w-w x fww, u-theta x fut)."""
+    a = s[0]
+    p = s[1]
+    q = s[2]
+    pp = s[3]
+    qq = s[4]
+    t = s[5]
+    for i in range(6):
+        for j in range(6):
+            h[i, j] = 0.0
+            hc[i, j] = 0.0
+    # linear part
+    h[0, 0] = ea
+    h[3, 3] = ei
+    h[4, 4] = ei
+    h[5, 5] = gj
+    if xi == 0.0:
+        return
+    # w-w (k7)
+    h[0, 0] += xi * 3.0 * ea * a
+    hc[0, 0] += fww * xi * 3.0 * ea * a
+    # u-w (k4, k5)
+    uw = (
+        (0, 1, xi * ea * p), (0, 2, xi * ea * q), (0, 3, xi * 3.0 * ei * pp),
+        (0, 4, xi * 3.0 * ei * qq),
+    )
+    for i, j, val in uw:
+        h[i, j] += val
+        h[j, i] += val
+        hc[i, j] += fuw * val
+        hc[j, i] += fuw * val
+    # the lateral quartic term EA/8 (p^2 + q^2)^2 (see the module docstring)
+    h[1, 2] += xi * ea * p * q
+    h[2, 1] += xi * ea * p * q
+    hc[1, 2] += fuw * xi * ea * p * q
+    hc[2, 1] += fuw * xi * ea * p * q
+    diag_uw = (
+        (1, xi * ea * (a + 0.5 * (3.0 * p * p + q * q))),
+        (2, xi * ea * (a + 0.5 * (p * p + 3.0 * q * q))),
+        (3, xi * 3.0 * ei * a),
+        (4, xi * 3.0 * ei * a),
+    )
+    for i, val in diag_uw:
+        h[i, i] += val
+        hc[i, i] += fuw * val
+    # w-theta (k6)
+    h[0, 5] += xi * 2.0 * ei * t
+    h[5, 0] += xi * 2.0 * ei * t
+    hc[0, 5] += fwt * xi * 2.0 * ei * t
+    hc[5, 0] += fwt * xi * 2.0 * ei * t
+    h[5, 5] += xi * 2.0 * ei * a
+    hc[5, 5] += fwt * xi * 2.0 * ei * a
+    # u-theta (k8)
+    ut = (
+        (1, 4, xi * egi * t), (2, 3, -xi * egi * t), (1, 5, xi * egi * qq),
+        (2, 5, -xi * egi * pp), (3, 5, -xi * egi * q), (4, 5, xi * egi * p),
+    )
+    for i, j, val in ut:
+        h[i, j] += val
+        h[j, i] += val
+        hc[i, j] += fut * val
+        hc[j, i] += fut * val
+
+
+# ---------------------------------------------------------------------------------------------
+# Compiled element loops.
+# ---------------------------------------------------------------------------------------------
+
+
+@njit
+def _strain_rows(s_gauss, length, dn, ddn, idx, val):
+    """Sparse B rows at one Gauss point: row r touches idx[r, :n] with values val[r, :n]."""
+    inv_l = 1.0 / length
+    idx[0, 0] = 4
+    idx[0, 1] = 10
+    val[0, 0] = -inv_l
+    val[0, 1] = inv_l
+    idx[5, 0] = 5
+    idx[5, 1] = 11
+    val[5, 0] = -inv_l
+    val[5, 1] = inv_l
+    ublk = (0, 1, 6, 7)
+    vblk = (2, 3, 8, 9)
+    for k in range(4):
+        idx[1, k] = ublk[k]
+        val[1, k] = dn[k]
+        idx[2, k] = vblk[k]
+        val[2, k] = dn[k]
+        idx[3, k] = ublk[k]
+        val[3, k] = ddn[k]
+        idx[4, k] = vblk[k]
+        val[4, k] = ddn[k]
+
+
+@njit
+def _shape(s, length, dn, ddn):
+    ll = length
+    dn[0] = (-6.0 * s + 6.0 * s * s) / ll
+    dn[1] = 1.0 - 4.0 * s + 3.0 * s * s
+    dn[2] = (6.0 * s - 6.0 * s * s) / ll
+    dn[3] = 3.0 * s * s - 2.0 * s
+    ddn[0] = (-6.0 + 12.0 * s) / (ll * ll)
+    ddn[1] = (-4.0 + 6.0 * s) / ll
+    ddn[2] = (6.0 - 12.0 * s) / (ll * ll)
+    ddn[3] = (6.0 * s - 2.0) / ll
+
+
+@njit
+def internal_force(d, elem, flags, gauss_s, gauss_w, f):
+    """Add the element internal forces dV/dd of every element to the global vector ``f``."""
+    n_el = elem.shape[0]
+    xi = flags[0]
+    c_ax = flags[1]
+    c_lt = flags[2]
+    dn = np.empty(4)
+    ddn = np.empty(4)
+    s = np.empty(6)
+    g = np.empty(6)
+    for e in range(n_el):
+        b = 6 * e
+        length = elem[e, 0]
+        ea = elem[e, 1]
+        ei = elem[e, 2]
+        gj = elem[e, 3]
+        egi = elem[e, 4]
+        inv_l = 1.0 / length
+        a = (d[b + 10] - d[b + 4]) * inv_l
+        t = (d[b + 11] - d[b + 5]) * inv_l
+        u0 = d[b]
+        u1 = d[b + 1]
+        u2 = d[b + 6]
+        u3 = d[b + 7]
+        v0 = d[b + 2]
+        v1 = d[b + 3]
+        v2 = d[b + 8]
+        v3 = d[b + 9]
+        fa = 0.0
+        ft = 0.0
+        for k in range(gauss_s.shape[0]):
+            _shape(gauss_s[k], length, dn, ddn)
+            wl = gauss_w[k] * length
+            s[0] = a
+            s[1] = dn[0] * u0 + dn[1] * u1 + dn[2] * u2 + dn[3] * u3
+            s[2] = dn[0] * v0 + dn[1] * v1 + dn[2] * v2 + dn[3] * v3
+            s[3] = ddn[0] * u0 + ddn[1] * u1 + ddn[2] * u2 + ddn[3] * u3
+            s[4] = ddn[0] * v0 + ddn[1] * v1 + ddn[2] * v2 + ddn[3] * v3
+            s[5] = t
+            strain_gradient(s, ea, ei, gj, egi, xi, c_ax, c_lt, g)
+            fa += wl * g[0]
+            ft += wl * g[5]
+            cu0 = wl * g[1]
+            cu1 = wl * g[3]
+            cv0 = wl * g[2]
+            cv1 = wl * g[4]
+            f[b] += cu0 * dn[0] + cu1 * ddn[0]
+            f[b + 1] += cu0 * dn[1] + cu1 * ddn[1]
+            f[b + 6] += cu0 * dn[2] + cu1 * ddn[2]
+            f[b + 7] += cu0 * dn[3] + cu1 * ddn[3]
+            f[b + 2] += cv0 * dn[0] + cv1 * ddn[0]
+            f[b + 3] += cv0 * dn[1] + cv1 * ddn[1]
+            f[b + 8] += cv0 * dn[2] + cv1 * ddn[2]
+            f[b + 9] += cv0 * dn[3] + cv1 * ddn[3]
+        f[b + 4] -= fa * inv_l
+        f[b + 10] += fa * inv_l
+        f[b + 5] -= ft * inv_l
+        f[b + 11] += ft * inv_l
+
+
+@njit
+def tangent_band(d, elem, flags, damp_factors, gauss_s, gauss_w, k_band, c_band):
+    """Add the element tangents d2V/dd2 to ``k_band`` and the coupling damping to ``c_band``
+    (both symmetric lower band storage, ab[i - j, j] = A[i, j])."""
+    n_el = elem.shape[0]
+    xi = flags[0]
+    fuw = damp_factors[0]
+    fwt = damp_factors[1]
+    fww = damp_factors[2]
+    fut = damp_factors[3]
+    dn = np.empty(4)
+    ddn = np.empty(4)
+    s = np.empty(6)
+    h = np.empty((6, 6))
+    hc = np.empty((6, 6))
+    idx = np.zeros((6, 4), dtype=np.int64)
+    val = np.zeros((6, 4))
+    nnz = (2, 4, 4, 4, 4, 2)
+    ke = np.empty((12, 12))
+    ce = np.empty((12, 12))
+    for e in range(n_el):
+        b = 6 * e
+        length = elem[e, 0]
+        ea = elem[e, 1]
+        ei = elem[e, 2]
+        gj = elem[e, 3]
+        egi = elem[e, 4]
+        inv_l = 1.0 / length
+        for i in range(12):
+            for j in range(12):
+                ke[i, j] = 0.0
+                ce[i, j] = 0.0
+        for k in range(gauss_s.shape[0]):
+            _shape(gauss_s[k], length, dn, ddn)
+            _strain_rows(gauss_s[k], length, dn, ddn, idx, val)
+            wl = gauss_w[k] * length
+            s[0] = (d[b + 10] - d[b + 4]) * inv_l
+            s[5] = (d[b + 11] - d[b + 5]) * inv_l
+            s[1] = 0.0
+            s[2] = 0.0
+            s[3] = 0.0
+            s[4] = 0.0
+            for m in range(4):
+                s[1] += val[1, m] * d[b + idx[1, m]]
+                s[2] += val[2, m] * d[b + idx[2, m]]
+                s[3] += val[3, m] * d[b + idx[3, m]]
+                s[4] += val[4, m] * d[b + idx[4, m]]
+            strain_hessian(s, ea, ei, gj, egi, xi, fuw, fwt, fww, fut, h, hc)
+            for r in range(6):
+                for c in range(6):
+                    hrc = h[r, c]
+                    hcrc = hc[r, c]
+                    if hrc == 0.0 and hcrc == 0.0:
+                        continue
+                    for m in range(nnz[r]):
+                        im = idx[r, m]
+                        vm = wl * val[r, m]
+                        for n in range(nnz[c]):
+                            jn = idx[c, n]
+                            vv = vm * val[c, n]
+                            ke[im, jn] += hrc * vv
+                            ce[im, jn] += hcrc * vv
+        for i in range(12):
+            for j in range(i + 1):
+                k_band[i - j, b + j] += ke[i, j]
+                c_band[i - j, b + j] += ce[i, j]
+
+
+# ---------------------------------------------------------------------------------------------
+# numpy reference (dense B, einsum over elements and Gauss points).
+# ---------------------------------------------------------------------------------------------
+
+
+def b_matrices(elem: np.ndarray) -> np.ndarray:
+    """Dense strain-displacement matrices B (n_el, n_gauss, 6, 12) of eq 27."""
+    n_el = elem.shape[0]
+    bm = np.zeros((n_el, GAUSS_S.size, 6, 12))
+    for e in range(n_el):
+        ll = elem[e, EL_L]
+        for k, s in enumerate(GAUSS_S):
+            dn, ddn = hermite_derivatives(s, ll)
+            bm[e, k, SA, W_LOC] = (-1.0 / ll, 1.0 / ll)
+            bm[e, k, ST, T_LOC] = (-1.0 / ll, 1.0 / ll)
+            bm[e, k, SP, U_LOC] = dn
+            bm[e, k, SQ, V_LOC] = dn
+            bm[e, k, SPP, U_LOC] = ddn
+            bm[e, k, SQQ, V_LOC] = ddn
+    return bm
+
+
+def element_dofs(d: np.ndarray, n_el: int) -> np.ndarray:
+    """Element DOF vectors (n_el, 12) from the global vector (elements are contiguous)."""
+    idx = 6 * np.arange(n_el)[:, None] + np.arange(12)[None, :]
+    return d[idx]
+
+
+def strains_numpy(d: np.ndarray, elem: np.ndarray, bm: np.ndarray) -> np.ndarray:
+    """Strain measures at every Gauss point (n_el, n_gauss, 6)."""
+    return np.einsum("egrk,ek->egr", bm, element_dofs(d, elem.shape[0]))
+
+
+def strain_energy_numpy(d: np.ndarray, elem: np.ndarray, flags: np.ndarray) -> float:
+    """Total strain energy V (eq 23/25 corrected) of the string."""
+    bm = b_matrices(elem)
+    s = strains_numpy(d, elem, bm)
+    dens = energy_density(s, elem[:, None, :], flags[0])
+    return float(np.einsum("eg,g,e->", dens, GAUSS_W, elem[:, EL_L]))
+
+
+def _gradient_numpy(s: np.ndarray, props: np.ndarray, flags: np.ndarray) -> np.ndarray:
+    xi, c_ax, c_lt = flags
+    a, p, q, pp, qq, t = (s[..., k] for k in range(6))
+    ea, ei, gj, egi = (props[..., k] for k in (EL_EA, EL_EI, EL_GJ, EL_EGI))
+    g = np.empty_like(s)
+    g[..., SA] = ea * a + xi * (
+        1.5 * ea * a**2 + c_ax * (0.5 * ea * (p**2 + q**2) + ei * t**2 + 1.5 * ei * (pp**2 + qq**2))
+    )
+    lat2 = 0.5 * c_ax * c_lt * ea * (p**2 + q**2)
+    g[..., SP] = xi * (c_lt * ea * a * p + lat2 * p + egi * t * qq)
+    g[..., SQ] = xi * (c_lt * ea * a * q + lat2 * q - egi * t * pp)
+    g[..., SPP] = ei * pp + xi * (c_lt * 3 * ei * a * pp - egi * t * q)
+    g[..., SQQ] = ei * qq + xi * (c_lt * 3 * ei * a * qq + egi * t * p)
+    g[..., ST] = gj * t + xi * (c_lt * 2 * ei * a * t + egi * (p * qq - pp * q))
+    return g
+
+
+def internal_force_numpy(d: np.ndarray, elem: np.ndarray, flags: np.ndarray) -> np.ndarray:
+    """Reference f_int = dV/dd (with the coupling masks) by einsum."""
+    n_el = elem.shape[0]
+    bm = b_matrices(elem)
+    s = strains_numpy(d, elem, bm)
+    g = _gradient_numpy(s, elem[:, None, :], flags)
+    fe = np.einsum("egrk,egr,g,e->ek", bm, g, GAUSS_W, elem[:, EL_L])
+    f = np.zeros(6 * (n_el + 1))
+    idx = 6 * np.arange(n_el)[:, None] + np.arange(12)[None, :]
+    np.add.at(f, idx, fe)
+    return f
+
+
+def tangent_dense_numpy(
+    d: np.ndarray, elem: np.ndarray, flags: np.ndarray, damp_factors: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Reference global tangent and coupling damping as dense matrices (tests only)."""
+    n_el = elem.shape[0]
+    bm = b_matrices(elem)
+    s = strains_numpy(d, elem, bm)
+    h = np.empty(s.shape[:2] + (6, 6))
+    hc = np.empty_like(h)
+    for e in range(n_el):
+        for k in range(s.shape[1]):
+            strain_hessian(s[e, k], *elem[e, 1:5], flags[0], *damp_factors, h[e, k], hc[e, k])
+    wl = GAUSS_W[None, :] * elem[:, EL_L][:, None]
+    ke = np.einsum("egrk,egrs,egsl,eg->ekl", bm, h, bm, wl)
+    ce = np.einsum("egrk,egrs,egsl,eg->ekl", bm, hc, bm, wl)
+    n = 6 * (n_el + 1)
+    kg = np.zeros((n, n))
+    cg = np.zeros((n, n))
+    for e in range(n_el):
+        sl = slice(6 * e, 6 * e + 12)
+        kg[sl, sl] += ke[e]
+        cg[sl, sl] += ce[e]
+    return kg, cg

@@ -1,0 +1,213 @@
+"""Residual of the semi-discrete equations of motion (eq 38) and its Newmark update (§2.5).
+
+    R(d, v, a) = M a + C v + f_int(d) - F_gravity - F_nodal(d, v, t)
+
+f_int is the exact gradient of the corrected strain energy (element.py) with the coupling masks;
+C is the directional Rayleigh damping of eq 36a plus the coupling damping of eq 36b (corrected,
+MODEL_NOTES.md §4; refreshed with the tangent); F_nodal gathers the Morison loads (eq 43), the
+wall contact (eq 44), weight and torque on bit (eq 45), the heave compensator (A25) and the top
+drive. The Newmark average-acceleration update (gamma = 1/2, beta = 1/4, MODEL_NOTES.md §5) of an
+increment delta is d += delta, v += 2/dt delta, a += 4/dt^2 delta.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._jit import njit
+from .banded import band_matvec2
+from .bitrock import slip_torque, weight_on_bit
+from .compensator import compensator_force
+from .contact import wall_contact
+from .element import internal_force
+from .environment import wave_kinematics
+from .sealoads import morison_node
+from .system import N_CD, N_CLEAR, N_CUR, N_DO, N_HOLE, N_KH, N_LTRIB, N_RAD, N_SEA, N_Z
+from .topdrive import pi_torque
+
+# Parameter vector P.
+(
+    P_DT, P_RHO_W, P_CM, P_WAVE_H, P_WAVE_OM, P_WAVE_K, P_WAVE_CX, P_WAVE_CY, P_DEPTH,
+    P_CUR_CX, P_CUR_CY, P_MU_W, P_VREG_W, P_KC, P_W0, P_WB0, P_RB, P_MUS, P_MUC, P_GAM,
+    P_COMP_ON, P_FT0, P_KT, P_BDAMP, P_ALPHA, P_VREG_C, P_SMIN, P_SMAX, P_KSTOP, P_TD_PI,
+    P_KP, P_KI, P_TLIM, P_REL_TORSION,
+) = range(34)
+N_P = 34
+
+# Integer DOF indices I.
+I_TOP_W, I_TOP_TH, I_BIT_W, I_BIT_TH = range(4)
+
+# Per-step values S.
+S_T, S_OMEGA_CMD, S_WPLAT, S_WPLAT_DOT, S_FACTIVE, S_PI_INT, S_BIT_STICK, S_BIT_DIR = range(8)
+N_S = 8
+
+# Diagnostics D written by the residual.
+(
+    D_WOB, D_DWOB, D_TBIT, D_DTBIT, D_FCOMP, D_KCOMP, D_CCOMP, D_HIT, D_TMOTOR, D_DTMOTOR,
+    D_PI_INT, D_NCONTACT, D_FNMAX, D_TWALL,
+) = range(14)
+N_D = 14
+
+# Per-node matrix estimates K_NODE written by the residual (for the Newton matrix refresh).
+K_LAT_K, K_LAT_C, K_TOR_C = range(3)
+
+
+@njit
+def residual(
+    d, v, a, mass_band, damp_band, c_rigid, elem, flags, gauss_s, gauss_w, grav, node,
+    p, idx, s, r, diag, knode,
+):
+    """Full residual vector ``r`` (all DOFs; the caller zeroes the prescribed ones)."""
+    n = r.shape[0]
+    for i in range(n):
+        r[i] = -grav[i]
+    band_matvec2(mass_band, a, damp_band, v, r)
+    top_th = idx[I_TOP_TH]
+    if p[P_REL_TORSION] != 0.0:
+        om = v[top_th]
+        for i in range(n):
+            r[i] -= om * c_rigid[i]
+    internal_force(d, elem, flags, gauss_s, gauss_w, r)
+
+    t = s[S_T]
+    n_nodes = node.shape[0]
+    n_contact = 0
+    fn_max = 0.0
+    t_wall = 0.0
+    for j in range(n_nodes):
+        knode[j, 0] = 0.0
+        knode[j, 1] = 0.0
+        knode[j, 2] = 0.0
+        iu = 6 * j
+        iv = 6 * j + 2
+        ith = 6 * j + 5
+        if node[j, N_SEA] != 0.0:
+            cur = node[j, N_CUR]
+            ufx = cur * p[P_CUR_CX]
+            ufy = cur * p[P_CUR_CY]
+            afx = 0.0
+            afy = 0.0
+            if p[P_WAVE_H] != 0.0:
+                x_along = d[iu] * p[P_WAVE_CX] + d[iv] * p[P_WAVE_CY]
+                uw, aw = wave_kinematics(
+                    node[j, N_Z], x_along, t, p[P_WAVE_H], p[P_WAVE_OM], p[P_WAVE_K], p[P_DEPTH]
+                )
+                ufx += uw * p[P_WAVE_CX]
+                ufy += uw * p[P_WAVE_CY]
+                afx = aw * p[P_WAVE_CX]
+                afy = aw * p[P_WAVE_CY]
+            fx, fy, c = morison_node(
+                v[iu], v[iv], ufx, ufy, afx, afy, p[P_RHO_W], node[j, N_CD], p[P_CM],
+                node[j, N_DO], node[j, N_LTRIB],
+            )
+            r[iu] -= fx
+            r[iv] -= fy
+            knode[j, 1] = c
+        elif node[j, N_HOLE] != 0.0:
+            fx, fy, tq, fn, kn, cf = wall_contact(
+                d[iu], d[iv], v[iu], v[iv], v[ith], node[j, N_CLEAR], node[j, N_KH],
+                p[P_MU_W], node[j, N_RAD], p[P_VREG_W],
+            )
+            if fn > 0.0:
+                r[iu] -= fx
+                r[iv] -= fy
+                r[ith] -= tq
+                n_contact += 1
+                if fn > fn_max:
+                    fn_max = fn
+                t_wall += tq
+                knode[j, 0] = kn
+                knode[j, 1] = cf
+                knode[j, 2] = cf * node[j, N_RAD] * node[j, N_RAD]
+    diag[D_NCONTACT] = n_contact
+    diag[D_FNMAX] = fn_max
+    diag[D_TWALL] = t_wall
+
+    # Bit: WOB (A30 corrected) pushes the string up (-z); slip torque (eq 45) resists rotation.
+    bw = idx[I_BIT_W]
+    bth = idx[I_BIT_TH]
+    wob, dwob = weight_on_bit(d[bw], p[P_WB0], p[P_W0], p[P_KC])
+    r[bw] += wob
+    diag[D_WOB] = wob
+    diag[D_DWOB] = dwob
+    if s[S_BIT_STICK] == 0.0:
+        tb, dtb = slip_torque(
+            v[bth], s[S_BIT_DIR], wob, p[P_RB], p[P_MUS], p[P_MUC], p[P_GAM]
+        )
+        r[bth] += tb
+        diag[D_TBIT] = tb
+        diag[D_DTBIT] = dtb
+    else:
+        diag[D_TBIT] = 0.0
+        diag[D_DTBIT] = 0.0
+
+    # Top: heave compensator (A25 corrected) holds the string up.
+    tw = idx[I_TOP_W]
+    if p[P_COMP_ON] != 0.0:
+        stroke = d[tw] - s[S_WPLAT]
+        rate = v[tw] - s[S_WPLAT_DOT]
+        fc, kc, cc, hit = compensator_force(
+            stroke, rate, p[P_FT0], p[P_KT], p[P_BDAMP], p[P_ALPHA], p[P_VREG_C],
+            p[P_SMIN], p[P_SMAX], p[P_KSTOP],
+        )
+        fc += s[S_FACTIVE]
+        r[tw] += fc
+        diag[D_FCOMP] = fc
+        diag[D_KCOMP] = kc
+        diag[D_CCOMP] = cc
+        diag[D_HIT] = 1.0 if hit else 0.0
+    # Top drive in PI mode drives the top rotation.
+    if p[P_TD_PI] != 0.0:
+        tm, dtm, z_new = pi_torque(
+            s[S_OMEGA_CMD], v[top_th], s[S_PI_INT], p[P_DT], p[P_KP], p[P_KI], p[P_TLIM]
+        )
+        r[top_th] -= tm
+        diag[D_TMOTOR] = tm
+        diag[D_DTMOTOR] = dtm
+        diag[D_PI_INT] = z_new
+
+
+@njit
+def free_norm(r, free):
+    """max |r_i| over the free DOFs; prescribed entries of ``r`` are set to zero."""
+    m = 0.0
+    for i in range(r.shape[0]):
+        if free[i]:
+            x = abs(r[i])
+            if x > m:
+                m = x
+        else:
+            r[i] = 0.0
+    return m
+
+
+@njit
+def newmark_update(d, v, a, delta, dt):
+    """Average-acceleration Newmark update for an increment ``delta`` of d_{n+1}."""
+    c1 = 2.0 / dt
+    c2 = 4.0 / (dt * dt)
+    for i in range(d.shape[0]):
+        x = delta[i]
+        d[i] += x
+        v[i] += c1 * x
+        a[i] += c2 * x
+
+
+@njit
+def newmark_predict(d0, v0, a0, dt, d, v, a):
+    """Constant-acceleration predictor, consistent with the Newmark relations."""
+    for i in range(d0.shape[0]):
+        d[i] = d0[i] + dt * v0[i] + 0.5 * dt * dt * a0[i]
+        v[i] = v0[i] + dt * a0[i]
+        a[i] = a0[i]
+
+
+def empty_work_arrays(n_dofs: int, n_nodes: int) -> dict[str, np.ndarray]:
+    """Preallocated work arrays of the stepping path."""
+    return {
+        "r": np.zeros(n_dofs),
+        "delta": np.zeros(n_dofs),
+        "diag": np.zeros(N_D),
+        "knode": np.zeros((n_nodes, 3)),
+        "s": np.zeros(N_S),
+    }

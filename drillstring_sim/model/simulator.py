@@ -1,0 +1,676 @@
+"""The stepping API: a coupled ALT drill-string simulator that a real-time loop can drive.
+
+``Simulator(cfg)`` builds the model (system.py), finds the static state (statics.py), fits the
+damping (damping.py) and then advances one output period per ``advance(inputs)`` call with the
+Newmark average-acceleration method and Newton iterations on the full nonlinear residual
+(integrator.py). The Newton matrix (tangent + 2/dt C + 4/dt^2 M + the nodal load slopes) is kept
+factorised in band storage and refreshed every ``numerics.refresh_interval_s`` or when a step
+converges slowly (modified Newton, MODEL_NOTES.md §5); the residual is always the exact one, so
+the converged state does not depend on the refresh schedule beyond the tolerance.
+
+The bit's stick phase (eq 45, MODEL_NOTES.md §9) is a constraint: a slipping bit whose speed
+reaches zero or reverses within a step is re-solved stuck (speed zero at the step end), and a stuck
+bit breaks away, re-solving the step in slip, when the holding torque exceeds T_0 = mu_s R_b W_b.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import integrator as it
+from ._jit import HAVE_NUMBA, njit
+from .banded import band_cholesky, band_solve, constrain_band, new_band
+from .bitrock import static_torque_limit
+from .damping import DampingModel, build_damping
+from .element import GAUSS_S, GAUSS_W, tangent_band
+from .integrator import newmark_update
+from .environment import drift_offset, heave_motion
+from .mesh import DOF_PER_NODE, TH
+from .statics import StaticState, solve_static
+from .system import StringSystem, build_system
+
+
+class SolverError(RuntimeError):
+    """A time step did not converge or the state became non-finite."""
+
+    def __init__(self, message: str, t_s: float) -> None:
+        super().__init__(message)
+        self.t_s = t_s
+
+
+@dataclass
+class StepInputs:
+    """Inputs for one output period (REP-103 meaning; None = the config's embedded value)."""
+
+    heave_m: float | None = None
+    drift_x_m: float | None = None
+    drift_y_m: float | None = None
+    rotary_speed_rad_s: float | None = None
+    compensator_force_n: float | None = None
+
+
+INPUT_FIELDS = ("heave_m", "drift_x_m", "drift_y_m", "rotary_speed_rad_s", "compensator_force_n")
+
+
+@dataclass
+class StepOutputs:
+    """Outputs at the end of one output period (see docs/architecture.md)."""
+
+    t_s: float
+    wob_n: float
+    bit_torque_nm: float
+    bit_angle_rad: float
+    bit_speed_rad_s: float
+    bit_twist_rad: float
+    top_tension_n: float
+    top_torque_nm: float
+    top_displacement_m: float
+    stroke_m: float
+    heave_m: float
+    drift_x_m: float
+    drift_y_m: float
+    rotary_speed_cmd_rad_s: float
+    compensator_force_cmd_n: float
+    rotary_speed_rad_s: float
+    lateral_z_m: np.ndarray
+    lateral_u_m: np.ndarray
+    lateral_v_m: np.ndarray
+    mid_seawater_u_m: float
+    mid_seawater_v_m: float
+    mid_seawater_u_speed_m_s: float
+    monitor_speed_rad_s: float
+    monitor_twist_rad: float
+    contact_nodes: int
+    contact_force_max_n: float
+    wall_torque_nm: float
+    stick: bool
+    bounce: bool
+    reverse: bool
+    stroke_limit_hit: bool
+    newton_iterations_max: int
+    newton_iterations_mean: float
+    steps: int
+
+
+@dataclass(frozen=True)
+class ModelInfo:
+    """What the model is: sizes, static operating point, frequencies and damping."""
+
+    dofs: int
+    n_elements: int
+    n_nodes: int
+    node_z_m: np.ndarray
+    seawater_node_z_m: np.ndarray
+    hook_load_static_n: float
+    bit_position_static_m: float
+    static_iterations: int
+    frequencies_hz: dict[str, list[float]]
+    rayleigh: dict[str, dict[str, float]]
+    fluid_drag_torque_nm: float
+    compensator_stiffness_n_m: float
+    wave_length_m: float
+    dt_s: float
+    output_period_s: float
+    steps_per_output: int
+    backend: str
+
+
+@dataclass
+class _State:
+    """Everything that evolves; save_state/restore_state copy it whole."""
+
+    t_s: float
+    step: int
+    d: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    stick: bool
+    bit_dir: float
+    pi_integral: float
+    top_angle_rad: float
+    applied: dict[str, float]  # last applied value of every input field
+    damp_band: np.ndarray
+    factor: np.ndarray
+    stick_column: np.ndarray
+    last_refresh_t_s: float
+    slow_steps: int
+    refreshes: int
+    stroke_hit: bool = False
+    extras: dict = field(default_factory=dict)
+
+
+def _build_parameters(system: StringSystem) -> tuple[np.ndarray, np.ndarray]:
+    cfg = system.cfg
+    p = np.zeros(it.N_P)
+    p[it.P_DT] = cfg.numerics.dt_s
+    p[it.P_RHO_W] = cfg.fluids.seawater_density_kg_m3
+    p[it.P_CM] = cfg.sea.inertia_coefficient
+    wv = cfg.sea.waves
+    if wv.enabled:
+        p[it.P_WAVE_H] = wv.height_m
+        p[it.P_WAVE_OM] = 2.0 * math.pi / wv.period_s
+        p[it.P_WAVE_K] = system.wave_number_rad_m
+    p[it.P_WAVE_CX] = math.cos(wv.direction_rad)
+    p[it.P_WAVE_CY] = math.sin(wv.direction_rad)
+    p[it.P_DEPTH] = cfg.well.water_depth_m
+    p[it.P_CUR_CX] = math.cos(cfg.sea.current.direction_rad)
+    p[it.P_CUR_CY] = math.sin(cfg.sea.current.direction_rad)
+    p[it.P_MU_W] = cfg.well.wall_friction
+    p[it.P_VREG_W] = cfg.well.friction_velocity_m_s
+    br = cfg.bit_rock
+    p[it.P_KC] = br.rock_stiffness_n_m
+    p[it.P_W0] = br.wob_static_n
+    p[it.P_RB] = br.bit_radius_m
+    p[it.P_MUS] = br.static_friction
+    p[it.P_MUC] = br.coulomb_friction
+    p[it.P_GAM] = br.decay_s_rad
+    comp = cfg.compensator
+    p[it.P_COMP_ON] = 1.0 if comp.enabled else 0.0
+    p[it.P_KT] = system.k_gas_n_m
+    p[it.P_BDAMP] = comp.damping_coefficient
+    p[it.P_ALPHA] = comp.damping_exponent
+    p[it.P_VREG_C] = comp.velocity_regularisation_m_s
+    if comp.stroke_limits_m is not None:
+        p[it.P_SMIN], p[it.P_SMAX] = comp.stroke_limits_m
+    p[it.P_KSTOP] = comp.end_stop_stiffness_n_m
+    td = cfg.top_drive
+    p[it.P_TD_PI] = 1.0 if td.mode == "pi" else 0.0
+    p[it.P_KP] = td.kp_nm_s_rad
+    p[it.P_KI] = td.ki_nm_rad
+    p[it.P_TLIM] = td.torque_limit_nm
+    p[it.P_REL_TORSION] = 1.0 if cfg.damping.torsion_reference == "relative" else 0.0
+    idx = np.array([system.top_w, system.top_th, system.bit_w, system.bit_th], dtype=np.int64)
+    return p, idx
+
+
+class Simulator:
+    """Coupled ALT finite-element drill-string, advanced one output period at a time."""
+
+    def __init__(self, cfg) -> None:
+        self.cfg = cfg
+        num = cfg.numerics
+        self.dt_s = float(num.dt_s)
+        self.steps_per_output = max(1, int(round(num.output_period_s / num.dt_s)))
+        self.output_period_s = self.steps_per_output * self.dt_s
+        self.system = sys_ = build_system(cfg)
+        self._p, self._idx = _build_parameters(sys_)
+        n = sys_.n_dofs
+        self._pi_mode = cfg.top_drive.mode == "pi"
+        presc = list(sys_.top_lateral) + list(sys_.lateral_fixed)
+        if not self._pi_mode:
+            presc.append(sys_.top_th)
+        if not cfg.compensator.enabled:
+            presc.append(sys_.top_w)
+        self._presc = np.array(sorted(set(int(x) for x in presc)), dtype=np.int64)
+        self._free = np.ones(n, dtype=bool)
+        self._free[self._presc] = False
+        self._free_stick = self._free.copy()
+        self._free_stick[sys_.bit_th] = False
+        self._tol_force = num.newton_tolerance * max(
+            float(np.max(np.abs(sys_.gravity_load_n))), cfg.bit_rock.wob_static_n
+        )
+
+        # Static state (eq 46). Top: platform offset S(0), no heave, no twist.
+        emb = self.embedded_inputs(0.0)
+        static_presc = np.array(sorted(set(self._presc) | {sys_.top_w, sys_.top_th}))
+        values = self._prescribed_values(static_presc, emb, 0.0, zero_rates=True)
+        self.static = solve_static(
+            sys_, self._p, self._idx, static_presc, values, tol=num.static_tolerance
+        )
+        self._p[it.P_FT0] = self.static.hook_load_n
+        self._p[it.P_WB0] = self.static.bit_position_m
+        kt = new_band(n)
+        tangent_band(self.static.d, sys_.elem, sys_.flags, np.zeros(4), GAUSS_S, GAUSS_W, kt,
+                     new_band(n))
+        self.damping: DampingModel = build_damping(sys_, kt)
+        self._c_rigid = self.damping.rigid_rotation_force
+        self._work = it.empty_work_arrays(n, sys_.mesh.n_nodes)
+        self._d1 = np.zeros(n)
+        self._v1 = np.zeros(n)
+        self._a1 = np.zeros(n)
+        self._react = np.zeros(3)
+
+        d0 = self.static.d.copy()
+        stick, bit_dir, pi_int, top_angle = True, 1.0, 0.0, 0.0
+        v0 = np.zeros(n)
+        if num.initial_state == "steady_rotation":
+            d0, v0, top_angle = self._steady_rotation_start(static_presc, values)
+            stick = False
+        applied = {
+            "heave_m": emb.heave_m, "drift_x_m": emb.drift_x_m, "drift_y_m": emb.drift_y_m,
+            "rotary_speed_rad_s": emb.rotary_speed_rad_s if not stick else 0.0,
+            "compensator_force_n": 0.0,
+        }
+        if num.initial_state == "steady_rotation":
+            applied["rotary_speed_rad_s"] = emb.rotary_speed_rad_s
+        self._st = _State(
+            t_s=0.0, step=0, d=d0, v=v0, a=np.zeros(n), stick=stick, bit_dir=bit_dir,
+            pi_integral=pi_int, top_angle_rad=top_angle, applied=applied,
+            damp_band=self.damping.linear_band.copy(),
+            factor=new_band(n), stick_column=np.zeros(n),
+            last_refresh_t_s=0.0, slow_steps=0, refreshes=0,
+        )
+        if self._pi_mode:
+            self._st.pi_integral = (
+                self.static.top_torque_nm / cfg.top_drive.ki_nm_rad if cfg.top_drive.ki_nm_rad
+                else 0.0
+            )
+        self._initial_acceleration()
+        self._refresh(self._st.d, self._st.v)
+        k_wave = sys_.wave_number_rad_m
+        self.info = ModelInfo(
+            dofs=n, n_elements=sys_.mesh.n_elements, n_nodes=sys_.mesh.n_nodes,
+            node_z_m=sys_.mesh.node_z_m.copy(),
+            seawater_node_z_m=sys_.mesh.node_z_m[sys_.seawater_nodes].copy(),
+            hook_load_static_n=self.static.hook_load_n,
+            bit_position_static_m=self.static.bit_position_m,
+            static_iterations=self.static.iterations,
+            frequencies_hz=self.damping.frequencies_hz,
+            rayleigh={
+                k: {"alpha_1_s": r.alpha_1_s, "beta_s": r.beta_s}
+                for k, r in (("axial", self.damping.axial), ("lateral", self.damping.lateral),
+                             ("torsion", self.damping.torsion))
+            },
+            fluid_drag_torque_nm=self.damping.fluid_drag_torque_nm(cfg.top_drive.rotary_speed_rad_s),
+            compensator_stiffness_n_m=sys_.k_gas_n_m,
+            wave_length_m=2.0 * math.pi / k_wave,
+            dt_s=self.dt_s, output_period_s=self.output_period_s,
+            steps_per_output=self.steps_per_output,
+            backend="numba" if HAVE_NUMBA else "python",
+        )
+
+    # ------------------------------------------------------------------ inputs
+    @property
+    def t_s(self) -> float:
+        return self._st.t_s
+
+    def embedded_inputs(self, t_s: float) -> StepInputs:
+        """The config's platform motion (eqs 40-41) and rotary speed at ``t_s``."""
+        pf = self.cfg.platform
+        dr = pf.drift
+        s_off, _, _ = drift_offset(t_s, dr.mean_m, dr.amplitude_m, dr.period_s, dr.phase_rad)
+        h, _, _ = heave_motion(t_s, pf.heave.amplitude_m, pf.heave.period_s, pf.heave.phase_rad)
+        return StepInputs(
+            heave_m=h, drift_x_m=s_off * math.cos(dr.direction_rad),
+            drift_y_m=s_off * math.sin(dr.direction_rad),
+            rotary_speed_rad_s=self._embedded_rotary(t_s), compensator_force_n=0.0,
+        )
+
+    def _embedded_rotary(self, t_s: float) -> float:
+        td = self.cfg.top_drive
+        if td.ramp_time_s > 0.0 and t_s < td.ramp_time_s:
+            return td.rotary_speed_rad_s * t_s / td.ramp_time_s
+        return td.rotary_speed_rad_s
+
+    def _embedded_kinematics(self, t_s: float) -> dict[str, tuple[float, float, float]]:
+        """(value, rate, second rate) of each embedded motion at t (analytic)."""
+        pf = self.cfg.platform
+        dr = pf.drift
+        s, ds, dds = drift_offset(t_s, dr.mean_m, dr.amplitude_m, dr.period_s, dr.phase_rad)
+        c, sn = math.cos(dr.direction_rad), math.sin(dr.direction_rad)
+        h = heave_motion(t_s, pf.heave.amplitude_m, pf.heave.period_s, pf.heave.phase_rad)
+        return {
+            "heave_m": h,
+            "drift_x_m": (s * c, ds * c, dds * c),
+            "drift_y_m": (s * sn, ds * sn, dds * sn),
+        }
+
+    def _prescribed_values(self, dofs: np.ndarray, inp: StepInputs, top_angle: float,
+                           zero_rates: bool = False) -> np.ndarray:
+        """Values of prescribed DOFs for the static solve (model frame: y_model = -y_ros)."""
+        vals = np.zeros(dofs.size)
+        sys_ = self.system
+        lookup = {
+            int(sys_.top_lateral[0]): inp.drift_x_m,
+            int(sys_.top_lateral[2]): -inp.drift_y_m,
+            sys_.top_w: -inp.heave_m,
+            sys_.top_th: top_angle,
+        }
+        for k, dof in enumerate(dofs):
+            vals[k] = lookup.get(int(dof), 0.0)
+        del zero_rates
+        return vals
+
+    # ------------------------------------------------------------------ set-up helpers
+    def _initial_acceleration(self) -> None:
+        """a0 from M a0 = -R(d0, v0, 0) on the free DOFs (consistent start)."""
+        st = self._st
+        w = self._work
+        self._fill_step_values(w["s"], 0.0, self._kin_at(0.0, None, None, 0.0))
+        it.residual(
+            st.d, st.v, np.zeros_like(st.a), self.system.mass_band, st.damp_band, self._c_rigid,
+            self.system.elem, self.system.flags, GAUSS_S, GAUSS_W, self.system.gravity_load_n,
+            self.system.node, self._p, self._idx, w["s"], w["r"], w["diag"], w["knode"],
+        )
+        it.free_norm(w["r"], self._free_stick if st.stick else self._free)
+        mb = self.system.mass_band.copy()
+        constrain_band(mb, self._presc)
+        if st.stick:
+            constrain_band(mb, np.array([self.system.bit_th]))
+        lb = new_band(mb.shape[1])
+        info = band_cholesky(mb, lb)
+        if info != 0:
+            raise SolverError(f"mass matrix not positive definite at DOF {info - 1}", 0.0)
+        a0 = np.zeros_like(st.a)
+        band_solve(lb, -w["r"], a0)
+        st.a[:] = np.where(self._free_stick if st.stick else self._free, a0, 0.0)
+
+    def _steady_rotation_start(self, static_presc: np.ndarray, values: np.ndarray):
+        """A start from steady rotation: twist holding the slip torque at the rotary speed and
+        the torsional damping drag, every section spinning at Omega (MODEL_NOTES.md §10)."""
+        cfg = self.cfg
+        om = cfg.top_drive.rotary_speed_rad_s
+        br = cfg.bit_rock
+        mu = br.coulomb_friction + (br.static_friction - br.coulomb_friction) * math.exp(
+            -br.decay_s_rad * abs(om)
+        )
+        t_slip = math.copysign(mu * br.bit_radius_m * br.wob_static_n, om)
+        spin = np.zeros(self.system.n_dofs)
+        spin[TH::DOF_PER_NODE] = om
+        drag = np.zeros_like(spin)
+        if cfg.damping.torsion_reference == "absolute":
+            drag = self._c_rigid * om
+        st = solve_static(
+            self.system, self._p, self._idx, static_presc, values,
+            tol=cfg.numerics.static_tolerance, extra_load=-drag, bit_torque_nm=t_slip,
+        )
+        return st.d, spin, 0.0
+
+    # ------------------------------------------------------------------ Newton matrix
+    def _refresh(self, d: np.ndarray, v: np.ndarray) -> None:
+        """Rebuild and factorise the Newton matrix at (d, v)."""
+        st = self._st
+        sys_ = self.system
+        n = sys_.n_dofs
+        dt = self.dt_s
+        kb = new_band(n)
+        cc = new_band(n)
+        tangent_band(d, sys_.elem, sys_.flags, self.damping.coupling_factors, GAUSS_S, GAUSS_W,
+                     kb, cc)
+        st.damp_band = self.damping.linear_band + cc
+        keff = kb + (2.0 / dt) * st.damp_band + (4.0 / (dt * dt)) * sys_.mass_band
+        w = self._work
+        kn = w["knode"]
+        lat_k = kn[:, it.K_LAT_K] + (2.0 / dt) * kn[:, it.K_LAT_C]
+        keff[0, 0::DOF_PER_NODE] += lat_k
+        keff[0, 2::DOF_PER_NODE] += lat_k
+        keff[0, 5::DOF_PER_NODE] += (2.0 / dt) * kn[:, it.K_TOR_C]
+        diag = w["diag"]
+        keff[0, sys_.bit_w] += diag[it.D_DWOB]
+        keff[0, sys_.bit_th] += max(0.0, (2.0 / dt) * diag[it.D_DTBIT] + 0.0)
+        if self.cfg.compensator.enabled:
+            keff[0, sys_.top_w] += diag[it.D_KCOMP] + (2.0 / dt) * diag[it.D_CCOMP]
+        if self._pi_mode:
+            keff[0, sys_.top_th] += -(2.0 / dt) * diag[it.D_DTMOTOR]
+        constrain_band(keff, self._presc)
+        info = band_cholesky(keff, st.factor)
+        if info != 0:
+            raise SolverError(
+                f"Newton matrix not positive definite at DOF {info - 1}", st.t_s
+            )
+        e = np.zeros(n)
+        e[sys_.bit_th] = 1.0
+        band_solve(st.factor, e, st.stick_column)
+        st.last_refresh_t_s = st.t_s
+        st.refreshes += 1
+
+    # ------------------------------------------------------------------ stepping
+    def _kin_at(self, t_s, start, target, frac):
+        """Kinematics (value, rate, accel) of every input field at time t within a period."""
+        emb = self._embedded_kinematics(t_s)
+        out = {}
+        for name in INPUT_FIELDS:
+            if target is None or getattr(target, name) is None:
+                if name in emb:
+                    out[name] = emb[name]
+                elif name == "rotary_speed_rad_s":
+                    out[name] = (self._embedded_rotary(t_s), 0.0, 0.0)
+                else:
+                    out[name] = (0.0, 0.0, 0.0)
+            else:
+                x0 = start[name]
+                x1 = float(getattr(target, name))
+                out[name] = (x0 + frac * (x1 - x0), (x1 - x0) / self.output_period_s, 0.0)
+        return out
+
+    def _fill_step_values(self, s: np.ndarray, t1: float, kin) -> None:
+        st = self._st
+        s[it.S_T] = t1
+        s[it.S_OMEGA_CMD] = kin["rotary_speed_rad_s"][0]
+        s[it.S_WPLAT] = -kin["heave_m"][0]
+        s[it.S_WPLAT_DOT] = -kin["heave_m"][1]
+        s[it.S_FACTIVE] = kin["compensator_force_n"][0]
+        s[it.S_PI_INT] = st.pi_integral
+        s[it.S_BIT_STICK] = 1.0 if st.stick else 0.0
+        s[it.S_BIT_DIR] = st.bit_dir
+
+    def _apply_prescribed(self, kin, top_angle: float, top_speed: float, top_acc: float) -> None:
+        sys_ = self.system
+        d1, v1, a1 = self._d1, self._v1, self._a1
+        d1[sys_.lateral_fixed] = 0.0
+        v1[sys_.lateral_fixed] = 0.0
+        a1[sys_.lateral_fixed] = 0.0
+        tl = sys_.top_lateral  # u, u', v, v'
+        x, y = kin["drift_x_m"], kin["drift_y_m"]
+        d1[tl] = (x[0], 0.0, -y[0], 0.0)
+        v1[tl] = (x[1], 0.0, -y[1], 0.0)
+        a1[tl] = (x[2], 0.0, -y[2], 0.0)
+        if not self._pi_mode:
+            d1[sys_.top_th] = top_angle
+            v1[sys_.top_th] = top_speed
+            a1[sys_.top_th] = top_acc
+        if not self.cfg.compensator.enabled:
+            h = kin["heave_m"]
+            d1[sys_.top_w] = -h[0]
+            v1[sys_.top_w] = -h[1]
+            a1[sys_.top_w] = -h[2]
+
+    def _newton(self, stick: bool) -> int:
+        """Iterate one step to convergence; returns the number of corrections or -1."""
+        st = self._st
+        sys_ = self.system
+        w = self._work
+        r, diag, knode, s = w["r"], w["diag"], w["knode"], w["s"]
+        d1, v1, a1 = self._d1, self._v1, self._a1
+        free = self._free_stick if stick else self._free
+        bth = sys_.bit_th
+        stick_dof = bth if stick else -1
+        max_it = self.cfg.numerics.max_newton_iterations
+        for k in range(max_it + 1):
+            it.residual(
+                d1, v1, a1, sys_.mass_band, st.damp_band, self._c_rigid, sys_.elem, sys_.flags,
+                GAUSS_S, GAUSS_W, sys_.gravity_load_n, sys_.node, self._p, self._idx, s, r,
+                diag, knode,
+            )
+            self._react[0] = r[sys_.top_w]
+            self._react[1] = r[sys_.top_th]
+            self._react[2] = r[bth]
+            err = it.free_norm(r, free)
+            if err <= self._tol_force:
+                return k
+            if not math.isfinite(err) or k == max_it:
+                return -1
+            _correct(st.factor, r, w["delta"], st.stick_column, stick_dof, d1, v1, a1,
+                     self.dt_s)
+        return -1
+
+    def _solve_step(self, t1: float, kin, top_angle, top_speed, top_acc) -> int:
+        """One time step with the Karnopp stick/slip switching of eq 45."""
+        st = self._st
+        sys_ = self.system
+        bth = sys_.bit_th
+        br = self.cfg.bit_rock
+        w = self._work
+        stick, bit_dir = st.stick, st.bit_dir
+        total = 0
+        for _attempt in range(4):
+            it.newmark_predict(st.d, st.v, st.a, self.dt_s, self._d1, self._v1, self._a1)
+            self._apply_prescribed(kin, top_angle, top_speed, top_acc)
+            if stick:
+                self._d1[bth] = st.d[bth] + 0.5 * self.dt_s * st.v[bth]
+                self._v1[bth] = 0.0
+                self._a1[bth] = 0.0
+            w["s"][it.S_BIT_STICK] = 1.0 if stick else 0.0
+            w["s"][it.S_BIT_DIR] = bit_dir
+            n_it = self._newton(stick)
+            if n_it < 0:
+                # Refresh the Newton matrix at the last good state and try once more.
+                self._refresh(st.d, st.v)
+                it.newmark_predict(st.d, st.v, st.a, self.dt_s, self._d1, self._v1, self._a1)
+                self._apply_prescribed(kin, top_angle, top_speed, top_acc)
+                if stick:
+                    self._d1[bth] = st.d[bth] + 0.5 * self.dt_s * st.v[bth]
+                    self._v1[bth] = 0.0
+                    self._a1[bth] = 0.0
+                n_it = self._newton(stick)
+                if n_it < 0:
+                    raise SolverError(self._divergence_message(t1), t1)
+            total += n_it
+            if not stick:
+                if self._v1[bth] * bit_dir <= br.stick_velocity_rad_s:
+                    stick = True  # speed reached zero within the step: hold the bit
+                    continue
+                break
+            t_hold = self._react[2]  # torque the rock must supply to hold the bit
+            t0 = static_torque_limit(w["diag"][it.D_WOB], br.bit_radius_m, br.static_friction)
+            if abs(t_hold) > t0:
+                stick = False
+                bit_dir = -1.0 if t_hold > 0.0 else 1.0
+                continue
+            break
+        st.stick, st.bit_dir = stick, bit_dir
+        return total
+
+    def _divergence_message(self, t1: float) -> str:
+        r = self._work["r"]
+        worst = int(np.argmax(np.abs(np.nan_to_num(r, nan=np.inf))))
+        node, kind = divmod(worst, DOF_PER_NODE)
+        names = ("u", "u'", "v", "v'", "w", "theta_z")
+        z = self.system.mesh.node_z_m[node]
+        return (
+            f"time step to t = {t1:.4f} s did not converge in "
+            f"{self.cfg.numerics.max_newton_iterations} Newton iterations: largest residual "
+            f"{abs(r[worst]):.3e} on {names[kind]} at node {node} (depth {z:.1f} m)"
+        )
+
+    def advance(self, inputs: StepInputs | None = None) -> StepOutputs:
+        """Advance one output period with ``inputs`` (None fields: embedded config values)."""
+        st = self._st
+        dt = self.dt_s
+        n_sub = self.steps_per_output
+        start = dict(st.applied)
+        iters_max = 0
+        iters_sum = 0
+        hit = False
+        rot_start = start["rotary_speed_rad_s"]
+        for k in range(n_sub):
+            t1 = st.t_s + dt
+            frac = (k + 1) / n_sub
+            kin = self._kin_at(t1, start, inputs, frac)
+            om0 = st.applied["rotary_speed_rad_s"] if k == 0 else self._last_om
+            om1 = kin["rotary_speed_rad_s"][0]
+            top_angle = st.top_angle_rad + 0.5 * dt * (om0 + om1)
+            self._fill_step_values(self._work["s"], t1, kin)
+            if st.t_s - st.last_refresh_t_s >= self.cfg.numerics.refresh_interval_s or (
+                st.slow_steps > 0
+            ):
+                self._refresh(st.d, st.v)
+                st.slow_steps = 0
+            n_it = self._solve_step(t1, kin, top_angle, om1, (om1 - om0) / dt)
+            if n_it > 6:
+                st.slow_steps += 1
+            iters_max = max(iters_max, n_it)
+            iters_sum += n_it
+            # accept
+            st.d, self._d1 = self._d1, st.d
+            st.v, self._v1 = self._v1, st.v
+            st.a, self._a1 = self._a1, st.a
+            st.t_s = t1
+            st.step += 1
+            st.top_angle_rad = top_angle
+            self._last_om = om1
+            if self._pi_mode:
+                st.pi_integral = float(self._work["diag"][it.D_PI_INT])
+            hit = hit or bool(self._work["diag"][it.D_HIT])
+            if not np.isfinite(st.d[self.system.bit_w]):
+                raise SolverError(f"non-finite state at t = {t1:.4f} s", t1)
+        for name in INPUT_FIELDS:
+            st.applied[name] = kin[name][0]
+        del rot_start
+        return self._outputs(kin, iters_max, iters_sum / n_sub, hit)
+
+    def _outputs(self, kin, iters_max: int, iters_mean: float, hit: bool) -> StepOutputs:
+        st = self._st
+        sys_ = self.system
+        diag = self._work["diag"]
+        d, v = st.d, st.v
+        bth, tth, tw = sys_.bit_th, sys_.top_th, sys_.top_w
+        wob = float(diag[it.D_WOB])
+        bit_torque = -float(self._react[2]) if st.stick else float(diag[it.D_TBIT])
+        top_tension = (
+            float(diag[it.D_FCOMP]) if self.cfg.compensator.enabled else -float(self._react[0])
+        )
+        top_torque = float(diag[it.D_TMOTOR]) if self._pi_mode else float(self._react[1])
+        sea = sys_.seawater_nodes
+        mid = sys_.mid_seawater_node
+        mon = sys_.monitor_node
+        w_plat = -kin["heave_m"][0]
+        if not np.all(np.isfinite(d)):
+            raise SolverError(f"non-finite state at t = {st.t_s:.4f} s", st.t_s)
+        speed = float(v[bth])
+        return StepOutputs(
+            t_s=st.t_s, wob_n=wob, bit_torque_nm=bit_torque, bit_angle_rad=float(d[bth]),
+            bit_speed_rad_s=speed, bit_twist_rad=float(d[bth] - d[tth]),
+            top_tension_n=top_tension, top_torque_nm=top_torque,
+            top_displacement_m=float(d[tw] - self.static.d[tw]),
+            stroke_m=float(d[tw] - w_plat),
+            heave_m=kin["heave_m"][0], drift_x_m=kin["drift_x_m"][0],
+            drift_y_m=kin["drift_y_m"][0],
+            rotary_speed_cmd_rad_s=kin["rotary_speed_rad_s"][0],
+            compensator_force_cmd_n=kin["compensator_force_n"][0],
+            rotary_speed_rad_s=float(v[tth]),
+            lateral_z_m=sys_.mesh.node_z_m[sea].copy(),
+            lateral_u_m=d[DOF_PER_NODE * sea].copy(),
+            lateral_v_m=d[DOF_PER_NODE * sea + 2].copy(),
+            mid_seawater_u_m=float(d[DOF_PER_NODE * mid]),
+            mid_seawater_v_m=float(d[DOF_PER_NODE * mid + 2]),
+            mid_seawater_u_speed_m_s=float(v[DOF_PER_NODE * mid]),
+            monitor_speed_rad_s=float(v[DOF_PER_NODE * mon + TH]),
+            monitor_twist_rad=float(d[DOF_PER_NODE * mon + TH] - d[tth]),
+            contact_nodes=int(diag[it.D_NCONTACT]),
+            contact_force_max_n=float(diag[it.D_FNMAX]),
+            wall_torque_nm=float(diag[it.D_TWALL]),
+            stick=bool(st.stick), bounce=wob <= 0.0, reverse=speed < 0.0,
+            stroke_limit_hit=hit,
+            newton_iterations_max=int(iters_max), newton_iterations_mean=float(iters_mean),
+            steps=self.steps_per_output,
+        )
+
+    # ------------------------------------------------------------------ state
+    def save_state(self) -> _State:
+        """A deep copy of the evolving state (picklable)."""
+        snap = copy.deepcopy(self._st)
+        snap.extras = {"last_om": getattr(self, "_last_om", snap.applied["rotary_speed_rad_s"])}
+        return snap
+
+    def restore_state(self, state: _State) -> None:
+        """Continue from a state saved by ``save_state`` (bit-exact)."""
+        self._st = copy.deepcopy(state)
+        self._last_om = self._st.extras.get("last_om", self._st.applied["rotary_speed_rad_s"])
+
+
+@njit
+def _correct(factor, r, delta, stick_column, stick_dof, d, v, a, dt):
+    """Solve K delta = -r, hold the stuck bit (bordered system), update d, v, a (Newmark)."""
+    band_solve(factor, r, delta)
+    for i in range(delta.shape[0]):
+        delta[i] = -delta[i]
+    if stick_dof >= 0:
+        lam = delta[stick_dof] / stick_column[stick_dof]
+        for i in range(delta.shape[0]):
+            delta[i] -= lam * stick_column[i]
+    newmark_update(d, v, a, delta, dt)

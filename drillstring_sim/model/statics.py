@@ -1,0 +1,150 @@
+"""Static initialisation (eq 46, §2.7, MODEL_NOTES.md §10).
+
+The nonlinear static equilibrium under gravity (buoyed weight), the bit reaction W_b0, the
+platform offset S(0) at the top and the current drag with v_s = 0, with the top axial DOF held,
+is solved by Newton's method with the exact tangent and load stepping on the lateral loads, to a
+relative residual ``tol``. Its top reaction is the hook load F_T0 and its bit position w_b0.
+(The paper's fixed-point iteration on K_i(D) D = F converges to the same state.)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from . import integrator as it
+from .banded import constrain_band, new_band
+from .element import GAUSS_S, GAUSS_W, tangent_band
+from .mesh import DOF_PER_NODE, DU, DV, U, V
+from .system import N_CUR, StringSystem
+
+
+class StaticSolveError(RuntimeError):
+    """The static equilibrium could not be found."""
+
+
+@dataclass(frozen=True)
+class StaticState:
+    """Static equilibrium: displacements and the reactions that define the operating point."""
+
+    d: np.ndarray
+    hook_load_n: float  # F_T0
+    bit_position_m: float  # w_b0
+    top_torque_nm: float
+    iterations: int
+    relative_residual: float
+
+
+def solve_static(
+    system: StringSystem,
+    p: np.ndarray,
+    idx: np.ndarray,
+    prescribed: np.ndarray,
+    prescribed_values: np.ndarray,
+    *,
+    tol: float,
+    extra_load: np.ndarray | None = None,
+    bit_torque_nm: float = 0.0,
+    max_iterations: int = 60,
+    n_load_steps: int = 8,
+) -> StaticState:
+    """Newton on f_int(d) - F(d) = 0 with the bit force W_b0 (rock spring off), no waves,
+    no compensator and no damping; ``prescribed`` DOFs take ``prescribed_values`` scaled by the
+    load factor. ``extra_load`` (external, z down) and ``bit_torque_nm`` (eq 45 slip torque held
+    constant, for a start from steady rotation) are optional."""
+    n = system.n_dofs
+    ps = p.copy()
+    ps[it.P_KC] = 0.0  # W_b = W_b0 whatever the bit position
+    ps[it.P_WAVE_H] = 0.0
+    ps[it.P_COMP_ON] = 0.0
+    ps[it.P_TD_PI] = 0.0
+    ps[it.P_REL_TORSION] = 0.0
+    zeros_band = new_band(n)
+    zero = np.zeros(n)
+    s = np.zeros(it.N_S)
+    s[it.S_BIT_STICK] = 1.0  # no slip torque from the kernel; a given one is added below
+    free = np.ones(n, dtype=bool)
+    free[prescribed] = False
+    d = np.zeros(n)
+    r = np.zeros(n)
+    diag = np.zeros(it.N_D)
+    knode = np.zeros((system.mesh.n_nodes, 3))
+    grav_scale = max(float(np.max(np.abs(system.gravity_load_n))), p[it.P_W0], 1.0)
+    node_full = system.node.copy()
+    extra = np.zeros(n) if extra_load is None else extra_load
+    total_iters = 0
+    rel = np.inf
+    # Stage 0: axial only (lateral loads off); then ramp the lateral loads.
+    lateral = np.zeros(n, dtype=bool)
+    for kind in (U, DU, V, DV):
+        lateral[kind::DOF_PER_NODE] = True
+    lam_prev = 0.0
+
+    def evaluate(x: np.ndarray, node: np.ndarray) -> float:
+        it.residual(
+            x, zero, zero, zeros_band, zeros_band, zero, system.elem, system.flags,
+            GAUSS_S, GAUSS_W, system.gravity_load_n + extra, node, ps, idx, s, r, diag, knode,
+        )
+        r[system.bit_th] += bit_torque_nm
+        reactions[:] = r
+        return it.free_norm(r, free) / grav_scale
+
+    reactions = np.zeros(n)
+    for lam in np.linspace(0.0, 1.0, n_load_steps + 1):
+        node = node_full.copy()
+        node[:, N_CUR] *= lam
+        if lam_prev > 0.0:  # the previous lateral solution, scaled: exact for a linear string
+            d[lateral] *= lam / lam_prev
+        d[prescribed] = lam * prescribed_values
+        lam_prev = lam
+        rel = evaluate(d, node)
+        for _ in range(max_iterations):
+            if not np.isfinite(rel):
+                raise StaticSolveError(f"static residual is not finite at load factor {lam}")
+            if rel <= tol:
+                break
+            kb = new_band(n)
+            tangent_band(d, system.elem, system.flags, np.zeros(4), GAUSS_S, GAUSS_W, kb,
+                         new_band(n))
+            constrain_band(kb, prescribed)
+            delta = _solve_sym_band(kb, -r)
+            # Backtracking line search on the residual norm.
+            step = 1.0
+            for _ls in range(12):
+                trial = d + step * delta
+                rel_trial = evaluate(trial, node)
+                if np.isfinite(rel_trial) and rel_trial < rel:
+                    break
+                step *= 0.5
+            d = trial
+            rel = rel_trial
+            total_iters += 1
+        else:
+            raise StaticSolveError(
+                f"static equilibrium not reached at load factor {lam} after {max_iterations} "
+                f"Newton iterations (relative residual {rel:.3e}, tolerance {tol:.1e})"
+            )
+    return StaticState(
+        d=d,
+        hook_load_n=-float(reactions[system.top_w]),
+        bit_position_m=float(d[system.bit_w]),
+        top_torque_nm=float(reactions[system.top_th]),
+        iterations=total_iters,
+        relative_residual=float(rel),
+    )
+
+
+def _solve_sym_band(kb: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Symmetric banded solve; falls back to banded LU where the tangent is not positive
+    definite (a load step past a limit point)."""
+    try:
+        return scipy.linalg.solveh_banded(kb, rhs, lower=True, check_finite=False)
+    except np.linalg.LinAlgError:
+        kd, n = kb.shape[0] - 1, kb.shape[1]
+        ab = np.zeros((2 * kd + 1, n))
+        for k in range(kd + 1):
+            ab[kd + k, : n - k] = kb[k, : n - k]  # A[j + k, j]
+            ab[kd - k, k:] = kb[k, : n - k]  # A[j - k, j] = A[j, j - k]
+        return scipy.linalg.solve_banded((kd, kd), ab, rhs, check_finite=False)

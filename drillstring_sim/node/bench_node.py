@@ -1,0 +1,237 @@
+"""Benchmark of the live node (``drillstring-sim bench --node`` prints what this returns).
+
+:func:`run_node_benchmark` starts ``sim_node`` as a subprocess (real time, default config unless
+overridden), on a private DDS domain restricted to localhost, and measures with a probe node in
+this process:
+
+- publish-period jitter of ``wob``: deviation of each inter-arrival time from the nominal period
+  (median and p99 of ``|dt - T|``), and the arrival rate;
+- CPU use of the node process: (utime + stime) from /proc/<pid>/stat over the window, as a
+  fraction of one core;
+- command latency: the probe toggles ``rotary_speed_cmd`` and times the arrival of the first
+  ``sim/applied_inputs`` whose rotary speed differs from the previous one (the first output
+  computed with the new command);
+- real-time headroom and the node's own input-to-output latency, from /diagnostics.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROTARY_INDEX = 4  # sim/applied_inputs layout [t, heave, dx, dy, rotary speed, force]
+
+
+class NodeBenchmarkError(RuntimeError):
+    """The node did not start or publish within the allotted time."""
+
+
+def _cpu_seconds(pid: int) -> float:
+    """utime + stime of a process (s) from /proc/<pid>/stat."""
+    text = Path(f"/proc/{pid}/stat").read_text()
+    fields = text[text.rindex(")") + 2:].split()
+    ticks = int(fields[11]) + int(fields[12])  # utime, stime (fields 14, 15 of stat(5))
+    return ticks / os.sysconf("SC_CLK_TCK")
+
+
+def _stats(samples: list[float]) -> dict[str, float]:
+    if not samples:
+        return {"n": 0, "median": math.nan, "p99": math.nan, "max": math.nan}
+    a = np.asarray(samples, dtype=np.float64)
+    return {"n": int(a.size), "median": float(np.median(a)), "p99": float(np.quantile(a, 0.99)),
+            "max": float(a.max())}
+
+
+class _Probe:
+    """Subscriber/publisher node recording arrival times (monotonic s)."""
+
+    def __init__(self, context: Any) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from std_msgs.msg import Float64, Float64MultiArray
+
+        self.node = Node("drillstring_sim_bench_probe", context=context)
+        self.lock = threading.Lock()
+        self.wob_arrivals: list[float] = []
+        self.applied: list[tuple[float, float]] = []  # (arrival, rotary speed)
+        self.loads: list[float] = []
+        self.node_latency_ms: list[float] = []
+        self.node.create_subscription(Float64, "wob", self._on_wob, 50)
+        self.node.create_subscription(Float64MultiArray, "sim/applied_inputs",
+                                      self._on_applied, 50)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+        self.cmd_pub = self.node.create_publisher(Float64, "rotary_speed_cmd", 10)
+        self._Float64 = Float64
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _on_wob(self, msg: Any) -> None:
+        t = time.monotonic()
+        with self.lock:
+            self.wob_arrivals.append(t)
+
+    def _on_applied(self, msg: Any) -> None:
+        t = time.monotonic()
+        with self.lock:
+            self.applied.append((t, float(msg.data[ROTARY_INDEX])))
+
+    def _on_diag(self, msg: Any) -> None:
+        for status in msg.status:
+            if status.name != "drillstring_sim: pacing":
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            with self.lock:
+                try:
+                    if int(values.get("steps", "0")) > 0:
+                        self.loads.append(float(values["load"]))
+                    if int(values.get("latency_samples", "0")) > 0:
+                        self.node_latency_ms.append(float(values["latency_median_ms"]))
+                except (KeyError, ValueError):
+                    pass
+
+    def send(self, value: float) -> float:
+        """Publish a rotary speed command; returns the send time."""
+        t = time.monotonic()
+        self.cmd_pub.publish(self._Float64(data=value))
+        return t
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def run_node_benchmark(
+    duration_s: float = 10.0,
+    overrides: tuple[str, ...] = (),
+    publish_rate_hz: float = 100.0,
+    startup_timeout_s: float = 120.0,
+    command_period_s: float = 0.5,
+    rotary_speeds_rad_s: tuple[float, float] = (5.0, 6.0),
+) -> dict[str, Any]:
+    """Run ``sim_node`` for ``duration_s`` wall seconds of measurement; return the numbers.
+
+    Times in the result are in milliseconds (keys say so); ``cpu_fraction`` is of one core.
+    """
+    if not duration_s > 0:
+        raise ValueError(f"duration_s must be > 0, got {duration_s!r}")
+    import rclpy
+    from rclpy.context import Context
+
+    domain = random.SystemRandom().randint(1, 101)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    repo = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (repo, env.get("PYTHONPATH", "")) if p)
+    overrides_arg = "[" + ", ".join(f"'{o}'" for o in overrides) + "]"
+    with tempfile.TemporaryDirectory(prefix="drillstring_bench_") as tmp:
+        args = [sys.executable, "-m", "drillstring_sim.node.sim_node", "--ros-args",
+                "-p", "record:=false", "-p", f"publish_rate_hz:={float(publish_rate_hz)}"]
+        if overrides:
+            args += ["-p", f"overrides:={overrides_arg}"]
+        log = open(Path(tmp) / "node.log", "wb")  # closed in finally
+        proc = subprocess.Popen(args, env=env, cwd=tmp, stdout=log, stderr=subprocess.STDOUT)
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=domain,
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        probe = None
+        try:
+            probe = _Probe(ctx)
+            deadline = time.monotonic() + startup_timeout_s
+            while time.monotonic() < deadline and proc.poll() is None:
+                with probe.lock:
+                    if len(probe.wob_arrivals) >= 20 and probe.applied:
+                        break
+                time.sleep(0.05)
+            else:
+                log.flush()
+                tail = (Path(tmp) / "node.log").read_text(errors="replace")[-2000:]
+                raise NodeBenchmarkError(f"sim_node did not start publishing:\n{tail}")
+            # Measurement window.
+            with probe.lock:
+                probe.wob_arrivals.clear()
+                probe.loads.clear()
+                probe.node_latency_ms.clear()
+            cpu0, wall0 = _cpu_seconds(proc.pid), time.monotonic()
+            latencies: list[float] = []
+            k = 0
+            end = wall0 + duration_s
+            while time.monotonic() < end - command_period_s:
+                target = rotary_speeds_rad_s[k % 2]
+                k += 1
+                with probe.lock:
+                    seen = len(probe.applied)
+                    previous = probe.applied[-1][1]
+                sent = probe.send(target)
+                wait_until = sent + command_period_s
+                while time.monotonic() < wait_until:
+                    time.sleep(0.001)
+                    with probe.lock:
+                        new = [a for a in probe.applied[seen:] if a[0] >= sent]
+                    changed = [a for a in new if abs(a[1] - previous) > 1e-9]
+                    if changed:
+                        latencies.append(changed[0][0] - sent)
+                        break
+                time.sleep(max(0.0, wait_until - time.monotonic()))
+            wall1 = time.monotonic()
+            cpu1 = _cpu_seconds(proc.pid)
+            with probe.lock:
+                arrivals = list(probe.wob_arrivals)
+                loads = list(probe.loads)
+                node_lat = list(probe.node_latency_ms)
+        finally:
+            if probe is not None:
+                probe.close()
+            rclpy.try_shutdown(context=ctx)
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+                try:
+                    proc.wait(20)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait(5)
+            log.close()
+    period = 1.0 / publish_rate_hz
+    dt = np.diff(np.asarray(arrivals))
+    jitter = _stats(list(np.abs(dt - period))) if dt.size else _stats([])
+    lat = _stats(latencies)
+    mean_load = float(np.mean(loads)) if loads else math.nan
+    return {
+        "duration_s": wall1 - wall0,
+        "publish_rate_hz": publish_rate_hz,
+        "wob_messages": len(arrivals),
+        "wob_rate_hz": (len(arrivals) - 1) / (arrivals[-1] - arrivals[0])
+        if len(arrivals) > 1 else math.nan,
+        "jitter_median_ms": 1e3 * jitter["median"],
+        "jitter_p99_ms": 1e3 * jitter["p99"],
+        "jitter_max_ms": 1e3 * jitter["max"],
+        "cpu_fraction": (cpu1 - cpu0) / (wall1 - wall0),
+        "command_steps": k,
+        "command_latency_n": lat["n"],
+        "command_latency_median_ms": 1e3 * lat["median"],
+        "command_latency_p99_ms": 1e3 * lat["p99"],
+        "command_latency_max_ms": 1e3 * lat["max"],
+        "node_input_latency_median_ms": float(np.median(node_lat)) if node_lat else math.nan,
+        "step_load": mean_load,
+        "realtime_headroom": 1.0 - mean_load if loads else math.nan,
+    }

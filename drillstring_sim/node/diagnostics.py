@@ -1,0 +1,158 @@
+"""/diagnostics content of ``sim_node`` (diagnostic_msgs/DiagnosticArray, about 1 Hz).
+
+Three statuses, all with hardware_id ``drillstring_sim``:
+
+- ``drillstring_sim: pacing`` - real-time factor, lag behind the wall clock, step overruns, step
+  time and load (fraction of the period spent stepping), input-to-output latency. WARN when the
+  loop is behind the wall clock by more than ``LAG_WARN_PERIODS`` periods.
+- ``drillstring_sim: inputs`` - per input topic: received, rejected, age, stale. WARN when an
+  input is stale or an input was rejected in the window.
+- ``drillstring_sim: solver`` - simulated time, Newton iterations. ERROR on solver failure.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from drillstring_sim.node.pacing import PacingStats
+
+HARDWARE_ID = "drillstring_sim"
+LAG_WARN_PERIODS = 5.0  # "behind the wall clock by more than a few periods"
+
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
+
+
+def _kv(key: str, value: object) -> KeyValue:
+    if isinstance(value, float):
+        text = f"{value:.6g}"
+    elif isinstance(value, bool):
+        text = "true" if value else "false"
+    else:
+        text = str(value)
+    return KeyValue(key=key, value=text)
+
+
+def _status(
+    name: str, level: bytes | int, message: str, values: list[KeyValue]
+) -> DiagnosticStatus:
+    lvl = level if isinstance(level, bytes) else bytes([level])
+    return DiagnosticStatus(
+        level=lvl, name=name, message=message, hardware_id=HARDWARE_ID, values=values
+    )
+
+
+def level_of(status: DiagnosticStatus) -> int:
+    """The status level as an int (rclpy stores it as a one-byte ``bytes``)."""
+    lvl = status.level
+    return lvl[0] if isinstance(lvl, (bytes, bytearray)) else int(lvl)
+
+
+def pacing_status(
+    stats: PacingStats,
+    wall_period_s: float,
+    real_time: bool,
+    latency: tuple[int, float, float, float],
+) -> DiagnosticStatus:
+    """Status of the stepping loop over the last window."""
+    n_lat, lat_med, lat_p99, lat_max = latency
+    behind = stats.lag_s / wall_period_s
+    values = [
+        _kv("real_time", real_time),
+        _kv("real_time_factor", stats.real_time_factor),
+        _kv("lag_s", stats.lag_s),
+        _kv("lag_max_s", stats.lag_max_s),
+        _kv("behind_periods", behind),
+        _kv("steps", stats.steps),
+        _kv("overruns", stats.overruns),
+        _kv("overruns_total", stats.overruns_total),
+        _kv("step_time_mean_ms", 1e3 * stats.step_time_mean_s),
+        _kv("step_time_max_ms", 1e3 * stats.step_time_max_s),
+        _kv("load", stats.load),
+        _kv("headroom", 1.0 - stats.load),
+        _kv("latency_samples", n_lat),
+        _kv("latency_median_ms", 1e3 * lat_med),
+        _kv("latency_p99_ms", 1e3 * lat_p99),
+        _kv("latency_max_ms", 1e3 * lat_max),
+    ]
+    if real_time and behind > LAG_WARN_PERIODS:
+        return _status(
+            "drillstring_sim: pacing", WARN,
+            f"behind the wall clock by {stats.lag_s:.3f} s ({behind:.0f} periods); "
+            f"real-time factor {stats.real_time_factor:.3f}", values,
+        )
+    msg = f"real-time factor {stats.real_time_factor:.3f}, load {100 * stats.load:.0f} %"
+    if stats.overruns:
+        msg += f", {stats.overruns} step overrun(s)"
+    return _status("drillstring_sim: pacing", OK, msg, values)
+
+
+@dataclass
+class InputReport:
+    """State of one input topic for the diagnostics window."""
+
+    topic: str
+    received: int
+    rejected: int
+    rejected_in_window: int
+    age_s: float | None  # None: never received
+    stale: bool
+    last_rejection: str = ""
+
+
+@dataclass
+class InputsSummary:
+    """All inputs; built by the node from its input store."""
+
+    reports: list[InputReport] = field(default_factory=list)
+
+
+def inputs_status(summary: InputsSummary) -> DiagnosticStatus:
+    """Status of the input topics: WARN on stale inputs or rejections in the window."""
+    values: list[KeyValue] = []
+    stale: list[str] = []
+    rejected: list[str] = []
+    for r in summary.reports:
+        values.append(_kv(f"{r.topic}/received", r.received))
+        values.append(_kv(f"{r.topic}/rejected", r.rejected))
+        values.append(_kv(f"{r.topic}/age_s", -1.0 if r.age_s is None else r.age_s))
+        values.append(_kv(f"{r.topic}/stale", r.stale))
+        values.append(
+            _kv(f"{r.topic}/source", "embedded" if r.age_s is None else "topic")
+        )
+        if r.stale:
+            stale.append(r.topic)
+        if r.rejected_in_window:
+            rejected.append(f"{r.topic} ({r.rejected_in_window}: {r.last_rejection})")
+    parts = []
+    if stale:
+        parts.append("stale input(s), holding last value: " + ", ".join(stale))
+    if rejected:
+        parts.append("rejected input(s): " + "; ".join(rejected))
+    if parts:
+        return _status("drillstring_sim: inputs", WARN, "; ".join(parts), values)
+    return _status("drillstring_sim: inputs", OK, "inputs ok", values)
+
+
+def solver_status(
+    t_s: float, newton_max: int, newton_mean: float, error: str | None = None
+) -> DiagnosticStatus:
+    """Status of the model: ERROR with the SolverError message on failure."""
+    values = [
+        _kv("t_s", t_s),
+        _kv("newton_iterations_max", newton_max),
+        _kv("newton_iterations_mean", newton_mean),
+    ]
+    if error:
+        return _status("drillstring_sim: solver", ERROR, error, values)
+    return _status("drillstring_sim: solver", OK, f"t = {t_s:.2f} s", values)
+
+
+def diagnostic_array(statuses: list[DiagnosticStatus], stamp: object) -> DiagnosticArray:
+    """Wrap statuses into a DiagnosticArray with the given header stamp."""
+    arr = DiagnosticArray(status=statuses)
+    arr.header.stamp = stamp
+    return arr

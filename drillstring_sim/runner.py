@@ -1,0 +1,429 @@
+"""``drillstring-sim run``: an offline run as fast as the model goes, recorded as a bag.
+
+The run advances ``Simulator(cfg)`` one output period at a time up to the duration (default
+``numerics.record_length_s``) and writes into the output folder:
+
+- ``bag/`` - a rosbag2-layout MCAP bag with the same topic names, types and QoS as the live node
+  (see :mod:`drillstring_sim.topics`): every scalar output and ``sim/applied_inputs`` each output
+  period, ``seawater/lateral_profile`` at 10 Hz (unless ``--no-profile``), ``/diagnostics`` at
+  1 Hz, and the applied inputs on the input topics, so that the bag can drive a replay. Log time
+  is simulation time in ns. ``/clock`` is not recorded: the log time is the clock, and
+  ``ros2 bag play --clock`` publishes it.
+- ``summary.json`` - figures of the record (WOB statistics and spectral peaks, stick fraction,
+  bounce / reverse-rotation events, stroke, top displacement and mid-seawater lateral range).
+
+The bag is written incrementally (chunks of 1 s) and closed also on Ctrl-C (exit code 130) and
+on a :class:`~drillstring_sim.model.SolverError` (one line on stderr, exit code 1); a bad
+configuration exits with code 2 and the :class:`~drillstring_sim.config.ConfigError` message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import math
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drillstring_sim import __version__, topics
+from drillstring_sim.bag import BagWriter
+
+BAG_SUBFOLDER = "bag"
+SUMMARY_FILENAME = "summary.json"
+WOB_PEAK_COUNT = 5
+
+EXIT_OK = 0
+EXIT_SOLVER = 1
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+
+class RunError(ValueError):
+    """A run cannot start: bad duration or output folder."""
+
+
+def _model_api() -> tuple[Callable[[Any], Any], tuple[type[Exception], ...]]:
+    """``Simulator`` and the model's failure types (imported when a run starts).
+
+    ``SolverError`` (time stepping) and ``StaticSolveError`` (the initial static equilibrium)
+    both end a run with exit code 1 and one line on stderr.
+    """
+    from drillstring_sim import model
+
+    errors: list[type[Exception]] = [model.SolverError]
+    static_error = getattr(model, "StaticSolveError", None)
+    if isinstance(static_error, type) and issubclass(static_error, Exception):
+        errors.append(static_error)
+    return model.Simulator, tuple(errors)
+
+
+# -- record statistics ---------------------------------------------------------------------------
+@dataclass
+class _Record:
+    """The scalar series the summary needs, one sample per output period."""
+
+    t_s: list[float] = field(default_factory=list)
+    wob_n: list[float] = field(default_factory=list)
+    bit_speed_rad_s: list[float] = field(default_factory=list)
+    stick: list[bool] = field(default_factory=list)
+    bounce: list[bool] = field(default_factory=list)
+    reverse: list[bool] = field(default_factory=list)
+    stroke_m: list[float] = field(default_factory=list)
+    top_displacement_m: list[float] = field(default_factory=list)
+    mid_u_m: list[float] = field(default_factory=list)
+    mid_v_m: list[float] = field(default_factory=list)
+    newton_max: int = 0
+
+    def add(self, out: Any) -> None:
+        self.t_s.append(float(out.t_s))
+        self.wob_n.append(float(out.wob_n))
+        self.bit_speed_rad_s.append(float(out.bit_speed_rad_s))
+        self.stick.append(bool(out.stick))
+        self.bounce.append(bool(out.bounce))
+        self.reverse.append(bool(out.reverse))
+        self.stroke_m.append(float(out.stroke_m))
+        self.top_displacement_m.append(float(out.top_displacement_m))
+        self.mid_u_m.append(float(out.mid_seawater_u_m))
+        self.mid_v_m.append(float(out.mid_seawater_v_m))
+        self.newton_max = max(self.newton_max, int(out.newton_iterations_max))
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+
+def _stats(values: Sequence[float], keys: tuple[str, ...] = ("mean", "min", "max")) -> dict:
+    if not values:
+        return {k: None for k in keys}
+    arr = np.asarray(values, dtype=float)
+    funcs = {"mean": np.mean, "min": np.min, "max": np.max}
+    return {k: float(funcs[k](arr)) for k in keys}
+
+
+def count_entries(flags: Sequence[bool]) -> int:
+    """Number of entries into a state: rising edges, counting a record that starts in it."""
+    if not flags:
+        return 0
+    arr = np.asarray(flags, dtype=bool)
+    return int(arr[0]) + int(np.count_nonzero(arr[1:] & ~arr[:-1]))
+
+
+def wob_peaks(wob_n: Sequence[float], dt_s: float, n: int = WOB_PEAK_COUNT) -> list[dict]:
+    """The ``n`` largest peaks of the WOB single-sided amplitude spectrum, DC excluded."""
+    from drillstring_sim.analysis.spectrum import amplitude_spectrum, spectral_peaks
+
+    if len(wob_n) < 2:
+        return []
+    freq, amp = amplitude_spectrum(np.asarray(wob_n, dtype=float), dt_s)
+    peaks = spectral_peaks(freq, amp, n=n, exclude_dc=True)
+    return [{"freq_hz": float(p["freq_hz"]), "amp_n": float(p["amp"])} for p in peaks]
+
+
+def summarize(rec: _Record, *, period_s: float) -> dict[str, Any]:
+    """The record part of ``summary.json``."""
+    return {
+        "wob_n": _stats(rec.wob_n),
+        "wob_peaks": wob_peaks(rec.wob_n, period_s),
+        "bit_speed_rad_s": _stats(rec.bit_speed_rad_s),
+        "stick_fraction": float(np.mean(rec.stick)) if rec.stick else None,
+        "bit_bounce_events": count_entries(rec.bounce),
+        # the model flags reverse from the sign of the bit speed, which during stick is
+        # round-off (|speed| ~ 1e-21 rad/s): only a slipping bit really rotates backwards
+        "reverse_rotation_events": count_entries(
+            [r and not s for r, s in zip(rec.reverse, rec.stick, strict=True)]),
+        "stroke_m": _stats(rec.stroke_m, ("min", "max")),
+        "top_displacement_m": _stats(rec.top_displacement_m, ("min", "max")),
+        "lateral_mid_seawater_m": _stats(rec.mid_u_m, ("min", "max")),
+        "lateral_mid_seawater_v_m": _stats(rec.mid_v_m, ("min", "max")),
+        "newton_iterations_max": rec.newton_max,
+    }
+
+
+CONVENTIONS = {
+    "top_displacement_m": "model frame, z down: positive = downward (the bag topic "
+                          "top/displacement is up positive)",
+    "stroke_m": "compensator stroke, z down (as the topic compensator/stroke)",
+    "lateral_mid_seawater_m": "model x displacement u at mid seawater depth (= REP-103 x)",
+    "lateral_mid_seawater_v_m": "model y displacement v at mid seawater depth (REP-103 y = -v)",
+    "wob_peaks": "single-sided amplitude spectrum of the whole WOB record, rectangular window, "
+                 "DC excluded, largest first",
+    "real_time_factor": "simulated seconds per wall-clock second of stepping",
+    "reverse_rotation_events": "entries into reverse rotation (bit speed < 0) while not in "
+                               "stick",
+    "bit_bounce_events": "entries into bounce (WOB == 0)",
+}
+
+
+# -- the run -------------------------------------------------------------------------------------
+@dataclass
+class RunResult:
+    """Outcome of :func:`run_simulation`."""
+
+    exit_code: int
+    out_dir: Path
+    summary: dict[str, Any]
+    message: str = ""
+
+
+def default_out_dir(config_path: str | None, now: _dt.datetime | None = None) -> Path:
+    """``runs/<config stem>-<YYYYmmdd-HHMMSS>`` (a ``-N`` suffix when that exists)."""
+    stem = Path(config_path).stem if config_path else "default"
+    stamp = (now or _dt.datetime.now()).strftime("%Y%m%d-%H%M%S")
+    base = Path("runs") / f"{stem}-{stamp}"
+    candidate, i = base, 1
+    while candidate.exists():
+        candidate = base.with_name(f"{base.name}-{i}")
+        i += 1
+    return candidate
+
+
+def _bag_topics(include_profile: bool) -> list[topics.TopicSpec]:
+    specs = []
+    for spec in topics.TOPICS:
+        if spec.name == "/clock":
+            continue
+        if spec.name == "seawater/lateral_profile" and not include_profile:
+            continue
+        specs.append(spec)
+    return specs
+
+
+def _every(rate_hz: float, period_s: float) -> int:
+    """Output periods between two samples of a topic published at ``rate_hz``."""
+    return max(1, round(1.0 / (rate_hz * period_s)))
+
+
+def run_simulation(
+    cfg: Any,
+    *,
+    out_dir: Path,
+    duration_s: float | None = None,
+    include_profile: bool = True,
+    config_path: str | None = None,
+    overrides: Sequence[str] = (),
+    progress: bool = True,
+    log: Callable[[str], None] | None = None,
+) -> RunResult:
+    """Run the model to ``duration_s`` and write the bag and ``summary.json`` into ``out_dir``.
+
+    Returns the exit code (0 done, 1 solver failure, 130 interrupted) with the summary; the bag
+    and the summary are written in every case once the simulator is built. Raises
+    :class:`RunError` for a duration that is not a positive multiple of the output period, or
+    an output folder that already holds a run.
+    """
+    from rclpy.serialization import serialize_message
+    from tqdm import tqdm
+
+    emit = log or (lambda line: print(line, file=sys.stderr))
+    simulator_cls, solver_errors = _model_api()
+    requested = float(cfg.numerics.record_length_s if duration_s is None else duration_s)
+    period = float(cfg.numerics.output_period_s)
+    if not (math.isfinite(requested) and requested > 0.0):
+        raise RunError(f"--duration {requested!r} s must be a positive finite number")
+    n_periods = round(requested / period)
+    if n_periods < 1:
+        raise RunError(
+            f"--duration {requested:g} s is shorter than one output period ({period:g} s)"
+        )
+    out_dir = Path(out_dir)
+    bag_dir = out_dir / BAG_SUBFOLDER
+    if bag_dir.exists() or (out_dir / SUMMARY_FILENAME).exists():
+        raise RunError(f"output folder {str(out_dir)!r} already holds a run: choose another")
+
+    summary: dict[str, Any] = {
+        "version": f"drillstring_sim {__version__}",
+        "config": str(config_path) if config_path else "default",
+        "overrides": list(overrides),
+        "requested_duration_s": requested,
+        "output_period_s": period,
+        "include_profile": include_profile,
+        "bag": BAG_SUBFOLDER,
+    }
+    t_build = time.perf_counter()
+    try:
+        sim = simulator_cls(cfg)
+    except solver_errors as exc:
+        summary.update(completed=False, error=f"{type(exc).__name__}: {exc}")
+        _write_summary(out_dir, summary)
+        return RunResult(EXIT_SOLVER, out_dir, summary, f"solver failed: {exc}")
+    build_s = time.perf_counter() - t_build
+    info = sim.info
+    period = float(getattr(info, "output_period_s", period))
+    summary.update(
+        dt_s=float(info.dt_s),
+        output_period_s=period,
+        dofs=int(info.dofs),
+        n_elements=int(info.n_elements),
+        hook_load_static_n=float(info.hook_load_static_n),
+        bit_position_static_m=float(info.bit_position_static_m),
+        build_s=build_s,
+    )
+    profile_every = _every(topics.PROFILE_RATE_HZ, period)
+    diag_every = _every(topics.DIAGNOSTICS_RATE_HZ, period)
+
+    rec = _Record()
+    exit_code, message = EXIT_OK, ""
+    wall = 0.0
+    bar = tqdm(total=round(n_periods * period, 6), unit="s", unit_scale=False,
+               desc="sim time", file=sys.stderr, disable=not progress, leave=False,
+               bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s sim [{elapsed}<{remaining}"
+                          "{postfix}]")
+    with BagWriter(bag_dir, storage_name=BAG_SUBFOLDER) as writer:
+        names = {}
+        for spec in _bag_topics(include_profile):
+            names[spec.name] = spec.resolved("/")
+            writer.add_topic(names[spec.name], spec.msg_type, spec.qos.rosbag2_yaml())
+        t0 = time.perf_counter()
+        last_post, k_post = t0, 0
+        try:
+            for k in range(n_periods):
+                out = sim.advance()
+                t_ns = topics.time_ns(out.t_s)
+                messages = topics.outputs_to_messages(
+                    out, include_profile=include_profile and k % profile_every == 0
+                )
+                messages += topics.applied_inputs_to_messages(out)
+                if k % diag_every == 0:
+                    elapsed = time.perf_counter() - t0
+                    rtf = (k + 1) * period / elapsed if elapsed > 0 else None
+                    messages.append(("/diagnostics", topics.diagnostics_message(
+                        out, real_time_factor=rtf)))
+                for name, msg in messages:
+                    writer.write(names[name], t_ns, serialize_message(msg))
+                rec.add(out)
+                bar.update(period)
+                now = time.perf_counter()
+                if now - last_post >= 0.5:  # real-time factor over the last half second
+                    bar.set_postfix_str(f"RTF {(k + 1 - k_post) * period / (now - last_post):.2f}")
+                    last_post, k_post = now, k + 1
+        except solver_errors as exc:
+            exit_code, message = EXIT_SOLVER, f"solver failed: {exc}"
+            summary["error"] = f"{type(exc).__name__}: {exc}"
+        except KeyboardInterrupt:
+            exit_code, message = EXIT_INTERRUPTED, "interrupted: bag closed with the record so far"
+            summary["error"] = "interrupted"
+        finally:
+            wall = time.perf_counter() - t0
+            bar.close()
+    done_s = len(rec) * period
+    summary.update(
+        completed=exit_code == EXIT_OK,
+        duration_s=done_s,
+        n_outputs=len(rec),
+        wall_s=wall,
+        real_time_factor=done_s / wall if wall > 0 else None,
+        messages=writer.message_count,
+    )
+    summary.update(summarize(rec, period_s=period))
+    summary["conventions"] = CONVENTIONS
+    _write_summary(out_dir, summary)
+    if exit_code == EXIT_OK:
+        emit(f"{out_dir}: {done_s:g} s simulated in {wall:.1f} s "
+             f"(RTF {summary['real_time_factor']:.2f}), {writer.message_count} messages")
+    return RunResult(exit_code, out_dir, summary, message)
+
+
+def _write_summary(out_dir: Path, summary: dict[str, Any]) -> Path:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / SUMMARY_FILENAME
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n", encoding="utf-8")
+    tmp.replace(path)
+    return path
+
+
+# -- command line --------------------------------------------------------------------------------
+def _run_command(args: argparse.Namespace) -> int:
+    from drillstring_sim.config import ConfigError, load_config
+
+    config_path: str | None = args.config
+    if config_path == "default" and not Path(config_path).exists():
+        config_path = None
+    overrides = list(args.set or [])
+    try:
+        cfg = load_config(config_path, overrides)
+    except ConfigError as exc:
+        print(f"drillstring-sim run: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:
+        print(f"drillstring-sim run: cannot read config {args.config!r}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    out_dir = Path(args.out) if args.out else default_out_dir(config_path)
+    previous = _sigterm_as_interrupt()
+    try:
+        result = run_simulation(
+            cfg,
+            out_dir=out_dir,
+            duration_s=args.duration,
+            include_profile=not args.no_profile,
+            config_path=config_path,
+            overrides=overrides,
+            progress=not args.no_progress,
+        )
+    except RunError as exc:
+        print(f"drillstring-sim run: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:  # while building the simulator: nothing written yet
+        print("drillstring-sim run: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    if result.message:
+        print(f"drillstring-sim run: {result.message}", file=sys.stderr)
+    return result.exit_code
+
+
+def _sigterm_as_interrupt() -> Any:
+    """Treat SIGTERM like Ctrl-C so the bag is finalised; returns the previous handler."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def _handler(signum: int, _frame: Any) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    return signal.signal(signal.SIGTERM, _handler)
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``run`` command."""
+    parser = subparsers.add_parser(
+        "run", help="offline run as fast as possible: bag + summary.json",
+        description="Run the simulator offline to the duration and record every output topic "
+                    "into DIR/bag (rosbag2 MCAP) with DIR/summary.json.",
+    )
+    parser.add_argument("config", metavar="CONFIG",
+                        help="configuration YAML ('default': the shipped default)")
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="simulated seconds (default: numerics.record_length_s)")
+    parser.add_argument("--out", default=None, metavar="DIR",
+                        help="output folder (default: runs/<config stem>-<timestamp>)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a config key, e.g. numerics.element_length_m=50 "
+                             "(repeatable)")
+    parser.add_argument("--no-profile", action="store_true",
+                        help="do not record seawater/lateral_profile")
+    parser.add_argument("--no-progress", action="store_true",
+                        help="no progress bar on stderr")
+    parser.set_defaults(func=_run_command)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m drillstring_sim.runner CONFIG ...`` (same as ``drillstring-sim run``)."""
+    top = argparse.ArgumentParser(prog="drillstring-sim")
+    sub = top.add_subparsers(dest="command")
+    register(sub)
+    args = top.parse_args(["run", *(sys.argv[1:] if argv is None else argv)])
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,261 @@
+"""Topic table and StepOutputs / StepInputs <-> ROS message conversion (drillstring_sim.topics)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import yaml
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import Vector3
+from rclpy.serialization import deserialize_message, serialize_message
+from std_msgs.msg import Bool, Float64
+
+from drillstring_sim import topics
+from drillstring_sim.bag import msgdefs
+
+
+@dataclass
+class FakeOutputs:
+    """A StepOutputs look-alike with distinct values in every field."""
+
+    t_s: float = 12.34
+    wob_n: float = 81234.5
+    bit_torque_nm: float = 5432.1
+    bit_angle_rad: float = 55.5
+    bit_speed_rad_s: float = 4.25
+    bit_twist_rad: float = -1.75
+    top_tension_n: float = 1.2e6
+    top_torque_nm: float = 15000.0
+    top_displacement_m: float = 0.3   # model z-down: 0.3 m downward
+    stroke_m: float = -0.12
+    heave_m: float = 0.45
+    drift_x_m: float = 21.0
+    drift_y_m: float = -3.5
+    rotary_speed_cmd_rad_s: float = 5.0
+    compensator_force_cmd_n: float = 1000.0
+    rotary_speed_rad_s: float = 4.99
+    lateral_z_m: np.ndarray = field(default_factory=lambda: np.array([0.0, 600.0, 1200.0]))
+    lateral_u_m: np.ndarray = field(default_factory=lambda: np.array([0.0, 2.5, 0.1]))
+    lateral_v_m: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.7, -0.2]))
+    mid_seawater_u_m: float = 2.5
+    mid_seawater_v_m: float = 0.7
+    mid_seawater_u_speed_m_s: float = 0.01
+    monitor_speed_rad_s: float = 4.8
+    monitor_twist_rad: float = -0.9
+    contact_nodes: int = 3
+    contact_force_max_n: float = 250.0
+    wall_torque_nm: float = 120.0
+    stick: bool = True
+    bounce: bool = False
+    reverse: bool = False
+    stroke_limit_hit: bool = False
+    newton_iterations_max: int = 4
+    newton_iterations_mean: float = 2.5
+    steps: int = 10
+
+
+def test_table_matches_architecture() -> None:
+    expected = {
+        "wob": "std_msgs/msg/Float64",
+        "bit/speed": "std_msgs/msg/Float64",
+        "bit/torque": "std_msgs/msg/Float64",
+        "bit/twist": "std_msgs/msg/Float64",
+        "bit/stick": "std_msgs/msg/Bool",
+        "bit/bounce": "std_msgs/msg/Bool",
+        "top/tension": "std_msgs/msg/Float64",
+        "top/torque": "std_msgs/msg/Float64",
+        "top/displacement": "std_msgs/msg/Float64",
+        "compensator/stroke": "std_msgs/msg/Float64",
+        "seawater/lateral_profile": "nav_msgs/msg/Path",
+        "string/monitor_speed": "std_msgs/msg/Float64",
+        "sim/applied_inputs": "std_msgs/msg/Float64MultiArray",
+        "platform/heave": "std_msgs/msg/Float64",
+        "platform/drift": "geometry_msgs/msg/Vector3",
+        "rotary_speed_cmd": "std_msgs/msg/Float64",
+        "compensator/force_cmd": "std_msgs/msg/Float64",
+        "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+        "/clock": "rosgraph_msgs/msg/Clock",
+    }
+    assert {t.name: t.msg_type for t in topics.TOPICS} == expected
+    assert {t.name for t in topics.INPUT_TOPICS} == {
+        "platform/heave", "platform/drift", "rotary_speed_cmd", "compensator/force_cmd"}
+    assert topics.topic("seawater/lateral_profile").rate_hz == 10.0
+    assert topics.topic("seawater/lateral_profile").frame == "sea_level"
+    for spec in topics.TOPICS:
+        # every type resolves to an rclpy class and an installed .msg definition
+        assert spec.msg_class is msgdefs.get_message_class(spec.msg_type)
+        assert msgdefs.ros2msg_schema(spec.msg_type)
+        assert spec.unit
+    with pytest.raises(KeyError, match="no/such"):
+        topics.topic("no/such")
+
+
+def test_resolved_names() -> None:
+    assert topics.topic("wob").resolved() == "/wob"
+    assert topics.topic("bit/speed").resolved("/rig1") == "/rig1/bit/speed"
+    assert topics.topic("/diagnostics").resolved("/rig1") == "/diagnostics"
+
+
+def test_qos_rclpy_and_rosbag2_yaml() -> None:
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    clock = topics.topic("/clock").qos
+    profile = clock.to_rclpy()
+    assert profile.depth == 1
+    assert profile.reliability == ReliabilityPolicy.BEST_EFFORT
+    assert profile.durability == DurabilityPolicy.VOLATILE
+    parsed = yaml.safe_load(topics.topic("wob").qos.rosbag2_yaml())
+    assert parsed[0]["reliability"] == "reliable"
+    assert parsed[0]["history"] == "keep_last"
+    assert parsed[0]["depth"] == topics.topic("wob").qos.depth
+    assert parsed[0]["deadline"] == {"sec": 9223372036, "nsec": 854775807}
+
+
+def _by_name(pairs: list[tuple[str, object]]) -> dict[str, object]:
+    names = [n for n, _ in pairs]
+    assert len(names) == len(set(names))
+    return dict(pairs)
+
+
+def test_outputs_to_messages_values_and_signs() -> None:
+    out = FakeOutputs()
+    msgs = _by_name(topics.outputs_to_messages(out, include_profile=True))
+    assert set(msgs) == {t.name for t in topics.OUTPUT_TOPICS} - {"/diagnostics", "/clock"}
+    assert msgs["wob"].data == out.wob_n
+    assert msgs["bit/speed"].data == out.bit_speed_rad_s
+    assert msgs["bit/torque"].data == out.bit_torque_nm
+    assert msgs["bit/twist"].data == out.bit_twist_rad
+    assert msgs["top/tension"].data == out.top_tension_n
+    assert msgs["top/torque"].data == out.top_torque_nm
+    # REP-103: up positive, the model's top displacement is z-down
+    assert msgs["top/displacement"].data == -0.3
+    assert msgs["compensator/stroke"].data == out.stroke_m
+    assert msgs["string/monitor_speed"].data == out.monitor_speed_rad_s
+    assert isinstance(msgs["bit/stick"], Bool) and msgs["bit/stick"].data is True
+    assert msgs["bit/bounce"].data is False
+    applied = topics.parse_applied_inputs(msgs["sim/applied_inputs"])
+    assert applied == {"t_s": 12.34, "heave_m": 0.45, "drift_x_m": 21.0, "drift_y_m": -3.5,
+                       "rotary_speed_rad_s": 5.0, "compensator_force_n": 1000.0}
+    assert msgs["sim/applied_inputs"].layout.dim[0].size == 6
+    without = _by_name(topics.outputs_to_messages(out, include_profile=False))
+    assert "seawater/lateral_profile" not in without
+    assert set(msgs) - set(without) == {"seawater/lateral_profile"}
+
+
+def test_lateral_profile_rep103() -> None:
+    out = FakeOutputs()
+    path = topics.lateral_profile_message(out)
+    assert path.header.frame_id == "sea_level"
+    assert (path.header.stamp.sec, path.header.stamp.nanosec) == (12, 340_000_000)
+    assert len(path.poses) == 3
+    mid = path.poses[1]
+    assert mid.header.frame_id == "sea_level"
+    assert mid.pose.position.x == 2.5      # x = u
+    assert mid.pose.position.y == -0.7     # y = -v
+    assert mid.pose.position.z == -600.0   # z = -depth (up positive)
+    assert mid.pose.orientation.w == 1.0
+    assert path.poses[2].pose.position.y == pytest.approx(0.2)
+    # serialises and comes back equal
+    back = deserialize_message(serialize_message(path), type(path))
+    assert back.poses[1].pose.position.z == -600.0
+    bad = FakeOutputs(lateral_u_m=np.array([1.0, 2.0]))
+    with pytest.raises(ValueError, match="differ in length"):
+        topics.lateral_profile_message(bad)
+
+
+def test_stamp_and_time_ns() -> None:
+    t = topics.stamp(1.5)
+    assert (t.sec, t.nanosec) == (1, 500_000_000)
+    assert topics.time_ns(0.01) == 10_000_000
+    assert topics.time_ns(240.0) == 240 * 10**9
+    for bad in (-0.1, math.nan, math.inf):
+        with pytest.raises(ValueError, match="time"):
+            topics.stamp(bad)
+
+
+def test_inputs_to_messages_roundtrip_through_parse() -> None:
+    inputs = SimpleNamespace(heave_m=1.5, drift_x_m=30.0, drift_y_m=-4.0,
+                             rotary_speed_rad_s=6.0, compensator_force_n=-2000.0)
+    msgs = _by_name(topics.inputs_to_messages(inputs))
+    assert set(msgs) == {t.name for t in topics.INPUT_TOPICS}
+    assert isinstance(msgs["platform/drift"], Vector3)
+    merged: dict[str, float] = {}
+    for name, msg in msgs.items():
+        merged.update(topics.parse_input(name, msg))
+    assert merged == {"heave_m": 1.5, "drift_x_m": 30.0, "drift_y_m": -4.0,
+                      "rotary_speed_rad_s": 6.0, "compensator_force_n": -2000.0}
+    partial = SimpleNamespace(heave_m=None, drift_x_m=None, drift_y_m=None,
+                              rotary_speed_rad_s=3.0, compensator_force_n=None)
+    assert [n for n, _ in topics.inputs_to_messages(partial)] == ["rotary_speed_cmd"]
+    with pytest.raises(ValueError, match="drift_y_m"):
+        topics.inputs_to_messages(SimpleNamespace(drift_x_m=1.0, drift_y_m=None))
+
+
+def test_applied_inputs_to_messages() -> None:
+    msgs = _by_name(topics.applied_inputs_to_messages(FakeOutputs()))
+    assert msgs["platform/heave"].data == 0.45
+    assert (msgs["platform/drift"].x, msgs["platform/drift"].y) == (21.0, -3.5)
+    assert msgs["rotary_speed_cmd"].data == 5.0
+    assert msgs["compensator/force_cmd"].data == 1000.0
+
+
+@pytest.mark.parametrize(
+    ("name", "msg", "reason"),
+    [
+        ("platform/heave", Float64(data=math.nan), "not finite"),
+        ("platform/heave", Float64(data=math.inf), "not finite"),
+        ("platform/heave", Float64(data=20.5), "outside"),
+        ("platform/drift", Vector3(x=0.0, y=-501.0, z=0.0), "drift y"),
+        ("platform/drift", Vector3(x=math.nan, y=0.0, z=0.0), "drift x"),
+        ("rotary_speed_cmd", Float64(data=-50.01), "rotary speed"),
+        ("compensator/force_cmd", Float64(data=5.1e6), "compensator force"),
+        ("rotary_speed_cmd", Vector3(), "expected std_msgs/Float64"),
+        ("bit/speed", Float64(data=1.0), "not an input topic"),
+    ],
+)
+def test_parse_input_rejects(name: str, msg: object, reason: str) -> None:
+    with pytest.raises(topics.InputRejected, match=reason) as info:
+        topics.parse_input(name, msg)
+    assert reason in info.value.reason
+    assert info.value.topic == name
+
+
+def test_parse_input_accepts_limits_and_namespaces() -> None:
+    assert topics.parse_input("/rig1/platform/heave", Float64(data=-20.0)) == {"heave_m": -20.0}
+    assert topics.parse_input("rotary_speed_cmd", Float64(data=50.0)) == {
+        "rotary_speed_rad_s": 50.0}
+    # z of the drift vector is ignored, even when it is not finite
+    assert topics.parse_input("platform/drift", Vector3(x=500.0, y=0.0, z=math.nan)) == {
+        "drift_x_m": 500.0, "drift_y_m": 0.0}
+    assert topics.HEAVE_LIMIT_M == 20.0
+    assert topics.DRIFT_LIMIT_M == 500.0
+    assert topics.ROTARY_SPEED_LIMIT_RAD_S == 50.0
+    assert topics.COMPENSATOR_FORCE_LIMIT_N == 5.0e6
+
+
+def test_validate_inputs() -> None:
+    assert topics.validate_inputs({"heave_m": 1.0, "drift_x_m": None}) == {"heave_m": 1.0}
+    with pytest.raises(topics.InputRejected, match="compensator_force_n"):
+        topics.validate_inputs({"compensator_force_n": -6e6})
+    with pytest.raises(topics.InputRejected, match="unknown StepInputs field"):
+        topics.validate_inputs({"heave": 1.0})
+
+
+def test_diagnostics_and_clock() -> None:
+    diag = topics.diagnostics_message(FakeOutputs(), real_time_factor=3.25)
+    status = diag.status[0]
+    assert status.level == DiagnosticStatus.OK
+    values = {kv.key: kv.value for kv in status.values}
+    assert values["newton_iterations_max"] == "4"
+    assert values["contact_nodes"] == "3"
+    assert values["real_time_factor"] == "3.250"
+    assert (diag.header.stamp.sec, diag.header.stamp.nanosec) == (12, 340_000_000)
+    warn = topics.diagnostics_message(FakeOutputs(stroke_limit_hit=True))
+    assert warn.status[0].level == DiagnosticStatus.WARN
+    assert "stroke limit" in warn.status[0].message
+    clock = topics.clock_message(2.25)
+    assert (clock.clock.sec, clock.clock.nanosec) == (2, 250_000_000)
