@@ -27,7 +27,7 @@ help:
 	@echo "make bench      drillstring-sim bench --element-length 10 --dt 0.001"
 	@echo "make validate   drillstring-sim validate"
 	@echo "make docs       regenerate docs/config.md from the configuration schema"
-	@echo "make clean      remove build output, caches, runs/ and bags/ (keeps .venv)"
+	@echo "make clean      remove build output and caches (keeps .venv, runs/ and bags/)"
 
 # The virtual environment, created with a checked Python >= 3.11.
 $(VPY):
@@ -82,6 +82,7 @@ validate: $(STAMP)
 docs: $(STAMP)
 	$(VPY) -m drillstring_sim.config --markdown > docs/config.md
 
+# Recordings (bags/) and run output (runs/) are results, not build output: clean keeps them.
 clean:
-	rm -rf build install log dist runs bags .pytest_cache .ruff_cache *.egg-info
+	rm -rf build install log dist .pytest_cache .ruff_cache *.egg-info
 	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +

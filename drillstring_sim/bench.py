@@ -26,9 +26,24 @@ def _kernel_profile(sim) -> dict[str, float]:
 
     sy, st, w = sim.system, sim._st, sim._work
     args = (
-        st.d, st.v, st.a, sy.mass_band, st.damp_band, sim._c_rigid, sy.elem, sy.flags,
-        GAUSS_S, GAUSS_W, sy.gravity_load_n, sy.node, sim._p, sim._idx, w["s"], w["r"].copy(),
-        w["diag"].copy(), w["knode"].copy(),
+        st.d,
+        st.v,
+        st.a,
+        sy.mass_band,
+        st.damp_band,
+        sim._c_rigid,
+        sy.elem,
+        sy.flags,
+        GAUSS_S,
+        GAUSS_W,
+        sy.gravity_load_n,
+        sy.node,
+        sim._p,
+        sim._idx,
+        w["s"],
+        w["r"].copy(),
+        w["diag"].copy(),
+        w["knode"].copy(),
     )
     f = np.zeros(sy.n_dofs)
     x = np.zeros(sy.n_dofs)
@@ -50,7 +65,10 @@ def _kernel_profile(sim) -> dict[str, float]:
 
 
 def run_model_benchmark(
-    element_length_m: float, dt_s: float, duration_s: float, warmup_s: float = 1.0,
+    element_length_m: float,
+    dt_s: float,
+    duration_s: float,
+    warmup_s: float = 1.0,
     overrides: tuple[str, ...] = (),
 ) -> dict[str, Any]:
     """Time ``duration_s`` of simulated time at one mesh size; returns the figures."""
@@ -59,8 +77,12 @@ def run_model_benchmark(
 
     cfg = load_config(
         None,
-        [f"numerics.element_length_m={element_length_m}", f"numerics.dt_s={dt_s}",
-         f"numerics.output_period_s={max(dt_s, round(0.01 / dt_s) * dt_s)}", *overrides],
+        [
+            f"numerics.element_length_m={element_length_m}",
+            f"numerics.dt_s={dt_s}",
+            f"numerics.output_period_s={max(dt_s, round(0.01 / dt_s) * dt_s)}",
+            *overrides,
+        ],
     )
     t0 = time.perf_counter()
     sim = Simulator(cfg)
@@ -106,13 +128,18 @@ def run_model_benchmark(
 
 def _print_table(rows: list[dict[str, Any]]) -> None:
     cols = [
-        ("dofs", "DOFs", "{:d}"), ("element_length_m", "elem m", "{:.1f}"),
-        ("dt_s", "dt s", "{:.4f}"), ("steps_per_s", "steps/s", "{:.0f}"),
-        ("real_time_factor", "RTF", "{:.2f}"), ("step_us", "us/step", "{:.1f}"),
+        ("dofs", "DOFs", "{:d}"),
+        ("element_length_m", "elem m", "{:.1f}"),
+        ("dt_s", "dt s", "{:.4f}"),
+        ("steps_per_s", "steps/s", "{:.0f}"),
+        ("real_time_factor", "RTF", "{:.2f}"),
+        ("step_us", "us/step", "{:.1f}"),
         ("step_us_per_element", "us/step/elem", "{:.3f}"),
         ("newton_corrections_per_step", "corr/step", "{:.2f}"),
-        ("residual_us", "residual us", "{:.1f}"), ("banded_solve_us", "solve us", "{:.1f}"),
-        ("refresh_us", "refresh us", "{:.0f}"), ("refreshes_per_s", "refresh/s", "{:.1f}"),
+        ("residual_us", "residual us", "{:.1f}"),
+        ("banded_solve_us", "solve us", "{:.1f}"),
+        ("refresh_us", "refresh us", "{:.0f}"),
+        ("refreshes_per_s", "refresh/s", "{:.1f}"),
     ]
     print("  ".join(h for _, h, _ in cols))
     for r in rows:
@@ -144,22 +171,47 @@ def _format_node(res: dict[str, Any]) -> str:
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``bench`` to the ``drillstring-sim`` parser."""
     p = subparsers.add_parser(
-        "bench", help="benchmark the model (or the live node with --node)",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+        "bench",
+        help="benchmark the model (or the live node with --node)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--element-length", type=float, nargs="+", default=[10.0], metavar="M",
-                   help="target element length(s) in m (several: one row each)")
+    p.add_argument(
+        "--element-length",
+        type=float,
+        nargs="+",
+        default=[10.0],
+        metavar="M",
+        help="target element length(s) in m (several: one row each)",
+    )
     p.add_argument("--dt", type=float, default=0.001, help="time step in s (default 0.001)")
-    p.add_argument("--duration", type=float, default=10.0,
-                   help="simulated seconds timed per size (default 10; node: wall seconds)")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=10.0,
+        help="simulated seconds timed per size (default 10; node: wall seconds)",
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
-    p.add_argument("--node", action="store_true",
-                   help="benchmark the live node in real time (jitter, CPU, latency)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="config override (repeatable)")
+    p.add_argument(
+        "--node",
+        action="store_true",
+        help="benchmark the live node in real time (jitter, CPU, latency)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="config override (repeatable)",
+    )
     p.set_defaults(func=_run)
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(_run(argparse.Namespace(node=False, element_length=[10.0], dt=0.001,
-                                     duration=10.0, json=False, set=[])))
+    sys.exit(
+        _run(
+            argparse.Namespace(
+                node=False, element_length=[10.0], dt=0.001, duration=10.0, json=False, set=[]
+            )
+        )
+    )

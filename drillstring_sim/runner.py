@@ -163,6 +163,35 @@ CONVENTIONS = {
 
 
 # -- the run -------------------------------------------------------------------------------------
+class StopRequest:
+    """SIGINT / SIGTERM handling of a run: stop between two output periods, bag finalised.
+
+    While the stepping loop runs (``armed``) the first signal only sets ``requested``, so the
+    period in progress is completed and recorded whole; a second signal, or one outside the
+    loop (building the simulator), raises :class:`KeyboardInterrupt` at once.
+    """
+
+    def __init__(self) -> None:
+        self.requested = threading.Event()
+        self.armed = False
+        self.reason = ""
+
+    def handle(self, signum: int, _frame: Any) -> None:
+        """Signal handler."""
+        name = signal.Signals(signum).name
+        if self.armed and not self.requested.is_set():
+            self.reason = name
+            self.requested.set()
+            return
+        raise KeyboardInterrupt(name)
+
+    def install(self) -> dict[int, Any]:
+        """Install for SIGINT and SIGTERM (main thread only); returns the previous handlers."""
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+        return {sig: signal.signal(sig, self.handle) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+
 @dataclass
 class RunResult:
     """Outcome of :func:`run_simulation`."""
@@ -211,11 +240,13 @@ def run_simulation(
     overrides: Sequence[str] = (),
     progress: bool = True,
     log: Callable[[str], None] | None = None,
+    stop: StopRequest | None = None,
 ) -> RunResult:
     """Run the model to ``duration_s`` and write the bag and ``summary.json`` into ``out_dir``.
 
     Returns the exit code (0 done, 1 solver failure, 130 interrupted) with the summary; the bag
-    and the summary are written in every case once the simulator is built. Raises
+    and the summary are written in every case once the simulator is built. ``stop`` (set by the
+    signal handlers of the command line) ends the run cleanly between two output periods. Raises
     :class:`RunError` for a duration that is not a positive multiple of the output period, or
     an output folder that already holds a run.
     """
@@ -284,7 +315,11 @@ def run_simulation(
         t0 = time.perf_counter()
         last_post, k_post = t0, 0
         try:
+            if stop is not None:
+                stop.armed = True
             for k in range(n_periods):
+                if stop is not None and stop.requested.is_set():
+                    raise KeyboardInterrupt(stop.reason)
                 out = sim.advance()
                 t_ns = topics.time_ns(out.t_s)
                 messages = topics.outputs_to_messages(
@@ -307,10 +342,14 @@ def run_simulation(
         except solver_errors as exc:
             exit_code, message = EXIT_SOLVER, f"solver failed: {exc}"
             summary["error"] = f"{type(exc).__name__}: {exc}"
-        except KeyboardInterrupt:
-            exit_code, message = EXIT_INTERRUPTED, "interrupted: bag closed with the record so far"
-            summary["error"] = "interrupted"
+        except KeyboardInterrupt as exc:
+            why = str(exc) or "KeyboardInterrupt"
+            exit_code = EXIT_INTERRUPTED
+            message = f"interrupted ({why}) at t = {len(rec) * period:g} s: bag closed"
+            summary["error"] = f"interrupted ({why})"
         finally:
+            if stop is not None:
+                stop.armed = False
             wall = time.perf_counter() - t0
             bar.close()
     done_s = len(rec) * period
@@ -357,7 +396,8 @@ def _run_command(args: argparse.Namespace) -> int:
         print(f"drillstring-sim run: cannot read config {args.config!r}: {exc}", file=sys.stderr)
         return EXIT_USAGE
     out_dir = Path(args.out) if args.out else default_out_dir(config_path)
-    previous = _sigterm_as_interrupt()
+    stop = StopRequest()
+    previous = stop.install()
     try:
         result = run_simulation(
             cfg,
@@ -367,6 +407,7 @@ def _run_command(args: argparse.Namespace) -> int:
             config_path=config_path,
             overrides=overrides,
             progress=not args.no_progress,
+            stop=stop,
         )
     except RunError as exc:
         print(f"drillstring-sim run: {exc}", file=sys.stderr)
@@ -375,22 +416,11 @@ def _run_command(args: argparse.Namespace) -> int:
         print("drillstring-sim run: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     if result.message:
         print(f"drillstring-sim run: {result.message}", file=sys.stderr)
     return result.exit_code
-
-
-def _sigterm_as_interrupt() -> Any:
-    """Treat SIGTERM like Ctrl-C so the bag is finalised; returns the previous handler."""
-    if threading.current_thread() is not threading.main_thread():
-        return None
-
-    def _handler(signum: int, _frame: Any) -> None:
-        raise KeyboardInterrupt(f"signal {signum}")
-
-    return signal.signal(signal.SIGTERM, _handler)
 
 
 def register(subparsers: Any) -> None:

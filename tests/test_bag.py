@@ -184,10 +184,12 @@ def test_mcap_records_follow_rosbag2(sample_bag: tuple[Path, dict[str, int]]) ->
         text = path_schema.data.decode()
         assert text == ros2msg_schema("nav_msgs/msg/Path")
         assert text.startswith(path_msg_text())
-        for nested in ("std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/PoseStamped",
-                       "geometry_msgs/Pose", "geometry_msgs/Point", "geometry_msgs/Quaternion"):
-            assert f"{SEPARATOR}\nMSG: {nested}\n" in text
-            assert text.count(f"MSG: {nested}\n") == 1
+        # nested types depth first, each level alphabetical, each once (as rosbag2 does)
+        nested = ["geometry_msgs/PoseStamped", "geometry_msgs/Pose", "geometry_msgs/Point",
+                  "geometry_msgs/Quaternion", "std_msgs/Header", "builtin_interfaces/Time"]
+        assert [ln[5:] for ln in text.splitlines() if ln.startswith("MSG: ")] == nested
+        for name in nested:
+            assert f"\n{SEPARATOR}\nMSG: {name}\n" in text
         for channel in summary.channels.values():
             assert channel.message_encoding == "cdr"
             assert set(channel.metadata) == {"offered_qos_profiles", "topic_type_hash"}
@@ -376,10 +378,12 @@ KILL_CHILD = textwrap.dedent("""\
     w = BagWriter(Path(sys.argv[1]), chunk_duration_s=1.0)
     w.add_topic("/wob", "std_msgs/msg/Float64")
     w.add_topic("/profile", "nav_msgs/msg/Path")
+    w.add_topic("/torque", "std_msgs/msg/Float64")
     i = 0
     while True:
         t = i * 10_000_000
         w.write("/wob", t, serialize_message(Float64(data=float(i))))
+        w.write("/torque", t, serialize_message(Float64(data=-float(i))))
         if i % 10 == 0:
             w.write("/profile", t, serialize_message(PathMsg()))
         if i % 50 == 0:
@@ -433,6 +437,8 @@ def test_sigkill_then_repair(tmp_path: Path) -> None:
         wob = [reader.deserialize(raw, c.msgtype).data
                for c, _, raw in reader.messages() if c.topic == "/wob"]
     assert counts == report.messages_per_topic
+    # the messages of one log time stay in one chunk: no period is recovered in part
+    assert counts["/torque"] == counts["/wob"]
     # every recovered message, contiguous from the start; at most about one second lost
     assert wob == [float(i) for i in range(len(wob))]
     assert len(wob) - 1 >= last_printed - 101
@@ -477,3 +483,41 @@ def test_repair_errors_and_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str
     write_sample_bag(ok, seconds=0.5)
     assert bag_cli.main(["repair", str(ok)]) == 0
     assert "already a finished MCAP file" in capsys.readouterr().out
+
+
+def _chunks_on_disk(path: Path) -> int:
+    """Complete chunks in a file that is still being written (no footer yet)."""
+    from mcap.exceptions import McapError
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    count = 0
+    with path.open("rb") as stream:
+        try:
+            for record in StreamReader(stream, emit_chunks=True).records:
+                count += isinstance(record, Chunk)
+        except McapError:  # end of the unfinished file
+            pass
+    return count
+
+
+def test_chunks_close_on_log_time_and_wall_time(tmp_path: Path) -> None:
+    data = serialize_message(Float64(data=1.0))
+    # log time: a chunk is on disk as soon as a message is 1 s of log time after its first
+    w = BagWriter(tmp_path / "log", chunk_duration_s=1.0)
+    w.add_topic("/x", "std_msgs/msg/Float64")
+    for i in range(100):
+        w.write("/x", i * PERIOD_NS, data)
+    assert _chunks_on_disk(w.mcap_path) == 0
+    w.write("/x", 100 * PERIOD_NS, data)
+    assert _chunks_on_disk(w.mcap_path) == 1
+    w.close()
+    # wall time: a slow writer (log time barely moving) still hands its chunk to the OS
+    w = BagWriter(tmp_path / "wall", chunk_duration_s=0.3)
+    w.add_topic("/x", "std_msgs/msg/Float64")
+    w.write("/x", 0, data)
+    time.sleep(0.35)
+    assert _chunks_on_disk(w.mcap_path) == 0
+    w.write("/x", 1, data)
+    assert _chunks_on_disk(w.mcap_path) == 1
+    w.close()

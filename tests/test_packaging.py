@@ -241,11 +241,19 @@ def make_dir(tmp_path: Path) -> Path:
     return tmp_path
 
 
-def _make_n(cwd: Path, *targets: str, **env: str) -> str:
+# Variables of an enclosing make (`make test` runs these tests) must not leak into the copies.
+_MAKE_VARS = ("MAKEFLAGS", "MAKELEVEL", "MFLAGS", "PYTHON", "PYTEST_ARGS", "ARGS", "CONFIG")
+
+
+def _make_env() -> dict[str, str]:
+    return {k: v for k, v in os.environ.items() if k not in _MAKE_VARS}
+
+
+def _make_n(cwd: Path, *targets: str) -> str:
     out = subprocess.run(
-        ["make", "-n", *targets],
+        ["make", "--no-print-directory", "-n", *targets],
         cwd=cwd,
-        env={**os.environ, **env},
+        env=_make_env(),
         capture_output=True,
         text=True,
         timeout=60,
@@ -298,7 +306,8 @@ def test_make_targets_run_the_documented_commands(make_dir: Path) -> None:
         assert command in _make_n(make_dir, target), target
     assert ".venv/bin/ruff check ." in _make_n(make_dir, "lint")
     clean = _make_n(make_dir, "clean")
-    assert "runs" in clean and "bags" in clean and "rm -rf .venv" not in clean
+    assert "build install log" in clean and "__pycache__" in clean
+    assert "bags" not in clean and "runs" not in clean and ".venv" not in clean.split("-path")[0]
 
 
 @needs_make
@@ -307,8 +316,9 @@ def test_make_refuses_python_older_than_3_11(make_dir: Path, tmp_path: Path) -> 
     old.write_text('#!/bin/sh\ncase "$2" in *platform*) echo 3.10.4;; *) exit 1;; esac\n')
     old.chmod(0o755)
     out = subprocess.run(
-        ["make", f"PYTHON={old}", "venv"],
+        ["make", "--no-print-directory", f"PYTHON={old}", "venv"],
         cwd=make_dir,
+        env=_make_env(),
         capture_output=True,
         text=True,
         timeout=60,

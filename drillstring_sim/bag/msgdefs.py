@@ -1,7 +1,8 @@
 """ROS 2 message definitions as rosbag2 stores them: ros2msg schema text and RIHS01 hashes.
 
 rosbag2 (Jazzy) stores, for every topic type, the type's own ``.msg`` text followed by the text of
-each nested type it references, recursively and each once; every nested type is preceded by a
+each nested type it references, recursively (depth first, each level in alphabetical order, as
+rosbag2's ``LocalMessageDefinitionSource``) and each once; every nested type is preceded by a
 line of 80 ``=`` and a line ``MSG: pkg/Type``. The texts come from the ``share/<pkg>/msg`` folders
 that rosidl installs next to the Python packages (in a pip venv: ``<prefix>/share``). The type
 hash (REP-2011 ``RIHS01_...``) is read from the ``<Type>.json`` type description installed in the
@@ -126,7 +127,8 @@ def ros2msg_schema(msg_type: str) -> str:
     parts = [root_text]
 
     def append_deps(text: str, pkg: str) -> None:
-        for dep in _field_type_names(text, pkg):
+        # rosbag2 keeps each level's dependencies in a std::set: alphabetical, depth first
+        for dep in sorted(_field_type_names(text, pkg)):
             if dep in seen:
                 continue
             seen.add(dep)

@@ -223,6 +223,7 @@ class BagWriter:
         self._count = 0
         self._chunk_first_ns: int | None = None
         self._chunk_wall_start = 0.0
+        self._last_ns: int | None = None
         self.metadata_path = self.folder / METADATA_FILENAME
 
     # -- topics -----------------------------------------------------------------------------
@@ -323,21 +324,26 @@ class BagWriter:
             info = self._topics.get(topic)
             if info is None:
                 raise BagWriteError(f"topic {topic!r} was not added (call add_topic first)")
+            # Close the open chunk before a message that is chunk_duration_s of log time after
+            # its first one, so that the messages of one log time (one output period) stay in
+            # one chunk; a slow writer also closes it after chunk_duration_s of wall time.
+            if self._chunk_first_ns is not None and (
+                t - self._chunk_first_ns >= self._chunk_duration_ns
+                or (t != self._last_ns
+                    and time.monotonic() - self._chunk_wall_start >= self._chunk_wall_s)
+            ):
+                self._flush_locked()
+            if self._chunk_first_ns is None:
+                self._chunk_first_ns = t
+                self._chunk_wall_start = time.monotonic()
             self._writer.add_message(
                 channel_id=info.channel_id, log_time=t, data=bytes(data), publish_time=pub
             )
             info.message_count += 1
             self._count += 1
+            self._last_ns = t
             self._start_ns = t if self._start_ns is None else min(self._start_ns, t)
             self._end_ns = t if self._end_ns is None else max(self._end_ns, t)
-            if self._chunk_first_ns is None:
-                self._chunk_first_ns = t
-                self._chunk_wall_start = time.monotonic()
-            elif (
-                t - self._chunk_first_ns >= self._chunk_duration_ns
-                or time.monotonic() - self._chunk_wall_start >= self._chunk_wall_s
-            ):
-                self._flush_locked()
 
     def flush(self) -> None:
         """Close the open chunk and hand everything written to the operating system."""

@@ -139,9 +139,7 @@ def constrain_band(ab: np.ndarray, dofs: np.ndarray) -> None:
     del n
 
 
-def scatter_element_matrices(
-    ke: np.ndarray, n_dofs: int, kd: int = HALF_BANDWIDTH
-) -> np.ndarray:
+def scatter_element_matrices(ke: np.ndarray, n_dofs: int, kd: int = HALF_BANDWIDTH) -> np.ndarray:
     """Assemble (n_el, 12, 12) element matrices on contiguous DOFs 6e..6e+11 into band storage."""
     ab = new_band(n_dofs, kd)
     for e in range(ke.shape[0]):

@@ -37,8 +37,16 @@ def damper_force(rate_m_s, coefficient, exponent, v_reg_m_s):
 
 @njit
 def compensator_force(
-    stroke_m, stroke_rate_m_s, f_static_n, k_gas_n_m, coefficient, exponent, v_reg_m_s,
-    stroke_min_m, stroke_max_m, stop_stiffness_n_m,
+    stroke_m,
+    stroke_rate_m_s,
+    f_static_n,
+    k_gas_n_m,
+    coefficient,
+    exponent,
+    v_reg_m_s,
+    stroke_min_m,
+    stroke_max_m,
+    stop_stiffness_n_m,
 ):
     """Upward force on the string (N), its stroke and rate derivatives, and whether an end stop
     is engaged. ``stroke_min_m >= stroke_max_m`` means no end stops."""

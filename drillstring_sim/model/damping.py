@@ -58,14 +58,21 @@ def _select(n_nodes: int, kinds: tuple[int, ...], drop: set[int]) -> np.ndarray:
 
 
 def axial_frequencies_hz(
-    system: StringSystem, n_modes: int, *, top: str, bit: str,
-    k_top_n_m: float = 0.0, k_bit_n_m: float = 0.0, tangent_band: np.ndarray | None = None,
+    system: StringSystem,
+    n_modes: int,
+    *,
+    top: str,
+    bit: str,
+    k_top_n_m: float = 0.0,
+    k_bit_n_m: float = 0.0,
+    tangent_band: np.ndarray | None = None,
 ) -> np.ndarray:
     """Axial natural frequencies. ``top``: 'fixed' | 'spring' | 'free'; ``bit``: 'rock' |
     'free' | 'fixed'. With ``tangent_band`` the pre-stressed tangent is used, else k2."""
     mesh = system.mesh
     kd = band_to_dense(
-        tangent_band if tangent_band is not None
+        tangent_band
+        if tangent_band is not None
         else scatter_element_matrices(system.directional.k_axial, mesh.n_dofs)
     )
     md = band_to_dense(scatter_element_matrices(system.directional.m_axial, mesh.n_dofs))
@@ -90,7 +97,8 @@ def torsional_frequencies_hz(
     'stuck'."""
     mesh = system.mesh
     kd = band_to_dense(
-        tangent_band if tangent_band is not None
+        tangent_band
+        if tangent_band is not None
         else scatter_element_matrices(system.directional.k_torsion, mesh.n_dofs)
     )
     md = band_to_dense(scatter_element_matrices(system.directional.m_torsion, mesh.n_dofs))
@@ -108,7 +116,8 @@ def lateral_frequencies_hz(
     pre-stressed when ``tangent_band`` (the tangent at the static state) is given."""
     mesh = system.mesh
     kd = band_to_dense(
-        tangent_band if tangent_band is not None
+        tangent_band
+        if tangent_band is not None
         else scatter_element_matrices(system.directional.k_lateral, mesh.n_dofs)
     )
     md = band_to_dense(scatter_element_matrices(system.directional.m_lateral, mesh.n_dofs))
@@ -144,8 +153,13 @@ def build_damping(system: StringSystem, static_tangent_band: np.ndarray) -> Damp
     comp = cfg.compensator
     top_bc = "spring" if comp.enabled else "fixed"
     f_ax = axial_frequencies_hz(
-        system, n, top=top_bc, bit="rock", k_top_n_m=system.k_gas_n_m,
-        k_bit_n_m=cfg.bit_rock.rock_stiffness_n_m, tangent_band=static_tangent_band,
+        system,
+        n,
+        top=top_bc,
+        bit="rock",
+        k_top_n_m=system.k_gas_n_m,
+        k_bit_n_m=cfg.bit_rock.rock_stiffness_n_m,
+        tangent_band=static_tangent_band,
     )
     f_lat = lateral_frequencies_hz(system, n, tangent_band=static_tangent_band)
     f_tor = torsional_frequencies_hz(system, n, bit="free", tangent_band=static_tangent_band)
@@ -160,25 +174,35 @@ def build_damping(system: StringSystem, static_tangent_band: np.ndarray) -> Damp
     ray = {name: rayleigh(dc.ratio, two_pi * f[i], two_pi * f[j]) for name, f in fits}
     dm = system.directional
     ce = (
-        ray["lateral"].alpha_1_s * dm.m_lateral + ray["lateral"].beta_s * dm.k_lateral
-        + ray["axial"].alpha_1_s * dm.m_axial + ray["axial"].beta_s * dm.k_axial
-        + ray["torsion"].alpha_1_s * dm.m_torsion + ray["torsion"].beta_s * dm.k_torsion
+        ray["lateral"].alpha_1_s * dm.m_lateral
+        + ray["lateral"].beta_s * dm.k_lateral
+        + ray["axial"].alpha_1_s * dm.m_axial
+        + ray["axial"].beta_s * dm.k_axial
+        + ray["torsion"].alpha_1_s * dm.m_torsion
+        + ray["torsion"].beta_s * dm.k_torsion
     )
     band = scatter_element_matrices(ce, system.n_dofs)
     bu, bw, bt = ray["lateral"].beta_s, ray["axial"].beta_s, ray["torsion"].beta_s
     factors = (
         np.array([math.sqrt(bu * bw), math.sqrt(bw * bt), bw, math.sqrt(bu * bt)])
-        if dc.coupling_damping else np.zeros(4)
+        if dc.coupling_damping
+        else np.zeros(4)
     )
     ones_th = np.zeros(system.n_dofs)
     ones_th[TH::DOF_PER_NODE] = 1.0
     rigid = np.zeros(system.n_dofs)
     band_matvec(band, ones_th, rigid)
     return DampingModel(
-        axial=ray["axial"], lateral=ray["lateral"], torsion=ray["torsion"],
-        frequencies_hz={"axial": f_ax.tolist(), "lateral": f_lat.tolist(),
-                        "torsion": f_tor.tolist()},
-        linear_band=band, coupling_factors=factors, rigid_rotation_force=rigid,
+        axial=ray["axial"],
+        lateral=ray["lateral"],
+        torsion=ray["torsion"],
+        frequencies_hz={
+            "axial": f_ax.tolist(),
+            "lateral": f_lat.tolist(),
+            "torsion": f_tor.tolist(),
+        },
+        linear_band=band,
+        coupling_factors=factors,
+        rigid_rotation_force=rigid,
         unstable_lateral_modes=n_unstable,
     )
-

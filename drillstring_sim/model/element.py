@@ -80,7 +80,10 @@ def coupling_flags(mode: str) -> np.ndarray:
 
 
 def element_properties(
-    length_m: np.ndarray, ea_n: np.ndarray, ei_nm2: np.ndarray, gj_nm2: np.ndarray,
+    length_m: np.ndarray,
+    ea_n: np.ndarray,
+    ei_nm2: np.ndarray,
+    gj_nm2: np.ndarray,
     egi_nm2: np.ndarray,
 ) -> np.ndarray:
     """Pack per-element stiffness data into the (n_el, N_EL_COLS) array the kernels use."""
@@ -90,10 +93,12 @@ def element_properties(
 def hermite_derivatives(s: float, length_m: float) -> tuple[np.ndarray, np.ndarray]:
     """First and second z-derivatives of the cubic Hermite functions of eq 27 at s = z/l."""
     ll = length_m
-    dn = np.array([(-6 * s + 6 * s**2) / ll, 1 - 4 * s + 3 * s**2, (6 * s - 6 * s**2) / ll,
-                   3 * s**2 - 2 * s])
-    ddn = np.array([(-6 + 12 * s) / ll**2, (-4 + 6 * s) / ll, (6 - 12 * s) / ll**2,
-                    (6 * s - 2) / ll])
+    dn = np.array(
+        [(-6 * s + 6 * s**2) / ll, 1 - 4 * s + 3 * s**2, (6 * s - 6 * s**2) / ll, 3 * s**2 - 2 * s]
+    )
+    ddn = np.array(
+        [(-6 + 12 * s) / ll**2, (-4 + 6 * s) / ll, (6 - 12 * s) / ll**2, (6 * s - 2) / ll]
+    )
     return dn, ddn
 
 
@@ -163,7 +168,9 @@ def strain_hessian(s, ea, ei, gj, egi, xi, fuw, fwt, fww, fut, h, hc):
     hc[0, 0] += fww * xi * 3.0 * ea * a
     # u-w (k4, k5)
     uw = (
-        (0, 1, xi * ea * p), (0, 2, xi * ea * q), (0, 3, xi * 3.0 * ei * pp),
+        (0, 1, xi * ea * p),
+        (0, 2, xi * ea * q),
+        (0, 3, xi * 3.0 * ei * pp),
         (0, 4, xi * 3.0 * ei * qq),
     )
     for i, j, val in uw:
@@ -194,8 +201,12 @@ def strain_hessian(s, ea, ei, gj, egi, xi, fuw, fwt, fww, fut, h, hc):
     hc[5, 5] += fwt * xi * 2.0 * ei * a
     # u-theta (k8)
     ut = (
-        (1, 4, xi * egi * t), (2, 3, -xi * egi * t), (1, 5, xi * egi * qq),
-        (2, 5, -xi * egi * pp), (3, 5, -xi * egi * q), (4, 5, xi * egi * p),
+        (1, 4, xi * egi * t),
+        (2, 3, -xi * egi * t),
+        (1, 5, xi * egi * qq),
+        (2, 5, -xi * egi * pp),
+        (3, 5, -xi * egi * q),
+        (4, 5, xi * egi * p),
     )
     for i, j, val in ut:
         h[i, j] += val
@@ -454,7 +465,7 @@ def tangent_dense_numpy(
     n_el = elem.shape[0]
     bm = b_matrices(elem)
     s = strains_numpy(d, elem, bm)
-    h = np.empty(s.shape[:2] + (6, 6))
+    h = np.empty((*s.shape[:2], 6, 6))
     hc = np.empty_like(h)
     for e in range(n_el):
         for k in range(s.shape[1]):

@@ -27,10 +27,40 @@ from .topdrive import pi_torque
 
 # Parameter vector P.
 (
-    P_DT, P_RHO_W, P_CM, P_WAVE_H, P_WAVE_OM, P_WAVE_K, P_WAVE_CX, P_WAVE_CY, P_DEPTH,
-    P_CUR_CX, P_CUR_CY, P_MU_W, P_VREG_W, P_KC, P_W0, P_WB0, P_RB, P_MUS, P_MUC, P_GAM,
-    P_COMP_ON, P_FT0, P_KT, P_BDAMP, P_ALPHA, P_VREG_C, P_SMIN, P_SMAX, P_KSTOP, P_TD_PI,
-    P_KP, P_KI, P_TLIM, P_REL_TORSION,
+    P_DT,
+    P_RHO_W,
+    P_CM,
+    P_WAVE_H,
+    P_WAVE_OM,
+    P_WAVE_K,
+    P_WAVE_CX,
+    P_WAVE_CY,
+    P_DEPTH,
+    P_CUR_CX,
+    P_CUR_CY,
+    P_MU_W,
+    P_VREG_W,
+    P_KC,
+    P_W0,
+    P_WB0,
+    P_RB,
+    P_MUS,
+    P_MUC,
+    P_GAM,
+    P_COMP_ON,
+    P_FT0,
+    P_KT,
+    P_BDAMP,
+    P_ALPHA,
+    P_VREG_C,
+    P_SMIN,
+    P_SMAX,
+    P_KSTOP,
+    P_TD_PI,
+    P_KP,
+    P_KI,
+    P_TLIM,
+    P_REL_TORSION,
 ) = range(34)
 N_P = 34
 
@@ -43,8 +73,20 @@ N_S = 8
 
 # Diagnostics D written by the residual.
 (
-    D_WOB, D_DWOB, D_TBIT, D_DTBIT, D_FCOMP, D_KCOMP, D_CCOMP, D_HIT, D_TMOTOR, D_DTMOTOR,
-    D_PI_INT, D_NCONTACT, D_FNMAX, D_TWALL,
+    D_WOB,
+    D_DWOB,
+    D_TBIT,
+    D_DTBIT,
+    D_FCOMP,
+    D_KCOMP,
+    D_CCOMP,
+    D_HIT,
+    D_TMOTOR,
+    D_DTMOTOR,
+    D_PI_INT,
+    D_NCONTACT,
+    D_FNMAX,
+    D_TWALL,
 ) = range(14)
 N_D = 14
 
@@ -54,8 +96,24 @@ K_LAT_K, K_LAT_C, K_TOR_C = range(3)
 
 @njit
 def residual(
-    d, v, a, mass_band, damp_band, c_rigid, elem, flags, gauss_s, gauss_w, grav, node,
-    p, idx, s, r, diag, knode,
+    d,
+    v,
+    a,
+    mass_band,
+    damp_band,
+    c_rigid,
+    elem,
+    flags,
+    gauss_s,
+    gauss_w,
+    grav,
+    node,
+    p,
+    idx,
+    s,
+    r,
+    diag,
+    knode,
 ):
     """Full residual vector ``r`` (all DOFs; the caller zeroes the prescribed ones)."""
     n = r.shape[0]
@@ -97,16 +155,33 @@ def residual(
                 afx = aw * p[P_WAVE_CX]
                 afy = aw * p[P_WAVE_CY]
             fx, fy, c = morison_node(
-                v[iu], v[iv], ufx, ufy, afx, afy, p[P_RHO_W], node[j, N_CD], p[P_CM],
-                node[j, N_DO], node[j, N_LTRIB],
+                v[iu],
+                v[iv],
+                ufx,
+                ufy,
+                afx,
+                afy,
+                p[P_RHO_W],
+                node[j, N_CD],
+                p[P_CM],
+                node[j, N_DO],
+                node[j, N_LTRIB],
             )
             r[iu] -= fx
             r[iv] -= fy
             knode[j, 1] = c
         elif node[j, N_HOLE] != 0.0:
             fx, fy, tq, fn, kn, cf = wall_contact(
-                d[iu], d[iv], v[iu], v[iv], v[ith], node[j, N_CLEAR], node[j, N_KH],
-                p[P_MU_W], node[j, N_RAD], p[P_VREG_W],
+                d[iu],
+                d[iv],
+                v[iu],
+                v[iv],
+                v[ith],
+                node[j, N_CLEAR],
+                node[j, N_KH],
+                p[P_MU_W],
+                node[j, N_RAD],
+                p[P_VREG_W],
             )
             if fn > 0.0:
                 r[iu] -= fx
@@ -131,9 +206,7 @@ def residual(
     diag[D_WOB] = wob
     diag[D_DWOB] = dwob
     if s[S_BIT_STICK] == 0.0:
-        tb, dtb = slip_torque(
-            v[bth], s[S_BIT_DIR], wob, p[P_RB], p[P_MUS], p[P_MUC], p[P_GAM]
-        )
+        tb, dtb = slip_torque(v[bth], s[S_BIT_DIR], wob, p[P_RB], p[P_MUS], p[P_MUC], p[P_GAM])
         r[bth] += tb
         diag[D_TBIT] = tb
         diag[D_DTBIT] = dtb
@@ -147,8 +220,16 @@ def residual(
         stroke = d[tw] - s[S_WPLAT]
         rate = v[tw] - s[S_WPLAT_DOT]
         fc, kc, cc, hit = compensator_force(
-            stroke, rate, p[P_FT0], p[P_KT], p[P_BDAMP], p[P_ALPHA], p[P_VREG_C],
-            p[P_SMIN], p[P_SMAX], p[P_KSTOP],
+            stroke,
+            rate,
+            p[P_FT0],
+            p[P_KT],
+            p[P_BDAMP],
+            p[P_ALPHA],
+            p[P_VREG_C],
+            p[P_SMIN],
+            p[P_SMAX],
+            p[P_KSTOP],
         )
         fc += s[S_FACTIVE]
         r[tw] += fc

@@ -17,35 +17,48 @@ from .element import T_LOC, U_LOC, V_LOC, W_LOC
 
 
 def _hermite_mass(m_per_l: float, ll: float) -> np.ndarray:
-    return m_per_l * ll / 420.0 * np.array(
-        [
-            [156.0, 22 * ll, 54.0, -13 * ll],
-            [22 * ll, 4 * ll**2, 13 * ll, -3 * ll**2],
-            [54.0, 13 * ll, 156.0, -22 * ll],
-            [-13 * ll, -3 * ll**2, -22 * ll, 4 * ll**2],
-        ]
+    return (
+        m_per_l
+        * ll
+        / 420.0
+        * np.array(
+            [
+                [156.0, 22 * ll, 54.0, -13 * ll],
+                [22 * ll, 4 * ll**2, 13 * ll, -3 * ll**2],
+                [54.0, 13 * ll, 156.0, -22 * ll],
+                [-13 * ll, -3 * ll**2, -22 * ll, 4 * ll**2],
+            ]
+        )
     )
 
 
 def _rotary_mass(rho_i: float, ll: float) -> np.ndarray:
-    return rho_i / (30.0 * ll) * np.array(
-        [
-            [36.0, 3 * ll, -36.0, 3 * ll],
-            [3 * ll, 4 * ll**2, -3 * ll, -(ll**2)],
-            [-36.0, -3 * ll, 36.0, -3 * ll],
-            [3 * ll, -(ll**2), -3 * ll, 4 * ll**2],
-        ]
+    return (
+        rho_i
+        / (30.0 * ll)
+        * np.array(
+            [
+                [36.0, 3 * ll, -36.0, 3 * ll],
+                [3 * ll, 4 * ll**2, -3 * ll, -(ll**2)],
+                [-36.0, -3 * ll, 36.0, -3 * ll],
+                [3 * ll, -(ll**2), -3 * ll, 4 * ll**2],
+            ]
+        )
     )
 
 
 def _bending(ei: float, ll: float) -> np.ndarray:
-    return ei / ll**3 * np.array(
-        [
-            [12.0, 6 * ll, -12.0, 6 * ll],
-            [6 * ll, 4 * ll**2, -6 * ll, 2 * ll**2],
-            [-12.0, -6 * ll, 12.0, -6 * ll],
-            [6 * ll, 2 * ll**2, -6 * ll, 4 * ll**2],
-        ]
+    return (
+        ei
+        / ll**3
+        * np.array(
+            [
+                [12.0, 6 * ll, -12.0, 6 * ll],
+                [6 * ll, 4 * ll**2, -6 * ll, 2 * ll**2],
+                [-12.0, -6 * ll, 12.0, -6 * ll],
+                [6 * ll, 2 * ll**2, -6 * ll, 4 * ll**2],
+            ]
+        )
     )
 
 
@@ -103,6 +116,10 @@ def directional_matrices(
         out["mt"][e][np.ix_(T_LOC, T_LOC)] = _linear_mass(2.0 * rho_i_kg_m[e], ll)
         out["kt"][e][np.ix_(T_LOC, T_LOC)] = _linear_stiff(gj_nm2[e], ll)
     return DirectionalMatrices(
-        m_lateral=out["ml"], m_axial=out["ma"], m_torsion=out["mt"],
-        k_lateral=out["kl"], k_axial=out["ka"], k_torsion=out["kt"],
+        m_lateral=out["ml"],
+        m_axial=out["ma"],
+        m_torsion=out["mt"],
+        k_lateral=out["kl"],
+        k_axial=out["ka"],
+        k_torsion=out["kt"],
     )

@@ -8,6 +8,7 @@ each element lies wholly in one segment and in one zone (seawater or hole). Node
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -112,7 +113,7 @@ def build_mesh(
     z_nodes = [0.0]
     elem_len: list[float] = []
     elem_seg: list[int] = []
-    for z0, z1 in zip(breaks[:-1], breaks[1:]):
+    for z0, z1 in itertools.pairwise(breaks):
         span = z1 - z0
         n = max(1, math.ceil(span / element_length_m - 1e-9))
         seg = int(np.searchsorted(bounds, 0.5 * (z0 + z1)) - 1)

@@ -27,11 +27,14 @@ from .banded import band_cholesky, band_solve, constrain_band, new_band
 from .bitrock import static_torque_limit
 from .damping import DampingModel, build_damping
 from .element import GAUSS_S, GAUSS_W, tangent_band
-from .integrator import newmark_update
 from .environment import drift_offset, heave_motion
+from .integrator import newmark_update
 from .mesh import DOF_PER_NODE, TH
-from .statics import StaticState, solve_static
+from .statics import solve_static
 from .system import StringSystem, build_system
+
+# Safety factor on the measured contraction rate of modified Newton (see Simulator._newton).
+_SAFETY = 4.0
 
 
 class SolverError(RuntimeError):
@@ -194,7 +197,7 @@ class Simulator:
         self.cfg = cfg
         num = cfg.numerics
         self.dt_s = float(num.dt_s)
-        self.steps_per_output = max(1, int(round(num.output_period_s / num.dt_s)))
+        self.steps_per_output = max(1, round(num.output_period_s / num.dt_s))
         self.output_period_s = self.steps_per_output * self.dt_s
         self.system = sys_ = build_system(cfg)
         self._p, self._idx = _build_parameters(sys_)
@@ -224,8 +227,9 @@ class Simulator:
         self._p[it.P_FT0] = self.static.hook_load_n
         self._p[it.P_WB0] = self.static.bit_position_m
         kt = new_band(n)
-        tangent_band(self.static.d, sys_.elem, sys_.flags, np.zeros(4), GAUSS_S, GAUSS_W, kt,
-                     new_band(n))
+        tangent_band(
+            self.static.d, sys_.elem, sys_.flags, np.zeros(4), GAUSS_S, GAUSS_W, kt, new_band(n)
+        )
         self.damping: DampingModel = build_damping(sys_, kt)
         self._c_rigid = self.damping.rigid_rotation_force
         self._work = it.empty_work_arrays(n, sys_.mesh.n_nodes)
@@ -233,6 +237,7 @@ class Simulator:
         self._v1 = np.zeros(n)
         self._a1 = np.zeros(n)
         self._react = np.zeros(3)
+        self._rho = 1.0  # measured contraction rate of modified Newton
 
         d0 = self.static.d.copy()
         stick, bit_dir, pi_int, top_angle = True, 1.0, 0.0, 0.0
@@ -241,29 +246,45 @@ class Simulator:
             d0, v0, top_angle = self._steady_rotation_start(static_presc, values)
             stick = False
         applied = {
-            "heave_m": emb.heave_m, "drift_x_m": emb.drift_x_m, "drift_y_m": emb.drift_y_m,
+            "heave_m": emb.heave_m,
+            "drift_x_m": emb.drift_x_m,
+            "drift_y_m": emb.drift_y_m,
             "rotary_speed_rad_s": emb.rotary_speed_rad_s if not stick else 0.0,
             "compensator_force_n": 0.0,
         }
         if num.initial_state == "steady_rotation":
             applied["rotary_speed_rad_s"] = emb.rotary_speed_rad_s
         self._st = _State(
-            t_s=0.0, step=0, d=d0, v=v0, a=np.zeros(n), stick=stick, bit_dir=bit_dir,
-            pi_integral=pi_int, top_angle_rad=top_angle, applied=applied,
+            t_s=0.0,
+            step=0,
+            d=d0,
+            v=v0,
+            a=np.zeros(n),
+            stick=stick,
+            bit_dir=bit_dir,
+            pi_integral=pi_int,
+            top_angle_rad=top_angle,
+            applied=applied,
             damp_band=self.damping.linear_band.copy(),
-            factor=new_band(n), stick_column=np.zeros(n),
-            last_refresh_t_s=0.0, slow_steps=0, refreshes=0,
+            factor=new_band(n),
+            stick_column=np.zeros(n),
+            last_refresh_t_s=0.0,
+            slow_steps=0,
+            refreshes=0,
         )
         if self._pi_mode:
             self._st.pi_integral = (
-                self.static.top_torque_nm / cfg.top_drive.ki_nm_rad if cfg.top_drive.ki_nm_rad
+                self.static.top_torque_nm / cfg.top_drive.ki_nm_rad
+                if cfg.top_drive.ki_nm_rad
                 else 0.0
             )
         self._initial_acceleration()
         self._refresh(self._st.d, self._st.v)
         k_wave = sys_.wave_number_rad_m
         self.info = ModelInfo(
-            dofs=n, n_elements=sys_.mesh.n_elements, n_nodes=sys_.mesh.n_nodes,
+            dofs=n,
+            n_elements=sys_.mesh.n_elements,
+            n_nodes=sys_.mesh.n_nodes,
             node_z_m=sys_.mesh.node_z_m.copy(),
             seawater_node_z_m=sys_.mesh.node_z_m[sys_.seawater_nodes].copy(),
             hook_load_static_n=self.static.hook_load_n,
@@ -272,13 +293,19 @@ class Simulator:
             frequencies_hz=self.damping.frequencies_hz,
             rayleigh={
                 k: {"alpha_1_s": r.alpha_1_s, "beta_s": r.beta_s}
-                for k, r in (("axial", self.damping.axial), ("lateral", self.damping.lateral),
-                             ("torsion", self.damping.torsion))
+                for k, r in (
+                    ("axial", self.damping.axial),
+                    ("lateral", self.damping.lateral),
+                    ("torsion", self.damping.torsion),
+                )
             },
-            fluid_drag_torque_nm=self.damping.fluid_drag_torque_nm(cfg.top_drive.rotary_speed_rad_s),
+            fluid_drag_torque_nm=self.damping.fluid_drag_torque_nm(
+                cfg.top_drive.rotary_speed_rad_s
+            ),
             compensator_stiffness_n_m=sys_.k_gas_n_m,
             wave_length_m=2.0 * math.pi / k_wave,
-            dt_s=self.dt_s, output_period_s=self.output_period_s,
+            dt_s=self.dt_s,
+            output_period_s=self.output_period_s,
             steps_per_output=self.steps_per_output,
             backend="numba" if HAVE_NUMBA else "python",
         )
@@ -295,9 +322,11 @@ class Simulator:
         s_off, _, _ = drift_offset(t_s, dr.mean_m, dr.amplitude_m, dr.period_s, dr.phase_rad)
         h, _, _ = heave_motion(t_s, pf.heave.amplitude_m, pf.heave.period_s, pf.heave.phase_rad)
         return StepInputs(
-            heave_m=h, drift_x_m=s_off * math.cos(dr.direction_rad),
+            heave_m=h,
+            drift_x_m=s_off * math.cos(dr.direction_rad),
             drift_y_m=s_off * math.sin(dr.direction_rad),
-            rotary_speed_rad_s=self._embedded_rotary(t_s), compensator_force_n=0.0,
+            rotary_speed_rad_s=self._embedded_rotary(t_s),
+            compensator_force_n=0.0,
         )
 
     def _embedded_rotary(self, t_s: float) -> float:
@@ -319,8 +348,9 @@ class Simulator:
             "drift_y_m": (s * sn, ds * sn, dds * sn),
         }
 
-    def _prescribed_values(self, dofs: np.ndarray, inp: StepInputs, top_angle: float,
-                           zero_rates: bool = False) -> np.ndarray:
+    def _prescribed_values(
+        self, dofs: np.ndarray, inp: StepInputs, top_angle: float, zero_rates: bool = False
+    ) -> np.ndarray:
         """Values of prescribed DOFs for the static solve (model frame: y_model = -y_ros)."""
         vals = np.zeros(dofs.size)
         sys_ = self.system
@@ -342,9 +372,24 @@ class Simulator:
         w = self._work
         self._fill_step_values(w["s"], 0.0, self._kin_at(0.0, None, None, 0.0))
         it.residual(
-            st.d, st.v, np.zeros_like(st.a), self.system.mass_band, st.damp_band, self._c_rigid,
-            self.system.elem, self.system.flags, GAUSS_S, GAUSS_W, self.system.gravity_load_n,
-            self.system.node, self._p, self._idx, w["s"], w["r"], w["diag"], w["knode"],
+            st.d,
+            st.v,
+            np.zeros_like(st.a),
+            self.system.mass_band,
+            st.damp_band,
+            self._c_rigid,
+            self.system.elem,
+            self.system.flags,
+            GAUSS_S,
+            GAUSS_W,
+            self.system.gravity_load_n,
+            self.system.node,
+            self._p,
+            self._idx,
+            w["s"],
+            w["r"],
+            w["diag"],
+            w["knode"],
         )
         it.free_norm(w["r"], self._free_stick if st.stick else self._free)
         mb = self.system.mass_band.copy()
@@ -375,8 +420,14 @@ class Simulator:
         if cfg.damping.torsion_reference == "absolute":
             drag = self._c_rigid * om
         st = solve_static(
-            self.system, self._p, self._idx, static_presc, values,
-            tol=cfg.numerics.static_tolerance, extra_load=-drag, bit_torque_nm=t_slip,
+            self.system,
+            self._p,
+            self._idx,
+            static_presc,
+            values,
+            tol=cfg.numerics.static_tolerance,
+            extra_load=-drag,
+            bit_torque_nm=t_slip,
         )
         return st.d, spin, 0.0
 
@@ -389,8 +440,9 @@ class Simulator:
         dt = self.dt_s
         kb = new_band(n)
         cc = new_band(n)
-        tangent_band(d, sys_.elem, sys_.flags, self.damping.coupling_factors, GAUSS_S, GAUSS_W,
-                     kb, cc)
+        tangent_band(
+            d, sys_.elem, sys_.flags, self.damping.coupling_factors, GAUSS_S, GAUSS_W, kb, cc
+        )
         st.damp_band = self.damping.linear_band + cc
         keff = kb + (2.0 / dt) * st.damp_band + (4.0 / (dt * dt)) * sys_.mass_band
         w = self._work
@@ -409,9 +461,7 @@ class Simulator:
         constrain_band(keff, self._presc)
         info = band_cholesky(keff, st.factor)
         if info != 0:
-            raise SolverError(
-                f"Newton matrix not positive definite at DOF {info - 1}", st.t_s
-            )
+            raise SolverError(f"Newton matrix not positive definite at DOF {info - 1}", st.t_s)
         e = np.zeros(n)
         e[sys_.bit_th] = 1.0
         band_solve(st.factor, e, st.stick_column)
@@ -469,8 +519,15 @@ class Simulator:
             v1[sys_.top_w] = -h[1]
             a1[sys_.top_w] = -h[2]
 
-    def _newton(self, stick: bool) -> int:
-        """Iterate one step to convergence; returns the number of corrections or -1."""
+    def _newton(self, stick: bool, exact_end: bool) -> int:
+        """Iterate one step to convergence; returns the number of corrections or -1.
+
+        Modified Newton contracts linearly; its rate ``self._rho`` is measured whenever two
+        residuals are seen in a row. A correction whose predicted residual (rate x safety x
+        current residual) is already below the tolerance is accepted without evaluating the
+        residual once more (an inexact-Newton acceptance that halves the cost of most steps).
+        With ``exact_end`` (the last step of an output period) the residual is always checked,
+        so that the published outputs and reactions are those of a converged state."""
         st = self._st
         sys_ = self.system
         w = self._work
@@ -480,25 +537,46 @@ class Simulator:
         bth = sys_.bit_th
         stick_dof = bth if stick else -1
         max_it = self.cfg.numerics.max_newton_iterations
+        tol = self._tol_force
+        err_prev = -1.0
         for k in range(max_it + 1):
             it.residual(
-                d1, v1, a1, sys_.mass_band, st.damp_band, self._c_rigid, sys_.elem, sys_.flags,
-                GAUSS_S, GAUSS_W, sys_.gravity_load_n, sys_.node, self._p, self._idx, s, r,
-                diag, knode,
+                d1,
+                v1,
+                a1,
+                sys_.mass_band,
+                st.damp_band,
+                self._c_rigid,
+                sys_.elem,
+                sys_.flags,
+                GAUSS_S,
+                GAUSS_W,
+                sys_.gravity_load_n,
+                sys_.node,
+                self._p,
+                self._idx,
+                s,
+                r,
+                diag,
+                knode,
             )
             self._react[0] = r[sys_.top_w]
             self._react[1] = r[sys_.top_th]
             self._react[2] = r[bth]
             err = it.free_norm(r, free)
-            if err <= self._tol_force:
+            if err_prev > 0.0:
+                self._rho = max(err / err_prev, 0.8 * self._rho)
+            if err <= tol:
                 return k
             if not math.isfinite(err) or k == max_it:
                 return -1
-            _correct(st.factor, r, w["delta"], st.stick_column, stick_dof, d1, v1, a1,
-                     self.dt_s)
+            _correct(st.factor, r, w["delta"], st.stick_column, stick_dof, d1, v1, a1, self.dt_s)
+            if not exact_end and _SAFETY * self._rho * err <= tol:
+                return k + 1
+            err_prev = err
         return -1
 
-    def _solve_step(self, t1: float, kin, top_angle, top_speed, top_acc) -> int:
+    def _solve_step(self, t1: float, kin, top_angle, top_speed, top_acc, exact_end: bool) -> int:
         """One time step with the Karnopp stick/slip switching of eq 45."""
         st = self._st
         sys_ = self.system
@@ -516,7 +594,7 @@ class Simulator:
                 self._a1[bth] = 0.0
             w["s"][it.S_BIT_STICK] = 1.0 if stick else 0.0
             w["s"][it.S_BIT_DIR] = bit_dir
-            n_it = self._newton(stick)
+            n_it = self._newton(stick, exact_end)
             if n_it < 0:
                 # Refresh the Newton matrix at the last good state and try once more.
                 self._refresh(st.d, st.v)
@@ -526,7 +604,7 @@ class Simulator:
                     self._d1[bth] = st.d[bth] + 0.5 * self.dt_s * st.v[bth]
                     self._v1[bth] = 0.0
                     self._a1[bth] = 0.0
-                n_it = self._newton(stick)
+                n_it = self._newton(stick, exact_end)
                 if n_it < 0:
                     raise SolverError(self._divergence_message(t1), t1)
             total += n_it
@@ -580,7 +658,9 @@ class Simulator:
             ):
                 self._refresh(st.d, st.v)
                 st.slow_steps = 0
-            n_it = self._solve_step(t1, kin, top_angle, om1, (om1 - om0) / dt)
+            n_it = self._solve_step(
+                t1, kin, top_angle, om1, (om1 - om0) / dt, exact_end=k == n_sub - 1
+            )
             if n_it > 6:
                 st.slow_steps += 1
             iters_max = max(iters_max, n_it)
@@ -623,12 +703,18 @@ class Simulator:
             raise SolverError(f"non-finite state at t = {st.t_s:.4f} s", st.t_s)
         speed = float(v[bth])
         return StepOutputs(
-            t_s=st.t_s, wob_n=wob, bit_torque_nm=bit_torque, bit_angle_rad=float(d[bth]),
-            bit_speed_rad_s=speed, bit_twist_rad=float(d[bth] - d[tth]),
-            top_tension_n=top_tension, top_torque_nm=top_torque,
+            t_s=st.t_s,
+            wob_n=wob,
+            bit_torque_nm=bit_torque,
+            bit_angle_rad=float(d[bth]),
+            bit_speed_rad_s=speed,
+            bit_twist_rad=float(d[bth] - d[tth]),
+            top_tension_n=top_tension,
+            top_torque_nm=top_torque,
             top_displacement_m=float(d[tw] - self.static.d[tw]),
             stroke_m=float(d[tw] - w_plat),
-            heave_m=kin["heave_m"][0], drift_x_m=kin["drift_x_m"][0],
+            heave_m=kin["heave_m"][0],
+            drift_x_m=kin["drift_x_m"][0],
             drift_y_m=kin["drift_y_m"][0],
             rotary_speed_cmd_rad_s=kin["rotary_speed_rad_s"][0],
             compensator_force_cmd_n=kin["compensator_force_n"][0],
@@ -644,9 +730,12 @@ class Simulator:
             contact_nodes=int(diag[it.D_NCONTACT]),
             contact_force_max_n=float(diag[it.D_FNMAX]),
             wall_torque_nm=float(diag[it.D_TWALL]),
-            stick=bool(st.stick), bounce=wob <= 0.0, reverse=speed < 0.0,
+            stick=bool(st.stick),
+            bounce=wob <= 0.0,
+            reverse=speed < 0.0,
             stroke_limit_hit=hit,
-            newton_iterations_max=int(iters_max), newton_iterations_mean=float(iters_mean),
+            newton_iterations_max=int(iters_max),
+            newton_iterations_mean=float(iters_mean),
             steps=self.steps_per_output,
         )
 

@@ -84,8 +84,24 @@ def solve_static(
 
     def evaluate(x: np.ndarray, node: np.ndarray) -> float:
         it.residual(
-            x, zero, zero, zeros_band, zeros_band, zero, system.elem, system.flags,
-            GAUSS_S, GAUSS_W, system.gravity_load_n + extra, node, ps, idx, s, r, diag, knode,
+            x,
+            zero,
+            zero,
+            zeros_band,
+            zeros_band,
+            zero,
+            system.elem,
+            system.flags,
+            GAUSS_S,
+            GAUSS_W,
+            system.gravity_load_n + extra,
+            node,
+            ps,
+            idx,
+            s,
+            r,
+            diag,
+            knode,
         )
         r[system.bit_th] += bit_torque_nm
         reactions[:] = r
@@ -106,8 +122,9 @@ def solve_static(
             if rel <= tol:
                 break
             kb = new_band(n)
-            tangent_band(d, system.elem, system.flags, np.zeros(4), GAUSS_S, GAUSS_W, kb,
-                         new_band(n))
+            tangent_band(
+                d, system.elem, system.flags, np.zeros(4), GAUSS_S, GAUSS_W, kb, new_band(n)
+            )
             constrain_band(kb, prescribed)
             delta = _solve_sym_band(kb, -r)
             # Backtracking line search on the residual norm.

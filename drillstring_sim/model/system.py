@@ -6,7 +6,6 @@ Everything here is computed once at set-up; the stepping path uses only the arra
 
 from __future__ import annotations
 
-
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +16,7 @@ from .compensator import gas_spring_stiffness
 from .contact import hertz_stiffness
 from .environment import current_speed, resolve_wave_number
 from .mass import DirectionalMatrices, directional_matrices
-from .mesh import DOF_PER_NODE, DU, DV, TH, U, V, W, Mesh, Section, build_mesh
+from .mesh import DOF_PER_NODE, DU, DV, TH, Mesh, Section, U, V, W, build_mesh
 
 # Node data columns (``StringSystem.node``).
 N_Z, N_SEA, N_DO, N_LTRIB, N_CD, N_CUR, N_HOLE, N_CLEAR, N_KH, N_RAD = range(10)
@@ -60,8 +59,11 @@ def _sections(cfg) -> list[Section]:
         mat = cfg.string.materials[seg.material]
         out.append(
             Section(
-                od_m=seg.od_m, id_m=seg.id_m, density_kg_m3=mat.density_kg_m3,
-                youngs_modulus_pa=mat.youngs_modulus_pa, shear_modulus_pa=mat.shear_modulus_pa,
+                od_m=seg.od_m,
+                id_m=seg.id_m,
+                density_kg_m3=mat.density_kg_m3,
+                youngs_modulus_pa=mat.youngs_modulus_pa,
+                shear_modulus_pa=mat.shear_modulus_pa,
             )
         )
     return out
@@ -72,7 +74,9 @@ def build_system(cfg) -> StringSystem:
     sections = _sections(cfg)
     water_depth = cfg.well.water_depth_m
     mesh = build_mesh(
-        [s.length_m for s in cfg.string.segments], sections, water_depth,
+        [s.length_m for s in cfg.string.segments],
+        sections,
+        water_depth,
         cfg.numerics.element_length_m,
     )
     fl = cfg.fluids
@@ -95,8 +99,15 @@ def build_system(cfg) -> StringSystem:
     elem = el.element_properties(
         ll, e_mod * area, e_mod * inertia, g_mod * 2.0 * inertia, (e_mod - g_mod) * inertia
     )
-    dm = directional_matrices(ll, rho * area, rho * inertia, lat_extra, e_mod * area,
-                              e_mod * inertia, g_mod * 2.0 * inertia)
+    dm = directional_matrices(
+        ll,
+        rho * area,
+        rho * inertia,
+        lat_extra,
+        e_mod * area,
+        e_mod * inertia,
+        g_mod * 2.0 * inertia,
+    )
     n = mesh.n_dofs
     mass_band = scatter_element_matrices(dm.mass, n, HALF_BANDWIDTH)
     top_w, top_th = mesh.dof(0, W), mesh.dof(0, TH)
@@ -117,18 +128,33 @@ def build_system(cfg) -> StringSystem:
     top_lateral = np.array([mesh.dof(0, k) for k in (U, DU, V, DV)])
     comp = cfg.compensator
     k_gas = gas_spring_stiffness(
-        comp.piston_area_m2, comp.initial_pressure_pa, comp.gas_volume_m3,
+        comp.piston_area_m2,
+        comp.initial_pressure_pa,
+        comp.gas_volume_m3,
         comp.heat_capacity_ratio,
     )
     wv = cfg.sea.waves
     k_wave = resolve_wave_number(wv.period_s, water_depth, fl.gravity_m_s2, wv.wavelength_m)
     sea_nodes = np.nonzero(mesh.node_z_m <= water_depth + 1e-9)[0]
     return StringSystem(
-        cfg=cfg, mesh=mesh, elem=elem, flags=el.coupling_flags(cfg.numerics.coupling),
-        directional=dm, mass_band=mass_band, gravity_load_n=grav, node=node,
-        buoyed_weight_n_m=q, k_gas_n_m=k_gas, wave_number_rad_m=k_wave,
-        lateral_fixed=lateral_fixed, top_lateral=top_lateral, top_w=top_w, top_th=top_th,
-        bit_w=mesh.dof(bit, W), bit_th=mesh.dof(bit, TH), seawater_nodes=sea_nodes,
+        cfg=cfg,
+        mesh=mesh,
+        elem=elem,
+        flags=el.coupling_flags(cfg.numerics.coupling),
+        directional=dm,
+        mass_band=mass_band,
+        gravity_load_n=grav,
+        node=node,
+        buoyed_weight_n_m=q,
+        k_gas_n_m=k_gas,
+        wave_number_rad_m=k_wave,
+        lateral_fixed=lateral_fixed,
+        top_lateral=top_lateral,
+        top_w=top_w,
+        top_th=top_th,
+        bit_w=mesh.dof(bit, W),
+        bit_th=mesh.dof(bit, TH),
+        seawater_nodes=sea_nodes,
         mid_seawater_node=mesh.node_at_depth(0.5 * water_depth),
         monitor_node=mesh.node_at_depth(cfg.numerics.monitor_depth_m),
     )
@@ -165,7 +191,11 @@ def _node_data(cfg, mesh: Mesh, sections: list[Section]) -> np.ndarray:
     cur = cfg.sea.current
     if cur.enabled:
         node[:, N_CUR] = current_speed(
-            z, depth, cur.tidal_surface_speed_m_s, cur.wind_speed_m_s, cur.wind_factor,
+            z,
+            depth,
+            cur.tidal_surface_speed_m_s,
+            cur.wind_speed_m_s,
+            cur.wind_factor,
             cur.ekman_depth_m,
         )
     # Contact: nodes strictly below the mudline and above the bit (both are held laterally).
