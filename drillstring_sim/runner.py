@@ -35,14 +35,14 @@ from typing import Any
 import numpy as np
 
 from drillstring_sim import __version__, topics
-from drillstring_sim.bag import BagWriter
+from drillstring_sim.bag import BagError, BagWriter
 
 BAG_SUBFOLDER = "bag"
 SUMMARY_FILENAME = "summary.json"
 WOB_PEAK_COUNT = 5
 
 EXIT_OK = 0
-EXIT_SOLVER = 1
+EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
@@ -284,7 +284,7 @@ def run_simulation(
     except solver_errors as exc:
         summary.update(completed=False, error=f"{type(exc).__name__}: {exc}")
         _write_summary(out_dir, summary)
-        return RunResult(EXIT_SOLVER, out_dir, summary, f"solver failed: {exc}")
+        return RunResult(EXIT_FAILED, out_dir, summary, f"solver failed: {exc}")
     build_s = time.perf_counter() - t_build
     info = sim.info
     period = float(getattr(info, "output_period_s", period))
@@ -297,6 +297,7 @@ def run_simulation(
         bit_position_static_m=float(info.bit_position_static_m),
         build_s=build_s,
     )
+    # the profile at t = 0.1 s, 0.2 s, ... and /diagnostics at t = 1 s, 2 s, ... (whole periods)
     profile_every = _every(topics.PROFILE_RATE_HZ, period)
     diag_every = _every(topics.DIAGNOSTICS_RATE_HZ, period)
 
@@ -323,10 +324,10 @@ def run_simulation(
                 out = sim.advance()
                 t_ns = topics.time_ns(out.t_s)
                 messages = topics.outputs_to_messages(
-                    out, include_profile=include_profile and k % profile_every == 0
+                    out, include_profile=include_profile and (k + 1) % profile_every == 0
                 )
                 messages += topics.applied_inputs_to_messages(out)
-                if k % diag_every == 0:
+                if (k + 1) % diag_every == 0:
                     elapsed = time.perf_counter() - t0
                     rtf = (k + 1) * period / elapsed if elapsed > 0 else None
                     messages.append(("/diagnostics", topics.diagnostics_message(
@@ -340,7 +341,7 @@ def run_simulation(
                     bar.set_postfix_str(f"RTF {(k + 1 - k_post) * period / (now - last_post):.2f}")
                     last_post, k_post = now, k + 1
         except solver_errors as exc:
-            exit_code, message = EXIT_SOLVER, f"solver failed: {exc}"
+            exit_code, message = EXIT_FAILED, f"solver failed: {exc}"
             summary["error"] = f"{type(exc).__name__}: {exc}"
         except KeyboardInterrupt as exc:
             why = str(exc) or "KeyboardInterrupt"
@@ -412,6 +413,9 @@ def _run_command(args: argparse.Namespace) -> int:
     except RunError as exc:
         print(f"drillstring-sim run: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except (BagError, OSError) as exc:  # the output folder cannot be written
+        print(f"drillstring-sim run: cannot write into {str(out_dir)!r}: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:  # while building the simulator: nothing written yet
         print("drillstring-sim run: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

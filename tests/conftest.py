@@ -69,9 +69,7 @@ def _fastdds_shm_cleanup() -> Iterator[None]:
 def ros_env() -> dict[str, str]:
     """Environment for node subprocesses: this session's DDS isolation, the repo importable."""
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(
-        p for p in (str(REPO_ROOT), env.get("PYTHONPATH", "")) if p
-    )
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO_ROOT), env.get("PYTHONPATH", "")) if p)
     env["PYTHONUNBUFFERED"] = "1"
     env.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
     return env
@@ -87,7 +85,10 @@ class NodeProcess:
         self._err = self.err_path.open("wb")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "drillstring_sim.node.sim_node", *args],
-            env=env, cwd=cwd, stdout=self._out, stderr=self._err,
+            env=env,
+            cwd=cwd,
+            stdout=self._out,
+            stderr=self._err,
         )
 
     @property
@@ -99,9 +100,7 @@ class NodeProcess:
         if not self._out.closed:
             self._out.flush()
             self._err.flush()
-        return self.out_path.read_text(errors="replace") + self.err_path.read_text(
-            errors="replace"
-        )
+        return self.out_path.read_text(errors="replace") + self.err_path.read_text(errors="replace")
 
     def stop(self, sig: int = signal.SIGINT, timeout: float = 20.0) -> int:
         """Send ``sig`` and wait; returns the exit code (kills after ``timeout``)."""
@@ -122,9 +121,7 @@ class NodeProcess:
 
 
 @pytest.fixture
-def start_node(
-    ros_env: dict[str, str], tmp_path: Path
-) -> Iterator[Callable[..., NodeProcess]]:
+def start_node(ros_env: dict[str, str], tmp_path: Path) -> Iterator[Callable[..., NodeProcess]]:
     """Start ``sim_node`` with the given ``--ros-args`` list; every node is stopped at the end."""
     started: list[NodeProcess] = []
 

@@ -24,7 +24,7 @@ from drillstring_sim.node.params import NodeParams, ParamError, validate_params
 
 # Coarse mesh and a short static solve keep the node's start-up to a few seconds.
 COARSE = "overrides:=['numerics.element_length_m=50']"
-START_TIMEOUT_S = 45.0
+START_TIMEOUT_S = 90.0  # a cold numba cache costs tens of seconds
 
 
 # -- pure parts (no ROS traffic) ---------------------------------------------------------------
@@ -65,8 +65,9 @@ def test_pacer_absolute_deadlines_do_not_drift() -> None:
     assert stats.steps == 1000
     assert stats.overruns == 0
     assert stats.lag_max_s == pytest.approx(0.0, abs=1e-9)
-    assert stats.load == pytest.approx(np.mean([0.3 + 0.01 * (k % 7) for k in range(1, 1001)]),
-                                       rel=1e-6)
+    assert stats.load == pytest.approx(
+        np.mean([0.3 + 0.01 * (k % 7) for k in range(1, 1001)]), rel=1e-6
+    )
 
 
 def test_pacer_reports_overruns_and_lag_then_catches_up() -> None:
@@ -164,8 +165,7 @@ class Probe:
                 spec.msg_class, spec.name, self._cb(spec.name), spec.qos.to_rclpy()
             )
         self.pubs = {
-            spec.name: self.node.create_publisher(spec.msg_class, spec.name,
-                                                  spec.qos.to_rclpy())
+            spec.name: self.node.create_publisher(spec.msg_class, spec.name, spec.qos.to_rclpy())
             for spec in tp.INPUT_TOPICS
         }
         self.executor = SingleThreadedExecutor(context=context)
@@ -178,6 +178,7 @@ class Probe:
         def callback(msg: Any) -> None:
             with self.lock:
                 self.msgs[name].append((time.monotonic(), msg))
+
         return callback
 
     def _spin(self) -> None:
@@ -232,8 +233,9 @@ def _level(status: Any) -> int:
 
 
 def _wait_running(node: Any, probe: Probe, topic: str = "wob", n: int = 10) -> None:
-    ok = probe.wait(lambda: probe.count(topic) >= n or node.proc.poll() is not None,
-                    START_TIMEOUT_S)
+    ok = probe.wait(
+        lambda: probe.count(topic) >= n or node.proc.poll() is not None, START_TIMEOUT_S
+    )
     assert ok and node.proc.poll() is None, f"node did not publish {topic}:\n{node.output()}"
 
 
@@ -264,9 +266,7 @@ def test_bad_parameters_exit_2_with_one_clear_line(start_node: Any, tmp_path: Pa
             assert w in error_lines[0], (w, out)
 
 
-def test_topics_rates_types_and_sigint_bag(
-    start_node: Any, probe: Probe, tmp_path: Path
-) -> None:
+def test_topics_rates_types_and_sigint_bag(start_node: Any, probe: Probe, tmp_path: Path) -> None:
     from rosbags.highlevel import AnyReader
 
     from drillstring_sim import topics as tp
@@ -290,8 +290,12 @@ def test_topics_rates_types_and_sigint_bag(
         assert names_types.get(spec.resolved()) == [spec.msg_type], spec.name
     for spec in tp.INPUT_TOPICS:
         assert names_types.get(spec.resolved()) == [spec.msg_type], spec.name
-    for name, rate in (("wob", 50.0), ("bit/speed", 50.0), ("sim/applied_inputs", 50.0),
-                       ("seawater/lateral_profile", 5.0)):
+    for name, rate in (
+        ("wob", 50.0),
+        ("bit/speed", 50.0),
+        ("sim/applied_inputs", 50.0),
+        ("seawater/lateral_profile", 5.0),
+    ):
         n = len(probe.since(name, t0))
         assert n == pytest.approx(rate * window, rel=0.10), (name, n, window)
     diags = probe.since("/diagnostics", t0)
@@ -332,8 +336,11 @@ def test_inputs_drive_the_model_and_bad_inputs_are_rejected(
         probe.pubs["rotary_speed_cmd"].publish(Float64(data=target))
         time.sleep(0.05)
     assert probe.wait(
-        lambda: any(abs(m.data[4] - target) < 1e-9 for m in probe.since("sim/applied_inputs",
-                                                                          t_cmd)), 5.0)
+        lambda: any(
+            abs(m.data[4] - target) < 1e-9 for m in probe.since("sim/applied_inputs", t_cmd)
+        ),
+        5.0,
+    )
 
     # heave: hold the platform 2 m up -> WOB drops by tens of kN
     wob_before = np.mean([m.data for m in probe.since("wob", time.monotonic() - 0.5)])
@@ -397,3 +404,48 @@ def test_sigkill_bag_is_repaired(start_node: Any, probe: Probe, tmp_path: Path) 
     # at most about a second (one chunk, 100 messages) lost
     assert recovered >= published - 130, (recovered, published)
     assert len(series["/sim/step_inputs"]) >= recovered - 1
+
+
+def test_solver_failure_sends_error_and_finalises_the_bag(
+    rclpy_context: Any, tmp_path: Path
+) -> None:
+    """A model that diverges at t = 0.5 s: ERROR on /diagnostics, bag closed, failure message."""
+    from rclpy.node import Node
+
+    from drillstring_sim.bag import read_bag
+    from drillstring_sim.config import load_config
+    from drillstring_sim.model import Simulator, SolverError
+    from drillstring_sim.node.sim_node import SimNode
+
+    params = validate_params(
+        {
+            "real_time": False,
+            "bag_dir": str(tmp_path / "bags"),
+            "overrides": ["numerics.element_length_m=50"],
+        }
+    )
+    cfg = load_config(None, params.model_overrides())
+
+    class DivergingSimulator(Simulator):
+        def advance(self, inputs: Any = None) -> Any:
+            if self.t_s >= 0.5 - 1e-9:
+                raise SolverError("Newton iterations diverged at node 12", self.t_s)
+            return super().advance(inputs)
+
+    node = Node("sim_node_failure_test", context=rclpy_context)
+    try:
+        sim_node = SimNode(node, params, cfg, DivergingSimulator(cfg))
+        sim_node.start()
+        sim_node.join(30.0)
+        assert not sim_node.running
+        sim_node.close_bag()
+    finally:
+        node.destroy_node()
+    assert sim_node.failure is not None
+    assert "t = 0.500 s" in sim_node.failure and "diverged at node 12" in sim_node.failure
+    series = read_bag(sim_node.bag_folder)  # finalised: metadata.yaml and footer
+    assert (sim_node.bag_folder / "metadata.yaml").is_file()
+    assert len(series["/wob"]) == 50
+    last = series["/diagnostics"].messages[-1]
+    solver = _status(last, "drillstring_sim: solver")
+    assert _level(solver) == 2 and "diverged at node 12" in solver.message

@@ -45,6 +45,7 @@ class Collector:
         def cb(msg: Any) -> None:
             with self.lock:
                 self.msgs[name].append((time.monotonic(), msg))
+
         return cb
 
     def _spin(self) -> None:
@@ -76,10 +77,21 @@ def fast_bag(
 
     work = tmp_path_factory.mktemp("fast")
     node = NodeProcess(
-        ["--ros-args", "-p", "real_time:=false", "-p", f"duration_s:={DURATION_S}",
-         "-p", "time_scale:=1.0", "-p", f"bag_dir:={work / 'bags'}",
-         "-p", "overrides:=['numerics.element_length_m=50']"],
-        ros_env, work,
+        [
+            "--ros-args",
+            "-p",
+            "real_time:=false",
+            "-p",
+            f"duration_s:={DURATION_S}",
+            "-p",
+            "time_scale:=1.0",
+            "-p",
+            f"bag_dir:={work / 'bags'}",
+            "-p",
+            "overrides:=['numerics.element_length_m=50']",
+        ],
+        ros_env,
+        work,
     )
     collector = Collector(rclpy_context, {"/clock": Clock, "wob": Float64})
     pub_node = Node("fast_bag_inputs", context=rclpy_context)
@@ -143,8 +155,13 @@ def test_resim_reproduces_the_recording(
     assert failure is None
     assert periods == round(DURATION_S / PERIOD_S)
     names = {r.topic for r in results}
-    assert {"wob", "bit/speed", "top/tension", "seawater/lateral_profile",
-            "sim/applied_inputs"} <= names
+    assert {
+        "wob",
+        "bit/speed",
+        "top/tension",
+        "seawater/lateral_profile",
+        "sim/applied_inputs",
+    } <= names
     for r in results:
         assert r.ok, r
         assert r.compared > 0
@@ -191,9 +208,17 @@ def test_replay_keeps_timing(fast_bag: tuple[Path, list[Any]], rclpy_context: An
     try:
         count = {}
         thread = threading.Thread(
-            target=lambda: count.setdefault("n", replay(
-                bag, rate=rate, clock=True, topics=["wob"], context=rclpy_context,
-                start_delay_s=1.0)),
+            target=lambda: count.setdefault(
+                "n",
+                replay(
+                    bag,
+                    rate=rate,
+                    clock=True,
+                    topics=["wob"],
+                    context=rclpy_context,
+                    start_delay_s=1.0,
+                ),
+            ),
         )
         thread.start()
         thread.join(30)

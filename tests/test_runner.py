@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import os
 import signal
 import subprocess
@@ -91,13 +90,15 @@ def test_bag_has_every_topic(coarse_run: tuple[Path, dict[str, Any]]) -> None:
     every_diag = round(1.0 / (topics.DIAGNOSTICS_RATE_HZ * summary["output_period_s"]))
     for name, count in counts.items():
         if name == "/seawater/lateral_profile":
-            assert count == math.ceil(n / every_profile)
+            assert count == n // every_profile
         elif name == "/diagnostics":
-            assert count == math.ceil(n / every_diag)
+            assert count == n // every_diag
         else:
             assert count == n, name
-    # log time is simulation time: the last output is at the run duration
+    # log time is simulation time: the last output is at the run duration, the profile at
+    # whole tenths of a second
     assert last["/wob"] == round(DURATION_S * 1e9)
+    assert last["/seawater/lateral_profile"] == round(DURATION_S * 1e9)
 
 
 def test_bag_values_match_summary(coarse_run: tuple[Path, dict[str, Any]]) -> None:

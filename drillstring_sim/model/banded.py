@@ -59,8 +59,9 @@ def band_matvec(ab, x, y):
 
 @njit
 def band_cholesky(ab, lb):
-    """Banded Cholesky A = L L^T into ``lb`` (lower band storage). Returns 0 on success or
-    1 + the index of the first non-positive pivot."""
+    """Banded Cholesky A = L L^T into ``lb`` (lower band storage, except that the diagonal row
+    lb[0, :] holds the reciprocals 1/L_jj, so that the solves multiply instead of divide).
+    Returns 0 on success or 1 + the index of the first non-positive pivot."""
     kd = ab.shape[0] - 1
     n = ab.shape[1]
     for j in range(n):
@@ -73,14 +74,14 @@ def band_cholesky(ab, lb):
             s -= ljk * ljk
         if not s > 0.0:
             return j + 1
-        djj = math.sqrt(s)
-        lb[0, j] = djj
+        inv = 1.0 / math.sqrt(s)
+        lb[0, j] = inv
         top = min(n - 1, j + kd)
         for i in range(j + 1, top + 1):
             s = lb[i - j, j]
             for k in range(max(0, i - kd), j):
                 s -= lb[i - k, k] * lb[j - k, k]
-            lb[i - j, j] = s / djj
+            lb[i - j, j] = s * inv
     return 0
 
 
@@ -92,8 +93,8 @@ def band_solve(lb, b, x):
     for i in range(n):
         x[i] = b[i]
     for j in range(n):  # forward: L y = b (column oriented)
-        x[j] /= lb[0, j]
-        xj = x[j]
+        xj = x[j] * lb[0, j]
+        x[j] = xj
         top = min(n - 1, j + kd)
         for i in range(j + 1, top + 1):
             x[i] -= lb[i - j, j] * xj
@@ -102,7 +103,7 @@ def band_solve(lb, b, x):
         top = min(n - 1, j + kd)
         for i in range(j + 1, top + 1):
             s -= lb[i - j, j] * x[i]
-        x[j] = s / lb[0, j]
+        x[j] = s * lb[0, j]
 
 
 def band_to_dense(ab: np.ndarray) -> np.ndarray:

@@ -220,7 +220,7 @@ class Simulator:
         # Static state (eq 46). Top: platform offset S(0), no heave, no twist.
         emb = self.embedded_inputs(0.0)
         static_presc = np.array(sorted(set(self._presc) | {sys_.top_w, sys_.top_th}))
-        values = self._prescribed_values(static_presc, emb, 0.0, zero_rates=True)
+        values = self._prescribed_values(static_presc, emb, 0.0)
         self.static = solve_static(
             sys_, self._p, self._idx, static_presc, values, tol=num.static_tolerance
         )
@@ -348,9 +348,7 @@ class Simulator:
             "drift_y_m": (s * sn, ds * sn, dds * sn),
         }
 
-    def _prescribed_values(
-        self, dofs: np.ndarray, inp: StepInputs, top_angle: float, zero_rates: bool = False
-    ) -> np.ndarray:
+    def _prescribed_values(self, dofs: np.ndarray, inp: StepInputs, top_angle: float) -> np.ndarray:
         """Values of prescribed DOFs for the static solve (model frame: y_model = -y_ros)."""
         vals = np.zeros(dofs.size)
         sys_ = self.system
@@ -362,7 +360,6 @@ class Simulator:
         }
         for k, dof in enumerate(dofs):
             vals[k] = lookup.get(int(dof), 0.0)
-        del zero_rates
         return vals
 
     # ------------------------------------------------------------------ set-up helpers
@@ -644,7 +641,6 @@ class Simulator:
         iters_max = 0
         iters_sum = 0
         hit = False
-        rot_start = start["rotary_speed_rad_s"]
         for k in range(n_sub):
             t1 = st.t_s + dt
             frac = (k + 1) / n_sub
@@ -680,7 +676,6 @@ class Simulator:
                 raise SolverError(f"non-finite state at t = {t1:.4f} s", t1)
         for name in INPUT_FIELDS:
             st.applied[name] = kin[name][0]
-        del rot_start
         return self._outputs(kin, iters_max, iters_sum / n_sub, hit)
 
     def _outputs(self, kin, iters_max: int, iters_mean: float, hit: bool) -> StepOutputs:
@@ -732,7 +727,7 @@ class Simulator:
             wall_torque_nm=float(diag[it.D_TWALL]),
             stick=bool(st.stick),
             bounce=wob <= 0.0,
-            reverse=speed < 0.0,
+            reverse=(not st.stick) and speed < -self.cfg.bit_rock.stick_velocity_rad_s,
             stroke_limit_hit=hit,
             newton_iterations_max=int(iters_max),
             newton_iterations_mean=float(iters_mean),

@@ -22,7 +22,9 @@ from .system import N_CUR, StringSystem
 
 
 class StaticSolveError(RuntimeError):
-    """The static equilibrium could not be found."""
+    """The static equilibrium could not be found (at set-up, t = 0)."""
+
+    t_s = 0.0
 
 
 @dataclass(frozen=True)
@@ -108,6 +110,9 @@ def solve_static(
         return it.free_norm(r, free) / grav_scale
 
     reactions = np.zeros(n)
+    # The one-way and linear modes mask rows of the gradient (element.py): their Jacobian is not
+    # the symmetric tangent of the energy, so Newton uses a finite-difference banded Jacobian.
+    exact_tangent = system.cfg.numerics.coupling == "two_way"
     for lam in np.linspace(0.0, 1.0, n_load_steps + 1):
         node = node_full.copy()
         node[:, N_CUR] *= lam
@@ -121,12 +126,17 @@ def solve_static(
                 raise StaticSolveError(f"static residual is not finite at load factor {lam}")
             if rel <= tol:
                 break
-            kb = new_band(n)
-            tangent_band(
-                d, system.elem, system.flags, np.zeros(4), GAUSS_S, GAUSS_W, kb, new_band(n)
-            )
-            constrain_band(kb, prescribed)
-            delta = _solve_sym_band(kb, -r)
+            if exact_tangent:
+                kb = new_band(n)
+                tangent_band(
+                    d, system.elem, system.flags, np.zeros(4), GAUSS_S, GAUSS_W, kb, new_band(n)
+                )
+                constrain_band(kb, prescribed)
+                delta = _solve_sym_band(kb, -r)
+            else:
+                r_here = r.copy()
+                delta = _fd_newton_step(lambda x, nd=node: (evaluate(x, nd), r)[1], d, r_here, free)
+                r[:] = r_here
             # Backtracking line search on the residual norm.
             step = 1.0
             for _ls in range(12):
@@ -139,9 +149,16 @@ def solve_static(
             rel = rel_trial
             total_iters += 1
         else:
+            hint = ""
+            if system.cfg.numerics.coupling in ("i1", "linear"):
+                hint = (
+                    f"; coupling mode {system.cfg.numerics.coupling!r} gives the lateral DOFs no "
+                    "tension stiffness, so the seawater section cannot carry the current and "
+                    "the platform offset (switch them off to use this mode)"
+                )
             raise StaticSolveError(
                 f"static equilibrium not reached at load factor {lam} after {max_iterations} "
-                f"Newton iterations (relative residual {rel:.3e}, tolerance {tol:.1e})"
+                f"Newton iterations (relative residual {rel:.3e}, tolerance {tol:.1e}){hint}"
             )
     return StaticState(
         d=d,
@@ -165,3 +182,39 @@ def _solve_sym_band(kb: np.ndarray, rhs: np.ndarray) -> np.ndarray:
             ab[kd + k, : n - k] = kb[k, : n - k]  # A[j + k, j]
             ab[kd - k, k:] = kb[k, : n - k]  # A[j - k, j] = A[j, j - k]
         return scipy.linalg.solve_banded((kd, kd), ab, rhs, check_finite=False)
+
+
+def _fd_newton_step(
+    residual_of, d: np.ndarray, r0: np.ndarray, free: np.ndarray, kd: int = 11
+) -> np.ndarray:
+    """Newton step -J^{-1} r0 with the banded Jacobian of the residual by finite differences.
+
+    Columns 2 kd + 1 apart do not share rows of a band matrix of half-bandwidth kd, so the whole
+    Jacobian costs 2 kd + 1 residual evaluations (column colouring). Prescribed DOFs get identity
+    rows and columns."""
+    n = d.size
+    width = 2 * kd + 1
+    ab = np.zeros((width, n))  # scipy general band storage: ab[kd + i - j, j] = J[i, j]
+    scale = np.maximum(np.abs(d), 1e-3)
+    for colour in range(width):
+        cols = np.arange(colour, n, width)
+        cols = cols[free[cols]]
+        if cols.size == 0:
+            continue
+        h = 1e-7 * scale[cols]
+        x = d.copy()
+        x[cols] += h
+        dr = (residual_of(x) - r0).copy()
+        for j, hj in zip(cols, h, strict=True):
+            lo, hi = max(0, j - kd), min(n, j + kd + 1)
+            ab[kd + np.arange(lo, hi) - j, j] = dr[lo:hi] / hj
+    fixed = np.nonzero(~free)[0]
+    for j in fixed:
+        lo, hi = max(0, j - kd), min(n, j + kd + 1)
+        ab[kd + np.arange(lo, hi) - j, j] = 0.0
+        ab[kd, j] = 1.0
+    for i in fixed:  # zero row i: entries (i, j) for j in [i - kd, i + kd]
+        for j in range(max(0, i - kd), min(n, i + kd + 1)):
+            ab[kd + i - j, j] = 0.0 if i != j else 1.0
+    rhs = np.where(free, -r0, 0.0)
+    return scipy.linalg.solve_banded((kd, kd), ab, rhs, check_finite=False)

@@ -40,7 +40,7 @@ class NodeBenchmarkError(RuntimeError):
 def _cpu_seconds(pid: int) -> float:
     """utime + stime of a process (s) from /proc/<pid>/stat."""
     text = Path(f"/proc/{pid}/stat").read_text()
-    fields = text[text.rindex(")") + 2:].split()
+    fields = text[text.rindex(")") + 2 :].split()
     ticks = int(fields[11]) + int(fields[12])  # utime, stime (fields 14, 15 of stat(5))
     return ticks / os.sysconf("SC_CLK_TCK")
 
@@ -49,8 +49,12 @@ def _stats(samples: list[float]) -> dict[str, float]:
     if not samples:
         return {"n": 0, "median": math.nan, "p99": math.nan, "max": math.nan}
     a = np.asarray(samples, dtype=np.float64)
-    return {"n": int(a.size), "median": float(np.median(a)), "p99": float(np.quantile(a, 0.99)),
-            "max": float(a.max())}
+    return {
+        "n": int(a.size),
+        "median": float(np.median(a)),
+        "p99": float(np.quantile(a, 0.99)),
+        "max": float(a.max()),
+    }
 
 
 class _Probe:
@@ -69,8 +73,7 @@ class _Probe:
         self.loads: list[float] = []
         self.node_latency_ms: list[float] = []
         self.node.create_subscription(Float64, "wob", self._on_wob, 50)
-        self.node.create_subscription(Float64MultiArray, "sim/applied_inputs",
-                                      self._on_applied, 50)
+        self.node.create_subscription(Float64MultiArray, "sim/applied_inputs", self._on_applied, 50)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
         self.cmd_pub = self.node.create_publisher(Float64, "rotary_speed_cmd", 10)
         self._Float64 = Float64
@@ -145,15 +148,26 @@ def run_node_benchmark(
     env["PYTHONPATH"] = os.pathsep.join(p for p in (repo, env.get("PYTHONPATH", "")) if p)
     overrides_arg = "[" + ", ".join(f"'{o}'" for o in overrides) + "]"
     with tempfile.TemporaryDirectory(prefix="drillstring_bench_") as tmp:
-        args = [sys.executable, "-m", "drillstring_sim.node.sim_node", "--ros-args",
-                "-p", "record:=false", "-p", f"publish_rate_hz:={float(publish_rate_hz)}"]
+        args = [
+            sys.executable,
+            "-m",
+            "drillstring_sim.node.sim_node",
+            "--ros-args",
+            "-p",
+            "record:=false",
+            "-p",
+            f"publish_rate_hz:={float(publish_rate_hz)}",
+        ]
         if overrides:
             args += ["-p", f"overrides:={overrides_arg}"]
         log = open(Path(tmp) / "node.log", "wb")  # closed in finally
         proc = subprocess.Popen(args, env=env, cwd=tmp, stdout=log, stderr=subprocess.STDOUT)
         ctx = Context()
-        rclpy.init(context=ctx, domain_id=domain,
-                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        rclpy.init(
+            context=ctx,
+            domain_id=domain,
+            signal_handler_options=rclpy.signals.SignalHandlerOptions.NO,
+        )
         probe = None
         try:
             probe = _Probe(ctx)
@@ -221,7 +235,8 @@ def run_node_benchmark(
         "publish_rate_hz": publish_rate_hz,
         "wob_messages": len(arrivals),
         "wob_rate_hz": (len(arrivals) - 1) / (arrivals[-1] - arrivals[0])
-        if len(arrivals) > 1 else math.nan,
+        if len(arrivals) > 1
+        else math.nan,
         "jitter_median_ms": 1e3 * jitter["median"],
         "jitter_p99_ms": 1e3 * jitter["p99"],
         "jitter_max_ms": 1e3 * jitter["max"],

@@ -80,9 +80,11 @@ def pacing_status(
     ]
     if real_time and behind > LAG_WARN_PERIODS:
         return _status(
-            "drillstring_sim: pacing", WARN,
+            "drillstring_sim: pacing",
+            WARN,
             f"behind the wall clock by {stats.lag_s:.3f} s ({behind:.0f} periods); "
-            f"real-time factor {stats.real_time_factor:.3f}", values,
+            f"real-time factor {stats.real_time_factor:.3f}",
+            values,
         )
     msg = f"real-time factor {stats.real_time_factor:.3f}, load {100 * stats.load:.0f} %"
     if stats.overruns:
@@ -120,9 +122,7 @@ def inputs_status(summary: InputsSummary) -> DiagnosticStatus:
         values.append(_kv(f"{r.topic}/rejected", r.rejected))
         values.append(_kv(f"{r.topic}/age_s", -1.0 if r.age_s is None else r.age_s))
         values.append(_kv(f"{r.topic}/stale", r.stale))
-        values.append(
-            _kv(f"{r.topic}/source", "embedded" if r.age_s is None else "topic")
-        )
+        values.append(_kv(f"{r.topic}/source", "embedded" if r.age_s is None else "topic"))
         if r.stale:
             stale.append(r.topic)
         if r.rejected_in_window:

@@ -48,32 +48,80 @@ class ParamSpec:
 
 
 PARAM_SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("config_file", "", "str",
-              "Path of the simulation config YAML; '' = the embedded default config."),
-    ParamSpec("overrides", [], "str_array",
-              "Config overrides, each 'dotted.key=value' (YAML value), applied after the file."),
-    ParamSpec("publish_rate_hz", 100.0, "float",
-              "Output rate in Hz; the model's output period numerics.output_period_s is set to "
-              "1/publish_rate_hz.", 0.1, MAX_PUBLISH_RATE_HZ),
-    ParamSpec("profile_rate_hz", 10.0, "float",
-              "Rate in Hz of seawater/lateral_profile (nav_msgs/Path); at most publish_rate_hz.",
-              0.01, MAX_PUBLISH_RATE_HZ),
-    ParamSpec("real_time", True, "bool",
-              "true: paced to the wall clock (times time_scale); false: as fast as possible, "
-              "sim time published on /clock."),
-    ParamSpec("time_scale", 1.0, "float",
-              "Simulated seconds per wall-clock second when real_time is true (1 = real time).",
-              0.01, 100.0),
-    ParamSpec("bag_dir", "bags", "str",
-              "Folder under which each session's bag folder <timestamp>/ is created."),
-    ParamSpec("record", True, "bool",
-              "Record every input and output message to an MCAP bag (rosbag2 layout)."),
-    ParamSpec("stale_timeout_s", 1.0, "float",
-              "An input with no message for longer than this (s), after its first, is stale: "
-              "its last value is held and /diagnostics warns.", 0.01, 3600.0),
-    ParamSpec("duration_s", 0.0, "float",
-              "Simulated time (s) after which the node finalises the bag and exits; 0 = run until "
-              "SIGINT/SIGTERM.", 0.0, 1.0e7),
+    ParamSpec(
+        "config_file",
+        "",
+        "str",
+        "Path of the simulation config YAML; '' = the embedded default config.",
+    ),
+    ParamSpec(
+        "overrides",
+        [],
+        "str_array",
+        "Config overrides, each 'dotted.key=value' (YAML value), applied after the file.",
+    ),
+    ParamSpec(
+        "publish_rate_hz",
+        100.0,
+        "float",
+        "Output rate in Hz; the model's output period numerics.output_period_s is set to "
+        "1/publish_rate_hz.",
+        0.1,
+        MAX_PUBLISH_RATE_HZ,
+    ),
+    ParamSpec(
+        "profile_rate_hz",
+        10.0,
+        "float",
+        "Rate in Hz of seawater/lateral_profile (nav_msgs/Path); at most publish_rate_hz.",
+        0.01,
+        MAX_PUBLISH_RATE_HZ,
+    ),
+    ParamSpec(
+        "real_time",
+        True,
+        "bool",
+        "true: paced to the wall clock (times time_scale); false: as fast as possible, "
+        "sim time published on /clock.",
+    ),
+    ParamSpec(
+        "time_scale",
+        1.0,
+        "float",
+        "Simulated seconds per wall-clock second when real_time is true (1 = real time).",
+        0.01,
+        100.0,
+    ),
+    ParamSpec(
+        "bag_dir",
+        "bags",
+        "str",
+        "Folder under which each session's bag folder <timestamp>/ is created.",
+    ),
+    ParamSpec(
+        "record",
+        True,
+        "bool",
+        "Record every input and output message to an MCAP bag (rosbag2 layout).",
+    ),
+    ParamSpec(
+        "stale_timeout_s",
+        1.0,
+        "float",
+        "An input with no message for longer than this (s), after its first, is stale: "
+        "its last value is held and /diagnostics warns.",
+        0.01,
+        3600.0,
+    ),
+    ParamSpec(
+        "duration_s",
+        0.0,
+        "float",
+        "Simulated time (s) after which the node finalises the bag and exits; 0 = run until "
+        "SIGINT/SIGTERM.",
+        0.0,
+        1.0e7,
+    ),
 )
 
 SPECS_BY_NAME: dict[str, ParamSpec] = {s.name: s for s in PARAM_SPECS}

@@ -66,7 +66,8 @@ def read_messages(bag: Path) -> tuple[dict[str, BagTopic], list[tuple[int, str, 
                     if schema is None:
                         raise ReplayError(f"topic {channel.topic!r} has no schema in {path}")
                     topics[channel.topic] = BagTopic(
-                        channel.topic, schema.name,
+                        channel.topic,
+                        schema.name,
                         channel.metadata.get("offered_qos_profiles", ""),
                     )
                 messages.append((message.log_time, channel.topic, message.data))
@@ -158,9 +159,7 @@ def replay(
     node = Node("drillstring_sim_replay", context=context)
     try:
         pubs = {
-            name: node.create_publisher(
-                message_class(t.msg_type), name, qos_from_yaml(t.qos_yaml)
-            )
+            name: node.create_publisher(message_class(t.msg_type), name, qos_from_yaml(t.qos_yaml))
             for name, t in bag_topics.items()
             if any(m[1] == name for m in messages)
         }
@@ -209,8 +208,13 @@ def run(args: argparse.Namespace) -> int:
     old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         count = replay(
-            Path(args.bag), rate=args.rate, clock=args.clock, topics=args.topics,
-            loop=args.loop, stop=stop, start_delay_s=args.delay,
+            Path(args.bag),
+            rate=args.rate,
+            clock=args.clock,
+            topics=args.topics,
+            loop=args.loop,
+            stop=stop,
+            start_delay_s=args.delay,
         )
     except ReplayError as exc:
         print(f"drillstring-sim replay: error: {exc}", file=sys.stderr)
@@ -242,13 +246,26 @@ def register(subparsers: Any) -> None:
         "the recorded types and QoS, on the original schedule scaled by --rate.",
     )
     p.add_argument("bag", help="bag folder (rosbag2 layout) or .mcap file")
-    p.add_argument("--rate", type=_positive_float, default=1.0,
-                   help="playback speed factor (2 = twice as fast; default 1)")
-    p.add_argument("--clock", action="store_true",
-                   help="also publish /clock (rosgraph_msgs/Clock) with the bag time")
-    p.add_argument("--topics", nargs="+", metavar="TOPIC",
-                   help="replay only these topics (default: all)")
+    p.add_argument(
+        "--rate",
+        type=_positive_float,
+        default=1.0,
+        help="playback speed factor (2 = twice as fast; default 1)",
+    )
+    p.add_argument(
+        "--clock",
+        action="store_true",
+        help="also publish /clock (rosgraph_msgs/Clock) with the bag time",
+    )
+    p.add_argument(
+        "--topics", nargs="+", metavar="TOPIC", help="replay only these topics (default: all)"
+    )
     p.add_argument("--loop", action="store_true", help="start again at the end, until SIGINT")
-    p.add_argument("--delay", type=float, default=0.5, metavar="S",
-                   help="wait S seconds after creating the publishers (discovery; default 0.5)")
+    p.add_argument(
+        "--delay",
+        type=float,
+        default=0.5,
+        metavar="S",
+        help="wait S seconds after creating the publishers (discovery; default 0.5)",
+    )
     p.set_defaults(func=run)

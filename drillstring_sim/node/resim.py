@@ -94,16 +94,17 @@ def load_session(bag: Path) -> tuple[dict[str, Any], dict[str, Any]]:
             raise ResimError(f"bag {str(bag)!r} has no {needed}: it was not recorded by sim_node")
     try:
         session = yaml.safe_load(series[CONFIG_TOPIC].messages[0].data)
-        recorded = {"config": session["config"], "node": session["node"],
-                    "namespace": session.get("namespace", "/")}
+        recorded = {
+            "config": session["config"],
+            "node": session["node"],
+            "namespace": session.get("namespace", "/"),
+        }
     except (yaml.YAMLError, KeyError, TypeError) as exc:
         raise ResimError(f"bag {str(bag)!r}: {CONFIG_TOPIC} is not a sim_node session") from exc
     return recorded, series
 
 
-def build_config(
-    recorded: dict[str, Any], config_file: str | None, overrides: list[str]
-) -> Any:
+def build_config(recorded: dict[str, Any], config_file: str | None, overrides: list[str]) -> Any:
     """The config to re-run: the recorded one (or ``config_file``), then ``overrides``.
 
     The node's output period (from its publish rate) is applied after a replacement file so
@@ -191,8 +192,10 @@ def resimulate(
 def format_report(results: list[TopicComparison], periods: int) -> str:
     """A table: topic, messages compared, largest |difference|, tolerance, verdict."""
     width = max([len(r.topic) for r in results] + [5])
-    lines = [f"re-simulated {periods} output periods",
-             f"{'topic':<{width}}  {'compared':>8}  {'max |diff|':>11}  {'tolerance':>10}  ok"]
+    lines = [
+        f"re-simulated {periods} output periods",
+        f"{'topic':<{width}}  {'compared':>8}  {'max |diff|':>11}  {'tolerance':>10}  ok",
+    ]
     for r in results:
         lines.append(
             f"{r.topic:<{width}}  {r.compared:>8d}  {r.max_abs_diff:>11.3e}  "
@@ -235,10 +238,19 @@ def register(subparsers: Any) -> None:
         "difference from the recording. Exit 0 when all are within the tolerance.",
     )
     p.add_argument("bag", help="bag folder written by sim_node")
-    p.add_argument("--config", metavar="FILE",
-                   help="config YAML to use instead of the one recorded in the bag")
-    p.add_argument("--set", nargs="+", metavar="KEY=VALUE",
-                   help="config overrides (dotted.key=value) applied on top")
-    p.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
-                   help=f"relative tolerance (default {DEFAULT_RTOL:g} of the largest |value|)")
+    p.add_argument(
+        "--config", metavar="FILE", help="config YAML to use instead of the one recorded in the bag"
+    )
+    p.add_argument(
+        "--set",
+        nargs="+",
+        metavar="KEY=VALUE",
+        help="config overrides (dotted.key=value) applied on top",
+    )
+    p.add_argument(
+        "--rtol",
+        type=float,
+        default=DEFAULT_RTOL,
+        help=f"relative tolerance (default {DEFAULT_RTOL:g} of the largest |value|)",
+    )
     p.set_defaults(func=run)

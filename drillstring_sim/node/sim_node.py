@@ -36,7 +36,11 @@ DIAGNOSTICS_PERIOD_S = 1.0
 # Layout: [t_start_s, heave_m, drift_x_m, drift_y_m, rotary_speed_rad_s, compensator_force_n].
 STEP_INPUTS_TOPIC = "/sim/step_inputs"
 STEP_INPUT_FIELDS = (
-    "heave_m", "drift_x_m", "drift_y_m", "rotary_speed_rad_s", "compensator_force_n",
+    "heave_m",
+    "drift_x_m",
+    "drift_y_m",
+    "rotary_speed_rad_s",
+    "compensator_force_n",
 )
 # Latched (transient local), published once and recorded: the resolved config and the node
 # parameters as YAML, so that resim can rebuild the model of a bag.
@@ -125,15 +129,17 @@ class InputStore:
         with self._lock:
             for topic, slot in self._slots.items():
                 age = None if slot.fields is None else now - slot.arrival
-                reports.append(diag.InputReport(
-                    topic=topic,
-                    received=slot.received,
-                    rejected=slot.rejected,
-                    rejected_in_window=slot.rejected - slot.rejected_reported,
-                    age_s=age,
-                    stale=age is not None and age > self.stale_timeout_s,
-                    last_rejection=slot.last_rejection,
-                ))
+                reports.append(
+                    diag.InputReport(
+                        topic=topic,
+                        received=slot.received,
+                        rejected=slot.rejected,
+                        rejected_in_window=slot.rejected - slot.rejected_reported,
+                        age_s=age,
+                        stale=age is not None and age > self.stale_timeout_s,
+                        last_rejection=slot.last_rejection,
+                    )
+                )
                 slot.rejected_reported = slot.rejected
         return diag.InputsSummary(reports)
 
@@ -174,7 +180,8 @@ def session_config_yaml(cfg: Any, params: NodeParams, namespace: str = "/") -> s
 
     return yaml.safe_dump(
         {"config": config_mod.to_dict(cfg), "node": params.as_dict(), "namespace": namespace},
-        sort_keys=False, default_flow_style=None,
+        sort_keys=False,
+        default_flow_style=None,
     )
 
 
@@ -241,8 +248,12 @@ class SimNode:
         self.inputs = list(tp.INPUT_TOPICS)
         self.store = InputStore([t.name for t in self.inputs], params.stale_timeout_s)
         self.latency = LatencyTracker()
-        self.pacer = Pacer(params.wall_period_s, params.output_period_s,
-                           real_time=params.real_time, stop_event=self.stop_event)
+        self.pacer = Pacer(
+            params.wall_period_s,
+            params.output_period_s,
+            real_time=params.real_time,
+            stop_event=self.stop_event,
+        )
 
         # Publishers and recorded topics by table name; the bag uses the resolved names.
         self.pubs = {
@@ -267,8 +278,9 @@ class SimNode:
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.config_pub = node.create_publisher(String, CONFIG_TOPIC.lstrip("/"), latched)
         self.config_yaml = session_config_yaml(cfg, params, self.namespace)
-        self._emit(self.config_topic, self.config_pub, String(data=self.config_yaml),
-                   self._wall0_ns)
+        self._emit(
+            self.config_topic, self.config_pub, String(data=self.config_yaml), self._wall0_ns
+        )
         self.subs = [
             node.create_subscription(
                 t.msg_class, t.name, self._make_callback(t), t.qos.to_rclpy(), raw=True
@@ -311,9 +323,7 @@ class SimNode:
         with self._bag_lock:
             if self.bag is not None and not self.bag.closed:
                 self.bag.close()
-                self.log.info(
-                    f"bag {self.bag_folder} closed ({self.bag.message_count} messages)"
-                )
+                self.log.info(f"bag {self.bag_folder} closed ({self.bag.message_count} messages)")
 
     def _stamp_ns(self, sim_t_s: float | None = None) -> int:
         """Log time of a message: the wall clock, or in fast mode start + sim time."""
@@ -384,8 +394,7 @@ class SimNode:
                 fields, newest = self.store.take()
                 t_start = self.sim.t_s
                 row = self._Float64MultiArray(data=step_inputs_row(t_start, fields))
-                self._record(self.step_inputs_topic, self._stamp_ns(t_start),
-                             self._serialize(row))
+                self._record(self.step_inputs_topic, self._stamp_ns(t_start), self._serialize(row))
                 try:
                     out = self.sim.advance(StepInputs(**fields))
                 except SolverError as exc:
@@ -430,24 +439,29 @@ class SimNode:
         stats = self.pacer.take_stats()
         last = out if out is not None else getattr(self, "_last_out", None)
         statuses = [
-            diag.pacing_status(stats, self.params.wall_period_s, self.params.real_time,
-                               self.latency.take()),
+            diag.pacing_status(
+                stats, self.params.wall_period_s, self.params.real_time, self.latency.take()
+            ),
             diag.inputs_status(self.store.summary(now)),
         ]
         if error is None and last is not None:
             # the model's own status (solver and contact figures), from topics.py
-            statuses += list(self._tp.diagnostics_message(
-                last, real_time_factor=stats.real_time_factor).status)
+            statuses += list(
+                self._tp.diagnostics_message(last, real_time_factor=stats.real_time_factor).status
+            )
         else:
-            statuses.append(diag.solver_status(
-                self.sim.t_s,
-                int(getattr(last, "newton_iterations_max", 0) or 0),
-                float(getattr(last, "newton_iterations_mean", 0.0) or 0.0),
-                error,
-            ))
+            statuses.append(
+                diag.solver_status(
+                    self.sim.t_s,
+                    int(getattr(last, "newton_iterations_max", 0) or 0),
+                    float(getattr(last, "newton_iterations_mean", 0.0) or 0.0),
+                    error,
+                )
+            )
         arr = diag.diagnostic_array(statuses, self.node.get_clock().now().to_msg())
-        self._emit(self._tp.topic("/diagnostics").name, self.diag_pub, arr,
-                   self._stamp_ns(self.sim.t_s))
+        self._emit(
+            self._tp.topic("/diagnostics").name, self.diag_pub, arr, self._stamp_ns(self.sim.t_s)
+        )
         for s in statuses:
             if diag.level_of(s) == diag.WARN:
                 self.log.warning(f"{s.name}: {s.message}", throttle_duration_sec=5.0)
@@ -478,12 +492,23 @@ def create(node: Any) -> SimNode:
         sim = Simulator(cfg)
     except (SolverError, StaticSolveError) as exc:
         raise SolverFailure(f"the model could not be built: {exc}") from exc
+    try:
+        # One period forward and back: compiled kernels are built (numba) before the pacing
+        # starts, and restore_state puts the model back bit-exactly at t = 0.
+        state = sim.save_state()
+        sim.advance(None)
+        sim.restore_state(state)
+    except SolverError as exc:
+        raise SolverFailure(f"the model failed in its first period: {exc}") from exc
     node.get_logger().info(
         f"model ready in {time.monotonic() - t0:.2f} s: {sim.info.n_elements} elements, "
         f"{sim.info.dofs} DOF, dt {sim.info.dt_s * 1e3:g} ms, output every "
         f"{params.output_period_s * 1e3:g} ms, "
-        + ("real time" + (f" x{params.time_scale:g}" if params.time_scale != 1.0 else "")
-           if params.real_time else "as fast as possible (/clock published)")
+        + (
+            "real time" + (f" x{params.time_scale:g}" if params.time_scale != 1.0 else "")
+            if params.real_time
+            else "as fast as possible (/clock published)"
+        )
     )
     return SimNode(node, params, cfg, sim)
 
@@ -530,16 +555,21 @@ def main(args: list[str] | None = None) -> int:
     argv = sys.argv if args is None else args
     missing = _missing_params_files(argv)
     if missing:
-        print(f"{NODE_NAME}: error: params file {missing!r} does not exist or is not readable",
-              file=sys.stderr)
+        print(
+            f"{NODE_NAME}: error: params file {missing!r} does not exist or is not readable",
+            file=sys.stderr,
+        )
         return 2
     try:
         # rclpy's own SIGINT handler would shut the context down under the stepping thread and
         # lose the bag; ours only asks the loop to stop.
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:
-        print(f"{NODE_NAME}: error: cannot start ROS (bad --ros-args or params file?): "
-              f"{_one_line(exc)}", file=sys.stderr)
+        print(
+            f"{NODE_NAME}: error: cannot start ROS (bad --ros-args or params file?): "
+            f"{_one_line(exc)}",
+            file=sys.stderr,
+        )
         return 2
     node = None
     sim_node: SimNode | None = None
