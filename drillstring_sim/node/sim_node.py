@@ -386,11 +386,19 @@ class SimNode:
         k = 0
         last_diag = time.monotonic()
         self.pacer.start()
+        # Outputs are published at the wall-clock deadline of their simulated time: the period
+        # computed after deadline k is held and published at deadline k + 1, so the publish
+        # period jitters only with the wake-up, not with the varying cost of a step, and no
+        # output is seen before the wall clock reaches its time stamp.
+        pending: tuple[Any, float | None, int] | None = None
         try:
             while not self.stop_event.is_set() and k < steps_total:
                 began = self.pacer.wait_next()
                 if self.stop_event.is_set():
                     break
+                if pending is not None:
+                    self._publish_pending(pending)
+                    pending = None
                 fields, newest = self.store.take()
                 t_start = self.sim.t_s
                 row = self._Float64MultiArray(data=step_inputs_row(t_start, fields))
@@ -406,14 +414,14 @@ class SimNode:
                     raise SolverFailure(
                         f"non-finite outputs at t = {out.t_s:.3f} s: {', '.join(bad)}"
                     )
-                self._publish_outputs(out, k)
-                if newest is not None:
-                    self.latency.add(time.monotonic() - newest)
+                pending = (out, newest, k)
                 self.pacer.step_done(began)
                 k += 1
                 if time.monotonic() - last_diag >= DIAGNOSTICS_PERIOD_S:
                     last_diag = time.monotonic()
                     self._publish_diagnostics(out)
+            if pending is not None:  # the last computed period (duration reached or stopped)
+                self._publish_pending(pending)
         except SolverFailure as exc:
             self.failure = str(exc)
             self.log.error(self.failure)
@@ -424,6 +432,12 @@ class SimNode:
             self._publish_diagnostics(None, error=self.failure)
         finally:
             self.stop_event.set()
+
+    def _publish_pending(self, pending: tuple[Any, float | None, int]) -> None:
+        out, newest, k = pending
+        self._publish_outputs(out, k)
+        if newest is not None:
+            self.latency.add(time.monotonic() - newest)
 
     def _publish_outputs(self, out: Any, k: int) -> None:
         t_ns = self._stamp_ns(out.t_s)
