@@ -535,10 +535,11 @@ class NumericsConfig:
         range_=_nonneg(20000.0),
         note="<= string length",
     )
-    backend: str = key(
-        "auto",
-        doc="element kernels: numba, numpy, or auto (numba when importable)",
-        choices=("auto", "numba", "numpy"),
+    newmark_gamma: float = key(
+        0.5,
+        doc="Newmark gamma, beta = (gamma + 1/2)^2/4: 0.5 is the average acceleration method "
+        "(no numerical damping, MODEL_NOTES 5); larger values damp the highest frequencies",
+        range_=_r(0.5, 0.7),
     )
 
 

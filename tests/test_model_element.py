@@ -138,7 +138,8 @@ def test_tangent_is_force_jacobian(seed: int) -> None:
     err = np.abs(k - jac)
     # each entry relative to itself, with a floor far below the row/column scale
     bad = err > 1e-5 * np.abs(k) + 1e-8 * scale
-    assert not bad.any(), [(i, j, k[i, j], jac[i, j]) for i, j in zip(*np.nonzero(bad))][:5]
+    where = np.argwhere(bad)[:5]
+    assert not bad.any(), [(i, j, k[i, j], jac[i, j]) for i, j in where]
     # entries spanning many orders of magnitude were checked, each against itself
     nz = np.abs(k[k != 0.0])
     assert np.min(nz) < 1e-5 * np.max(nz)

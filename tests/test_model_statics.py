@@ -138,7 +138,7 @@ def test_bit_displacement_two_way_matches_its_constitutive_law(
 def test_uniform_rod_in_air() -> None:
     """A 2500 m steel rod hanging in air: tip stretch rho g L^2 / (2 E). The config does not
     allow zero fluid densities, so the validated config is copied with the fluids set to 0."""
-    cfg = load_config(None, QUIET + ["numerics.coupling=linear", "bit_rock.wob_static_n=0",
+    cfg = load_config(None, [*QUIET, "numerics.coupling=linear", "bit_rock.wob_static_n=0",
                                      "numerics.element_length_m=50"])
     raw = to_dict(cfg)
     raw["string"]["segments"] = raw["string"]["segments"][:1]
@@ -152,7 +152,7 @@ def test_uniform_rod_in_air() -> None:
     )
     sim = Simulator(cfg)
     # ORACLES.md Statics: 1.14596 m, 1e-6 relative (rho g L^2 / (2E) = 1.1459598 m).
-    assert sim.static.bit_position_m == pytest.approx(1.14596, rel=1e-6, abs=5e-6)
+    assert sim.static.bit_position_m == pytest.approx(1.14596, rel=1e-6)
     assert sim.static.bit_position_m == pytest.approx(
         7850.0 * 9.81 * 2500.0**2 / (2.0 * 2.1e11), rel=1e-6
     )

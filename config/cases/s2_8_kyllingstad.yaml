@@ -138,4 +138,4 @@ numerics:
   record_length_s: 120.0             # s, 24 cycles at 0.2 Hz
   initial_state: static              # static (eq 46) | steady_rotation
   monitor_depth_m: 3550.0            # m, middle of the 7100 m string
-  backend: auto                      # auto | numba | numpy
+  newmark_gamma: 0.5                 # -, Newmark gamma (0.5: average acceleration, MODEL_NOTES 5)

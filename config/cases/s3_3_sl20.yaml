@@ -125,4 +125,4 @@ numerics:
   record_length_s: 240.0             # s, the paper's record length
   initial_state: static              # static (eq 46) | steady_rotation
   monitor_depth_m: 1250.0            # m, second torsion output point (paper: 1250 m)
-  backend: auto                      # auto | numba | numpy
+  newmark_gamma: 0.5                 # -, Newmark gamma (0.5: average acceleration, MODEL_NOTES 5)

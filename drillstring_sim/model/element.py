@@ -6,27 +6,30 @@ measures s = (a, p, q, P, Q, t) = (w', u', v', u'', v'', theta_z'):
     EA/2 (a^2 + xi a (p^2 + q^2 + a^2)) + G I_p/2 t^2 + EI/2 (P^2 + Q^2)
     + xi (EI a t^2 + 3/2 EI a (P^2 + Q^2) + (E - G) I t (p Q - P q))
 
-    + xi EA/8 (p^2 + q^2)^2
+which is eq 25 with the EI bracket corrected (3w'u'^2 -> 3w'u''^2, MODEL_NOTES.md §3), plus one
+element-level term, xi EA l/8 m^2 with m = (1/l) int (p^2 + q^2) dz the element mean of the
+squared slope. The paper drops that term of the Green strain as higher order, but it is of the
+same order as the xi EA/2 a (p^2 + q^2) term it keeps (the tension strain a ~ 1e-3 is of the
+order of p^2 in the seawater section). Without it the lateral stiffness of an element under a
+given tension N is EA a = N - EA m/2, which turns negative at slopes of ~0.05 rad: the static
+problem of eq 46 has a limit point and the top elements, where the string leaves the clamped top
+(eq 39) at ~0.1-0.2 rad when the platform drifts fast, become unstable. With it the axial part of
+the energy is EA l/2 (a + m/2)^2 + EA/2 a^3 per element: the von Karman energy with the
+element-averaged membrane strain (the usual cure for membrane locking of a linear axial and cubic
+lateral interpolation), the axial force is N = EA (a + m/2 + 3a^2/2), constant along the element,
+and the lateral stiffness is N. This deviation is recorded in docs/model.md.
 
-which is eq 25 with the EI bracket corrected (3w'u'^2 -> 3w'u''^2, MODEL_NOTES.md §3) and with the
-quartic lateral term of the Green strain restored. That term is of the same order as the
-xi EA/2 a (p^2 + q^2) term the paper keeps (the tension strain a ~ 1e-3 is of the order of the
-squared slope p^2), and without it the energy is not convex once p^2 > a: the lateral stiffness
-of a string under a given tension N falls as (N - EA p^2/2) p and no static equilibrium exists
-for the paper's own current and drift (slopes ~0.1 rad in the seawater section; the Newton
-solve of eq 46 has a limit point at p = sqrt(2N/3EA) ~ 0.026 rad). With it, EA/2 (a + (p^2 +
-q^2)/2)^2 + EA/2 a^3 is the von Karman energy, the axial force is N = EA (a + (p^2 + q^2)/2 +
-3a^2/2) and the lateral stiffness is N p. This deviation is recorded in docs/model.md. The element
-internal force f = dV/dd and tangent K = d2V/dd2 follow from its gradient and Hessian in s,
-integrated with 3-point Gauss quadrature over the cubic-Hermite / linear shape functions of eq 27
-(exact for this energy). This is the two-way coupling of §2.5 done exactly; the one-way variants
-(i = 1, i = 2 of eq 31) and the linear model (xi = 0) are masks on the force rows:
+The element internal force f = dV/dd and tangent K = d2V/dd2 follow from the gradient and
+Hessian in s, integrated with 3-point Gauss quadrature over the cubic-Hermite / linear shape
+functions of eq 27 (exact for this energy). This is the two-way coupling of §2.5 done exactly;
+the one-way variants (i = 1, i = 2 of eq 31) and the linear model (xi = 0) are masks on the force
+rows:
 
 * ``two_way``: full gradient;
 * ``i1`` (lateral and torsional motion drive the axial DOFs): axial rows keep every term, the
-  lateral/torsional rows lose the tension-dependent terms (and the quartic term);
+  lateral/torsional rows lose the tension-dependent terms (and the membrane term);
 * ``i2`` (tension stiffens the lateral and torsional DOFs): lateral/torsional rows keep every term,
-  the axial rows keep only EA a + 3/2 EA a^2 (k7), the lateral rows drop the quartic term (whose
+  the axial rows keep only EA a + 3/2 EA a^2 (k7), the lateral rows drop the membrane term (whose
   role is to carry the axial shortening the i2 axial rows no longer see);
 * ``linear``: xi = 0.
 
@@ -108,21 +111,29 @@ def hermite_derivatives(s: float, length_m: float) -> tuple[np.ndarray, np.ndarr
 
 
 def energy_density(s: np.ndarray, props: np.ndarray, xi: float) -> np.ndarray:
-    """Corrected eq 25 strain energy per unit length; ``s`` (..., 6), ``props`` (..., 5)."""
+    """Corrected eq 25 strain energy per unit length; ``s`` (..., 6), ``props`` (..., 5).
+    The element-level membrane term is ``membrane_energy``."""
     a, p, q, pp, qq, t = (s[..., k] for k in range(6))
     ea, ei, gj, egi = props[..., EL_EA], props[..., EL_EI], props[..., EL_GJ], props[..., EL_EGI]
     return (
         0.5 * ea * (a**2 + xi * a * (p**2 + q**2 + a**2))
-        + xi * 0.125 * ea * (p**2 + q**2) ** 2
         + 0.5 * gj * t**2
         + 0.5 * ei * (pp**2 + qq**2)
         + xi * (ei * a * t**2 + 1.5 * ei * a * (pp**2 + qq**2) + egi * t * (p * qq - pp * q))
     )
 
 
+def membrane_energy(
+    mean_slope2: np.ndarray, ea: np.ndarray, length_m: np.ndarray, xi: float
+) -> np.ndarray:
+    """Element term xi EA l/8 m^2, m = (1/l) int (u'^2 + v'^2) dz (see the module docstring)."""
+    return xi * 0.125 * ea * length_m * mean_slope2**2
+
+
 @njit
-def strain_gradient(s, ea, ei, gj, egi, xi, c_ax, c_lt, g):
-    """dV/ds of the corrected eq 25 with the one-way masks; writes ``g`` (6)."""
+def strain_gradient(s, ea, ei, gj, egi, xi, c_ax, c_lt, m, g):
+    """dV/ds of the corrected eq 25 with the one-way masks, plus the membrane term's part at
+    this Gauss point (``m`` = element mean of u'^2 + v'^2); writes ``g`` (6)."""
     a = s[0]
     p = s[1]
     q = s[2]
@@ -133,7 +144,7 @@ def strain_gradient(s, ea, ei, gj, egi, xi, c_ax, c_lt, g):
         1.5 * ea * a * a
         + c_ax * (0.5 * ea * (p * p + q * q) + ei * t * t + 1.5 * ei * (pp * pp + qq * qq))
     )
-    lat2 = 0.5 * c_ax * c_lt * ea * (p * p + q * q)
+    lat2 = 0.5 * c_ax * c_lt * ea * m
     g[1] = xi * (c_lt * ea * a * p + lat2 * p + egi * t * qq)
     g[2] = xi * (c_lt * ea * a * q + lat2 * q - egi * t * pp)
     g[3] = ei * pp + xi * (c_lt * 3.0 * ei * a * pp - egi * t * q)
@@ -142,10 +153,11 @@ def strain_gradient(s, ea, ei, gj, egi, xi, c_ax, c_lt, g):
 
 
 @njit
-def strain_hessian(s, ea, ei, gj, egi, xi, fuw, fwt, fww, fut, h, hc):
+def strain_hessian(s, ea, ei, gj, egi, xi, fuw, fwt, fww, fut, m, h, hc):
     """d2V/ds2 of the full (two-way) energy into ``h`` (6x6) and the coupling-damping
     weighted nonlinear part into ``hc`` (MODEL_NOTES.md §4: u-w terms x fuw, w-theta x fwt,
-    w-w x fww, u-theta x fut)."""
+    w-w x fww, u-theta x fut). Of the membrane term only the part m EA/2 (B_p B_p + B_q B_q)
+    is pointwise; its rank-one part is added per element by the callers."""
     a = s[0]
     p = s[1]
     q = s[2]
@@ -178,14 +190,9 @@ def strain_hessian(s, ea, ei, gj, egi, xi, fuw, fwt, fww, fut, h, hc):
         h[j, i] += val
         hc[i, j] += fuw * val
         hc[j, i] += fuw * val
-    # the lateral quartic term EA/8 (p^2 + q^2)^2 (see the module docstring)
-    h[1, 2] += xi * ea * p * q
-    h[2, 1] += xi * ea * p * q
-    hc[1, 2] += fuw * xi * ea * p * q
-    hc[2, 1] += fuw * xi * ea * p * q
     diag_uw = (
-        (1, xi * ea * (a + 0.5 * (3.0 * p * p + q * q))),
-        (2, xi * ea * (a + 0.5 * (p * p + 3.0 * q * q))),
+        (1, xi * ea * (a + 0.5 * m)),
+        (2, xi * ea * (a + 0.5 * m)),
         (3, xi * 3.0 * ei * a),
         (4, xi * 3.0 * ei * a),
     )
@@ -262,11 +269,14 @@ def _shape(s, length, dn, ddn):
 def internal_force(d, elem, flags, gauss_s, gauss_w, f):
     """Add the element internal forces dV/dd of every element to the global vector ``f``."""
     n_el = elem.shape[0]
+    ng = gauss_s.shape[0]
     xi = flags[0]
     c_ax = flags[1]
     c_lt = flags[2]
-    dn = np.empty(4)
-    ddn = np.empty(4)
+    dn = np.empty((ng, 4))
+    ddn = np.empty((ng, 4))
+    sp = np.empty(ng)
+    sq = np.empty(ng)
     s = np.empty(6)
     g = np.empty(6)
     for e in range(n_el):
@@ -287,32 +297,37 @@ def internal_force(d, elem, flags, gauss_s, gauss_w, f):
         v1 = d[b + 3]
         v2 = d[b + 8]
         v3 = d[b + 9]
+        m = 0.0  # element mean of u'^2 + v'^2 (membrane term)
+        for k in range(ng):
+            _shape(gauss_s[k], length, dn[k], ddn[k])
+            sp[k] = dn[k, 0] * u0 + dn[k, 1] * u1 + dn[k, 2] * u2 + dn[k, 3] * u3
+            sq[k] = dn[k, 0] * v0 + dn[k, 1] * v1 + dn[k, 2] * v2 + dn[k, 3] * v3
+            m += gauss_w[k] * (sp[k] * sp[k] + sq[k] * sq[k])
         fa = 0.0
         ft = 0.0
-        for k in range(gauss_s.shape[0]):
-            _shape(gauss_s[k], length, dn, ddn)
+        for k in range(ng):
             wl = gauss_w[k] * length
             s[0] = a
-            s[1] = dn[0] * u0 + dn[1] * u1 + dn[2] * u2 + dn[3] * u3
-            s[2] = dn[0] * v0 + dn[1] * v1 + dn[2] * v2 + dn[3] * v3
-            s[3] = ddn[0] * u0 + ddn[1] * u1 + ddn[2] * u2 + ddn[3] * u3
-            s[4] = ddn[0] * v0 + ddn[1] * v1 + ddn[2] * v2 + ddn[3] * v3
+            s[1] = sp[k]
+            s[2] = sq[k]
+            s[3] = ddn[k, 0] * u0 + ddn[k, 1] * u1 + ddn[k, 2] * u2 + ddn[k, 3] * u3
+            s[4] = ddn[k, 0] * v0 + ddn[k, 1] * v1 + ddn[k, 2] * v2 + ddn[k, 3] * v3
             s[5] = t
-            strain_gradient(s, ea, ei, gj, egi, xi, c_ax, c_lt, g)
+            strain_gradient(s, ea, ei, gj, egi, xi, c_ax, c_lt, m, g)
             fa += wl * g[0]
             ft += wl * g[5]
             cu0 = wl * g[1]
             cu1 = wl * g[3]
             cv0 = wl * g[2]
             cv1 = wl * g[4]
-            f[b] += cu0 * dn[0] + cu1 * ddn[0]
-            f[b + 1] += cu0 * dn[1] + cu1 * ddn[1]
-            f[b + 6] += cu0 * dn[2] + cu1 * ddn[2]
-            f[b + 7] += cu0 * dn[3] + cu1 * ddn[3]
-            f[b + 2] += cv0 * dn[0] + cv1 * ddn[0]
-            f[b + 3] += cv0 * dn[1] + cv1 * ddn[1]
-            f[b + 8] += cv0 * dn[2] + cv1 * ddn[2]
-            f[b + 9] += cv0 * dn[3] + cv1 * ddn[3]
+            f[b] += cu0 * dn[k, 0] + cu1 * ddn[k, 0]
+            f[b + 1] += cu0 * dn[k, 1] + cu1 * ddn[k, 1]
+            f[b + 6] += cu0 * dn[k, 2] + cu1 * ddn[k, 2]
+            f[b + 7] += cu0 * dn[k, 3] + cu1 * ddn[k, 3]
+            f[b + 2] += cv0 * dn[k, 0] + cv1 * ddn[k, 0]
+            f[b + 3] += cv0 * dn[k, 1] + cv1 * ddn[k, 1]
+            f[b + 8] += cv0 * dn[k, 2] + cv1 * ddn[k, 2]
+            f[b + 9] += cv0 * dn[k, 3] + cv1 * ddn[k, 3]
         f[b + 4] -= fa * inv_l
         f[b + 10] += fa * inv_l
         f[b + 5] -= ft * inv_l
@@ -324,6 +339,7 @@ def tangent_band(d, elem, flags, damp_factors, gauss_s, gauss_w, k_band, c_band)
     """Add the element tangents d2V/dd2 to ``k_band`` and the coupling damping to ``c_band``
     (both symmetric lower band storage, ab[i - j, j] = A[i, j])."""
     n_el = elem.shape[0]
+    ng = gauss_s.shape[0]
     xi = flags[0]
     fuw = damp_factors[0]
     fwt = damp_factors[1]
@@ -331,14 +347,15 @@ def tangent_band(d, elem, flags, damp_factors, gauss_s, gauss_w, k_band, c_band)
     fut = damp_factors[3]
     dn = np.empty(4)
     ddn = np.empty(4)
-    s = np.empty(6)
+    s = np.empty((ng, 6))
     h = np.empty((6, 6))
     hc = np.empty((6, 6))
-    idx = np.zeros((6, 4), dtype=np.int64)
-    val = np.zeros((6, 4))
+    idx = np.zeros((ng, 6, 4), dtype=np.int64)
+    val = np.zeros((ng, 6, 4))
     nnz = (2, 4, 4, 4, 4, 2)
     ke = np.empty((12, 12))
     ce = np.empty((12, 12))
+    gv = np.empty(12)
     for e in range(n_el):
         b = 6 * e
         length = elem[e, 0]
@@ -348,39 +365,49 @@ def tangent_band(d, elem, flags, damp_factors, gauss_s, gauss_w, k_band, c_band)
         egi = elem[e, 4]
         inv_l = 1.0 / length
         for i in range(12):
+            gv[i] = 0.0
             for j in range(12):
                 ke[i, j] = 0.0
                 ce[i, j] = 0.0
-        for k in range(gauss_s.shape[0]):
+        m = 0.0
+        for k in range(ng):
             _shape(gauss_s[k], length, dn, ddn)
-            _strain_rows(gauss_s[k], length, dn, ddn, idx, val)
+            _strain_rows(gauss_s[k], length, dn, ddn, idx[k], val[k])
+            s[k, 0] = (d[b + 10] - d[b + 4]) * inv_l
+            s[k, 5] = (d[b + 11] - d[b + 5]) * inv_l
+            for r in range(1, 5):
+                acc = 0.0
+                for mm in range(4):
+                    acc += val[k, r, mm] * d[b + idx[k, r, mm]]
+                s[k, r] = acc
+            m += gauss_w[k] * (s[k, 1] * s[k, 1] + s[k, 2] * s[k, 2])
+            # gv = mean of (u' B_u' + v' B_v'): the membrane term's rank-one part
+            for mm in range(4):
+                gv[idx[k, 1, mm]] += gauss_w[k] * s[k, 1] * val[k, 1, mm]
+                gv[idx[k, 2, mm]] += gauss_w[k] * s[k, 2] * val[k, 2, mm]
+        for k in range(ng):
             wl = gauss_w[k] * length
-            s[0] = (d[b + 10] - d[b + 4]) * inv_l
-            s[5] = (d[b + 11] - d[b + 5]) * inv_l
-            s[1] = 0.0
-            s[2] = 0.0
-            s[3] = 0.0
-            s[4] = 0.0
-            for m in range(4):
-                s[1] += val[1, m] * d[b + idx[1, m]]
-                s[2] += val[2, m] * d[b + idx[2, m]]
-                s[3] += val[3, m] * d[b + idx[3, m]]
-                s[4] += val[4, m] * d[b + idx[4, m]]
-            strain_hessian(s, ea, ei, gj, egi, xi, fuw, fwt, fww, fut, h, hc)
+            strain_hessian(s[k], ea, ei, gj, egi, xi, fuw, fwt, fww, fut, m, h, hc)
             for r in range(6):
                 for c in range(6):
                     hrc = h[r, c]
                     hcrc = hc[r, c]
                     if hrc == 0.0 and hcrc == 0.0:
                         continue
-                    for m in range(nnz[r]):
-                        im = idx[r, m]
-                        vm = wl * val[r, m]
+                    for mm in range(nnz[r]):
+                        im = idx[k, r, mm]
+                        vm = wl * val[k, r, mm]
                         for n in range(nnz[c]):
-                            jn = idx[c, n]
-                            vv = vm * val[c, n]
+                            jn = idx[k, c, n]
+                            vv = vm * val[k, c, n]
                             ke[im, jn] += hrc * vv
                             ce[im, jn] += hcrc * vv
+        kr = xi * ea * length
+        for i in range(12):
+            for j in range(12):
+                x = kr * gv[i] * gv[j]
+                ke[i, j] += x
+                ce[i, j] += fuw * x
         for i in range(12):
             for j in range(i + 1):
                 k_band[i - j, b + j] += ke[i, j]
@@ -420,15 +447,23 @@ def strains_numpy(d: np.ndarray, elem: np.ndarray, bm: np.ndarray) -> np.ndarray
     return np.einsum("egrk,ek->egr", bm, element_dofs(d, elem.shape[0]))
 
 
+def mean_slope2_numpy(s: np.ndarray) -> np.ndarray:
+    """Element mean of u'^2 + v'^2 from the Gauss-point strains (n_el,)."""
+    return np.einsum("eg,g->e", s[..., SP] ** 2 + s[..., SQ] ** 2, GAUSS_W)
+
+
 def strain_energy_numpy(d: np.ndarray, elem: np.ndarray, flags: np.ndarray) -> float:
-    """Total strain energy V (eq 23/25 corrected) of the string."""
+    """Total strain energy V (eq 23/25 corrected, plus the membrane term) of the string."""
     bm = b_matrices(elem)
     s = strains_numpy(d, elem, bm)
     dens = energy_density(s, elem[:, None, :], flags[0])
-    return float(np.einsum("eg,g,e->", dens, GAUSS_W, elem[:, EL_L]))
+    memb = membrane_energy(mean_slope2_numpy(s), elem[:, EL_EA], elem[:, EL_L], flags[0])
+    return float(np.einsum("eg,g,e->", dens, GAUSS_W, elem[:, EL_L]) + memb.sum())
 
 
-def _gradient_numpy(s: np.ndarray, props: np.ndarray, flags: np.ndarray) -> np.ndarray:
+def _gradient_numpy(
+    s: np.ndarray, props: np.ndarray, flags: np.ndarray, m: np.ndarray
+) -> np.ndarray:
     xi, c_ax, c_lt = flags
     a, p, q, pp, qq, t = (s[..., k] for k in range(6))
     ea, ei, gj, egi = (props[..., k] for k in (EL_EA, EL_EI, EL_GJ, EL_EGI))
@@ -436,7 +471,7 @@ def _gradient_numpy(s: np.ndarray, props: np.ndarray, flags: np.ndarray) -> np.n
     g[..., SA] = ea * a + xi * (
         1.5 * ea * a**2 + c_ax * (0.5 * ea * (p**2 + q**2) + ei * t**2 + 1.5 * ei * (pp**2 + qq**2))
     )
-    lat2 = 0.5 * c_ax * c_lt * ea * (p**2 + q**2)
+    lat2 = 0.5 * c_ax * c_lt * ea * m
     g[..., SP] = xi * (c_lt * ea * a * p + lat2 * p + egi * t * qq)
     g[..., SQ] = xi * (c_lt * ea * a * q + lat2 * q - egi * t * pp)
     g[..., SPP] = ei * pp + xi * (c_lt * 3 * ei * a * pp - egi * t * q)
@@ -450,7 +485,7 @@ def internal_force_numpy(d: np.ndarray, elem: np.ndarray, flags: np.ndarray) -> 
     n_el = elem.shape[0]
     bm = b_matrices(elem)
     s = strains_numpy(d, elem, bm)
-    g = _gradient_numpy(s, elem[:, None, :], flags)
+    g = _gradient_numpy(s, elem[:, None, :], flags, mean_slope2_numpy(s)[:, None])
     fe = np.einsum("egrk,egr,g,e->ek", bm, g, GAUSS_W, elem[:, EL_L])
     f = np.zeros(6 * (n_el + 1))
     idx = 6 * np.arange(n_el)[:, None] + np.arange(12)[None, :]
@@ -467,12 +502,22 @@ def tangent_dense_numpy(
     s = strains_numpy(d, elem, bm)
     h = np.empty((*s.shape[:2], 6, 6))
     hc = np.empty_like(h)
+    m = mean_slope2_numpy(s)
     for e in range(n_el):
         for k in range(s.shape[1]):
-            strain_hessian(s[e, k], *elem[e, 1:5], flags[0], *damp_factors, h[e, k], hc[e, k])
+            strain_hessian(s[e, k], *elem[e, 1:5], flags[0], *damp_factors, m[e], h[e, k], hc[e, k])
     wl = GAUSS_W[None, :] * elem[:, EL_L][:, None]
     ke = np.einsum("egrk,egrs,egsl,eg->ekl", bm, h, bm, wl)
     ce = np.einsum("egrk,egrs,egsl,eg->ekl", bm, hc, bm, wl)
+    # rank-one part of the membrane term: xi EA l gv gv^T, gv = mean(u' B_u' + v' B_v')
+    gv = np.einsum("eg,egk->ek", s[..., SP], bm[:, :, SP, :] * GAUSS_W[None, :, None]) + np.einsum(
+        "eg,egk->ek", s[..., SQ], bm[:, :, SQ, :] * GAUSS_W[None, :, None]
+    )
+    rank1 = (
+        flags[0] * (elem[:, EL_EA] * elem[:, EL_L])[:, None, None] * np.einsum("ek,el->ekl", gv, gv)
+    )
+    ke = ke + rank1
+    ce = ce + damp_factors[0] * rank1
     n = 6 * (n_el + 1)
     kg = np.zeros((n, n))
     cg = np.zeros((n, n))

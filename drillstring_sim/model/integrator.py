@@ -263,15 +263,23 @@ def free_norm(r, free):
 
 
 @njit
-def newmark_update(d, v, a, delta, dt):
-    """Average-acceleration Newmark update for an increment ``delta`` of d_{n+1}."""
-    c1 = 2.0 / dt
-    c2 = 4.0 / (dt * dt)
+def newmark_update(d, v, a, delta, c1, c2):
+    """Newmark update for an increment ``delta`` of d_{n+1}: d += delta, v += c1 delta,
+    a += c2 delta with c1 = gamma/(beta dt), c2 = 1/(beta dt^2) (2/dt, 4/dt^2 for the average
+    acceleration method)."""
     for i in range(d.shape[0]):
         x = delta[i]
         d[i] += x
         v[i] += c1 * x
         a[i] += c2 * x
+
+
+def newmark_coefficients(dt_s: float, gamma: float) -> tuple[float, float, float]:
+    """(beta, c1, c2) of the Newmark family with beta = (gamma + 1/2)^2 / 4: gamma = 1/2 is the
+    average acceleration method (no numerical damping, MODEL_NOTES.md §5); gamma > 1/2 damps the
+    highest frequencies (spectral radius at infinity (1.5 - gamma)/(gamma + 0.5))."""
+    beta = 0.25 * (gamma + 0.5) ** 2
+    return beta, gamma / (beta * dt_s), 1.0 / (beta * dt_s * dt_s)
 
 
 @njit

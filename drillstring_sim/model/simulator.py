@@ -28,7 +28,7 @@ from .bitrock import static_torque_limit
 from .damping import DampingModel, build_damping
 from .element import GAUSS_S, GAUSS_W, tangent_band
 from .environment import drift_offset, heave_motion
-from .integrator import newmark_update
+from .integrator import newmark_coefficients, newmark_update
 from .mesh import DOF_PER_NODE, TH
 from .statics import solve_static
 from .system import StringSystem, build_system
@@ -199,6 +199,7 @@ class Simulator:
         self.dt_s = float(num.dt_s)
         self.steps_per_output = max(1, round(num.output_period_s / num.dt_s))
         self.output_period_s = self.steps_per_output * self.dt_s
+        self._beta, self._c1, self._c2 = newmark_coefficients(self.dt_s, num.newmark_gamma)
         self.system = sys_ = build_system(cfg)
         self._p, self._idx = _build_parameters(sys_)
         n = sys_.n_dofs
@@ -434,27 +435,28 @@ class Simulator:
         st = self._st
         sys_ = self.system
         n = sys_.n_dofs
-        dt = self.dt_s
         kb = new_band(n)
         cc = new_band(n)
         tangent_band(
             d, sys_.elem, sys_.flags, self.damping.coupling_factors, GAUSS_S, GAUSS_W, kb, cc
         )
         st.damp_band = self.damping.linear_band + cc
-        keff = kb + (2.0 / dt) * st.damp_band + (4.0 / (dt * dt)) * sys_.mass_band
+        c1, c2 = self._c1, self._c2
+        keff = kb + c1 * st.damp_band + c2 * sys_.mass_band
         w = self._work
         kn = w["knode"]
-        lat_k = kn[:, it.K_LAT_K] + (2.0 / dt) * kn[:, it.K_LAT_C]
+        lat_k = kn[:, it.K_LAT_K] + c1 * kn[:, it.K_LAT_C]
         keff[0, 0::DOF_PER_NODE] += lat_k
         keff[0, 2::DOF_PER_NODE] += lat_k
-        keff[0, 5::DOF_PER_NODE] += (2.0 / dt) * kn[:, it.K_TOR_C]
+        keff[0, 5::DOF_PER_NODE] += c1 * kn[:, it.K_TOR_C]
         diag = w["diag"]
         keff[0, sys_.bit_w] += diag[it.D_DWOB]
-        keff[0, sys_.bit_th] += max(0.0, (2.0 / dt) * diag[it.D_DTBIT] + 0.0)
+        # The slip torque's slope (falling friction, eq 45/A29) is negative: it is left out so
+        # that the matrix stays positive definite; Newton converges on the exact residual.
         if self.cfg.compensator.enabled:
-            keff[0, sys_.top_w] += diag[it.D_KCOMP] + (2.0 / dt) * diag[it.D_CCOMP]
+            keff[0, sys_.top_w] += diag[it.D_KCOMP] + c1 * diag[it.D_CCOMP]
         if self._pi_mode:
-            keff[0, sys_.top_th] += -(2.0 / dt) * diag[it.D_DTMOTOR]
+            keff[0, sys_.top_th] += -c1 * diag[it.D_DTMOTOR]
         constrain_band(keff, self._presc)
         info = band_cholesky(keff, st.factor)
         if info != 0:
@@ -567,7 +569,18 @@ class Simulator:
                 return k
             if not math.isfinite(err) or k == max_it:
                 return -1
-            _correct(st.factor, r, w["delta"], st.stick_column, stick_dof, d1, v1, a1, self.dt_s)
+            _correct(
+                st.factor,
+                r,
+                w["delta"],
+                st.stick_column,
+                stick_dof,
+                d1,
+                v1,
+                a1,
+                self._c1,
+                self._c2,
+            )
             if not exact_end and _SAFETY * self._rho * err <= tol:
                 return k + 1
             err_prev = err
@@ -736,19 +749,32 @@ class Simulator:
 
     # ------------------------------------------------------------------ state
     def save_state(self) -> _State:
-        """A deep copy of the evolving state (picklable)."""
+        """A deep copy of the evolving state (picklable). It includes what the next matrix
+        refresh reads (the last residual's load slopes) and the measured Newton contraction
+        rate, so that a restored run repeats the original bit for bit."""
         snap = copy.deepcopy(self._st)
-        snap.extras = {"last_om": getattr(self, "_last_om", snap.applied["rotary_speed_rad_s"])}
+        snap.extras = {
+            "last_om": getattr(self, "_last_om", snap.applied["rotary_speed_rad_s"]),
+            "diag": self._work["diag"].copy(),
+            "knode": self._work["knode"].copy(),
+            "react": self._react.copy(),
+            "rho": self._rho,
+        }
         return snap
 
     def restore_state(self, state: _State) -> None:
         """Continue from a state saved by ``save_state`` (bit-exact)."""
         self._st = copy.deepcopy(state)
-        self._last_om = self._st.extras.get("last_om", self._st.applied["rotary_speed_rad_s"])
+        ex = self._st.extras
+        self._last_om = ex["last_om"]
+        self._work["diag"][:] = ex["diag"]
+        self._work["knode"][:] = ex["knode"]
+        self._react[:] = ex["react"]
+        self._rho = ex["rho"]
 
 
 @njit
-def _correct(factor, r, delta, stick_column, stick_dof, d, v, a, dt):
+def _correct(factor, r, delta, stick_column, stick_dof, d, v, a, c1, c2):
     """Solve K delta = -r, hold the stuck bit (bordered system), update d, v, a (Newmark)."""
     band_solve(factor, r, delta)
     for i in range(delta.shape[0]):
@@ -757,4 +783,4 @@ def _correct(factor, r, delta, stick_column, stick_dof, d, v, a, dt):
         lam = delta[stick_dof] / stick_column[stick_dof]
         for i in range(delta.shape[0]):
             delta[i] -= lam * stick_column[i]
-    newmark_update(d, v, a, delta, dt)
+    newmark_update(d, v, a, delta, c1, c2)
