@@ -138,7 +138,8 @@ def summarize(rec: _Record, *, period_s: float) -> dict[str, Any]:
         # the model flags reverse from the sign of the bit speed, which during stick is
         # round-off (|speed| ~ 1e-21 rad/s): only a slipping bit really rotates backwards
         "reverse_rotation_events": count_entries(
-            [r and not s for r, s in zip(rec.reverse, rec.stick, strict=True)]),
+            [r and not s for r, s in zip(rec.reverse, rec.stick, strict=True)]
+        ),
         "stroke_m": _stats(rec.stroke_m, ("min", "max")),
         "top_displacement_m": _stats(rec.top_displacement_m, ("min", "max")),
         "lateral_mid_seawater_m": _stats(rec.mid_u_m, ("min", "max")),
@@ -149,15 +150,14 @@ def summarize(rec: _Record, *, period_s: float) -> dict[str, Any]:
 
 CONVENTIONS = {
     "top_displacement_m": "model frame, z down: positive = downward (the bag topic "
-                          "top/displacement is up positive)",
+    "top/displacement is up positive)",
     "stroke_m": "compensator stroke, z down (as the topic compensator/stroke)",
     "lateral_mid_seawater_m": "model x displacement u at mid seawater depth (= REP-103 x)",
     "lateral_mid_seawater_v_m": "model y displacement v at mid seawater depth (REP-103 y = -v)",
     "wob_peaks": "single-sided amplitude spectrum of the whole WOB record, rectangular window, "
-                 "DC excluded, largest first",
+    "DC excluded, largest first",
     "real_time_factor": "simulated seconds per wall-clock second of stepping",
-    "reverse_rotation_events": "entries into reverse rotation (bit speed < 0) while not in "
-                               "stick",
+    "reverse_rotation_events": "entries into reverse rotation (bit speed < 0) while not in stick",
     "bit_bounce_events": "entries into bounce (WOB == 0)",
 }
 
@@ -304,10 +304,16 @@ def run_simulation(
     rec = _Record()
     exit_code, message = EXIT_OK, ""
     wall = 0.0
-    bar = tqdm(total=round(n_periods * period, 6), unit="s", unit_scale=False,
-               desc="sim time", file=sys.stderr, disable=not progress, leave=False,
-               bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s sim [{elapsed}<{remaining}"
-                          "{postfix}]")
+    bar = tqdm(
+        total=round(n_periods * period, 6),
+        unit="s",
+        unit_scale=False,
+        desc="sim time",
+        file=sys.stderr,
+        disable=not progress,
+        leave=False,
+        bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s sim [{elapsed}<{remaining}{postfix}]",
+    )
     with BagWriter(bag_dir, storage_name=BAG_SUBFOLDER) as writer:
         names = {}
         for spec in _bag_topics(include_profile):
@@ -330,8 +336,9 @@ def run_simulation(
                 if (k + 1) % diag_every == 0:
                     elapsed = time.perf_counter() - t0
                     rtf = (k + 1) * period / elapsed if elapsed > 0 else None
-                    messages.append(("/diagnostics", topics.diagnostics_message(
-                        out, real_time_factor=rtf)))
+                    messages.append(
+                        ("/diagnostics", topics.diagnostics_message(out, real_time_factor=rtf))
+                    )
                 for name, msg in messages:
                     writer.write(names[name], t_ns, serialize_message(msg))
                 rec.add(out)
@@ -366,8 +373,10 @@ def run_simulation(
     summary["conventions"] = CONVENTIONS
     _write_summary(out_dir, summary)
     if exit_code == EXIT_OK:
-        emit(f"{out_dir}: {done_s:g} s simulated in {wall:.1f} s "
-             f"(RTF {summary['real_time_factor']:.2f}), {writer.message_count} messages")
+        emit(
+            f"{out_dir}: {done_s:g} s simulated in {wall:.1f} s "
+            f"(RTF {summary['real_time_factor']:.2f}), {writer.message_count} messages"
+        )
     return RunResult(exit_code, out_dir, summary, message)
 
 
@@ -430,23 +439,38 @@ def _run_command(args: argparse.Namespace) -> int:
 def register(subparsers: Any) -> None:
     """Add the ``run`` command."""
     parser = subparsers.add_parser(
-        "run", help="offline run as fast as possible: bag + summary.json",
+        "run",
+        help="offline run as fast as possible: bag + summary.json",
         description="Run the simulator offline to the duration and record every output topic "
-                    "into DIR/bag (rosbag2 MCAP) with DIR/summary.json.",
+        "into DIR/bag (rosbag2 MCAP) with DIR/summary.json.",
     )
-    parser.add_argument("config", metavar="CONFIG",
-                        help="configuration YAML ('default': the shipped default)")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
-                        help="simulated seconds (default: numerics.record_length_s)")
-    parser.add_argument("--out", default=None, metavar="DIR",
-                        help="output folder (default: runs/<config stem>-<timestamp>)")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a config key, e.g. numerics.element_length_m=50 "
-                             "(repeatable)")
-    parser.add_argument("--no-profile", action="store_true",
-                        help="do not record seawater/lateral_profile")
-    parser.add_argument("--no-progress", action="store_true",
-                        help="no progress bar on stderr")
+    parser.add_argument(
+        "config", metavar="CONFIG", help="configuration YAML ('default': the shipped default)"
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="simulated seconds (default: numerics.record_length_s)",
+    )
+    parser.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="output folder (default: runs/<config stem>-<timestamp>)",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config key, e.g. numerics.element_length_m=50 (repeatable)",
+    )
+    parser.add_argument(
+        "--no-profile", action="store_true", help="do not record seawater/lateral_profile"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     parser.set_defaults(func=_run_command)
 
 

@@ -28,9 +28,9 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool, Float64, Float64MultiArray, MultiArrayDimension
 
 # -- validation ranges of incoming inputs (ROS side, SI units) ---------------------------------
-HEAVE_LIMIT_M = 20.0               # |platform heave|
-DRIFT_LIMIT_M = 500.0              # |drift x|, |drift y|
-ROTARY_SPEED_LIMIT_RAD_S = 50.0    # rotary speed command in [-limit, limit]
+HEAVE_LIMIT_M = 20.0  # |platform heave|
+DRIFT_LIMIT_M = 500.0  # |drift x|, |drift y|
+ROTARY_SPEED_LIMIT_RAD_S = 50.0  # rotary speed command in [-limit, limit]
 COMPENSATOR_FORCE_LIMIT_N = 5.0e6  # |active compensator force|
 
 PROFILE_FRAME = "sea_level"
@@ -41,7 +41,12 @@ HARDWARE_ID = "drillstring_sim"
 
 # order of the values of ``sim/applied_inputs`` (std_msgs/Float64MultiArray)
 APPLIED_INPUTS_FIELDS: tuple[str, ...] = (
-    "t_s", "heave_m", "drift_x_m", "drift_y_m", "rotary_speed_rad_s", "compensator_force_n",
+    "t_s",
+    "heave_m",
+    "drift_x_m",
+    "drift_y_m",
+    "rotary_speed_rad_s",
+    "compensator_force_n",
 )
 
 
@@ -56,7 +61,7 @@ class QosSpec:
     name: str
     depth: int
     reliability: str = "reliable"  # reliable | best_effort
-    durability: str = "volatile"   # volatile | transient_local
+    durability: str = "volatile"  # volatile | transient_local
     history: str = "keep_last"
 
     def to_rclpy(self) -> Any:
@@ -69,12 +74,15 @@ class QosSpec:
         )
 
         return QoSProfile(
-            history=HistoryPolicy.KEEP_LAST if self.history == "keep_last"
+            history=HistoryPolicy.KEEP_LAST
+            if self.history == "keep_last"
             else HistoryPolicy.KEEP_ALL,
             depth=self.depth,
-            reliability=ReliabilityPolicy.RELIABLE if self.reliability == "reliable"
+            reliability=ReliabilityPolicy.RELIABLE
+            if self.reliability == "reliable"
             else ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL if self.durability == "transient_local"
+            durability=DurabilityPolicy.TRANSIENT_LOCAL
+            if self.durability == "transient_local"
             else DurabilityPolicy.VOLATILE,
         )
 
@@ -114,11 +122,11 @@ QOS_CLOCK = QosSpec("clock", depth=1, reliability="best_effort")
 class TopicSpec:
     """One row of the topic table of docs/architecture.md."""
 
-    name: str           # as in the table: relative to the node namespace unless it starts "/"
-    msg_type: str       # pkg/msg/Type
+    name: str  # as in the table: relative to the node namespace unless it starts "/"
+    msg_type: str  # pkg/msg/Type
     unit: str
-    frame: str          # "" when the message has no frame
-    direction: str      # "out" | "in"
+    frame: str  # "" when the message has no frame
+    direction: str  # "out" | "in"
     rate_hz: float | None  # None: every output period
     qos: QosSpec
     description: str
@@ -156,42 +164,143 @@ _BOOL = "std_msgs/msg/Bool"
 
 TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec("wob", _F64, "N", "", "out", None, QOS_STREAM, "weight on bit (>= 0)"),
-    TopicSpec("bit/speed", _F64, "rad/s", "", "out", None, QOS_STREAM,
-              "bit angular speed, positive in the drilling direction"),
-    TopicSpec("bit/torque", _F64, "N m", "", "out", None, QOS_STREAM,
-              "torque on bit from the rock, positive resisting forward rotation"),
-    TopicSpec("bit/twist", _F64, "rad", "", "out", None, QOS_STREAM,
-              "bit angle minus top angle"),
+    TopicSpec(
+        "bit/speed",
+        _F64,
+        "rad/s",
+        "",
+        "out",
+        None,
+        QOS_STREAM,
+        "bit angular speed, positive in the drilling direction",
+    ),
+    TopicSpec(
+        "bit/torque",
+        _F64,
+        "N m",
+        "",
+        "out",
+        None,
+        QOS_STREAM,
+        "torque on bit from the rock, positive resisting forward rotation",
+    ),
+    TopicSpec("bit/twist", _F64, "rad", "", "out", None, QOS_STREAM, "bit angle minus top angle"),
     TopicSpec("bit/stick", _BOOL, "-", "", "out", None, QOS_STREAM, "bit in stick phase"),
-    TopicSpec("bit/bounce", _BOOL, "-", "", "out", None, QOS_STREAM,
-              "bit off bottom (WOB == 0)"),
+    TopicSpec("bit/bounce", _BOOL, "-", "", "out", None, QOS_STREAM, "bit off bottom (WOB == 0)"),
     TopicSpec("top/tension", _F64, "N", "", "out", None, QOS_STREAM, "hook load"),
-    TopicSpec("top/torque", _F64, "N m", "", "out", None, QOS_STREAM,
-              "surface torque applied by the rotary"),
-    TopicSpec("top/displacement", _F64, "m, up positive", "", "out", None, QOS_STREAM,
-              "top axial displacement from the static state, up positive (REP-103)"),
-    TopicSpec("compensator/stroke", _F64, "m, extension (z-down stroke)", "", "out", None,
-              QOS_STREAM, "heave compensator stroke, z-down as in the model"),
-    TopicSpec("seawater/lateral_profile", "nav_msgs/msg/Path", "m", PROFILE_FRAME, "out",
-              PROFILE_RATE_HZ, QOS_PROFILE,
-              "lateral deflection of the seawater section: x = u, y = -v, z = -depth"),
-    TopicSpec("string/monitor_speed", _F64, "rad/s", "", "out", None, QOS_STREAM,
-              "angular speed at numerics.monitor_depth_m"),
-    TopicSpec("sim/applied_inputs", "std_msgs/msg/Float64MultiArray",
-              "[s, m, m, m, rad/s, N]", "", "out", None, QOS_STREAM,
-              "inputs applied over the last period: " + ", ".join(APPLIED_INPUTS_FIELDS)),
-    TopicSpec("platform/heave", _F64, "m, up positive", "", "in", None, QOS_INPUT,
-              "platform heave"),
-    TopicSpec("platform/drift", "geometry_msgs/msg/Vector3", "m (x, y; z ignored)", "", "in",
-              None, QOS_INPUT, "platform horizontal offset (REP-103 x, y)"),
-    TopicSpec("rotary_speed_cmd", _F64, "rad/s", "", "in", None, QOS_INPUT,
-              "rotary speed command, positive = drilling direction"),
-    TopicSpec("compensator/force_cmd", _F64, "N, up positive", "", "in", None, QOS_INPUT,
-              "active force added to the passive compensator"),
-    TopicSpec("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "-", "", "out",
-              DIAGNOSTICS_RATE_HZ, QOS_DIAGNOSTICS, "solver and contact status"),
-    TopicSpec("/clock", "rosgraph_msgs/msg/Clock", "-", "", "out", None, QOS_CLOCK,
-              "simulation time (fast mode)"),
+    TopicSpec(
+        "top/torque",
+        _F64,
+        "N m",
+        "",
+        "out",
+        None,
+        QOS_STREAM,
+        "surface torque applied by the rotary",
+    ),
+    TopicSpec(
+        "top/displacement",
+        _F64,
+        "m, up positive",
+        "",
+        "out",
+        None,
+        QOS_STREAM,
+        "top axial displacement from the static state, up positive (REP-103)",
+    ),
+    TopicSpec(
+        "compensator/stroke",
+        _F64,
+        "m, extension (z-down stroke)",
+        "",
+        "out",
+        None,
+        QOS_STREAM,
+        "heave compensator stroke, z-down as in the model",
+    ),
+    TopicSpec(
+        "seawater/lateral_profile",
+        "nav_msgs/msg/Path",
+        "m",
+        PROFILE_FRAME,
+        "out",
+        PROFILE_RATE_HZ,
+        QOS_PROFILE,
+        "lateral deflection of the seawater section: x = u, y = -v, z = -depth",
+    ),
+    TopicSpec(
+        "string/monitor_speed",
+        _F64,
+        "rad/s",
+        "",
+        "out",
+        None,
+        QOS_STREAM,
+        "angular speed at numerics.monitor_depth_m",
+    ),
+    TopicSpec(
+        "sim/applied_inputs",
+        "std_msgs/msg/Float64MultiArray",
+        "[s, m, m, m, rad/s, N]",
+        "",
+        "out",
+        None,
+        QOS_STREAM,
+        "inputs applied over the last period: " + ", ".join(APPLIED_INPUTS_FIELDS),
+    ),
+    TopicSpec(
+        "platform/heave", _F64, "m, up positive", "", "in", None, QOS_INPUT, "platform heave"
+    ),
+    TopicSpec(
+        "platform/drift",
+        "geometry_msgs/msg/Vector3",
+        "m (x, y; z ignored)",
+        "",
+        "in",
+        None,
+        QOS_INPUT,
+        "platform horizontal offset (REP-103 x, y)",
+    ),
+    TopicSpec(
+        "rotary_speed_cmd",
+        _F64,
+        "rad/s",
+        "",
+        "in",
+        None,
+        QOS_INPUT,
+        "rotary speed command, positive = drilling direction",
+    ),
+    TopicSpec(
+        "compensator/force_cmd",
+        _F64,
+        "N, up positive",
+        "",
+        "in",
+        None,
+        QOS_INPUT,
+        "active force added to the passive compensator",
+    ),
+    TopicSpec(
+        "/diagnostics",
+        "diagnostic_msgs/msg/DiagnosticArray",
+        "-",
+        "",
+        "out",
+        DIAGNOSTICS_RATE_HZ,
+        QOS_DIAGNOSTICS,
+        "solver and contact status",
+    ),
+    TopicSpec(
+        "/clock",
+        "rosgraph_msgs/msg/Clock",
+        "-",
+        "",
+        "out",
+        None,
+        QOS_CLOCK,
+        "simulation time (fast mode)",
+    ),
 )
 
 TOPIC_BY_NAME: dict[str, TopicSpec] = {t.name: t for t in TOPICS}
@@ -214,7 +323,11 @@ _BOOL_OUTPUTS: dict[str, str] = {"bit/stick": "stick", "bit/bounce": "bounce"}
 
 # StepOutputs attributes holding the applied inputs, in APPLIED_INPUTS_FIELDS order (after t_s)
 _APPLIED_OUTPUT_ATTRS: tuple[str, ...] = (
-    "heave_m", "drift_x_m", "drift_y_m", "rotary_speed_cmd_rad_s", "compensator_force_cmd_n",
+    "heave_m",
+    "drift_x_m",
+    "drift_y_m",
+    "rotary_speed_cmd_rad_s",
+    "compensator_force_cmd_n",
 )
 
 
@@ -277,9 +390,11 @@ def applied_inputs_message(out: Any) -> Float64MultiArray:
     """``sim/applied_inputs``: [t, heave, drift x, drift y, rotary speed cmd, force cmd]."""
     msg = Float64MultiArray()
     values = [float(out.t_s)] + [float(getattr(out, a)) for a in _APPLIED_OUTPUT_ATTRS]
-    msg.layout.dim = [MultiArrayDimension(
-        label=",".join(APPLIED_INPUTS_FIELDS), size=len(values), stride=len(values)
-    )]
+    msg.layout.dim = [
+        MultiArrayDimension(
+            label=",".join(APPLIED_INPUTS_FIELDS), size=len(values), stride=len(values)
+        )
+    ]
     msg.layout.data_offset = 0
     msg.data = values
     return msg
@@ -379,8 +494,8 @@ def _checked(topic_name: str, label: str, value: Any, limit: float, unit: str) -
 def _expect(topic_name: str, msg: Any, cls: type) -> None:
     if not isinstance(msg, cls):
         raise InputRejected(
-            topic_name, f"expected {cls.__module__.split('.')[0]}/{cls.__name__}, "
-            f"got {type(msg).__name__}"
+            topic_name,
+            f"expected {cls.__module__.split('.')[0]}/{cls.__name__}, got {type(msg).__name__}",
         )
 
 
@@ -403,12 +518,18 @@ def parse_input(topic_name: str, msg: Any) -> dict[str, float]:
         }
     if name == "rotary_speed_cmd":
         _expect(topic_name, msg, Float64)
-        return {"rotary_speed_rad_s": _checked(
-            topic_name, "rotary speed", msg.data, ROTARY_SPEED_LIMIT_RAD_S, "rad/s")}
+        return {
+            "rotary_speed_rad_s": _checked(
+                topic_name, "rotary speed", msg.data, ROTARY_SPEED_LIMIT_RAD_S, "rad/s"
+            )
+        }
     # compensator/force_cmd (the only input left after _table_input_name)
     _expect(topic_name, msg, Float64)
-    return {"compensator_force_n": _checked(
-        topic_name, "compensator force", msg.data, COMPENSATOR_FORCE_LIMIT_N, "N")}
+    return {
+        "compensator_force_n": _checked(
+            topic_name, "compensator force", msg.data, COMPENSATOR_FORCE_LIMIT_N, "N"
+        )
+    }
 
 
 def _table_input_name(topic_name: str) -> str:

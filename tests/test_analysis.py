@@ -32,11 +32,11 @@ T240 = np.arange(24000) * DT  # the paper's 240 s record at the 100 Hz output ra
 
 # --- spectrum -----------------------------------------------------------------------------------
 
+
 def test_sum_of_bin_sinusoids_reads_exact_amplitudes() -> None:
     # bins of a 240 s record: 3/240 = 0.0125 Hz, 21/240 = 0.0875 Hz, 30/240 = 0.125 Hz
     comps = {3: 4000.0, 21: 7530.0, 30: 1200.0}
-    x = 80e3 + sum(a * np.sin(2 * np.pi * k / 240.0 * T240 + 0.3 * k)
-                   for k, a in comps.items())
+    x = 80e3 + sum(a * np.sin(2 * np.pi * k / 240.0 * T240 + 0.3 * k) for k, a in comps.items())
     freq, amp = amplitude_spectrum(x, DT)
     assert freq.size == 12001
     assert freq[1] == pytest.approx(1 / 240.0)
@@ -69,8 +69,12 @@ def test_odd_length_and_nyquist_scaling() -> None:
 
 def test_off_bin_heave_true_frequency_and_amplitude() -> None:
     f_heave = 1 / 11.2  # 0.0893 Hz, between bins 21 and 22 of a 240 s record
-    x = 80e3 + 10.44e3 * np.sin(2 * np.pi * f_heave * T240) \
-        + 3e3 * np.sin(2 * np.pi * T240 / 80.0 + 0.3) + 500 * np.sin(2 * np.pi * 0.663 * T240)
+    x = (
+        80e3
+        + 10.44e3 * np.sin(2 * np.pi * f_heave * T240)
+        + 3e3 * np.sin(2 * np.pi * T240 / 80.0 + 0.3)
+        + 500 * np.sin(2 * np.pi * 0.663 * T240)
+    )
     freq, amp = amplitude_spectrum(x, DT)
     top = spectral_peaks(freq, amp, n=1)[0]
     assert top["freq_hz"] == pytest.approx(0.0875)  # what the paper reads
@@ -91,8 +95,10 @@ def test_off_bin_heave_true_frequency_and_amplitude() -> None:
 
 # --- metrics ------------------------------------------------------------------------------------
 
-def _stick_slip_square(period: float = 8.0, stick: float = 3.0, n_cycles: int = 10,
-                       peak: float = 15.0) -> tuple[np.ndarray, np.ndarray]:
+
+def _stick_slip_square(
+    period: float = 8.0, stick: float = 3.0, n_cycles: int = 10, peak: float = 15.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Bit speed: zero for `stick` s, then a half-sine of height `peak` for the rest."""
     t = np.arange(round(n_cycles * period / DT)) * DT + 4.0  # starts 1 s into a slip
     phase = np.mod(t, period)
@@ -124,6 +130,7 @@ def test_event_entries() -> None:
 
 # --- Poincaré -----------------------------------------------------------------------------------
 
+
 def test_periodic_orbit_gives_one_point() -> None:
     t = np.arange(0.0, 200.0, DT)
     period = 11.2
@@ -141,6 +148,7 @@ def test_periodic_orbit_gives_one_point() -> None:
 
 # --- records, loader, analyze -------------------------------------------------------------------
 
+
 def synthetic_record(duration_s: float = 60.0) -> dict[str, np.ndarray]:
     """Signals of the paper's kinds with known content (model frame)."""
     t = np.arange(round(duration_s / DT)) * DT
@@ -154,8 +162,15 @@ def synthetic_record(duration_s: float = 60.0) -> dict[str, np.ndarray]:
     twist = -16.6 + np.cumsum(speed - 5.0) * DT
     stroke = -heave * 0.9
     return {
-        "t": t, "heave": heave, "drift": drift, "speed": speed, "wob": wob, "torque": torque,
-        "twist": twist, "stroke": stroke, "top": stroke - heave,
+        "t": t,
+        "heave": heave,
+        "drift": drift,
+        "speed": speed,
+        "wob": wob,
+        "torque": torque,
+        "twist": twist,
+        "stroke": stroke,
+        "top": stroke - heave,
         "monitor": 5.0 + 2.0 * np.sin(2 * np.pi * 0.663 * t),
     }
 
@@ -171,10 +186,15 @@ def write_synthetic_bag(folder: Path, sig: dict[str, np.ndarray]) -> None:
 
     w = BagWriter(folder)
     scalars = {
-        "/wob": sig["wob"], "/bit/speed": sig["speed"], "/bit/torque": sig["torque"],
-        "/bit/twist": sig["twist"], "/top/tension": 8.5e5 + 0 * sig["t"],
-        "/top/torque": 1e4 + 0 * sig["t"], "/top/displacement": -sig["top"],
-        "/compensator/stroke": sig["stroke"], "/string/monitor_speed": sig["monitor"],
+        "/wob": sig["wob"],
+        "/bit/speed": sig["speed"],
+        "/bit/torque": sig["torque"],
+        "/bit/twist": sig["twist"],
+        "/top/tension": 8.5e5 + 0 * sig["t"],
+        "/top/torque": 1e4 + 0 * sig["t"],
+        "/top/displacement": -sig["top"],
+        "/compensator/stroke": sig["stroke"],
+        "/string/monitor_speed": sig["monitor"],
     }
     for topic in scalars:
         w.add_topic(topic, "std_msgs/msg/Float64")
@@ -186,10 +206,10 @@ def write_synthetic_bag(folder: Path, sig: dict[str, np.ndarray]) -> None:
         t_ns = round(t * 1e9)
         for topic, y in scalars.items():
             w.write(topic, t_ns, serialize_message(Float64(data=float(y[i]))))
-        w.write("/bit/stick", t_ns, serialize_message(Bool(data=bool(abs(sig["speed"][i])
-                                                                     < 1e-6))))
-        arr = Float64MultiArray(data=[float(t), float(sig["heave"][i]), float(sig["drift"][i]),
-                                      0.0, 5.0, 0.0])
+        w.write("/bit/stick", t_ns, serialize_message(Bool(data=bool(abs(sig["speed"][i]) < 1e-6))))
+        arr = Float64MultiArray(
+            data=[float(t), float(sig["heave"][i]), float(sig["drift"][i]), 0.0, 5.0, 0.0]
+        )
         w.write("/sim/applied_inputs", t_ns, serialize_message(arr))
         if i % 10 == 0:
             msg = PathMsg()
@@ -254,8 +274,17 @@ def analysis_parser() -> argparse.ArgumentParser:
 
 def test_register_adds_analyze_and_validate() -> None:
     parser = analysis_parser()
-    args = parser.parse_args(["validate", "--cases", "s3_3_sl10", "--duration", "2", "--set",
-                              "numerics.element_length_m=50"])
+    args = parser.parse_args(
+        [
+            "validate",
+            "--cases",
+            "s3_3_sl10",
+            "--duration",
+            "2",
+            "--set",
+            "numerics.element_length_m=50",
+        ]
+    )
     assert args.jobs == 2 and args.duration == 2.0 and callable(args.func)
     assert args.set == ["numerics.element_length_m=50"]
     with pytest.raises(SystemExit):
@@ -263,22 +292,49 @@ def test_register_adds_analyze_and_validate() -> None:
 
 
 EXPECTED_FIGURES = {
-    "time_wob", "time_bit_speed", "time_bit_torque", "time_bit_twist", "time_top_displacement",
-    "time_stroke", "time_mid_seawater_u", "time_mid_seawater_u_speed", "time_monitor_speed",
-    "spectrum_wob", "spectrum_bit_speed", "spectrum_monitor_speed", "phase_bit",
-    "phase_monitor", "lateral_profiles",
+    "time_wob",
+    "time_bit_speed",
+    "time_bit_torque",
+    "time_bit_twist",
+    "time_top_displacement",
+    "time_stroke",
+    "time_mid_seawater_u",
+    "time_mid_seawater_u_speed",
+    "time_monitor_speed",
+    "spectrum_wob",
+    "spectrum_bit_speed",
+    "spectrum_monitor_speed",
+    "phase_bit",
+    "phase_monitor",
+    "lateral_profiles",
 }
-EXPECTED_KEYS = {"record", "spectra", "stick_slip", "events", "bit_speed", "bit_torque", "wob",
-                 "twist", "monitor_twist", "top_displacement", "stroke", "mid_seawater_u",
-                 "mid_seawater_u_speed", "poincare", "figures"}
+EXPECTED_KEYS = {
+    "record",
+    "spectra",
+    "stick_slip",
+    "events",
+    "bit_speed",
+    "bit_torque",
+    "wob",
+    "twist",
+    "monitor_twist",
+    "top_displacement",
+    "stroke",
+    "mid_seawater_u",
+    "mid_seawater_u_speed",
+    "poincare",
+    "figures",
+}
 
 
-def test_analyze_writes_every_figure_and_metric(synthetic_bag: tuple[Path, dict],
-                                                tmp_path: Path) -> None:
+def test_analyze_writes_every_figure_and_metric(
+    synthetic_bag: tuple[Path, dict], tmp_path: Path
+) -> None:
     folder, _sig = synthetic_bag
     out = tmp_path / "analysis"
-    args = analysis_parser().parse_args(["analyze", str(folder), "--out", str(out),
-                                         "--heave-period", "11.2"])
+    args = analysis_parser().parse_args(
+        ["analyze", str(folder), "--out", str(out), "--heave-period", "11.2"]
+    )
     assert args.func(args) == 0
     data = json.loads((out / "metrics.json").read_text())
     assert EXPECTED_KEYS <= set(data)
@@ -313,15 +369,29 @@ def test_compute_metrics_estimates_forcing_periods() -> None:
     sig = synthetic_record(240.0)
     n = sig["t"].size
     rec = Record(
-        t_s=sig["t"], wob_n=sig["wob"], bit_speed_rad_s=sig["speed"],
-        bit_torque_nm=sig["torque"], bit_twist_rad=sig["twist"], top_displacement_m=sig["top"],
-        stroke_m=sig["stroke"], mid_seawater_u_m=0.25 * sig["drift"],
+        t_s=sig["t"],
+        wob_n=sig["wob"],
+        bit_speed_rad_s=sig["speed"],
+        bit_torque_nm=sig["torque"],
+        bit_twist_rad=sig["twist"],
+        top_displacement_m=sig["top"],
+        stroke_m=sig["stroke"],
+        mid_seawater_u_m=0.25 * sig["drift"],
         mid_seawater_u_speed_m_s=np.gradient(0.25 * sig["drift"], DT),
-        monitor_speed_rad_s=sig["monitor"], monitor_twist_rad=np.zeros(n),
-        top_tension_n=np.full(n, 8.5e5), top_torque_nm=np.full(n, 1e4), heave_m=sig["heave"],
-        drift_x_m=sig["drift"], drift_y_m=np.zeros(n), rotary_speed_cmd_rad_s=np.full(n, 5.0),
-        compensator_force_cmd_n=np.zeros(n), profile_t_s=np.zeros(0), profile_z_m=np.zeros(0),
-        profile_u_m=np.zeros((0, 0)), profile_v_m=np.zeros((0, 0)))
+        monitor_speed_rad_s=sig["monitor"],
+        monitor_twist_rad=np.zeros(n),
+        top_tension_n=np.full(n, 8.5e5),
+        top_torque_nm=np.full(n, 1e4),
+        heave_m=sig["heave"],
+        drift_x_m=sig["drift"],
+        drift_y_m=np.zeros(n),
+        rotary_speed_cmd_rad_s=np.full(n, 5.0),
+        compensator_force_cmd_n=np.zeros(n),
+        profile_t_s=np.zeros(0),
+        profile_z_m=np.zeros(0),
+        profile_u_m=np.zeros((0, 0)),
+        profile_v_m=np.zeros((0, 0)),
+    )
     m = compute_metrics(rec)
     assert m["record"]["heave_period_s"] == pytest.approx(11.2, rel=1e-5)
     assert m["record"]["drift_period_s"] == pytest.approx(80.0, rel=1e-4)

@@ -77,8 +77,14 @@ def _diag_msg(i: int) -> DiagnosticArray:
 def write_sample_bag(folder: Path, seconds: float = 3.0) -> dict[str, int]:
     """A bag with five types; returns the expected message count per topic."""
     n = round(seconds * 1e9 / PERIOD_NS)
-    counts = {"/wob": 0, "/bit/stick": 0, "/profile": 0, "/applied": 0, "/diagnostics": 0,
-              "/never": 0}
+    counts = {
+        "/wob": 0,
+        "/bit/stick": 0,
+        "/profile": 0,
+        "/applied": 0,
+        "/diagnostics": 0,
+        "/never": 0,
+    }
     with BagWriter(folder, chunk_duration_s=1.0) as w:
         w.add_topic("/wob", "std_msgs/msg/Float64")
         w.add_topic("/bit/stick", "std_msgs/msg/Bool", BEST_EFFORT_QOS)
@@ -185,8 +191,14 @@ def test_mcap_records_follow_rosbag2(sample_bag: tuple[Path, dict[str, int]]) ->
         assert text == ros2msg_schema("nav_msgs/msg/Path")
         assert text.startswith(path_msg_text())
         # nested types depth first, each level alphabetical, each once (as rosbag2 does)
-        nested = ["geometry_msgs/PoseStamped", "geometry_msgs/Pose", "geometry_msgs/Point",
-                  "geometry_msgs/Quaternion", "std_msgs/Header", "builtin_interfaces/Time"]
+        nested = [
+            "geometry_msgs/PoseStamped",
+            "geometry_msgs/Pose",
+            "geometry_msgs/Point",
+            "geometry_msgs/Quaternion",
+            "std_msgs/Header",
+            "builtin_interfaces/Time",
+        ]
         assert [ln[5:] for ln in text.splitlines() if ln.startswith("MSG: ")] == nested
         for name in nested:
             assert f"\n{SEPARATOR}\nMSG: {name}\n" in text
@@ -273,8 +285,9 @@ def test_decode_float64_endianness() -> None:
         decode_float64([little[:-1]])
 
 
-def test_bag_info_and_cli(sample_bag: tuple[Path, dict[str, int]],
-                          capsys: pytest.CaptureFixture[str]) -> None:
+def test_bag_info_and_cli(
+    sample_bag: tuple[Path, dict[str, int]], capsys: pytest.CaptureFixture[str]
+) -> None:
     folder, counts = sample_bag
     info = bag_info(folder)
     assert info.message_count == sum(counts.values())
@@ -396,8 +409,13 @@ def test_sigkill_then_repair(tmp_path: Path) -> None:
     folder = tmp_path / "killed"
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO_ROOT), env.get("PYTHONPATH")) if p)
-    proc = subprocess.Popen([sys.executable, "-c", KILL_CHILD, str(folder)], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", KILL_CHILD, str(folder)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     last_printed = -1
     deadline = time.monotonic() + 60.0
     try:
@@ -434,8 +452,11 @@ def test_sigkill_then_repair(tmp_path: Path) -> None:
 
     with AnyReader([folder]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        wob = [reader.deserialize(raw, c.msgtype).data
-               for c, _, raw in reader.messages() if c.topic == "/wob"]
+        wob = [
+            reader.deserialize(raw, c.msgtype).data
+            for c, _, raw in reader.messages()
+            if c.topic == "/wob"
+        ]
     assert counts == report.messages_per_topic
     # the messages of one log time stay in one chunk: no period is recovered in part
     assert counts["/torque"] == counts["/wob"]

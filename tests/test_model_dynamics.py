@@ -24,8 +24,11 @@ pytestmark = pytest.mark.timeout(120)
 
 COARSE = ["numerics.element_length_m=50"]
 QUIET = [
-    "sea.current.enabled=false", "sea.waves.enabled=false", "platform.drift.mean_m=0",
-    "platform.drift.amplitude_m=0", "platform.heave.amplitude_m=0",
+    "sea.current.enabled=false",
+    "sea.waves.enabled=false",
+    "platform.drift.mean_m=0",
+    "platform.drift.amplitude_m=0",
+    "platform.heave.amplitude_m=0",
 ]
 
 
@@ -53,8 +56,10 @@ def test_newmark_period_ratio(wdt: float, ratio: float) -> None:
     omega = 2.0
     dt = wdt / omega
     # one-step amplification matrix on (d, v) (a is slaved: a = -omega^2 d)
-    cols = [_sdof_step(np.array([1.0, 0.0, -omega**2]), omega, dt)[:2],
-            _sdof_step(np.array([0.0, 1.0, 0.0]), omega, dt)[:2]]
+    cols = [
+        _sdof_step(np.array([1.0, 0.0, -(omega**2)]), omega, dt)[:2],
+        _sdof_step(np.array([0.0, 1.0, 0.0]), omega, dt)[:2],
+    ]
     amp = np.column_stack(cols)
     lam = np.linalg.eigvals(amp)
     assert np.allclose(np.abs(lam), 1.0, atol=1e-12)  # no numerical damping
@@ -79,7 +84,7 @@ def test_newmark_period_ratio(wdt: float, ratio: float) -> None:
 def test_newmark_energy_constant(wdt: float) -> None:
     omega = 3.0
     dt = wdt / omega
-    state = np.array([0.7, -1.3, -omega**2 * 0.7])
+    state = np.array([0.7, -1.3, -(omega**2) * 0.7])
     e0 = 0.5 * state[1] ** 2 + 0.5 * omega**2 * state[0] ** 2
     worst = 0.0
     for _ in range(2000):
@@ -148,8 +153,9 @@ def test_save_restore_is_bit_exact() -> None:
     for _ in range(20):
         sim.advance()
     state = pickle.loads(pickle.dumps(sim.save_state()))
-    ins = [None if k % 3 else StepInputs(heave_m=0.1 * k, rotary_speed_rad_s=4.0)
-           for k in range(30)]
+    ins = [
+        None if k % 3 else StepInputs(heave_m=0.1 * k, rotary_speed_rad_s=4.0) for k in range(30)
+    ]
     first = [sim.advance(x) for x in ins]
     sim.restore_state(state)
     second = [sim.advance(x) for x in ins]
@@ -163,8 +169,11 @@ def test_save_restore_is_bit_exact() -> None:
 
 
 def test_solver_error_when_newton_cannot_converge() -> None:
-    sim = Simulator(load_config(None, [*COARSE,
-        "numerics.max_newton_iterations=1", "numerics.newton_tolerance=1e-12"]))
+    sim = Simulator(
+        load_config(
+            None, [*COARSE, "numerics.max_newton_iterations=1", "numerics.newton_tolerance=1e-12"]
+        )
+    )
     with pytest.raises(SolverError) as exc:
         for _ in range(50):
             sim.advance()
@@ -172,8 +181,11 @@ def test_solver_error_when_newton_cannot_converge() -> None:
     assert "converge" in str(exc.value)
 
 
-@pytest.mark.parametrize("inputs", [StepInputs(rotary_speed_rad_s=1e6),
-                                    StepInputs(drift_x_m=1e5)], ids=["rotary", "drift"])
+@pytest.mark.parametrize(
+    "inputs",
+    [StepInputs(rotary_speed_rad_s=1e6), StepInputs(drift_x_m=1e5)],
+    ids=["rotary", "drift"],
+)
 def test_solver_error_on_absurd_input(inputs: StepInputs) -> None:
     sim = Simulator(load_config(None, COARSE))
     with pytest.raises(SolverError):

@@ -34,8 +34,11 @@ pytestmark = pytest.mark.timeout(120)
 
 E_MOD, G_MOD = 2.1e11, 7.96e10
 QUIET = [
-    "sea.current.enabled=false", "sea.waves.enabled=false", "platform.drift.mean_m=0",
-    "platform.drift.amplitude_m=0", "platform.heave.amplitude_m=0",
+    "sea.current.enabled=false",
+    "sea.waves.enabled=false",
+    "platform.drift.mean_m=0",
+    "platform.drift.amplitude_m=0",
+    "platform.heave.amplitude_m=0",
 ]
 
 
@@ -73,11 +76,18 @@ def test_energy_conservation_undamped_linear(inputs: StepInputs) -> None:
     held after one output period of prescribed motion, bit stuck (rotary 0) and on bottom:
     kinetic + potential energy is constant (Newmark average acceleration is energy
     conserving for a linear system)."""
-    cfg = load_config(None, [*QUIET,
-        "compensator.enabled=false", "damping.ratio=0", "numerics.coupling=linear",
-        "top_drive.rotary_speed_rad_s=0", "numerics.element_length_m=50",
-        "sea.drag_zones=[{to_depth_m: 1200.0, drag_coefficient: 0.0}]",
-    ])
+    cfg = load_config(
+        None,
+        [
+            *QUIET,
+            "compensator.enabled=false",
+            "damping.ratio=0",
+            "numerics.coupling=linear",
+            "top_drive.rotary_speed_rad_s=0",
+            "numerics.element_length_m=50",
+            "sea.drag_zones=[{to_depth_m: 1200.0, drag_coefficient: 0.0}]",
+        ],
+    )
     sim = Simulator(cfg)
     sim.advance(inputs)  # the top moves during this period, then is held
     kin, tot = [], []
@@ -104,16 +114,25 @@ def test_lateral_deflection_under_uniform_drag() -> None:
     k = sqrt(T / EI). The current is the A27 wind part with an Ekman depth of 2000 m, so its
     speed varies by 3 % over the span (linear part: no effect at mid-span by symmetry)."""
     depth, v0, ekman, cd = 60.0, 1.0, 2000.0, 1.2
-    cfg = load_config(None, [
-        f"well.water_depth_m={depth}", "string.segments.0.length_m=200",
-        "bit_rock.wob_static_n=0", "sea.current.tidal_surface_speed_m_s=0",
-        f"sea.current.wind_speed_m_s={v0 / 0.03}", "sea.current.wind_factor=0.03",
-        f"sea.current.ekman_depth_m={ekman}",
-        f"sea.drag_zones=[{{to_depth_m: {depth}, drag_coefficient: {cd}}}]",
-        "sea.waves.enabled=false", "platform.drift.mean_m=0", "platform.drift.amplitude_m=0",
-        "platform.heave.amplitude_m=0", "numerics.element_length_m=2",
-        "numerics.monitor_depth_m=100",
-    ])
+    cfg = load_config(
+        None,
+        [
+            f"well.water_depth_m={depth}",
+            "string.segments.0.length_m=200",
+            "bit_rock.wob_static_n=0",
+            "sea.current.tidal_surface_speed_m_s=0",
+            f"sea.current.wind_speed_m_s={v0 / 0.03}",
+            "sea.current.wind_factor=0.03",
+            f"sea.current.ekman_depth_m={ekman}",
+            f"sea.drag_zones=[{{to_depth_m: {depth}, drag_coefficient: {cd}}}]",
+            "sea.waves.enabled=false",
+            "platform.drift.mean_m=0",
+            "platform.drift.amplitude_m=0",
+            "platform.heave.amplitude_m=0",
+            "numerics.element_length_m=2",
+            "numerics.monitor_depth_m=100",
+        ],
+    )
     sim = Simulator(cfg)
     sys_ = sim.system
     z = sys_.mesh.node_z_m
@@ -148,25 +167,39 @@ def test_lateral_deflection_under_uniform_drag() -> None:
 def _pendulum(omega: float, decay: float, wob: float = 10e3) -> tuple[Simulator, dict]:
     """500 m of drill pipe (torsion spring) over a 30 m heavy collar (inertia), undamped,
     top axially fixed, WOB held, top speed ramped to ``omega`` in 1 s (no pipe waves)."""
-    cfg = load_config(None, [*QUIET,
-        "well.water_depth_m=100", "well.hole_diameter_m=0.35",
-        "string.segments.0.length_m=500", "string.segments.1.length_m=30",
-        "string.segments.1.od_m=0.3", "string.segments.1.id_m=0.05",
-        "string.materials.heavy={density_kg_m3: 25000.0, youngs_modulus_pa: 2.1e11, "
-        "shear_modulus_pa: 7.96e10}",
-        "string.segments.1.material=heavy", f"bit_rock.wob_static_n={wob}",
-        f"bit_rock.decay_s_rad={decay}", "damping.ratio=0", "compensator.enabled=false",
-        f"top_drive.rotary_speed_rad_s={omega}", "top_drive.ramp_time_s=1.0",
-        "numerics.monitor_depth_m=100", "numerics.output_period_s=0.005",
-        "numerics.element_length_m=10",
-        "sea.drag_zones=[{to_depth_m: 100.0, drag_coefficient: 0.7}]",
-    ])
+    cfg = load_config(
+        None,
+        [
+            *QUIET,
+            "well.water_depth_m=100",
+            "well.hole_diameter_m=0.35",
+            "string.segments.0.length_m=500",
+            "string.segments.1.length_m=30",
+            "string.segments.1.od_m=0.3",
+            "string.segments.1.id_m=0.05",
+            "string.materials.heavy={density_kg_m3: 25000.0, youngs_modulus_pa: 2.1e11, "
+            "shear_modulus_pa: 7.96e10}",
+            "string.segments.1.material=heavy",
+            f"bit_rock.wob_static_n={wob}",
+            f"bit_rock.decay_s_rad={decay}",
+            "damping.ratio=0",
+            "compensator.enabled=false",
+            f"top_drive.rotary_speed_rad_s={omega}",
+            "top_drive.ramp_time_s=1.0",
+            "numerics.monitor_depth_m=100",
+            "numerics.output_period_s=0.005",
+            "numerics.element_length_m=10",
+            "sea.drag_zones=[{to_depth_m: 100.0, drag_coefficient: 0.7}]",
+        ],
+    )
     sim = Simulator(cfg)
     stiff = 1.0 / (500.0 / (G_MOD * _ip(0.127, 0.1086)) + 30.0 / (G_MOD * _ip(0.3, 0.05)))
     inertia = 25000.0 * _ip(0.3, 0.05) * 30.0 + 7850.0 * _ip(0.127, 0.1086) * 500.0 / 3.0
     r_b = sim.cfg.bit_rock.bit_radius_m
     return sim, {
-        "k": stiff, "J": inertia, "w": math.sqrt(stiff / inertia),
+        "k": stiff,
+        "J": inertia,
+        "w": math.sqrt(stiff / inertia),
         "Ts": sim.cfg.bit_rock.static_friction * r_b * wob,
         "Tc": sim.cfg.bit_rock.coulomb_friction * r_b * wob,
     }
@@ -274,8 +307,9 @@ def test_hertz_contact_force(od: float, idia: float, kh: float) -> None:
     assert tang == pytest.approx(-0.3 * fn, rel=1e-12)
     assert tq == pytest.approx(-0.3 * fn * od / 2, rel=1e-12)  # outer radius arm
     # no force inside the clearance
-    assert wall_contact(0.5 * clearance, 0.0, 0.0, 0.0, 5.0, clearance, k, 0.3, od / 2,
-                        0.01)[3] == 0.0
+    assert (
+        wall_contact(0.5 * clearance, 0.0, 0.0, 0.0, 5.0, clearance, k, 0.3, od / 2, 0.01)[3] == 0.0
+    )
     # kn is dF_n/dr
     h = 1e-7
     fp = wall_contact(r + h, 0.0, 0, 0, 0, clearance, k, 0.3, od / 2, 0.01)[3]
@@ -286,8 +320,9 @@ def test_hertz_contact_force(od: float, idia: float, kh: float) -> None:
 def test_compensator_law() -> None:
     cfg = load_config(None)
     c = cfg.compensator
-    kt = gas_spring_stiffness(c.piston_area_m2, c.initial_pressure_pa, c.gas_volume_m3,
-                              c.heat_capacity_ratio)
+    kt = gas_spring_stiffness(
+        c.piston_area_m2, c.initial_pressure_pa, c.gas_volume_m3, c.heat_capacity_ratio
+    )
     assert kt == pytest.approx(21394.0, rel=1e-4)  # A^2 P0 a / V0 (MODEL_NOTES.md §6)
     f0, b, alpha, vreg = 856.29e3, 2860.0, 0.52, 1e-3
     no_stop = (0.0, 0.0, 1e7)
@@ -304,7 +339,8 @@ def test_compensator_law() -> None:
     fd_lo, _ = damper_force(0.5 * vreg, b, alpha, vreg)
     assert fd_lo == pytest.approx(0.5 * b * vreg**alpha, rel=1e-12)
     assert damper_force(vreg * (1 - 1e-9), b, alpha, vreg)[0] == pytest.approx(
-        damper_force(vreg, b, alpha, vreg)[0], rel=1e-6)
+        damper_force(vreg, b, alpha, vreg)[0], rel=1e-6
+    )
     assert damper_force(-0.5, b, alpha, vreg)[0] == pytest.approx(-fd, rel=1e-12)
     # end stops
     kstop = 1e7
@@ -352,6 +388,7 @@ def test_wave_number_from_dispersion() -> None:
     assert (2 * math.pi / 11.2) ** 2 == pytest.approx(9.81 * k * math.tanh(k * 1200.0), rel=1e-12)
     k_shallow = wave_number(11.2, 20.0, 9.81)
     assert (2 * math.pi / 11.2) ** 2 == pytest.approx(
-        9.81 * k_shallow * math.tanh(k_shallow * 20.0), rel=1e-12)
+        9.81 * k_shallow * math.tanh(k_shallow * 20.0), rel=1e-12
+    )
     sim = Simulator(load_config(None, ["numerics.element_length_m=100"]))
     assert sim.info.wave_length_m == pytest.approx(195.85, abs=0.01)

@@ -93,8 +93,9 @@ def test_force_is_energy_gradient(mode: str) -> None:
         dp, dm = d.copy(), d.copy()
         dp[i] += steps[i]
         dm[i] -= steps[i]
-        fd[i] = (el.strain_energy_numpy(dp, elem, flags)
-                 - el.strain_energy_numpy(dm, elem, flags)) / (2 * steps[i])
+        fd[i] = (
+            el.strain_energy_numpy(dp, elem, flags) - el.strain_energy_numpy(dm, elem, flags)
+        ) / (2 * steps[i])
     energy = el.strain_energy_numpy(d, elem, flags)
     # round-off of the energy difference: eps * V / h
     noise = 1e-15 * abs(energy) / steps
@@ -122,8 +123,9 @@ def test_tangent_is_force_jacobian(seed: int) -> None:
     elem = _elem()
     kb = new_band(N_DOF)
     cb = new_band(N_DOF)
-    el.tangent_band(d, elem, el.coupling_flags("two_way"), np.zeros(4), el.GAUSS_S,
-                    el.GAUSS_W, kb, cb)
+    el.tangent_band(
+        d, elem, el.coupling_flags("two_way"), np.zeros(4), el.GAUSS_S, el.GAUSS_W, kb, cb
+    )
     k = band_to_dense(kb)
     assert np.all(cb == 0.0)
     steps = np.where(np.arange(N_DOF) % 6 == 4, 1e-7, 1e-6)
@@ -156,23 +158,37 @@ def test_coupling_damping_weights() -> None:
     kb, cb = new_band(N_DOF), new_band(N_DOF)
     el.tangent_band(d, elem, flags, np.ones(4), el.GAUSS_S, el.GAUSS_W, kb, cb)
     kl, cl = new_band(N_DOF), new_band(N_DOF)
-    el.tangent_band(d, elem, el.coupling_flags("linear"), np.ones(4), el.GAUSS_S, el.GAUSS_W,
-                    kl, cl)
-    np.testing.assert_allclose(band_to_dense(cb), band_to_dense(kb) - band_to_dense(kl),
-                               rtol=1e-9, atol=1e-9 * np.max(np.abs(kl)))
+    el.tangent_band(
+        d, elem, el.coupling_flags("linear"), np.ones(4), el.GAUSS_S, el.GAUSS_W, kl, cl
+    )
+    np.testing.assert_allclose(
+        band_to_dense(cb),
+        band_to_dense(kb) - band_to_dense(kl),
+        rtol=1e-9,
+        atol=1e-9 * np.max(np.abs(kl)),
+    )
 
 
 def test_linear_mode_is_the_linear_stiffness_matrix() -> None:
     """xi = 0: f = (k1 + k2 + k3) d with the closed-form matrices of mass.py."""
     elem = _elem()
     ll = elem[:, el.EL_L]
-    dm = directional_matrices(ll, np.ones(N_EL), np.ones(N_EL), np.zeros(N_EL),
-                              elem[:, el.EL_EA], elem[:, el.EL_EI], elem[:, el.EL_GJ])
-    klin = band_to_dense(banded.scatter_element_matrices(
-        dm.k_lateral + dm.k_axial + dm.k_torsion, N_DOF))
+    dm = directional_matrices(
+        ll,
+        np.ones(N_EL),
+        np.ones(N_EL),
+        np.zeros(N_EL),
+        elem[:, el.EL_EA],
+        elem[:, el.EL_EI],
+        elem[:, el.EL_GJ],
+    )
+    klin = band_to_dense(
+        banded.scatter_element_matrices(dm.k_lateral + dm.k_axial + dm.k_torsion, N_DOF)
+    )
     d = _state(2)
-    np.testing.assert_allclose(_force(d, "linear"), klin @ d, rtol=1e-9,
-                               atol=1e-12 * np.max(np.abs(klin @ d)))
+    np.testing.assert_allclose(
+        _force(d, "linear"), klin @ d, rtol=1e-9, atol=1e-12 * np.max(np.abs(klin @ d))
+    )
 
 
 def test_i1_rows() -> None:
@@ -208,12 +224,20 @@ def test_i2_rows() -> None:
     d_alt = d.copy()
     d_alt[W_ROWS] *= 2.0
     d_alt[T_ROWS] *= 0.5
-    np.testing.assert_allclose(_force(d_alt)[U_ROWS] - _force(d_alt, "i2")[U_ROWS], diff,
-                               rtol=1e-6, atol=1e-9 * np.max(np.abs(diff)))
+    np.testing.assert_allclose(
+        _force(d_alt)[U_ROWS] - _force(d_alt, "i2")[U_ROWS],
+        diff,
+        rtol=1e-6,
+        atol=1e-9 * np.max(np.abs(diff)),
+    )
     d_lat = d.copy()
     d_lat[U_ROWS] *= 0.5
-    np.testing.assert_allclose(_force(d_lat)[U_ROWS] - _force(d_lat, "i2")[U_ROWS],
-                               diff / 8.0, rtol=1e-6, atol=1e-9 * np.max(np.abs(diff)))
+    np.testing.assert_allclose(
+        _force(d_lat)[U_ROWS] - _force(d_lat, "i2")[U_ROWS],
+        diff / 8.0,
+        rtol=1e-6,
+        atol=1e-9 * np.max(np.abs(diff)),
+    )
     # axial rows: element forces EA a (1 + 3/2 a), pure axial
     elem = _elem()
     a = np.diff(d[W_ROWS]) / elem[:, el.EL_L]
@@ -236,8 +260,7 @@ def test_linear_mode_drops_every_coupling() -> None:
     np.testing.assert_allclose(_force(d2, "linear")[W_ROWS], fl[W_ROWS], rtol=1e-12)
     d3 = d.copy()
     d3[W_ROWS] = 0.0
-    np.testing.assert_allclose(_force(d3, "linear")[U_ROWS], fl[U_ROWS], rtol=1e-12,
-                               atol=1e-12)
+    np.testing.assert_allclose(_force(d3, "linear")[U_ROWS], fl[U_ROWS], rtol=1e-12, atol=1e-12)
     assert np.max(np.abs(fl - _force(d))) > 0.0
 
 
@@ -305,8 +328,9 @@ def test_band_matvec_matches_dense() -> None:
     np.testing.assert_allclose(y, a @ x + 2.0, rtol=1e-12, atol=1e-9 * np.max(np.abs(a @ x)))
     y2 = np.zeros(n)
     banded.band_matvec2(dense_to_band(a), x, dense_to_band(c), z, y2)
-    np.testing.assert_allclose(y2, a @ x + c @ z, rtol=1e-12,
-                               atol=1e-9 * np.max(np.abs(a @ x + c @ z)))
+    np.testing.assert_allclose(
+        y2, a @ x + c @ z, rtol=1e-12, atol=1e-9 * np.max(np.abs(a @ x + c @ z))
+    )
 
 
 def test_constrain_band_keeps_identity_rows() -> None:
@@ -331,5 +355,5 @@ def test_scatter_element_matrices_assembles() -> None:
     ab = banded.scatter_element_matrices(ke, 24)
     dense = np.zeros((24, 24))
     for e in range(3):
-        dense[6 * e:6 * e + 12, 6 * e:6 * e + 12] += ke[e]
+        dense[6 * e : 6 * e + 12, 6 * e : 6 * e + 12] += ke[e]
     np.testing.assert_allclose(band_to_dense(ab), dense, rtol=1e-14, atol=1e-14)

@@ -138,15 +138,24 @@ def test_bit_displacement_two_way_matches_its_constitutive_law(
 def test_uniform_rod_in_air() -> None:
     """A 2500 m steel rod hanging in air: tip stretch rho g L^2 / (2 E). The config does not
     allow zero fluid densities, so the validated config is copied with the fluids set to 0."""
-    cfg = load_config(None, [*QUIET, "numerics.coupling=linear", "bit_rock.wob_static_n=0",
-                                     "numerics.element_length_m=50"])
+    cfg = load_config(
+        None,
+        [
+            *QUIET,
+            "numerics.coupling=linear",
+            "bit_rock.wob_static_n=0",
+            "numerics.element_length_m=50",
+        ],
+    )
     raw = to_dict(cfg)
     raw["string"]["segments"] = raw["string"]["segments"][:1]
     cfg = load_config_dict(raw)
     cfg = dataclasses.replace(
         cfg,
         fluids=dataclasses.replace(
-            cfg.fluids, seawater_density_kg_m3=0.0, internal_density_kg_m3=0.0,
+            cfg.fluids,
+            seawater_density_kg_m3=0.0,
+            internal_density_kg_m3=0.0,
             annulus_density_kg_m3=0.0,
         ),
     )

@@ -25,10 +25,24 @@ CONFIG = "default"
 DURATION_S = 2.0
 
 SUMMARY_KEYS = {
-    "duration_s", "dt_s", "dofs", "wall_s", "real_time_factor", "wob_n", "wob_peaks",
-    "bit_speed_rad_s", "stick_fraction", "bit_bounce_events", "reverse_rotation_events",
-    "stroke_m", "top_displacement_m", "lateral_mid_seawater_m", "config", "overrides",
-    "hook_load_static_n", "version",
+    "duration_s",
+    "dt_s",
+    "dofs",
+    "wall_s",
+    "real_time_factor",
+    "wob_n",
+    "wob_peaks",
+    "bit_speed_rad_s",
+    "stick_fraction",
+    "bit_bounce_events",
+    "reverse_rotation_events",
+    "stroke_m",
+    "top_displacement_m",
+    "lateral_mid_seawater_m",
+    "config",
+    "overrides",
+    "hook_load_static_n",
+    "version",
 }
 
 
@@ -39,8 +53,9 @@ def _run(argv: list[str]) -> int:
 @pytest.fixture(scope="module")
 def coarse_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
     out = tmp_path_factory.mktemp("runs") / "coarse"
-    code = _run([CONFIG, "--duration", str(DURATION_S), "--out", str(out), "--no-progress",
-                 *COARSE])
+    code = _run(
+        [CONFIG, "--duration", str(DURATION_S), "--out", str(out), "--no-progress", *COARSE]
+    )
     assert code == 0
     return out, json.loads((out / "summary.json").read_text())
 
@@ -55,8 +70,7 @@ def test_summary_has_every_key(coarse_run: tuple[Path, dict[str, Any]]) -> None:
     assert summary["version"].startswith("drillstring_sim ")
     assert summary["dofs"] > 0 and summary["dt_s"] > 0
     assert summary["wall_s"] > 0
-    assert summary["real_time_factor"] == pytest.approx(
-        summary["duration_s"] / summary["wall_s"])
+    assert summary["real_time_factor"] == pytest.approx(summary["duration_s"] / summary["wall_s"])
     assert summary["hook_load_static_n"] > 0
     for key in ("wob_n", "bit_speed_rad_s"):
         stats = summary[key]
@@ -76,8 +90,7 @@ def test_bag_has_every_topic(coarse_run: tuple[Path, dict[str, Any]]) -> None:
     out, summary = coarse_run
     n = summary["n_outputs"]
     assert n == round(DURATION_S / summary["output_period_s"])
-    expected = {spec.resolved(): spec.msg_type for spec in topics.TOPICS
-                if spec.name != "/clock"}
+    expected = {spec.resolved(): spec.msg_type for spec in topics.TOPICS if spec.name != "/clock"}
     with AnyReader([out / "bag"]) as reader:
         conns = {c.topic: c for c in reader.connections}
         assert {t: c.msgtype for t, c in conns.items()} == expected
@@ -118,8 +131,9 @@ def test_bag_values_match_summary(coarse_run: tuple[Path, dict[str, Any]]) -> No
     freq, amp = amplitude_spectrum(wob, summary["output_period_s"])
     ref = spectral_peaks(freq, amp, n=5)
     assert [p["freq_hz"] for p in summary["wob_peaks"]] == [p["freq_hz"] for p in ref]
-    series = read_bag(out / "bag", topics=["/seawater/lateral_profile", "/sim/applied_inputs",
-                                           "/platform/heave"])
+    series = read_bag(
+        out / "bag", topics=["/seawater/lateral_profile", "/sim/applied_inputs", "/platform/heave"]
+    )
     path = series["/seawater/lateral_profile"].messages[-1]
     assert path.header.frame_id == "sea_level"
     z = np.array([p.pose.position.z for p in path.poses])
@@ -133,8 +147,21 @@ def test_bag_values_match_summary(coarse_run: tuple[Path, dict[str, Any]]) -> No
 
 def test_no_profile(tmp_path: Path) -> None:
     out = tmp_path / "np"
-    assert _run([CONFIG, "--duration", "0.2", "--out", str(out), "--no-profile",
-                 "--no-progress", *COARSE]) == 0
+    assert (
+        _run(
+            [
+                CONFIG,
+                "--duration",
+                "0.2",
+                "--out",
+                str(out),
+                "--no-profile",
+                "--no-progress",
+                *COARSE,
+            ]
+        )
+        == 0
+    )
     with AnyReader([out / "bag"]) as reader:
         names = {c.topic for c in reader.connections}
     assert "/seawater/lateral_profile" not in names
@@ -186,12 +213,16 @@ def _failing_model(fail_at: int, exc_factory: Any) -> Any:
     return api
 
 
-def test_solver_error_exits_1_with_bag_closed(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                              capsys: pytest.CaptureFixture[str]) -> None:
+def test_solver_error_exits_1_with_bag_closed(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     from drillstring_sim.model import SolverError
 
-    monkeypatch.setattr(runner, "_model_api", _failing_model(
-        31, lambda t: SolverError(f"Newton diverged at t = {t:.3f} s", t)))
+    monkeypatch.setattr(
+        runner,
+        "_model_api",
+        _failing_model(31, lambda t: SolverError(f"Newton diverged at t = {t:.3f} s", t)),
+    )
     out = tmp_path / "fail"
     code = _run([CONFIG, "--duration", "1", "--out", str(out), "--no-progress", *COARSE])
     assert code == 1
@@ -204,8 +235,9 @@ def test_solver_error_exits_1_with_bag_closed(tmp_path: Path, monkeypatch: pytes
         assert {c.topic: c.msgcount for c in reader.connections}["/wob"] == 30
 
 
-def test_keyboard_interrupt_closes_bag(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                       capsys: pytest.CaptureFixture[str]) -> None:
+def test_keyboard_interrupt_closes_bag(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     def interrupt(_t: float) -> BaseException:
         return KeyboardInterrupt()
 
@@ -219,15 +251,15 @@ def test_keyboard_interrupt_closes_bag(tmp_path: Path, monkeypatch: pytest.Monke
     assert json.loads((out / "summary.json").read_text())["n_outputs"] == 20
 
 
-def test_existing_run_folder_refused(coarse_run: tuple[Path, dict[str, Any]],
-                                     capsys: pytest.CaptureFixture[str]) -> None:
+def test_existing_run_folder_refused(
+    coarse_run: tuple[Path, dict[str, Any]], capsys: pytest.CaptureFixture[str]
+) -> None:
     out, _ = coarse_run
     assert _run([CONFIG, "--duration", "0.1", "--out", str(out), *COARSE]) == 2
     assert "already holds a run" in capsys.readouterr().err
 
 
-def test_count_entries_and_default_out_dir(tmp_path: Path,
-                                           monkeypatch: pytest.MonkeyPatch) -> None:
+def test_count_entries_and_default_out_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     assert runner.count_entries([]) == 0
     assert runner.count_entries([False, True, True, False, True]) == 2
     assert runner.count_entries([True, False, True]) == 2
@@ -253,7 +285,11 @@ def test_cli_process_exit_code_for_bad_config(tmp_path: Path) -> None:
     bad.write_text("numerics: {dt_s: fast}\n")
     proc = subprocess.run(
         [sys.executable, "-m", "drillstring_sim.runner", str(bad), "--out", str(tmp_path / "o")],
-        env=_subprocess_env(), capture_output=True, text=True, timeout=120, cwd=tmp_path,
+        env=_subprocess_env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
     )
     assert proc.returncode == 2
     assert "numerics.dt_s" in proc.stderr
@@ -263,9 +299,22 @@ def test_cli_process_exit_code_for_bad_config(tmp_path: Path) -> None:
 def test_sigterm_finalises_bag(tmp_path: Path) -> None:
     out = tmp_path / "term"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "drillstring_sim.runner", CONFIG, "--duration", "600",
-         "--out", str(out), "--no-progress", *COARSE],
-        env=_subprocess_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [
+            sys.executable,
+            "-m",
+            "drillstring_sim.runner",
+            CONFIG,
+            "--duration",
+            "600",
+            "--out",
+            str(out),
+            "--no-progress",
+            *COARSE,
+        ],
+        env=_subprocess_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
         cwd=REPO_ROOT,
     )
     try:
@@ -292,16 +341,32 @@ def test_sigterm_finalises_bag(tmp_path: Path) -> None:
 def test_summarize_counts_events_from_flags() -> None:
     rec = runner._Record()
     flags = [  # (stick, bounce, reverse)
-        (True, False, True), (True, False, False), (True, False, True),  # stick: round-off
-        (False, False, False), (False, True, True), (False, True, True), (False, False, False),
-        (False, False, True), (False, True, False),
+        (True, False, True),
+        (True, False, False),
+        (True, False, True),  # stick: round-off
+        (False, False, False),
+        (False, True, True),
+        (False, True, True),
+        (False, False, False),
+        (False, False, True),
+        (False, True, False),
     ]
     for k, (stick, bounce, reverse) in enumerate(flags):
-        rec.add(SimpleNamespace(
-            t_s=0.01 * (k + 1), wob_n=1000.0 + k, bit_speed_rad_s=-1.0 if reverse else 1.0,
-            stick=stick, bounce=bounce, reverse=reverse, stroke_m=0.1 * k,
-            top_displacement_m=-0.01 * k, mid_seawater_u_m=2.0, mid_seawater_v_m=0.0,
-            newton_iterations_max=k))
+        rec.add(
+            SimpleNamespace(
+                t_s=0.01 * (k + 1),
+                wob_n=1000.0 + k,
+                bit_speed_rad_s=-1.0 if reverse else 1.0,
+                stick=stick,
+                bounce=bounce,
+                reverse=reverse,
+                stroke_m=0.1 * k,
+                top_displacement_m=-0.01 * k,
+                mid_seawater_u_m=2.0,
+                mid_seawater_v_m=0.0,
+                newton_iterations_max=k,
+            )
+        )
     summary = runner.summarize(rec, period_s=0.01)
     assert summary["reverse_rotation_events"] == 2
     assert summary["bit_bounce_events"] == 2

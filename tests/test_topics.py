@@ -30,7 +30,7 @@ class FakeOutputs:
     bit_twist_rad: float = -1.75
     top_tension_n: float = 1.2e6
     top_torque_nm: float = 15000.0
-    top_displacement_m: float = 0.3   # model z-down: 0.3 m downward
+    top_displacement_m: float = 0.3  # model z-down: 0.3 m downward
     stroke_m: float = -0.12
     heave_m: float = 0.45
     drift_x_m: float = 21.0
@@ -82,7 +82,11 @@ def test_table_matches_architecture() -> None:
     }
     assert {t.name: t.msg_type for t in topics.TOPICS} == expected
     assert {t.name for t in topics.INPUT_TOPICS} == {
-        "platform/heave", "platform/drift", "rotary_speed_cmd", "compensator/force_cmd"}
+        "platform/heave",
+        "platform/drift",
+        "rotary_speed_cmd",
+        "compensator/force_cmd",
+    }
     assert topics.topic("seawater/lateral_profile").rate_hz == 10.0
     assert topics.topic("seawater/lateral_profile").frame == "sea_level"
     for spec in topics.TOPICS:
@@ -138,8 +142,14 @@ def test_outputs_to_messages_values_and_signs() -> None:
     assert isinstance(msgs["bit/stick"], Bool) and msgs["bit/stick"].data is True
     assert msgs["bit/bounce"].data is False
     applied = topics.parse_applied_inputs(msgs["sim/applied_inputs"])
-    assert applied == {"t_s": 12.34, "heave_m": 0.45, "drift_x_m": 21.0, "drift_y_m": -3.5,
-                       "rotary_speed_rad_s": 5.0, "compensator_force_n": 1000.0}
+    assert applied == {
+        "t_s": 12.34,
+        "heave_m": 0.45,
+        "drift_x_m": 21.0,
+        "drift_y_m": -3.5,
+        "rotary_speed_rad_s": 5.0,
+        "compensator_force_n": 1000.0,
+    }
     assert msgs["sim/applied_inputs"].layout.dim[0].size == 6
     without = _by_name(topics.outputs_to_messages(out, include_profile=False))
     assert "seawater/lateral_profile" not in without
@@ -154,9 +164,9 @@ def test_lateral_profile_rep103() -> None:
     assert len(path.poses) == 3
     mid = path.poses[1]
     assert mid.header.frame_id == "sea_level"
-    assert mid.pose.position.x == 2.5      # x = u
-    assert mid.pose.position.y == -0.7     # y = -v
-    assert mid.pose.position.z == -600.0   # z = -depth (up positive)
+    assert mid.pose.position.x == 2.5  # x = u
+    assert mid.pose.position.y == -0.7  # y = -v
+    assert mid.pose.position.z == -600.0  # z = -depth (up positive)
     assert mid.pose.orientation.w == 1.0
     assert path.poses[2].pose.position.y == pytest.approx(0.2)
     # serialises and comes back equal
@@ -178,18 +188,33 @@ def test_stamp_and_time_ns() -> None:
 
 
 def test_inputs_to_messages_roundtrip_through_parse() -> None:
-    inputs = SimpleNamespace(heave_m=1.5, drift_x_m=30.0, drift_y_m=-4.0,
-                             rotary_speed_rad_s=6.0, compensator_force_n=-2000.0)
+    inputs = SimpleNamespace(
+        heave_m=1.5,
+        drift_x_m=30.0,
+        drift_y_m=-4.0,
+        rotary_speed_rad_s=6.0,
+        compensator_force_n=-2000.0,
+    )
     msgs = _by_name(topics.inputs_to_messages(inputs))
     assert set(msgs) == {t.name for t in topics.INPUT_TOPICS}
     assert isinstance(msgs["platform/drift"], Vector3)
     merged: dict[str, float] = {}
     for name, msg in msgs.items():
         merged.update(topics.parse_input(name, msg))
-    assert merged == {"heave_m": 1.5, "drift_x_m": 30.0, "drift_y_m": -4.0,
-                      "rotary_speed_rad_s": 6.0, "compensator_force_n": -2000.0}
-    partial = SimpleNamespace(heave_m=None, drift_x_m=None, drift_y_m=None,
-                              rotary_speed_rad_s=3.0, compensator_force_n=None)
+    assert merged == {
+        "heave_m": 1.5,
+        "drift_x_m": 30.0,
+        "drift_y_m": -4.0,
+        "rotary_speed_rad_s": 6.0,
+        "compensator_force_n": -2000.0,
+    }
+    partial = SimpleNamespace(
+        heave_m=None,
+        drift_x_m=None,
+        drift_y_m=None,
+        rotary_speed_rad_s=3.0,
+        compensator_force_n=None,
+    )
     assert [n for n, _ in topics.inputs_to_messages(partial)] == ["rotary_speed_cmd"]
     with pytest.raises(ValueError, match="drift_y_m"):
         topics.inputs_to_messages(SimpleNamespace(drift_x_m=1.0, drift_y_m=None))
@@ -227,10 +252,13 @@ def test_parse_input_rejects(name: str, msg: object, reason: str) -> None:
 def test_parse_input_accepts_limits_and_namespaces() -> None:
     assert topics.parse_input("/rig1/platform/heave", Float64(data=-20.0)) == {"heave_m": -20.0}
     assert topics.parse_input("rotary_speed_cmd", Float64(data=50.0)) == {
-        "rotary_speed_rad_s": 50.0}
+        "rotary_speed_rad_s": 50.0
+    }
     # z of the drift vector is ignored, even when it is not finite
     assert topics.parse_input("platform/drift", Vector3(x=500.0, y=0.0, z=math.nan)) == {
-        "drift_x_m": 500.0, "drift_y_m": 0.0}
+        "drift_x_m": 500.0,
+        "drift_y_m": 0.0,
+    }
     assert topics.HEAVE_LIMIT_M == 20.0
     assert topics.DRIFT_LIMIT_M == 500.0
     assert topics.ROTARY_SPEED_LIMIT_RAD_S == 50.0

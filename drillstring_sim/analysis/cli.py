@@ -23,8 +23,13 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def analyze(bag: Path, out_dir: Path | None = None, heave_period_s: float | None = None,
-            t_start_s: float | None = None, t_end_s: float | None = None) -> dict[str, Any]:
+def analyze(
+    bag: Path,
+    out_dir: Path | None = None,
+    heave_period_s: float | None = None,
+    t_start_s: float | None = None,
+    t_end_s: float | None = None,
+) -> dict[str, Any]:
     """Analyse one bag: write the figures and metrics.json; returns the metrics (JSON form)."""
     from drillstring_sim.analysis.figures import figures_for_record
     from drillstring_sim.analysis.loader import load_record
@@ -34,8 +39,9 @@ def analyze(bag: Path, out_dir: Path | None = None, heave_period_s: float | None
     bag = Path(bag)
     out = Path(out_dir) if out_dir is not None else bag.parent / (bag.stem + "_analysis")
     out.mkdir(parents=True, exist_ok=True)
-    metrics = compute_metrics(record, heave_period_s=heave_period_s, t_start_s=t_start_s,
-                              t_end_s=t_end_s)
+    metrics = compute_metrics(
+        record, heave_period_s=heave_period_s, t_start_s=t_start_s, t_end_s=t_end_s
+    )
     period = metrics["record"]["heave_period_s"]
     window = record.window(t_start_s, t_end_s)
     paths = figures_for_record(window, out, heave_period_s=period, label=Path(bag).name)
@@ -57,18 +63,23 @@ def _run_analyze(args: argparse.Namespace) -> int:
     rec = data["record"]
     ss = data["stick_slip"]
     ev = data["events"]
-    print(f"analyze: {rec['samples']} samples, {rec['duration_s']:.1f} s, "
-          f"{len(data['figures'])} figures")
+    print(
+        f"analyze: {rec['samples']} samples, {rec['duration_s']:.1f} s, "
+        f"{len(data['figures'])} figures"
+    )
     for name in ("wob", "bit_speed", "monitor_speed"):
         pk = data["spectra"][name]["peaks"][:3]
-        text = ", ".join(f"{p['bin_freq_hz']:.4f} Hz (true {p['true_freq_hz']:.4f})"
-                         for p in pk)
+        text = ", ".join(f"{p['bin_freq_hz']:.4f} Hz (true {p['true_freq_hz']:.4f})" for p in pk)
         print(f"  {name} peaks: {text or 'n/a'}")
-    print(f"  stick-slip: {ss['cycles']} cycles, stick {ss['stick_time_s']} s, slip "
-          f"{ss['slip_time_s']} s per cycle, severity {ss['severity']}")
-    print(f"  events: {ev['bounce_entries']} bounce, {ev['reverse_entries']} reverse; max bit "
-          f"speed {data['bit_speed']['max_over_rotary']} x rotary; stroke range "
-          f"{data['stroke']['range']} m")
+    print(
+        f"  stick-slip: {ss['cycles']} cycles, stick {ss['stick_time_s']} s, slip "
+        f"{ss['slip_time_s']} s per cycle, severity {ss['severity']}"
+    )
+    print(
+        f"  events: {ev['bounce_entries']} bounce, {ev['reverse_entries']} reverse; max bit "
+        f"speed {data['bit_speed']['max_over_rotary']} x rotary; stroke range "
+        f"{data['stroke']['range']} m"
+    )
     return 0
 
 
@@ -85,34 +96,66 @@ def _run_validate(args: argparse.Namespace) -> int:
 def register(subparsers: Any) -> None:
     """Add the ``analyze`` and ``validate`` sub-commands."""
     p = subparsers.add_parser(
-        "analyze", help="figures and metrics.json of a bag",
+        "analyze",
+        help="figures and metrics.json of a bag",
         description="Time histories, 240 s-style amplitude spectra, phase portraits, Poincaré "
-                    "maps, lateral profiles and stick-slip metrics of a bag written by "
-                    "`drillstring-sim run` or the live node.")
+        "maps, lateral profiles and stick-slip metrics of a bag written by "
+        "`drillstring-sim run` or the live node.",
+    )
     p.add_argument("bag", help="bag folder or .mcap file")
-    p.add_argument("--out", type=Path, default=None,
-                   help="output folder (default: <bag>_analysis beside the bag)")
-    p.add_argument("--heave-period", type=_positive_float, default=None, metavar="S",
-                   help="Poincaré sampling / heave period in s (default: from the applied "
-                        "heave input)")
-    p.add_argument("--t-start", type=float, default=None, metavar="S",
-                   help="analyse from this time (s)")
-    p.add_argument("--t-end", type=float, default=None, metavar="S",
-                   help="analyse up to this time (s)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: <bag>_analysis beside the bag)",
+    )
+    p.add_argument(
+        "--heave-period",
+        type=_positive_float,
+        default=None,
+        metavar="S",
+        help="Poincaré sampling / heave period in s (default: from the applied heave input)",
+    )
+    p.add_argument(
+        "--t-start", type=float, default=None, metavar="S", help="analyse from this time (s)"
+    )
+    p.add_argument(
+        "--t-end", type=float, default=None, metavar="S", help="analyse up to this time (s)"
+    )
     p.set_defaults(func=_run_analyze)
 
     v = subparsers.add_parser(
-        "validate", help="run the paper's cases and write docs/validation.md",
+        "validate",
+        help="run the paper's cases and write docs/validation.md",
         description="Run the Section 3 cases of config/cases/ in parallel, evaluate the "
-                    "paper's claims and write docs/validation.md with figures.")
-    v.add_argument("--cases", nargs="*", default=None, metavar="CASE",
-                   help="case names (file stems, prefixes) or YAML paths; default: all")
-    v.add_argument("--out", type=Path, default=None,
-                   help="docs folder receiving validation.md and validation/ (default: docs/)")
+        "paper's claims and write docs/validation.md with figures.",
+    )
+    v.add_argument(
+        "--cases",
+        nargs="*",
+        default=None,
+        metavar="CASE",
+        help="case names (file stems, prefixes) or YAML paths; default: all",
+    )
+    v.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="docs folder receiving validation.md and validation/ (default: docs/)",
+    )
     v.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
-    v.add_argument("--duration", type=_positive_float, default=None, metavar="S",
-                   help="simulated seconds per case (default: the case's record length)")
-    v.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="config override applied to every case, e.g. "
-                        "numerics.element_length_m=50 (repeatable)")
+    v.add_argument(
+        "--duration",
+        type=_positive_float,
+        default=None,
+        metavar="S",
+        help="simulated seconds per case (default: the case's record length)",
+    )
+    v.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="config override applied to every case, e.g. "
+        "numerics.element_length_m=50 (repeatable)",
+    )
     v.set_defaults(func=_run_validate)

@@ -40,27 +40,59 @@ TIME_HISTORY_QUANTITIES: dict[str, tuple[str, str, float, str]] = {
     "wob_n": ("time_wob", "WOB (kN)", 1e-3, "Weight on bit"),
     "bit_speed_rad_s": ("time_bit_speed", "bit speed (rad/s)", 1.0, "Bit speed"),
     "bit_torque_nm": ("time_bit_torque", "torque on bit (kN m)", 1e-3, "Torque on bit"),
-    "bit_twist_rad": ("time_bit_twist", "relative bit twist (rad)", 1.0,
-                      "Relative twist of the bit (bit angle - top angle)"),
-    "top_displacement_m": ("time_top_displacement", "top axial displacement (m, down)", 1.0,
-                           "Axial displacement of the string top"),
-    "stroke_m": ("time_stroke", "compensator stroke (m)", 1.0,
-                 "Compensator stroke (string top - platform)"),
-    "mid_seawater_u_m": ("time_mid_seawater_u", "lateral displacement u (m)", 1.0,
-                         "Lateral displacement at the seawater midpoint"),
-    "mid_seawater_u_speed_m_s": ("time_mid_seawater_u_speed", "lateral velocity du/dt (m/s)",
-                                 1.0, "Lateral velocity at the seawater midpoint"),
-    "monitor_speed_rad_s": ("time_monitor_speed", "speed at monitor depth (rad/s)", 1.0,
-                            "Rotational speed at the monitor depth"),
+    "bit_twist_rad": (
+        "time_bit_twist",
+        "relative bit twist (rad)",
+        1.0,
+        "Relative twist of the bit (bit angle - top angle)",
+    ),
+    "top_displacement_m": (
+        "time_top_displacement",
+        "top axial displacement (m, down)",
+        1.0,
+        "Axial displacement of the string top",
+    ),
+    "stroke_m": (
+        "time_stroke",
+        "compensator stroke (m)",
+        1.0,
+        "Compensator stroke (string top - platform)",
+    ),
+    "mid_seawater_u_m": (
+        "time_mid_seawater_u",
+        "lateral displacement u (m)",
+        1.0,
+        "Lateral displacement at the seawater midpoint",
+    ),
+    "mid_seawater_u_speed_m_s": (
+        "time_mid_seawater_u_speed",
+        "lateral velocity du/dt (m/s)",
+        1.0,
+        "Lateral velocity at the seawater midpoint",
+    ),
+    "monitor_speed_rad_s": (
+        "time_monitor_speed",
+        "speed at monitor depth (rad/s)",
+        1.0,
+        "Rotational speed at the monitor depth",
+    ),
 }
 
 # spectrum name -> (Record attribute, axis label, scale, title)
 SPECTRUM_QUANTITIES: dict[str, tuple[str, str, float, str]] = {
     "wob": ("wob_n", "WOB amplitude (kN)", 1e-3, "WOB amplitude spectrum"),
-    "bit_speed": ("bit_speed_rad_s", "bit speed amplitude (rad/s)", 1.0,
-                  "Bit speed amplitude spectrum"),
-    "monitor_speed": ("monitor_speed_rad_s", "speed amplitude (rad/s)", 1.0,
-                      "Monitor-depth speed amplitude spectrum"),
+    "bit_speed": (
+        "bit_speed_rad_s",
+        "bit speed amplitude (rad/s)",
+        1.0,
+        "Bit speed amplitude spectrum",
+    ),
+    "monitor_speed": (
+        "monitor_speed_rad_s",
+        "speed amplitude (rad/s)",
+        1.0,
+        "Monitor-depth speed amplitude spectrum",
+    ),
 }
 
 Curve = tuple[np.ndarray, np.ndarray]
@@ -75,8 +107,12 @@ def _finish(fig: plt.Figure, path: str | Path) -> Path:
 
 
 def plot_time_histories(
-    curves: Mapping[str, Curve], ylabel: str, title: str, path: str | Path,
-    scale: float = 1.0, xlabel: str = "time (s)",
+    curves: Mapping[str, Curve],
+    ylabel: str,
+    title: str,
+    path: str | Path,
+    scale: float = 1.0,
+    xlabel: str = "time (s)",
 ) -> Path:
     """One quantity against time; ``curves`` maps a case label to ``(t_s, y)``."""
     fig, ax = plt.subplots(figsize=(8.0, 3.6), layout="constrained")
@@ -92,8 +128,14 @@ def plot_time_histories(
 
 
 def plot_spectra(
-    records: Mapping[str, Curve], dt_s: float | None, ylabel: str, title: str,
-    path: str | Path, scale: float = 1.0, fmax_hz: float = 1.0, n_labels: int = 3,
+    records: Mapping[str, Curve],
+    dt_s: float | None,
+    ylabel: str,
+    title: str,
+    path: str | Path,
+    scale: float = 1.0,
+    fmax_hz: float = 1.0,
+    n_labels: int = 3,
 ) -> Path:
     """Amplitude spectra, one panel per case; ``records`` maps a label to ``(t_s, x)``.
 
@@ -102,8 +144,9 @@ def plot_spectra(
     labels. ``dt_s`` None: taken from each record's time base.
     """
     n = max(1, len(records))
-    fig, axes = plt.subplots(n, 1, figsize=(8.0, 2.6 * n + 0.4), layout="constrained",
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        n, 1, figsize=(8.0, 2.6 * n + 0.4), layout="constrained", squeeze=False
+    )
     for ax, (label, (t, x)) in zip(axes[:, 0], records.items(), strict=False):
         t = np.asarray(t, dtype=float)
         x = np.asarray(x, dtype=float)
@@ -116,13 +159,19 @@ def plot_spectra(
             ax.annotate(
                 f"{p['bin_freq_hz']:.4f} Hz: {p['bin_amp'] * scale:.3g}\n"
                 f"(true {p['true_freq_hz']:.4f} Hz: {p['true_amp'] * scale:.3g})",
-                (p["bin_freq_hz"], p["bin_amp"] * scale), textcoords="offset points",
-                xytext=(5, 3), fontsize=7, va="bottom")
+                (p["bin_freq_hz"], p["bin_amp"] * scale),
+                textcoords="offset points",
+                xytext=(5, 3),
+                fontsize=7,
+                va="bottom",
+            )
         ax.set_xlim(0.0, fmax_hz)
         ax.set_ylabel(ylabel)
-        ax.set_title(f"{label}  (record {x.size * dt:.0f} s, "
-                     f"bin {1.0 / (x.size * dt):.5f} Hz, DC bin excluded from view)",
-                     fontsize=9)
+        ax.set_title(
+            f"{label}  (record {x.size * dt:.0f} s, "
+            f"bin {1.0 / (x.size * dt):.5f} Hz, DC bin excluded from view)",
+            fontsize=9,
+        )
         positive = amp[keep] * scale
         if positive.size:
             ax.set_ylim(0.0, 1.35 * float(positive.max()) or 1.0)
@@ -133,8 +182,11 @@ def plot_spectra(
 
 
 def plot_phase_portraits(
-    cases: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]], title: str,
-    path: str | Path, xlabel: str = "relative twist (rad)", ylabel: str = "speed (rad/s)",
+    cases: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]],
+    title: str,
+    path: str | Path,
+    xlabel: str = "relative twist (rad)",
+    ylabel: str = "speed (rad/s)",
 ) -> Path:
     """Phase portraits with Poincaré points, one panel per case.
 
@@ -157,8 +209,12 @@ def plot_phase_portraits(
 
 
 def plot_lateral_profiles(
-    z_m: np.ndarray, times_s: Sequence[float], profiles_m: np.ndarray, title: str,
-    path: str | Path, xlabel: str = "lateral displacement u (m)",
+    z_m: np.ndarray,
+    times_s: Sequence[float],
+    profiles_m: np.ndarray,
+    title: str,
+    path: str | Path,
+    xlabel: str = "lateral displacement u (m)",
 ) -> Path:
     """Lateral displacement along the seawater section (depth down) at several times.
 
@@ -186,8 +242,9 @@ def profile_snapshots(record: Record, count: int = 6) -> tuple[list[float], np.n
     return [float(record.profile_t_s[i]) for i in idx], record.profile_u_m[idx]
 
 
-def poincare_points(t_s: np.ndarray, twist: np.ndarray, speed: np.ndarray,
-                    period_s: float | None) -> np.ndarray:
+def poincare_points(
+    t_s: np.ndarray, twist: np.ndarray, speed: np.ndarray, period_s: float | None
+) -> np.ndarray:
     """Poincaré points (twist, speed) at the given period; none without a period."""
     if period_s is None or not np.isfinite(period_s) or period_s <= 0:
         return np.zeros((0, 2))
@@ -195,8 +252,11 @@ def poincare_points(t_s: np.ndarray, twist: np.ndarray, speed: np.ndarray,
 
 
 def figures_for_record(
-    record: Record, out_dir: str | Path, heave_period_s: float | None = None,
-    label: str = "", fmax_hz: float = 1.0,
+    record: Record,
+    out_dir: str | Path,
+    heave_period_s: float | None = None,
+    label: str = "",
+    fmax_hz: float = 1.0,
 ) -> dict[str, Path]:
     """Write every figure of one record into ``out_dir``; returns ``{name: path}``."""
     out = Path(out_dir)
@@ -207,17 +267,25 @@ def figures_for_record(
         y = getattr(record, attr)
         if not np.any(np.isfinite(y)):
             continue
-        paths[stem] = plot_time_histories({label: (t, y)}, ylabel, title, out / f"{stem}.png",
-                                          scale=scale)
+        paths[stem] = plot_time_histories(
+            {label: (t, y)}, ylabel, title, out / f"{stem}.png", scale=scale
+        )
     for name, (attr, ylabel, scale, title) in SPECTRUM_QUANTITIES.items():
         x = getattr(record, attr)
         if not np.all(np.isfinite(x)):
             continue
-        paths[f"spectrum_{name}"] = plot_spectra({label: (t, x)}, record.dt_s, ylabel, title,
-                                                 out / f"spectrum_{name}.png", scale=scale,
-                                                 fmax_hz=fmax_hz)
-    period_note = (f"Poincaré period {heave_period_s:.3g} s" if heave_period_s
-                   else "no Poincaré period")
+        paths[f"spectrum_{name}"] = plot_spectra(
+            {label: (t, x)},
+            record.dt_s,
+            ylabel,
+            title,
+            out / f"spectrum_{name}.png",
+            scale=scale,
+            fmax_hz=fmax_hz,
+        )
+    period_note = (
+        f"Poincaré period {heave_period_s:.3g} s" if heave_period_s else "no Poincaré period"
+    )
     for name, twist, speed, where in (
         ("bit", record.bit_twist_rad, record.bit_speed_rad_s, "bit"),
         ("monitor", record.monitor_twist_rad, record.monitor_speed_rad_s, "monitor depth"),
@@ -226,13 +294,19 @@ def figures_for_record(
             continue
         pts = poincare_points(t, twist, speed, heave_period_s)
         paths[f"phase_{name}"] = plot_phase_portraits(
-            {label: (twist, speed, pts)}, f"Phase portrait at the {where} ({period_note})",
-            out / f"phase_{name}.png")
+            {label: (twist, speed, pts)},
+            f"Phase portrait at the {where} ({period_note})",
+            out / f"phase_{name}.png",
+        )
     times, profiles = profile_snapshots(record)
     if times:
         paths["lateral_profiles"] = plot_lateral_profiles(
-            record.profile_z_m, times, profiles, "Lateral profile of the seawater section",
-            out / "lateral_profiles.png")
+            record.profile_z_m,
+            times,
+            profiles,
+            "Lateral profile of the seawater section",
+            out / "lateral_profiles.png",
+        )
     return paths
 
 
@@ -309,44 +383,51 @@ def paper_figures(records: Mapping[str, Record], fig_dir: str | Path) -> list[Pa
         return tuple(c for c in cases if c in records)
 
     def curves(cases: Sequence[str], attr: str) -> dict[str, Curve]:
-        return {CASE_LABELS.get(c, c): (records[c].t_s, getattr(records[c], attr))
-                for c in cases}
+        return {CASE_LABELS.get(c, c): (records[c].t_s, getattr(records[c], attr)) for c in cases}
 
     def history(cases: Sequence[str], attr: str, stem: str, caption: str) -> None:
         _, ylabel, scale, title = TIME_HISTORY_QUANTITIES[attr]
-        path = plot_time_histories(curves(cases, attr), ylabel, title, out / f"{stem}.png",
-                                   scale=scale)
+        path = plot_time_histories(
+            curves(cases, attr), ylabel, title, out / f"{stem}.png", scale=scale
+        )
         figs.append(PaperFigure(path, caption))
 
     def spectra(cases: Sequence[str], name: str, stem: str, caption: str) -> None:
         attr, ylabel, scale, title = SPECTRUM_QUANTITIES[name]
-        path = plot_spectra(curves(cases, attr), None, ylabel, title, out / f"{stem}.png",
-                            scale=scale)
+        path = plot_spectra(
+            curves(cases, attr), None, ylabel, title, out / f"{stem}.png", scale=scale
+        )
         figs.append(PaperFigure(path, caption))
 
-    def phases(cases: Sequence[str], where: str, stem: str, caption: str,
-               period: float | None) -> None:
+    def phases(
+        cases: Sequence[str], where: str, stem: str, caption: str, period: float | None
+    ) -> None:
         panels = {}
         for c in cases:
             r = records[c]
-            twist, speed = ((r.bit_twist_rad, r.bit_speed_rad_s) if where == "bit"
-                            else (r.monitor_twist_rad, r.monitor_speed_rad_s))
+            twist, speed = (
+                (r.bit_twist_rad, r.bit_speed_rad_s)
+                if where == "bit"
+                else (r.monitor_twist_rad, r.monitor_speed_rad_s)
+            )
             pts = poincare_points(r.t_s, twist, speed, _heave_period(r, period))
             panels[CASE_LABELS.get(c, c)] = (twist, speed, pts)
-        path = plot_phase_portraits(panels, f"Phase portrait and Poincaré map ({where})",
-                                    out / f"{stem}.png")
+        path = plot_phase_portraits(
+            panels, f"Phase portrait and Poincaré map ({where})", out / f"{stem}.png"
+        )
         figs.append(PaperFigure(path, caption))
 
     for section, all_cases, n in FOUR_PANEL:
         cases = present(all_cases)
         if not cases:
             continue
-        for letter, attr, what in (("a", "top_displacement_m", "top axial displacement"),
-                                   ("b", "wob_n", "WOB"),
-                                   ("c", "mid_seawater_u_m", "lateral displacement at 600 m"),
-                                   ("d", "bit_speed_rad_s", "bit speed")):
-            history(cases, attr, f"fig{n:02d}{letter}",
-                    f"Fig. {n}({letter}) (§{section}): {what}")
+        for letter, attr, what in (
+            ("a", "top_displacement_m", "top axial displacement"),
+            ("b", "wob_n", "WOB"),
+            ("c", "mid_seawater_u_m", "lateral displacement at 600 m"),
+            ("d", "bit_speed_rad_s", "bit speed"),
+        ):
+            history(cases, attr, f"fig{n:02d}{letter}", f"Fig. {n}({letter}) (§{section}): {what}")
 
     for section, all_cases, n, period in SWEEPS:
         cases = present(all_cases)
@@ -358,42 +439,105 @@ def paper_figures(records: Mapping[str, Record], fig_dir: str | Path) -> list[Pa
             if times:
                 letter = "abc"[i] if i < 3 else str(i)
                 path = plot_lateral_profiles(
-                    records[c].profile_z_m, times, profiles,
+                    records[c].profile_z_m,
+                    times,
+                    profiles,
                     f"Seawater section, {CASE_LABELS.get(c, c)}",
-                    out / f"fig{n:02d}{letter}.png")
-                figs.append(PaperFigure(path, f"Fig. {n}({letter}) (§{section}): lateral "
-                                              f"profiles, {CASE_LABELS.get(c, c)}"))
-        history(cases, "mid_seawater_u_m", f"fig{n:02d}d",
-                f"Fig. {n}(d) (§{section}): lateral displacement at the seawater midpoint")
-        history(cases, "mid_seawater_u_speed_m_s", f"fig{n:02d}e",
-                f"Fig. {n}(e) (§{section}): lateral velocity at the seawater midpoint")
-        history(cases, "top_displacement_m", f"fig{n + 1:02d}a",
-                f"Fig. {n + 1}(a) (§{section}): top axial displacement")
-        history(cases, "stroke_m", f"fig{n + 1:02d}b",
-                f"Fig. {n + 1}(b) (§{section}): compensator stroke (top - platform)")
+                    out / f"fig{n:02d}{letter}.png",
+                )
+                figs.append(
+                    PaperFigure(
+                        path,
+                        f"Fig. {n}({letter}) (§{section}): lateral "
+                        f"profiles, {CASE_LABELS.get(c, c)}",
+                    )
+                )
+        history(
+            cases,
+            "mid_seawater_u_m",
+            f"fig{n:02d}d",
+            f"Fig. {n}(d) (§{section}): lateral displacement at the seawater midpoint",
+        )
+        history(
+            cases,
+            "mid_seawater_u_speed_m_s",
+            f"fig{n:02d}e",
+            f"Fig. {n}(e) (§{section}): lateral velocity at the seawater midpoint",
+        )
+        history(
+            cases,
+            "top_displacement_m",
+            f"fig{n + 1:02d}a",
+            f"Fig. {n + 1}(a) (§{section}): top axial displacement",
+        )
+        history(
+            cases,
+            "stroke_m",
+            f"fig{n + 1:02d}b",
+            f"Fig. {n + 1}(b) (§{section}): compensator stroke (top - platform)",
+        )
         history(cases, "wob_n", f"fig{n + 2:02d}a", f"Fig. {n + 2}(a) (§{section}): WOB")
-        spectra(cases, "wob", f"fig{n + 2:02d}b-d",
-                f"Fig. {n + 2}(b)-(d) (§{section}): WOB amplitude spectra")
-        history(cases, "bit_torque_nm", f"fig{n + 3:02d}a",
-                f"Fig. {n + 3}(a) (§{section}): torque on bit")
-        history(cases, "bit_twist_rad", f"fig{n + 3:02d}b",
-                f"Fig. {n + 3}(b) (§{section}): relative bit twist")
-        history(cases, "bit_speed_rad_s", f"fig{n + 3:02d}c",
-                f"Fig. {n + 3}(c) (§{section}): bit speed")
-        spectra(cases, "bit_speed", f"fig{n + 3:02d}d-f",
-                f"Fig. {n + 3}(d)-(f) (§{section}): bit speed amplitude spectra")
-        phases(cases, "bit", f"fig{n + 3:02d}g-i",
-               f"Fig. {n + 3}(g)-(i) (§{section}): bit phase portraits, Poincaré points at "
-               "the heave period", period)
-        history(cases, "monitor_speed_rad_s", f"fig{n + 4:02d}a",
-                f"Fig. {n + 4}(a) (§{section}): speed at 1250 m")
-        spectra(cases, "monitor_speed", f"fig{n + 4:02d}b-d",
-                f"Fig. {n + 4}(b)-(d) (§{section}): speed spectra at 1250 m")
-        phases(cases, "monitor", f"fig{n + 4:02d}e-g",
-               f"Fig. {n + 4}(e)-(g) (§{section}): phase portraits at 1250 m, Poincaré points "
-               "at the heave period", period)
+        spectra(
+            cases,
+            "wob",
+            f"fig{n + 2:02d}b-d",
+            f"Fig. {n + 2}(b)-(d) (§{section}): WOB amplitude spectra",
+        )
+        history(
+            cases,
+            "bit_torque_nm",
+            f"fig{n + 3:02d}a",
+            f"Fig. {n + 3}(a) (§{section}): torque on bit",
+        )
+        history(
+            cases,
+            "bit_twist_rad",
+            f"fig{n + 3:02d}b",
+            f"Fig. {n + 3}(b) (§{section}): relative bit twist",
+        )
+        history(
+            cases, "bit_speed_rad_s", f"fig{n + 3:02d}c", f"Fig. {n + 3}(c) (§{section}): bit speed"
+        )
+        spectra(
+            cases,
+            "bit_speed",
+            f"fig{n + 3:02d}d-f",
+            f"Fig. {n + 3}(d)-(f) (§{section}): bit speed amplitude spectra",
+        )
+        phases(
+            cases,
+            "bit",
+            f"fig{n + 3:02d}g-i",
+            f"Fig. {n + 3}(g)-(i) (§{section}): bit phase portraits, Poincaré points at "
+            "the heave period",
+            period,
+        )
+        history(
+            cases,
+            "monitor_speed_rad_s",
+            f"fig{n + 4:02d}a",
+            f"Fig. {n + 4}(a) (§{section}): speed at 1250 m",
+        )
+        spectra(
+            cases,
+            "monitor_speed",
+            f"fig{n + 4:02d}b-d",
+            f"Fig. {n + 4}(b)-(d) (§{section}): speed spectra at 1250 m",
+        )
+        phases(
+            cases,
+            "monitor",
+            f"fig{n + 4:02d}e-g",
+            f"Fig. {n + 4}(e)-(g) (§{section}): phase portraits at 1250 m, Poincaré points "
+            "at the heave period",
+            period,
+        )
 
     if present(("s2_8_kyllingstad",)):
-        history(("s2_8_kyllingstad",), "bit_speed_rad_s", "fig07a",
-                "Fig. 7(a) (§2.8): bit speed, Kyllingstad & Nessjoen (2009) string")
+        history(
+            ("s2_8_kyllingstad",),
+            "bit_speed_rad_s",
+            "fig07a",
+            "Fig. 7(a) (§2.8): bit speed, Kyllingstad & Nessjoen (2009) string",
+        )
     return figs

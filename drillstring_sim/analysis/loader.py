@@ -162,8 +162,9 @@ def record_from_topics(topics: Mapping[str, Any], source: str = "") -> Record:
     """
     key = _topic_key(TIME_BASE_TOPIC, topics)
     if key is None:
-        raise RecordError(f"{source or 'bag'}: no '{TIME_BASE_TOPIC}' topic "
-                          f"(topics: {sorted(topics)})")
+        raise RecordError(
+            f"{source or 'bag'}: no '{TIME_BASE_TOPIC}' topic (topics: {sorted(topics)})"
+        )
     t = _t_s(topics[key])
     if t.size < 2:
         raise RecordError(f"{source or 'bag'}: topic '{key}' has {t.size} message(s)")
@@ -192,8 +193,13 @@ def record_from_topics(topics: Mapping[str, Any], source: str = "") -> Record:
 
     # Applied inputs: Float64MultiArray [t, heave, dx, dy, rot, force].
     k = _topic_key(INPUTS_TOPIC, topics)
-    input_names = ("heave_m", "drift_x_m", "drift_y_m", "rotary_speed_cmd_rad_s",
-                   "compensator_force_cmd_n")
+    input_names = (
+        "heave_m",
+        "drift_x_m",
+        "drift_y_m",
+        "rotary_speed_cmd_rad_s",
+        "compensator_force_cmd_n",
+    )
     if k is None:
         missing.append(INPUTS_TOPIC)
         for attr in input_names:
@@ -202,8 +208,10 @@ def record_from_topics(topics: Mapping[str, Any], source: str = "") -> Record:
         series = topics[k]
         rows = np.array([list(m.data)[:6] for m in series.messages], dtype=float)
         if rows.ndim != 2 or rows.shape[1] < 6:
-            raise RecordError(f"{source or 'bag'}: '{k}' messages must hold 6 values "
-                              "[t, heave, dx, dy, rot, force]")
+            raise RecordError(
+                f"{source or 'bag'}: '{k}' messages must hold 6 values "
+                "[t, heave, dx, dy, rot, force]"
+            )
         ts = _t_s(series)
         for col, attr in enumerate(input_names, start=1):
             values[attr] = _resample(ts, rows[:, col], t)
@@ -212,8 +220,12 @@ def record_from_topics(topics: Mapping[str, Any], source: str = "") -> Record:
     k = _topic_key(PROFILE_TOPIC, topics)
     if k is None or len(topics[k].messages) == 0:
         missing.append(PROFILE_TOPIC)
-        values.update(profile_t_s=np.zeros(0), profile_z_m=np.zeros(0),
-                      profile_u_m=np.zeros((0, 0)), profile_v_m=np.zeros((0, 0)))
+        values.update(
+            profile_t_s=np.zeros(0),
+            profile_z_m=np.zeros(0),
+            profile_u_m=np.zeros((0, 0)),
+            profile_v_m=np.zeros((0, 0)),
+        )
         values["mid_seawater_u_m"] = np.full(t.shape, np.nan)
         values["mid_seawater_u_speed_m_s"] = np.full(t.shape, np.nan)
     else:
@@ -222,11 +234,9 @@ def record_from_topics(topics: Mapping[str, Any], source: str = "") -> Record:
         first = series.messages[0].poses
         z = np.array([-p.pose.position.z for p in first], dtype=float)
         u = np.array([[p.pose.position.x for p in m.poses] for m in series.messages], dtype=float)
-        v = np.array([[-p.pose.position.y for p in m.poses] for m in series.messages],
-                     dtype=float)
+        v = np.array([[-p.pose.position.y for p in m.poses] for m in series.messages], dtype=float)
         if u.ndim != 2 or u.shape[1] != z.size:
-            raise RecordError(f"{source or 'bag'}: '{k}' messages do not all have "
-                              f"{z.size} poses")
+            raise RecordError(f"{source or 'bag'}: '{k}' messages do not all have {z.size} poses")
         values.update(profile_t_s=pt, profile_z_m=z, profile_u_m=u, profile_v_m=v)
         u_mid = _mid_seawater(z, u)
         du = np.gradient(u_mid, pt) if pt.size >= 2 else np.zeros_like(u_mid)
@@ -238,7 +248,8 @@ def record_from_topics(topics: Mapping[str, Any], source: str = "") -> Record:
         if np.all(np.isfinite(rel)):
             dt = np.diff(t)
             values["monitor_twist_rad"] = np.concatenate(
-                ([0.0], np.cumsum(0.5 * (rel[1:] + rel[:-1]) * dt)))
+                ([0.0], np.cumsum(0.5 * (rel[1:] + rel[:-1]) * dt))
+            )
     values["meta"] = {"source": source, "missing_topics": missing}
     return Record(**values)
 
@@ -254,10 +265,23 @@ def load_record(path: str | Path) -> Record:
 
 
 _OUTPUT_SCALARS: tuple[str, ...] = (
-    "wob_n", "bit_speed_rad_s", "bit_torque_nm", "bit_twist_rad", "top_displacement_m",
-    "stroke_m", "mid_seawater_u_m", "mid_seawater_u_speed_m_s", "monitor_speed_rad_s",
-    "monitor_twist_rad", "top_tension_n", "top_torque_nm", "heave_m", "drift_x_m", "drift_y_m",
-    "rotary_speed_cmd_rad_s", "compensator_force_cmd_n",
+    "wob_n",
+    "bit_speed_rad_s",
+    "bit_torque_nm",
+    "bit_twist_rad",
+    "top_displacement_m",
+    "stroke_m",
+    "mid_seawater_u_m",
+    "mid_seawater_u_speed_m_s",
+    "monitor_speed_rad_s",
+    "monitor_twist_rad",
+    "top_tension_n",
+    "top_torque_nm",
+    "heave_m",
+    "drift_x_m",
+    "drift_y_m",
+    "rotary_speed_cmd_rad_s",
+    "compensator_force_cmd_n",
 )
 
 
@@ -300,8 +324,9 @@ class OutputCollector:
         if len(self._t) < 2:
             raise RecordError(f"need at least 2 outputs, got {len(self._t)}")
         nz = 0 if self._pz is None else self._pz.size
-        values: dict[str, Any] = {name: np.asarray(v, dtype=float)
-                                  for name, v in self._scalars.items()}
+        values: dict[str, Any] = {
+            name: np.asarray(v, dtype=float) for name, v in self._scalars.items()
+        }
         values.update(
             t_s=np.asarray(self._t, dtype=float),
             profile_t_s=np.asarray(self._pt, dtype=float),
@@ -315,8 +340,9 @@ class OutputCollector:
         return Record(**values)
 
 
-def record_from_outputs(outputs: Iterable[Any], profile_every: int = 10,
-                        meta: dict[str, Any] | None = None) -> Record:
+def record_from_outputs(
+    outputs: Iterable[Any], profile_every: int = 10, meta: dict[str, Any] | None = None
+) -> Record:
     """Build a :class:`Record` from a sequence of model ``StepOutputs``."""
     collector = OutputCollector(profile_every=profile_every)
     for out in outputs:

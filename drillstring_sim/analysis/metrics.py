@@ -73,7 +73,8 @@ def event_time_s(mask: np.ndarray, dt_s: float) -> float:
 
 
 def stick_slip_cycles(
-    t_s: np.ndarray, speed_rad_s: np.ndarray,
+    t_s: np.ndarray,
+    speed_rad_s: np.ndarray,
     threshold_rad_s: float = DEFAULT_STICK_THRESHOLD_RAD_S,
 ) -> dict[str, Any]:
     """Stick/slip statistics of a bit-speed record.
@@ -125,8 +126,13 @@ def _stats(x: np.ndarray) -> dict[str, float]:
     if x.size == 0:
         nan = float("nan")
         return {"min": nan, "max": nan, "mean": nan, "range": nan, "max_abs": nan}
-    return {"min": float(x.min()), "max": float(x.max()), "mean": float(x.mean()),
-            "range": float(np.ptp(x)), "max_abs": float(np.max(np.abs(x)))}
+    return {
+        "min": float(x.min()),
+        "max": float(x.max()),
+        "mean": float(x.mean()),
+        "range": float(np.ptp(x)),
+        "max_abs": float(np.max(np.abs(x))),
+    }
 
 
 def _forcing_period_s(t_s: np.ndarray, x: np.ndarray) -> float:
@@ -145,8 +151,13 @@ def _component(x: np.ndarray, dt_s: float, f_hz: float) -> dict[str, float]:
     freq, amp = amplitude_spectrum(x, dt_s)
     f_bin, a_bin = amplitude_at(freq, amp, f_hz)
     true = refine_peak(x, dt_s, f_hz, half_width_bins=0.5)
-    return {"frequency_hz": float(f_hz), "bin_freq_hz": f_bin, "bin_amp": a_bin,
-            "true_freq_hz": true["freq_hz"], "true_amp": true["amp"]}
+    return {
+        "frequency_hz": float(f_hz),
+        "bin_freq_hz": f_bin,
+        "bin_amp": a_bin,
+        "true_freq_hz": true["freq_hz"],
+        "true_amp": true["amp"],
+    }
 
 
 def compute_metrics(
@@ -209,28 +220,36 @@ def compute_metrics(
     }
 
     bit_speed = _stats(speed)
-    bit_speed["max_over_rotary"] = (bit_speed["max"] / rotary if rotary else float("nan"))
-    bit_speed["min_over_rotary"] = (bit_speed["min"] / rotary if rotary else float("nan"))
+    bit_speed["max_over_rotary"] = bit_speed["max"] / rotary if rotary else float("nan")
+    bit_speed["min_over_rotary"] = bit_speed["min"] / rotary if rotary else float("nan")
 
     poincare: dict[str, Any] = {}
     if heave_period_s is not None and math.isfinite(heave_period_s) and heave_period_s > 0:
-        for label, twist, spd in (("bit", rec.bit_twist_rad, speed),
-                                  ("monitor", rec.monitor_twist_rad, rec.monitor_speed_rad_s)):
+        for label, twist, spd in (
+            ("bit", rec.bit_twist_rad, speed),
+            ("monitor", rec.monitor_twist_rad, rec.monitor_speed_rad_s),
+        ):
             x, y = phase_portrait(t, twist, spd)
             if x.size < 4 or x.size != t.size:
                 poincare[label] = {"points": 0, "spread": float("nan")}
                 continue
             _, pts = poincare_section(t, [twist, spd], heave_period_s)
-            poincare[label] = {"points": int(pts.shape[0]),
-                               "spread": poincare_spread(pts, np.column_stack((x, y)))}
+            poincare[label] = {
+                "points": int(pts.shape[0]),
+                "spread": poincare_spread(pts, np.column_stack((x, y))),
+            }
 
     return {
         "record": {
-            "t_start_s": float(t[0]), "t_end_s": float(t[-1]), "samples": int(t.size),
-            "dt_s": dt, "duration_s": rec.duration_s,
+            "t_start_s": float(t[0]),
+            "t_end_s": float(t[-1]),
+            "samples": int(t.size),
+            "dt_s": dt,
+            "duration_s": rec.duration_s,
             "frequency_resolution_hz": 1.0 / rec.duration_s,
             "rotary_speed_rad_s": rotary,
-            "heave_period_s": heave_period_s, "drift_period_s": drift_period_s,
+            "heave_period_s": heave_period_s,
+            "drift_period_s": drift_period_s,
             "source": rec.meta.get("source", ""),
         },
         "spectra": spectra,

@@ -13,7 +13,9 @@ import numpy as np
 
 
 def phase_portrait(
-    t_s: np.ndarray, twist_rad: np.ndarray, speed_rad_s: np.ndarray,
+    t_s: np.ndarray,
+    twist_rad: np.ndarray,
+    speed_rad_s: np.ndarray,
     t_start_s: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The trajectory ``(twist, speed)`` from ``t_start_s`` on (all of it when None)."""

@@ -99,8 +99,9 @@ def dominant_frequency(
     fmax_hz: float | None = None,
 ) -> float:
     """Bin frequency of the largest local maximum (NaN when the spectrum has none)."""
-    peaks = spectral_peaks(freq_hz, amp, n=1, exclude_dc=exclude_dc, fmin_hz=fmin_hz,
-                           fmax_hz=fmax_hz)
+    peaks = spectral_peaks(
+        freq_hz, amp, n=1, exclude_dc=exclude_dc, fmin_hz=fmin_hz, fmax_hz=fmax_hz
+    )
     return peaks[0]["freq_hz"] if peaks else float("nan")
 
 
@@ -116,7 +117,7 @@ def parabolic_peak(freq_hz: np.ndarray, amp: np.ndarray, index: int) -> tuple[fl
     if index <= 0 or index >= a.size - 1:
         return float(f[index]), float(a[index])
     tiny = np.finfo(float).tiny
-    y0, y1, y2 = np.log(np.maximum(a[index - 1:index + 2], tiny))
+    y0, y1, y2 = np.log(np.maximum(a[index - 1 : index + 2], tiny))
     denom = y0 - 2.0 * y1 + y2
     if denom >= 0.0:
         return float(f[index]), float(a[index])
@@ -134,11 +135,13 @@ def _sinusoid_fit(t: np.ndarray, x: np.ndarray, f_hz: float) -> tuple[float, np.
     w = 2.0 * np.pi * f_hz * t
     c, s = np.cos(w), np.sin(w)
     n = float(t.size)
-    gram = np.array([
-        [n, c.sum(), s.sum()],
-        [c.sum(), c @ c, c @ s],
-        [s.sum(), c @ s, s @ s],
-    ])
+    gram = np.array(
+        [
+            [n, c.sum(), s.sum()],
+            [c.sum(), c @ c, c @ s],
+            [s.sum(), c @ s, s @ s],
+        ]
+    )
     rhs = np.array([x.sum(), c @ x, s @ x])
     coef = np.linalg.solve(gram, rhs)
     resid = float(x @ x - coef @ rhs)
@@ -147,8 +150,11 @@ def _sinusoid_fit(t: np.ndarray, x: np.ndarray, f_hz: float) -> tuple[float, np.
 
 def _fit_result(t: np.ndarray, x: np.ndarray, f_hz: float) -> dict[str, float]:
     _, coef = _sinusoid_fit(t, x, f_hz)
-    return {"freq_hz": float(f_hz), "amp": float(np.hypot(coef[1], coef[2])),
-            "phase_rad": float(np.arctan2(-coef[2], coef[1]))}
+    return {
+        "freq_hz": float(f_hz),
+        "amp": float(np.hypot(coef[1], coef[2])),
+        "phase_rad": float(np.arctan2(-coef[2], coef[1])),
+    }
 
 
 def refine_peak(
@@ -181,8 +187,12 @@ def _refine(
     k = int(np.argmin(cost))
     a = grid[max(k - 1, 0)]
     b = grid[min(k + 1, grid.size - 1)]
-    res = minimize_scalar(lambda f: _sinusoid_fit(t, x, f)[0], bounds=(a, b),
-                          method="bounded", options={"xatol": 1e-7 * df})
+    res = minimize_scalar(
+        lambda f: _sinusoid_fit(t, x, f)[0],
+        bounds=(a, b),
+        method="bounded",
+        options={"xatol": 1e-7 * df},
+    )
     f_best = float(res.x) if res.fun <= cost[k] else float(grid[k])
     return _fit_result(t, x, f_best)
 
@@ -238,13 +248,15 @@ def peak_table(
     peaks = spectral_peaks(freq, amp, n=n, exclude_dc=True, fmin_hz=fmin_hz, fmax_hz=fmax_hz)
     trues = refine_peaks(x, dt_s, [p["freq_hz"] for p in peaks])
     for p, true in zip(peaks, trues, strict=True):
-        rows.append({
-            "bin_freq_hz": p["freq_hz"],
-            "bin_amp": p["amp"],
-            "true_freq_hz": true["freq_hz"],
-            "true_amp": true["amp"],
-            "index": p["index"],
-        })
+        rows.append(
+            {
+                "bin_freq_hz": p["freq_hz"],
+                "bin_amp": p["amp"],
+                "true_freq_hz": true["freq_hz"],
+                "true_amp": true["amp"],
+                "index": p["index"],
+            }
+        )
     return rows
 
 

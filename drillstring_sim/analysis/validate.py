@@ -105,7 +105,8 @@ def within(ours: float, ref: float, rel_tol: float) -> bool:
 
 def _increasing(values: Sequence[float]) -> bool:
     return all(math.isfinite(v) for v in values) and all(
-        b > a for a, b in itertools.pairwise(values))
+        b > a for a, b in itertools.pairwise(values)
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -139,8 +140,12 @@ class ClaimResult:
 
 
 def _per_case_value(
-    cases: Sequence[str], value: Callable[[Metrics], float], ref: float, tol: float,
-    unit: str = "", at_least: bool = False,
+    cases: Sequence[str],
+    value: Callable[[Metrics], float],
+    ref: float,
+    tol: float,
+    unit: str = "",
+    at_least: bool = False,
 ) -> Callable[[CaseMetrics], Evaluation]:
     """Every case's value within ``tol`` of ``ref`` (or, ``at_least``, >= ref*(1-tol))."""
 
@@ -194,12 +199,17 @@ def _eval_topdisp_ratio(cm: CaseMetrics) -> Evaluation:
     d10 = _get(cm["s3_3_sl10"], "top_displacement", "max_abs")
     d20 = _get(cm["s3_3_sl20"], "top_displacement", "max_abs")
     ratio = d20 / d10 if d10 else float("nan")
-    return f"{_fmt(ratio)} ({_fmt(d20, 'm')} / {_fmt(d10, 'm')})", within(ratio, 3.0,
-                                                                        TREND_TOLERANCE)
+    return f"{_fmt(ratio)} ({_fmt(d20, 'm')} / {_fmt(d10, 'm')})", within(
+        ratio, 3.0, TREND_TOLERANCE
+    )
 
 
-def _eval_band_freq(cases: Sequence[str], series: str, ref_hz: float, band: tuple[float, float],
-                    ) -> Callable[[CaseMetrics], Evaluation]:
+def _eval_band_freq(
+    cases: Sequence[str],
+    series: str,
+    ref_hz: float,
+    band: tuple[float, float],
+) -> Callable[[CaseMetrics], Evaluation]:
     """The dominant peak (in ``band``) has its true frequency within 5 % of ``ref_hz``."""
 
     def evaluate(cm: CaseMetrics) -> Evaluation:
@@ -216,15 +226,21 @@ def _eval_band_freq(cases: Sequence[str], series: str, ref_hz: float, band: tupl
     return evaluate
 
 
-def _eval_has_peak(cases: Sequence[str], series: str, ref_hz: float,
-                   ) -> Callable[[CaseMetrics], Evaluation]:
+def _eval_has_peak(
+    cases: Sequence[str],
+    series: str,
+    ref_hz: float,
+) -> Callable[[CaseMetrics], Evaluation]:
     """Some reported peak has its true frequency within 5 % of ``ref_hz``."""
 
     def evaluate(cm: CaseMetrics) -> Evaluation:
         texts, ok = [], True
         for c in cases:
-            near = [p for p in peaks(cm[c], series)
-                    if within(p["true_freq_hz"], ref_hz, FREQUENCY_TOLERANCE)]
+            near = [
+                p
+                for p in peaks(cm[c], series)
+                if within(p["true_freq_hz"], ref_hz, FREQUENCY_TOLERANCE)
+            ]
             if near:
                 best = max(near, key=lambda p: p["bin_amp"])
                 texts.append(f"{best['bin_freq_hz']:.4f} Hz (true {best['true_freq_hz']:.4f})")
@@ -244,8 +260,10 @@ def _eval_compensator(cm: CaseMetrics) -> Evaluation:
     w_min = _get(with_, "wob", "min")
     b_w = _get(with_, "events", "bounce_entries")
     ok = b_wo > 0 and r_wo > 0 and b_w == 0 and w_min > 0
-    text = (f"without: WOB min {_fmt(wo_min / 1e3, 'kN')}, {b_wo:.0f} bounce / {r_wo:.0f} reverse "
-            f"entries; with: WOB min {_fmt(w_min / 1e3, 'kN')}, {b_w:.0f} bounce entries")
+    text = (
+        f"without: WOB min {_fmt(wo_min / 1e3, 'kN')}, {b_wo:.0f} bounce / {r_wo:.0f} reverse "
+        f"entries; with: WOB min {_fmt(w_min / 1e3, 'kN')}, {b_w:.0f} bounce entries"
+    )
     return text, ok
 
 
@@ -253,8 +271,7 @@ def _eval_heave_proportional(cm: CaseMetrics) -> Evaluation:
     a = [component(cm[c], "wob", "heave", "true_amp") for c in S3_5]
     r = [a[1] / a[0], a[2] / a[0]] if a[0] else [float("nan")] * 2
     ok = within(r[0], 2.0, TREND_TOLERANCE) and within(r[1], 3.0, TREND_TOLERANCE)
-    return (f"{', '.join(_fmt(x / 1e3, 'kN') for x in a)}; ratios {_fmt(r[0])}, "
-            f"{_fmt(r[1])}"), ok
+    return (f"{', '.join(_fmt(x / 1e3, 'kN') for x in a)}; ratios {_fmt(r[0])}, {_fmt(r[1])}"), ok
 
 
 def _eval_heave15_reverse(cm: CaseMetrics) -> Evaluation:
@@ -263,8 +280,9 @@ def _eval_heave15_reverse(cm: CaseMetrics) -> Evaluation:
     rev = _get(m, "events", "reverse_entries")
     ratio = _max_over_rotary(m)
     ok = neg > 0 and ratio >= 4.6 * (1.0 - TREND_TOLERANCE)
-    return (f"{neg:.0f} negative-torque / {rev:.0f} reverse entries, max speed "
-            f"{_fmt(ratio)} x rotary"), ok
+    return (
+        f"{neg:.0f} negative-torque / {rev:.0f} reverse entries, max speed {_fmt(ratio)} x rotary"
+    ), ok
 
 
 def _eval_drift_period_wob(cm: CaseMetrics) -> Evaluation:
@@ -280,8 +298,10 @@ def _eval_drift_period_topdisp(cm: CaseMetrics) -> Evaluation:
 
 def _eval_bit_speed_012(cm: CaseMetrics) -> Evaluation:
     refs = (4.3, 5.42, 5.1)
-    vals = [float(largest_peak_in_band(cm[c], "bit_speed", 0.10, 0.14).get("bin_amp", math.nan))
-            for c in S3_4]
+    vals = [
+        float(largest_peak_in_band(cm[c], "bit_speed", 0.10, 0.14).get("bin_amp", math.nan))
+        for c in S3_4
+    ]
     ok = all(within(v, r, TREND_TOLERANCE) for v, r in zip(vals, refs, strict=True))
     return ", ".join(_fmt(v, "rad/s") for v in vals), ok
 
@@ -310,8 +330,10 @@ def _eval_superposition(cm: CaseMetrics) -> Evaluation:
     wob1, wob2 = _get(c1, "wob", "range"), _get(c2, "wob", "range")
     top1, top2 = _get(c1, "top_displacement", "range"), _get(c2, "top_displacement", "range")
     ok = wob2 > wob1 and top1 > top2
-    return (f"WOB range drift-only {_fmt(wob1 / 1e3, 'kN')} vs heave-only "
-            f"{_fmt(wob2 / 1e3, 'kN')}; top range {_fmt(top1, 'm')} vs {_fmt(top2, 'm')}"), ok
+    return (
+        f"WOB range drift-only {_fmt(wob1 / 1e3, 'kN')} vs heave-only "
+        f"{_fmt(wob2 / 1e3, 'kN')}; top range {_fmt(top1, 'm')} vs {_fmt(top2, 'm')}"
+    ), ok
 
 
 def _eval_stroke_growth(cases: Sequence[str]) -> Callable[[CaseMetrics], Evaluation]:
@@ -331,84 +353,233 @@ def _eval_kyllingstad(cm: CaseMetrics) -> Evaluation:
 
 
 CLAIMS: tuple[Claim, ...] = (
-    Claim("s3_1_compensator", "3.1", "Fig. 9",
-          "Without the compensator the bit bounces (WOB = 0) and reverses; with it WOB stays > 0",
-          "bounce + reversal without; WOB > 0 with", "qualitative", S3_1, _eval_compensator),
-    Claim("s3_2_superposition", "3.2", "Fig. 10",
-          "Heave mainly drives WOB, slow drift mainly the top axial displacement",
-          "WOB range: case 2 > case 1; top range: case 1 > case 2", "qualitative", S3_2,
-          _eval_superposition),
-    Claim("s3_3_wob_heave_bin", "3.3", "Fig. 13",
-          "WOB heave component read in the 0.0875 Hz bin of the 240 s spectrum (SL 10/15/20)",
-          "7.53 kN", "15 %", S3_3,
-          _per_case_value(S3_3, lambda m: _heave_wob_bin(m) / 1e3, 7.53, 0.15, "kN")),
-    Claim("s3_3_wob_heave_true", "3.3", "Fig. 13",
-          "True amplitude of the WOB heave component (linear frequency-domain estimate)",
-          "10.44 kN", "15 %", S3_3,
-          _per_case_value(S3_3, lambda m: _heave_wob_true(m) / 1e3, 10.44, 0.15, "kN")),
-    Claim("s3_3_wob_peaks", "3.3", "Fig. 13",
-          "The two main WOB components are at 0.0125 Hz (drift) and 0.0875 Hz (heave)",
-          "0.0125 / 0.0875 Hz", "1 bin (1/240 Hz)", S3_3, _eval_wob_peaks),
-    Claim("s3_3_drift_growth", "3.3", "Fig. 13",
-          "The WOB drift component grows faster than the drift amplitude",
-          "increasing, SL20/SL10 > 2", "qualitative", S3_3, _eval_drift_growth),
-    Claim("s3_3_top_displacement", "3.3", "Fig. 12(a)",
-          "Maximum top axial displacement for SL = 20 m is about 3 x that for SL = 10 m",
-          "3", "30 %", S3_3, _eval_topdisp_ratio),
-    Claim("s3_3_stroke_growth", "3.3", "Fig. 12(b)",
-          "The compensator stroke grows with the drift amplitude", "increasing",
-          "qualitative", S3_3, _eval_stroke_growth(S3_3)),
-    Claim("s3_3_bit_speed_max", "3.3", "Fig. 14(c)",
-          "Maximum bit speed more than 18 rad/s, nearly 4 x the rotary speed",
-          "3.6 x rotary (18 rad/s)", ">= -30 %", S3_3,
-          _per_case_value(S3_3, _max_over_rotary, 3.6, TREND_TOLERANCE, at_least=True)),
-    Claim("s3_3_bit_speed_freq", "3.3", "Fig. 14(d)-(f)",
-          "Bit speed dominated by a component near 0.125 Hz", "0.125 Hz", "5 %", S3_3,
-          _eval_band_freq(S3_3, "bit_speed", 0.125, (0.05, 1.0))),
-    Claim("s3_3_monitor_0663", "3.3", "Fig. 15(b)-(d)",
-          "At 1250 m an additional component near 0.663 Hz", "0.663 Hz", "5 %", S3_3,
-          _eval_has_peak(S3_3, "monitor_speed", 0.663)),
-    Claim("s3_4_wob_heave_bin", "3.4", "Fig. 18",
-          "WOB heave component in the 0.0875 Hz bin (TL 40/80/120)", "7.53 kN", "15 %", S3_4,
-          _per_case_value(S3_4, lambda m: _heave_wob_bin(m) / 1e3, 7.53, 0.15, "kN")),
-    Claim("s3_4_wob_drift", "3.4", "Fig. 18",
-          "The WOB drift component grows as the drift period decreases",
-          "decreasing with TL", "qualitative", S3_4, _eval_drift_period_wob),
-    Claim("s3_4_top_displacement", "3.4", "Fig. 17(a)",
-          "Maximum top axial displacement decreases as the drift period increases",
-          "decreasing with TL", "qualitative", S3_4, _eval_drift_period_topdisp),
-    Claim("s3_4_bit_speed_012", "3.4", "Fig. 19(d)-(f)",
-          "Largest bit-speed amplitude around 0.12 Hz (TL 40/80/120)",
-          "4.3, 5.42, 5.1 rad/s", "30 %", S3_4, _eval_bit_speed_012),
-    Claim("s3_5_heave_proportional", "3.5", "Fig. 23",
-          "The WOB heave component is proportional to the heave amplitude (0.5/1.0/1.5 m)",
-          "ratios 2, 3", "30 %", S3_5, _eval_heave_proportional),
-    Claim("s3_5_stroke_growth", "3.5", "Fig. 22(b)",
-          "The compensator stroke grows with the heave amplitude", "increasing",
-          "qualitative", S3_5, _eval_stroke_growth(S3_5)),
-    Claim("s3_5_heave15_reverse", "3.5", "Fig. 24(a)-(c)",
-          "At 1.5 m heave the torque on bit turns negative and the speed exceeds 4.6 x rotary",
-          "TOB < 0; 4.6 x rotary (23 rad/s)", ">= -30 %", ("s3_5_heave1_5",),
-          _eval_heave15_reverse),
-    Claim("s3_5_bit_speed_heave", "3.5", "Fig. 24(e)-(f)",
-          "At 1.0 and 1.5 m heave the largest bit-speed component is at the heave frequency",
-          "0.0875 Hz", "1 bin", ("s3_5_heave1_0", "s3_5_heave1_5"),
-          _eval_heave_dominant(("s3_5_heave1_0", "s3_5_heave1_5"))),
-    Claim("s3_6_wob_heave_period", "3.6", "Fig. 28",
-          "The WOB heave component decreases as the heave period decreases",
-          "increasing with T", "qualitative", S3_6, _eval_period_wob),
-    Claim("s3_6_bit_speed_heave", "3.6", "Fig. 29(d)-(f)",
-          "The largest bit-speed component is at the heave frequency", "1/T", "1 bin", S3_6,
-          _eval_heave_dominant(S3_6)),
-    Claim("s2_8_kyllingstad", "2.8", "Fig. 7(a)",
-          "Kyllingstad & Nessjoen string: field max bit speed 21.67 rad/s; paper's model "
-          "stick-slip 0.2 Hz (field 0.19 Hz)", "21.67 rad/s; 0.2 Hz", "30 %; 5 %", S2_8,
-          _eval_kyllingstad),
+    Claim(
+        "s3_1_compensator",
+        "3.1",
+        "Fig. 9",
+        "Without the compensator the bit bounces (WOB = 0) and reverses; with it WOB stays > 0",
+        "bounce + reversal without; WOB > 0 with",
+        "qualitative",
+        S3_1,
+        _eval_compensator,
+    ),
+    Claim(
+        "s3_2_superposition",
+        "3.2",
+        "Fig. 10",
+        "Heave mainly drives WOB, slow drift mainly the top axial displacement",
+        "WOB range: case 2 > case 1; top range: case 1 > case 2",
+        "qualitative",
+        S3_2,
+        _eval_superposition,
+    ),
+    Claim(
+        "s3_3_wob_heave_bin",
+        "3.3",
+        "Fig. 13",
+        "WOB heave component read in the 0.0875 Hz bin of the 240 s spectrum (SL 10/15/20)",
+        "7.53 kN",
+        "15 %",
+        S3_3,
+        _per_case_value(S3_3, lambda m: _heave_wob_bin(m) / 1e3, 7.53, 0.15, "kN"),
+    ),
+    Claim(
+        "s3_3_wob_heave_true",
+        "3.3",
+        "Fig. 13",
+        "True amplitude of the WOB heave component (linear frequency-domain estimate)",
+        "10.44 kN",
+        "15 %",
+        S3_3,
+        _per_case_value(S3_3, lambda m: _heave_wob_true(m) / 1e3, 10.44, 0.15, "kN"),
+    ),
+    Claim(
+        "s3_3_wob_peaks",
+        "3.3",
+        "Fig. 13",
+        "The two main WOB components are at 0.0125 Hz (drift) and 0.0875 Hz (heave)",
+        "0.0125 / 0.0875 Hz",
+        "1 bin (1/240 Hz)",
+        S3_3,
+        _eval_wob_peaks,
+    ),
+    Claim(
+        "s3_3_drift_growth",
+        "3.3",
+        "Fig. 13",
+        "The WOB drift component grows faster than the drift amplitude",
+        "increasing, SL20/SL10 > 2",
+        "qualitative",
+        S3_3,
+        _eval_drift_growth,
+    ),
+    Claim(
+        "s3_3_top_displacement",
+        "3.3",
+        "Fig. 12(a)",
+        "Maximum top axial displacement for SL = 20 m is about 3 x that for SL = 10 m",
+        "3",
+        "30 %",
+        S3_3,
+        _eval_topdisp_ratio,
+    ),
+    Claim(
+        "s3_3_stroke_growth",
+        "3.3",
+        "Fig. 12(b)",
+        "The compensator stroke grows with the drift amplitude",
+        "increasing",
+        "qualitative",
+        S3_3,
+        _eval_stroke_growth(S3_3),
+    ),
+    Claim(
+        "s3_3_bit_speed_max",
+        "3.3",
+        "Fig. 14(c)",
+        "Maximum bit speed more than 18 rad/s, nearly 4 x the rotary speed",
+        "3.6 x rotary (18 rad/s)",
+        ">= -30 %",
+        S3_3,
+        _per_case_value(S3_3, _max_over_rotary, 3.6, TREND_TOLERANCE, at_least=True),
+    ),
+    Claim(
+        "s3_3_bit_speed_freq",
+        "3.3",
+        "Fig. 14(d)-(f)",
+        "Bit speed dominated by a component near 0.125 Hz",
+        "0.125 Hz",
+        "5 %",
+        S3_3,
+        _eval_band_freq(S3_3, "bit_speed", 0.125, (0.05, 1.0)),
+    ),
+    Claim(
+        "s3_3_monitor_0663",
+        "3.3",
+        "Fig. 15(b)-(d)",
+        "At 1250 m an additional component near 0.663 Hz",
+        "0.663 Hz",
+        "5 %",
+        S3_3,
+        _eval_has_peak(S3_3, "monitor_speed", 0.663),
+    ),
+    Claim(
+        "s3_4_wob_heave_bin",
+        "3.4",
+        "Fig. 18",
+        "WOB heave component in the 0.0875 Hz bin (TL 40/80/120)",
+        "7.53 kN",
+        "15 %",
+        S3_4,
+        _per_case_value(S3_4, lambda m: _heave_wob_bin(m) / 1e3, 7.53, 0.15, "kN"),
+    ),
+    Claim(
+        "s3_4_wob_drift",
+        "3.4",
+        "Fig. 18",
+        "The WOB drift component grows as the drift period decreases",
+        "decreasing with TL",
+        "qualitative",
+        S3_4,
+        _eval_drift_period_wob,
+    ),
+    Claim(
+        "s3_4_top_displacement",
+        "3.4",
+        "Fig. 17(a)",
+        "Maximum top axial displacement decreases as the drift period increases",
+        "decreasing with TL",
+        "qualitative",
+        S3_4,
+        _eval_drift_period_topdisp,
+    ),
+    Claim(
+        "s3_4_bit_speed_012",
+        "3.4",
+        "Fig. 19(d)-(f)",
+        "Largest bit-speed amplitude around 0.12 Hz (TL 40/80/120)",
+        "4.3, 5.42, 5.1 rad/s",
+        "30 %",
+        S3_4,
+        _eval_bit_speed_012,
+    ),
+    Claim(
+        "s3_5_heave_proportional",
+        "3.5",
+        "Fig. 23",
+        "The WOB heave component is proportional to the heave amplitude (0.5/1.0/1.5 m)",
+        "ratios 2, 3",
+        "30 %",
+        S3_5,
+        _eval_heave_proportional,
+    ),
+    Claim(
+        "s3_5_stroke_growth",
+        "3.5",
+        "Fig. 22(b)",
+        "The compensator stroke grows with the heave amplitude",
+        "increasing",
+        "qualitative",
+        S3_5,
+        _eval_stroke_growth(S3_5),
+    ),
+    Claim(
+        "s3_5_heave15_reverse",
+        "3.5",
+        "Fig. 24(a)-(c)",
+        "At 1.5 m heave the torque on bit turns negative and the speed exceeds 4.6 x rotary",
+        "TOB < 0; 4.6 x rotary (23 rad/s)",
+        ">= -30 %",
+        ("s3_5_heave1_5",),
+        _eval_heave15_reverse,
+    ),
+    Claim(
+        "s3_5_bit_speed_heave",
+        "3.5",
+        "Fig. 24(e)-(f)",
+        "At 1.0 and 1.5 m heave the largest bit-speed component is at the heave frequency",
+        "0.0875 Hz",
+        "1 bin",
+        ("s3_5_heave1_0", "s3_5_heave1_5"),
+        _eval_heave_dominant(("s3_5_heave1_0", "s3_5_heave1_5")),
+    ),
+    Claim(
+        "s3_6_wob_heave_period",
+        "3.6",
+        "Fig. 28",
+        "The WOB heave component decreases as the heave period decreases",
+        "increasing with T",
+        "qualitative",
+        S3_6,
+        _eval_period_wob,
+    ),
+    Claim(
+        "s3_6_bit_speed_heave",
+        "3.6",
+        "Fig. 29(d)-(f)",
+        "The largest bit-speed component is at the heave frequency",
+        "1/T",
+        "1 bin",
+        S3_6,
+        _eval_heave_dominant(S3_6),
+    ),
+    Claim(
+        "s2_8_kyllingstad",
+        "2.8",
+        "Fig. 7(a)",
+        "Kyllingstad & Nessjoen string: field max bit speed 21.67 rad/s; paper's model "
+        "stick-slip 0.2 Hz (field 0.19 Hz)",
+        "21.67 rad/s; 0.2 Hz",
+        "30 %; 5 %",
+        S2_8,
+        _eval_kyllingstad,
+    ),
 )
 
 
-def evaluate_claims(case_metrics: CaseMetrics,
-                    claims: Sequence[Claim] = CLAIMS) -> list[ClaimResult]:
+def evaluate_claims(
+    case_metrics: CaseMetrics, claims: Sequence[Claim] = CLAIMS
+) -> list[ClaimResult]:
     """Evaluate every claim whose cases are all present in ``case_metrics``."""
     results: list[ClaimResult] = []
     for claim in claims:
@@ -453,8 +624,11 @@ def _case_periods(cfg: Any) -> tuple[float | None, float | None]:
 
 
 def run_case(
-    path: str, overrides: Sequence[str] = (), duration_s: float | None = None,
-    progress: Any = None, progress_every_s: float = 5.0,
+    path: str,
+    overrides: Sequence[str] = (),
+    duration_s: float | None = None,
+    progress: Any = None,
+    progress_every_s: float = 5.0,
 ) -> CaseRun:
     """Run one case file with the model and reduce it to metrics (runs in a worker process).
 
@@ -473,7 +647,8 @@ def run_case(
         sim = Simulator(cfg)
         steps = round(total / float(cfg.numerics.output_period_s))
         collector = OutputCollector(
-            profile_every=max(1, round(0.1 / float(cfg.numerics.output_period_s))))
+            profile_every=max(1, round(0.1 / float(cfg.numerics.output_period_s)))
+        )
         last = time.perf_counter()
         for _ in range(steps):
             out = sim.advance()
@@ -486,12 +661,16 @@ def run_case(
         record = collector.record({"source": str(path), "case": name})
         run.record = record
         run.simulated_s = float(record.t_s[-1])
-        run.metrics = to_json(compute_metrics(record, heave_period_s=heave_t,
-                                              drift_period_s=drift_t))
-        run.info = {"n_elements": int(getattr(sim.info, "n_elements", 0)),
-                    "dofs": int(getattr(sim.info, "dofs", 0)),
-                    "heave_period_s": heave_t, "drift_period_s": drift_t,
-                    "overrides": list(overrides)}
+        run.metrics = to_json(
+            compute_metrics(record, heave_period_s=heave_t, drift_period_s=drift_t)
+        )
+        run.info = {
+            "n_elements": int(getattr(sim.info, "n_elements", 0)),
+            "dofs": int(getattr(sim.info, "dofs", 0)),
+            "heave_period_s": heave_t,
+            "drift_period_s": drift_t,
+            "overrides": list(overrides),
+        }
     except Exception as exc:
         run.error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}"
     run.elapsed_s = time.perf_counter() - start
@@ -517,14 +696,18 @@ def find_cases(names: Sequence[str] | None, cases_dir: Path) -> list[Path]:
         matches = [m for m in matches if m.suffix in (".yaml", ".yml")]
         if not matches:
             raise FileNotFoundError(
-                f"no case {name!r} in {cases_dir} (have: {', '.join(a.stem for a in available)})")
+                f"no case {name!r} in {cases_dir} (have: {', '.join(a.stem for a in available)})"
+            )
         chosen.extend(m for m in matches if m not in chosen)
     return chosen
 
 
 def run_cases(
-    paths: Sequence[Path], overrides: Sequence[str] = (), duration_s: float | None = None,
-    jobs: int = 2, log: Callable[[str], None] = print,
+    paths: Sequence[Path],
+    overrides: Sequence[str] = (),
+    duration_s: float | None = None,
+    jobs: int = 2,
+    log: Callable[[str], None] = print,
 ) -> dict[str, CaseRun]:
     """Run cases in ``jobs`` worker processes, logging progress; returns runs by case name."""
     runs: dict[str, CaseRun] = {}
@@ -534,8 +717,10 @@ def run_cases(
     with ctx.Manager() as manager:
         progress = manager.Queue()
         with cf.ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx) as pool:
-            futures = {pool.submit(run_case, str(p), list(overrides), duration_s, progress): p
-                       for p in paths}
+            futures = {
+                pool.submit(run_case, str(p), list(overrides), duration_s, progress): p
+                for p in paths
+            }
             pending = set(futures)
             t0 = time.perf_counter()
             while pending:
@@ -546,15 +731,19 @@ def run_cases(
                     except queue.Empty:
                         break
                     if total > 0:
-                        log(f"  {name}: t = {sim_t:.1f} / {total:.0f} s "
-                            f"({100.0 * sim_t / total:.0f} %)")
+                        log(
+                            f"  {name}: t = {sim_t:.1f} / {total:.0f} s "
+                            f"({100.0 * sim_t / total:.0f} %)"
+                        )
                 for fut in done:
                     run = fut.result()
                     runs[run.name] = run
                     state = "FAILED" if run.error else "done"
-                    log(f"[{len(runs)}/{len(paths)}] {run.name} {state}: "
+                    log(
+                        f"[{len(runs)}/{len(paths)}] {run.name} {state}: "
                         f"{run.simulated_s:.1f} s simulated in {run.elapsed_s:.1f} s wall "
-                        f"(elapsed {time.perf_counter() - t0:.0f} s)")
+                        f"(elapsed {time.perf_counter() - t0:.0f} s)"
+                    )
                     if run.error:
                         log("    " + run.error.strip().splitlines()[0])
     return runs
@@ -566,8 +755,10 @@ def run_cases(
 
 def claims_table(results: Sequence[ClaimResult]) -> str:
     """The markdown claims table."""
-    lines = ["| claim | § | figure | statement | paper | ours | tolerance | result |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| claim | § | figure | statement | paper | ours | tolerance | result |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in results:
         c = r.claim
         mark = {"pass": "**pass**", "fail": "**FAIL**"}.get(r.status, r.status)
@@ -577,8 +768,12 @@ def claims_table(results: Sequence[ClaimResult]) -> str:
 
 
 def write_report(
-    runs: Mapping[str, CaseRun], out_md: Path, fig_dir: Path, command: str = "",
-    duration_s: float | None = None, overrides: Sequence[str] = (),
+    runs: Mapping[str, CaseRun],
+    out_md: Path,
+    fig_dir: Path,
+    command: str = "",
+    duration_s: float | None = None,
+    overrides: Sequence[str] = (),
 ) -> list[ClaimResult]:
     """Write figures, per-case metrics and the markdown report; returns the claim results."""
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -608,9 +803,12 @@ def write_report(
         "",
     ]
     if duration_s is not None and duration_s < 240.0:
-        lines += ["**Shortened run**: the record is shorter than the paper's 240 s, so the "
-                  "spectral bins differ from the paper's and many claims cannot hold; this "
-                  "report checks the machinery, not the model.", ""]
+        lines += [
+            "**Shortened run**: the record is shorter than the paper's 240 s, so the "
+            "spectral bins differ from the paper's and many claims cannot hold; this "
+            "report checks the machinery, not the model.",
+            "",
+        ]
     lines += [
         "Metrics (drillstring_sim/analysis/metrics.py): stick = |bit speed| < 0.1 rad/s; a "
         "stick-slip cycle runs from one stick onset to the next (incomplete intervals at the "
@@ -618,16 +816,29 @@ def write_report(
         "(WOB = 0), reverse rotation (speed < -1e-3 rad/s) and negative torque on bit are "
         "counted as entries; Poincaré points are sampled at t0 + k T with T the heave period. "
         "Stick-slip trends and amplitudes are judged within 30 % and frequencies within 5 % "
-        "(shared/ORACLES.md).", ""]
-    lines += [f"Result: {n_pass} pass, {n_fail} fail, {n_other} not run / error, "
-              f"of {len(results)} claims.", "", "## Claims", "", claims_table(results), "",
-              "## Cases", "", "| case | simulated (s) | wall (s) | elements | status |",
-              "|---|---|---|---|---|"]
+        "(shared/ORACLES.md).",
+        "",
+    ]
+    lines += [
+        f"Result: {n_pass} pass, {n_fail} fail, {n_other} not run / error, "
+        f"of {len(results)} claims.",
+        "",
+        "## Claims",
+        "",
+        claims_table(results),
+        "",
+        "## Cases",
+        "",
+        "| case | simulated (s) | wall (s) | elements | status |",
+        "|---|---|---|---|---|",
+    ]
     for name in sorted(runs):
         r = runs[name]
         status = "ok" if r.error is None else "error: " + r.error.strip().splitlines()[0]
-        lines.append(f"| {name} | {r.simulated_s:.1f} | {r.elapsed_s:.1f} | "
-                     f"{r.info.get('n_elements', '')} | {status.replace('|', '/')} |")
+        lines.append(
+            f"| {name} | {r.simulated_s:.1f} | {r.elapsed_s:.1f} | "
+            f"{r.info.get('n_elements', '')} | {status.replace('|', '/')} |"
+        )
     lines += ["", "## Figures", ""]
     for fig in figures:
         lines += [f"![{fig.caption}]({rel}/{fig.path.name})", "", f"*{fig.caption}*", ""]
@@ -642,8 +853,12 @@ def default_docs_dir() -> Path:
 
 
 def validate_main(
-    cases: Sequence[str] | None, out_dir: Path | None, jobs: int, duration_s: float | None,
-    overrides: Sequence[str], log: Callable[[str], None] = print,
+    cases: Sequence[str] | None,
+    out_dir: Path | None,
+    jobs: int,
+    duration_s: float | None,
+    overrides: Sequence[str],
+    log: Callable[[str], None] = print,
 ) -> int:
     """Entry of ``drillstring-sim validate``: run, report; exit 0 iff no case errored."""
     from drillstring_sim.config import cases_dir
@@ -652,16 +867,20 @@ def validate_main(
     docs = default_docs_dir() if out_dir is None else out_dir
     out_md = docs / "validation.md"
     fig_dir = docs / "validation"
-    log(f"validate: {len(paths)} case(s), {jobs} worker(s), duration "
-        f"{duration_s if duration_s is not None else 'from case files'} s -> {out_md}")
+    log(
+        f"validate: {len(paths)} case(s), {jobs} worker(s), duration "
+        f"{duration_s if duration_s is not None else 'from case files'} s -> {out_md}"
+    )
     runs = run_cases(paths, overrides, duration_s, jobs, log)
     command = "drillstring-sim validate " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else ""
     results = write_report(runs, out_md, fig_dir, command, duration_s, overrides)
     for r in results:
         log(f"  {r.status:7s} {r.claim.id}: {r.ours}")
     failed = [n for n, r in runs.items() if r.error]
-    log(f"wrote {out_md} ({sum(r.status == 'pass' for r in results)}/{len(results)} claims "
-        f"pass; {len(failed)} case error(s))")
+    log(
+        f"wrote {out_md} ({sum(r.status == 'pass' for r in results)}/{len(results)} claims "
+        f"pass; {len(failed)} case error(s))"
+    )
     return 1 if failed else 0
 
 
@@ -674,6 +893,16 @@ def summary_numbers(results: Sequence[ClaimResult]) -> dict[str, int]:
 
 
 __all__ = [
-    "ALL_CASES", "CLAIMS", "CaseRun", "Claim", "ClaimResult", "claims_table", "evaluate_claims",
-    "find_cases", "run_case", "run_cases", "validate_main", "write_report",
+    "ALL_CASES",
+    "CLAIMS",
+    "CaseRun",
+    "Claim",
+    "ClaimResult",
+    "claims_table",
+    "evaluate_claims",
+    "find_cases",
+    "run_case",
+    "run_cases",
+    "validate_main",
+    "write_report",
 ]

@@ -34,18 +34,23 @@ def _repair(args: argparse.Namespace) -> int:
 def register(subparsers: Any) -> None:
     """Add the ``bag`` command with its ``info`` and ``repair`` sub-commands."""
     parser = subparsers.add_parser(
-        "bag", help="inspect or repair a recorded bag",
+        "bag",
+        help="inspect or repair a recorded bag",
         description="Inspect (info) or repair (repair) a rosbag2-layout MCAP bag.",
     )
     sub = parser.add_subparsers(dest="bag_command", metavar="ACTION")
-    info = sub.add_parser("info", help="duration, start, message counts per topic",
-                          description="Show what `ros2 bag info` shows.")
+    info = sub.add_parser(
+        "info",
+        help="duration, start, message counts per topic",
+        description="Show what `ros2 bag info` shows.",
+    )
     info.add_argument("bag", help="bag folder (with metadata.yaml) or .mcap file")
     info.set_defaults(func=_info)
     repair = sub.add_parser(
-        "repair", help="recover a bag whose recorder was killed",
+        "repair",
+        help="recover a bag whose recorder was killed",
         description="Recover every complete chunk of an unfinished MCAP file, keep the original "
-                    "as <file>.broken and write a valid .mcap and metadata.yaml.",
+        "as <file>.broken and write a valid .mcap and metadata.yaml.",
     )
     repair.add_argument("bag", help="bag folder (or its .mcap file)")
     repair.set_defaults(func=_repair)

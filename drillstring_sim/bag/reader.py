@@ -276,8 +276,8 @@ def bag_info(path: Path | str) -> BagInfo:
             counts[channel.topic] = counts.get(channel.topic, 0) + per_channel.get(cid, 0)
         if stats and stats.message_count:
             total += stats.message_count
-            start = stats.message_start_time if start is None else min(
-                start, stats.message_start_time
+            start = (
+                stats.message_start_time if start is None else min(start, stats.message_start_time)
             )
             end = stats.message_end_time if end is None else max(end, stats.message_end_time)
     return BagInfo(

@@ -34,8 +34,16 @@ except ImportError:  # pragma: no cover - zstandard is a dependency of mcap here
     _ZstdError = ValueError
 
 # Anything a truncated or torn tail can raise while decoding records.
-_TRUNCATION_ERRORS = (McapError, struct.error, ValueError, RuntimeError, EOFError, zlib.error,
-                      _ZstdError, UnicodeDecodeError)
+_TRUNCATION_ERRORS = (
+    McapError,
+    struct.error,
+    ValueError,
+    RuntimeError,
+    EOFError,
+    zlib.error,
+    _ZstdError,
+    UnicodeDecodeError,
+)
 
 BROKEN_SUFFIX = ".broken"
 
@@ -158,13 +166,15 @@ def _metadata_from_summary(folder: Path, mcap_path: Path) -> tuple[bool, dict[st
     for cid, channel in summary.channels.items():
         schema = summary.schemas.get(channel.schema_id)
         qos_text = channel.metadata.get("offered_qos_profiles", "")
-        topics.append({
-            "name": channel.topic,
-            "type": schema.name if schema else "",
-            "qos_profiles": parse_qos_yaml(qos_text, channel.topic) if qos_text else [],
-            "type_hash": channel.metadata.get("topic_type_hash", ""),
-            "message_count": per_channel.get(cid, 0),
-        })
+        topics.append(
+            {
+                "name": channel.topic,
+                "type": schema.name if schema else "",
+                "qos_profiles": parse_qos_yaml(qos_text, channel.topic) if qos_text else [],
+                "type_hash": channel.metadata.get("topic_type_hash", ""),
+                "message_count": per_channel.get(cid, 0),
+            }
+        )
         counts[channel.topic] = per_channel.get(cid, 0)
     info = bag_metadata(
         relative_file=mcap_path.name,
@@ -200,9 +210,14 @@ def repair_bag(path: Path | str) -> RepairReport:
                 written, counts = _metadata_from_summary(folder, mcap_path)
             else:
                 counts = _counts_of(mcap_path)
-            return RepairReport(folder=folder, mcap_path=mcap_path, backup_path=None,
-                                already_valid=True, metadata_written=written,
-                                messages_per_topic=counts)
+            return RepairReport(
+                folder=folder,
+                mcap_path=mcap_path,
+                backup_path=None,
+                already_valid=True,
+                metadata_written=written,
+                messages_per_topic=counts,
+            )
         if backup.exists():
             raise BagRepairError(
                 f"both {mcap_path.name} (unfinished) and {backup.name} exist in {str(folder)!r}: "
@@ -246,8 +261,9 @@ def repair_bag(path: Path | str) -> RepairReport:
             channel = rec.channels.get(message.channel_id)
             if channel is None or channel.topic not in counts:
                 continue
-            writer.write(channel.topic, message.log_time, message.data,
-                         publish_time_ns=message.publish_time)
+            writer.write(
+                channel.topic, message.log_time, message.data, publish_time_ns=message.publish_time
+            )
             counts[channel.topic] += 1
     times = [m.log_time for m in rec.messages]
     return RepairReport(

@@ -244,8 +244,11 @@ class BagWriter:
         (default: rclpy's default QoS). ``schema_text`` / ``type_hash`` override the definition
         looked up from the installed ROS packages (used when copying a bag).
         """
-        if not isinstance(topic, str) or not topic.startswith("/") or len(topic) < 2 or any(
-            c.isspace() for c in topic
+        if (
+            not isinstance(topic, str)
+            or not topic.startswith("/")
+            or len(topic) < 2
+            or any(c.isspace() for c in topic)
         ):
             raise BagWriteError(
                 f"topic {topic!r} must be a fully qualified ROS name ('/name', no spaces)"
@@ -262,8 +265,7 @@ class BagWriter:
             if known is not None:
                 if known.msg_type != full_type:
                     raise BagWriteError(
-                        f"topic {topic!r} already added with type {known.msg_type}, "
-                        f"not {full_type}"
+                        f"topic {topic!r} already added with type {known.msg_type}, not {full_type}"
                     )
                 return known.channel_id
             schema_id = self._schemas.get(full_type)
@@ -329,8 +331,10 @@ class BagWriter:
             # one chunk; a slow writer also closes it after chunk_duration_s of wall time.
             if self._chunk_first_ns is not None and (
                 t - self._chunk_first_ns >= self._chunk_duration_ns
-                or (t != self._last_ns
-                    and time.monotonic() - self._chunk_wall_start >= self._chunk_wall_s)
+                or (
+                    t != self._last_ns
+                    and time.monotonic() - self._chunk_wall_start >= self._chunk_wall_s
+                )
             ):
                 self._flush_locked()
             if self._chunk_first_ns is None:
@@ -396,9 +400,11 @@ class BagWriter:
             try:
                 self._writer.add_metadata(
                     "rosbag2",
-                    {"serialized_metadata": yaml.safe_dump(
-                        info, sort_keys=False, default_flow_style=False
-                    )},
+                    {
+                        "serialized_metadata": yaml.safe_dump(
+                            info, sort_keys=False, default_flow_style=False
+                        )
+                    },
                 )
                 self._writer.finish()
             finally:
