@@ -122,12 +122,8 @@ def test_tangent_is_force_jacobian(seed: int) -> None:
     d = _state(seed)
     elem = _elem()
     kb = new_band(N_DOF)
-    cb = new_band(N_DOF)
-    el.tangent_band(
-        d, elem, el.coupling_flags("two_way"), np.zeros(4), el.GAUSS_S, el.GAUSS_W, kb, cb
-    )
+    el.tangent_band(d, elem, el.coupling_flags("two_way"), el.GAUSS_S, el.GAUSS_W, kb)
     k = band_to_dense(kb)
-    assert np.all(cb == 0.0)
     steps = np.where(np.arange(N_DOF) % 6 == 4, 1e-7, 1e-6)
     jac = np.empty((N_DOF, N_DOF))
     for j in range(N_DOF):
@@ -146,27 +142,38 @@ def test_tangent_is_force_jacobian(seed: int) -> None:
     nz = np.abs(k[k != 0.0])
     assert np.min(nz) < 1e-5 * np.max(nz)
     # the dense numpy reference agrees
-    kd, _ = el.tangent_dense_numpy(d, elem, el.coupling_flags("two_way"), np.zeros(4))
+    kd = el.tangent_dense_numpy(d, elem, el.coupling_flags("two_way"))
     np.testing.assert_allclose(k, kd, rtol=1e-10, atol=1e-12 * np.max(diag))
 
 
-def test_coupling_damping_weights() -> None:
-    """With all coupling factors 1 the coupling damping is the nonlinear part of the tangent."""
-    d = _state(3)
-    elem = _elem()
-    flags = el.coupling_flags("two_way")
-    kb, cb = new_band(N_DOF), new_band(N_DOF)
-    el.tangent_band(d, elem, flags, np.ones(4), el.GAUSS_S, el.GAUSS_W, kb, cb)
-    kl, cl = new_band(N_DOF), new_band(N_DOF)
-    el.tangent_band(
-        d, elem, el.coupling_flags("linear"), np.ones(4), el.GAUSS_S, el.GAUSS_W, kl, cl
+def test_coupling_damping_is_s_kt_s() -> None:
+    """Eq 36b corrected (MODEL_NOTES.md §4): linear Rayleigh stiffness part plus coupling
+    damping equals S K_T S with S = diag(sqrt(beta of each DOF's direction)), so it is
+    positive semi-definite where K_T is, and vanishes when switched off."""
+    from drillstring_sim.config import load_config
+    from drillstring_sim.model import Simulator
+    from drillstring_sim.model.mesh import DOF_PER_NODE, TH, W
+
+    sim = Simulator(load_config(None, ["numerics.element_length_m=100"]))
+    dm = sim.damping
+    n = sim.system.n_dofs
+    d = sim.static.d.copy()
+    d[0::DOF_PER_NODE] += np.linspace(0.0, 3.0, n // DOF_PER_NODE) ** 2  # a bent, twisted state
+    d[TH::DOF_PER_NODE] += np.linspace(0.0, 20.0, n // DOF_PER_NODE)
+    kb = new_band(n)
+    el.tangent_band(d, sim.system.elem, sim.system.flags, el.GAUSS_S, el.GAUSS_W, kb)
+    beta = np.full(n, dm.lateral.beta_s)
+    beta[W::DOF_PER_NODE] = dm.axial.beta_s
+    beta[TH::DOF_PER_NODE] = dm.torsion.beta_s
+    sq = np.sqrt(beta)
+    expected = sq[:, None] * band_to_dense(kb) * sq[None, :]
+    lin = band_to_dense(dm.linear_stiffness_band)
+    got = band_to_dense(dm.coupling_band(kb)) + sq[:, None] * lin * sq[None, :]
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12 * np.max(np.abs(expected)))
+    off = Simulator(
+        load_config(None, ["numerics.element_length_m=100", "damping.coupling_damping=false"])
     )
-    np.testing.assert_allclose(
-        band_to_dense(cb),
-        band_to_dense(kb) - band_to_dense(kl),
-        rtol=1e-9,
-        atol=1e-9 * np.max(np.abs(kl)),
-    )
+    assert np.all(off.damping.coupling_band(kb) == 0.0)
 
 
 def test_linear_mode_is_the_linear_stiffness_matrix() -> None:

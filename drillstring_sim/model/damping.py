@@ -19,7 +19,7 @@ import numpy as np
 import scipy.linalg
 
 from .banded import band_matvec, band_to_dense, scatter_element_matrices
-from .mesh import DOF_PER_NODE, DU, TH, U, W
+from .mesh import DOF_PER_NODE, DU, DV, TH, U, V, W
 from .system import StringSystem
 
 
@@ -135,9 +135,32 @@ class DampingModel:
     torsion: Rayleigh
     frequencies_hz: dict[str, list[float]]
     linear_band: np.ndarray  # eq 36a, band storage
-    coupling_factors: np.ndarray  # (f_uw, f_wt, f_ww, f_ut) of eq 36b corrected
+    sqrt_beta: np.ndarray  # per DOF: sqrt of its direction's beta (zeros: coupling damping off)
+    linear_stiffness_band: np.ndarray  # k1 + k2 + k3, whose damping is in linear_band
     rigid_rotation_force: np.ndarray  # C @ (1 on theta DOFs): drag torque per unit spin rate
     unstable_lateral_modes: int
+
+    def coupling_band(self, tangent_band: np.ndarray) -> np.ndarray:
+        """Coupling damping (eq 36b, corrected as MODEL_NOTES.md §4) from the tangent K_T:
+
+            C_c[i, j] = sqrt(beta_i beta_j) (K_T - k1 - k2 - k3)[i, j],
+
+        beta_i the Rayleigh beta of DOF i's direction. The coupling blocks (u-w, w-theta,
+        u-theta) get sqrt(beta_a beta_b), the pure axial nonlinear block beta_w, and the
+        nonlinear parts of the lateral and torsional blocks (tension stiffening, k42/k52/k62)
+        their own direction's beta. With eq 36a this makes the whole stiffness-proportional
+        damping S K_T S, S = diag(sqrt(beta_i)): positive semi-definite wherever K_T is, so
+        that it can only dissipate. (Weighting the tension-stiffening terms of the lateral
+        block by sqrt(beta_u beta_w), as eq 36b groups them, makes it indefinite once the
+        string is inclined by more than sqrt(N / (EA sqrt(beta_u / beta_w))) ~ 0.01 rad, and
+        that negative damping drives an axial-lateral instability of the top elements when the
+        platform drifts fast; see docs/model.md.)"""
+        s = self.sqrt_beta
+        kd, n = tangent_band.shape[0] - 1, tangent_band.shape[1]
+        out = tangent_band - self.linear_stiffness_band
+        for k in range(kd + 1):
+            out[k, : n - k] *= s[k:] * s[: n - k]
+        return out
 
     def fluid_drag_torque_nm(self, spin_rad_s: float) -> float:
         """Steady drag torque alpha m4 Omega of the mass-proportional torsional damping
@@ -182,12 +205,12 @@ def build_damping(system: StringSystem, static_tangent_band: np.ndarray) -> Damp
         + ray["torsion"].beta_s * dm.k_torsion
     )
     band = scatter_element_matrices(ce, system.n_dofs)
-    bu, bw, bt = ray["lateral"].beta_s, ray["axial"].beta_s, ray["torsion"].beta_s
-    factors = (
-        np.array([math.sqrt(bu * bw), math.sqrt(bw * bt), bw, math.sqrt(bu * bt)])
-        if dc.coupling_damping
-        else np.zeros(4)
-    )
+    beta = np.zeros(system.n_dofs)
+    if dc.coupling_damping:
+        for kinds, name in (((U, DU, V, DV), "lateral"), ((W,), "axial"), ((TH,), "torsion")):
+            for kind in kinds:
+                beta[kind::DOF_PER_NODE] = ray[name].beta_s
+    k_lin = scatter_element_matrices(dm.k_lateral + dm.k_axial + dm.k_torsion, system.n_dofs)
     ones_th = np.zeros(system.n_dofs)
     ones_th[TH::DOF_PER_NODE] = 1.0
     rigid = np.zeros(system.n_dofs)
@@ -202,7 +225,8 @@ def build_damping(system: StringSystem, static_tangent_band: np.ndarray) -> Damp
             "torsion": f_tor.tolist(),
         },
         linear_band=band,
-        coupling_factors=factors,
+        sqrt_beta=np.sqrt(beta),
+        linear_stiffness_band=k_lin,
         rigid_rotation_force=rigid,
         unstable_lateral_modes=n_unstable,
     )

@@ -34,9 +34,8 @@ rows:
 * ``linear``: xi = 0.
 
 The Hessian used for the Newton matrix is always that of the full energy (symmetric); Newton
-converges on the masked residual. The coupling damping of eq 36b (corrected, MODEL_NOTES.md §4)
-weights the Hessian terms by their physical origin: u-w (k4, k5), w-theta (k6), w-w (k7) and
-u-theta (k8).
+converges on the masked residual. The coupling damping of eq 36b is built from this tangent in
+damping.py.
 
 Two implementations: a vectorised numpy one over elements and Gauss points (the reference, dense
 B matrices) and a compiled loop that uses the sparsity of B (2 or 4 non-zeros per strain row).
@@ -153,11 +152,10 @@ def strain_gradient(s, ea, ei, gj, egi, xi, c_ax, c_lt, m, g):
 
 
 @njit
-def strain_hessian(s, ea, ei, gj, egi, xi, fuw, fwt, fww, fut, m, h, hc):
-    """d2V/ds2 of the full (two-way) energy into ``h`` (6x6) and the coupling-damping
-    weighted nonlinear part into ``hc`` (MODEL_NOTES.md §4: u-w terms x fuw, w-theta x fwt,
-    w-w x fww, u-theta x fut). Of the membrane term only the part m EA/2 (B_p B_p + B_q B_q)
-    is pointwise; its rank-one part is added per element by the callers."""
+def strain_hessian(s, ea, ei, gj, egi, xi, m, h):
+    """d2V/ds2 of the full (two-way) energy into ``h`` (6x6). Of the membrane term only the
+    pointwise part m EA/2 (B_p B_p + B_q B_q) is here; its rank-one part is added per element
+    by the callers."""
     a = s[0]
     p = s[1]
     q = s[2]
@@ -167,8 +165,6 @@ def strain_hessian(s, ea, ei, gj, egi, xi, fuw, fwt, fww, fut, m, h, hc):
     for i in range(6):
         for j in range(6):
             h[i, j] = 0.0
-            hc[i, j] = 0.0
-    # linear part
     h[0, 0] = ea
     h[3, 3] = ei
     h[4, 4] = ei
@@ -177,49 +173,25 @@ def strain_hessian(s, ea, ei, gj, egi, xi, fuw, fwt, fww, fut, m, h, hc):
         return
     # w-w (k7)
     h[0, 0] += xi * 3.0 * ea * a
-    hc[0, 0] += fww * xi * 3.0 * ea * a
     # u-w (k4, k5)
-    uw = (
-        (0, 1, xi * ea * p),
-        (0, 2, xi * ea * q),
-        (0, 3, xi * 3.0 * ei * pp),
-        (0, 4, xi * 3.0 * ei * qq),
-    )
-    for i, j, val in uw:
-        h[i, j] += val
-        h[j, i] += val
-        hc[i, j] += fuw * val
-        hc[j, i] += fuw * val
-    diag_uw = (
-        (1, xi * ea * (a + 0.5 * m)),
-        (2, xi * ea * (a + 0.5 * m)),
-        (3, xi * 3.0 * ei * a),
-        (4, xi * 3.0 * ei * a),
-    )
-    for i, val in diag_uw:
-        h[i, i] += val
-        hc[i, i] += fuw * val
+    h[0, 1] = h[1, 0] = xi * ea * p
+    h[0, 2] = h[2, 0] = xi * ea * q
+    h[0, 3] = h[3, 0] = xi * 3.0 * ei * pp
+    h[0, 4] = h[4, 0] = xi * 3.0 * ei * qq
+    h[1, 1] += xi * ea * (a + 0.5 * m)
+    h[2, 2] += xi * ea * (a + 0.5 * m)
+    h[3, 3] += xi * 3.0 * ei * a
+    h[4, 4] += xi * 3.0 * ei * a
     # w-theta (k6)
-    h[0, 5] += xi * 2.0 * ei * t
-    h[5, 0] += xi * 2.0 * ei * t
-    hc[0, 5] += fwt * xi * 2.0 * ei * t
-    hc[5, 0] += fwt * xi * 2.0 * ei * t
+    h[0, 5] = h[5, 0] = xi * 2.0 * ei * t
     h[5, 5] += xi * 2.0 * ei * a
-    hc[5, 5] += fwt * xi * 2.0 * ei * a
     # u-theta (k8)
-    ut = (
-        (1, 4, xi * egi * t),
-        (2, 3, -xi * egi * t),
-        (1, 5, xi * egi * qq),
-        (2, 5, -xi * egi * pp),
-        (3, 5, -xi * egi * q),
-        (4, 5, xi * egi * p),
-    )
-    for i, j, val in ut:
-        h[i, j] += val
-        h[j, i] += val
-        hc[i, j] += fut * val
-        hc[j, i] += fut * val
+    h[1, 4] = h[4, 1] = xi * egi * t
+    h[2, 3] = h[3, 2] = -xi * egi * t
+    h[1, 5] = h[5, 1] = xi * egi * qq
+    h[2, 5] = h[5, 2] = -xi * egi * pp
+    h[3, 5] = h[5, 3] = -xi * egi * q
+    h[4, 5] = h[5, 4] = xi * egi * p
 
 
 # ---------------------------------------------------------------------------------------------
@@ -335,26 +307,20 @@ def internal_force(d, elem, flags, gauss_s, gauss_w, f):
 
 
 @njit
-def tangent_band(d, elem, flags, damp_factors, gauss_s, gauss_w, k_band, c_band):
-    """Add the element tangents d2V/dd2 to ``k_band`` and the coupling damping to ``c_band``
-    (both symmetric lower band storage, ab[i - j, j] = A[i, j])."""
+def tangent_band(d, elem, flags, gauss_s, gauss_w, k_band):
+    """Add the element tangents d2V/dd2 to ``k_band`` (symmetric lower band storage,
+    ab[i - j, j] = A[i, j])."""
     n_el = elem.shape[0]
     ng = gauss_s.shape[0]
     xi = flags[0]
-    fuw = damp_factors[0]
-    fwt = damp_factors[1]
-    fww = damp_factors[2]
-    fut = damp_factors[3]
     dn = np.empty(4)
     ddn = np.empty(4)
     s = np.empty((ng, 6))
     h = np.empty((6, 6))
-    hc = np.empty((6, 6))
     idx = np.zeros((ng, 6, 4), dtype=np.int64)
     val = np.zeros((ng, 6, 4))
     nnz = (2, 4, 4, 4, 4, 2)
     ke = np.empty((12, 12))
-    ce = np.empty((12, 12))
     gv = np.empty(12)
     for e in range(n_el):
         b = 6 * e
@@ -368,7 +334,6 @@ def tangent_band(d, elem, flags, damp_factors, gauss_s, gauss_w, k_band, c_band)
             gv[i] = 0.0
             for j in range(12):
                 ke[i, j] = 0.0
-                ce[i, j] = 0.0
         m = 0.0
         for k in range(ng):
             _shape(gauss_s[k], length, dn, ddn)
@@ -387,12 +352,11 @@ def tangent_band(d, elem, flags, damp_factors, gauss_s, gauss_w, k_band, c_band)
                 gv[idx[k, 2, mm]] += gauss_w[k] * s[k, 2] * val[k, 2, mm]
         for k in range(ng):
             wl = gauss_w[k] * length
-            strain_hessian(s[k], ea, ei, gj, egi, xi, fuw, fwt, fww, fut, m, h, hc)
+            strain_hessian(s[k], ea, ei, gj, egi, xi, m, h)
             for r in range(6):
                 for c in range(6):
                     hrc = h[r, c]
-                    hcrc = hc[r, c]
-                    if hrc == 0.0 and hcrc == 0.0:
+                    if hrc == 0.0:
                         continue
                     for mm in range(nnz[r]):
                         im = idx[k, r, mm]
@@ -401,17 +365,13 @@ def tangent_band(d, elem, flags, damp_factors, gauss_s, gauss_w, k_band, c_band)
                             jn = idx[k, c, n]
                             vv = vm * val[k, c, n]
                             ke[im, jn] += hrc * vv
-                            ce[im, jn] += hcrc * vv
         kr = xi * ea * length
         for i in range(12):
             for j in range(12):
-                x = kr * gv[i] * gv[j]
-                ke[i, j] += x
-                ce[i, j] += fuw * x
+                ke[i, j] += kr * gv[i] * gv[j]
         for i in range(12):
             for j in range(i + 1):
                 k_band[i - j, b + j] += ke[i, j]
-                c_band[i - j, b + j] += ce[i, j]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -493,36 +453,29 @@ def internal_force_numpy(d: np.ndarray, elem: np.ndarray, flags: np.ndarray) -> 
     return f
 
 
-def tangent_dense_numpy(
-    d: np.ndarray, elem: np.ndarray, flags: np.ndarray, damp_factors: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Reference global tangent and coupling damping as dense matrices (tests only)."""
+def tangent_dense_numpy(d: np.ndarray, elem: np.ndarray, flags: np.ndarray) -> np.ndarray:
+    """Reference global tangent as a dense matrix (tests only)."""
     n_el = elem.shape[0]
     bm = b_matrices(elem)
     s = strains_numpy(d, elem, bm)
     h = np.empty((*s.shape[:2], 6, 6))
-    hc = np.empty_like(h)
     m = mean_slope2_numpy(s)
     for e in range(n_el):
         for k in range(s.shape[1]):
-            strain_hessian(s[e, k], *elem[e, 1:5], flags[0], *damp_factors, m[e], h[e, k], hc[e, k])
+            strain_hessian(s[e, k], *elem[e, 1:5], flags[0], m[e], h[e, k])
     wl = GAUSS_W[None, :] * elem[:, EL_L][:, None]
     ke = np.einsum("egrk,egrs,egsl,eg->ekl", bm, h, bm, wl)
-    ce = np.einsum("egrk,egrs,egsl,eg->ekl", bm, hc, bm, wl)
     # rank-one part of the membrane term: xi EA l gv gv^T, gv = mean(u' B_u' + v' B_v')
-    gv = np.einsum("eg,egk->ek", s[..., SP], bm[:, :, SP, :] * GAUSS_W[None, :, None]) + np.einsum(
-        "eg,egk->ek", s[..., SQ], bm[:, :, SQ, :] * GAUSS_W[None, :, None]
+    w3 = GAUSS_W[None, :, None]
+    gv = np.einsum("eg,egk->ek", s[..., SP], bm[:, :, SP, :] * w3) + np.einsum(
+        "eg,egk->ek", s[..., SQ], bm[:, :, SQ, :] * w3
     )
-    rank1 = (
-        flags[0] * (elem[:, EL_EA] * elem[:, EL_L])[:, None, None] * np.einsum("ek,el->ekl", gv, gv)
+    ke = ke + flags[0] * (elem[:, EL_EA] * elem[:, EL_L])[:, None, None] * np.einsum(
+        "ek,el->ekl", gv, gv
     )
-    ke = ke + rank1
-    ce = ce + damp_factors[0] * rank1
     n = 6 * (n_el + 1)
     kg = np.zeros((n, n))
-    cg = np.zeros((n, n))
     for e in range(n_el):
         sl = slice(6 * e, 6 * e + 12)
         kg[sl, sl] += ke[e]
-        cg[sl, sl] += ce[e]
-    return kg, cg
+    return kg

@@ -228,9 +228,7 @@ class Simulator:
         self._p[it.P_FT0] = self.static.hook_load_n
         self._p[it.P_WB0] = self.static.bit_position_m
         kt = new_band(n)
-        tangent_band(
-            self.static.d, sys_.elem, sys_.flags, np.zeros(4), GAUSS_S, GAUSS_W, kt, new_band(n)
-        )
+        tangent_band(self.static.d, sys_.elem, sys_.flags, GAUSS_S, GAUSS_W, kt)
         self.damping: DampingModel = build_damping(sys_, kt)
         self._c_rigid = self.damping.rigid_rotation_force
         self._work = it.empty_work_arrays(n, sys_.mesh.n_nodes)
@@ -436,11 +434,8 @@ class Simulator:
         sys_ = self.system
         n = sys_.n_dofs
         kb = new_band(n)
-        cc = new_band(n)
-        tangent_band(
-            d, sys_.elem, sys_.flags, self.damping.coupling_factors, GAUSS_S, GAUSS_W, kb, cc
-        )
-        st.damp_band = self.damping.linear_band + cc
+        tangent_band(d, sys_.elem, sys_.flags, GAUSS_S, GAUSS_W, kb)
+        st.damp_band = self.damping.linear_band + self.damping.coupling_band(kb)
         c1, c2 = self._c1, self._c2
         keff = kb + c1 * st.damp_band + c2 * sys_.mass_band
         w = self._work

@@ -128,9 +128,7 @@ def solve_static(
                 break
             if exact_tangent:
                 kb = new_band(n)
-                tangent_band(
-                    d, system.elem, system.flags, np.zeros(4), GAUSS_S, GAUSS_W, kb, new_band(n)
-                )
+                tangent_band(d, system.elem, system.flags, GAUSS_S, GAUSS_W, kb)
                 constrain_band(kb, prescribed)
                 delta = _solve_sym_band(kb, -r)
             else:
