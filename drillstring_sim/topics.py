@@ -187,6 +187,9 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec("bit/twist", _F64, "rad", "", "out", None, QOS_STREAM, "bit angle minus top angle"),
     TopicSpec("bit/stick", _BOOL, "-", "", "out", None, QOS_STREAM, "bit in stick phase"),
     TopicSpec("bit/bounce", _BOOL, "-", "", "out", None, QOS_STREAM, "bit off bottom (WOB == 0)"),
+    TopicSpec(
+        "bit/reverse", _BOOL, "-", "", "out", None, QOS_STREAM, "bit turning backwards (slipping)"
+    ),
     TopicSpec("top/tension", _F64, "N", "", "out", None, QOS_STREAM, "hook load"),
     TopicSpec(
         "top/torque",
@@ -237,6 +240,16 @@ TOPICS: tuple[TopicSpec, ...] = (
         None,
         QOS_STREAM,
         "angular speed at numerics.monitor_depth_m",
+    ),
+    TopicSpec(
+        "string/monitor_twist",
+        _F64,
+        "rad",
+        "",
+        "out",
+        None,
+        QOS_STREAM,
+        "twist at numerics.monitor_depth_m relative to the top",
     ),
     TopicSpec(
         "sim/applied_inputs",
@@ -318,8 +331,13 @@ _FLOAT_OUTPUTS: dict[str, tuple[str, float]] = {
     "top/displacement": ("top_displacement_m", -1.0),
     "compensator/stroke": ("stroke_m", 1.0),
     "string/monitor_speed": ("monitor_speed_rad_s", 1.0),
+    "string/monitor_twist": ("monitor_twist_rad", 1.0),
 }
-_BOOL_OUTPUTS: dict[str, str] = {"bit/stick": "stick", "bit/bounce": "bounce"}
+_BOOL_OUTPUTS: dict[str, str] = {
+    "bit/stick": "stick",
+    "bit/bounce": "bounce",
+    "bit/reverse": "reverse",
+}
 
 # StepOutputs attributes holding the applied inputs, in APPLIED_INPUTS_FIELDS order (after t_s)
 _APPLIED_OUTPUT_ATTRS: tuple[str, ...] = (

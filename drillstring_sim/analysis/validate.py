@@ -629,16 +629,19 @@ def run_case(
     duration_s: float | None = None,
     progress: Any = None,
     progress_every_s: float = 5.0,
+    name: str | None = None,
 ) -> CaseRun:
     """Run one case file with the model and reduce it to metrics (runs in a worker process).
 
     ``duration_s`` None: the case's ``numerics.record_length_s``. ``progress``: a queue that
     receives ``(name, simulated_s, total_s)`` about every ``progress_every_s`` of wall time.
+    ``name``: the run's name (default: the file stem), e.g. ``case@variant`` for a sensitivity
+    variant of a case.
     """
     from drillstring_sim.config import load_config
     from drillstring_sim.model import Simulator
 
-    name = Path(path).stem
+    name = Path(path).stem if name is None else name
     start = time.perf_counter()
     run = CaseRun(name=name, path=str(path))
     try:
@@ -702,6 +705,16 @@ def find_cases(names: Sequence[str] | None, cases_dir: Path) -> list[Path]:
     return chosen
 
 
+@dataclass(frozen=True)
+class CaseTask:
+    """One run for the worker pool: a case file under a name, with its own overrides."""
+
+    name: str
+    path: str
+    overrides: tuple[str, ...] = ()
+    duration_s: float | None = None
+
+
 def run_cases(
     paths: Sequence[Path],
     overrides: Sequence[str] = (),
@@ -710,16 +723,37 @@ def run_cases(
     log: Callable[[str], None] = print,
 ) -> dict[str, CaseRun]:
     """Run cases in ``jobs`` worker processes, logging progress; returns runs by case name."""
+    tasks = [CaseTask(Path(p).stem, str(p), tuple(overrides), duration_s) for p in paths]
+    return run_tasks(tasks, jobs, log)
+
+
+def run_tasks(
+    tasks: Sequence[CaseTask],
+    jobs: int = 2,
+    log: Callable[[str], None] = print,
+) -> dict[str, CaseRun]:
+    """Run named tasks in ``jobs`` worker processes, logging progress; returns runs by name."""
     runs: dict[str, CaseRun] = {}
-    if not paths:
+    if not tasks:
         return runs
+    names = [t.name for t in tasks]
+    if len(set(names)) != len(names):
+        raise ValueError(f"task names must be unique, got {names}")
     ctx = mp.get_context("spawn")  # rclpy and numba do not like fork
     with ctx.Manager() as manager:
         progress = manager.Queue()
         with cf.ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx) as pool:
             futures = {
-                pool.submit(run_case, str(p), list(overrides), duration_s, progress): p
-                for p in paths
+                pool.submit(
+                    run_case,
+                    t.path,
+                    list(t.overrides),
+                    t.duration_s,
+                    progress,
+                    5.0,
+                    t.name,
+                ): t
+                for t in tasks
             }
             pending = set(futures)
             t0 = time.perf_counter()
@@ -740,7 +774,7 @@ def run_cases(
                     runs[run.name] = run
                     state = "FAILED" if run.error else "done"
                     log(
-                        f"[{len(runs)}/{len(paths)}] {run.name} {state}: "
+                        f"[{len(runs)}/{len(tasks)}] {run.name} {state}: "
                         f"{run.simulated_s:.1f} s simulated in {run.elapsed_s:.1f} s wall "
                         f"(elapsed {time.perf_counter() - t0:.0f} s)"
                     )

@@ -57,6 +57,18 @@ def _select(n_nodes: int, kinds: tuple[int, ...], drop: set[int]) -> np.ndarray:
     return np.array([x for x in dofs if x not in drop])
 
 
+def _direction_matrices(
+    system: StringSystem, k_elem: np.ndarray, m_elem: np.ndarray, tangent_band: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Dense global stiffness (the given tangent, else the direction's linear k) and mass of
+    one direction, for a set-up eigenproblem."""
+    n = system.mesh.n_dofs
+    kd = band_to_dense(
+        tangent_band if tangent_band is not None else scatter_element_matrices(k_elem, n)
+    )
+    return kd, band_to_dense(scatter_element_matrices(m_elem, n))
+
+
 def axial_frequencies_hz(
     system: StringSystem,
     n_modes: int,
@@ -70,12 +82,8 @@ def axial_frequencies_hz(
     """Axial natural frequencies. ``top``: 'fixed' | 'spring' | 'free'; ``bit``: 'rock' |
     'free' | 'fixed'. With ``tangent_band`` the pre-stressed tangent is used, else k2."""
     mesh = system.mesh
-    kd = band_to_dense(
-        tangent_band
-        if tangent_band is not None
-        else scatter_element_matrices(system.directional.k_axial, mesh.n_dofs)
-    )
-    md = band_to_dense(scatter_element_matrices(system.directional.m_axial, mesh.n_dofs))
+    dm = system.directional
+    kd, md = _direction_matrices(system, dm.k_axial, dm.m_axial, tangent_band)
     md[system.top_w, system.top_w] += system.cfg.string.top_mass_kg
     drop: set[int] = set()
     if top == "fixed":
@@ -96,12 +104,8 @@ def torsional_frequencies_hz(
     """Torsional natural frequencies with the top fixed (rotating frame); ``bit``: 'free' |
     'stuck'."""
     mesh = system.mesh
-    kd = band_to_dense(
-        tangent_band
-        if tangent_band is not None
-        else scatter_element_matrices(system.directional.k_torsion, mesh.n_dofs)
-    )
-    md = band_to_dense(scatter_element_matrices(system.directional.m_torsion, mesh.n_dofs))
+    dm = system.directional
+    kd, md = _direction_matrices(system, dm.k_torsion, dm.m_torsion, tangent_band)
     drop = {system.top_th}
     if bit == "stuck":
         drop.add(system.bit_th)
@@ -115,12 +119,8 @@ def lateral_frequencies_hz(
     """Lateral (x-z plane) natural frequencies with top, mudline and bit held as in operation;
     pre-stressed when ``tangent_band`` (the tangent at the static state) is given."""
     mesh = system.mesh
-    kd = band_to_dense(
-        tangent_band
-        if tangent_band is not None
-        else scatter_element_matrices(system.directional.k_lateral, mesh.n_dofs)
-    )
-    md = band_to_dense(scatter_element_matrices(system.directional.m_lateral, mesh.n_dofs))
+    dm = system.directional
+    kd, md = _direction_matrices(system, dm.k_lateral, dm.m_lateral, tangent_band)
     drop = set(int(x) for x in system.top_lateral) | set(int(x) for x in system.lateral_fixed)
     dofs = _select(mesh.n_nodes, (U, DU), drop)
     return _eig_hz(kd[np.ix_(dofs, dofs)], md[np.ix_(dofs, dofs)], n_modes)

@@ -581,6 +581,18 @@ class Simulator:
             err_prev = err
         return -1
 
+    def _predict(self, prescribed: tuple, stick: bool) -> None:
+        """Start a step: Newmark predictor, prescribed DOFs, and the bit held if stuck (its
+        speed zero at the step end, the trapezoidal displacement)."""
+        st = self._st
+        bth = self.system.bit_th
+        it.newmark_predict(st.d, st.v, st.a, self.dt_s, self._d1, self._v1, self._a1)
+        self._apply_prescribed(*prescribed)
+        if stick:
+            self._d1[bth] = st.d[bth] + 0.5 * self.dt_s * st.v[bth]
+            self._v1[bth] = 0.0
+            self._a1[bth] = 0.0
+
     def _solve_step(self, t1: float, kin, top_angle, top_speed, top_acc, exact_end: bool) -> int:
         """One time step with the Karnopp stick/slip switching of eq 45."""
         st = self._st
@@ -590,25 +602,16 @@ class Simulator:
         w = self._work
         stick, bit_dir = st.stick, st.bit_dir
         total = 0
+        prescribed = (kin, top_angle, top_speed, top_acc)
         for _attempt in range(4):
-            it.newmark_predict(st.d, st.v, st.a, self.dt_s, self._d1, self._v1, self._a1)
-            self._apply_prescribed(kin, top_angle, top_speed, top_acc)
-            if stick:
-                self._d1[bth] = st.d[bth] + 0.5 * self.dt_s * st.v[bth]
-                self._v1[bth] = 0.0
-                self._a1[bth] = 0.0
             w["s"][it.S_BIT_STICK] = 1.0 if stick else 0.0
             w["s"][it.S_BIT_DIR] = bit_dir
+            self._predict(prescribed, stick)
             n_it = self._newton(stick, exact_end)
             if n_it < 0:
                 # Refresh the Newton matrix at the last good state and try once more.
                 self._refresh(st.d, st.v)
-                it.newmark_predict(st.d, st.v, st.a, self.dt_s, self._d1, self._v1, self._a1)
-                self._apply_prescribed(kin, top_angle, top_speed, top_acc)
-                if stick:
-                    self._d1[bth] = st.d[bth] + 0.5 * self.dt_s * st.v[bth]
-                    self._v1[bth] = 0.0
-                    self._a1[bth] = 0.0
+                self._predict(prescribed, stick)
                 n_it = self._newton(stick, exact_end)
                 if n_it < 0:
                     raise SolverError(self._divergence_message(t1), t1)
