@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import math
 from pathlib import Path
 from typing import Any
 
@@ -226,3 +227,182 @@ def test_validate_short_section_3_3(tmp_path: Path) -> None:
     assert {"fig11a.png", "fig13b-d.png", "fig14g-i.png", "fig15e-g.png"} <= names
     assert "Fig. 13(b)-(d)" in md
     assert (tmp_path / "validation" / "metrics_s3_3_sl10.json").exists()
+
+
+# ---------------------------------------------------------------------------------------------
+# Sensitivity study
+
+
+def test_every_sensitivity_variant_builds_a_valid_config() -> None:
+    from drillstring_sim.analysis import sensitivity as s
+    from drillstring_sim.config import cases_dir, load_config
+
+    assert set(s.DEFAULT_BASES) == {"s3_3_sl15", "s2_8_kyllingstad"}
+    for base, variants in s.SENSITIVITY_VARIANTS.items():
+        path = cases_dir() / f"{base}.yaml"
+        ids = [var.id for var in variants]
+        assert ids[0] == "baseline" and len(set(ids)) == len(ids)
+        for var in variants:
+            cfg = load_config(path, s.variant_overrides(["numerics.element_length_m=50"], var))
+            for o in var.overrides:  # the variant's value wins over the --set overrides
+                key, _, val = o.partition("=")
+                section, name = key.split(".")
+                got = getattr(getattr(cfg, section), name)
+                expect: Any = {"false": False, "true": True}.get(val, val)
+                if isinstance(got, float):
+                    expect = float(val)
+                assert got == expect, (base, var.id, key, got)
+            if not any(o.startswith("numerics.element_length_m") for o in var.overrides):
+                assert cfg.numerics.element_length_m == 50.0
+    ky = {var.id: var for var in s.SENSITIVITY_VARIANTS["s2_8_kyllingstad"]}
+    assert {"wob40k", "wob160k", "rb0.108"} <= set(ky)
+    tasks = s.base_tasks(list(s.DEFAULT_BASES), cases_dir(), ["numerics.element_length_m=50"])
+    assert len({t.name for t in tasks}) == len(tasks) == 11 + 14
+    with pytest.raises(FileNotFoundError, match="no sensitivity variants"):
+        s.base_tasks(["s3_3_sl10"], cases_dir())
+
+
+def _sens_rows(values: dict[str, dict[str, float]], errors: dict[str, str] | None = None) -> list:
+    errors = errors or {}
+    return [
+        {
+            "id": vid,
+            "label": vid.upper(),
+            "overrides": [] if vid == "baseline" else [f"numerics.dt_s={k}"],
+            "values": vals,
+            "elapsed_s": vals.get("wall_s", 1.0),
+            "simulated_s": 10.0,
+            "error": errors.get(vid),
+        }
+        for k, (vid, vals) in enumerate(values.items())
+    ]
+
+
+def test_sensitivity_table_and_spread_on_synthetic_metrics(tmp_path: Path) -> None:
+    from drillstring_sim.analysis import sensitivity as s
+
+    nan = float("nan")
+    base_vals = s.variant_values(_metrics(heave_bin_n=8e3, max_over_rotary=3.0), wall_s=100.0)
+    assert base_vals["wob_heave_bin_kn"] == 8.0 and base_vals["max_over_rotary"] == 3.0
+    assert base_vals["bit_speed_dominant_hz"] == 0.125  # 0.0875 Hz peak is smaller
+    assert math.isnan(base_vals["monitor_066_amp_rad_s"])  # no record given
+    assert all(math.isnan(x) for x in s.variant_values(None).values())
+    low = dict(base_vals, wob_heave_bin_kn=6.0, max_over_rotary=3.3, wall_s=50.0)
+    high = dict(base_vals, wob_heave_bin_kn=9.0, max_over_rotary=nan, wall_s=400.0)
+    broken = dict(base_vals, wob_heave_bin_kn=100.0)
+    rows = _sens_rows(
+        {"baseline": base_vals, "dta": low, "dtb": high, "dtc": broken},
+        errors={"dtc": "SolverError: diverged"},
+    )
+    # -25 % beats +12.5 %; the failed variant is ignored; NaN values are skipped
+    d, label, n = s.spread(rows, "wob_heave_bin_kn")
+    assert d == pytest.approx(-0.25) and label == "DTA" and n == 2
+    d, label, n = s.spread(rows, "max_over_rotary")
+    assert d == pytest.approx(0.1) and label == "DTA" and n == 1
+    assert s.spread(rows, "wall_s")[:2] == (pytest.approx(3.0), "DTB")
+
+    table = s.sensitivity_table(rows).splitlines()
+    assert len(table) == 2 + len(rows)
+    assert table[0].count("|") == len(s.COLUMNS) + 4
+    assert "| BASELINE | - | 8 |" in table[2]
+    assert "`numerics.dt_s=1`" in table[3] and "| 6 |" in table[3]
+    assert "error: SolverError" in table[5]
+    para = s.spread_paragraph(rows)
+    assert "WOB heave bin (kN): baseline 8, largest deviation -25.0 % (DTA, over 2" in para
+    assert "+300.0 % (DTB" in para
+    assert "monitor 0.66 Hz amp (rad/s): undefined in the baseline" in para
+    failed = _sens_rows({"baseline": base_vals, "dta": low}, errors={"baseline": "boom"})
+    assert "baseline run failed" in s.spread_paragraph(failed)
+    assert math.isnan(s.spread(failed, "wob_heave_bin_kn")[0])
+
+    res = [
+        {
+            "case": "s3_3_sl15",
+            "duration_s": 10.0,
+            "record_length_s": 240.0,
+            "overrides": ["numerics.element_length_m=50"],
+            "chosen": {"numerics.dt_s": 0.001, "damping.coupling_damping": True},
+            "rows": rows,
+        }
+    ]
+    section = s.sensitivity_section(res, "drillstring-sim validate --sensitivity", "today")
+    assert section.startswith(s.SECTION_BEGIN) and section.endswith(s.SECTION_END)
+    assert "### s3_3_sl15: 10 s, `numerics.element_length_m=50`" in section
+    assert "**Shortened run**" in section
+    assert "| `numerics.dt_s` | time step |" in section and "s3_3_sl15: 0.001" in section
+    assert "s3_3_sl15: true" in section  # coupling damping chosen value
+    assert "`bit_rock.wob_static_n`" not in section  # not varied for this base
+
+    # saved results round-trip (NaN <-> null) and rebuild the section
+    s.save_results(tmp_path / s.RESULTS_FILE, res, "cmd")
+    loaded = s.load_results(tmp_path / s.RESULTS_FILE)
+    assert loaded is not None and loaded["command"] == "cmd"
+    assert math.isnan(loaded["bases"][0]["rows"][2]["values"]["max_over_rotary"])
+    again = s.section_from_saved(tmp_path / s.RESULTS_FILE)
+    assert again is not None and "From an earlier" in again
+    assert s.sensitivity_table(loaded["bases"][0]["rows"]) == s.sensitivity_table(rows)
+    assert s.section_from_saved(tmp_path / "missing.json") is None
+
+    # the section is replaced in place between its markers, or appended
+    md = "# Title\n\nclaims\n\n" + section + "\n\n## Figures\n"
+    new = s.replace_section(md, s.SECTION_BEGIN + "\nNEW\n" + s.SECTION_END)
+    assert new == "# Title\n\nclaims\n\n" + s.SECTION_BEGIN + "\nNEW\n" + s.SECTION_END + (
+        "\n\n## Figures\n"
+    )
+    assert s.replace_section("# T\n", "X").endswith("# T\n\nX\n")
+
+
+def test_band_component_finds_the_monitor_line() -> None:
+    import numpy as np
+
+    from drillstring_sim.analysis import sensitivity as s
+
+    t = np.arange(24000) * 0.01
+    x = 5.0 + 2.0 * np.sin(2 * np.pi * 0.125 * t) + 0.3 * np.sin(2 * np.pi * 0.663 * t)
+    c = s.band_component(x, 0.01)
+    assert c["freq_hz"] == pytest.approx(0.663, abs=1e-3)
+    assert c["amp"] == pytest.approx(0.3, rel=0.02)
+    short = s.band_component(x[:500], 0.01)  # 5 s: bins at 0.6 and 0.8 Hz
+    assert math.isfinite(short["amp"])
+    assert math.isnan(s.band_component(x[:400], 0.01)["amp"])  # 4 s: bins 0.5, 0.75 Hz
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(3000)
+def test_validate_sensitivity_two_variants(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two variants of s3_3_sl15 through `validate --cases none --sensitivity`, 4 s, 50 m mesh."""
+    from drillstring_sim.analysis import sensitivity as s
+
+    variants = (
+        s.COMMON_VARIANTS[0],
+        s.Variant("vd1e-2", "V_d = 1e-2", s.COMMON_VARIANTS[4].overrides),
+    )
+    monkeypatch.setitem(s.SENSITIVITY_VARIANTS, "s3_3_sl15", variants)
+    (tmp_path / "validation.md").write_text("# Validation\n\nclaims stay\n")
+    code = v.validate_main(
+        ["none"],
+        tmp_path,
+        jobs=1,
+        duration_s=None,
+        overrides=["numerics.element_length_m=50"],
+        log=print,
+        sensitivity=True,
+        sensitivity_cases=["s3_3_sl15"],
+        sensitivity_duration_s=4.0,
+    )
+    assert code == 0
+    md = (tmp_path / "validation.md").read_text()
+    assert "claims stay" in md and "## Sensitivity" in md
+    assert (
+        "| baseline (case file) | - |" in md and "`bit_rock.stick_velocity_rad_s=1.0e-3`" not in md
+    )
+    assert "| V_d = 1e-2 | `bit_rock.stick_velocity_rad_s=1.0e-2` |" in md
+    data = s.load_results(tmp_path / "validation" / s.RESULTS_FILE)
+    assert data is not None
+    rows = data["bases"][0]["rows"]
+    assert [r["id"] for r in rows] == ["baseline", "vd1e-2"]
+    for r in rows:
+        assert r["error"] is None and r["simulated_s"] == pytest.approx(4.0)
+        assert 0.0 < r["values"]["wall_s"] and math.isfinite(r["values"]["max_over_rotary"])
+        assert math.isfinite(r["values"]["wob_heave_bin_kn"])
+    assert data["bases"][0]["chosen"] == {"bit_rock.stick_velocity_rad_s": 1e-6}

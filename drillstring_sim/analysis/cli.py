@@ -1,8 +1,10 @@
 """``drillstring-sim analyze`` and ``drillstring-sim validate``.
 
 ``analyze BAG [--out DIR] [--heave-period S]``: figures (PNG) and ``metrics.json`` of one bag.
-``validate [--cases ...] [--out DIR] [--jobs 2] [--duration S] [--set key=value ...]``: run the
-paper's Section 3 cases and write docs/validation.md with its figures.
+``validate [--cases ...] [--out DIR] [--jobs 2] [--duration S] [--set key=value ...]
+[--sensitivity [--sensitivity-cases ...] [--sensitivity-duration S]]``: run the paper's Section 3
+cases (``--cases none``: none) and the sensitivity variants, and write docs/validation.md with
+its figures.
 """
 
 from __future__ import annotations
@@ -87,7 +89,16 @@ def _run_validate(args: argparse.Namespace) -> int:
     from drillstring_sim.analysis.validate import validate_main
 
     try:
-        return validate_main(args.cases, args.out, args.jobs, args.duration, args.set or [])
+        return validate_main(
+            args.cases,
+            args.out,
+            args.jobs,
+            args.duration,
+            args.set or [],
+            sensitivity=args.sensitivity,
+            sensitivity_cases=args.sensitivity_cases,
+            sensitivity_duration_s=args.sensitivity_duration,
+        )
     except FileNotFoundError as exc:
         print(f"validate: {exc}", file=sys.stderr)
         return 1
@@ -135,7 +146,9 @@ def register(subparsers: Any) -> None:
         nargs="*",
         default=None,
         metavar="CASE",
-        help="case names (file stems, prefixes) or YAML paths; default: all",
+        help="case names (file stems, prefixes) or YAML paths; default: all; 'none': no "
+        "claim cases (with --sensitivity: only the Sensitivity section of an existing "
+        "validation.md is replaced)",
     )
     v.add_argument(
         "--out",
@@ -156,6 +169,28 @@ def register(subparsers: Any) -> None:
         action="append",
         metavar="KEY=VALUE",
         help="config override applied to every case, e.g. "
-        "numerics.element_length_m=50 (repeatable)",
+        "numerics.element_length_m=50 (repeatable); applied to the sensitivity variants "
+        "too, before each variant's own overrides",
+    )
+    v.add_argument(
+        "--sensitivity",
+        action="store_true",
+        help="also run the sensitivity variants (time step, V_d, damping, element length; "
+        "WOB and bit radius for the Kyllingstad string) and report them",
+    )
+    v.add_argument(
+        "--sensitivity-cases",
+        nargs="+",
+        default=None,
+        metavar="CASE",
+        help="base cases of the sensitivity study (default: s3_3_sl15 s2_8_kyllingstad)",
+    )
+    v.add_argument(
+        "--sensitivity-duration",
+        type=_positive_float,
+        default=None,
+        metavar="S",
+        help="simulated seconds per sensitivity variant (default: the base case's record "
+        "length, 240 s for s3_3_sl15, 120 s for s2_8_kyllingstad)",
     )
     v.set_defaults(func=_run_validate)

@@ -10,6 +10,9 @@ with figures under ``docs/validation/``, each captioned with the paper's figure 
 A claim is data: id, section, figure, text, the paper's value, the tolerance, the cases it needs
 and a function of the per-case metrics returning (our value as text, pass). A claim whose cases
 were not run reads "not run"; one whose metric is undefined (NaN) fails.
+
+With ``--sensitivity`` the variants of :mod:`.sensitivity` (one open choice moved at a time
+on a base case) run in the same worker pool and fill the report's "Sensitivity" section.
 """
 
 from __future__ import annotations
@@ -808,8 +811,13 @@ def write_report(
     command: str = "",
     duration_s: float | None = None,
     overrides: Sequence[str] = (),
+    sensitivity: str | None = None,
 ) -> list[ClaimResult]:
-    """Write figures, per-case metrics and the markdown report; returns the claim results."""
+    """Write figures, per-case metrics and the markdown report; returns the claim results.
+
+    ``sensitivity``: the markdown "Sensitivity" section (:mod:`.sensitivity`), placed before the
+    figures.
+    """
     fig_dir.mkdir(parents=True, exist_ok=True)
     metrics = {n: r.metrics for n, r in runs.items() if r.metrics is not None}
     results = evaluate_claims(metrics)
@@ -873,7 +881,10 @@ def write_report(
             f"| {name} | {r.simulated_s:.1f} | {r.elapsed_s:.1f} | "
             f"{r.info.get('n_elements', '')} | {status.replace('|', '/')} |"
         )
-    lines += ["", "## Figures", ""]
+    lines.append("")
+    if sensitivity:
+        lines += [sensitivity, ""]
+    lines += ["## Figures", ""]
     for fig in figures:
         lines += [f"![{fig.caption}]({rel}/{fig.path.name})", "", f"*{fig.caption}*", ""]
     out_md.parent.mkdir(parents=True, exist_ok=True)
@@ -893,27 +904,86 @@ def validate_main(
     duration_s: float | None,
     overrides: Sequence[str],
     log: Callable[[str], None] = print,
+    sensitivity: bool = False,
+    sensitivity_cases: Sequence[str] | None = None,
+    sensitivity_duration_s: float | None = None,
 ) -> int:
-    """Entry of ``drillstring-sim validate``: run, report; exit 0 iff no case errored."""
+    """Entry of ``drillstring-sim validate``: run, report; exit 0 iff no case errored.
+
+    ``cases`` ``["none"]``: no claim cases. ``sensitivity``: also run the variants of
+    :data:`.sensitivity.SENSITIVITY_VARIANTS` for ``sensitivity_cases`` (default: all bases) at
+    ``sensitivity_duration_s`` (default: each base case's record length) in the same worker
+    pool, save them to ``validation/sensitivity.json`` and report them in the "Sensitivity"
+    section. Without claim cases only that section of an existing validation.md is replaced;
+    without ``sensitivity`` the section is rebuilt from the saved results, if any.
+    """
+    from drillstring_sim.analysis import sensitivity as sens
     from drillstring_sim.config import cases_dir
 
-    paths = find_cases(cases, cases_dir())
+    no_cases = cases is not None and [c.lower() for c in cases] == ["none"]
+    if no_cases and not sensitivity:
+        raise FileNotFoundError("--cases none runs nothing without --sensitivity")
+    paths = [] if no_cases else find_cases(cases, cases_dir())
+    bases = list(sensitivity_cases or sens.DEFAULT_BASES) if sensitivity else []
     docs = default_docs_dir() if out_dir is None else out_dir
     out_md = docs / "validation.md"
     fig_dir = docs / "validation"
+    tasks = [CaseTask(p.stem, str(p), tuple(overrides), duration_s) for p in paths]
+    sens_tasks = sens.base_tasks(bases, cases_dir(), overrides, sensitivity_duration_s)
+    # A baseline variant identical to a claim run (same file, overrides and duration) reuses it.
+    reused = {
+        t.name: t.path
+        for t in sens_tasks
+        if t.name.endswith("@baseline")
+        and any(
+            c.path == t.path and c.overrides == t.overrides and c.duration_s == t.duration_s
+            for c in tasks
+        )
+    }
+    tasks += [t for t in sens_tasks if t.name not in reused]
     log(
-        f"validate: {len(paths)} case(s), {jobs} worker(s), duration "
+        f"validate: {len(paths)} case(s), {len(sens_tasks)} sensitivity variant(s) of "
+        f"{', '.join(bases) or 'no case'} ({len(reused)} reused), {jobs} worker(s), duration "
         f"{duration_s if duration_s is not None else 'from case files'} s -> {out_md}"
     )
-    runs = run_cases(paths, overrides, duration_s, jobs, log)
+    runs = run_tasks(tasks, jobs, log)
+    for name, path in reused.items():
+        runs[name] = runs[Path(path).stem]
+    case_runs = {n: r for n, r in runs.items() if "@" not in n}
     command = "drillstring-sim validate " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else ""
-    results = write_report(runs, out_md, fig_dir, command, duration_s, overrides)
+
+    results_path = fig_dir / sens.RESULTS_FILE
+    section: str | None
+    if sensitivity:
+        sens_results = sens.collect(bases, runs, cases_dir(), overrides, sensitivity_duration_s)
+        sens.save_results(results_path, sens_results, command)
+        for name in [n for n in runs if "@" in n and n not in reused]:
+            runs[name].record = None  # reduced to the table: free the memory before the figures
+        section = sens.sensitivity_section(
+            sens_results, command, time.strftime("%Y-%m-%d %H:%M %Z")
+        )
+        for res in sens_results:
+            for row in res["rows"]:
+                state = "error: " + row["error"] if row["error"] else "ok"
+                log(f"  sensitivity {res['case']} {row['label']}: {state}")
+    else:
+        section = sens.section_from_saved(results_path)
+
+    results: list[ClaimResult] = []
+    if no_cases and section is not None:
+        old = out_md.read_text() if out_md.is_file() else "# Validation against the paper\n"
+        out_md.parent.mkdir(parents=True, exist_ok=True)
+        out_md.write_text(sens.replace_section(old, section))
+    else:
+        results = write_report(
+            case_runs, out_md, fig_dir, command, duration_s, overrides, sensitivity=section
+        )
     for r in results:
         log(f"  {r.status:7s} {r.claim.id}: {r.ours}")
     failed = [n for n, r in runs.items() if r.error]
     log(
         f"wrote {out_md} ({sum(r.status == 'pass' for r in results)}/{len(results)} claims "
-        f"pass; {len(failed)} case error(s))"
+        f"pass; {len(failed)} run error(s))"
     )
     return 1 if failed else 0
 
@@ -930,6 +1000,7 @@ __all__ = [
     "ALL_CASES",
     "CLAIMS",
     "CaseRun",
+    "CaseTask",
     "Claim",
     "ClaimResult",
     "claims_table",
@@ -937,6 +1008,7 @@ __all__ = [
     "find_cases",
     "run_case",
     "run_cases",
+    "run_tasks",
     "validate_main",
     "write_report",
 ]
