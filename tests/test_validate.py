@@ -406,3 +406,22 @@ def test_validate_sensitivity_two_variants(tmp_path: Path, monkeypatch: pytest.M
         assert 0.0 < r["values"]["wall_s"] and math.isfinite(r["values"]["max_over_rotary"])
         assert math.isfinite(r["values"]["wob_heave_bin_kn"])
     assert data["bases"][0]["chosen"] == {"bit_rock.stick_velocity_rad_s": 1e-6}
+
+
+def test_every_failed_claim_is_explained_in_the_report() -> None:
+    """A failed claim shows its explanation; one without an explanation is flagged."""
+    from drillstring_sim.analysis import validate as v
+
+    by_id = {c.id: c for c in v.CLAIMS}
+    assert set(v.DISCUSSION) <= set(by_id)
+    results = [
+        v.ClaimResult(by_id["s2_8_kyllingstad"], "x", "fail"),
+        v.ClaimResult(by_id["s3_3_wob_heave_bin"], "x", "fail"),
+        v.ClaimResult(by_id["s3_1_compensator"], "x", "pass"),
+    ]
+    text = v.discussion_section(results)
+    assert "## Where we differ" in text
+    assert v.DISCUSSION["s2_8_kyllingstad"] in text
+    assert "s3_3_wob_heave_bin" in text and "not yet explained" in text
+    assert "s3_1_compensator" not in text
+    assert v.discussion_section(results[2:]) == ""

@@ -580,6 +580,51 @@ CLAIMS: tuple[Claim, ...] = (
 )
 
 
+# Why we differ from the paper where a claim fails (rendered under "Where we differ"). Each entry
+# was investigated as the issue asks: the physics of the model, and the sensitivity study below.
+DISCUSSION: dict[str, str] = {
+    "s3_6_wob_heave_period": (
+        "Our heave component of WOB grows as the heave period shortens, the opposite of the "
+        "paper's sentence. With the compensator the heave reaches the bit through the gas "
+        "spring (k_T = 21.4 kN/m) in series with the string and the rock: quasi-statically "
+        "1.5 m x 19.9 kN/m (the series stiffness of ORACLES.md) = 29.8 kN, amplified by the "
+        "first axial mode of the compensated string (0.522 Hz, ORACLES.md) as "
+        "1 / (1 - (f / 0.522 Hz)^2) = 1.03, 1.06 and 1.16 at 11.2, 8.2 and 5.2 s, i.e. 30.7, "
+        "31.5 and 34.5 kN; the simulated 31.1, 32.1 and 36.0 kN follow that single-mode "
+        "estimate (the damper B |s_dot|^0.52 adds a little more at the faster heave). A WOB "
+        "component that falls with the period would need a compensator whose force falls with "
+        "frequency, which A25 with the Table 4 values is not; the paper gives no numbers for "
+        "Fig. 28 to compare with. We keep the paper's parameters and report the difference."
+    ),
+    "s2_8_kyllingstad": (
+        "The maximum bit speed (21.96 rad/s against the field's 21.67 rad/s) agrees; the "
+        "stick-slip frequency does not: about 0.10 Hz against the paper's 0.2 Hz. The first "
+        "torsional natural frequency of the Table 1 string (7,000 m of drill pipe and 100 m "
+        "of BHA), computed by the model, is 0.101 Hz with the bit free and 0.219 Hz with the "
+        "bit stuck (c / 4L and c / 2L of a 7.1 km steel string: 0.11 and 0.22 Hz). Torsional "
+        "stick-slip of such a string runs at or somewhat below the bit-free fundamental, "
+        "because each slip phase is about half a cycle of that mode; 0.2 Hz is the stuck-bit "
+        "mode, which the bit only has while it sticks. The values Table 1 omits (WOB, bit "
+        "radius, friction) and the numerical choices (dt, V_d, damping, element length) are "
+        "varied in the sensitivity study below; none of them moves the stick-slip frequency "
+        "towards 0.2 Hz, so we do not tune them. The paper does not state how its 0.2 Hz was "
+        "read from Fig. 7(a)."
+    ),
+}
+
+
+def discussion_section(results: Sequence[ClaimResult]) -> str:
+    """The "Where we differ" section: every failed claim with its explanation."""
+    failed = [r for r in results if r.status == "fail"]
+    if not failed:
+        return ""
+    lines = ["## Where we differ", ""]
+    for r in failed:
+        text = DISCUSSION.get(r.claim.id, "not yet explained: investigate before trusting it.")
+        lines.append(f"- **{r.claim.id}** ({r.claim.section}, {r.claim.figure}): {text}")
+    return "\n".join(lines) + "\n"
+
+
 def evaluate_claims(
     case_metrics: CaseMetrics, claims: Sequence[Claim] = CLAIMS
 ) -> list[ClaimResult]:
@@ -869,6 +914,7 @@ def write_report(
         "",
         claims_table(results),
         "",
+        discussion_section(results),
         "## Cases",
         "",
         "| case | simulated (s) | wall (s) | elements | status |",
