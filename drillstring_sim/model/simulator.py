@@ -238,21 +238,27 @@ class Simulator:
         self._react = np.zeros(3)
         self._rho = 1.0  # measured contraction rate of modified Newton
 
+        # The paper's start: twist zero, bit stuck, the rotary starting at t = 0 (§2.7).
         d0 = self.static.d.copy()
-        stick, bit_dir, pi_int, top_angle = True, 1.0, 0.0, 0.0
         v0 = np.zeros(n)
+        stick, bit_dir, top_torque = True, 1.0, 0.0
+        rotary0 = 0.0
         if num.initial_state == "steady_rotation":
-            d0, v0, top_angle = self._steady_rotation_start(static_presc, values)
+            d0, v0, top_torque = self._steady_rotation_start(static_presc, values)
             stick = False
+            rotary0 = emb.rotary_speed_rad_s
+            bit_dir = 1.0 if rotary0 >= 0.0 else -1.0
         applied = {
             "heave_m": emb.heave_m,
             "drift_x_m": emb.drift_x_m,
             "drift_y_m": emb.drift_y_m,
-            "rotary_speed_rad_s": emb.rotary_speed_rad_s if not stick else 0.0,
+            "rotary_speed_rad_s": rotary0,
             "compensator_force_n": 0.0,
         }
-        if num.initial_state == "steady_rotation":
-            applied["rotary_speed_rad_s"] = emb.rotary_speed_rad_s
+        # PI top drive: the integral starts where it holds the initial surface torque.
+        ki = cfg.top_drive.ki_nm_rad
+        pi_int = top_torque / ki if (self._pi_mode and ki > 0.0) else 0.0
+        top_angle = 0.0
         self._st = _State(
             t_s=0.0,
             step=0,
@@ -271,12 +277,6 @@ class Simulator:
             slow_steps=0,
             refreshes=0,
         )
-        if self._pi_mode:
-            self._st.pi_integral = (
-                self.static.top_torque_nm / cfg.top_drive.ki_nm_rad
-                if cfg.top_drive.ki_nm_rad
-                else 0.0
-            )
         self._initial_acceleration()
         self._refresh(self._st.d, self._st.v)
         k_wave = sys_.wave_number_rad_m
@@ -400,7 +400,9 @@ class Simulator:
         band_solve(lb, -w["r"], a0)
         st.a[:] = np.where(self._free_stick if st.stick else self._free, a0, 0.0)
 
-    def _steady_rotation_start(self, static_presc: np.ndarray, values: np.ndarray):
+    def _steady_rotation_start(
+        self, static_presc: np.ndarray, values: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, float]:
         """A start from steady rotation: twist holding the slip torque at the rotary speed and
         the torsional damping drag, every section spinning at Omega (MODEL_NOTES.md §10)."""
         cfg = self.cfg
@@ -425,7 +427,7 @@ class Simulator:
             extra_load=-drag,
             bit_torque_nm=t_slip,
         )
-        return st.d, spin, 0.0
+        return st.d, spin, st.top_torque_nm
 
     # ------------------------------------------------------------------ Newton matrix
     def _refresh(self, d: np.ndarray, v: np.ndarray) -> None:
