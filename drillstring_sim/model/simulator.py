@@ -783,4 +783,5 @@ def _correct(factor, r, delta, stick_column, stick_dof, d, v, a, c1, c2):
         lam = delta[stick_dof] / stick_column[stick_dof]
         for i in range(delta.shape[0]):
             delta[i] -= lam * stick_column[i]
+        delta[stick_dof] = 0.0  # exactly, not to round-off: the stuck bit does not move
     newmark_update(d, v, a, delta, c1, c2)
