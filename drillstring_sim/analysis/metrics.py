@@ -279,3 +279,18 @@ def to_json(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
+
+
+def metric_value(m: Any, *path: str | int) -> float:
+    """The number at ``path`` in a metrics dict (``compute_metrics`` output), NaN when any key
+    is missing or the value is not a number."""
+    node: Any = m
+    for key in path:
+        try:
+            node = node[key]
+        except (KeyError, IndexError, TypeError):
+            return float("nan")
+    try:
+        return float(node)
+    except (TypeError, ValueError):
+        return float("nan")

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from drillstring_sim.analysis.loader import Record
+from drillstring_sim.analysis.metrics import metric_value
 from drillstring_sim.analysis.spectrum import amplitude_spectrum, refine_peak
 
 Metrics = Mapping[str, Any]
@@ -157,17 +158,7 @@ def lookup(d: Mapping[str, Any], dotted: str) -> Any:
 # Metrics of one variant
 
 
-def _num(m: Metrics | None, *path: str) -> float:
-    node: Any = m
-    for key in path:
-        try:
-            node = node[key]
-        except (KeyError, IndexError, TypeError):
-            return float("nan")
-    try:
-        return float(node)
-    except (TypeError, ValueError):
-        return float("nan")
+_num = metric_value
 
 
 def _dominant_bit_speed_hz(m: Metrics) -> float:

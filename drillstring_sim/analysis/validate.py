@@ -34,7 +34,7 @@ from typing import Any
 
 from drillstring_sim.analysis.figures import paper_figures
 from drillstring_sim.analysis.loader import OutputCollector, Record
-from drillstring_sim.analysis.metrics import compute_metrics, to_json
+from drillstring_sim.analysis.metrics import compute_metrics, metric_value, to_json
 
 Metrics = Mapping[str, Any]
 CaseMetrics = Mapping[str, Metrics]
@@ -58,17 +58,7 @@ BIN_HZ_240 = 1.0 / 240.0
 # Metric accessors (all NaN-safe: a missing entry is NaN)
 
 
-def _get(m: Metrics, *path: str | int) -> float:
-    node: Any = m
-    for key in path:
-        try:
-            node = node[key]
-        except (KeyError, IndexError, TypeError):
-            return float("nan")
-    try:
-        return float(node)
-    except (TypeError, ValueError):
-        return float("nan")
+_get = metric_value
 
 
 def component(m: Metrics, series: str, which: str, value: str = "bin_amp") -> float:
