@@ -116,27 +116,3 @@ def test_one_way_modes() -> None:
     for mode in ("i1", "linear"):
         _, outs = _run([f"numerics.coupling={mode}", *calm], 0.3)
         assert all(np.isfinite(o.wob_n) for o in outs)
-
-
-@pytest.mark.parametrize(
-    "overrides",
-    [
-        [],
-        ["top_drive.mode=pi", "compensator.enabled=false"],
-        ["numerics.initial_state=steady_rotation"],
-    ],
-)
-def test_compiled_loop_equals_the_python_loop(overrides: list[str]) -> None:
-    """fused.run_period is the Python step loop compiled: same outputs, to the bit, through
-    stick-slip, controller inputs and matrix refreshes."""
-    cfg = load_config(None, COARSE + overrides)
-    fast, ref = Simulator(cfg), Simulator(cfg)
-    ref.use_compiled_loop = False
-    assert fast.use_compiled_loop or not ref.use_compiled_loop
-    for k in range(300):
-        inp = StepInputs(rotary_speed_rad_s=6.0, heave_m=0.2) if 100 <= k < 150 else None
-        a, b = fast.advance(inp), ref.advance(inp)
-        for name in ("wob_n", "bit_speed_rad_s", "top_tension_n", "top_torque_nm", "stroke_m"):
-            assert getattr(a, name) == getattr(b, name), (k, name)
-        assert a.stick == b.stick
-    assert fast._st.refreshes == ref._st.refreshes > 1

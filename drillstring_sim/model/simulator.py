@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import fused
 from . import integrator as it
 from ._jit import HAVE_NUMBA, njit
 from .banded import band_cholesky, band_solve, constrain_band, new_band
@@ -238,13 +237,6 @@ class Simulator:
         self._a1 = np.zeros(n)
         self._react = np.zeros(3)
         self._rho = 1.0  # measured contraction rate of modified Newton
-        # The compiled stepping loop (fused.py) and its scratch; the Python loop below is the
-        # same algorithm, kept as the readable reference and for machines without numba.
-        self.use_compiled_loop = HAVE_NUMBA
-        self._sc = fused.new_scalars()
-        self._kb = new_band(n)
-        self._keff = new_band(n)
-        self._scratch = np.zeros(n)
 
         # The paper's start: twist zero, bit stuck, the rotary starting at t = 0 (§2.7).
         d0 = self.static.d.copy()
@@ -654,174 +646,7 @@ class Simulator:
         )
 
     def advance(self, inputs: StepInputs | None = None) -> StepOutputs:
-        """Advance one output period with ``inputs`` (None fields: embedded config values).
-
-        A given input is the target for the period, ramped linearly from the previous applied
-        value (first-order hold); an embedded one is evaluated analytically at every step."""
-        if self.use_compiled_loop:
-            return self._advance_compiled(inputs)
-        return self._advance_python(inputs)
-
-    def _period_kinematics(self, inputs: StepInputs | None) -> tuple[np.ndarray, dict]:
-        """(value, rate, second rate) of every input at each step of the coming period, as the
-        fused.K_* columns, and the values at the period's end."""
-        st = self._st
-        n_sub = self.steps_per_output
-        t1 = np.empty(n_sub)
-        t = st.t_s
-        for k in range(n_sub):  # accumulated exactly as the step loop does
-            t += self.dt_s
-            t1[k] = t
-        frac = np.arange(1, n_sub + 1) / n_sub
-        kin = np.zeros((n_sub, fused.N_K))
-        pf = self.cfg.platform
-        dr, hv = pf.drift, pf.heave
-        cols = {
-            "heave_m": (fused.K_H, fused.K_HD, fused.K_HDD),
-            "drift_x_m": (fused.K_X, fused.K_XD, fused.K_XDD),
-            "drift_y_m": (fused.K_Y, fused.K_YD, fused.K_YDD),
-            "rotary_speed_rad_s": (fused.K_OM, None, None),
-            "compensator_force_n": (fused.K_FORCE, None, None),
-        }
-        for name, (c0, c1, c2) in cols.items():
-            given = None if inputs is None else getattr(inputs, name)
-            if given is not None:
-                x0, x1 = st.applied[name], float(given)
-                kin[:, c0] = x0 + frac * (x1 - x0)
-                if c1 is not None:
-                    kin[:, c1] = (x1 - x0) / self.output_period_s
-                continue
-            if name == "heave_m" and hv.amplitude_m != 0.0:  # eq 41
-                om = 2.0 * math.pi / hv.period_s
-                ph = om * t1 + hv.phase_rad
-                kin[:, c0] = hv.amplitude_m * np.sin(ph)
-                kin[:, c1] = hv.amplitude_m * om * np.cos(ph)
-                kin[:, c2] = -hv.amplitude_m * om * om * np.sin(ph)
-            elif name in ("drift_x_m", "drift_y_m"):  # eq 40
-                trig = (
-                    math.cos(dr.direction_rad)
-                    if name == "drift_x_m"
-                    else math.sin(dr.direction_rad)
-                )
-                sv = np.full(n_sub, dr.mean_m)
-                sd = np.zeros(n_sub)
-                sdd = np.zeros(n_sub)
-                if dr.amplitude_m != 0.0:
-                    om = 2.0 * math.pi / dr.period_s
-                    ph = om * t1 - dr.phase_rad
-                    sv = dr.mean_m + dr.amplitude_m * np.sin(ph)
-                    sd = dr.amplitude_m * om * np.cos(ph)
-                    sdd = -dr.amplitude_m * om * om * np.sin(ph)
-                kin[:, c0], kin[:, c1], kin[:, c2] = sv * trig, sd * trig, sdd * trig
-            elif name == "rotary_speed_rad_s":
-                td = self.cfg.top_drive
-                kin[:, c0] = td.rotary_speed_rad_s
-                if td.ramp_time_s > 0.0:
-                    ramp = t1 < td.ramp_time_s
-                    kin[ramp, c0] = td.rotary_speed_rad_s * t1[ramp] / td.ramp_time_s
-        final = {name: float(kin[-1, c[0]]) for name, c in cols.items()}
-        return kin, final
-
-    def _advance_compiled(self, inputs: StepInputs | None) -> StepOutputs:
-        """``advance`` through fused.run_period (one compiled call per output period)."""
-        st = self._st
-        sys_ = self.system
-        kin, final = self._period_kinematics(inputs)
-        sc = self._sc
-        sc[fused.SC_T] = st.t_s
-        sc[fused.SC_STEP] = st.step
-        sc[fused.SC_STICK] = 1.0 if st.stick else 0.0
-        sc[fused.SC_DIR] = st.bit_dir
-        sc[fused.SC_PI] = st.pi_integral
-        sc[fused.SC_ANGLE] = st.top_angle_rad
-        sc[fused.SC_LAST_REFRESH] = st.last_refresh_t_s
-        sc[fused.SC_SLOW] = st.slow_steps
-        sc[fused.SC_REFRESHES] = st.refreshes
-        sc[fused.SC_RHO] = self._rho
-        sc[fused.SC_LAST_OM] = st.applied["rotary_speed_rad_s"]
-        w = self._work
-        br = self.cfg.bit_rock
-        dm = self.damping
-        fused.run_period(
-            kin,
-            self.dt_s,
-            self._c1,
-            self._c2,
-            self._tol_force,
-            self.cfg.numerics.max_newton_iterations,
-            self.cfg.numerics.refresh_interval_s,
-            br.stick_velocity_rad_s,
-            br.static_friction,
-            br.bit_radius_m,
-            st.d,
-            st.v,
-            st.a,
-            self._d1,
-            self._v1,
-            self._a1,
-            sys_.mass_band,
-            st.damp_band,
-            dm.linear_band,
-            dm.linear_stiffness_band,
-            dm.sqrt_beta,
-            self._c_rigid,
-            sys_.elem,
-            sys_.flags,
-            GAUSS_S,
-            GAUSS_W,
-            sys_.gravity_load_n,
-            sys_.node,
-            self._p,
-            self._idx,
-            w["s"],
-            w["r"],
-            w["delta"],
-            w["diag"],
-            w["knode"],
-            self._react,
-            st.factor,
-            st.stick_column,
-            self._kb,
-            self._keff,
-            self._scratch,
-            self._presc,
-            self._free,
-            self._free_stick,
-            sys_.lateral_fixed,
-            sys_.top_lateral,
-            sc,
-        )
-        st.t_s = float(sc[fused.SC_T])
-        st.step = int(sc[fused.SC_STEP])
-        st.stick = bool(sc[fused.SC_STICK])
-        st.bit_dir = float(sc[fused.SC_DIR])
-        st.pi_integral = float(sc[fused.SC_PI])
-        st.top_angle_rad = float(sc[fused.SC_ANGLE])
-        st.last_refresh_t_s = float(sc[fused.SC_LAST_REFRESH])
-        st.slow_steps = int(sc[fused.SC_SLOW])
-        st.refreshes = int(sc[fused.SC_REFRESHES])
-        self._rho = float(sc[fused.SC_RHO])
-        self._last_om = float(sc[fused.SC_LAST_OM])
-        status = int(sc[fused.SC_STATUS])
-        if status != fused.OK:
-            t_fail = float(sc[fused.SC_FAIL_T])
-            if status == fused.DIVERGED:
-                raise SolverError(self._divergence_message(t_fail), t_fail)
-            if status == fused.NOT_PD:
-                raise SolverError("Newton matrix not positive definite", t_fail)
-            raise SolverError(f"non-finite state at t = {t_fail:.4f} s", t_fail)
-        st.applied.update(final)
-        kin_end = {name: (value,) for name, value in final.items()}
-        n_sub = self.steps_per_output
-        return self._outputs(
-            kin_end,
-            int(sc[fused.SC_ITMAX]),
-            float(sc[fused.SC_ITSUM]) / n_sub,
-            bool(sc[fused.SC_HIT]),
-        )
-
-    def _advance_python(self, inputs: StepInputs | None) -> StepOutputs:
-        """``advance`` step by step in Python (the reference implementation)."""
+        """Advance one output period with ``inputs`` (None fields: embedded config values)."""
         st = self._st
         dt = self.dt_s
         n_sub = self.steps_per_output
