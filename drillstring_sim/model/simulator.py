@@ -142,7 +142,6 @@ class _State:
     last_refresh_t_s: float
     slow_steps: int
     refreshes: int
-    stroke_hit: bool = False
     extras: dict = field(default_factory=dict)
 
 
@@ -199,7 +198,7 @@ class Simulator:
         self.dt_s = float(num.dt_s)
         self.steps_per_output = max(1, round(num.output_period_s / num.dt_s))
         self.output_period_s = self.steps_per_output * self.dt_s
-        self._beta, self._c1, self._c2 = newmark_coefficients(self.dt_s, num.newmark_gamma)
+        _, self._c1, self._c2 = newmark_coefficients(self.dt_s, num.newmark_gamma)
         self.system = sys_ = build_system(cfg)
         self._p, self._idx = _build_parameters(sys_)
         n = sys_.n_dofs
