@@ -1,0 +1,35 @@
+"""Reference control laws for hardware-in-the-loop tests, without ROS and without the model.
+
+Each law is a :class:`~drillstring_sim.control.base.SampledController`:
+``update(t_s, measurements) -> commands`` with dictionaries of floats. The ROS nodes, the
+scenario runner and the unit tests drive the same objects.
+
+- :class:`SoftTorque`: stick-slip mitigation by torsional impedance control of the top drive
+  (Kyllingstad & Nessjoen 2009; Dwars 2015).
+- :class:`ActiveHeaveCompensation`: feed-forward from the motion reference unit plus hook-load
+  feedback, on top of the passive compensator.
+- :mod:`.tuning`: the string's torsional and the compensator's properties from a resolved
+  configuration (``sim/config``), for automatic tuning.
+"""
+
+from .ahc import ActiveHeaveCompensation, AhcGains
+from .base import SampledController
+from .softtorque import SoftTorque, SoftTorqueGains
+from .tuning import (
+    CompensatorProperties,
+    TorsionalProperties,
+    compensator_properties,
+    torsional_properties,
+)
+
+__all__ = [
+    "ActiveHeaveCompensation",
+    "AhcGains",
+    "CompensatorProperties",
+    "SampledController",
+    "SoftTorque",
+    "SoftTorqueGains",
+    "TorsionalProperties",
+    "compensator_properties",
+    "torsional_properties",
+]

@@ -1,0 +1,136 @@
+"""Torsional and axial properties of a string from its configuration, for automatic tuning.
+
+Computed from the resolved configuration (the ``sim/config`` YAML a node publishes, or
+``config.to_dict(cfg)``), never from the model internals, so that a controller tuned here needs
+nothing a rig would not know: the string's geometry and material, and the compensator's
+nameplate data.
+
+Torsion of a pipe of polar moment ``J = pi (D_o^4 - D_i^4) / 32``:
+
+- wave speed ``c = sqrt(G / rho)``;
+- characteristic impedance ``zeta = J sqrt(G rho)`` (N m s/rad): the torque a torsional wave
+  carries per unit angular speed. A top drive whose speed responds to surface torque as
+  ``d omega = -d T / zeta`` absorbs the waves arriving from below (Kyllingstad & Nessjoen
+  2009; Dwars 2015, "ZTorque");
+- static stiffness of the whole string ``k = 1 / sum(L_i / (G J_i))``;
+- first torsional mode with the bit free, the pendulum estimate of the torsional pendulum
+  (BHA inertia on the pipe spring, a third of the pipe inertia added):
+  ``f_1 = sqrt(k / (I_BHA + I_pipe / 3)) / (2 pi)``; stick-slip occurs near it (slightly
+  below: the stick phase lengthens the cycle).
+
+The compensator's gas-spring stiffness is eq A25's ``k_T = A_c^2 P0 a / V0``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = [
+    "CompensatorProperties",
+    "TorsionalProperties",
+    "compensator_properties",
+    "torsional_properties",
+]
+
+
+@dataclass(frozen=True)
+class TorsionalProperties:
+    """What the stick-slip controller is tuned from (SI units)."""
+
+    impedance_nm_s_rad: float  # zeta of the top segment (what the top drive sees)
+    stiffness_nm_rad: float  # whole string, static
+    pipe_inertia_kg_m2: float  # all segments but the bottom one
+    bha_inertia_kg_m2: float  # the bottom segment
+    wave_speed_m_s: float  # top segment
+    length_m: float
+    first_mode_hz: float  # bit free, pendulum estimate
+
+    @property
+    def first_mode_period_s(self) -> float:
+        """``1 / first_mode_hz``."""
+        return 1.0 / self.first_mode_hz
+
+
+@dataclass(frozen=True)
+class CompensatorProperties:
+    """What the active heave compensation is tuned from (SI units)."""
+
+    enabled: bool
+    gas_stiffness_n_m: float  # k_T of eq A25
+    damping_coefficient: float  # B, N (s/m)^alpha
+    damping_exponent: float  # alpha
+    velocity_regularisation_m_s: float
+    stroke_limits_m: tuple[float, float] | None  # z-down stroke, as published
+
+
+def _polar_moment_m4(od_m: float, id_m: float) -> float:
+    return math.pi * (od_m**4 - id_m**4) / 32.0
+
+
+def torsional_properties(config: Mapping[str, Any]) -> TorsionalProperties:
+    """Torsional properties of the string described by a resolved configuration mapping.
+
+    Raises ``ValueError`` naming the key when the mapping lacks the string description.
+    """
+    try:
+        segments = list(config["string"]["segments"])
+        materials = config["string"]["materials"]
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"configuration has no string.segments/materials ({exc})") from exc
+    if not segments:
+        raise ValueError("configuration has an empty string.segments")
+    compliance = 0.0
+    inertias = []
+    for i, seg in enumerate(segments):
+        try:
+            mat = materials[seg["material"]]
+            g = float(mat["shear_modulus_pa"])
+            rho = float(mat["density_kg_m3"])
+            j = _polar_moment_m4(float(seg["od_m"]), float(seg["id_m"]))
+            length = float(seg["length_m"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(
+                f"string.segments.{i}: incomplete segment or material ({exc})"
+            ) from exc
+        compliance += length / (g * j)
+        inertias.append(rho * j * length)
+    top = segments[0]
+    mat = materials[top["material"]]
+    g_top, rho_top = float(mat["shear_modulus_pa"]), float(mat["density_kg_m3"])
+    j_top = _polar_moment_m4(float(top["od_m"]), float(top["id_m"]))
+    stiffness = 1.0 / compliance
+    bha = inertias[-1] if len(inertias) > 1 else 0.0
+    pipe = sum(inertias[:-1]) if len(inertias) > 1 else inertias[0]
+    omega1 = math.sqrt(stiffness / (bha + pipe / 3.0))
+    return TorsionalProperties(
+        impedance_nm_s_rad=j_top * math.sqrt(g_top * rho_top),
+        stiffness_nm_rad=stiffness,
+        pipe_inertia_kg_m2=pipe,
+        bha_inertia_kg_m2=bha,
+        wave_speed_m_s=math.sqrt(g_top / rho_top),
+        length_m=sum(float(s["length_m"]) for s in segments),
+        first_mode_hz=omega1 / (2.0 * math.pi),
+    )
+
+
+def compensator_properties(config: Mapping[str, Any]) -> CompensatorProperties:
+    """The passive compensator of a resolved configuration mapping (eq A25)."""
+    try:
+        comp = config["compensator"]
+        area = float(comp["piston_area_m2"])
+        k_gas = area**2 * float(comp["initial_pressure_pa"]) * float(comp["heat_capacity_ratio"])
+        k_gas /= float(comp["gas_volume_m3"])
+        limits = comp.get("stroke_limits_m")
+        return CompensatorProperties(
+            enabled=bool(comp["enabled"]),
+            gas_stiffness_n_m=k_gas,
+            damping_coefficient=float(comp["damping_coefficient"]),
+            damping_exponent=float(comp["damping_exponent"]),
+            velocity_regularisation_m_s=float(comp["velocity_regularisation_m_s"]),
+            stroke_limits_m=None if limits is None else (float(limits[0]), float(limits[1])),
+        )
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise ValueError(f"configuration has no complete compensator section ({exc})") from exc
