@@ -38,6 +38,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/config/cases", sorted(glob("config/cases/*.yaml"))),
+        (f"share/{PACKAGE}/config/sweeps", sorted(glob("config/sweeps/*.yaml"))),
         # `ros2 run drillstring_sim sim_node` for pip installs (drillstring_sim/_launcher/sim_node);
         # under colcon, setup.cfg's install_scripts puts the console script at the same place.
         (f"lib/{PACKAGE}", [f"{PACKAGE}/_launcher/sim_node"]),
@@ -61,6 +62,13 @@ setup(
             "setuptools<80",
             "mcap-ros2-support>=0.5",
             "rosbags>=0.10",
+        ],
+        # `drillstring-sim sweep`: cases as Dask tasks (LocalCluster or a running scheduler),
+        # the results table as Parquet, the Dask dashboard.
+        "sweep": [
+            "dask[distributed]>=2024.8",
+            "pyarrow>=15",
+            "bokeh>=3.1",  # the Dask dashboard
         ],
     },
     zip_safe=False,

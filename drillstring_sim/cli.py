@@ -18,6 +18,8 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "drillstring_sim.node.replay",
     "drillstring_sim.node.resim",
     "drillstring_sim.analysis.cli",
+    "drillstring_sim.sweep.cli",
+    "drillstring_sim.sweep.report",
 )
 
 

@@ -652,7 +652,7 @@ class CaseRun:
     info: dict[str, Any] = field(default_factory=dict)
 
 
-def _case_periods(cfg: Any) -> tuple[float | None, float | None]:
+def forcing_periods(cfg: Any) -> tuple[float | None, float | None]:
     """(heave period, drift period) of a config; None where the motion is off."""
     heave = cfg.platform.heave
     drift = cfg.platform.drift
@@ -698,7 +698,7 @@ def run_case(
             if progress is not None and now - last >= progress_every_s:
                 progress.put((name, float(out.t_s), total))
                 last = now
-        heave_t, drift_t = _case_periods(cfg)
+        heave_t, drift_t = forcing_periods(cfg)
         record = collector.record({"source": str(path), "case": name})
         run.record = record
         run.simulated_s = float(record.t_s[-1])

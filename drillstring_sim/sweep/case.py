@@ -1,0 +1,217 @@
+"""One sweep case, run where Dask puts it: the model to the record length, reduced to metrics.
+
+:func:`run_case` is the Dask task. It builds the case's configuration, steps
+:class:`drillstring_sim.model.Simulator` to ``numerics.record_length_s`` and returns (through
+Dask, so no shared file system is needed) a JSON-ready result:
+
+- ``summary``: the keys of the offline runner's ``summary.json`` (:func:`drillstring_sim.runner.
+  summarize` on the runner's record, plus the run figures the runner adds);
+- ``metrics``: :func:`drillstring_sim.analysis.metrics.compute_metrics` of the record, plus
+  ``top_tension`` statistics (the analysis metrics have none);
+- ``status`` ``ok`` | ``diverged`` (the model's ``SolverError`` / ``StaticSolveError``) |
+  ``failed`` (any other error), with ``error`` one line and the traceback for ``failed``.
+
+With ``bag_dir`` the case runs through :func:`drillstring_sim.runner.run_simulation` instead and
+its bag (and ``summary.json``) are written there by the worker (a path the worker can write: a
+shared file system on a cluster); the metrics are then computed from the bag, as ``analyze``
+does. That path needs the ROS 2 message packages on the workers; the default path does not.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import socket
+import time
+import traceback
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drillstring_sim.analysis.loader import OutputCollector, Record
+from drillstring_sim.analysis.metrics import compute_metrics, to_json
+from drillstring_sim.analysis.validate import forcing_periods
+
+# The model is single-threaded: one BLAS / OpenMP / numba thread per worker process, so that
+# N worker processes on N cores do not oversubscribe them.
+THREAD_ENV: dict[str, str] = {
+    "NUMBA_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
+PROGRESS_TOPIC = "drillstring-sim-sweep"
+STATUS_OK = "ok"
+STATUS_DIVERGED = "diverged"
+STATUS_FAILED = "failed"
+
+
+def limit_threads() -> None:
+    """Set :data:`THREAD_ENV` in this process (before the model's libraries are imported)."""
+    os.environ.update(THREAD_ENV)
+
+
+def worker_name() -> str:
+    """The Dask worker address running this task (the host name outside a worker)."""
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return socket.gethostname()
+
+
+def _notify(state: str, case_id: str) -> None:
+    """Tell the client that a case started (a Dask event; nothing outside a worker)."""
+    try:
+        from distributed import get_worker
+
+        get_worker().log_event(PROGRESS_TOPIC, {"state": state, "case_id": case_id})
+    except (ImportError, ValueError):
+        pass
+
+
+def top_tension_stats(rec: Record) -> dict[str, float]:
+    """min / max / mean / range of the top tension (N)."""
+    x = np.asarray(rec.top_tension_n, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        nan = float("nan")
+        return {"min": nan, "max": nan, "mean": nan, "range": nan}
+    return {
+        "min": float(x.min()),
+        "max": float(x.max()),
+        "mean": float(x.mean()),
+        "range": float(np.ptp(x)),
+    }
+
+
+def _metrics(cfg: Any, record: Record) -> dict[str, Any]:
+    heave_t, drift_t = forcing_periods(cfg)
+    metrics = compute_metrics(record, heave_period_s=heave_t, drift_period_s=drift_t)
+    metrics["top_tension"] = top_tension_stats(record)
+    return to_json(metrics)
+
+
+def _simulate(cfg: Any) -> tuple[dict[str, Any], Record | None, BaseException | None]:
+    """Step the model to the record length: (summary, record, solver error or None)."""
+    from drillstring_sim import __version__
+    from drillstring_sim.runner import _model_api, _Record, summarize
+
+    simulator_cls, solver_errors = _model_api()
+    period = float(cfg.numerics.output_period_s)
+    n_periods = round(float(cfg.numerics.record_length_s) / period)
+    summary: dict[str, Any] = {
+        "version": f"drillstring_sim {__version__}",
+        "requested_duration_s": float(cfg.numerics.record_length_s),
+        "output_period_s": period,
+    }
+    t_build = time.perf_counter()
+    try:
+        sim = simulator_cls(cfg)
+    except solver_errors as exc:
+        summary.update(completed=False, error=f"{type(exc).__name__}: {exc}")
+        return summary, None, exc
+    info = sim.info
+    summary.update(
+        dt_s=float(info.dt_s),
+        dofs=int(info.dofs),
+        n_elements=int(info.n_elements),
+        hook_load_static_n=float(info.hook_load_static_n),
+        bit_position_static_m=float(info.bit_position_static_m),
+        build_s=time.perf_counter() - t_build,
+    )
+    rec = _Record()  # the runner's record: summary.json's statistics
+    collector = OutputCollector(profile_every=max(1, round(0.1 / period)))  # the analysis'
+    error: BaseException | None = None
+    t0 = time.perf_counter()
+    try:
+        for _ in range(n_periods):
+            out = sim.advance()
+            rec.add(out)
+            collector.add(out)
+    except solver_errors as exc:
+        error = exc
+        summary["error"] = f"{type(exc).__name__}: {exc}"
+    wall = time.perf_counter() - t0
+    done_s = len(rec) * period
+    summary.update(
+        completed=error is None,
+        duration_s=done_s,
+        n_outputs=len(rec),
+        wall_s=wall,
+        real_time_factor=done_s / wall if wall > 0 else None,
+    )
+    summary.update(summarize(rec, period_s=period))
+    record = collector.record({"source": "sweep"}) if len(rec) >= 2 else None
+    return summary, record, error
+
+
+def _simulate_with_bag(
+    cfg: Any, bag_dir: Path
+) -> tuple[dict[str, Any], Record | None, BaseException | None]:
+    """The runner's offline run into ``bag_dir`` (bag + summary.json), metrics from the bag."""
+    from drillstring_sim.analysis.loader import load_record
+    from drillstring_sim.runner import BAG_SUBFOLDER, EXIT_OK, SUMMARY_FILENAME, run_simulation
+
+    for old in (bag_dir / BAG_SUBFOLDER, bag_dir / SUMMARY_FILENAME):  # a re-run replaces
+        if old.is_dir():
+            shutil.rmtree(old)
+        elif old.exists():
+            old.unlink()
+    result = run_simulation(cfg, out_dir=bag_dir, progress=False, log=lambda _line: None)
+    record = None
+    if result.summary.get("n_outputs", 0) >= 2:
+        record = load_record(bag_dir / BAG_SUBFOLDER)
+    error = None if result.exit_code == EXIT_OK else RuntimeError(result.message)
+    return result.summary, record, error
+
+
+def run_case(
+    case_id: str,
+    config: Mapping[str, Any],
+    bag_dir: str | None = None,
+    notify: Callable[[str, str], None] | None = None,
+) -> dict[str, Any]:
+    """Run one case (the Dask task); never raises for a case that fails: its result says so."""
+    limit_threads()
+    (notify or _notify)("start", case_id)
+    start = time.perf_counter()
+    result: dict[str, Any] = {
+        "case_id": case_id,
+        "status": STATUS_OK,
+        "error": "",
+        "worker": worker_name(),
+        "summary": None,
+        "metrics": None,
+    }
+    try:
+        from drillstring_sim.config import load_config_dict
+
+        cfg = load_config_dict(config)
+        if bag_dir is None:
+            summary, record, error = _simulate(cfg)
+        else:
+            summary, record, error = _simulate_with_bag(cfg, Path(bag_dir))
+        result["summary"] = to_json(summary)
+        if error is not None:
+            result["status"] = STATUS_DIVERGED
+            result["error"] = f"{type(error).__name__}: {error}".splitlines()[0]
+        if record is not None and record.t_s.size >= 4:
+            result["metrics"] = _metrics(cfg, record)
+    except Exception as exc:  # any other failure is this case's row, not the sweep's end
+        result["status"] = STATUS_FAILED
+        result["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
+        result["traceback"] = traceback.format_exc(limit=6)
+    result["wall_s"] = time.perf_counter() - start
+    return result
+
+
+def finite_or_none(x: Any) -> Any:
+    """A float that JSON and Parquet both keep: NaN / Inf become None."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x

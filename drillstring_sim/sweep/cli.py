@@ -1,0 +1,226 @@
+"""``drillstring-sim sweep SWEEP.yaml --out DIR``: run a parameter sweep on Dask.
+
+``[--scheduler ADDRESS] [--workers N] [--resume [--retry-failed]] [--set KEY=VALUE ...]
+[--bags] [--report] [--json] [--no-progress] [--bench-workers 1,2]``
+
+Exit codes: 0 every case ran (diverged / failed cases are rows of the table, not errors of the
+sweep: the JSON summary and the log count them), 1 no cluster, 2 a bad sweep file, option or
+output folder, 130 interrupted (what finished is saved; ``--resume`` continues).
+
+``--bench-workers 1,2`` is the speed-up benchmark: the sweep runs afresh once per worker count,
+each on its own LocalCluster, into ``DIR/bench-w<N>``; it prints the wall time of each, the
+speed-up against the first count and whether every case's metrics are identical across the
+runs (one JSON object on stdout with ``--json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+EXIT_OK = 0
+EXIT_CLUSTER = 1
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+
+def _err(text: str) -> None:
+    print(f"drillstring-sim sweep: {text}", file=sys.stderr)
+
+
+def _worker_counts(text: str) -> list[int]:
+    try:
+        counts = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected worker counts like 1,2") from None
+    if not counts or any(n < 1 for n in counts) or len(set(counts)) != len(counts):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected distinct worker counts >= 1")
+    return counts
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{n}: need at least 1")
+    return n
+
+
+def _metric_columns(row: dict[str, Any]) -> dict[str, Any]:
+    """The result columns that must agree between two runs of a case (not timing or worker)."""
+    skip = ("summary.wall_s", "summary.build_s", "summary.real_time_factor")
+    return {
+        k: v
+        for k, v in row.items()
+        if (k.startswith("metrics.") or k.startswith("summary.") or k == "status")
+        and k not in skip
+    }
+
+
+def _bench(args: argparse.Namespace, sweep: Any) -> int:
+    from drillstring_sim.sweep.run import run_sweep
+
+    runs = []
+    for n in args.bench_workers:
+        out = Path(args.out) / f"bench-w{n}"
+        outcome = run_sweep(
+            sweep,
+            out,
+            workers=n,
+            resume=False,
+            bags=args.bags,
+            progress=not args.no_progress,
+        )
+        if outcome.interrupted:
+            return EXIT_INTERRUPTED
+        runs.append((n, outcome))
+    n0, first = runs[0]
+    reference = {r["case_id"]: _metric_columns(r) for r in first.rows}
+    report: dict[str, Any] = {"cases": len(sweep.cases), "runs": []}
+    print(f"sweep benchmark: {len(sweep.cases)} case(s) of {sweep.path}", file=sys.stderr)
+    for n, outcome in runs:
+        same = all(reference.get(r["case_id"]) == _metric_columns(r) for r in outcome.rows)
+        speedup = first.wall_s / outcome.wall_s if outcome.wall_s > 0 else math.nan
+        entry = outcome.to_json()
+        entry.update(speedup_vs_first=round(speedup, 3), identical_to_first=same)
+        report["runs"].append(entry)
+        print(
+            f"  {n} worker(s): {outcome.wall_s:7.1f} s wall (cluster start "
+            f"{outcome.startup_s:.1f} s), {outcome.ok} ok / {outcome.ran}, speed-up vs {n0}: "
+            f"{speedup:.2f}, efficiency {entry['parallel_efficiency']}, results identical "
+            f"to {n0} worker(s): {'yes' if same else 'NO'}",
+            file=sys.stderr,
+        )
+    if args.json:
+        print(json.dumps(report, indent=1))
+    return EXIT_OK
+
+
+def _run(args: argparse.Namespace) -> int:
+    from drillstring_sim.sweep.cluster import ClusterError
+    from drillstring_sim.sweep.run import SweepRunError, run_sweep
+    from drillstring_sim.sweep.spec import SweepError, load_sweep
+
+    try:
+        sweep = load_sweep(args.sweep, args.set or [])
+    except SweepError as exc:
+        _err(str(exc))
+        return EXIT_USAGE
+    if args.bench_workers:
+        if args.scheduler or args.resume:
+            _err("--bench-workers starts its own LocalClusters: no --scheduler or --resume")
+            return EXIT_USAGE
+        try:
+            return _bench(args, sweep)
+        except (SweepRunError, ClusterError) as exc:
+            _err(str(exc))
+            return EXIT_USAGE if isinstance(exc, SweepRunError) else EXIT_CLUSTER
+    try:
+        outcome = run_sweep(
+            sweep,
+            Path(args.out),
+            scheduler=args.scheduler,
+            workers=args.workers,
+            resume=args.resume,
+            retry_failed=args.retry_failed,
+            bags=args.bags,
+            progress=not args.no_progress,
+        )
+    except SweepRunError as exc:
+        _err(str(exc))
+        return EXIT_USAGE
+    except ClusterError as exc:
+        _err(str(exc))
+        return EXIT_CLUSTER
+    if args.json:
+        print(json.dumps(outcome.to_json(), indent=1))
+    if outcome.interrupted:
+        return EXIT_INTERRUPTED
+    if args.report and outcome.rows:
+        from drillstring_sim.sweep.report import write_report
+
+        md = write_report(outcome.out_dir)
+        print(f"drillstring-sim sweep: report {md}", file=sys.stderr)
+    return EXIT_OK
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``sweep`` command."""
+    p = subparsers.add_parser(
+        "sweep",
+        help="parameter sweep on Dask: one row of metrics per case",
+        description="Run every case of SWEEP.yaml (a base config and grid / zip / random "
+        "axes over dotted config keys) as a Dask task, on a LocalCluster of single-threaded "
+        "workers or on a running cluster, into DIR/cases/<id>/ and one table "
+        "DIR/results.parquet (+ results.csv). See docs/sweeps.md.",
+    )
+    p.add_argument("sweep", metavar="SWEEP.yaml", help="sweep file (see config/sweeps/)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder of the sweep")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786 "
+        "(default: a LocalCluster on this machine)",
+    )
+    p.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        metavar="N",
+        help="worker processes of the LocalCluster (default: one per usable core)",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue a sweep in DIR: skip cases whose result exists (same resolved config)",
+    )
+    p.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="with --resume, run the cases that failed (not those that diverged) again",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override applied to every case, e.g. numerics.record_length_s=20 (repeatable)",
+    )
+    p.add_argument(
+        "--bags",
+        action="store_true",
+        help="also record each case's bag in DIR/cases/<id>/bag (needs DIR shared with the "
+        "workers on a cluster)",
+    )
+    p.add_argument("--report", action="store_true", help="write the sweep-report when done")
+    p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument(
+        "--bench-workers",
+        type=_worker_counts,
+        default=None,
+        metavar="N1,N2",
+        help="benchmark: run the sweep afresh on LocalClusters of N1, N2, ... workers into "
+        "DIR/bench-w<N> and print the speed-ups",
+    )
+    p.set_defaults(func=_run)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m drillstring_sim.sweep.cli SWEEP.yaml ...``."""
+    top = argparse.ArgumentParser(prog="drillstring-sim")
+    sub = top.add_subparsers(dest="command")
+    register(sub)
+    args = top.parse_args(["sweep", *(sys.argv[1:] if argv is None else argv)])
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,218 @@
+"""The Dask side of sweeps and ``validate``: a client on a LocalCluster or a running scheduler,
+and one loop that submits tasks and hands back each result as it finishes.
+
+- :func:`dask_client`: without an address, a :class:`distributed.LocalCluster` of single-threaded
+  worker processes (one per usable core by default) bound to 127.0.0.1; with an address
+  (``tcp://host:8786``), that cluster. Workers get :data:`~.case.THREAD_ENV` (one BLAS / OpenMP /
+  numba thread): as the nanny's environment on the LocalCluster, through a worker plugin on a
+  running cluster (effective for libraries the worker has not loaded yet; start external workers
+  with the variables set too, see docs/sweeps.md).
+- :func:`run_tasks`: submit ``(key, function, args)`` tasks and call ``on_result(key, value)``
+  as each completes (a task that raised, or whose worker died, gives its exception as value), with
+  the number of tasks running (from the tasks' "start" events) for the progress display.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import threading
+import time
+import uuid
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from drillstring_sim.sweep.case import PROGRESS_TOPIC, THREAD_ENV, limit_threads
+
+CONNECT_TIMEOUT_S = 30.0
+POLL_S = 0.5
+DEFAULT_DASHBOARD = "127.0.0.1:8787"  # taken: Dask picks a free port and says so
+
+
+class ClusterError(RuntimeError):
+    """No Dask cluster could be started or reached (one line: where and why)."""
+
+
+def default_workers() -> int:
+    """Worker processes of the default LocalCluster: one per core this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _single_thread_plugin() -> Any:
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class SingleThreaded(WorkerPlugin):
+        """Sets :data:`THREAD_ENV` in every worker of a running cluster."""
+
+        name = "drillstring-sim-single-threaded"
+
+        def setup(self, worker: Any) -> None:
+            os.environ.update(THREAD_ENV)
+
+    return SingleThreaded()
+
+
+@dataclass
+class ClusterInfo:
+    """What the client is connected to (for the log and the JSON summary)."""
+
+    scheduler: str
+    local: bool
+    workers: int
+    threads: int
+    dashboard: str | None
+
+
+def _info(client: Any, local: bool) -> ClusterInfo:
+    nthreads = client.nthreads()
+    try:
+        dashboard = client.dashboard_link or None
+    except Exception:  # no dashboard (bokeh missing or disabled)
+        dashboard = None
+    return ClusterInfo(
+        scheduler=str(client.scheduler.address),
+        local=local,
+        workers=len(nthreads),
+        threads=int(sum(nthreads.values())),
+        dashboard=dashboard,
+    )
+
+
+@contextlib.contextmanager
+def dask_client(
+    scheduler: str | None = None,
+    workers: int | None = None,
+    dashboard_address: str | None = DEFAULT_DASHBOARD,
+) -> Iterator[tuple[Any, ClusterInfo]]:
+    """A Dask client and what it is connected to; the LocalCluster (if any) ends with it.
+
+    ``scheduler``: address of a running scheduler; None: a LocalCluster of ``workers``
+    single-threaded processes (default :func:`default_workers`). Raises :class:`ClusterError`.
+    """
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as exc:
+        raise ClusterError(
+            f"Dask is not installed ({exc}); install the sweep extra: pip install '.[sweep]'"
+        ) from None
+    limit_threads()  # inherited by LocalCluster workers (the nanny env below says it again)
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ClusterError(f"cannot connect to the Dask scheduler {scheduler}: {exc}") from None
+        try:
+            client.register_plugin(_single_thread_plugin())
+            yield client, _info(client, local=False)
+        finally:
+            client.close()
+        return
+    n = default_workers() if workers is None else int(workers)
+    if n < 1:
+        raise ClusterError(f"--workers {n}: need at least 1 worker")
+    try:
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=dashboard_address,
+            env=dict(THREAD_ENV),
+            silence_logs=logging.ERROR,
+        )
+    except (OSError, RuntimeError, TimeoutError) as exc:
+        raise ClusterError(f"cannot start a Dask LocalCluster of {n} workers: {exc}") from None
+    try:
+        client = Client(cluster)
+        try:
+            client.register_plugin(_single_thread_plugin())
+            yield client, _info(client, local=True)
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+@dataclass(frozen=True)
+class Task:
+    """One Dask task: a readable key prefix, the function and its arguments."""
+
+    name: str
+    func: Callable[..., Any]
+    args: tuple[Any, ...]
+
+
+class _Running:
+    """Names of tasks that reported "start" and have not finished (thread-safe)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._names: set[str] = set()
+
+    def start(self, event: Any) -> None:
+        _, msg = event
+        if isinstance(msg, dict) and msg.get("state") == "start":
+            with self._lock:
+                self._names.add(str(msg.get("case_id")))
+
+    def finish(self, name: str) -> None:
+        with self._lock:
+            self._names.discard(name)
+
+    def __len__(self) -> int:
+        with self._lock:
+            return len(self._names)
+
+
+def run_tasks(
+    client: Any,
+    tasks: Sequence[Task],
+    on_result: Callable[[str, Any], None],
+    on_tick: Callable[[int], None] | None = None,
+) -> None:
+    """Submit every task and call ``on_result(name, value_or_exception)`` as each finishes.
+
+    A task that raised, or that Dask gave up on (``KilledWorker``: its worker died), passes the
+    exception as the value; the loop goes on. ``on_tick(running)`` is called about every
+    :data:`POLL_S` with the number of tasks that started (their ``start`` event, see
+    :func:`~.case.run_case`) and have not finished. The task's name is its ``case_id`` event key.
+    Ctrl-C cancels the tasks not yet finished and re-raises.
+    """
+    names = [t.name for t in tasks]
+    if len(set(names)) != len(names):
+        raise ValueError("task names must be unique")
+    if not tasks:
+        return
+    running = _Running()
+    client.subscribe_topic(PROGRESS_TOPIC, running.start)
+    token = uuid.uuid4().hex[:8]
+    pending = {
+        client.submit(t.func, *t.args, key=f"{t.name}-{token}", pure=False): t.name for t in tasks
+    }
+    try:
+        while pending:
+            done = [f for f in pending if f.done()]
+            for fut in done:
+                name = pending.pop(fut)
+                try:
+                    value = fut.result()
+                except Exception as exc:  # the task raised, or its worker died (KilledWorker)
+                    value = exc
+                running.finish(name)
+                fut.release()
+                on_result(name, value)
+            if on_tick is not None:
+                on_tick(len(running))
+            if pending and not done:
+                time.sleep(POLL_S)
+    except BaseException:
+        client.cancel(list(pending))
+        raise
+    finally:
+        with contextlib.suppress(Exception):
+            client.unsubscribe_topic(PROGRESS_TOPIC)

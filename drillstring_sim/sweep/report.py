@@ -1,0 +1,281 @@
+"""``drillstring-sim sweep-report DIR``: figures and a markdown summary of a sweep's results.
+
+For each chosen metric (``--metrics``, else the sweep file's ``report.metrics``, else
+:data:`DEFAULT_METRICS` that the table has) and each axis: the metric against the axis (one line
+per combination of the other axes' values; points for random axes), and for every pair of grid
+or zip axes a heat map of the metric (mean over the other axes). Only cases with status ``ok``
+are plotted; the others are listed with their errors. Output: ``DIR/report/*.png`` and
+``DIR/report.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import re
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from drillstring_sim.sweep import results as res
+
+REPORT_DIR = "report"
+REPORT_MD = "report.md"
+MAX_TABLE_ROWS = 200
+MAX_LINES = 12  # curves per "metric vs axis" plot; beyond, the other axes are averaged
+DEFAULT_METRICS: tuple[str, ...] = (
+    "metrics.spectra.wob.components.heave.true_amp",
+    "metrics.stroke.range",
+    "metrics.wob.min",
+    "metrics.mid_seawater_u.range",
+    "metrics.top_tension.max",
+    "metrics.top_tension.range",
+    "summary.stick_fraction",
+    "metrics.stick_slip.severity",
+    "metrics.bit_speed.max_over_rotary",
+    "metrics.events.bounce_entries",
+)
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name)
+
+
+def _number(x: Any) -> float:
+    if isinstance(x, bool) or x is None:
+        return math.nan
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def _is_numeric_axis(rows: Sequence[Mapping[str, Any]], axis: str) -> bool:
+    return all(math.isfinite(_number(r.get(axis))) for r in rows)
+
+
+def choose_metrics(
+    rows: Sequence[Mapping[str, Any]], requested: Sequence[str] = ()
+) -> list[str]:
+    """The metric columns to plot: ``requested`` (each must be a column), else the defaults
+    present with at least one finite value."""
+    cols = {k for r in rows for k in r}
+    if requested:
+        missing = [m for m in requested if m not in cols]
+        if missing:
+            raise ValueError(
+                f"no column {missing[0]!r} in the results table; columns start with "
+                "summary. or metrics. (see results.csv)"
+            )
+        return list(requested)
+    return [m for m in DEFAULT_METRICS if any(math.isfinite(_number(r.get(m))) for r in rows)]
+
+
+def _label(values: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k.rsplit('.', 1)[-1]} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
+                     for k, v in values.items())
+
+
+def plot_metric_vs_axis(
+    rows: Sequence[Mapping[str, Any]], metric: str, axis: str, axes: Sequence[str], path: Path
+) -> Path:
+    """One PNG: ``metric`` against ``axis``, a line per combination of the other axes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    others = [a for a in axes if a != axis]
+    groups: dict[tuple, list[Mapping[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault(tuple(r.get(a) for a in others), []).append(r)
+    numeric = _is_numeric_axis(rows, axis)
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=100)
+    if len(groups) > MAX_LINES or not numeric:
+        xs = [r.get(axis) if not numeric else _number(r.get(axis)) for r in rows]
+        ax.plot(xs if numeric else [str(x) for x in xs], [_number(r.get(metric)) for r in rows],
+                "o", ms=4)
+    else:
+        for key, members in sorted(groups.items(), key=lambda kv: str(kv[0])):
+            members = sorted(members, key=lambda r: _number(r.get(axis)))
+            label = _label(dict(zip(others, key, strict=True))) if others else None
+            ax.plot(
+                [_number(r.get(axis)) for r in members],
+                [_number(r.get(metric)) for r in members],
+                "o-",
+                ms=4,
+                label=label,
+            )
+        if others:
+            ax.legend(fontsize=7)
+    ax.set_xlabel(axis)
+    ax.set_ylabel(metric.replace("metrics.", "").replace("summary.", ""))
+    ax.set_title(f"{metric}\nagainst {axis}", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def plot_heat_map(
+    rows: Sequence[Mapping[str, Any]], metric: str, x_axis: str, y_axis: str, path: Path
+) -> Path:
+    """One PNG: the mean of ``metric`` over the cases at each (x, y) pair of axis values."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    xs = sorted({r.get(x_axis) for r in rows}, key=_number)
+    ys = sorted({r.get(y_axis) for r in rows}, key=_number)
+    grid = np.full((len(ys), len(xs)), np.nan)
+    for j, y in enumerate(ys):
+        for i, x in enumerate(xs):
+            vals = [
+                _number(r.get(metric))
+                for r in rows
+                if r.get(x_axis) == x and r.get(y_axis) == y
+            ]
+            vals = [v for v in vals if math.isfinite(v)]
+            if vals:
+                grid[j, i] = float(np.mean(vals))
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=100)
+    cmap = matplotlib.colormaps["viridis"].copy()
+    cmap.set_bad("0.85")
+    im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=cmap)
+    ax.set_xticks(range(len(xs)), [f"{_number(x):g}" for x in xs], fontsize=8)
+    ax.set_yticks(range(len(ys)), [f"{_number(y):g}" for y in ys], fontsize=8)
+    for j, i in itertools.product(range(len(ys)), range(len(xs))):
+        if math.isfinite(grid[j, i]):
+            ax.text(i, j, f"{grid[j, i]:.3g}", ha="center", va="center", fontsize=7, color="w")
+    ax.set_xlabel(x_axis)
+    ax.set_ylabel(y_axis)
+    ax.set_title(metric, fontsize=9)
+    fig.colorbar(im, ax=ax)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _fmt(x: Any) -> str:
+    if isinstance(x, float):
+        return f"{x:.4g}" if math.isfinite(x) else "n/a"
+    return "" if x is None else str(x).replace("|", "/")
+
+
+def write_report(out_dir: Path, metrics: Sequence[str] = ()) -> Path:
+    """Write ``DIR/report/*.png`` and ``DIR/report.md``; returns the markdown path."""
+    out_dir = Path(out_dir)
+    manifest = res.read_manifest(out_dir)
+    rows = res.read_table(out_dir)
+    axes = [a for a in manifest["axes"] if any(a in r for r in rows)]
+    kinds = manifest.get("axis_kinds", {})
+    chosen = choose_metrics(rows, metrics or manifest.get("report_metrics") or ())
+    ok = [r for r in rows if r.get("status") == "ok"]
+    fig_dir = out_dir / REPORT_DIR
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    figures: list[tuple[str, Path]] = []
+    plottable = [a for a in axes if _is_numeric_axis(ok, a)] if ok else []
+    if ok:
+        for metric in chosen:
+            if not any(math.isfinite(_number(r.get(metric))) for r in ok):
+                continue
+            for axis in axes:
+                p = fig_dir / f"{_safe(metric)}__vs__{_safe(axis)}.png"
+                plot_metric_vs_axis(ok, metric, axis, axes, p)
+                figures.append((f"{metric} against {axis}", p))
+            paired = [a for a in plottable if kinds.get(a) in ("grid", "zip")]
+            for x_axis, y_axis in itertools.combinations(paired, 2):
+                if kinds.get(x_axis) == kinds.get(y_axis) == "zip":
+                    continue  # zipped axes move together: no grid to map
+                p = fig_dir / f"{_safe(metric)}__map__{_safe(x_axis)}__{_safe(y_axis)}.png"
+                plot_heat_map(ok, metric, x_axis, y_axis, p)
+                figures.append((f"{metric} over {x_axis} x {y_axis}", p))
+
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[str(r.get("status"))] = counts.get(str(r.get("status")), 0) + 1
+    walls = [_number(r.get("wall_s")) for r in rows]
+    walls = [w for w in walls if math.isfinite(w)]
+    lines = [
+        f"# Sweep report: {Path(manifest.get('sweep', '')).name}",
+        "",
+        f"Generated by `drillstring-sim sweep-report {out_dir}` from {res.TABLE_PARQUET}.",
+        "",
+        f"- sweep file: `{manifest.get('sweep')}`; base: `{manifest.get('base')}`",
+        f"- {manifest.get('description') or 'no description'}",
+        "- axes: " + (", ".join(f"`{a}` ({kinds.get(a, '?')})" for a in axes) or "none"),
+        "- overrides of every case: "
+        + (", ".join(f"`{o}`" for o in manifest.get("overrides", [])) or "none"),
+        f"- cases: {len(manifest.get('cases', []))} planned, {len(rows)} with results: "
+        + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())),
+        f"- wall time per case: "
+        + (
+            f"mean {sum(walls) / len(walls):.1f} s, max {max(walls):.1f} s"
+            if walls
+            else "n/a"
+        ),
+        "",
+        "## Cases",
+        "",
+    ]
+    head = ["index", *axes, "status", *[m.split(".", 1)[-1] for m in chosen]]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows[:MAX_TABLE_ROWS]:
+        cells = [r.get("index"), *[r.get(a) for a in axes], r.get("status")]
+        cells += [r.get(m) for m in chosen]
+        lines.append("| " + " | ".join(_fmt(c) for c in cells) + " |")
+    if len(rows) > MAX_TABLE_ROWS:
+        lines.append(f"\n({len(rows) - MAX_TABLE_ROWS} more rows in {res.TABLE_CSV})")
+    bad = [r for r in rows if r.get("status") != "ok"]
+    if bad:
+        lines += ["", "## Cases that did not complete", ""]
+        for r in bad:
+            where = ", ".join(f"{a} = {_fmt(r.get(a))}" for a in axes)
+            lines.append(
+                f"- case {r.get('index')} (`{r.get('case_id')}`, {where}): {r.get('status')}: "
+                f"{_fmt(r.get('error'))}"
+            )
+    lines += ["", "## Figures", ""]
+    if not figures:
+        lines.append("No case completed: nothing to plot.")
+    for caption, p in figures:
+        lines += [f"![{caption}]({REPORT_DIR}/{p.name})", ""]
+    md = out_dir / REPORT_MD
+    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return md
+
+
+def _run(args: argparse.Namespace) -> int:
+    try:
+        md = write_report(Path(args.dir), args.metrics or ())
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"drillstring-sim sweep-report: {args.dir}: {exc}", file=sys.stderr)
+        return 2
+    print(f"drillstring-sim sweep-report: wrote {md}", file=sys.stderr)
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``sweep-report`` command."""
+    p = subparsers.add_parser(
+        "sweep-report",
+        help="figures and a markdown summary of a sweep's results",
+        description="Plot each metric of DIR/results.parquet against each axis of the sweep "
+        "(heat maps for pairs of axes) into DIR/report/ and write DIR/report.md.",
+    )
+    p.add_argument("dir", metavar="DIR", help="output folder of `drillstring-sim sweep`")
+    p.add_argument(
+        "--metrics",
+        nargs="+",
+        default=None,
+        metavar="COLUMN",
+        help="result columns to plot (default: the sweep file's report.metrics, else a "
+        "standard set)",
+    )
+    p.set_defaults(func=_run)
