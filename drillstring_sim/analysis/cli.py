@@ -1,10 +1,10 @@
 """``drillstring-sim analyze`` and ``drillstring-sim validate``.
 
 ``analyze BAG [--out DIR] [--heave-period S]``: figures (PNG) and ``metrics.json`` of one bag.
-``validate [--cases ...] [--out DIR] [--jobs 2] [--duration S] [--set key=value ...]
-[--sensitivity [--sensitivity-cases ...] [--sensitivity-duration S]]``: run the paper's Section 3
-cases (``--cases none``: none) and the sensitivity variants, and write docs/validation.md with
-its figures.
+``validate [--cases ...] [--out DIR] [--jobs 2 | --scheduler ADDRESS] [--duration S]
+[--set key=value ...] [--sensitivity [--sensitivity-cases ...] [--sensitivity-duration S]]``:
+run the paper's Section 3 cases (``--cases none``: none) and the sensitivity variants as Dask
+tasks, and write docs/validation.md with its figures.
 """
 
 from __future__ import annotations
@@ -87,6 +87,7 @@ def _run_analyze(args: argparse.Namespace) -> int:
 
 def _run_validate(args: argparse.Namespace) -> int:
     from drillstring_sim.analysis.validate import validate_main
+    from drillstring_sim.sweep.cluster import ClusterError
 
     try:
         return validate_main(
@@ -98,8 +99,9 @@ def _run_validate(args: argparse.Namespace) -> int:
             sensitivity=args.sensitivity,
             sensitivity_cases=args.sensitivity_cases,
             sensitivity_duration_s=args.sensitivity_duration,
+            scheduler=args.scheduler,
         )
-    except FileNotFoundError as exc:
+    except (FileNotFoundError, ClusterError) as exc:
         print(f"validate: {exc}", file=sys.stderr)
         return 1
 
@@ -138,7 +140,8 @@ def register(subparsers: Any) -> None:
     v = subparsers.add_parser(
         "validate",
         help="run the paper's cases and write docs/validation.md",
-        description="Run the Section 3 cases of config/cases/ in parallel, evaluate the "
+        description="Run the Section 3 cases of config/cases/ in parallel as Dask tasks, "
+        "evaluate the "
         "paper's claims and write docs/validation.md with figures.",
     )
     v.add_argument(
@@ -156,7 +159,19 @@ def register(subparsers: Any) -> None:
         default=None,
         help="docs folder receiving validation.md and validation/ (default: docs/)",
     )
-    v.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    v.add_argument(
+        "--jobs",
+        type=int,
+        default=2,
+        help="worker processes of the Dask LocalCluster (default 2; unused with --scheduler)",
+    )
+    v.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run the cases on the running Dask cluster at ADDRESS (e.g. tcp://host:8786) "
+        "instead of a LocalCluster; see docs/sweeps.md",
+    )
     v.add_argument(
         "--duration",
         type=_positive_float,

@@ -1,8 +1,10 @@
 """``validate``: run the paper's Section 3 cases and check the paper's claims.
 
 The cases are the YAML files of ``config/cases/`` (:func:`drillstring_sim.config.cases_dir`).
-Each is run with :class:`drillstring_sim.model.Simulator` in its own process (2 workers by
-default), its outputs are reduced to a :class:`~.loader.Record` and to the metrics of
+Each is run with :class:`drillstring_sim.model.Simulator` as a Dask task (the machinery of
+``drillstring-sim sweep``, :mod:`drillstring_sim.sweep.cluster`: a LocalCluster of 2
+single-threaded worker processes by default, or a running cluster given by ``--scheduler``), its
+outputs are reduced to a :class:`~.loader.Record` and to the metrics of
 :func:`~.metrics.compute_metrics`, and the claims of :data:`CLAIMS` (from shared/ORACLES.md and
 the paper's Section 3 text) are evaluated on the metrics. The report is ``docs/validation.md``
 with figures under ``docs/validation/``, each captioned with the paper's figure number.
@@ -17,13 +19,10 @@ on a base case) run in the same worker pool and fill the report's "Sensitivity" 
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import itertools
 import json
 import math
-import multiprocessing as mp
 import os
-import queue
 import sys
 import time
 import traceback
@@ -759,65 +758,91 @@ def run_cases(
     duration_s: float | None = None,
     jobs: int = 2,
     log: Callable[[str], None] = print,
+    scheduler: str | None = None,
 ) -> dict[str, CaseRun]:
-    """Run cases in ``jobs`` worker processes, logging progress; returns runs by case name."""
+    """Run cases as Dask tasks, logging progress; returns runs by case name."""
     tasks = [CaseTask(Path(p).stem, str(p), tuple(overrides), duration_s) for p in paths]
-    return run_tasks(tasks, jobs, log)
+    return run_tasks(tasks, jobs, log, scheduler)
+
+
+PROGRESS_TOPIC = "drillstring-sim-validate"
+
+
+class _EventProgress:
+    """The ``progress`` of :func:`run_case` on a Dask worker: each item becomes an event of
+    :data:`PROGRESS_TOPIC`, which the client logs."""
+
+    def put(self, item: tuple[str, float, float]) -> None:
+        from distributed import get_worker
+
+        get_worker().log_event(PROGRESS_TOPIC, list(item))
+
+
+def _dask_case(task: CaseTask) -> CaseRun:
+    """:func:`run_case` of one task, as a Dask task (reports its start and progress)."""
+    from drillstring_sim.sweep.case import limit_threads, notify
+
+    limit_threads()
+    notify("start", task.name)
+    return run_case(
+        task.path, list(task.overrides), task.duration_s, _EventProgress(), 5.0, task.name
+    )
 
 
 def run_tasks(
     tasks: Sequence[CaseTask],
     jobs: int = 2,
     log: Callable[[str], None] = print,
+    scheduler: str | None = None,
 ) -> dict[str, CaseRun]:
-    """Run named tasks in ``jobs`` worker processes, logging progress; returns runs by name."""
+    """Run named tasks on Dask, logging progress; returns runs by name.
+
+    ``scheduler`` None: a LocalCluster of ``jobs`` single-threaded worker processes; else the
+    address of a running scheduler (``jobs`` is then unused). A task whose worker died is a run
+    with its error. Raises :class:`drillstring_sim.sweep.cluster.ClusterError` when no cluster
+    can be had.
+    """
+    from drillstring_sim.sweep.cluster import Task, dask_client
+    from drillstring_sim.sweep.cluster import run_tasks as run_on_dask
+
     runs: dict[str, CaseRun] = {}
     if not tasks:
         return runs
     names = [t.name for t in tasks]
     if len(set(names)) != len(names):
         raise ValueError(f"task names must be unique, got {names}")
-    ctx = mp.get_context("spawn")  # rclpy and numba do not like fork
-    with ctx.Manager() as manager:
-        progress = manager.Queue()
-        with cf.ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx) as pool:
-            futures = {
-                pool.submit(
-                    run_case,
-                    t.path,
-                    list(t.overrides),
-                    t.duration_s,
-                    progress,
-                    5.0,
-                    t.name,
-                ): t
-                for t in tasks
-            }
-            pending = set(futures)
-            t0 = time.perf_counter()
-            while pending:
-                done, pending = cf.wait(pending, timeout=1.0)
-                while True:
-                    try:
-                        name, sim_t, total = progress.get_nowait()
-                    except queue.Empty:
-                        break
-                    if total > 0:
-                        log(
-                            f"  {name}: t = {sim_t:.1f} / {total:.0f} s "
-                            f"({100.0 * sim_t / total:.0f} %)"
-                        )
-                for fut in done:
-                    run = fut.result()
-                    runs[run.name] = run
-                    state = "FAILED" if run.error else "done"
-                    log(
-                        f"[{len(runs)}/{len(tasks)}] {run.name} {state}: "
-                        f"{run.simulated_s:.1f} s simulated in {run.elapsed_s:.1f} s wall "
-                        f"(elapsed {time.perf_counter() - t0:.0f} s)"
-                    )
-                    if run.error:
-                        log("    " + run.error.strip().splitlines()[0])
+    by_name = {t.name: t for t in tasks}
+    t0 = time.perf_counter()
+
+    def on_progress(event: Any) -> None:
+        name, sim_t, total = event[1]
+        if total > 0:
+            log(f"  {name}: t = {sim_t:.1f} / {total:.0f} s ({100.0 * sim_t / total:.0f} %)")
+
+    def on_result(name: str, value: Any) -> None:
+        if isinstance(value, CaseRun):
+            run = value
+        else:  # the task raised outside run_case, or its worker died (KilledWorker)
+            run = CaseRun(name, by_name[name].path, error=f"{type(value).__name__}: {value}")
+        runs[run.name] = run
+        state = "FAILED" if run.error else "done"
+        log(
+            f"[{len(runs)}/{len(tasks)}] {run.name} {state}: "
+            f"{run.simulated_s:.1f} s simulated in {run.elapsed_s:.1f} s wall "
+            f"(elapsed {time.perf_counter() - t0:.0f} s)"
+        )
+        if run.error:
+            log("    " + run.error.strip().splitlines()[0])
+
+    with dask_client(scheduler, None if scheduler else max(1, jobs)) as (client, info):
+        where = "LocalCluster" if info.local else "cluster"
+        board = f", dashboard {info.dashboard}" if info.dashboard else ""
+        log(f"validate: {where} {info.scheduler}, {info.workers} worker(s){board}")
+        client.subscribe_topic(PROGRESS_TOPIC, on_progress)
+        try:
+            run_on_dask(client, [Task(t.name, _dask_case, (t,)) for t in tasks], on_result)
+        finally:
+            client.unsubscribe_topic(PROGRESS_TOPIC)
     return runs
 
 
@@ -943,8 +968,12 @@ def validate_main(
     sensitivity: bool = False,
     sensitivity_cases: Sequence[str] | None = None,
     sensitivity_duration_s: float | None = None,
+    scheduler: str | None = None,
 ) -> int:
     """Entry of ``drillstring-sim validate``: run, report; exit 0 iff no case errored.
+
+    The runs are Dask tasks: on a LocalCluster of ``jobs`` workers, or on the running cluster
+    at ``scheduler``.
 
     ``cases`` ``["none"]``: no claim cases. ``sensitivity``: also run the variants of
     :data:`.sensitivity.SENSITIVITY_VARIANTS` for ``sensitivity_cases`` (default: all bases) at
@@ -979,10 +1008,11 @@ def validate_main(
     tasks += [t for t in sens_tasks if t.name not in reused]
     log(
         f"validate: {len(paths)} case(s), {len(sens_tasks)} sensitivity variant(s) of "
-        f"{', '.join(bases) or 'no case'} ({len(reused)} reused), {jobs} worker(s), duration "
+        f"{', '.join(bases) or 'no case'} ({len(reused)} reused), "
+        f"{scheduler or str(jobs) + ' local worker(s)'}, duration "
         f"{duration_s if duration_s is not None else 'from case files'} s -> {out_md}"
     )
-    runs = run_tasks(tasks, jobs, log)
+    runs = run_tasks(tasks, jobs, log, scheduler)
     for name, path in reused.items():
         runs[name] = runs[Path(path).stem]
     case_runs = {n: r for n, r in runs.items() if "@" not in n}

@@ -19,7 +19,6 @@ does. That path needs the ROS 2 message packages on the workers; the default pat
 
 from __future__ import annotations
 
-import math
 import os
 import shutil
 import socket
@@ -64,8 +63,9 @@ def worker_name() -> str:
         return socket.gethostname()
 
 
-def _notify(state: str, case_id: str) -> None:
-    """Tell the client that a case started (a Dask event; nothing outside a worker)."""
+def notify(state: str, case_id: str) -> None:
+    """Tell the client that a task started (a Dask event, see :func:`~.cluster.run_tasks`;
+    nothing outside a worker)."""
     try:
         from distributed import get_worker
 
@@ -174,11 +174,11 @@ def run_case(
     case_id: str,
     config: Mapping[str, Any],
     bag_dir: str | None = None,
-    notify: Callable[[str, str], None] | None = None,
+    notify_start: Callable[[str, str], None] | None = None,
 ) -> dict[str, Any]:
     """Run one case (the Dask task); never raises for a case that fails: its result says so."""
     limit_threads()
-    (notify or _notify)("start", case_id)
+    (notify_start or notify)("start", case_id)
     start = time.perf_counter()
     result: dict[str, Any] = {
         "case_id": case_id,
@@ -208,10 +208,3 @@ def run_case(
         result["traceback"] = traceback.format_exc(limit=6)
     result["wall_s"] = time.perf_counter() - start
     return result
-
-
-def finite_or_none(x: Any) -> Any:
-    """A float that JSON and Parquet both keep: NaN / Inf become None."""
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x

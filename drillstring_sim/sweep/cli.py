@@ -58,8 +58,7 @@ def _metric_columns(row: dict[str, Any]) -> dict[str, Any]:
     return {
         k: v
         for k, v in row.items()
-        if (k.startswith("metrics.") or k.startswith("summary.") or k == "status")
-        and k not in skip
+        if (k.startswith("metrics.") or k.startswith("summary.") or k == "status") and k not in skip
     }
 
 

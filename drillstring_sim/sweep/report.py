@@ -56,9 +56,7 @@ def _is_numeric_axis(rows: Sequence[Mapping[str, Any]], axis: str) -> bool:
     return all(math.isfinite(_number(r.get(axis))) for r in rows)
 
 
-def choose_metrics(
-    rows: Sequence[Mapping[str, Any]], requested: Sequence[str] = ()
-) -> list[str]:
+def choose_metrics(rows: Sequence[Mapping[str, Any]], requested: Sequence[str] = ()) -> list[str]:
     """The metric columns to plot: ``requested`` (each must be a column), else the defaults
     present with at least one finite value."""
     cols = {k for r in rows for k in r}
@@ -74,8 +72,10 @@ def choose_metrics(
 
 
 def _label(values: Mapping[str, Any]) -> str:
-    return ", ".join(f"{k.rsplit('.', 1)[-1]} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
-                     for k, v in values.items())
+    return ", ".join(
+        f"{k.rsplit('.', 1)[-1]} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
+        for k, v in values.items()
+    )
 
 
 def plot_metric_vs_axis(
@@ -95,8 +95,12 @@ def plot_metric_vs_axis(
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=100)
     if len(groups) > MAX_LINES or not numeric:
         xs = [r.get(axis) if not numeric else _number(r.get(axis)) for r in rows]
-        ax.plot(xs if numeric else [str(x) for x in xs], [_number(r.get(metric)) for r in rows],
-                "o", ms=4)
+        ax.plot(
+            xs if numeric else [str(x) for x in xs],
+            [_number(r.get(metric)) for r in rows],
+            "o",
+            ms=4,
+        )
     else:
         for key, members in sorted(groups.items(), key=lambda kv: str(kv[0])):
             members = sorted(members, key=lambda r: _number(r.get(axis)))
@@ -136,9 +140,7 @@ def plot_heat_map(
     for j, y in enumerate(ys):
         for i, x in enumerate(xs):
             vals = [
-                _number(r.get(metric))
-                for r in rows
-                if r.get(x_axis) == x and r.get(y_axis) == y
+                _number(r.get(metric)) for r in rows if r.get(x_axis) == x and r.get(y_axis) == y
             ]
             vals = [v for v in vals if math.isfinite(v)]
             if vals:
@@ -214,12 +216,8 @@ def write_report(out_dir: Path, metrics: Sequence[str] = ()) -> Path:
         + (", ".join(f"`{o}`" for o in manifest.get("overrides", [])) or "none"),
         f"- cases: {len(manifest.get('cases', []))} planned, {len(rows)} with results: "
         + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())),
-        f"- wall time per case: "
-        + (
-            f"mean {sum(walls) / len(walls):.1f} s, max {max(walls):.1f} s"
-            if walls
-            else "n/a"
-        ),
+        "- wall time per case: "
+        + (f"mean {sum(walls) / len(walls):.1f} s, max {max(walls):.1f} s" if walls else "n/a"),
         "",
         "## Cases",
         "",

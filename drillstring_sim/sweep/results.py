@@ -107,9 +107,11 @@ def columns(rows: Sequence[Mapping[str, Any]], axes: Sequence[str]) -> list[str]
     """Column order: index, case_id, the axes, status columns, then summary.*, metrics.*."""
     head = [*FIXED_COLUMNS, *axes, *STATUS_COLUMNS]
     rest = sorted({k for r in rows for k in r} - set(head))
-    return head + [c for c in rest if c.startswith("summary.")] + [
-        c for c in rest if not c.startswith("summary.")
-    ]
+    return (
+        head
+        + [c for c in rest if c.startswith("summary.")]
+        + [c for c in rest if not c.startswith("summary.")]
+    )
 
 
 def write_table(out_dir: Path, rows: Iterable[Mapping[str, Any]], axes: Sequence[str]) -> None:

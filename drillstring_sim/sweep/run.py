@@ -171,8 +171,11 @@ def run_sweep(
         count(str(result.get("status")))
         outcome.case_wall_s += float(result.get("wall_s") or 0.0)
         if result.get("status") != STATUS_OK:
-            bar.write(f"sweep: case {case.index} ({case.case_id}) {result.get('status')}: "
-                      f"{result.get('error')}", file=sys.stderr)
+            bar.write(
+                f"sweep: case {case.index} ({case.case_id}) {result.get('status')}: "
+                f"{result.get('error')}",
+                file=sys.stderr,
+            )
         bar.set_postfix_str(
             f"ok {outcome.ok}, failed {outcome.failed + outcome.diverged}", refresh=False
         )

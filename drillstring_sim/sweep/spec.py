@@ -147,7 +147,9 @@ def _mapping(path: Path, where: str, value: Any) -> dict[str, Any]:
 
 def _list_axis(path: Path, where: str, value: Any) -> list[Any]:
     if not isinstance(value, list) or not value:
-        raise SweepError(f"{_where(path, where)}: expected a non-empty list of values, got {value!r}")
+        raise SweepError(
+            f"{_where(path, where)}: expected a non-empty list of values, got {value!r}"
+        )
     for k, item in enumerate(value):
         _check_value(path, f"{where}[{k}]", item)
     return value
