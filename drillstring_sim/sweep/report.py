@@ -146,8 +146,7 @@ def plot_heat_map(
             if vals:
                 grid[j, i] = float(np.mean(vals))
     fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=100)
-    cmap = matplotlib.colormaps["viridis"].copy()
-    cmap.set_bad("0.85")
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.85")
     im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=cmap)
     ax.set_xticks(range(len(xs)), [f"{_number(x):g}" for x in xs], fontsize=8)
     ax.set_yticks(range(len(ys)), [f"{_number(y):g}" for y in ys], fontsize=8)

@@ -1,0 +1,473 @@
+"""Tests of drillstring_sim.sweep: the sweep file, runs on a LocalCluster and on a real
+``dask scheduler`` + ``dask worker`` cluster (127.0.0.1 only, free ports, stopped by PID),
+resume after a kill, a diverging case, identity with serial runs, the report, and validate on
+Dask.
+
+The cases are tiny (100 m elements, 2 s records) so that the default suite stays fast.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+pytest.importorskip("distributed")
+pytest.importorskip("pyarrow")
+
+from drillstring_sim.config import default_config_path  # noqa: E402
+from drillstring_sim.sweep import results as res  # noqa: E402
+from drillstring_sim.sweep.case import STATUS_DIVERGED, STATUS_OK, run_case  # noqa: E402
+from drillstring_sim.sweep.run import SweepRunError, run_sweep  # noqa: E402
+from drillstring_sim.sweep.spec import SweepError, load_sweep  # noqa: E402
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+TIMING = ("summary.wall_s", "summary.build_s", "summary.real_time_factor")
+
+# 4 cases: two converge, two (tolerance 1e-15 in 2 Newton iterations) diverge at the first step.
+TINY = """
+description: tiny test sweep
+base: {base}
+set:
+  numerics.element_length_m: 100.0
+  numerics.record_length_s: {record_s}
+  numerics.max_newton_iterations: 2
+grid:
+  platform.heave.amplitude_m: {heave}
+  numerics.newton_tolerance: [1.0e-8, 1.0e-15]
+"""
+
+
+def _tiny(tmp_path: Path, name: str = "tiny.yaml", record_s: float = 2.0, heave: str = "") -> Path:
+    path = tmp_path / name
+    path.write_text(
+        TINY.format(base=default_config_path(), record_s=record_s, heave=heave or "[0.5, 1.0]")
+    )
+    return path
+
+
+def _comparable(row: dict[str, Any]) -> dict[str, Any]:
+    """Everything of a row but timing and worker (and the table's empty cells)."""
+    return {
+        k: v
+        for k, v in row.items()
+        if k not in TIMING and k not in ("wall_s", "worker") and v is not None
+    }
+
+
+@pytest.fixture(scope="module")
+def serial_rows(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, Any]]:
+    """The tiny sweep's rows computed serially in this process (no Dask)."""
+    sweep = load_sweep(_tiny(tmp_path_factory.mktemp("serial")))
+    rows = {}
+    for case in sweep.cases:
+        result = run_case(case.case_id, case.config, notify_start=lambda *_: None)
+        rows[case.case_id] = res.make_row(case.index, case.case_id, case.values, result)
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# The sweep file
+
+
+def test_sweep_file_blocks_combine_and_random_samples_are_seeded(tmp_path: Path) -> None:
+    path = tmp_path / "s.yaml"
+    path.write_text(
+        "base: default\n"
+        "grid:\n  platform.heave.amplitude_m: [0.5, 1.0]\n"
+        "zip:\n  platform.heave.period_s: [8.2, 11.2, 14.0]\n"
+        "  sea.waves.period_s: [8.2, 11.2, 14.0]\n"
+        "random:\n  samples: 4\n  seed: 7\n  ranges:\n"
+        "    bit_rock.wob_static_n: [40000.0, 120000.0]\n"
+        "    top_drive.rotary_speed_rad_s: {low: 2.0, high: 10.0, log: true}\n"
+    )
+    sweep = load_sweep(path, ["numerics.element_length_m=100"])
+    assert len(sweep.cases) == 2 * 3 * 4
+    assert sweep.axes == [
+        "platform.heave.amplitude_m",
+        "platform.heave.period_s",
+        "sea.waves.period_s",
+        "bit_rock.wob_static_n",
+        "top_drive.rotary_speed_rad_s",
+    ]
+    assert sweep.kinds["sea.waves.period_s"] == "zip"
+    for case in sweep.cases:
+        v = case.values
+        assert v["platform.heave.period_s"] == v["sea.waves.period_s"]  # zipped together
+        assert 40000.0 <= v["bit_rock.wob_static_n"] <= 120000.0
+        assert 2.0 <= v["top_drive.rotary_speed_rad_s"] <= 10.0
+        assert case.config["numerics"]["element_length_m"] == 100.0
+        assert case.config["bit_rock"]["wob_static_n"] == v["bit_rock.wob_static_n"]
+    assert len({c.case_id for c in sweep.cases}) == len(sweep.cases)
+    again = load_sweep(path, ["numerics.element_length_m=100"])
+    assert [c.values for c in again.cases] == [c.values for c in sweep.cases]
+    assert [c.case_id for c in again.cases] == [c.case_id for c in sweep.cases]
+    other = load_sweep(path, ["numerics.element_length_m=50"])  # another config, other ids
+    assert not {c.case_id for c in other.cases} & {c.case_id for c in sweep.cases}
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("grid:\n  platform.heave.amplitude_m: [1.0]\n", "base: missing"),
+        ("base: nowhere.yaml\ngrid:\n  a.b: [1]\n", "base: 'nowhere.yaml': no such file"),
+        ("base: default\n", "no axes"),
+        ("base: default\nbogus: 1\ngrid:\n  a.b: [1]\n", "bogus: unknown key"),
+        (
+            "base: default\ngrid:\n  platform.heave.amplitude_m: [0.5, 25.0]\n",
+            r"case 1 \(platform.heave.amplitude_m = 25.0\): platform.heave.amplitude_m: 25.0 is out of "
+            r"range; allowed \[0, 20\] m",
+        ),
+        ("base: default\ngrid:\n  platform.heave.amplitud_m: [0.5]\n", "unknown key"),
+        (
+            "base: default\nzip:\n  platform.heave.period_s: [5.0, 8.0]\n"
+            "  sea.waves.period_s: [5.0]\n",
+            "one length; got platform.heave.period_s: 2, sea.waves.period_s: 1",
+        ),
+        (
+            "base: default\ngrid:\n  platform.heave.amplitude_m: [0.5]\n"
+            "zip:\n  platform.heave.amplitude_m: [1.0]\n",
+            "already an axis of grid",
+        ),
+        ("base: default\ngrid:\n  platform.heave.amplitude_m: []\n", "non-empty list"),
+        ("base: default\ngrid:\n  platform.heave.amplitude_m: [.nan]\n", "finite value"),
+        (
+            "base: default\nrandom:\n  samples: 3\n  ranges:\n    bit_rock.wob_static_n: [1, 2]\n",
+            "random.seed: None is not allowed",
+        ),
+        (
+            "base: default\nrandom:\n  samples: 3\n  seed: 1\n  ranges:\n"
+            "    bit_rock.wob_static_n: [5, 2]\n",
+            "low < high",
+        ),
+        ("base: default\ngrid:\n  platform.heave.amplitude_m: [0.5, 0.5]\n", "same config"),
+        ("base: default\nset:\n  numerics.dt_s: -1\ngrid:\n  a.b: [1]\n", "numerics.dt_s: -1"),
+    ],
+)
+def test_bad_sweep_files_give_one_line_errors(tmp_path: Path, text: str, match: str) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(SweepError, match=match) as info:
+        load_sweep(path)
+    assert str(path) in str(info.value)
+
+
+def test_shipped_example_sweeps_load() -> None:
+    names = {p.name: load_sweep(p) for p in sorted((REPO_ROOT / "config" / "sweeps").glob("*.yaml"))}
+    assert {
+        "compensator_gas_heave.yaml",
+        "drift_current.yaml",
+        "wob_rotary_stickslip.yaml",
+        "bench12.yaml",
+    } <= set(names)
+    assert len(names["bench12.yaml"].cases) == 12
+    assert names["wob_rotary_stickslip.yaml"].axes == [
+        "bit_rock.wob_static_n",
+        "top_drive.rotary_speed_rad_s",
+    ]
+
+
+def test_cli_rejects_a_bad_sweep_file_and_a_used_folder(tmp_path: Path) -> None:
+    from drillstring_sim.cli import main
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("base: default\ngrid:\n  platform.heave.amplitude_m: [-1.0]\n")
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "o")]) == 2
+    used = tmp_path / "used"
+    (used / res.CASES_DIR).mkdir(parents=True)
+    with pytest.raises(SweepRunError, match="already holds a sweep: add --resume"):
+        run_sweep(load_sweep(_tiny(tmp_path)), used, workers=1, progress=False)
+
+
+# ---------------------------------------------------------------------------------------------
+# Runs
+
+
+def _check_outputs(out: Path, sweep: Any, serial: dict[str, dict[str, Any]]) -> list[dict]:
+    import pyarrow.parquet as pq
+
+    rows = pq.read_table(out / res.TABLE_PARQUET).to_pylist()
+    assert [r["index"] for r in rows] == list(range(len(sweep.cases)))
+    assert rows == res.read_table(out)
+    csv_rows = (out / res.TABLE_CSV).read_text().splitlines()
+    assert len(csv_rows) == 1 + len(rows) and csv_rows[0].startswith("index,case_id,platform.")
+    for row in rows:
+        assert row["worker"].startswith("tcp://127.0.0.1:")
+        assert row["wall_s"] > 0
+        assert _comparable(row) == _comparable(serial[row["case_id"]]), row["case_id"]
+        d = res.case_dir(out, row["case_id"])
+        saved = json.loads((d / res.RESULT_FILE).read_text())
+        assert saved["status"] == row["status"]
+        assert (d / res.SUMMARY_FILE).is_file()
+        if row["status"] == STATUS_OK:
+            assert row["error"] == ""
+            assert (d / res.METRICS_FILE).is_file()
+            assert row["summary.completed"] is True and row["summary.duration_s"] == 2.0
+            assert math.isfinite(row["metrics.bit_speed.max"]) and row["summary.stick_fraction"] >= 0
+            assert row["metrics.top_tension.max"] > row["metrics.top_tension.min"] > 0
+        else:
+            assert row["status"] == STATUS_DIVERGED
+            assert row["error"].startswith("SolverError: time step to t = 0.0010 s did not")
+            assert row["summary.completed"] is False
+    statuses = sorted(r["status"] for r in rows)
+    assert statuses == [STATUS_DIVERGED, STATUS_DIVERGED, STATUS_OK, STATUS_OK]
+    return rows
+
+
+@pytest.mark.timeout(240)
+def test_sweep_on_local_cluster_matches_serial_runs(
+    tmp_path: Path, serial_rows: dict[str, dict[str, Any]]
+) -> None:
+    from drillstring_sim.sweep.report import write_report
+
+    sweep = load_sweep(_tiny(tmp_path))
+    out = tmp_path / "out"
+    outcome = run_sweep(sweep, out, workers=2, progress=False, dashboard_address=None)
+    assert (outcome.ok, outcome.diverged, outcome.failed, outcome.skipped) == (2, 2, 0, 0)
+    assert outcome.cluster is not None and outcome.cluster.local
+    assert (outcome.cluster.workers, outcome.cluster.threads) == (2, 2)
+    _check_outputs(out, sweep, serial_rows)
+    manifest = res.read_manifest(out)
+    assert manifest["axes"] == sweep.axes and len(manifest["cases"]) == 4
+
+    md = write_report(out, ["summary.stick_fraction", "metrics.wob.min"])
+    text = md.read_text()
+    assert "2 diverged, 2 ok" in text and "## Cases that did not complete" in text
+    pngs = sorted(p.name for p in (out / "report").glob("*.png"))
+    assert "summary.stick_fraction__vs__platform.heave.amplitude_m.png" in pngs
+    assert any("__map__platform.heave.amplitude_m__numerics.newton_tolerance" in p for p in pngs)
+    assert all((out / "report" / p).stat().st_size > 5000 for p in pngs)
+    assert f"(report/{pngs[0]})" in text
+
+
+@pytest.mark.timeout(120)
+def test_local_cluster_workers_are_single_threaded() -> None:
+    from drillstring_sim.sweep.cluster import dask_client
+
+    def probe() -> tuple[str | None, ...]:
+        import numba
+
+        names = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+        return (*(os.environ.get(n) for n in names), str(numba.config.NUMBA_NUM_THREADS))
+
+    with dask_client(None, 1, dashboard_address=None) as (client, info):
+        assert info.local and info.threads == 1
+        assert list(client.run(probe).values()) == [("1", "1", "1", "1")]
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class _Procs:
+    """Processes started by a test, each in its own session, stopped by PID."""
+
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = log_dir
+        self.procs: list[subprocess.Popen] = []
+
+    def start(self, name: str, args: list[str], env: dict[str, str]) -> subprocess.Popen:
+        log = (self.log_dir / f"{name}.log").open("wb")
+        proc = subprocess.Popen(
+            args, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True
+        )
+        log.close()
+        self.procs.append(proc)
+        return proc
+
+    def logs(self) -> str:
+        return "\n".join(p.read_text(errors="replace")[-2000:] for p in self.log_dir.glob("*.log"))
+
+    def stop_all(self, timeout_s: float = 15.0) -> None:
+        for proc in reversed(self.procs):  # workers first, then the scheduler
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGTERM)
+        deadline = time.monotonic() + timeout_s
+        for proc in self.procs:
+            try:
+                proc.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(5)
+
+
+@pytest.fixture
+def procs(tmp_path: Path) -> Iterator[_Procs]:
+    started = _Procs(tmp_path)
+    yield started
+    started.stop_all()
+
+
+def _dask_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO_ROOT), env.get("PYTHONPATH")) if p)
+    for name in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        env.pop(name, None)  # the sweep's worker plugin must set them
+    return env
+
+
+@pytest.mark.timeout(240)
+def test_sweep_on_a_dask_scheduler_and_two_workers(
+    tmp_path: Path, procs: _Procs, serial_rows: dict[str, dict[str, Any]]
+) -> None:
+    dask = Path(sys.executable).with_name("dask")
+    if not dask.exists():
+        pytest.skip("no `dask` command beside the interpreter")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = _dask_env()
+    procs.start(
+        "scheduler",
+        [str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+        env,
+    )
+    for k in range(2):
+        procs.start(
+            f"worker{k}",
+            [
+                str(dask),
+                "worker",
+                address,
+                "--host",
+                "127.0.0.1",
+                "--nthreads",
+                "1",
+                "--nworkers",
+                "1",
+                "--no-dashboard",
+                "--death-timeout",
+                "60",
+            ],
+            env,
+        )
+    from distributed import Client
+
+    deadline = time.monotonic() + 90.0
+    client = None
+    while client is None and time.monotonic() < deadline:
+        try:
+            client = Client(address, timeout=5)
+        except OSError:
+            time.sleep(0.5)
+    assert client is not None, procs.logs()
+    try:
+        client.wait_for_workers(2, timeout=max(1.0, deadline - time.monotonic()))
+    finally:
+        client.close()
+
+    sweep = load_sweep(_tiny(tmp_path))
+    out = tmp_path / "out"
+    outcome = run_sweep(sweep, out, scheduler=address, progress=False)
+    assert outcome.cluster is not None and not outcome.cluster.local
+    assert outcome.cluster.workers == 2 and outcome.cluster.scheduler == address
+    assert (outcome.ok, outcome.diverged, outcome.failed) == (2, 2, 0)
+    _check_outputs(out, sweep, serial_rows)
+
+    with Client(address, timeout=10) as c:  # the sweep's plugin set the thread variables
+        values = c.run(lambda: os.environ.get("NUMBA_NUM_THREADS"))
+        assert list(values.values()) == ["1", "1"]
+
+
+@pytest.mark.timeout(300)
+def test_resume_after_a_killed_sweep(tmp_path: Path) -> None:
+    sweep_path = _tiny(tmp_path, record_s=2.0, heave="[0.25, 0.5, 0.75, 1.0]")
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "drillstring_sim.sweep.cli",
+            str(sweep_path),
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+            "--no-progress",
+        ],
+        env=_dask_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=(tmp_path / "sweep.log").open("wb"),
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 120.0
+        done: list[Path] = []
+        while time.monotonic() < deadline and proc.poll() is None:
+            done = sorted((out / res.CASES_DIR).glob(f"*/{res.RESULT_FILE}"))
+            if len(done) >= 2:
+                break
+            time.sleep(0.2)
+        assert proc.poll() is None, (tmp_path / "sweep.log").read_text()
+        assert len(done) >= 2, (tmp_path / "sweep.log").read_text()
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)  # the client, its scheduler and its worker
+        proc.wait(10)
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline:  # the killed group is gone
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.2)
+    else:
+        pytest.fail("processes of the killed sweep are still running")
+
+    finished = {p.parent.name: p.read_text() for p in (out / res.CASES_DIR).glob("*/result.json")}
+    sweep = load_sweep(sweep_path)
+    assert 2 <= len(finished) < len(sweep.cases)
+    with pytest.raises(SweepRunError, match="--resume"):
+        run_sweep(sweep, out, workers=1, progress=False)
+    outcome = run_sweep(sweep, out, workers=2, resume=True, progress=False, dashboard_address=None)
+    assert outcome.skipped == len(finished)
+    assert outcome.ran == len(sweep.cases) - len(finished)
+    for case_id, text in finished.items():  # kept, not run again
+        assert (res.case_dir(out, case_id) / res.RESULT_FILE).read_text() == text
+    rows = res.read_table(out)
+    assert [r["index"] for r in rows] == list(range(8))
+    assert sorted(r["status"] for r in rows) == [STATUS_DIVERGED] * 4 + [STATUS_OK] * 4
+    again = run_sweep(sweep, out, resume=True, progress=False)  # nothing left: no cluster
+    assert (again.ran, again.skipped, again.cluster) == (0, 8, None)
+
+
+# ---------------------------------------------------------------------------------------------
+# validate on Dask
+
+
+@pytest.mark.timeout(240)
+def test_validate_on_dask_matches_serial_runs() -> None:
+    import numpy as np
+
+    from drillstring_sim.analysis import validate as v
+    from drillstring_sim.config import cases_dir
+
+    overrides = ("numerics.element_length_m=100",)
+    tasks = [
+        v.CaseTask(name, str(cases_dir() / f"{name}.yaml"), overrides, 3.0)
+        for name in ("s3_3_sl10", "s3_5_heave1_5")
+    ]
+    lines: list[str] = []
+    runs = v.run_tasks(tasks, jobs=2, log=lines.append)
+    assert sorted(runs) == ["s3_3_sl10", "s3_5_heave1_5"]
+    assert any(ln.startswith("validate: LocalCluster tcp://127.0.0.1:") for ln in lines)
+    for t in tasks:
+        serial = v.run_case(t.path, list(t.overrides), t.duration_s, name=t.name)
+        run = runs[t.name]
+        assert run.error is None and serial.error is None
+        assert run.metrics == serial.metrics
+        assert run.info == serial.info
+        assert run.record is not None and serial.record is not None
+        for name in ("t_s", "wob_n", "bit_speed_rad_s", "top_tension_n", "profile_u_m"):
+            assert np.array_equal(getattr(run.record, name), getattr(serial.record, name))
