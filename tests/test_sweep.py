@@ -25,11 +25,11 @@ import pytest
 pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 
-from drillstring_sim.config import default_config_path  # noqa: E402
-from drillstring_sim.sweep import results as res  # noqa: E402
-from drillstring_sim.sweep.case import STATUS_DIVERGED, STATUS_OK, run_case  # noqa: E402
-from drillstring_sim.sweep.run import SweepRunError, run_sweep  # noqa: E402
-from drillstring_sim.sweep.spec import SweepError, load_sweep  # noqa: E402
+from drillstring_sim.config import default_config_path
+from drillstring_sim.sweep import results as res
+from drillstring_sim.sweep.case import STATUS_DIVERGED, STATUS_OK, run_case
+from drillstring_sim.sweep.run import SweepRunError, run_sweep
+from drillstring_sim.sweep.spec import SweepError, load_sweep
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 TIMING = ("summary.wall_s", "summary.build_s", "summary.real_time_factor")
@@ -125,8 +125,8 @@ def test_sweep_file_blocks_combine_and_random_samples_are_seeded(tmp_path: Path)
         ("base: default\nbogus: 1\ngrid:\n  a.b: [1]\n", "bogus: unknown key"),
         (
             "base: default\ngrid:\n  platform.heave.amplitude_m: [0.5, 25.0]\n",
-            r"case 1 \(platform.heave.amplitude_m = 25.0\): platform.heave.amplitude_m: 25.0 is out of "
-            r"range; allowed \[0, 20\] m",
+            r"case 1 \(platform.heave.amplitude_m = 25.0\): platform.heave.amplitude_m: 25.0 "
+            r"is out of range; allowed \[0, 20\] m",
         ),
         ("base: default\ngrid:\n  platform.heave.amplitud_m: [0.5]\n", "unknown key"),
         (
@@ -163,7 +163,8 @@ def test_bad_sweep_files_give_one_line_errors(tmp_path: Path, text: str, match: 
 
 
 def test_shipped_example_sweeps_load() -> None:
-    names = {p.name: load_sweep(p) for p in sorted((REPO_ROOT / "config" / "sweeps").glob("*.yaml"))}
+    files = sorted((REPO_ROOT / "config" / "sweeps").glob("*.yaml"))
+    names = {p.name: load_sweep(p) for p in files}
     assert {
         "compensator_gas_heave.yaml",
         "drift_current.yaml",
@@ -213,7 +214,8 @@ def _check_outputs(out: Path, sweep: Any, serial: dict[str, dict[str, Any]]) -> 
             assert row["error"] == ""
             assert (d / res.METRICS_FILE).is_file()
             assert row["summary.completed"] is True and row["summary.duration_s"] == 2.0
-            assert math.isfinite(row["metrics.bit_speed.max"]) and row["summary.stick_fraction"] >= 0
+            assert math.isfinite(row["metrics.bit_speed.max"])
+            assert row["summary.stick_fraction"] >= 0
             assert row["metrics.top_tension.max"] > row["metrics.top_tension.min"] > 0
         else:
             assert row["status"] == STATUS_DIVERGED
