@@ -150,6 +150,7 @@ def test_install_requires_and_dev_extra(egg_info: Path) -> None:
         "mcap-ros2-support",
         "rosbags",
     }
+    assert set(req["sweep"]) >= {"dask[distributed]", "pyarrow", "bokeh"}
     text = (egg_info / "requires.txt").read_text(encoding="utf-8")
     assert "setuptools<80" in text  # colcon needs it
 
@@ -178,6 +179,8 @@ def test_data_files_layout_for_ros2_run(data_root: Path) -> None:
     shipped = {p.name for p in (share / "config" / "cases").glob("*.yaml")}
     assert shipped == {p.name for p in (REPO / "config" / "cases").glob("*.yaml")}
     assert len(shipped) >= 18
+    sweeps = {p.name for p in (share / "config" / "sweeps").glob("*.yaml")}
+    assert sweeps == {p.name for p in (REPO / "config" / "sweeps").glob("*.yaml")} and sweeps
     launcher = data_root / "lib" / PKG / "sim_node"
     assert launcher.is_file() and launcher.stat().st_mode & stat.S_IXUSR
 
@@ -267,7 +270,7 @@ def test_make_test_creates_venv_installs_and_runs_pytest(make_dir: Path) -> None
     out = _make_n(make_dir, "test")
     assert "-m venv .venv" in out
     assert "sys.version_info >= (3, 11)" in out
-    assert ".venv/bin/python -m pip install -e '.[dev]'" in out
+    assert ".venv/bin/python -m pip install -e '.[dev,sweep]'" in out
     assert out.strip().splitlines()[-1].startswith(".venv/bin/python -m pytest")
     assert "-m slow" not in out  # the default suite: pyproject's addopts deselect slow tests
     assert "-m slow" in _make_n(make_dir, "test-slow")
@@ -286,7 +289,7 @@ def test_make_reinstalls_only_when_setup_py_changes(make_dir: Path) -> None:
     out = _make_n(make_dir, "test")
     assert "pip install" not in out and "-m venv" not in out and "-m pytest" in out
     os.utime(make_dir / "setup.py")  # newer than the stamp
-    assert "pip install -e '.[dev]'" in _make_n(make_dir, "test")
+    assert "pip install -e '.[dev,sweep]'" in _make_n(make_dir, "test")
 
 
 @needs_make

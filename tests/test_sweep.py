@@ -185,7 +185,8 @@ def test_cli_rejects_a_bad_sweep_file_and_a_used_folder(tmp_path: Path) -> None:
     bad.write_text("base: default\ngrid:\n  platform.heave.amplitude_m: [-1.0]\n")
     assert main(["sweep", str(bad), "--out", str(tmp_path / "o")]) == 2
     used = tmp_path / "used"
-    (used / res.CASES_DIR).mkdir(parents=True)
+    (used / res.CASES_DIR / "0123").mkdir(parents=True)
+    (used / res.CASES_DIR / "0123" / res.RESULT_FILE).write_text("{}")
     with pytest.raises(SweepRunError, match="already holds a sweep: add --resume"):
         run_sweep(load_sweep(_tiny(tmp_path)), used, workers=1, progress=False)
 

@@ -4,8 +4,9 @@
 [--bags] [--report] [--json] [--no-progress] [--bench-workers 1,2]``
 
 Exit codes: 0 every case ran (diverged / failed cases are rows of the table, not errors of the
-sweep: the JSON summary and the log count them), 1 no cluster, 2 a bad sweep file, option or
-output folder, 130 interrupted (what finished is saved; ``--resume`` continues).
+sweep: the JSON summary and the log count them), 1 no cluster or an output folder that cannot
+be written, 2 a bad sweep file, option or output folder, 130 interrupted by Ctrl-C or SIGTERM
+(what finished is saved; ``--resume`` continues).
 
 ``--bench-workers 1,2`` is the speed-up benchmark: the sweep runs afresh once per worker count,
 each on its own LocalCluster, into ``DIR/bench-w<N>``; it prints the wall time of each, the
@@ -18,7 +19,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -101,7 +104,29 @@ def _bench(args: argparse.Namespace, sweep: Any) -> int:
     return EXIT_OK
 
 
+def _interrupt(signum: int, _frame: Any) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
 def _run(args: argparse.Namespace) -> int:
+    """The ``sweep`` command; SIGTERM stops it like Ctrl-C (finished cases kept, cluster shut)."""
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        return _run_sweep_command(args)
+    except OSError as exc:  # the output folder cannot be written
+        _err(f"cannot write into {args.out}: {exc}")
+        return EXIT_CLUSTER
+    except KeyboardInterrupt:  # before or after the cases ran (during them run_sweep keeps it)
+        _err("interrupted")
+        return EXIT_INTERRUPTED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run_sweep_command(args: argparse.Namespace) -> int:
     from drillstring_sim.sweep.cluster import ClusterError
     from drillstring_sim.sweep.run import SweepRunError, run_sweep
     from drillstring_sim.sweep.spec import SweepError, load_sweep

@@ -90,7 +90,7 @@ def _failed_result(case: Case, exc: BaseException) -> dict[str, Any]:
 def _check_out_dir(out_dir: Path, resume: bool) -> None:
     if out_dir.exists() and not out_dir.is_dir():
         raise SweepRunError(f"--out {out_dir}: exists and is not a folder")
-    used = (out_dir / res.MANIFEST_FILE).exists() or (out_dir / res.CASES_DIR).exists()
+    used = any((out_dir / res.CASES_DIR).glob(f"*/{res.RESULT_FILE}"))
     if used and not resume:
         raise SweepRunError(
             f"--out {out_dir} already holds a sweep: add --resume to continue it, or choose "
@@ -151,14 +151,7 @@ def run_sweep(
         else:
             outcome.diverged += 1
 
-    bar = tqdm(
-        total=len(todo),
-        unit="case",
-        desc="sweep",
-        file=sys.stderr,
-        disable=not progress or not todo,
-        dynamic_ncols=True,
-    )
+    bar = tqdm(total=len(todo), disable=True)  # replaced once the cluster is there
     last_table = time.monotonic()
 
     def on_result(case_id: str, value: Any) -> None:
@@ -215,6 +208,14 @@ def run_sweep(
                 )
                 if info.threads == 0:
                     log("sweep: the scheduler has no workers yet: waiting for some to join")
+                bar = tqdm(
+                    total=len(todo),
+                    unit="case",
+                    desc="sweep",
+                    file=sys.stderr,
+                    disable=not progress,
+                    dynamic_ncols=True,
+                )
                 t1 = time.perf_counter()
                 try:
                     run_tasks(client, tasks, on_result, on_tick)
