@@ -474,3 +474,34 @@ def test_validate_on_dask_matches_serial_runs() -> None:
         assert run.record is not None and serial.record is not None
         for name in ("t_s", "wob_n", "bit_speed_rad_s", "top_tension_n", "profile_u_m"):
             assert np.array_equal(getattr(run.record, name), getattr(serial.record, name))
+
+
+@pytest.mark.timeout(240)
+def test_cli_sweep_with_bags_and_json(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], serial_rows: dict[str, dict[str, Any]]
+) -> None:
+    """`sweep --bags --json --report`: the runner's bag per case; its summary figures equal the
+    bag-less path's."""
+    from drillstring_sim.cli import main
+
+    sweep_path = _tiny(tmp_path, heave="[0.5]")
+    out = tmp_path / "out"
+    args = ["--workers", "2", "--bags", "--json", "--no-progress", "--report"]
+    code = main(["sweep", str(sweep_path), "--out", str(out), *args])
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert (summary["cases"], summary["ok"], summary["diverged"], summary["workers"]) == (
+        2,
+        1,
+        1,
+        2,
+    )
+    rows = res.read_table(out)
+    for row in rows:
+        assert (res.case_dir(out, row["case_id"]) / "bag" / "metadata.yaml").is_file()
+    ok = next(r for r in rows if r["status"] == STATUS_OK)
+    serial = serial_rows[ok["case_id"]]
+    assert ok["summary.messages"] > 0  # the runner's count of bag messages
+    for key in ("summary.wob_n.mean", "summary.stick_fraction", "summary.stroke_m.max"):
+        assert ok[key] == serial[key], key
+    assert (out / "report.md").is_file()
