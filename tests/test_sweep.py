@@ -64,7 +64,7 @@ def _comparable(row: dict[str, Any]) -> dict[str, Any]:
     return {
         k: v
         for k, v in row.items()
-        if k not in TIMING and k not in ("wall_s", "worker") and v is not None
+        if k not in TIMING and k not in ("wall_s", "cpu_s", "worker") and v is not None
     }
 
 
@@ -208,7 +208,7 @@ def _check_outputs(out: Path, sweep: Any, serial: dict[str, dict[str, Any]]) -> 
     assert len(csv_rows) == 1 + len(rows) and csv_rows[0].startswith("index,case_id,platform.")
     for row in rows:
         assert row["worker"].startswith("tcp://127.0.0.1:")
-        assert row["wall_s"] > 0
+        assert row["wall_s"] > 0 and 0 < row["cpu_s"] <= row["wall_s"] * 1.05 + 0.01
         assert _comparable(row) == _comparable(serial[row["case_id"]]), row["case_id"]
         d = res.case_dir(out, row["case_id"])
         saved = json.loads((d / res.RESULT_FILE).read_text())

@@ -179,7 +179,7 @@ def run_case(
     """Run one case (the Dask task); never raises for a case that fails: its result says so."""
     limit_threads()
     (notify_start or notify)("start", case_id)
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.thread_time()
     result: dict[str, Any] = {
         "case_id": case_id,
         "status": STATUS_OK,
@@ -207,4 +207,5 @@ def run_case(
         result["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
         result["traceback"] = traceback.format_exc(limit=6)
     result["wall_s"] = time.perf_counter() - start
+    result["cpu_s"] = time.thread_time() - start_cpu  # below wall_s: the core was shared
     return result

@@ -10,8 +10,10 @@ be written, 2 a bad sweep file, option or output folder, 130 interrupted by Ctrl
 
 ``--bench-workers 1,2`` is the speed-up benchmark: the sweep runs afresh once per worker count,
 each on its own LocalCluster, into ``DIR/bench-w<N>``; it prints the wall time of each, the
-speed-up against the first count and whether every case's metrics are identical across the
-runs (one JSON object on stdout with ``--json``).
+speed-up against the first count, the parallel efficiency, the share of a core the cases got
+(CPU time / wall time of the cases: below 1 when other processes compete for the cores) and
+whether every case's metrics are identical across the runs (one JSON object on stdout with
+``--json``).
 """
 
 from __future__ import annotations
@@ -95,8 +97,9 @@ def _bench(args: argparse.Namespace, sweep: Any) -> int:
         print(
             f"  {n} worker(s): {outcome.wall_s:7.1f} s wall (cluster start "
             f"{outcome.startup_s:.1f} s), {outcome.ok} ok / {outcome.ran}, speed-up vs {n0}: "
-            f"{speedup:.2f}, efficiency {entry['parallel_efficiency']}, results identical "
-            f"to {n0} worker(s): {'yes' if same else 'NO'}",
+            f"{speedup:.2f}, efficiency {entry['parallel_efficiency']}, cases got "
+            f"{entry['cpu_share']} of a core, results identical to {n0} worker(s): "
+            f"{'yes' if same else 'NO'}",
             file=sys.stderr,
         )
     if args.json:

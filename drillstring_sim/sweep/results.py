@@ -9,7 +9,8 @@ Layout of a sweep folder ``DIR``::
     DIR/cases/<case_id>/metrics.json the analysis metrics (compute_metrics) + top_tension
     DIR/cases/<case_id>/bag/         with --bags only
     DIR/results.parquet, results.csv one row per case: index, case_id, the axis values, status,
-                                     error, wall_s, worker, then summary.* and metrics.* columns
+                                     error, wall_s, cpu_s (CPU time of the case's thread),
+                                     worker, then summary.* and metrics.* columns
 
 Columns ``summary.<key>`` and ``metrics.<key>`` are the nested numbers flattened with dots
 (``metrics.stick_slip.severity``, ``metrics.spectra.wob.components.heave.true_amp``); lists
@@ -33,7 +34,7 @@ MANIFEST_FILE = "sweep.json"
 TABLE_PARQUET = "results.parquet"
 TABLE_CSV = "results.csv"
 FIXED_COLUMNS = ("index", "case_id")
-STATUS_COLUMNS = ("status", "error", "wall_s", "worker")
+STATUS_COLUMNS = ("status", "error", "wall_s", "cpu_s", "worker")
 
 
 def case_dir(out_dir: Path, case_id: str) -> Path:
@@ -63,6 +64,7 @@ def make_row(
     row["status"] = result.get("status")
     row["error"] = result.get("error") or ""
     row["wall_s"] = result.get("wall_s")
+    row["cpu_s"] = result.get("cpu_s")
     row["worker"] = result.get("worker") or ""
     summary = dict(result.get("summary") or {})
     summary.pop("conventions", None)

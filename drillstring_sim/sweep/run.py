@@ -43,6 +43,7 @@ class SweepOutcome:
     wall_s: float = 0.0  # first submission to last result
     startup_s: float = 0.0  # cluster start / connection
     case_wall_s: float = 0.0  # sum over the cases run
+    case_cpu_s: float = 0.0  # CPU time of the cases' threads, summed
     cluster: ClusterInfo | None = None
     interrupted: bool = False
     rows: list[dict[str, Any]] = field(default_factory=list)
@@ -62,6 +63,11 @@ class SweepOutcome:
             "wall_s": round(self.wall_s, 3),
             "startup_s": round(self.startup_s, 3),
             "case_wall_s_sum": round(self.case_wall_s, 3),
+            "case_cpu_s_sum": round(self.case_cpu_s, 3),
+            # share of a core the cases got while running (< 1: other processes took the rest)
+            "cpu_share": (
+                round(self.case_cpu_s / self.case_wall_s, 3) if self.case_wall_s > 0 else None
+            ),
             "parallel_efficiency": (
                 round(self.case_wall_s / (self.wall_s * c.threads), 3)
                 if c and c.threads and self.wall_s > 0
@@ -163,6 +169,7 @@ def run_sweep(
         rows[case_id] = row
         count(str(result.get("status")))
         outcome.case_wall_s += float(result.get("wall_s") or 0.0)
+        outcome.case_cpu_s += float(result.get("cpu_s") or 0.0)
         if result.get("status") != STATUS_OK:
             bar.write(
                 f"sweep: case {case.index} ({case.case_id}) {result.get('status')}: "
