@@ -471,9 +471,12 @@ def test_validate_on_dask_matches_serial_runs() -> None:
         v.CaseTask(name, str(cases_dir() / f"{name}.yaml"), overrides, 3.0)
         for name in ("s3_3_sl10", "s3_5_heave1_5")
     ]
+    missing = v.CaseTask("missing", str(cases_dir() / "no_such_case.yaml"), overrides, 3.0)
     lines: list[str] = []
-    runs = v.run_tasks(tasks, jobs=2, log=lines.append)
-    assert sorted(runs) == ["s3_3_sl10", "s3_5_heave1_5"]
+    runs = v.run_tasks([*tasks, missing], jobs=2, log=lines.append)
+    assert sorted(runs) == ["missing", "s3_3_sl10", "s3_5_heave1_5"]
+    assert (runs["missing"].error or "").startswith("ConfigError: ")
+    assert "cannot read configuration file" in (runs["missing"].error or "")
     assert any(ln.startswith("validate: LocalCluster tcp://127.0.0.1:") for ln in lines)
     for t in tasks:
         serial = v.run_case(t.path, list(t.overrides), t.duration_s, name=t.name)

@@ -667,22 +667,27 @@ def run_case(
     progress: Any = None,
     progress_every_s: float = 5.0,
     name: str | None = None,
+    raw_config: Mapping[str, Any] | None = None,
 ) -> CaseRun:
     """Run one case file with the model and reduce it to metrics (runs in a worker process).
 
-    ``duration_s`` None: the case's ``numerics.record_length_s``. ``progress``: a queue that
-    receives ``(name, simulated_s, total_s)`` about every ``progress_every_s`` of wall time.
-    ``name``: the run's name (default: the file stem), e.g. ``case@variant`` for a sensitivity
-    variant of a case.
+    ``duration_s`` None: the case's ``numerics.record_length_s``. ``progress``: an object whose
+    ``put`` receives ``(name, simulated_s, total_s)`` about every ``progress_every_s`` of wall
+    time. ``name``: the run's name (default: the file stem), e.g. ``case@variant`` for a
+    sensitivity variant of a case. ``raw_config``: the file's contents as read by the caller
+    (a worker of a remote cluster need not have the file); None: read ``path``.
     """
-    from drillstring_sim.config import load_config
+    from drillstring_sim.config import apply_overrides, load_config, load_config_dict
     from drillstring_sim.model import Simulator
 
     name = Path(path).stem if name is None else name
     start = time.perf_counter()
     run = CaseRun(name=name, path=str(path))
     try:
-        cfg = load_config(path, list(overrides))
+        if raw_config is None:
+            cfg = load_config(path, list(overrides))
+        else:
+            cfg = load_config_dict(apply_overrides(dict(raw_config), list(overrides)))
         total = float(cfg.numerics.record_length_s if duration_s is None else duration_s)
         sim = Simulator(cfg)
         steps = round(total / float(cfg.numerics.output_period_s))
@@ -778,14 +783,20 @@ class _EventProgress:
         get_worker().log_event(PROGRESS_TOPIC, list(item))
 
 
-def _dask_case(task: CaseTask) -> CaseRun:
+def _dask_case(task: CaseTask, raw_config: Mapping[str, Any]) -> CaseRun:
     """:func:`run_case` of one task, as a Dask task (reports its start and progress)."""
     from drillstring_sim.sweep.case import limit_threads, notify
 
     limit_threads()
     notify("start", task.name)
     return run_case(
-        task.path, list(task.overrides), task.duration_s, _EventProgress(), 5.0, task.name
+        task.path,
+        list(task.overrides),
+        task.duration_s,
+        _EventProgress(),
+        5.0,
+        task.name,
+        raw_config,
     )
 
 
@@ -798,10 +809,12 @@ def run_tasks(
     """Run named tasks on Dask, logging progress; returns runs by name.
 
     ``scheduler`` None: a LocalCluster of ``jobs`` single-threaded worker processes; else the
-    address of a running scheduler (``jobs`` is then unused). A task whose worker died is a run
-    with its error. Raises :class:`drillstring_sim.sweep.cluster.ClusterError` when no cluster
-    can be had.
+    address of a running scheduler (``jobs`` is then unused). The case files are read here and
+    sent with the tasks. A task whose worker died, or whose file cannot be read, is a run with
+    its error. Raises :class:`drillstring_sim.sweep.cluster.ClusterError` when no cluster can
+    be had.
     """
+    from drillstring_sim.config import ConfigError, read_config_file
     from drillstring_sim.sweep.cluster import Task, dask_client
     from drillstring_sim.sweep.cluster import run_tasks as run_on_dask
 
@@ -813,6 +826,13 @@ def run_tasks(
         raise ValueError(f"task names must be unique, got {names}")
     by_name = {t.name: t for t in tasks}
     t0 = time.perf_counter()
+    submit: list[Task] = []
+    for t in tasks:
+        try:
+            submit.append(Task(t.name, _dask_case, (t, read_config_file(t.path))))
+        except ConfigError as exc:  # unreadable or not YAML: this case's error, not the run's
+            runs[t.name] = CaseRun(t.name, t.path, error=f"ConfigError: {exc}")
+            log(f"[{len(runs)}/{len(tasks)}] {t.name} FAILED: {exc}")
 
     def on_progress(event: Any) -> None:
         name, sim_t, total = event[1]
@@ -834,13 +854,15 @@ def run_tasks(
         if run.error:
             log("    " + run.error.strip().splitlines()[0])
 
+    if not submit:
+        return runs
     with dask_client(scheduler, None if scheduler else max(1, jobs)) as (client, info):
         where = "LocalCluster" if info.local else "cluster"
         board = f", dashboard {info.dashboard}" if info.dashboard else ""
         log(f"validate: {where} {info.scheduler}, {info.workers} worker(s){board}")
         client.subscribe_topic(PROGRESS_TOPIC, on_progress)
         try:
-            run_on_dask(client, [Task(t.name, _dask_case, (t,)) for t in tasks], on_result)
+            run_on_dask(client, submit, on_result)
         finally:
             client.unsubscribe_topic(PROGRESS_TOPIC)
     return runs
