@@ -518,3 +518,37 @@ def test_cli_sweep_with_bags_and_json(
     for key in ("summary.wob_n.mean", "summary.stick_fraction", "summary.stroke_m.max"):
         assert ok[key] == serial[key], key
     assert (out / "report.md").is_file()
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(240)
+def test_a_case_whose_worker_dies_is_a_failed_row(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A worker process that dies in a case (here: os._exit) gives a `failed` row; the other
+    cases complete and the sweep goes on."""
+    import dask
+
+    from drillstring_sim.sweep import run as sweep_run
+
+    def dying(case_id: str, config: dict[str, Any], bag_dir: str | None) -> dict[str, Any]:
+        if config["platform"]["heave"]["amplitude_m"] == 1.0:
+            os._exit(3)  # a crash, not an exception
+        return run_case(case_id, config, bag_dir)
+
+    monkeypatch.setattr(sweep_run, "run_case", dying)
+    sweep = load_sweep(_tiny(tmp_path))
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        outcome = run_sweep(
+            sweep, tmp_path / "out", workers=2, progress=False, dashboard_address=None
+        )
+    assert (outcome.ok, outcome.diverged, outcome.failed) == (1, 1, 2)
+    rows = res.read_table(tmp_path / "out")
+    for row in rows:
+        if row["platform.heave.amplitude_m"] == 1.0:
+            assert row["status"] == "failed" and row["error"].startswith("KilledWorker"), row
+    # a failed case runs again with --resume --retry-failed (here it dies again)
+    again = run_sweep(
+        sweep, tmp_path / "out", workers=1, resume=True, retry_failed=True, progress=False
+    )
+    assert (again.skipped, again.ran) == (2, 2)
