@@ -552,3 +552,31 @@ def test_a_case_whose_worker_dies_is_a_failed_row(
         sweep, tmp_path / "out", workers=1, resume=True, retry_failed=True, progress=False
     )
     assert (again.skipped, again.ran) == (2, 2)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_example_sweeps_smoke_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The shipped examples on a coarse mesh and a 20 s record, through the CLI with --report;
+    the compensator stroke grows with the heave amplitude at every gas volume."""
+    from drillstring_sim.cli import main
+
+    smoke = ["--set", "numerics.element_length_m=100", "--set", "numerics.record_length_s=20"]
+    for name in ("compensator_gas_heave", "drift_current", "wob_rotary_stickslip"):
+        out = tmp_path / name
+        path = REPO_ROOT / "config" / "sweeps" / f"{name}.yaml"
+        args = ["--out", str(out), "--workers", "2", "--no-progress", "--json", "--report"]
+        assert main(["sweep", str(path), *args, *smoke]) == 0
+        summary = json.loads(capsys.readouterr().out)
+        assert summary["ran"] == summary["cases"] == len(load_sweep(path).cases)
+        assert (out / "report.md").is_file() and any((out / "report").glob("*__map__*.png"))
+        rows = res.read_table(out)
+        assert all(r["status"] == STATUS_OK for r in rows), [r["error"] for r in rows]
+        if name == "compensator_gas_heave":
+            for v0 in (5.25, 10.5, 21.0):
+                stroke = [
+                    r["metrics.stroke.range"]
+                    for r in sorted(rows, key=lambda r: r["platform.heave.amplitude_m"])
+                    if r["compensator.gas_volume_m3"] == v0
+                ]
+                assert stroke == sorted(stroke) and stroke[0] < stroke[-1], (v0, stroke)
