@@ -139,6 +139,12 @@ def _run_sweep_command(args: argparse.Namespace) -> int:
     except SweepError as exc:
         _err(str(exc))
         return EXIT_USAGE
+    if args.scheduler and args.workers is not None:
+        _err("--workers sets the size of the LocalCluster: the cluster at --scheduler has its own")
+        return EXIT_USAGE
+    if args.retry_failed and not args.resume:
+        _err("--retry-failed needs --resume")
+        return EXIT_USAGE
     if args.bench_workers:
         if args.scheduler or args.resume:
             _err("--bench-workers starts its own LocalClusters: no --scheduler or --resume")

@@ -52,6 +52,13 @@ def _number(x: Any) -> float:
         return math.nan
 
 
+def _sort_key(values: tuple) -> tuple:
+    """Numbers in numeric order, other values after them by text."""
+    return tuple(
+        (0, _number(v), "") if math.isfinite(_number(v)) else (1, 0.0, str(v)) for v in values
+    )
+
+
 def _is_numeric_axis(rows: Sequence[Mapping[str, Any]], axis: str) -> bool:
     return all(math.isfinite(_number(r.get(axis))) for r in rows)
 
@@ -102,7 +109,7 @@ def plot_metric_vs_axis(
             ms=4,
         )
     else:
-        for key, members in sorted(groups.items(), key=lambda kv: str(kv[0])):
+        for key, members in sorted(groups.items(), key=lambda kv: _sort_key(kv[0])):
             members = sorted(members, key=lambda r: _number(r.get(axis)))
             label = _label(dict(zip(others, key, strict=True))) if others else None
             ax.plot(
