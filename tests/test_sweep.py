@@ -580,3 +580,25 @@ def test_example_sweeps_smoke_run(tmp_path: Path, capsys: pytest.CaptureFixture[
                     if r["compensator.gas_volume_m3"] == v0
                 ]
                 assert stroke == sorted(stroke) and stroke[0] < stroke[-1], (v0, stroke)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_bench_workers_reports_speedup_and_identical_results(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from drillstring_sim.cli import main
+
+    path = _tiny(tmp_path, heave="[0.25, 0.5, 0.75]")
+    args = ["--out", str(tmp_path / "b"), "--bench-workers", "1,2", "--json", "--no-progress"]
+    assert main(["sweep", str(path), *args]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["cases"] == 6 and [r["workers"] for r in report["runs"]] == [1, 2]
+    for run in report["runs"]:
+        assert run["identical_to_first"] is True and run["ran"] == 6
+        assert run["wall_s"] > 0 and 0 < run["cpu_share"] <= 1.05
+        assert run["load_average_1min_before"] >= 0
+    assert report["runs"][0]["speedup_vs_first"] == 1.0
+    assert report["runs"][1]["speedup_vs_first"] == pytest.approx(
+        report["runs"][0]["wall_s"] / report["runs"][1]["wall_s"], rel=0.01
+    )

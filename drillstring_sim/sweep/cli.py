@@ -11,9 +11,9 @@ be written, 2 a bad sweep file, option or output folder, 130 interrupted by Ctrl
 ``--bench-workers 1,2`` is the speed-up benchmark: the sweep runs afresh once per worker count,
 each on its own LocalCluster, into ``DIR/bench-w<N>``; it prints the wall time of each, the
 speed-up against the first count, the parallel efficiency, the share of a core the cases got
-(CPU time / wall time of the cases: below 1 when other processes compete for the cores) and
-whether every case's metrics are identical across the runs (one JSON object on stdout with
-``--json``).
+(CPU time / wall time of the cases: below 1 when other processes compete for the cores), the
+machine's 1-minute load average before and after, and whether every case's metrics are
+identical across the runs (one JSON object on stdout with ``--json``).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -71,8 +72,10 @@ def _bench(args: argparse.Namespace, sweep: Any) -> int:
     from drillstring_sim.sweep.run import run_sweep
 
     runs = []
+    loads: dict[int, tuple[float, float]] = {}
     for n in args.bench_workers:
         out = Path(args.out) / f"bench-w{n}"
+        load_before = os.getloadavg()[0]
         outcome = run_sweep(
             sweep,
             out,
@@ -83,6 +86,7 @@ def _bench(args: argparse.Namespace, sweep: Any) -> int:
         )
         if outcome.interrupted:
             return EXIT_INTERRUPTED
+        loads[n] = (load_before, os.getloadavg()[0])
         runs.append((n, outcome))
     n0, first = runs[0]
     reference = {r["case_id"]: _metric_columns(r) for r in first.rows}
@@ -92,14 +96,21 @@ def _bench(args: argparse.Namespace, sweep: Any) -> int:
         same = all(reference.get(r["case_id"]) == _metric_columns(r) for r in outcome.rows)
         speedup = first.wall_s / outcome.wall_s if outcome.wall_s > 0 else math.nan
         entry = outcome.to_json()
-        entry.update(speedup_vs_first=round(speedup, 3), identical_to_first=same)
+        entry.update(
+            speedup_vs_first=round(speedup, 3),
+            identical_to_first=same,
+            load_average_1min_before=round(loads[n][0], 2),
+            load_average_1min_after=round(loads[n][1], 2),
+            cpu_count=os.cpu_count(),
+        )
         report["runs"].append(entry)
         print(
             f"  {n} worker(s): {outcome.wall_s:7.1f} s wall (cluster start "
             f"{outcome.startup_s:.1f} s), {outcome.ok} ok / {outcome.ran}, speed-up vs {n0}: "
             f"{speedup:.2f}, efficiency {entry['parallel_efficiency']}, cases got "
             f"{entry['cpu_share']} of a core, results identical to {n0} worker(s): "
-            f"{'yes' if same else 'NO'}",
+            f"{'yes' if same else 'NO'}; load average {loads[n][0]:.2f} before, "
+            f"{loads[n][1]:.2f} after on {os.cpu_count()} cores",
             file=sys.stderr,
         )
     if args.json:
@@ -199,7 +210,7 @@ def register(subparsers: Any) -> None:
         "--scheduler",
         default=None,
         metavar="ADDRESS",
-        help="address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786 "
+        help="address of a running Dask scheduler, e.g. tcp://scheduler-host:8786 "
         "(default: a LocalCluster on this machine)",
     )
     p.add_argument(
