@@ -5,7 +5,18 @@ names, types, units and QoS (docs/architecture.md, "Topics"). This is the one pl
 model frame (z down from the rig floor, x along the drift, y completing a right-handed set) is
 turned into REP-103 (z up): ``top/displacement`` is published up positive
 (``-top_displacement_m``) and the lateral profile is a ``nav_msgs/Path`` in frame ``sea_level``
-with ``z = -depth``, ``x = u``, ``y = -v``. Message stamps are simulation time.
+with ``z = -depth``, ``x = u``, ``y = -v``. Message stamps are simulation time: by default
+the model time from 0 (the offline runner); the live node passes ``stamp_ns`` (its one time base,
+docs/ros_interface.md), and the same time is written in ``sim/applied_inputs``.
+
+Stamped outputs: ``joint_states`` (sensor_msgs/JointState: top drive, bit, compensator,
+monitor point) and the wrenches ``bit/wrench`` (frame ``bit``) and ``top/wrench`` (frame
+``rig_floor``) carry the same sample as the scalar topics. Joint angles and speeds keep the
+drilling convention (positive = drilling direction, clockwise seen from above, i.e. about the
+downward string axis); the wrenches are REP-103 (z up): the rock pushes the bit up
+(``force.z = WOB``) and resists its rotation (``torque.z = + torque on bit``); the rig holds the
+string up (``force.z = hook load``) and drives it clockwise from above (``torque.z = - surface
+torque``).
 
 Inputs (``platform/heave``, ``platform/drift``, ``rotary_speed_cmd``, ``compensator/force_cmd``)
 already carry the ROS-side meaning of ``StepInputs`` (heave up positive, drift in REP-103 x/y,
@@ -22,9 +33,10 @@ from typing import Any
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped, Vector3
+from geometry_msgs.msg import PoseStamped, Vector3, WrenchStamped
 from nav_msgs.msg import Path
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, Float64MultiArray, MultiArrayDimension
 
 # -- validation ranges of incoming inputs (ROS side, SI units) ---------------------------------
@@ -34,6 +46,10 @@ ROTARY_SPEED_LIMIT_RAD_S = 50.0  # rotary speed command in [-limit, limit]
 COMPENSATOR_FORCE_LIMIT_N = 5.0e6  # |active compensator force|
 
 PROFILE_FRAME = "sea_level"
+BIT_FRAME = "bit"  # at the bit, REP-103 axes (z up)
+TOP_FRAME = "rig_floor"  # at the hook on the rig floor, REP-103 axes (z up)
+# joint_states: names in message order
+JOINT_NAMES: tuple[str, ...] = ("top_drive", "bit", "compensator", "monitor_point")
 PROFILE_RATE_HZ = 10.0
 DIAGNOSTICS_RATE_HZ = 1.0
 DIAGNOSTICS_NAME = "drillstring_sim: simulator"
@@ -111,7 +127,9 @@ class QosSpec:
 QOS_STREAM = QosSpec("stream", depth=10)
 # Large, low-rate messages: only the newest few matter.
 QOS_PROFILE = QosSpec("profile", depth=2)
-QOS_INPUT = QosSpec("input", depth=10)
+# Inputs are subscribed best effort: a best-effort subscription matches reliable and
+# best-effort (sensor-data) publishers alike; the node keeps the newest valid value.
+QOS_INPUT = QosSpec("input", depth=10, reliability="best_effort")
 QOS_DIAGNOSTICS = QosSpec("diagnostics", depth=10)
 # as rclpy's time source subscribes to /clock (keep last 1, best effort)
 QOS_CLOCK = QosSpec("clock", depth=1, reliability="best_effort")
@@ -154,6 +172,8 @@ _MSG_CLASSES: dict[str, type] = {
     "std_msgs/msg/Bool": Bool,
     "std_msgs/msg/Float64MultiArray": Float64MultiArray,
     "nav_msgs/msg/Path": Path,
+    "sensor_msgs/msg/JointState": JointState,
+    "geometry_msgs/msg/WrenchStamped": WrenchStamped,
     "geometry_msgs/msg/Vector3": Vector3,
     "diagnostic_msgs/msg/DiagnosticArray": DiagnosticArray,
     "rosgraph_msgs/msg/Clock": Clock,
@@ -262,6 +282,36 @@ TOPICS: tuple[TopicSpec, ...] = (
         "inputs applied over the last period: " + ", ".join(APPLIED_INPUTS_FIELDS),
     ),
     TopicSpec(
+        "joint_states",
+        "sensor_msgs/msg/JointState",
+        "rad, rad/s, N m; compensator m, N",
+        "",
+        "out",
+        None,
+        QOS_STREAM,
+        "joints " + ", ".join(JOINT_NAMES) + ": position, velocity, effort (NaN: not modelled)",
+    ),
+    TopicSpec(
+        "bit/wrench",
+        "geometry_msgs/msg/WrenchStamped",
+        "N, N m",
+        BIT_FRAME,
+        "out",
+        None,
+        QOS_STREAM,
+        "wrench of the rock on the bit: force.z = WOB, torque.z = torque on bit",
+    ),
+    TopicSpec(
+        "top/wrench",
+        "geometry_msgs/msg/WrenchStamped",
+        "N, N m",
+        TOP_FRAME,
+        "out",
+        None,
+        QOS_STREAM,
+        "wrench of the rig on the string: force.z = hook load, torque.z = -surface torque",
+    ),
+    TopicSpec(
         "platform/heave", _F64, "m, up positive", "", "in", None, QOS_INPUT, "platform heave"
     ),
     TopicSpec(
@@ -312,7 +362,7 @@ TOPICS: tuple[TopicSpec, ...] = (
         "out",
         None,
         QOS_CLOCK,
-        "simulation time (fast mode)",
+        "simulation time (every mode)",
     ),
 )
 
@@ -373,11 +423,18 @@ def time_ns(t_s: float) -> int:
     return round(t_s * 1e9)
 
 
-def lateral_profile_message(out: Any) -> Path:
+def stamp_from_ns(t_ns: int) -> Time:
+    """``builtin_interfaces/Time`` of an integer time in nanoseconds (>= 0)."""
+    if t_ns < 0:
+        raise ValueError(f"time {t_ns} ns cannot be a ROS stamp (>= 0)")
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def lateral_profile_message(out: Any, stamp_ns: int | None = None) -> Path:
     """``seawater/lateral_profile``: nav_msgs/Path in frame ``sea_level`` (REP-103).
 
     Each pose is one seawater-section node: ``x = u``, ``y = -v``, ``z = -depth``, identity
-    orientation; the path and every pose carry the simulation time stamp.
+    orientation; the path and every pose carry the stamp (``stamp_ns``, default the model time).
     """
     z = list(map(float, out.lateral_z_m))
     u = list(map(float, out.lateral_u_m))
@@ -386,7 +443,7 @@ def lateral_profile_message(out: Any) -> Path:
         raise ValueError(
             f"lateral profile arrays differ in length: z {len(z)}, u {len(u)}, v {len(v)}"
         )
-    t = stamp(out.t_s)
+    t = stamp(out.t_s) if stamp_ns is None else stamp_from_ns(stamp_ns)
     msg = Path()
     msg.header.stamp = t
     msg.header.frame_id = PROFILE_FRAME
@@ -404,10 +461,14 @@ def lateral_profile_message(out: Any) -> Path:
     return msg
 
 
-def applied_inputs_message(out: Any) -> Float64MultiArray:
-    """``sim/applied_inputs``: [t, heave, drift x, drift y, rotary speed cmd, force cmd]."""
+def applied_inputs_message(out: Any, stamp_ns: int | None = None) -> Float64MultiArray:
+    """``sim/applied_inputs``: [t, heave, drift x, drift y, rotary speed cmd, force cmd].
+
+    ``t`` is the stamp time in seconds (``stamp_ns``; default the model time).
+    """
     msg = Float64MultiArray()
-    values = [float(out.t_s)] + [float(getattr(out, a)) for a in _APPLIED_OUTPUT_ATTRS]
+    t_s = float(out.t_s) if stamp_ns is None else stamp_ns * 1e-9
+    values = [t_s] + [float(getattr(out, a)) for a in _APPLIED_OUTPUT_ATTRS]
     msg.layout.dim = [
         MultiArrayDimension(
             label=",".join(APPLIED_INPUTS_FIELDS), size=len(values), stride=len(values)
@@ -418,13 +479,64 @@ def applied_inputs_message(out: Any) -> Float64MultiArray:
     return msg
 
 
-def outputs_to_messages(out: Any, *, include_profile: bool) -> list[tuple[str, Any]]:
+def joint_state_message(out: Any, stamp_ns: int | None = None) -> JointState:
+    """``joint_states``: the top drive, the bit, the compensator and the monitor point.
+
+    Angles (rad) and speeds (rad/s) in the drilling convention (positive clockwise seen from
+    above); efforts: surface torque, torque on bit (N m, positive resisting), compensator force
+    = hook load (N). The compensator position is the stroke (m, z-down as
+    ``compensator/stroke``). NaN where the model has no such value (compensator velocity,
+    monitor-point torque).
+    """
+    top_angle = float(out.bit_angle_rad) - float(out.bit_twist_rad)
+    msg = JointState()
+    msg.header.stamp = stamp(out.t_s) if stamp_ns is None else stamp_from_ns(stamp_ns)
+    msg.name = list(JOINT_NAMES)
+    msg.position = [
+        top_angle,
+        float(out.bit_angle_rad),
+        float(out.stroke_m),
+        top_angle + float(out.monitor_twist_rad),
+    ]
+    msg.velocity = [
+        float(out.rotary_speed_rad_s),
+        float(out.bit_speed_rad_s),
+        math.nan,
+        float(out.monitor_speed_rad_s),
+    ]
+    msg.effort = [
+        float(out.top_torque_nm),
+        float(out.bit_torque_nm),
+        float(out.top_tension_n),
+        math.nan,
+    ]
+    return msg
+
+
+def wrench_message(
+    frame: str, force_z_n: float, torque_z_nm: float, t: Time
+) -> WrenchStamped:
+    """A WrenchStamped with only the axial force and torque (REP-103 z up)."""
+    msg = WrenchStamped()
+    msg.header.stamp = t
+    msg.header.frame_id = frame
+    msg.wrench.force.z = float(force_z_n)
+    msg.wrench.torque.z = float(torque_z_nm)
+    return msg
+
+
+def outputs_to_messages(
+    out: Any, *, include_profile: bool, stamp_ns: int | None = None
+) -> list[tuple[str, Any]]:
     """One output period as ``[(topic name, message), ...]`` in table order.
 
     ``out`` is a ``StepOutputs``. Scalars become std_msgs Float64 / Bool (REP-103 signs), plus
-    ``sim/applied_inputs``; ``include_profile`` adds ``seawater/lateral_profile`` (publish it at
-    :data:`PROFILE_RATE_HZ`). ``/diagnostics`` and ``/clock`` have their own functions.
+    ``sim/applied_inputs``, ``joint_states`` and the wrenches; ``include_profile`` adds
+    ``seawater/lateral_profile`` (publish it at :data:`PROFILE_RATE_HZ`). Stamps and the time of
+    ``sim/applied_inputs`` are ``stamp_ns`` (default: the model time ``out.t_s``).
+    ``/diagnostics`` and ``/clock`` have their own functions.
     """
+    t = stamp(out.t_s) if stamp_ns is None else stamp_from_ns(stamp_ns)
     result: list[tuple[str, Any]] = []
     for spec in OUTPUT_TOPICS:
         name = spec.name
@@ -435,15 +547,28 @@ def outputs_to_messages(out: Any, *, include_profile: bool) -> list[tuple[str, A
             result.append((name, Bool(data=bool(getattr(out, _BOOL_OUTPUTS[name])))))
         elif name == "seawater/lateral_profile":
             if include_profile:
-                result.append((name, lateral_profile_message(out)))
+                result.append((name, lateral_profile_message(out, stamp_ns)))
         elif name == "sim/applied_inputs":
-            result.append((name, applied_inputs_message(out)))
+            result.append((name, applied_inputs_message(out, stamp_ns)))
+        elif name == "joint_states":
+            result.append((name, joint_state_message(out, stamp_ns)))
+        elif name == "bit/wrench":
+            result.append((name, wrench_message(BIT_FRAME, out.wob_n, out.bit_torque_nm, t)))
+        elif name == "top/wrench":
+            result.append(
+                (name, wrench_message(TOP_FRAME, out.top_tension_n, -out.top_torque_nm, t))
+            )
     return result
 
 
 def clock_message(t_s: float) -> Clock:
     """``/clock`` for simulation time ``t_s``."""
     return Clock(clock=stamp(t_s))
+
+
+def clock_message_ns(t_ns: int) -> Clock:
+    """``/clock`` for a time in integer nanoseconds."""
+    return Clock(clock=stamp_from_ns(t_ns))
 
 
 def diagnostics_message(

@@ -75,6 +75,9 @@ def test_table_matches_architecture() -> None:
         "string/monitor_speed": "std_msgs/msg/Float64",
         "string/monitor_twist": "std_msgs/msg/Float64",
         "sim/applied_inputs": "std_msgs/msg/Float64MultiArray",
+        "joint_states": "sensor_msgs/msg/JointState",
+        "bit/wrench": "geometry_msgs/msg/WrenchStamped",
+        "top/wrench": "geometry_msgs/msg/WrenchStamped",
         "platform/heave": "std_msgs/msg/Float64",
         "platform/drift": "geometry_msgs/msg/Vector3",
         "rotary_speed_cmd": "std_msgs/msg/Float64",
@@ -177,6 +180,35 @@ def test_lateral_profile_rep103() -> None:
     bad = FakeOutputs(lateral_u_m=np.array([1.0, 2.0]))
     with pytest.raises(ValueError, match="differ in length"):
         topics.lateral_profile_message(bad)
+
+
+def test_stamped_outputs_one_sample_frames_and_signs() -> None:
+    out = FakeOutputs()
+    stamp_ns = 1_700_000_000_123_456_789
+    msgs = _by_name(topics.outputs_to_messages(out, include_profile=True, stamp_ns=stamp_ns))
+    for name in ("joint_states", "bit/wrench", "top/wrench", "seawater/lateral_profile"):
+        st = msgs[name].header.stamp
+        assert (st.sec, st.nanosec) == (1_700_000_000, 123_456_789), name
+    assert msgs["sim/applied_inputs"].data[0] == stamp_ns * 1e-9
+    js = msgs["joint_states"]
+    assert list(js.name) == ["top_drive", "bit", "compensator", "monitor_point"]
+    top_angle = out.bit_angle_rad - out.bit_twist_rad
+    assert list(js.position)[:3] == [top_angle, out.bit_angle_rad, out.stroke_m]
+    assert js.position[3] == top_angle + out.monitor_twist_rad
+    assert js.velocity[0] == out.rotary_speed_rad_s and js.velocity[1] == out.bit_speed_rad_s
+    assert math.isnan(js.velocity[2]) and math.isnan(js.effort[3])
+    assert list(js.effort)[:3] == [out.top_torque_nm, out.bit_torque_nm, out.top_tension_n]
+    bit = msgs["bit/wrench"]
+    assert bit.header.frame_id == "bit"
+    assert (bit.wrench.force.z, bit.wrench.torque.z) == (out.wob_n, out.bit_torque_nm)
+    top = msgs["top/wrench"]
+    assert top.header.frame_id == "rig_floor"
+    # REP-103 z up: the drive torque (clockwise seen from above) is negative about z
+    assert (top.wrench.force.z, top.wrench.torque.z) == (out.top_tension_n, -out.top_torque_nm)
+    # without stamp_ns: the model time
+    plain = _by_name(topics.outputs_to_messages(out, include_profile=False))
+    st = plain["joint_states"].header.stamp
+    assert (st.sec, st.nanosec) == (12, 340_000_000)
 
 
 def test_stamp_and_time_ns() -> None:

@@ -1,10 +1,18 @@
-"""Parameters of ``sim_node``: declaration with descriptors, and validation.
+"""Parameters of ``sim_node``: declaration with descriptors, validation, live changes.
 
 Every parameter is declared with a :class:`ParameterDescriptor` (description with the unit, a
 range where one applies) so that parameter tools can show them. Floating-point parameters use
 dynamic typing so that a params file may write ``publish_rate_hz: 100`` (a YAML integer) as well
 as ``100.0``; the type and range are then checked here, once, with a message that names the
 parameter, the value and what is allowed.
+
+Each parameter is either read-only (structural: it shapes the model, the topics or the bag, so
+it is fixed at start; ``ros2 param set`` is refused with rclpy's "read-only" reason) or live
+(``ParamSpec.live``): a set is checked by :func:`validate_params` on the whole new parameter
+set, exactly as at start, and refused with the same one-line reason when invalid.
+
+``real_time`` is kept only as a deprecated, read-only alias of ``clock_mode`` (``true`` =
+``real_time``, ``false`` = ``fast``), honoured when given and ``clock_mode`` is not.
 """
 
 from __future__ import annotations
@@ -14,10 +22,25 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+
+from drillstring_sim.node.clock import CLOCK_MODES
 
 # Output periods shorter than this make no sense with a 1 ms model step and DDS in Python.
 MAX_PUBLISH_RATE_HZ = 1000.0
+MAX_LOCKSTEP_PERIODS = 1_000_000
+# the input topics (table names, docs/architecture.md) that lockstep_wait_for may list
+INPUT_TOPIC_NAMES: tuple[str, ...] = (
+    "platform/heave",
+    "platform/drift",
+    "rotary_speed_cmd",
+    "compensator/force_cmd",
+)
 
 
 class ParamError(ValueError):
@@ -30,20 +53,28 @@ class ParamSpec:
 
     name: str
     default: Any
-    kind: str  # 'float' | 'bool' | 'str' | 'str_array'
+    kind: str  # 'float' | 'int' | 'bool' | 'str' | 'choice' | 'str_array' | 'topic_array'
     description: str
     low: float | None = None
     high: float | None = None
+    live: bool = False  # takes effect while running (else read-only: fixed at start)
+    choices: tuple[str, ...] = ()  # kind 'choice'
 
     @property
     def allowed(self) -> str:
         """Human-readable statement of the allowed values."""
         if self.kind == "float":
             return f"a number in [{self.low:g}, {self.high:g}]"
+        if self.kind == "int":
+            return f"an integer in [{self.low:g}, {self.high:g}]"
         if self.kind == "bool":
             return "true or false"
         if self.kind == "str":
             return "a string"
+        if self.kind == "choice":
+            return "one of " + ", ".join(self.choices)
+        if self.kind == "topic_array":
+            return "a list of input topics from " + ", ".join(INPUT_TOPIC_NAMES)
         return "a list of strings 'dotted.key=value'"
 
 
@@ -78,19 +109,60 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
         MAX_PUBLISH_RATE_HZ,
     ),
     ParamSpec(
+        "clock_mode",
+        "real_time",
+        "choice",
+        "real_time: paced to the wall clock (times time_scale), sim epoch = wall time at "
+        "start; lockstep: advances only on ~/step or, with lockstep_wait_for, when every "
+        "listed input has delivered; fast: as fast as possible. /clock is published in "
+        "every mode.",
+        live=True,
+        choices=CLOCK_MODES,
+    ),
+    ParamSpec(
         "real_time",
         True,
         "bool",
-        "true: paced to the wall clock (times time_scale); false: as fast as possible, "
-        "sim time published on /clock.",
+        "Deprecated alias of clock_mode (true = real_time, false = fast), honoured only "
+        "when given and clock_mode is not.",
     ),
     ParamSpec(
         "time_scale",
         1.0,
         "float",
-        "Simulated seconds per wall-clock second when real_time is true (1 = real time).",
+        "Simulated seconds per wall-clock second in clock_mode real_time (1 = real time).",
         0.01,
         100.0,
+        live=True,
+    ),
+    ParamSpec(
+        "lockstep_periods",
+        1,
+        "int",
+        "Output periods advanced by one ~/step call, or after each complete set of "
+        "lockstep_wait_for inputs.",
+        1,
+        MAX_LOCKSTEP_PERIODS,
+        live=True,
+    ),
+    ParamSpec(
+        "lockstep_wait_for",
+        [],
+        "topic_array",
+        "Synchronous lockstep: input topics (table names, e.g. rotary_speed_cmd) that must "
+        "each deliver a new message before the next lockstep_periods periods; [] = step "
+        "only on ~/step.",
+        live=True,
+    ),
+    ParamSpec(
+        "lockstep_timeout_s",
+        5.0,
+        "float",
+        "Synchronous lockstep: longest wait (s) for the listed inputs; then the periods are "
+        "stepped with the inputs held and the timeout is reported on /diagnostics.",
+        0.001,
+        3600.0,
+        live=True,
     ),
     ParamSpec(
         "bag_dir",
@@ -112,6 +184,7 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
         "its last value is held and /diagnostics warns.",
         0.01,
         3600.0,
+        live=True,
     ),
     ParamSpec(
         "duration_s",
@@ -121,6 +194,17 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
         "SIGINT/SIGTERM.",
         0.0,
         1.0e7,
+        live=True,
+    ),
+    ParamSpec(
+        "status_period_s",
+        10.0,
+        "float",
+        "Wall seconds between two one-line status logs (sim time, clock mode, real-time "
+        "factor, WOB, bit speed, hook load, stroke, stick fraction); 0 = off.",
+        0.0,
+        86400.0,
+        live=True,
     ),
 )
 
@@ -135,12 +219,21 @@ class NodeParams:
     overrides: tuple[str, ...] = ()
     publish_rate_hz: float = 100.0
     profile_rate_hz: float = 10.0
-    real_time: bool = True
+    clock_mode: str = "real_time"
     time_scale: float = 1.0
+    lockstep_periods: int = 1
+    lockstep_wait_for: tuple[str, ...] = ()
+    lockstep_timeout_s: float = 5.0
     bag_dir: str = "bags"
     record: bool = True
     stale_timeout_s: float = 1.0
     duration_s: float = 0.0
+    status_period_s: float = 10.0
+
+    @property
+    def real_time(self) -> bool:
+        """Whether the node is paced to the wall clock (clock_mode real_time)."""
+        return self.clock_mode == "real_time"
 
     @property
     def output_period_s(self) -> float:
@@ -169,28 +262,50 @@ class NodeParams:
             "publish_rate_hz": self.publish_rate_hz,
             "profile_rate_hz": self.profile_rate_hz,
             "profile_every": self.profile_every,
-            "real_time": self.real_time,
+            "clock_mode": self.clock_mode,
             "time_scale": self.time_scale,
+            "lockstep_periods": self.lockstep_periods,
+            "lockstep_wait_for": list(self.lockstep_wait_for),
+            "lockstep_timeout_s": self.lockstep_timeout_s,
             "bag_dir": self.bag_dir,
             "record": self.record,
             "stale_timeout_s": self.stale_timeout_s,
             "duration_s": self.duration_s,
+            "status_period_s": self.status_period_s,
         }
+
+    def raw(self) -> dict[str, Any]:
+        """The parameter values by name (as declared), for a live re-validation."""
+        values = {s.name: getattr(self, s.name) for s in PARAM_SPECS if s.name != "real_time"}
+        values["overrides"] = list(self.overrides)
+        values["lockstep_wait_for"] = list(self.lockstep_wait_for)
+        return values
 
 
 def descriptor_for(spec: ParamSpec) -> ParameterDescriptor:
     """The ParameterDescriptor of one parameter (range for floats, dynamic typing for floats)."""
-    desc = ParameterDescriptor(name=spec.name, description=spec.description)
+    desc = ParameterDescriptor(
+        name=spec.name,
+        description=spec.description
+        + ("" if spec.live else " Read-only: fixed at start (restart the node to change it)."),
+        read_only=not spec.live,
+    )
     if spec.kind == "float":
         desc.dynamic_typing = True  # accept YAML integers; checked in validate_params
         desc.floating_point_range = [
             FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)
         ]
         desc.additional_constraints = spec.allowed
+    elif spec.kind == "int":
+        desc.type = ParameterType.PARAMETER_INTEGER
+        desc.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+        desc.additional_constraints = spec.allowed
     elif spec.kind == "bool":
         desc.type = ParameterType.PARAMETER_BOOL
-    elif spec.kind == "str":
+    elif spec.kind in ("str", "choice"):
         desc.type = ParameterType.PARAMETER_STRING
+        if spec.kind == "choice":
+            desc.additional_constraints = spec.allowed
     else:
         desc.type = ParameterType.PARAMETER_STRING_ARRAY
     return desc
@@ -212,17 +327,35 @@ def _check(spec: ParamSpec, value: Any) -> Any:
         if not math.isfinite(x) or not spec.low <= x <= spec.high:
             raise _bad(spec, value, "out of range")
         return x
+    if spec.kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _bad(spec, value, "not an integer")
+        assert spec.low is not None and spec.high is not None
+        if not spec.low <= value <= spec.high:
+            raise _bad(spec, value, "out of range")
+        return int(value)
     if spec.kind == "bool":
         if not isinstance(value, bool):
             raise _bad(spec, value, "not a bool")
         return value
-    if spec.kind == "str":
+    if spec.kind in ("str", "choice"):
         if not isinstance(value, str):
             raise _bad(spec, value, "not a string")
+        if spec.kind == "choice" and value not in spec.choices:
+            raise _bad(spec, value)
         return value
     if isinstance(value, str) or not all(isinstance(v, str) for v in value):
         raise _bad(spec, value, "not a string array")
     items = tuple(value)
+    if spec.kind == "topic_array":
+        names = []
+        for item in items:
+            name = input_table_name(item)
+            if name is None:
+                raise _bad(spec, item, "not an input topic")
+            if name not in names:
+                names.append(name)
+        return tuple(names)
     for item in items:
         if "=" not in item:
             raise _bad(spec, item, "expected 'dotted.key=value'")
@@ -231,14 +364,37 @@ def _check(spec: ParamSpec, value: Any) -> Any:
     return items
 
 
-def validate_params(values: dict[str, Any]) -> NodeParams:
-    """Check raw parameter values (missing names take defaults) and return NodeParams."""
+def input_table_name(name: str) -> str | None:
+    """``rotary_speed_cmd``, ``/rotary_speed_cmd`` or ``/rig1/rotary_speed_cmd`` -> the table
+    name ``rotary_speed_cmd``; None when it names no input topic."""
+    stripped = name.strip()
+    for table in INPUT_TOPIC_NAMES:
+        if stripped in (table, "/" + table) or stripped.endswith("/" + table):
+            return table
+    return None
+
+
+def validate_params(values: dict[str, Any], given: set[str] | None = None) -> NodeParams:
+    """Check raw parameter values (missing names take defaults) and return NodeParams.
+
+    ``given``: the names the user set (default: the keys of ``values``); the deprecated
+    ``real_time`` alias is honoured only when given and ``clock_mode`` is not.
+    """
     unknown = set(values) - set(SPECS_BY_NAME)
     if unknown:
         raise ParamError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
+    given = set(values) if given is None else given
     checked = {}
     for spec in PARAM_SPECS:
         checked[spec.name] = _check(spec, values.get(spec.name, spec.default))
+    real_time = checked.pop("real_time")
+    if "real_time" in given and "clock_mode" not in given:
+        checked["clock_mode"] = "real_time" if real_time else "fast"
+    elif "real_time" in given and real_time != (checked["clock_mode"] == "real_time"):
+        raise ParamError(
+            f"parameter 'real_time': {real_time!r} contradicts clock_mode "
+            f"{checked['clock_mode']!r}; real_time is a deprecated alias: give clock_mode only"
+        )
     params = NodeParams(**checked)
     if params.profile_rate_hz > params.publish_rate_hz:
         spec = SPECS_BY_NAME["profile_rate_hz"]
@@ -264,18 +420,47 @@ def declare_params(node: Any) -> NodeParams:
     from rclpy.parameter import Parameter
 
     values: dict[str, Any] = {}
+    given = set(getattr(node, "_parameter_overrides", {}))
     for spec in PARAM_SPECS:
         # An empty-list default would be typed BYTE_ARRAY: declare the array by its type.
-        default = Parameter.Type.STRING_ARRAY if spec.kind == "str_array" else spec.default
+        is_array = spec.kind in ("str_array", "topic_array")
+        default = Parameter.Type.STRING_ARRAY if is_array else spec.default
         try:
             param = node.declare_parameter(spec.name, default, descriptor_for(spec))
         except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
             raise ParamError(_rclpy_reason(spec, exc)) from None
         value = param.value
-        if spec.kind == "str_array" and value is None:
+        if is_array and value is None:
             value = []
         values[spec.name] = value
-    return validate_params(values)
+    if "real_time" in given:
+        node.get_logger().warning(
+            "parameter 'real_time' is deprecated: use clock_mode (real_time | lockstep | fast)"
+        )
+    return validate_params(values, given)
+
+
+def parameter_value(param: Any) -> Any:
+    """The Python value of an rclpy Parameter as validate_params expects it."""
+    value = param.value
+    spec = SPECS_BY_NAME.get(param.name)
+    if spec is not None and spec.kind in ("str_array", "topic_array"):
+        return [] if value is None else list(value)
+    return value
+
+
+def validate_update(current: NodeParams, changed: dict[str, Any]) -> NodeParams:
+    """The parameters after a live ``ros2 param set`` of ``changed``, validated as at start.
+
+    Raises ParamError with the reason (a read-only parameter, or the validation message).
+    """
+    for name in changed:
+        spec = SPECS_BY_NAME.get(name)
+        if spec is not None and not spec.live:
+            raise ParamError(f"parameter '{name}' is read-only (fixed at start)")
+    values = current.raw()
+    values.update({k: v for k, v in changed.items() if k in SPECS_BY_NAME})
+    return validate_params(values, given=set(values) - {"real_time"})
 
 
 def _rclpy_reason(spec: ParamSpec, exc: Exception) -> str:
