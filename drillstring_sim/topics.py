@@ -513,9 +513,7 @@ def joint_state_message(out: Any, stamp_ns: int | None = None) -> JointState:
     return msg
 
 
-def wrench_message(
-    frame: str, force_z_n: float, torque_z_nm: float, t: Time
-) -> WrenchStamped:
+def wrench_message(frame: str, force_z_n: float, torque_z_nm: float, t: Time) -> WrenchStamped:
     """A WrenchStamped with only the axial force and torque (REP-103 z up)."""
     msg = WrenchStamped()
     msg.header.stamp = t

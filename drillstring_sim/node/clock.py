@@ -33,10 +33,10 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-from drillstring_sim.node.pacing import PacingStats, Pacer
+from drillstring_sim.node.pacing import Pacer, PacingStats
 
 
-class ClockMode(str, enum.Enum):
+class ClockMode(enum.StrEnum):
     """The ``clock_mode`` parameter."""
 
     REAL_TIME = "real_time"

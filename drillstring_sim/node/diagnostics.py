@@ -7,7 +7,14 @@ Three statuses, all with hardware_id ``drillstring_sim``:
   loop is behind the wall clock by more than ``LAG_WARN_PERIODS`` periods.
 - ``drillstring_sim: inputs`` - per input topic: received, rejected, age, stale. WARN when an
   input is stale or an input was rejected in the window.
+- ``drillstring_sim: clock`` - clock mode, paused, sim time, periods, and in synchronous
+  lockstep the topics waited for; WARN when a wait ended at lockstep_timeout_s.
+- ``drillstring_sim: qos`` - incompatible-QoS events per topic; WARN when one happened in the
+  window.
 - ``drillstring_sim: solver`` - simulated time, Newton iterations. ERROR on solver failure.
+
+Every status also carries the node's fully qualified name (key ``node``), and topics are named
+as the node resolves them (namespace and remapping applied).
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
+from drillstring_sim.node.clock import ClockStatus
 from drillstring_sim.node.pacing import PacingStats
 
 HARDWARE_ID = "drillstring_sim"
@@ -112,21 +120,26 @@ class InputsSummary:
     reports: list[InputReport] = field(default_factory=list)
 
 
-def inputs_status(summary: InputsSummary) -> DiagnosticStatus:
-    """Status of the input topics: WARN on stale inputs or rejections in the window."""
+def inputs_status(summary: InputsSummary, names: dict[str, str] | None = None) -> DiagnosticStatus:
+    """Status of the input topics: WARN on stale inputs or rejections in the window.
+
+    ``names`` maps table names to the resolved names shown (default: the table names).
+    """
     values: list[KeyValue] = []
     stale: list[str] = []
     rejected: list[str] = []
+    names = names or {}
     for r in summary.reports:
-        values.append(_kv(f"{r.topic}/received", r.received))
-        values.append(_kv(f"{r.topic}/rejected", r.rejected))
-        values.append(_kv(f"{r.topic}/age_s", -1.0 if r.age_s is None else r.age_s))
-        values.append(_kv(f"{r.topic}/stale", r.stale))
-        values.append(_kv(f"{r.topic}/source", "embedded" if r.age_s is None else "topic"))
+        name = names.get(r.topic, r.topic)
+        values.append(_kv(f"{name}/received", r.received))
+        values.append(_kv(f"{name}/rejected", r.rejected))
+        values.append(_kv(f"{name}/age_s", -1.0 if r.age_s is None else r.age_s))
+        values.append(_kv(f"{name}/stale", r.stale))
+        values.append(_kv(f"{name}/source", "embedded" if r.age_s is None else "topic"))
         if r.stale:
-            stale.append(r.topic)
+            stale.append(name)
         if r.rejected_in_window:
-            rejected.append(f"{r.topic} ({r.rejected_in_window}: {r.last_rejection})")
+            rejected.append(f"{name} ({r.rejected_in_window}: {r.last_rejection})")
     parts = []
     if stale:
         parts.append("stale input(s), holding last value: " + ", ".join(stale))
@@ -135,6 +148,57 @@ def inputs_status(summary: InputsSummary) -> DiagnosticStatus:
     if parts:
         return _status("drillstring_sim: inputs", WARN, "; ".join(parts), values)
     return _status("drillstring_sim: inputs", OK, "inputs ok", values)
+
+
+def clock_status(
+    st: ClockStatus, now_ns: int, names: dict[str, str] | None = None
+) -> DiagnosticStatus:
+    """Status of the clock: WARN while the latest synchronous wait ended at its timeout."""
+    names = names or {}
+    values = [
+        _kv("clock_mode", st.mode),
+        _kv("paused", st.paused),
+        _kv("sim_time_s", f"{now_ns // 1_000_000_000}.{now_ns % 1_000_000_000:09d}"),
+        _kv("periods", st.periods),
+        _kv("pending_steps", st.pending_steps),
+        _kv("lockstep_wait_for", ", ".join(names.get(t, t) for t in st.wait_for)),
+        _kv("waiting_on", ", ".join(names.get(t, t) for t in st.waiting_on)),
+        _kv("waiting_s", st.waiting_s),
+        _kv("lockstep_timeouts", st.timeouts),
+    ]
+    state = st.mode + (" (paused)" if st.paused else "")
+    if st.last_timeout_missing and st.timeouts:
+        missing = ", ".join(names.get(t, t) for t in st.last_timeout_missing)
+        return _status(
+            "drillstring_sim: clock",
+            WARN,
+            f"{state}: {st.timeouts} lockstep wait(s) timed out (last missing: {missing})",
+            values,
+        )
+    if st.waiting_on:
+        waiting = ", ".join(names.get(t, t) for t in st.waiting_on)
+        return _status(
+            "drillstring_sim: clock",
+            OK,
+            f"{state}: waiting {st.waiting_s:.1f} s for {waiting}",
+            values,
+        )
+    return _status("drillstring_sim: clock", OK, state, values)
+
+
+def qos_status(counts: dict[str, int], new_in_window: int) -> DiagnosticStatus:
+    """Incompatible-QoS events per topic (totals); WARN when there were new ones."""
+    values = [_kv("incompatible_qos_total", sum(counts.values()))]
+    values += [_kv(f"{topic}/incompatible_qos", n) for topic, n in sorted(counts.items())]
+    if new_in_window > 0:
+        topics = ", ".join(sorted(counts))
+        return _status(
+            "drillstring_sim: qos",
+            WARN,
+            f"{new_in_window} incompatible QoS request(s) on {topics}",
+            values,
+        )
+    return _status("drillstring_sim: qos", OK, "no incompatible QoS", values)
 
 
 def solver_status(

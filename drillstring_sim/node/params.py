@@ -298,7 +298,9 @@ def descriptor_for(spec: ParamSpec) -> ParameterDescriptor:
         desc.additional_constraints = spec.allowed
     elif spec.kind == "int":
         desc.type = ParameterType.PARAMETER_INTEGER
-        desc.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+        desc.integer_range = [
+            IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)
+        ]
         desc.additional_constraints = spec.allowed
     elif spec.kind == "bool":
         desc.type = ParameterType.PARAMETER_BOOL

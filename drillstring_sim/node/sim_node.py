@@ -1,11 +1,14 @@
 """``sim_node``: the drill-string simulator as a ROS 2 node (a thin adapter over the model).
 
-The node owns no physics. A dedicated stepping thread calls ``Simulator.advance`` once per output
-period on an absolute wall-clock schedule (:mod:`.pacing`), converts each StepOutputs to messages
-with :mod:`drillstring_sim.topics`, serialises every message once and publishes and records the
-same bytes. The main thread spins the executor for the input subscriptions; the latest valid
-value of each input is kept in a locked store that the stepping thread reads at the start of
-each period. Diagnostics (pacing, inputs, solver) go to /diagnostics at about 1 Hz.
+The node owns no physics. A dedicated stepping thread calls ``Simulator.advance`` once per
+output period when the clock (:mod:`.clock`: real_time, lockstep or fast) grants it, converts
+each StepOutputs to messages with :mod:`drillstring_sim.topics`, serialises every message once
+and publishes and records the same bytes, stamped on one time base. The main thread spins the
+executor for the input subscriptions, the services (``~/step``, ``~/pause``, ``~/reset``,
+``~/snapshot``, ``~/restore``) and the parameter services; the latest valid value of each input
+is kept in a locked store that the stepping thread reads at the start of each period.
+Diagnostics (pacing, inputs, clock, QoS, solver) go to /diagnostics at about 1 Hz, a one-line
+status to the log every ``status_period_s``.
 
 Start: ``sim_node [--ros-args --params-file F -p name:=value ...]``. Parameters: see
 :mod:`.params` and docs/ros_interface.md.
@@ -26,8 +29,15 @@ import numpy as np
 import yaml
 
 from drillstring_sim.node import diagnostics as diag
-from drillstring_sim.node.pacing import LatencyTracker, Pacer
-from drillstring_sim.node.params import PARAM_SPECS, NodeParams, ParamError, declare_params
+from drillstring_sim.node.clock import ClockMode, SteppingClock
+from drillstring_sim.node.pacing import LatencyTracker
+from drillstring_sim.node.params import (
+    PARAM_SPECS,
+    SPECS_BY_NAME,
+    NodeParams,
+    ParamError,
+    declare_params,
+)
 
 NODE_NAME = "sim_node"
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -56,7 +66,14 @@ CONFIG_QOS_YAML = """\
   liveliness_lease_duration: {sec: 9223372036, nsec: 854775807}
   avoid_ros_namespace_conventions: false
 """
+# Published and recorded: markers of reset / snapshot / restore (YAML: event, period index,
+# model time, new time base), so that resim replays them at the same period.
+EVENTS_TOPIC = "/sim/events"
 WARN_THROTTLE_S = 1.0
+LOOP_WAIT_S = 0.1  # longest sleep of the stepping loop between two housekeeping passes
+STEP_TIMEOUT_S = 30.0  # ~/step answers failure when its periods are not done in time
+STEP_TIMEOUT_PER_PERIOD_S = 0.5
+COMMAND_TIMEOUT_S = 30.0  # reset / snapshot / restore
 
 
 class StartupError(RuntimeError):
@@ -174,12 +191,20 @@ def fields_from_row(row: list[float] | np.ndarray) -> dict[str, float]:
     return {k: float(v) for k, v in values if not math.isnan(v)}
 
 
-def session_config_yaml(cfg: Any, params: NodeParams, namespace: str = "/") -> str:
-    """The YAML recorded on /sim/config: resolved config, node parameters and namespace."""
+def session_config_yaml(
+    cfg: Any, params: NodeParams, namespace: str = "/", extra: dict[str, Any] | None = None
+) -> str:
+    """The YAML recorded on /sim/config: resolved config, node parameters, namespace and
+    ``extra`` (the node's name, resolved topic names and time base)."""
     from drillstring_sim import config as config_mod
 
     return yaml.safe_dump(
-        {"config": config_mod.to_dict(cfg), "node": params.as_dict(), "namespace": namespace},
+        {
+            "config": config_mod.to_dict(cfg),
+            "node": params.as_dict(),
+            "namespace": namespace,
+            **(extra or {}),
+        },
         sort_keys=False,
         default_flow_style=None,
     )
@@ -192,11 +217,14 @@ def output_topics() -> list[Any]:
     return [t for t in tp.OUTPUT_TOPICS if t.name not in ("/diagnostics", "/clock")]
 
 
-def output_messages(out: Any, include_profile: bool) -> list[tuple[str, Any]]:
-    """One period's output messages by table name (topics.py's conversion)."""
+def output_messages(
+    out: Any, include_profile: bool, stamp_ns: int | None = None
+) -> list[tuple[str, Any]]:
+    """One period's output messages by table name (topics.py's conversion), stamped
+    ``stamp_ns`` (default: the model time)."""
     from drillstring_sim import topics as tp
 
-    return tp.outputs_to_messages(out, include_profile=include_profile)
+    return tp.outputs_to_messages(out, include_profile=include_profile, stamp_ns=stamp_ns)
 
 
 def new_bag_folder(bag_dir: Path) -> Path:
@@ -213,17 +241,58 @@ def new_bag_folder(bag_dir: Path) -> Path:
 # -- the node ----------------------------------------------------------------------------------
 
 
+@dataclasses.dataclass
+class _Command:
+    """A request (reset, snapshot, restore) run by the stepping thread between two periods."""
+
+    name: str
+    done: threading.Event = dataclasses.field(default_factory=threading.Event)
+    ok: bool = False
+    message: str = ""
+
+
+class _StatusWindow:
+    """What the one-line status log summarises over its window."""
+
+    def __init__(self, now: float, sim_t_s: float) -> None:
+        self.wall0 = now
+        self.sim0 = sim_t_s
+        self.periods = 0
+        self.stick = 0
+
+    def add(self, out: Any) -> None:
+        self.periods += 1
+        self.stick += bool(out.stick)
+
+
+def ns_text(t_ns: int) -> str:
+    """Integer nanoseconds as seconds with all nine decimals (no float rounding)."""
+    return f"{t_ns // 1_000_000_000}.{t_ns % 1_000_000_000:09d}"
+
+
 class SimNode:
-    """The ROS side of the simulator: publishers, subscriptions, recording, stepping loop.
+    """The ROS side of the simulator: publishers, subscriptions, services, recording, loop.
 
     Built by :func:`create` (which makes the rclpy Node, declares the parameters and builds the
     model) so that parameter and config errors surface before anything is published.
+
+    The stepping thread asks the :class:`~drillstring_sim.node.clock.SteppingClock` for each
+    period; everything else (parameters, services, input callbacks) only talks to the clock,
+    the input store or the command queue, never to the model directly.
+
+    Time base: every stamp, /clock, the bag's log times and ``sim/applied_inputs`` use
+    ``time_base_ns + model time``. ``time_base_ns`` is the wall time at start in clock_mode
+    real_time and 0 otherwise; a reset or restore moves the model time back and the base
+    forward by as much, so that the time base never runs backwards.
     """
 
     def __init__(self, node: Any, params: NodeParams, cfg: Any, sim: Any) -> None:
+        from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+        from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
         from rclpy.qos import DurabilityPolicy, QoSProfile
         from rclpy.serialization import serialize_message
         from std_msgs.msg import Float64MultiArray, String
+        from std_srvs.srv import SetBool, Trigger
 
         from drillstring_sim import topics as tp
 
@@ -234,60 +303,162 @@ class SimNode:
         self.log = node.get_logger()
         self._serialize = serialize_message
         self._tp = tp
+        self._String = String
         self.stop_event = threading.Event()
         self.failure: str | None = None
         self.bag: Any = None
         self.bag_folder: Path | None = None
         self._bag_lock = threading.Lock()
-        self._wall0_ns = time.time_ns()
-        self._mono0 = time.monotonic()
         self._Float64MultiArray = Float64MultiArray
         self.namespace = node.get_namespace()
+        self.node_name = node.get_fully_qualified_name()
+        self._initial_state = sim.save_state()
+        self._snapshot: Any = None
+        self._commands: list[_Command] = []
+        self._commands_lock = threading.Lock()
+        self._periods = 0  # periods stepped (and rows of /sim/step_inputs recorded)
+        self._last_out: Any = None
+        # the one time base (see the class docstring); set again in start() for real time
+        self.time_base_ns = 0
+        self._now_ns = 0  # stamp of the latest published period (the node's current time)
 
         self.outputs = output_topics()
         self.inputs = list(tp.INPUT_TOPICS)
         self.store = InputStore([t.name for t in self.inputs], params.stale_timeout_s)
         self.latency = LatencyTracker()
-        self.pacer = Pacer(
-            params.wall_period_s,
+        self.clock = SteppingClock(
+            params.clock_mode,
             params.output_period_s,
-            real_time=params.real_time,
-            stop_event=self.stop_event,
+            time_scale=params.time_scale,
+            lockstep_periods=params.lockstep_periods,
+            wait_for=params.lockstep_wait_for,
+            timeout_s=params.lockstep_timeout_s,
         )
+        self.pacer = self.clock.pacer
+        self._qos_lock = threading.Lock()
+        self.qos_incompatible: dict[str, int] = {}
+        self._qos_reported = 0
 
-        # Publishers and recorded topics by table name; the bag uses the resolved names.
-        self.pubs = {
-            t.name: node.create_publisher(t.msg_class, t.name, t.qos.to_rclpy())
+        # Every name as the node resolves it (namespace and -r remapping applied): the bag,
+        # sim/config and resim use these.
+        self.resolved: dict[str, str] = {
+            t.name: node.resolve_topic_name(t.name) for t in (*self.outputs, *self.inputs)
+        }
+        self.pubs: dict[str, Any] = {
+            t.name: node.create_publisher(
+                t.msg_class,
+                t.name,
+                t.qos.to_rclpy(),
+                event_callbacks=PublisherEventCallbacks(
+                    incompatible_qos=self._qos_callback(self.resolved[t.name], "subscriber")
+                ),
+            )
             for t in self.outputs
         }
-        self.resolved = {t.name: t.resolved(self.namespace) for t in (*self.outputs, *self.inputs)}
+        self._bag_topics: list[tuple[str, str, str | None]] = [
+            (self.resolved[t.name], t.msg_type, t.qos.rosbag2_yaml())
+            for t in (*self.outputs, *self.inputs)
+        ]
+        # extra per-period outputs (e.g. visualisation): producers (out, t_ns, k) -> [(name,
+        # msg)] published and recorded by _publish_outputs through _emit; see register_output
+        self._extra_producers: list[Any] = []
         diag_spec = tp.topic("/diagnostics")
+        self.diag_topic = node.resolve_topic_name(diag_spec.name)
         self.diag_pub = node.create_publisher(
             diag_spec.msg_class, diag_spec.name, diag_spec.qos.to_rclpy()
         )
-        self.clock_pub = None
-        if not params.real_time:
-            clock_spec = tp.topic("/clock")
-            self.clock_pub = node.create_publisher(
-                clock_spec.msg_class, clock_spec.name, clock_spec.qos.to_rclpy()
-            )
-        self.config_topic = tp.resolve_topic(CONFIG_TOPIC.lstrip("/"), self.namespace)
-        self.step_inputs_topic = tp.resolve_topic(STEP_INPUTS_TOPIC.lstrip("/"), self.namespace)
+        self._bag_topics.append((self.diag_topic, diag_spec.msg_type, diag_spec.qos.rosbag2_yaml()))
+        clock_spec = tp.topic("/clock")
+        self.clock_pub = node.create_publisher(
+            clock_spec.msg_class, clock_spec.name, clock_spec.qos.to_rclpy()
+        )
+        self.config_topic = node.resolve_topic_name(CONFIG_TOPIC.lstrip("/"))
+        self.step_inputs_topic = node.resolve_topic_name(STEP_INPUTS_TOPIC.lstrip("/"))
+        self.events_topic = node.resolve_topic_name(EVENTS_TOPIC.lstrip("/"))
+        self._bag_topics += [
+            (self.config_topic, "std_msgs/msg/String", CONFIG_QOS_YAML),
+            (self.step_inputs_topic, "std_msgs/msg/Float64MultiArray", None),
+            (self.events_topic, "std_msgs/msg/String", None),
+        ]
         if params.record:
             self._open_bag()
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.config_pub = node.create_publisher(String, CONFIG_TOPIC.lstrip("/"), latched)
-        self.config_yaml = session_config_yaml(cfg, params, self.namespace)
-        self._emit(
-            self.config_topic, self.config_pub, String(data=self.config_yaml), self._wall0_ns
-        )
+        self.events_pub = node.create_publisher(String, EVENTS_TOPIC.lstrip("/"), 10)
+        self.config_yaml = ""
         self.subs = [
             node.create_subscription(
-                t.msg_class, t.name, self._make_callback(t), t.qos.to_rclpy(), raw=True
+                t.msg_class,
+                t.name,
+                self._make_callback(t),
+                t.qos.to_rclpy(),
+                raw=True,
+                event_callbacks=SubscriptionEventCallbacks(
+                    incompatible_qos=self._qos_callback(self.resolved[t.name], "publisher")
+                ),
             )
             for t in self.inputs
         ]
+        # Services in their own callback group: a blocking ~/step (waiting for its periods)
+        # never holds up the input callbacks that a synchronous lockstep waits for.
+        services = MutuallyExclusiveCallbackGroup()
+        self.services = [
+            node.create_service(Trigger, "~/step", self._on_step, callback_group=services),
+            node.create_service(SetBool, "~/pause", self._on_pause, callback_group=services),
+            node.create_service(Trigger, "~/reset", self._on_reset, callback_group=services),
+            node.create_service(Trigger, "~/snapshot", self._on_snapshot, callback_group=services),
+            node.create_service(Trigger, "~/restore", self._on_restore, callback_group=services),
+        ]
+        node.add_on_set_parameters_callback(self._on_set_parameters)
         self._thread = threading.Thread(target=self._loop, name="sim_stepping", daemon=True)
+
+    # names and time ---------------------------------------------------------------------------
+
+    def stamp_ns(self, model_t_s: float) -> int:
+        """The time-base stamp (ns) of a model time."""
+        return self.time_base_ns + round(model_t_s * 1e9)
+
+    def session_yaml(self) -> str:
+        """What /sim/config records: config, parameters, names, time base."""
+        return session_config_yaml(
+            self.cfg,
+            self.params,
+            self.namespace,
+            extra={
+                "node_name": self.node_name,
+                "time_base_ns": self.time_base_ns,
+                "topics": {
+                    **self.resolved,
+                    "/diagnostics": self.diag_topic,
+                    CONFIG_TOPIC: self.config_topic,
+                    STEP_INPUTS_TOPIC: self.step_inputs_topic,
+                    EVENTS_TOPIC: self.events_topic,
+                },
+            },
+        )
+
+    def register_output(self, name: str, msg_type: str, qos: Any) -> str:
+        """Add an extra output topic (``qos``: a topics.QosSpec) before :meth:`start`; returns
+        its resolved name. Produce its messages with :meth:`add_producer`."""
+        if self._thread.is_alive():
+            raise RuntimeError("register_output must be called before start()")
+        cls = self._tp._MSG_CLASSES.get(msg_type)
+        if cls is None:
+            from drillstring_sim.bag import get_message_class
+
+            cls = get_message_class(msg_type)
+        resolved = self.node.resolve_topic_name(name)
+        self.resolved[name] = resolved
+        self.pubs[name] = self.node.create_publisher(cls, name, qos.to_rclpy())
+        if self.bag is not None:
+            with self._bag_lock:
+                self.bag.add_topic(resolved, msg_type, qos.rosbag2_yaml())
+        return resolved
+
+    def add_producer(self, producer: Any) -> None:
+        """``producer(out, t_ns, k) -> [(name, msg), ...]``: extra messages of period k, each
+        on a name given to :meth:`register_output`; published and recorded like the others."""
+        self._extra_producers.append(producer)
 
     # recording --------------------------------------------------------------------------------
 
@@ -296,14 +467,10 @@ class SimNode:
         from drillstring_sim.bag.writer import BagWriter
 
         folder = new_bag_folder(Path(self.params.bag_dir))
-        diag_spec = self._tp.topic("/diagnostics")
         try:
             bag = BagWriter(folder, chunk_duration_s=1.0)
-            for t in (*self.outputs, *self.inputs):
-                bag.add_topic(self.resolved[t.name], t.msg_type, t.qos.rosbag2_yaml())
-            bag.add_topic(diag_spec.name, diag_spec.msg_type, diag_spec.qos.rosbag2_yaml())
-            bag.add_topic(self.config_topic, "std_msgs/msg/String", CONFIG_QOS_YAML)
-            bag.add_topic(self.step_inputs_topic, "std_msgs/msg/Float64MultiArray")
+            for name, msg_type, qos_yaml in self._bag_topics:
+                bag.add_topic(name, msg_type, qos_yaml)
         except (BagError, OSError) as exc:
             raise StartupError(f"cannot create the bag in {str(folder)!r}: {exc}") from exc
         self.bag = bag
@@ -325,19 +492,13 @@ class SimNode:
                 self.bag.close()
                 self.log.info(f"bag {self.bag_folder} closed ({self.bag.message_count} messages)")
 
-    def _stamp_ns(self, sim_t_s: float | None = None) -> int:
-        """Log time of a message: the wall clock, or in fast mode start + sim time."""
-        if self.params.real_time or sim_t_s is None:
-            return time.time_ns()
-        return self._wall0_ns + round(sim_t_s * 1e9)
-
     def _emit(self, topic: str, pub: Any, msg: Any, t_ns: int | None = None) -> None:
-        """Serialise once; publish and record the same bytes."""
+        """Serialise once; publish and record the same bytes (log time: the time base)."""
         data = self._serialize(msg)
         pub.publish(data)
-        self._record(topic, self._stamp_ns() if t_ns is None else t_ns, data)
+        self._record(topic, self._now_ns if t_ns is None else t_ns, data)
 
-    # inputs -----------------------------------------------------------------------------------
+    # inputs and QoS ---------------------------------------------------------------------------
 
     def _make_callback(self, topic: Any) -> Any:
         from rclpy.serialization import deserialize_message
@@ -347,27 +508,175 @@ class SimNode:
 
         def _callback(data: bytes) -> None:
             arrival = time.monotonic()
-            sim_t = None if self.params.real_time else self.sim.t_s
-            self._record(resolved, self._stamp_ns(sim_t), data)
+            self._record(resolved, self._now_ns, data)
             try:
                 msg = deserialize_message(data, topic.msg_class)
                 fields = parse_input(topic.name, msg)
             except ValueError as exc:  # topics.InputRejected
                 n = self.store.reject(topic.name, str(exc))
                 self.log.warning(
-                    f"rejected input on {topic.name} (#{n}): {exc}",
+                    f"rejected input on {resolved} (#{n}): {exc}",
                     throttle_duration_sec=WARN_THROTTLE_S,
                 )
                 return
             self.store.accept(topic.name, fields, arrival)
+            self.clock.notify_input(topic.name)
 
         return _callback
+
+    def _qos_callback(self, resolved: str, peer: str) -> Any:
+        from rclpy.qos import QoSPolicyKind
+
+        def _callback(info: Any) -> None:
+            try:
+                policy = QoSPolicyKind(info.last_policy_kind).name.lower()
+            except ValueError:
+                policy = str(info.last_policy_kind)
+            with self._qos_lock:
+                self.qos_incompatible[resolved] = int(info.total_count)
+            self.log.warning(
+                f"incompatible QoS on {resolved}: a {peer} cannot match this node's profile "
+                f"({policy} policy; {info.total_count} so far); the profiles are in "
+                "docs/ros_interface.md"
+            )
+
+        return _callback
+
+    # services ---------------------------------------------------------------------------------
+
+    def _on_step(self, request: Any, response: Any) -> Any:
+        try:
+            target = self.clock.request_steps()
+        except ValueError as exc:
+            response.success, response.message = False, f"step refused: {exc}"
+            return response
+        periods = self.params.lockstep_periods
+        timeout = STEP_TIMEOUT_S + periods * STEP_TIMEOUT_PER_PERIOD_S
+        done = self.clock.wait_done(target, timeout)
+        now = ns_text(self._now_ns)
+        if done and self.failure is None:
+            response.success, response.message = True, f"sim time {now} s"
+        else:
+            why = self.failure or (
+                "the node is stopping" if self.stop_event.is_set() else f"not done in {timeout:g} s"
+            )
+            response.success, response.message = False, f"step failed ({why}); sim time {now} s"
+        return response
+
+    def _on_pause(self, request: Any, response: Any) -> Any:
+        self.clock.set_paused(bool(request.data))
+        state = "paused" if request.data else "running"
+        response.success, response.message = True, f"{state} at sim time {ns_text(self._now_ns)} s"
+        self.log.info(response.message)
+        return response
+
+    def _run_on_loop(self, name: str, response: Any) -> Any:
+        cmd = _Command(name)
+        with self._commands_lock:
+            self._commands.append(cmd)
+        self.clock.wake()
+        if not cmd.done.wait(COMMAND_TIMEOUT_S):
+            response.success = False
+            response.message = f"{name}: not done in {COMMAND_TIMEOUT_S:g} s"
+        else:
+            response.success, response.message = cmd.ok, cmd.message
+        return response
+
+    def _on_reset(self, request: Any, response: Any) -> Any:
+        return self._run_on_loop("reset", response)
+
+    def _on_snapshot(self, request: Any, response: Any) -> Any:
+        return self._run_on_loop("snapshot", response)
+
+    def _on_restore(self, request: Any, response: Any) -> Any:
+        return self._run_on_loop("restore", response)
+
+    def _run_commands(self) -> None:
+        """Run the queued reset/snapshot/restore commands (stepping thread, between periods)."""
+        with self._commands_lock:
+            commands, self._commands = self._commands, []
+        for cmd in commands:
+            try:
+                cmd.ok, cmd.message = self._command(cmd.name)
+            except Exception as exc:  # a failed restore must answer, not kill the loop
+                cmd.ok, cmd.message = False, f"{cmd.name} failed: {type(exc).__name__}: {exc}"
+            if cmd.ok:
+                self.log.info(cmd.message)
+            cmd.done.set()
+
+    def _command(self, name: str) -> tuple[bool, str]:
+        if name == "snapshot":
+            self._snapshot = self.sim.save_state()
+            self._event("snapshot")
+            return True, f"snapshot at model time {self.sim.t_s:.6f} s"
+        if name == "restore" and self._snapshot is None:
+            return False, "restore: no snapshot taken (call ~/snapshot first)"
+        state = self._initial_state if name == "reset" else self._snapshot
+        self.sim.restore_state(state)
+        # the model time moves back, the time base forward: stamps never run backwards
+        self.time_base_ns = self._now_ns - round(self.sim.t_s * 1e9)
+        self.store.take()  # inputs already applied stay applied (held), not counted as new
+        self._event(name)
+        return True, (
+            f"{name}: model time {self.sim.t_s:.6f} s at sim time {ns_text(self._now_ns)} s "
+            "(bag continues; marker on sim/events)"
+        )
+
+    def _event(self, name: str) -> None:
+        """Publish and record a marker on sim/events (resim replays it at the same period)."""
+        text = yaml.safe_dump(
+            {
+                "event": name,
+                "period": self._periods,
+                "model_t_s": float(self.sim.t_s),
+                "time_base_ns": self.time_base_ns,
+            },
+            default_flow_style=True,
+        ).strip()
+        self._emit(self.events_topic, self.events_pub, self._String(data=text))
+
+    # parameters -------------------------------------------------------------------------------
+
+    def _on_set_parameters(self, parameters: list[Any]) -> Any:
+        from rcl_interfaces.msg import SetParametersResult
+
+        from drillstring_sim.node.params import parameter_value, validate_update
+
+        changed = {p.name: parameter_value(p) for p in parameters if p.name in SPECS_BY_NAME}
+        if not changed:
+            return SetParametersResult(successful=True)
+        try:
+            new = validate_update(self.params, changed)
+        except ParamError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.params = new
+        self.store.stale_timeout_s = new.stale_timeout_s
+        self.clock.configure(
+            mode=new.clock_mode,
+            time_scale=new.time_scale,
+            lockstep_periods=new.lockstep_periods,
+            wait_for=new.lockstep_wait_for,
+            timeout_s=new.lockstep_timeout_s,
+        )
+        self.log.info("parameters set: " + ", ".join(f"{k} = {getattr(new, k)!r}" for k in changed))
+        return SetParametersResult(successful=True)
 
     # stepping ---------------------------------------------------------------------------------
 
     def start(self) -> None:
-        """Start the stepping thread."""
+        """Fix the time base, publish sim/config and the first /clock, start stepping."""
+        if self.params.real_time:
+            self.time_base_ns = time.time_ns()
+        self._now_ns = self.stamp_ns(self.sim.t_s)
+        self.config_yaml = self.session_yaml()
+        self._emit(self.config_topic, self.config_pub, self._String(data=self.config_yaml))
+        self.clock_pub.publish(self._tp.clock_message_ns(self._now_ns))
         self._thread.start()
+
+    def stop(self) -> None:
+        """Ask the stepping thread to stop (returns at once)."""
+        self.stop_event.set()
+        self.clock.close()
 
     def join(self, timeout: float | None = None) -> None:
         """Wait for the stepping thread."""
@@ -381,88 +690,146 @@ class SimNode:
     def _loop(self) -> None:
         from drillstring_sim.model import SolverError, StepInputs
 
-        p = self.params
-        steps_total = math.inf if p.duration_s <= 0 else round(p.duration_s / p.output_period_s)
-        k = 0
         last_diag = time.monotonic()
-        self.pacer.start()
-        # Outputs are published at the wall-clock deadline of their simulated time: the period
-        # computed after deadline k is held and published at deadline k + 1, so the publish
-        # period jitters only with the wake-up, not with the varying cost of a step, and no
-        # output is seen before the wall clock reaches its time stamp.
-        pending: tuple[Any, float | None, int] | None = None
+        self._status = _StatusWindow(last_diag, self.sim.t_s)
+        # Real time: the period computed after deadline k is held and published at deadline
+        # k + 1, so the publish period jitters only with the wake-up, not with the varying cost
+        # of a step, and no output is seen before the wall clock reaches its time stamp. The
+        # other modes publish at once.
+        pending: tuple[Any, float | None] | None = None
         try:
-            while not self.stop_event.is_set() and k < steps_total:
-                began = self.pacer.wait_next()
-                if self.stop_event.is_set():
+            while not self.stop_event.is_set():
+                if self._commands:
+                    if pending is not None:
+                        self._publish_pending(pending)
+                        pending = None
+                    self._run_commands()
+                p = self.params
+                if p.duration_s > 0 and self._periods >= round(p.duration_s / p.output_period_s):
                     break
-                if pending is not None:
-                    self._publish_pending(pending)
-                    pending = None
-                fields, newest = self.store.take()
-                t_start = self.sim.t_s
-                row = self._Float64MultiArray(data=step_inputs_row(t_start, fields))
-                self._record(self.step_inputs_topic, self._stamp_ns(t_start), self._serialize(row))
-                try:
-                    out = self.sim.advance(StepInputs(**fields))
-                except SolverError as exc:
-                    raise SolverFailure(
-                        f"solver failed at t = {self.sim.t_s:.3f} s: {exc}"
-                    ) from exc
-                bad = non_finite_fields(out)
-                if bad:
-                    raise SolverFailure(
-                        f"non-finite outputs at t = {out.t_s:.3f} s: {', '.join(bad)}"
-                    )
-                pending = (out, newest, k)
-                self.pacer.step_done(began)
-                k += 1
-                if time.monotonic() - last_diag >= DIAGNOSTICS_PERIOD_S:
-                    last_diag = time.monotonic()
-                    self._publish_diagnostics(out)
+                grant = self.clock.next_period(LOOP_WAIT_S)
+                now = time.monotonic()
+                if grant is None:
+                    if pending is not None and (
+                        self.clock.paused or self.clock.mode is not ClockMode.REAL_TIME
+                    ):
+                        self._publish_pending(pending)
+                        pending = None
+                else:
+                    if pending is not None:
+                        self._publish_pending(pending)
+                        pending = None
+                    if grant.timed_out:
+                        self.log.warning(
+                            "lockstep: no new message on "
+                            + ", ".join(self.resolved[t] for t in grant.timed_out)
+                            + f" within lockstep_timeout_s = {p.lockstep_timeout_s:g} s; "
+                            "stepping with the inputs held",
+                            throttle_duration_sec=WARN_THROTTLE_S,
+                        )
+                    out, newest = self._step(StepInputs, SolverError)
+                    if grant.hold_output:
+                        pending = (out, newest)
+                    else:
+                        self._publish_pending((out, newest))
+                    self.clock.period_done(grant)
+                if now - last_diag >= DIAGNOSTICS_PERIOD_S:
+                    last_diag = now
+                    self._publish_diagnostics()
+                if p.status_period_s > 0 and now - self._status.wall0 >= p.status_period_s:
+                    self._log_status(now)
             if pending is not None:  # the last computed period (duration reached or stopped)
                 self._publish_pending(pending)
         except SolverFailure as exc:
             self.failure = str(exc)
             self.log.error(self.failure)
-            self._publish_diagnostics(None, error=self.failure)
+            self._publish_diagnostics(error=self.failure)
         except Exception as exc:  # any crash of the loop must end the node
             self.failure = f"stepping loop crashed: {type(exc).__name__}: {exc}"
             self.log.error(self.failure)
-            self._publish_diagnostics(None, error=self.failure)
+            self._publish_diagnostics(error=self.failure)
         finally:
             self.stop_event.set()
+            self.clock.close()
 
-    def _publish_pending(self, pending: tuple[Any, float | None, int]) -> None:
-        out, newest, k = pending
-        self._publish_outputs(out, k)
+    def _step(self, step_inputs_cls: Any, solver_error: Any) -> tuple[Any, float | None]:
+        """Simulate one period with the latest inputs; record what advance() was given."""
+        fields, newest = self.store.take()
+        t_start = self.sim.t_s
+        row = self._Float64MultiArray(data=step_inputs_row(t_start, fields))
+        self._record(self.step_inputs_topic, self.stamp_ns(t_start), self._serialize(row))
+        try:
+            out = self.sim.advance(step_inputs_cls(**fields))
+        except solver_error as exc:
+            raise SolverFailure(f"solver failed at t = {self.sim.t_s:.3f} s: {exc}") from exc
+        bad = non_finite_fields(out)
+        if bad:
+            raise SolverFailure(f"non-finite outputs at t = {out.t_s:.3f} s: {', '.join(bad)}")
+        self._periods += 1
+        return out, newest
+
+    def _publish_pending(self, pending: tuple[Any, float | None]) -> None:
+        out, newest = pending
+        self._publish_outputs(out)
         if newest is not None:
             self.latency.add(time.monotonic() - newest)
 
-    def _publish_outputs(self, out: Any, k: int) -> None:
-        t_ns = self._stamp_ns(out.t_s)
+    def _publish_outputs(self, out: Any) -> None:
+        """Publish and record one period: the table's outputs, the extra producers' messages
+        (same stamp, same path) and /clock."""
+        k = self._periods - 1  # index of the period these outputs end
+        t_ns = self.stamp_ns(out.t_s)
         with_profile = k % self.params.profile_every == 0
-        for name, msg in output_messages(out, with_profile):
+        for name, msg in output_messages(out, with_profile, t_ns):
             self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
-        if self.clock_pub is not None:
-            self.clock_pub.publish(self._tp.clock_message(out.t_s))
+        for producer in self._extra_producers:
+            for name, msg in producer(out, t_ns, k):
+                self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
+        self._now_ns = t_ns
+        self.clock_pub.publish(self._tp.clock_message_ns(t_ns))
         self._last_out = out
+        self._status.add(out)
 
-    def _publish_diagnostics(self, out: Any, error: str | None = None) -> None:
+    def _log_status(self, now: float) -> None:
+        """The one-line status: sim time, mode, real-time factor, main outputs, stick %."""
+        w = self._status
+        out = self._last_out
+        wall = max(now - w.wall0, 1e-9)
+        rtf = w.periods * self.params.output_period_s / wall
+        mode = self.clock.mode.value + (" (paused)" if self.clock.paused else "")
+        if out is None:
+            line = f"sim time {ns_text(self._now_ns)} s | {mode} | not stepped yet"
+        else:
+            stick = 100.0 * w.stick / w.periods if w.periods else 0.0
+            line = (
+                f"sim time {ns_text(self._now_ns)[:-6]} s | {mode} | RTF {rtf:.2f} | "
+                f"WOB {out.wob_n / 1e3:.1f} kN | bit {out.bit_speed_rad_s:.2f} rad/s | "
+                f"hook load {out.top_tension_n / 1e3:.1f} kN | stroke {out.stroke_m:.3f} m | "
+                f"stick {stick:.0f} % of {w.periods} periods in {wall:.0f} s"
+            )
+        self.log.info(line)
+        self._status = _StatusWindow(now, self.sim.t_s)
+
+    def _publish_diagnostics(self, error: str | None = None) -> None:
         now = time.monotonic()
-        stats = self.pacer.take_stats()
-        last = out if out is not None else getattr(self, "_last_out", None)
+        stats = self.clock.take_stats()
+        last = self._last_out
+        with self._qos_lock:
+            qos_counts = dict(self.qos_incompatible)
+        qos_total = sum(qos_counts.values())
         statuses = [
             diag.pacing_status(
-                stats, self.params.wall_period_s, self.params.real_time, self.latency.take()
+                stats, self.clock.pacer.wall_period_s, self.params.real_time, self.latency.take()
             ),
-            diag.inputs_status(self.store.summary(now)),
+            diag.inputs_status(self.store.summary(now), self.resolved),
+            diag.clock_status(self.clock.status(), self._now_ns, self.resolved),
+            diag.qos_status(qos_counts, qos_total - self._qos_reported),
         ]
+        self._qos_reported = qos_total
         if error is None and last is not None:
             # the model's own status (solver and contact figures), from topics.py
-            statuses += list(
-                self._tp.diagnostics_message(last, real_time_factor=stats.real_time_factor).status
-            )
+            msg = self._tp.diagnostics_message(last, real_time_factor=stats.real_time_factor)
+            statuses += list(msg.status)
         else:
             statuses.append(
                 diag.solver_status(
@@ -472,10 +839,10 @@ class SimNode:
                     error,
                 )
             )
-        arr = diag.diagnostic_array(statuses, self.node.get_clock().now().to_msg())
-        self._emit(
-            self._tp.topic("/diagnostics").name, self.diag_pub, arr, self._stamp_ns(self.sim.t_s)
-        )
+        for s in statuses:
+            s.values.append(diag.KeyValue(key="node", value=self.node_name))
+        arr = diag.diagnostic_array(statuses, self._tp.stamp_from_ns(self._now_ns))
+        self._emit(self.diag_topic, self.diag_pub, arr)
         for s in statuses:
             if diag.level_of(s) == diag.WARN:
                 self.log.warning(f"{s.name}: {s.message}", throttle_duration_sec=5.0)
@@ -484,16 +851,29 @@ class SimNode:
 # -- start-up and main ---------------------------------------------------------------------------
 
 
-def create(node: Any) -> SimNode:
-    """Declare the parameters on ``node``, load the config, build the model and the adapter."""
+def create(node: Any, argv: list[str] | None = None) -> SimNode:
+    """Declare the parameters on ``node``, load the config, build the model and the adapter.
+
+    ``argv``: the process arguments (default ``sys.argv``), to tell parameters addressed to
+    this node (``-p``, or a params-file section naming it) from those of a wildcard section.
+    """
     from drillstring_sim import config as config_mod
     from drillstring_sim.model import Simulator, SolverError, StaticSolveError
 
     params = declare_params(node)
     unknown = sorted(n for n in _parameter_overrides(node) if not node.has_parameter(n))
     if unknown:
-        known = ", ".join(s.name for s in PARAM_SPECS)
-        raise ParamError(f"unknown parameter(s) {', '.join(unknown)}; known: {known}")
+        addressed = addressed_parameter_names(
+            sys.argv if argv is None else argv, node.get_name(), node.get_fully_qualified_name()
+        )
+        named = [n for n in unknown if n in addressed]
+        if named:
+            known = ", ".join(s.name for s in PARAM_SPECS)
+            raise ParamError(f"unknown parameter(s) {', '.join(named)}; known: {known}")
+        node.get_logger().info(
+            "ignored parameter(s) of a wildcard params-file section that this node does not "
+            f"have: {', '.join(unknown)}"
+        )
     path = params.config_file or None
     if path is not None and not Path(path).is_file():
         raise ParamError(f"parameter 'config_file': no such file {path!r}")
@@ -514,15 +894,18 @@ def create(node: Any) -> SimNode:
         sim.restore_state(state)
     except SolverError as exc:
         raise SolverFailure(f"the model failed in its first period: {exc}") from exc
+    if params.clock_mode == "real_time":
+        pace = "real time" + (f" x{params.time_scale:g}" if params.time_scale != 1.0 else "")
+    elif params.clock_mode == "fast":
+        pace = "as fast as possible"
+    elif params.lockstep_wait_for:
+        pace = "lockstep, synchronous on " + ", ".join(params.lockstep_wait_for)
+    else:
+        pace = "lockstep (~/step)"
     node.get_logger().info(
         f"model ready in {time.monotonic() - t0:.2f} s: {sim.info.n_elements} elements, "
         f"{sim.info.dofs} DOF, dt {sim.info.dt_s * 1e3:g} ms, output every "
-        f"{params.output_period_s * 1e3:g} ms, "
-        + (
-            "real time" + (f" x{params.time_scale:g}" if params.time_scale != 1.0 else "")
-            if params.real_time
-            else "as fast as possible (/clock published)"
-        )
+        f"{params.output_period_s * 1e3:g} ms, {pace}; /clock published"
     )
     return SimNode(node, params, cfg, sim)
 
@@ -530,6 +913,51 @@ def create(node: Any) -> SimNode:
 def _parameter_overrides(node: Any) -> list[str]:
     """Names given with -p or a params file (rclpy keeps them, undeclared, on the node)."""
     return list(getattr(node, "_parameter_overrides", {}))
+
+
+def _ros_arg_pairs(argv: list[str]) -> list[tuple[str, str]]:
+    """(flag, value) pairs of ``-p``/``--param`` and ``--params-file`` inside ``--ros-args``."""
+    pairs = []
+    in_ros_args = False
+    for i, arg in enumerate(argv):
+        if arg == "--ros-args":
+            in_ros_args = True
+        elif arg == "--":
+            in_ros_args = False
+        elif in_ros_args and arg in ("-p", "--param", "--params-file") and i + 1 < len(argv):
+            pairs.append(("--params-file" if arg == "--params-file" else "-p", argv[i + 1]))
+    return pairs
+
+
+def _flatten(prefix: str, value: Any, names: set[str]) -> None:
+    if isinstance(value, dict):
+        for key, item in value.items():
+            _flatten(f"{prefix}.{key}" if prefix else str(key), item, names)
+    else:
+        names.add(prefix)
+
+
+def addressed_parameter_names(argv: list[str], node_name: str, fq_name: str) -> set[str]:
+    """Parameter names given to this node by name: ``-p name:=value``, and params-file
+    sections keyed by the node's name or fully qualified name (not ``/**`` or other
+    wildcards, whose parameters a node that does not know them ignores)."""
+    names: set[str] = set()
+    keys = {node_name, fq_name, fq_name.lstrip("/")}
+    for flag, value in _ros_arg_pairs(argv):
+        if flag == "-p":
+            names.add(value.split(":=", 1)[0])
+            continue
+        try:
+            doc = yaml.safe_load(Path(value).read_text())
+        except (OSError, yaml.YAMLError):
+            continue
+        if not isinstance(doc, dict):
+            continue
+        for key, section in doc.items():
+            if "*" in str(key) or str(key) not in keys or not isinstance(section, dict):
+                continue
+            _flatten("", section.get("ros__parameters", {}), names)
+    return names
 
 
 def _missing_params_files(argv: list[str]) -> str | None:
@@ -562,7 +990,7 @@ def main(args: list[str] | None = None) -> int:
     """
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.executors import MultiThreadedExecutor
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
 
@@ -590,7 +1018,7 @@ def main(args: list[str] | None = None) -> int:
     try:
         node = Node(NODE_NAME)
         try:
-            sim_node = create(node)
+            sim_node = create(node, argv)
         except (ParamError, StartupError) as exc:
             print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
             return 2
@@ -604,12 +1032,18 @@ def main(args: list[str] | None = None) -> int:
 
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, _on_signal)
-        executor = SingleThreadedExecutor()
+        # two threads: the services' group (a ~/step call blocks until its periods are done)
+        # and the default group (inputs, parameters)
+        executor = MultiThreadedExecutor(num_threads=2)
         executor.add_node(node)
         sim_node.start()
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.05)
-        sim_node.join(timeout=10.0)
+        try:
+            while not stop.is_set():
+                executor.spin_once(timeout_sec=0.05)
+        finally:
+            sim_node.stop()
+            sim_node.join(timeout=10.0)
+            executor.shutdown(timeout_sec=2.0)
         sim_node.close_bag()
         if sim_node.failure:
             print(f"{NODE_NAME}: error: {sim_node.failure}", file=sys.stderr)
