@@ -116,6 +116,57 @@ def test_params_validation_messages() -> None:
         validate_params({"publish_rate_hz": 10.0, "profile_rate_hz": 20.0})
     with pytest.raises(ParamError, match="output period is set by publish_rate_hz"):
         validate_params({"overrides": ["numerics.output_period_s=0.1"]})
+    with pytest.raises(ParamError, match=r"'clock_mode'.*'slow'.*real_time, lockstep, fast"):
+        validate_params({"clock_mode": "slow"})
+    with pytest.raises(ParamError, match=r"'lockstep_periods'.*0.*integer in \[1, 1e\+06\]"):
+        validate_params({"lockstep_periods": 0})
+    with pytest.raises(ParamError, match=r"'lockstep_wait_for'.*'wob'.*not an input topic"):
+        validate_params({"lockstep_wait_for": ["wob"]})
+    p = validate_params({"lockstep_wait_for": ["/rig1/rotary_speed_cmd", "platform/heave"]})
+    assert p.lockstep_wait_for == ("rotary_speed_cmd", "platform/heave")
+    assert validate_params({"status_period_s": 0}).status_period_s == 0.0
+
+
+def test_deprecated_real_time_alias() -> None:
+    assert validate_params({"real_time": False}).clock_mode == "fast"
+    assert validate_params({"real_time": True}).clock_mode == "real_time"
+    assert validate_params({"real_time": False, "clock_mode": "fast"}).clock_mode == "fast"
+    with pytest.raises(ParamError, match="deprecated alias"):
+        validate_params({"real_time": True, "clock_mode": "lockstep"})
+    # not given: clock_mode's default stands
+    assert validate_params({"real_time": True}, given=set()).clock_mode == "real_time"
+
+
+def test_live_update_validated_and_read_only_refused() -> None:
+    from drillstring_sim.node.params import PARAM_SPECS, descriptor_for, validate_update
+
+    p = validate_params({"publish_rate_hz": 50})
+    q = validate_update(p, {"time_scale": 2, "clock_mode": "lockstep"})
+    assert (q.time_scale, q.clock_mode, q.publish_rate_hz) == (2.0, "lockstep", 50.0)
+    with pytest.raises(ParamError, match=r"'time_scale'.*1000.*\[0.01, 100\]"):
+        validate_update(p, {"time_scale": 1000.0})
+    for name in ("publish_rate_hz", "bag_dir", "config_file", "record", "overrides"):
+        with pytest.raises(ParamError, match=f"'{name}' is read-only"):
+            validate_update(p, {name: None})
+    live = {s.name for s in PARAM_SPECS if s.live}
+    assert {"clock_mode", "time_scale", "stale_timeout_s", "lockstep_periods"} <= live
+    assert {"publish_rate_hz", "bag_dir", "config_file", "record"}.isdisjoint(live)
+    assert all(descriptor_for(s).read_only == (not s.live) for s in PARAM_SPECS)
+
+
+def test_addressed_parameter_names(tmp_path: Path) -> None:
+    from drillstring_sim.node.sim_node import addressed_parameter_names
+
+    f = tmp_path / "p.yaml"
+    f.write_text(
+        "/**:\n  ros__parameters:\n    shared_rate: 5\n"
+        "sim_node:\n  ros__parameters:\n    record: false\n    typo_param: 1\n"
+        "/rig1/sim_node:\n  ros__parameters:\n    nested: {a: 1}\n"
+        "controller:\n  ros__parameters:\n    gain: 2\n"
+    )
+    argv = ["sim_node", "--ros-args", "--params-file", str(f), "-p", "x_param:=3"]
+    names = addressed_parameter_names(argv, "sim_node", "/rig1/sim_node")
+    assert names == {"record", "typo_param", "nested.a", "x_param"}
 
 
 def test_input_store_takes_newest_arrival_once() -> None:
@@ -283,10 +334,7 @@ def test_topics_rates_types_and_sigint_bag(start_node: Any, probe: Probe, tmp_pa
     time.sleep(3.0)
     window = time.monotonic() - t0
     names_types = dict(probe.node.get_topic_names_and_types())
-    for spec in tp.OUTPUT_TOPICS:
-        if spec.name == "/clock":
-            assert spec.resolved() not in names_types  # real time: no /clock
-            continue
+    for spec in tp.OUTPUT_TOPICS:  # /clock included: published in every clock mode
         assert names_types.get(spec.resolved()) == [spec.msg_type], spec.name
     for spec in tp.INPUT_TOPICS:
         assert names_types.get(spec.resolved()) == [spec.msg_type], spec.name
@@ -365,7 +413,10 @@ def test_inputs_drive_the_model_and_bad_inputs_are_rejected(
         for arr in probe.since("/diagnostics", t_bad):
             st = _status(arr, "drillstring_sim: inputs")
             v = _values(st)
-            if int(v["rotary_speed_cmd/rejected"]) >= 3 and int(v["platform/heave/rejected"]) >= 3:
+            if (
+                int(v["/rotary_speed_cmd/rejected"]) >= 3
+                and int(v["/platform/heave/rejected"]) >= 3
+            ):
                 return _level(st) == 1 and "rejected" in st.message
         return False
 
@@ -378,7 +429,7 @@ def test_inputs_drive_the_model_and_bad_inputs_are_rejected(
     def stale_warned() -> bool:
         for arr in probe.since("/diagnostics", time.monotonic() - 1.0):
             st = _status(arr, "drillstring_sim: inputs")
-            if _values(st)["platform/heave/stale"] == "true":
+            if _values(st)["/platform/heave/stale"] == "true":
                 return _level(st) == 1 and "stale" in st.message
         return False
 

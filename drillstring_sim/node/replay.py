@@ -4,7 +4,12 @@ The messages are published as the CDR bytes stored in the bag (no deserialisatio
 recorded topic with the recorded type and offered QoS, on an absolute schedule: message i goes
 out at ``start + (t_i - t_0) / rate`` of the monotonic clock, so timing errors never accumulate.
 ``--clock`` also publishes rosgraph_msgs/Clock on /clock with the bag time (rosbag2's log time)
-before each message time, so that nodes with use_sim_time follow the replay.
+before each message time, so that nodes with use_sim_time follow the replay. A sim_node bag's
+log times are its one time base (the stamps of the messages), so /clock agrees with them.
+
+``--ros-args ...`` (last on the command line) is handed to ROS as for any node: ``-r
+/rig1/wob:=/wob`` remaps a recorded topic, ``-r __node:=name`` renames the replay node; the
+recorded names are fully qualified, so a namespaced bag replays on its own names.
 """
 
 from __future__ import annotations
@@ -204,7 +209,16 @@ def run(args: argparse.Namespace) -> int:
     def _on_signal(signum: int, frame: object) -> None:
         stop.set()
 
-    rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
+    from rclpy._rclpy_pybind11 import RCLError
+
+    ros_args = getattr(args, "ros_args", None)
+    argv = ["drillstring-sim", "--ros-args", *ros_args] if ros_args else None
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:
+        text = " ".join(str(exc).split())
+        print(f"drillstring-sim replay: error: bad --ros-args: {text}", file=sys.stderr)
+        return 2
     old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         count = replay(
@@ -261,6 +275,14 @@ def register(subparsers: Any) -> None:
         "--topics", nargs="+", metavar="TOPIC", help="replay only these topics (default: all)"
     )
     p.add_argument("--loop", action="store_true", help="start again at the end, until SIGINT")
+    p.add_argument(
+        "--ros-args",
+        dest="ros_args",
+        nargs=argparse.REMAINDER,
+        default=None,
+        metavar="ARG",
+        help="ROS arguments (remapping -r from:=to, -r __node:=name, ...); must come last",
+    )
     p.add_argument(
         "--delay",
         type=float,
