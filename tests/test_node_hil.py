@@ -353,7 +353,9 @@ def test_real_time_time_base_qos_and_status_line(
                 return _values(st).get("/wob/incompatible_qos") is not None
         return False
 
-    assert c.wait(qos_counted, 5.0), [_status(a, "drillstring_sim: qos") for a in c.get("/diagnostics")]
+    assert c.wait(qos_counted, 5.0), [
+        _status(a, "drillstring_sim: qos") for a in c.get("/diagnostics")
+    ]
     time.sleep(1.2)
     assert node.stop(signal.SIGINT) == 0
     out = node.output()
