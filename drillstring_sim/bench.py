@@ -147,6 +147,15 @@ def _print_table(rows: list[dict[str, Any]]) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    if getattr(args, "lockstep", 0):
+        from .node.bench_node import run_lockstep_benchmark
+
+        res = [
+            run_lockstep_benchmark(args.lockstep, m, tuple(args.set)) for m in ("service", "sync")
+        ]
+        print(json.dumps(res, indent=2) if args.json else "\n\n".join(map(_format_node, res)))
+        if not args.node:
+            return 0
     if args.node:
         from .node.bench_node import run_node_benchmark
 
@@ -196,6 +205,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--node",
         action="store_true",
         help="benchmark the live node in real time (jitter, CPU, latency)",
+    )
+    p.add_argument(
+        "--lockstep",
+        type=int,
+        default=0,
+        metavar="N",
+        help="benchmark lockstep stepping of the node: N periods through ~/step, then N in "
+        "synchronous mode (lockstep_wait_for)",
     )
     p.add_argument(
         "--set",

@@ -1,4 +1,5 @@
-"""Benchmark of the live node (``drillstring-sim bench --node`` prints what this returns).
+"""Benchmark of the live node (``drillstring-sim bench --node`` prints what this returns), and
+of lockstep stepping (``drillstring-sim bench --lockstep N``: :func:`run_lockstep_benchmark`).
 
 :func:`run_node_benchmark` starts ``sim_node`` as a subprocess (real time, default config unless
 overridden), on a private DDS domain restricted to localhost, and measures with a probe node in
@@ -31,6 +32,7 @@ from typing import Any
 import numpy as np
 
 ROTARY_INDEX = 4  # sim/applied_inputs layout [t, heave, dx, dy, rotary speed, force]
+NODE_PERIOD_S = 0.01  # sim_node's default output period (publish_rate_hz 100)
 
 
 class NodeBenchmarkError(RuntimeError):
@@ -249,4 +251,137 @@ def run_node_benchmark(
         "node_input_latency_median_ms": float(np.median(node_lat)) if node_lat else math.nan,
         "step_load": mean_load,
         "realtime_headroom": 1.0 - mean_load if loads else math.nan,
+    }
+
+
+# -- lockstep ----------------------------------------------------------------------------------
+
+
+def _start_node(
+    extra_params: list[str], overrides: tuple[str, ...], tmp: str
+) -> tuple[subprocess.Popen[bytes], Any, int]:
+    """sim_node as a subprocess on a private localhost domain; returns (proc, log, domain)."""
+    domain = random.SystemRandom().randint(1, 101)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    repo = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (repo, env.get("PYTHONPATH", "")) if p)
+    args = [sys.executable, "-m", "drillstring_sim.node.sim_node", "--ros-args"]
+    args += ["-p", "record:=false", "-p", "status_period_s:=0.0"]
+    for p in extra_params:
+        args += ["-p", p]
+    if overrides:
+        args += ["-p", "overrides:=[" + ", ".join(f"'{o}'" for o in overrides) + "]"]
+    log = open(Path(tmp) / "node.log", "wb")  # closed by _stop_node
+    proc = subprocess.Popen(args, env=env, cwd=tmp, stdout=log, stderr=subprocess.STDOUT)
+    return proc, log, domain
+
+
+def _stop_node(proc: subprocess.Popen[bytes], log: Any) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+    log.close()
+
+
+def run_lockstep_benchmark(
+    periods: int = 500,
+    mode: str = "service",
+    overrides: tuple[str, ...] = (),
+    startup_timeout_s: float = 120.0,
+) -> dict[str, Any]:
+    """Lockstep throughput of ``sim_node`` driven by a client in this process.
+
+    ``mode="service"``: the client calls ``~/step`` (one period each) ``periods`` times, each
+    call waiting for the answer; ``mode="sync"``: ``lockstep_wait_for`` rotary_speed_cmd, the
+    client answers every ``joint_states`` with a command. Returns periods per wall second and
+    the round-trip time per period (ms): request (or command) to answer (or next output).
+    """
+    if mode not in ("service", "sync"):
+        raise ValueError(f"mode must be 'service' or 'sync', got {mode!r}")
+    if periods < 1:
+        raise ValueError(f"periods must be >= 1, got {periods!r}")
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+    from std_srvs.srv import Trigger
+
+    params = ["clock_mode:=lockstep"]
+    if mode == "sync":
+        params += ["lockstep_wait_for:=['rotary_speed_cmd']", "lockstep_timeout_s:=10.0"]
+    with tempfile.TemporaryDirectory(prefix="drillstring_bench_") as tmp:
+        proc, log, domain = _start_node(params, overrides, tmp)
+        ctx = Context()
+        rclpy.init(
+            context=ctx,
+            domain_id=domain,
+            signal_handler_options=rclpy.signals.SignalHandlerOptions.NO,
+        )
+        node = Node("drillstring_sim_bench_lockstep", context=ctx)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        outputs: list[float] = []  # arrival of each joint_states (monotonic s)
+        cmd_pub = node.create_publisher(Float64, "rotary_speed_cmd", 10)
+
+        def on_joint_states(msg: Any) -> None:
+            outputs.append(time.monotonic())
+            if mode == "sync" and len(outputs) < periods:
+                cmd_pub.publish(Float64(data=5.0 + 0.1 * math.tanh(msg.velocity[1])))
+
+        node.create_subscription(JointState, "joint_states", on_joint_states, 100)
+        step = node.create_client(Trigger, "/sim_node/step")
+        round_trips: list[float] = []
+        try:
+            deadline = time.monotonic() + startup_timeout_s
+            ready = (
+                step.service_is_ready
+                if mode == "service"
+                else (lambda: cmd_pub.get_subscription_count() > 0)
+            )
+            while not ready() and proc.poll() is None and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+            if not ready():
+                log.flush()
+                tail = (Path(tmp) / "node.log").read_text(errors="replace")[-2000:]
+                raise NodeBenchmarkError(f"sim_node did not start in lockstep:\n{tail}")
+            time.sleep(0.3)  # discovery settles
+            t0 = time.monotonic()
+            limit = t0 + 60.0 + 0.5 * periods
+            if mode == "service":
+                for _ in range(periods):
+                    sent = time.monotonic()
+                    future = step.call_async(Trigger.Request())
+                    while not future.done() and time.monotonic() < limit:
+                        executor.spin_once(timeout_sec=0.01)
+                    if not future.done() or not future.result().success:
+                        raise NodeBenchmarkError("a ~/step call failed or timed out")
+                    round_trips.append(time.monotonic() - sent)
+            else:
+                cmd_pub.publish(Float64(data=5.0))
+                while len(outputs) < periods and time.monotonic() < limit:
+                    executor.spin_once(timeout_sec=0.01)
+                if len(outputs) < periods:
+                    raise NodeBenchmarkError(f"only {len(outputs)} of {periods} periods arrived")
+                round_trips = list(np.diff(np.asarray([t0, *outputs[:periods]])))
+            wall = time.monotonic() - t0
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown(context=ctx)
+            _stop_node(proc, log)
+    rt = _stats(round_trips)
+    return {
+        "mode": mode,
+        "periods": periods,
+        "wall_s": wall,
+        "periods_per_s": periods / wall,
+        "sim_real_time_factor": periods * NODE_PERIOD_S / wall,
+        "round_trip_median_ms": 1e3 * rt["median"],
+        "round_trip_p99_ms": 1e3 * rt["p99"],
     }
