@@ -195,21 +195,38 @@ def test_lockstep_step_pause_snapshot_restore_reset(
     assert stamps == [k * 10_000_000 for k in range(1, 16)]  # end of each period, from 0
     clocks = [m.clock.sec * 10**9 + m.clock.nanosec for m in c.get("/clock")]
     assert clocks[-1] == 150_000_000
+    # a node with use_sim_time follows the lockstep clock
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    follower = Node(
+        "sim_time_follower",
+        context=c.node.context,
+        parameter_overrides=[Parameter("use_sim_time", value=True)],
+    )
+    try:
+        c.executor.add_node(follower)
+        assert c.step().success
+        assert c.wait(lambda: follower.get_clock().now().nanoseconds == 200_000_000, 5.0)
+        c.executor.remove_node(follower)
+    finally:
+        follower.destroy_node()
+    c.step()  # (15 + 10 periods from here on, as below)
 
     # snapshot, two steps, restore, two steps: the same outputs again, later stamps
     assert c.call(Trigger, "/sim_node/snapshot", Trigger.Request()).success
     c.step()
     c.step()
-    assert c.wait(lambda: len(c.get("joint_states")) >= 25, 5.0)
-    after_snapshot = c.get("joint_states")[15:25]
-    restored = c.call(Trigger, "/sim_node/restore", Trigger.Request())
-    assert restored.success and "model time 0.150000" in restored.message, restored
-    c.step()
-    c.step()
     assert c.wait(lambda: len(c.get("joint_states")) >= 35, 5.0)
-    after_restore = c.get("joint_states")[25:35]
+    after_snapshot = c.get("joint_states")[25:35]
+    restored = c.call(Trigger, "/sim_node/restore", Trigger.Request())
+    assert restored.success and "model time 0.250000" in restored.message, restored
+    c.step()
+    c.step()
+    assert c.wait(lambda: len(c.get("joint_states")) >= 45, 5.0)
+    after_restore = c.get("joint_states")[35:45]
     assert [list(m.position) for m in after_restore] == [list(m.position) for m in after_snapshot]
-    assert [_stamp_ns(m) for m in after_restore] == [k * 10_000_000 for k in range(26, 36)]
+    assert [_stamp_ns(m) for m in after_restore] == [k * 10_000_000 for k in range(36, 46)]
 
     # pause: a paused lockstep node still steps on request; reset: back to the first outputs
     paused = c.call(SetBool, "/sim_node/pause", SetBool.Request(data=True))
@@ -217,11 +234,11 @@ def test_lockstep_step_pause_snapshot_restore_reset(
     reset = c.call(Trigger, "/sim_node/reset", Trigger.Request())
     assert reset.success and "model time 0.000000" in reset.message
     assert c.step().success
-    assert c.wait(lambda: len(c.get("joint_states")) >= 40, 5.0)
+    assert c.wait(lambda: len(c.get("joint_states")) >= 50, 5.0)
     first = c.get("joint_states")[0:5]
-    again = c.get("joint_states")[35:40]
+    again = c.get("joint_states")[45:50]
     assert [list(m.position) for m in again] == [list(m.position) for m in first]
-    assert [_stamp_ns(m) for m in again] == [k * 10_000_000 for k in range(36, 41)]
+    assert [_stamp_ns(m) for m in again] == [k * 10_000_000 for k in range(46, 51)]
     events = [m.data for m in c.get("sim/events")]
     assert [e.split(",")[0] for e in events] == [
         "{event: snapshot",
@@ -241,7 +258,7 @@ def test_lockstep_step_pause_snapshot_restore_reset(
     applied = series["/sim/applied_inputs"]
     assert np.allclose([m.data[0] for m in applied.messages], applied.t_ns * 1e-9, atol=1e-12)
     results, periods, failure = resimulate(bag)
-    assert failure is None and periods == 40
+    assert failure is None and periods == 50
     for r in results:
         assert r.ok and r.exact, r
 

@@ -442,11 +442,9 @@ class SimNode:
         its resolved name. Produce its messages with :meth:`add_producer`."""
         if self._thread.is_alive():
             raise RuntimeError("register_output must be called before start()")
-        cls = self._tp._MSG_CLASSES.get(msg_type)
-        if cls is None:
-            from drillstring_sim.bag import get_message_class
+        from drillstring_sim.bag import get_message_class
 
-            cls = get_message_class(msg_type)
+        cls = get_message_class(msg_type)
         resolved = self.node.resolve_topic_name(name)
         self.resolved[name] = resolved
         self.pubs[name] = self.node.create_publisher(cls, name, qos.to_rclpy())
