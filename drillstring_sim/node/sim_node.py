@@ -254,9 +254,8 @@ class _Command:
 class _StatusWindow:
     """What the one-line status log summarises over its window."""
 
-    def __init__(self, now: float, sim_t_s: float) -> None:
+    def __init__(self, now: float) -> None:
         self.wall0 = now
-        self.sim0 = sim_t_s
         self.periods = 0
         self.stick = 0
 
@@ -318,6 +317,7 @@ class SimNode:
         self._commands_lock = threading.Lock()
         self._periods = 0  # periods stepped (and rows of /sim/step_inputs recorded)
         self._last_out: Any = None
+        self._status = _StatusWindow(time.monotonic())
         # the one time base (see the class docstring); set again in start() for real time
         self.time_base_ns = 0
         self._now_ns = 0  # stamp of the latest published period (the node's current time)
@@ -689,7 +689,7 @@ class SimNode:
         from drillstring_sim.model import SolverError, StepInputs
 
         last_diag = time.monotonic()
-        self._status = _StatusWindow(last_diag, self.sim.t_s)
+        self._status = _StatusWindow(last_diag)
         # Real time: the period computed after deadline k is held and published at deadline
         # k + 1, so the publish period jitters only with the wake-up, not with the varying cost
         # of a step, and no output is seen before the wall clock reaches its time stamp. The
@@ -806,7 +806,7 @@ class SimNode:
                 f"stick {stick:.0f} % of {w.periods} periods in {wall:.0f} s"
             )
         self.log.info(line)
-        self._status = _StatusWindow(now, self.sim.t_s)
+        self._status = _StatusWindow(now)
 
     def _publish_diagnostics(self, error: str | None = None) -> None:
         now = time.monotonic()
