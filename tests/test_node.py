@@ -402,9 +402,11 @@ def test_inputs_drive_the_model_and_bad_inputs_are_rejected(
     speeds = [m.data for m in probe.since("bit/speed", t_cmd + 2.0)]
     assert np.mean(speeds) > embedded_rot + 1.0, (np.mean(speeds), embedded_rot)
 
-    # bad inputs: rejected, counted, never applied; the node keeps running
+    # bad inputs: rejected, counted, never applied; the node keeps running. The inputs are
+    # best effort (docs/ros_interface.md): a burst is sent twice so that a sample dropped by a
+    # loaded machine does not decide the test.
     t_bad = time.monotonic()
-    for bad in (math.nan, math.inf, 1e9):
+    for bad in (math.nan, math.inf, 1e9) * 2:
         probe.pubs["rotary_speed_cmd"].publish(Float64(data=bad))
         probe.pubs["platform/heave"].publish(Float64(data=bad))
         time.sleep(0.05)
