@@ -572,3 +572,44 @@ def test_closed_loop_lockstep_is_deterministic_and_equals_resim(
         results, periods, failure = resimulate(bag)
         assert failure is None and periods == LOOP_PERIODS
         assert all(r.exact for r in results), [r for r in results if not r.exact]
+
+
+# -- lifecycle ---------------------------------------------------------------------------------
+
+
+def test_lifecycle_transitions_drive_the_simulator(start_node: Any, client_factory: Any) -> None:
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+    from sensor_msgs.msg import JointState
+
+    node = start_node("-p", COARSE, "-p", "record:=false", "-p", "clock_mode:=fast")
+    c = client_factory({"joint_states": JointState})
+    # a plain start runs at once: configured and active
+    assert c.wait(
+        lambda: len(c.get("joint_states")) >= 10 or node.proc.poll() is not None, START_TIMEOUT_S
+    ), node.output()
+    state = c.call(GetState, "/sim_node/get_state", GetState.Request()).current_state
+    assert state.label == "active"
+
+    def change(transition_id: int) -> None:
+        req = ChangeState.Request()
+        req.transition.id = transition_id
+        assert c.call(ChangeState, "/sim_node/change_state", req).success, transition_id
+
+    change(Transition.TRANSITION_DEACTIVATE)  # = pause
+    time.sleep(0.3)
+    n = len(c.get("joint_states"))
+    time.sleep(0.5)
+    assert len(c.get("joint_states")) == n
+    change(Transition.TRANSITION_CLEANUP)  # = reset
+    change(Transition.TRANSITION_CONFIGURE)
+    change(Transition.TRANSITION_ACTIVATE)  # = step again, from the initial state
+    assert c.wait(lambda: len(c.get("joint_states")) >= n + 5, 10.0)
+    first = c.get("joint_states")[0]
+    after_reset = c.get("joint_states")[n]
+    assert list(after_reset.position) == list(first.position)
+    assert _stamp_ns(after_reset) > _stamp_ns(c.get("joint_states")[n - 1])  # time runs on
+    state = c.call(GetState, "/sim_node/get_state", GetState.Request()).current_state
+    assert state.label == "active"
+    change(Transition.TRANSITION_ACTIVE_SHUTDOWN)
+    assert node.proc.wait(20) == 0, node.output()

@@ -568,16 +568,27 @@ class SimNode:
         self.log.info(response.message)
         return response
 
-    def _run_on_loop(self, name: str, response: Any) -> Any:
+    def command(self, name: str) -> tuple[bool, str]:
+        """Run ``reset``, ``snapshot`` or ``restore`` between two periods; (ok, message).
+
+        Queued to the stepping thread while it runs (and waited for), else run at once.
+        """
+        if not self._thread.is_alive():
+            if self._thread.ident is not None:  # the loop has ended
+                return False, f"{name}: the node has stopped"
+            if name == "reset" and self._periods == 0:
+                return True, "reset: the model is at its initial state (not stepped yet)"
+            return self._command(name)
         cmd = _Command(name)
         with self._commands_lock:
             self._commands.append(cmd)
         self.clock.wake()
         if not cmd.done.wait(COMMAND_TIMEOUT_S):
-            response.success = False
-            response.message = f"{name}: not done in {COMMAND_TIMEOUT_S:g} s"
-        else:
-            response.success, response.message = cmd.ok, cmd.message
+            return False, f"{name}: not done in {COMMAND_TIMEOUT_S:g} s"
+        return cmd.ok, cmd.message
+
+    def _run_on_loop(self, name: str, response: Any) -> Any:
+        response.success, response.message = self.command(name)
         return response
 
     def _on_reset(self, request: Any, response: Any) -> Any:
@@ -989,8 +1000,9 @@ def main(args: list[str] | None = None) -> int:
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import MultiThreadedExecutor
-    from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
+
+    from drillstring_sim.node.lifecycle import SimLifecycleNode
 
     argv = sys.argv if args is None else args
     missing = _missing_params_files(argv)
@@ -1014,15 +1026,15 @@ def main(args: list[str] | None = None) -> int:
     node = None
     sim_node: SimNode | None = None
     try:
-        node = Node(NODE_NAME)
-        try:
-            sim_node = create(node, argv)
-        except (ParamError, StartupError) as exc:
-            print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
-            return 2
-        except SolverFailure as exc:
-            print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
-            return 1
+        # a lifecycle node that configures and activates itself at once (lifecycle.py)
+        node = SimLifecycleNode(NODE_NAME, argv)
+        node.trigger_configure()
+        if node.startup_error is not None:
+            code, message = node.startup_error
+            print(f"{NODE_NAME}: error: {message}", file=sys.stderr)
+            return code
+        sim_node = node.sim_node
+        assert sim_node is not None
         stop = sim_node.stop_event
 
         def _on_signal(signum: int, frame: object) -> None:
@@ -1034,7 +1046,7 @@ def main(args: list[str] | None = None) -> int:
         # and the default group (inputs, parameters)
         executor = MultiThreadedExecutor(num_threads=2)
         executor.add_node(node)
-        sim_node.start()
+        node.trigger_activate()  # starts the stepping thread
         try:
             while not stop.is_set():
                 executor.spin_once(timeout_sec=0.05)
