@@ -345,9 +345,14 @@ def test_real_time_time_base_qos_and_status_line(
     # a best-effort (sensor-data QoS) controller is matched and applied
     pub = c.node.create_publisher(Float64, "rotary_speed_cmd", qos_profile_sensor_data)
     t_cmd = time.time()
-    applied = lambda: [  # noqa: E731
-        m for t, m in c.timed("sim/applied_inputs") if t > t_cmd and abs(m.data[4] - 7.25) < 1e-12
-    ]
+
+    def applied() -> list[Any]:
+        return [
+            m
+            for t, m in c.timed("sim/applied_inputs")
+            if t > t_cmd and abs(m.data[4] - 7.25) < 1e-12
+        ]
+
     deadline = time.monotonic() + 5.0
     while not applied() and time.monotonic() < deadline:
         pub.publish(Float64(data=7.25))
