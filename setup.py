@@ -38,6 +38,8 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/config/cases", sorted(glob("config/cases/*.yaml"))),
+        # `ros2 launch drillstring_sim sim.launch.py` finds launch files in share/PKG/launch.
+        (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
         # `ros2 run drillstring_sim sim_node` for pip installs (drillstring_sim/_launcher/sim_node);
         # under colcon, setup.cfg's install_scripts puts the console script at the same place.
         (f"lib/{PACKAGE}", [f"{PACKAGE}/_launcher/sim_node"]),

@@ -21,6 +21,7 @@ SOURCE_ITEMS = (
     "README.md",
     "resource",
     "config",
+    "launch",
     "drillstring_sim",
 )
 

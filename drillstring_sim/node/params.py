@@ -289,3 +289,70 @@ def _rclpy_reason(spec: ParamSpec, exc: Exception) -> str:
         got, expected = typed.group(2), typed.group(3)
         return str(_bad(spec, typed.group(1), f"type {got}, expected {expected}"))
     return f"parameter '{spec.name}': {text}; allowed: {spec.allowed}"
+
+
+# -- the shipped params file (config/sim_node.params.yaml) ---------------------------------------
+
+PARAMS_YAML_HEADER = """\
+# Parameters of sim_node, with their defaults: a ROS 2 params file.
+# Generated from drillstring_sim/node/params.py (PARAM_SPECS) by
+#   python -m drillstring_sim.node.params --yaml > config/sim_node.params.yaml
+# (make docs); edit the specs, not this file (a test checks that the two agree).
+# Use: ros2 run drillstring_sim sim_node --ros-args --params-file sim_node.params.yaml
+#      ros2 launch drillstring_sim sim.launch.py params_file:=my.params.yaml
+# The section /**/sim_node applies to a node named sim_node in any namespace.
+"""
+
+
+def _yaml_scalar(value: Any) -> str:
+    """One parameter value as a YAML flow scalar/sequence (floats keep their decimal point)."""
+    import yaml
+
+    if isinstance(value, float):
+        return repr(value)  # 100.0, 1e-05: a YAML float, never an integer
+    text = yaml.safe_dump(value, default_flow_style=True, width=10**6)
+    return text.removesuffix("...\n").strip()
+
+
+def params_yaml(node_name: str = "sim_node", width: int = 100) -> str:
+    """The params file of every parameter in PARAM_SPECS: default value, meaning, allowed values.
+
+    A parameter whose default cannot be written in a params file (an empty list has no type for
+    rcl's parser) is written commented out.
+    """
+    import textwrap
+
+    lines = [PARAMS_YAML_HEADER.rstrip("\n"), f"/**/{node_name}:", "  ros__parameters:"]
+    indent = "    "
+    for i, spec in enumerate(PARAM_SPECS):
+        if i:
+            lines.append("")
+        text = f"{spec.description} Allowed: {spec.allowed}."
+        lines += textwrap.wrap(
+            text, width=width, initial_indent=f"{indent}# ", subsequent_indent=f"{indent}# "
+        )
+        if spec.kind == "str_array" and not spec.default:
+            lines.append(
+                f"{indent}# {spec.name}: [...]  (default: []; rcl cannot read an empty list)"
+            )
+        else:
+            lines.append(f"{indent}{spec.name}: {_yaml_scalar(spec.default)}")
+    return "\n".join(lines) + "\n"
+
+
+def _main(argv: list[str] | None = None) -> int:
+    """``python -m drillstring_sim.node.params --yaml``: print the params file."""
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="python -m drillstring_sim.node.params",
+        description="Print the sim_node params file generated from the parameter specs.",
+    )
+    parser.add_argument("--yaml", action="store_true", help="print the params YAML (default)")
+    parser.parse_args(argv)
+    print(params_yaml(), end="")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())

@@ -226,6 +226,7 @@ class SimNode:
         from std_msgs.msg import Float64MultiArray, String
 
         from drillstring_sim import topics as tp
+        from drillstring_sim.node import visual
 
         self.node = node
         self.params = params
@@ -271,6 +272,8 @@ class SimNode:
             self.clock_pub = node.create_publisher(
                 clock_spec.msg_class, clock_spec.name, clock_spec.qos.to_rclpy()
             )
+        # 3-D view (TF + string/markers, node/visual.py): before the bag, which records it
+        self.visual = visual.VisualPublisher(node, cfg, self.namespace, sim.info.hook_load_static_n)
         self.config_topic = tp.resolve_topic(CONFIG_TOPIC.lstrip("/"), self.namespace)
         self.step_inputs_topic = tp.resolve_topic(STEP_INPUTS_TOPIC.lstrip("/"), self.namespace)
         if params.record:
@@ -281,6 +284,8 @@ class SimNode:
         self._emit(
             self.config_topic, self.config_pub, String(data=self.config_yaml), self._wall0_ns
         )
+        for topic, pub, msg in self.visual.static_messages(tp.stamp(0.0)):  # 3-D view: /tf_static
+            self._emit(topic, pub, msg, self._wall0_ns)
         self.subs = [
             node.create_subscription(
                 t.msg_class, t.name, self._make_callback(t), t.qos.to_rclpy(), raw=True
@@ -304,6 +309,8 @@ class SimNode:
             bag.add_topic(diag_spec.name, diag_spec.msg_type, diag_spec.qos.rosbag2_yaml())
             bag.add_topic(self.config_topic, "std_msgs/msg/String", CONFIG_QOS_YAML)
             bag.add_topic(self.step_inputs_topic, "std_msgs/msg/Float64MultiArray")
+            for name, msg_type, qos_yaml in self.visual.bag_topics():  # 3-D view
+                bag.add_topic(name, msg_type, qos_yaml)
         except (BagError, OSError) as exc:
             raise StartupError(f"cannot create the bag in {str(folder)!r}: {exc}") from exc
         self.bag = bag
@@ -444,6 +451,12 @@ class SimNode:
         with_profile = k % self.params.profile_every == 0
         for name, msg in output_messages(out, with_profile):
             self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
+        if with_profile:  # 3-D view (node/visual.py): markers and /tf at the profile rate
+            profile = self.sim.string_profile()
+            for topic, pub, msg in self.visual.period_messages(
+                profile, out, self._tp.stamp(out.t_s)
+            ):
+                self._emit(topic, pub, msg, t_ns)
         if self.clock_pub is not None:
             self.clock_pub.publish(self._tp.clock_message(out.t_s))
         self._last_out = out
