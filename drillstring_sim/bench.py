@@ -147,6 +147,12 @@ def _print_table(rows: list[dict[str, Any]]) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.startup:  # start-up time of the node (node/bench_startup.py)
+        from .node.bench_startup import run_startup_benchmark, which_prefix
+
+        res = run_startup_benchmark(which_prefix(args.prefix), keep_cache=args.keep_cache)
+        print(json.dumps(res, indent=2) if args.json else _format_node(res))
+        return 0
     if args.node:
         from .node.bench_node import run_node_benchmark
 
@@ -198,6 +204,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="benchmark the live node in real time (jitter, CPU, latency)",
     )
     p.add_argument(
+        "--startup",
+        action="store_true",
+        help="time the node's start-up to the first /wob: first start after an install "
+        "(clears the kernel cache) and cached starts",
+    )
+    p.add_argument(
+        "--prefix",
+        metavar="VENV",
+        help="with --startup: the venv whose install is timed (default: this Python's)",
+    )
+    p.add_argument(
+        "--keep-cache",
+        action="store_true",
+        help="with --startup: keep the kernel cache (the first start is then a cached one)",
+    )
+    p.add_argument(
         "--set",
         action="append",
         default=[],
@@ -211,7 +233,13 @@ if __name__ == "__main__":  # pragma: no cover
     sys.exit(
         _run(
             argparse.Namespace(
-                node=False, element_length=[10.0], dt=0.001, duration=10.0, json=False, set=[]
+                node=False,
+                startup=False,
+                element_length=[10.0],
+                dt=0.001,
+                duration=10.0,
+                json=False,
+                set=[],
             )
         )
     )

@@ -14,6 +14,7 @@ import sys
 SUBCOMMAND_MODULES: tuple[str, ...] = (
     "drillstring_sim.runner",
     "drillstring_sim.bench",
+    "drillstring_sim.precompile",
     "drillstring_sim.bag.cli",
     "drillstring_sim.node.replay",
     "drillstring_sim.node.resim",

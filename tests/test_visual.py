@@ -161,9 +161,7 @@ def test_markers_are_the_deformed_string_in_rep103(sim: Simulator) -> None:
     assert by_id[visual.ID_CONTACTS].action == Marker.DELETE  # nothing touches the wall
     hole = by_id[visual.ID_HOLE]
     assert hole.scale.x == pytest.approx(sim.cfg.well.hole_diameter_m)
-    assert hole.pose.position.z + 0.5 * hole.scale.z == pytest.approx(
-        -sim.cfg.well.water_depth_m
-    )
+    assert hole.pose.position.z + 0.5 * hole.scale.z == pytest.approx(-sim.cfg.well.water_depth_m)
     platform = by_id[visual.ID_PLATFORM]
     assert platform.pose.position.x == pytest.approx(out.drift_x_m)
     assert by_id[visual.ID_SEABED].pose.position.z == -sim.cfg.well.water_depth_m
@@ -255,7 +253,7 @@ def test_node_publishes_and_records_the_markers(
         conns = [c for c in reader.connections if c.topic == "/rig1/string/markers"]
         assert conns and conns[0].msgtype == "visualization_msgs/msg/MarkerArray"
         msgs = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
-        wob = [c for c in reader.connections if c.topic == "/rig1/wob"][0].msgcount
+        wob = next(c for c in reader.connections if c.topic == "/rig1/wob").msgcount
     assert wob / len(msgs) == pytest.approx(100.0 / 5.0, rel=0.15)
     line = msgs[-1].markers[0]
     assert line.header.frame_id == "sea_level" and len(line.points) > 10

@@ -1,14 +1,23 @@
-"""Optional numba compilation.
+"""Optional numba compilation, and where the compiled kernels are cached.
 
 The model runs with or without numba. With numba (the default when it is installed) the hot
 kernels are compiled; with ``DRILLSTRING_SIM_NO_NUMBA=1`` or without numba the same Python
 functions run interpreted, which gives identical answers and is used to test the compiled path.
+
+Compiled code is cached on disk (``cache=True``): the first start after an install or an upgrade
+compiles every kernel (several seconds), later starts load them (a fraction of a second). numba
+caches next to the sources (``__pycache__`` in the installed package); where that folder is not
+writable (a system or shared install) and ``NUMBA_CACHE_DIR`` is not set, the cache goes to
+``$XDG_CACHE_HOME/drillstring_sim/numba`` (default ``~/.cache/...``). :func:`compile_notice`
+tells, before the model is built, whether compilation is about to happen;
+``drillstring-sim compile`` does it at install time.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 try:  # pragma: no cover - exercised by the environment, not by a test branch
@@ -21,9 +30,69 @@ except ImportError:  # pragma: no cover
     numba = None
     HAVE_NUMBA = False
 
+MODEL_DIR = Path(__file__).resolve().parent
+# every compiled kernel, in the order its module defined it (for compile_notice)
+KERNELS: list[Any] = []
+
+
+def fallback_cache_dir() -> Path:
+    """The per-user cache folder used when the installed package is read-only."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "drillstring_sim" / "numba"
+
+
+def _in_tree_writable() -> bool:
+    cache = MODEL_DIR / "__pycache__"
+    return os.access(cache if cache.is_dir() else MODEL_DIR, os.W_OK)
+
+
+# Before the first njit below: numba picks a function's cache folder when it is decorated.
+if HAVE_NUMBA and not os.environ.get("NUMBA_CACHE_DIR") and not _in_tree_writable():
+    numba.config.CACHE_DIR = str(fallback_cache_dir())
+
+
+def cache_dir() -> str:
+    """Where the compiled kernels are cached (NUMBA_CACHE_DIR / fallback, or in the package)."""
+    if HAVE_NUMBA and numba.config.CACHE_DIR:
+        return str(numba.config.CACHE_DIR)
+    return str(MODEL_DIR / "__pycache__")
+
+
+def package_dir() -> str:
+    """The folder of the installed drillstring_sim package."""
+    return str(MODEL_DIR.parent)
+
 
 def njit(func: Callable[..., Any]) -> Callable[..., Any]:
-    """``numba.njit(cache=True, fastmath=False)`` when numba is available, else identity."""
+    """``numba.njit(cache=True, nogil=True)`` when numba is available, else identity."""
     if HAVE_NUMBA:
-        return numba.njit(cache=True, nogil=True)(func)
+        kernel = numba.njit(cache=True, nogil=True)(func)
+        KERNELS.append(kernel)
+        return kernel
     return func
+
+
+def uncached_kernels() -> list[str]:
+    """Names of the kernels (of the modules imported so far) that have no valid cached code:
+    their first call compiles them. A kernel whose cache cannot be inspected is not listed."""
+    names = []
+    for kernel in KERNELS:
+        try:
+            index = kernel._cache._cache_file._load_index()  # {} when missing or stale
+        except Exception:  # numba internals differ: do not guess
+            continue
+        if not index:
+            names.append(kernel.py_func.__qualname__)
+    return names
+
+
+def compile_notice() -> str | None:
+    """A log line announcing compilation when kernels are not cached yet, else None."""
+    cold = uncached_kernels()
+    if not cold:
+        return None
+    return (
+        f"compiling {len(cold)} model kernels with numba (first start after an install or an "
+        f"upgrade; several seconds, once): cache in {cache_dir()}; "
+        "`drillstring-sim compile` does this at install time"
+    )

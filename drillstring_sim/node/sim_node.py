@@ -514,6 +514,10 @@ def create(node: Any) -> SimNode:
         cfg = config_mod.load_config(path, params.model_overrides())
     except config_mod.ConfigError as exc:
         raise StartupError(f"config error: {exc}") from exc
+    from drillstring_sim.model._jit import compile_notice
+
+    if notice := compile_notice():  # first start after an install: say why it takes seconds
+        node.get_logger().info(notice)
     t0 = time.monotonic()
     try:
         sim = Simulator(cfg)

@@ -1,0 +1,193 @@
+"""Start-up time of the live node (``drillstring-sim bench --startup [--prefix VENV]``).
+
+Times, from the spawn of ``ros2 run drillstring_sim sim_node`` (or, where the prefix has no
+``ros2`` command, its ``sim_node`` console script) to the arrival of the first ``/wob`` message at
+a probe node in this process:
+
+- ``first_start_s``: the first start after an install: the compiled-kernel cache of the
+  installed package (numba, see ``drillstring_sim/model/_jit.py``) is removed first, so the
+  kernels are compiled (or, with ``--keep-cache``, taken as found);
+- ``cached_start_s``: the median of the following starts, which load the kernels from the cache.
+
+Each start runs on its own random DDS domain restricted to localhost, without recording, and is
+stopped with SIGINT to its process group. The default prefix is this Python's (``sys.prefix``);
+point ``--prefix`` at a venv with a regular install to time what a user gets.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+
+class StartupBenchmarkError(RuntimeError):
+    """The node did not start, or did not publish /wob in time."""
+
+
+def node_command(prefix: Path) -> list[str]:
+    """How a user starts the node from ``prefix``: ``ros2 run`` when there, else ``sim_node``."""
+    ros2 = prefix / "bin" / "ros2"
+    if ros2.exists() and (prefix / "lib" / "drillstring_sim" / "sim_node").exists():
+        return [str(ros2), "run", "drillstring_sim", "sim_node"]
+    script = prefix / "bin" / "sim_node"
+    if script.exists():
+        return [str(script)]
+    raise StartupBenchmarkError(
+        f"no ros2 nor sim_node under {prefix}/bin: is the package installed?"
+    )
+
+
+def kernel_cache_files(prefix: Path) -> list[Path]:
+    """The numba cache files (``*.nbi``, ``*.nbc``) of the package as installed in ``prefix``,
+    wherever that install keeps them (next to the sources, or the fallback cache folder)."""
+    code = (
+        "import drillstring_sim.model._jit as j; print(j.package_dir()); print(j.cache_dir() or '')"
+    )
+    r = subprocess.run(
+        [str(prefix / "bin" / "python"), "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    if r.returncode != 0:
+        raise StartupBenchmarkError(f"cannot import drillstring_sim from {prefix}: {r.stderr}")
+    files: list[Path] = []
+    for folder in filter(None, r.stdout.splitlines()):
+        root = Path(folder)
+        if root.is_dir():
+            files += [p for p in root.rglob("*") if p.suffix in (".nbi", ".nbc")]
+    return files
+
+
+class _WobProbe:
+    """Records the monotonic arrival time of the first /wob."""
+
+    def __init__(self, domain: int) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from std_msgs.msg import Float64
+
+        self.context = Context()
+        rclpy.init(
+            context=self.context,
+            domain_id=domain,
+            signal_handler_options=rclpy.signals.SignalHandlerOptions.NO,
+        )
+        self.node = Node("drillstring_sim_startup_probe", context=self.context)
+        self.first_wob: float | None = None
+        self.node.create_subscription(Float64, "/wob", self._on_wob, 10)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _on_wob(self, msg: Any) -> None:
+        if self.first_wob is None:
+            self.first_wob = time.monotonic()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self) -> None:
+        import rclpy
+
+        self._stop.set()
+        self._thread.join(2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def time_one_start(command: list[str], timeout_s: float = 120.0) -> float:
+    """Seconds from spawning ``command`` to the first /wob (one isolated start)."""
+    domain = random.SystemRandom().randint(1, 101)
+    with tempfile.TemporaryDirectory(prefix="drillstring_startup_") as tmp:
+        env = dict(
+            os.environ,
+            ROS_DOMAIN_ID=str(domain),
+            ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+            ROS_LOG_DIR=str(Path(tmp) / "log"),
+        )
+        env.pop("PYTHONPATH", None)  # the prefix's install, not a source tree
+        probe = _WobProbe(domain)
+        log_path = Path(tmp) / "node.log"
+        with log_path.open("wb") as log:
+            t0 = time.monotonic()
+            proc = subprocess.Popen(
+                [*command, "--ros-args", "-p", "record:=false"],
+                env=env,
+                cwd=tmp,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
+            try:
+                deadline = t0 + timeout_s
+                while probe.first_wob is None and proc.poll() is None:
+                    if time.monotonic() > deadline:
+                        break
+                    time.sleep(0.005)
+                first = probe.first_wob
+            finally:
+                probe.close()
+                if proc.poll() is None:
+                    os.killpg(proc.pid, signal.SIGINT)
+                    try:
+                        proc.wait(20)
+                    except subprocess.TimeoutExpired:
+                        os.killpg(proc.pid, signal.SIGKILL)
+                        proc.wait(5)
+        if first is None:
+            tail = log_path.read_text(errors="replace")[-2000:]
+            raise StartupBenchmarkError(f"no /wob within {timeout_s} s of start:\n{tail}")
+        return first - t0
+
+
+def run_startup_benchmark(
+    prefix: Path | None = None, runs: int = 3, keep_cache: bool = False, timeout_s: float = 120.0
+) -> dict[str, Any]:
+    """First start (after removing the kernel cache) and ``runs`` cached starts, in seconds."""
+    if runs < 1:
+        raise ValueError(f"runs must be >= 1, got {runs!r}")
+    root = Path(sys.prefix if prefix is None else prefix).resolve()
+    command = node_command(root)
+    removed = 0
+    if not keep_cache:
+        for path in kernel_cache_files(root):
+            path.unlink(missing_ok=True)
+            removed += 1
+    first = time_one_start(command, timeout_s)
+    cached = [time_one_start(command, timeout_s) for _ in range(runs)]
+    return {
+        "prefix": str(root),
+        "command": " ".join([Path(command[0]).name, *command[1:]]),
+        "cache_files_removed": removed,
+        "first_start_s": round(first, 3),
+        "cached_start_s": round(statistics.median(cached), 3),
+        "cached_starts_s": [round(c, 3) for c in cached],
+    }
+
+
+def which_prefix(path: str | None) -> Path | None:
+    """``--prefix`` as a Path (a venv folder, or a ``bin/python`` inside one)."""
+    if path is None:
+        return None
+    p = Path(path)
+    if p.is_file():
+        p = p.parent.parent
+    if not (p / "bin").is_dir():
+        raise StartupBenchmarkError(f"--prefix {path!r}: no bin/ folder (expected a venv)")
+    return p
