@@ -52,11 +52,14 @@ def kernel_cache_files(prefix: Path) -> list[Path]:
     code = (
         "import drillstring_sim.model._jit as j; print(j.package_dir()); print(j.cache_dir() or '')"
     )
-    r = subprocess.run(
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    r = subprocess.run(  # outside any source tree: the installed package is imported
         [str(prefix / "bin" / "python"), "-c", code],
         capture_output=True,
         text=True,
         timeout=120,
+        cwd=tempfile.gettempdir(),
+        env=env,
     )
     if r.returncode != 0:
         raise StartupBenchmarkError(f"cannot import drillstring_sim from {prefix}: {r.stderr}")
@@ -69,7 +72,8 @@ def kernel_cache_files(prefix: Path) -> list[Path]:
 
 
 class _WobProbe:
-    """Records the monotonic arrival time of the first /wob."""
+    """A probe node on ``domain``: the monotonic arrival time of the first message of the topic
+    it watches (one probe for every start, so that its own discovery is not timed)."""
 
     def __init__(self, domain: int) -> None:
         import rclpy
@@ -78,6 +82,7 @@ class _WobProbe:
         from rclpy.node import Node
         from std_msgs.msg import Float64
 
+        self._Float64 = Float64
         self.context = Context()
         rclpy.init(
             context=self.context,
@@ -85,17 +90,24 @@ class _WobProbe:
             signal_handler_options=rclpy.signals.SignalHandlerOptions.NO,
         )
         self.node = Node("drillstring_sim_startup_probe", context=self.context)
-        self.first_wob: float | None = None
-        self.node.create_subscription(Float64, "/wob", self._on_wob, 10)
+        self.first: float | None = None
+        self._sub: Any = None
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
-    def _on_wob(self, msg: Any) -> None:
-        if self.first_wob is None:
-            self.first_wob = time.monotonic()
+    def watch(self, topic: str) -> None:
+        """Forget the last arrival and subscribe to ``topic`` instead."""
+        if self._sub is not None:
+            self.node.destroy_subscription(self._sub)
+        self.first = None
+        self._sub = self.node.create_subscription(self._Float64, topic, self._on_msg, 10)
+
+    def _on_msg(self, msg: Any) -> None:
+        if self.first is None:
+            self.first = time.monotonic()
 
     def _spin(self) -> None:
         while not self._stop.is_set():
@@ -111,9 +123,14 @@ class _WobProbe:
         rclpy.try_shutdown(context=self.context)
 
 
-def time_one_start(command: list[str], timeout_s: float = 120.0) -> float:
-    """Seconds from spawning ``command`` to the first /wob (one isolated start)."""
-    domain = random.SystemRandom().randint(1, 101)
+def time_one_start(
+    command: list[str], probe: _WobProbe, domain: int, run: int, timeout_s: float = 120.0
+) -> float:
+    """Seconds from spawning ``command`` to the first ``wob`` at ``probe`` (one start, in a
+    namespace of its own: no other node on the domain can answer for it)."""
+    namespace = f"/startup_bench_{os.getpid()}_{run}"
+    probe.watch(f"{namespace}/wob")
+    time.sleep(0.2)  # the subscription is announced before the node starts
     with tempfile.TemporaryDirectory(prefix="drillstring_startup_") as tmp:
         env = dict(
             os.environ,
@@ -122,12 +139,11 @@ def time_one_start(command: list[str], timeout_s: float = 120.0) -> float:
             ROS_LOG_DIR=str(Path(tmp) / "log"),
         )
         env.pop("PYTHONPATH", None)  # the prefix's install, not a source tree
-        probe = _WobProbe(domain)
         log_path = Path(tmp) / "node.log"
         with log_path.open("wb") as log:
             t0 = time.monotonic()
             proc = subprocess.Popen(
-                [*command, "--ros-args", "-p", "record:=false"],
+                [*command, "--ros-args", "-r", f"__ns:={namespace}", "-p", "record:=false"],
                 env=env,
                 cwd=tmp,
                 stdout=log,
@@ -136,13 +152,12 @@ def time_one_start(command: list[str], timeout_s: float = 120.0) -> float:
             )
             try:
                 deadline = t0 + timeout_s
-                while probe.first_wob is None and proc.poll() is None:
+                while probe.first is None and proc.poll() is None:
                     if time.monotonic() > deadline:
                         break
                     time.sleep(0.005)
-                first = probe.first_wob
+                first = probe.first
             finally:
-                probe.close()
                 if proc.poll() is None:
                     os.killpg(proc.pid, signal.SIGINT)
                     try:
@@ -152,12 +167,12 @@ def time_one_start(command: list[str], timeout_s: float = 120.0) -> float:
                         proc.wait(5)
         if first is None:
             tail = log_path.read_text(errors="replace")[-2000:]
-            raise StartupBenchmarkError(f"no /wob within {timeout_s} s of start:\n{tail}")
+            raise StartupBenchmarkError(f"no wob within {timeout_s} s of start:\n{tail}")
         return first - t0
 
 
 def run_startup_benchmark(
-    prefix: Path | None = None, runs: int = 3, keep_cache: bool = False, timeout_s: float = 120.0
+    prefix: Path | None = None, runs: int = 5, keep_cache: bool = False, timeout_s: float = 120.0
 ) -> dict[str, Any]:
     """First start (after removing the kernel cache) and ``runs`` cached starts, in seconds."""
     if runs < 1:
@@ -169,14 +184,24 @@ def run_startup_benchmark(
         for path in kernel_cache_files(root):
             path.unlink(missing_ok=True)
             removed += 1
-    first = time_one_start(command, timeout_s)
-    cached = [time_one_start(command, timeout_s) for _ in range(runs)]
+    # Linux's upper range of domain ids (the tests and other tools take 1-101): a domain shared
+    # with other participants on this machine can delay or lose localhost discovery
+    domain = random.SystemRandom().randint(102, 232)
+    # the probe (this process) and the nodes discover each other on localhost only
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    probe = _WobProbe(domain)
+    try:
+        first = time_one_start(command, probe, domain, 0, timeout_s)
+        cached = [time_one_start(command, probe, domain, k, timeout_s) for k in range(1, runs + 1)]
+    finally:
+        probe.close()
     return {
         "prefix": str(root),
         "command": " ".join([Path(command[0]).name, *command[1:]]),
         "cache_files_removed": removed,
         "first_start_s": round(first, 3),
         "cached_start_s": round(statistics.median(cached), 3),
+        "cached_start_min_s": round(min(cached), 3),
         "cached_starts_s": [round(c, 3) for c in cached],
     }
 
