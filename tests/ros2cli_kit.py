@@ -8,10 +8,18 @@ or $DRILLSTRING_SIM_ROS2CLI_KIT). It lives under ``.test-venvs/`` (gitignored) a
   kit change (pip's cache makes that 1-3 min);
 - the package alone is reinstalled (``--no-deps``, seconds) when any of its files changed.
 
-Tests skip with the reason where the kit is absent. ``ros2`` (function fixture) is a
-:class:`Ros2` bound to a fresh DDS-isolated environment: this session's random ROS_DOMAIN_ID,
-ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, ROS_LOG_DIR in the test's temp dir; ``ros2 daemon stop``
-runs at the end; nodes it started are stopped through their process group with SIGINT.
+Tests skip with the reason where the kit is absent. ``ros2`` (function fixture; or
+``Ros2(venv, isolated_env(venv, tmp), tmp)`` for a wider scope) is a :class:`Ros2` bound to a
+DDS-isolated environment: this session's random ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE=
+LOCALHOST, ROS_LOG_DIR in a temp dir; ``ros2 daemon stop`` runs at the end; nodes it started are
+stopped through their process group with SIGINT. After the lockstep feature, a test is a few
+lines, e.g.::
+
+    def test_step(ros2):
+        ros2.start("run", "drillstring_sim", "sim_node", "--ros-args", "-p", "clock_mode:=lockstep")
+        ros2.wait_for(("service", "list", "--no-daemon", *SPIN_TIME), r"^/sim_node/step$", 60)
+        r = ros2.run("service", "call", "/sim_node/step", "std_srvs/srv/Trigger")
+        assert "success=True" in r.stdout
 """
 
 from __future__ import annotations
@@ -178,21 +186,40 @@ class Ros2:
         self._started: list[tuple[subprocess.Popen, object]] = []
 
     def run(self, *args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
-        """``ros2 ARGS`` to completion (stdout and stderr as text)."""
-        return subprocess.run(
-            [str(self.venv.ros2), *args],
-            env=self.env,
-            cwd=self.cwd,
-            capture_output=True,
-            text=True,
-            timeout=timeout,
-        )
+        """``ros2 ARGS`` to completion (stdout and stderr as text); a command still running
+        after ``timeout`` s is killed and returns code -9 with what it printed."""
+        try:
+            return subprocess.run(
+                [str(self.venv.ros2), *args],
+                env=self.env,
+                cwd=self.cwd,
+                capture_output=True,
+                text=True,
+                timeout=timeout,
+            )
+        except subprocess.TimeoutExpired as exc:
 
-    def wait_for(self, args: tuple[str, ...], pattern: str, deadline_s: float = 30.0) -> str:
-        """Re-run ``ros2 ARGS`` until stdout matches ``pattern`` (discovery takes 0.02-3 s)."""
+            def text(b: bytes | str | None) -> str:
+                return b.decode(errors="replace") if isinstance(b, bytes) else (b or "")
+
+            return subprocess.CompletedProcess(exc.cmd, -9, text(exc.stdout), text(exc.stderr))
+
+    def wait_for(
+        self,
+        args: tuple[str, ...],
+        pattern: str,
+        deadline_s: float = 60.0,
+        attempt_timeout_s: float = 25.0,
+    ) -> str:
+        """Re-run ``ros2 ARGS`` until stdout matches ``pattern``; returns that stdout.
+
+        Discovery takes 0.02-3 s (kit README), and on a loaded machine a new participant now
+        and then does not discover the node for many seconds: each attempt is a new CLI
+        process (a new participant), bounded by ``attempt_timeout_s``.
+        """
         end = time.monotonic() + deadline_s
         while True:
-            r = self.run(*args)
+            r = self.run(*args, timeout=min(attempt_timeout_s, max(end - time.monotonic(), 1.0)))
             if re.search(pattern, r.stdout, re.M):
                 return r.stdout
             if time.monotonic() > end:
@@ -201,6 +228,29 @@ class Ros2:
                     f"{r.stdout[-2000:]}{r.stderr[-2000:]}{self.logs()}"
                 )
             time.sleep(0.3)
+
+    def echo_once(self, topic: str, msg_type: str, *extra: str, deadline_s: float = 60.0) -> str:
+        """``ros2 topic echo --once TOPIC TYPE``: the first message received (as printed)."""
+        args = ("topic", "echo", "--once", "--no-daemon", topic, msg_type, *extra)
+        return self.wait_for(args, r"\S", deadline_s)
+
+    def param_get(self, node: str, name: str, deadline_s: float = 60.0) -> str:
+        """``ros2 param get NODE NAME``: e.g. 'Double value is: 100.0'."""
+        args = ("param", "get", node, name, "--no-daemon", *PARAM_TIMEOUT)
+        return self.wait_for(args, r"values? (is|are): ", deadline_s).strip()
+
+    def param_set(self, node: str, name: str, value: str, deadline_s: float = 60.0) -> str:
+        """``ros2 param set NODE NAME VALUE``: 'Set parameter successful' or the failure."""
+        args = ("param", "set", node, name, value, "--no-daemon", *PARAM_TIMEOUT)
+        return self.wait_for(
+            args, r"^(Set parameter successful|Setting parameter failed)", deadline_s
+        ).strip()
+
+    def call(self, service: str, srv_type: str, *request: str, deadline_s: float = 60.0) -> str:
+        """``ros2 service call SERVICE TYPE [REQUEST]``: the printed response (re-run only while
+        the service is not found, so the request is served once)."""
+        args = ("service", "call", service, srv_type, *request)
+        return self.wait_for(args, r"^response:", deadline_s, attempt_timeout_s=30.0)
 
     def start(self, *args: str, log_name: str = "ros2") -> subprocess.Popen:
         """``ros2 ARGS`` in the background, in its own session (its process group is signalled
@@ -238,8 +288,16 @@ class Ros2:
             proc.wait(10)
             raise AssertionError(f"no exit within {timeout} s of SIGINT:{self.logs()}") from None
 
-    def hz(self, topic: str, seconds: float = 6.0) -> list[float]:
-        """The 'average rate' lines of ``ros2 topic hz TOPIC`` run for ``seconds`` (bounded)."""
+    def hz(self, topic: str, seconds: float = 6.0, attempts: int = 3) -> list[float]:
+        """The 'average rate' lines of ``ros2 topic hz TOPIC`` run for ``seconds`` (bounded;
+        again, up to ``attempts`` times, when it printed none: discovery)."""
+        for _ in range(attempts):
+            rates = self._hz_once(topic, seconds)
+            if rates:
+                return rates
+        return []
+
+    def _hz_once(self, topic: str, seconds: float) -> list[float]:
         proc = subprocess.Popen(
             [str(self.venv.ros2), "topic", "hz", topic],
             env=self.env,
@@ -258,19 +316,22 @@ class Ros2:
             out = proc.communicate()[0]
         return [float(r) for r in re.findall(r"average rate: ([0-9.]+)", out)]
 
-    def services(self) -> set[str]:
-        """``ros2 service list`` (no daemon; the names, one per line)."""
-        r = self.run("service", "list", "--no-daemon", *SPIN_TIME)
-        return {line.strip() for line in r.stdout.splitlines() if line.strip()}
+    def services(self, node: str = "/sim_node") -> set[str]:
+        """``ros2 service list`` once ``node`` is discovered (its parameter services listed)."""
+        args = ("service", "list", "--no-daemon", *SPIN_TIME)
+        out = self.wait_for(args, rf"^{re.escape(node)}/get_parameters$")
+        return {line.strip() for line in out.splitlines() if line.strip()}
 
     def has_parameter(self, node: str, name: str) -> bool:
-        """Whether ``ros2 param list NODE`` shows ``name``."""
-        r = self.run("param", "list", node, "--no-daemon", *SPIN_TIME)
-        return name in {line.strip() for line in r.stdout.splitlines()}
+        """Whether ``node`` declares ``name`` (``ros2 param list``, once the node is found:
+        every node has use_sim_time)."""
+        args = ("param", "list", node, "--no-daemon", *SPIN_TIME)
+        out = self.wait_for(args, r"^\s*use_sim_time$")
+        return name in {line.strip() for line in out.splitlines()}
 
-    def require_service(self, name: str, why: str) -> None:
-        """Skip (with ``why``) when the running node offers no service ``name`` yet."""
-        found = self.services()
+    def require_service(self, name: str, why: str, node: str = "/sim_node") -> None:
+        """Skip (with ``why``) when the running ``node`` offers no service ``name`` yet."""
+        found = self.services(node)
         if name not in found:
             pytest.skip(f"{name} is not offered by this node ({why}); services: {sorted(found)}")
 
@@ -297,20 +358,30 @@ class Ros2:
         self.run("daemon", "stop", timeout=30)
 
 
-@pytest.fixture
-def ros2(ros2_venv: KitVenv, tmp_path: Path) -> Iterator[Ros2]:
-    """A :class:`Ros2` in a DDS-isolated environment (conftest.py's random domain)."""
+def isolated_env(venv: KitVenv, tmp: Path) -> dict[str, str]:
+    """The environment of the CLI and its nodes: this session's random ROS_DOMAIN_ID
+    (conftest.py), localhost discovery, logs under ``tmp``, the venv's bin first, no source
+    tree on PYTHONPATH (the installed package runs)."""
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "VIRTUAL_ENV"))}
+    for name in ("ROS_STATIC_PEERS", "AMENT_PREFIX_PATH"):
+        env.pop(name, None)
     env.update(
         ROS_DOMAIN_ID=os.environ["ROS_DOMAIN_ID"],
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        ROS_LOG_DIR=str(tmp_path / "ros_log"),
+        ROS_LOG_DIR=str(tmp / "ros_log"),
         PYTHONUNBUFFERED="1",
         RCUTILS_LOGGING_BUFFERED_STREAM="0",
-        PATH=f"{ros2_venv.path / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}",
+        # UDP on loopback only: Fast DDS shared-memory segments left by killed processes of
+        # other sessions on this machine made discovery fail for many seconds now and then
+        FASTDDS_BUILTIN_TRANSPORTS="UDPv4",
+        PATH=f"{venv.path / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}",
     )
-    env.pop("ROS_STATIC_PEERS", None)
-    env.pop("AMENT_PREFIX_PATH", None)
-    cli = Ros2(ros2_venv, env, tmp_path)
+    return env
+
+
+@pytest.fixture
+def ros2(ros2_venv: KitVenv, tmp_path: Path) -> Iterator[Ros2]:
+    """A :class:`Ros2` for one test (``Ros2.close`` stops its nodes and the daemon)."""
+    cli = Ros2(ros2_venv, isolated_env(ros2_venv, tmp_path), tmp_path)
     yield cli
     cli.close()

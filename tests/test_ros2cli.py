@@ -1,0 +1,248 @@
+"""sim_node driven with the real ROS 2 command line (ros2cli-kit) after a regular pip install.
+
+What a ROS 2 engineer does by hand: ``ros2 run``, ``ros2 topic list/hz/echo``, ``ros2 param
+get/set/describe``, ``ros2 service list/call`` and ``ros2 launch`` (tests/ros2cli_kit.py makes the
+venv and isolates DDS). Tests of features that a node may not have yet (the lockstep ``~/step``
+service, read-only and live parameters, ``joint_states``) find out at run time and skip with the
+reason when the feature is absent.
+
+Slow: the first run makes the venv (pip, 1-3 min) and the first start after each reinstall
+compiles the kernels (~10 s); later runs reuse both (about 40 s in all on 2 cores).
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from ros2cli_kit import (  # noqa: F401 (ros2_venv: a fixture)
+    PARAM_TIMEOUT,
+    SPIN_TIME,
+    KitVenv,
+    Ros2,
+    isolated_env,
+    ros2_venv,
+)
+
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1500)]
+
+COARSE = "overrides:=['numerics.element_length_m=50']"
+FEATURES = "issue 7 items 1-6 (clock modes, services, parameters) not merged"
+
+
+def _start_wait_s(venv: KitVenv) -> float:
+    return 180.0 if venv.reinstalled else 60.0  # a reinstalled package compiles its kernels
+
+
+@pytest.fixture(scope="module")
+def cli(ros2_venv: KitVenv, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Ros2]:  # noqa: F811
+    """One CLI environment for the module (one domain; the daemon stopped at the end)."""
+    tmp = tmp_path_factory.mktemp("ros2cli")
+    c = Ros2(ros2_venv, isolated_env(ros2_venv, tmp), tmp)
+    yield c
+    c.close()
+
+
+@pytest.fixture(scope="module")
+def running(cli: Ros2) -> Iterator[Any]:
+    """``ros2 run drillstring_sim sim_node`` (real time, recording under the temp dir)."""
+    proc = cli.start(
+        "run",
+        "drillstring_sim",
+        "sim_node",
+        "--ros-args",
+        "-p",
+        COARSE,
+        "-p",
+        f"bag_dir:={cli.cwd / 'bags'}",
+        log_name="sim_node",
+    )
+    # the first /wob once the model is built (a reinstalled package compiles first)
+    out = cli.echo_once("/wob", "std_msgs/msg/Float64", deadline_s=_start_wait_s(cli.venv))
+    assert re.match(r"data: [0-9.e+-]+", out), out + cli.logs()
+    yield proc
+    if proc.poll() is None:
+        assert cli.interrupt(proc) == 0, cli.logs()
+
+
+def _number(text: str) -> float:
+    m = re.search(r"[-+]?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?", text)
+    assert m, text
+    return float(m.group(0))
+
+
+def _message(response: str) -> str:
+    """The ``message`` field of a printed std_srvs response."""
+    m = re.search(r"message='([^']*)'", response)
+    assert m, response
+    return m.group(1)
+
+
+# -- today's interface -----------------------------------------------------------------------------
+
+
+def test_ros2_run_publishes_wob_at_the_publish_rate(cli: Ros2, running: Any) -> None:
+    rates = cli.hz("/wob", seconds=7.0)
+    assert rates, f"ros2 topic hz /wob printed no rate{cli.logs()}"
+    assert rates[-1] == pytest.approx(100.0, rel=0.15), rates
+
+
+def test_ros2_topic_echo_once_of_a_stamped_topic(cli: Ros2, running: Any) -> None:
+    out = cli.echo_once("/seawater/lateral_profile", "nav_msgs/msg/Path")
+    assert "frame_id: sea_level" in out and "stamp:" in out
+    assert out.count("pose:") > 5
+    out = cli.echo_once(
+        "/string/markers", "visualization_msgs/msg/MarkerArray", "--field", "markers"
+    )
+    assert "frame_id='sea_level'" in out and "type=4" in out  # the LINE_STRIP of the string
+
+
+def test_ros2_param_get_and_set(cli: Ros2, running: Any) -> None:
+    assert cli.param_get("/sim_node", "publish_rate_hz") == "Double value is: 100.0"
+    assert "numerics.element_length_m=50" in cli.param_get("/sim_node", "overrides")
+    assert cli.param_set("/sim_node", "stale_timeout_s", "2.5") == "Set parameter successful"
+    assert cli.param_get("/sim_node", "stale_timeout_s") == "Double value is: 2.5"
+    args = ("param", "describe", "/sim_node", "publish_rate_hz", "--no-daemon", *PARAM_TIMEOUT)
+    out = cli.wait_for(args, r"Min value")
+    assert "Min value: 0.1" in out and "Max value: 1000.0" in out, out
+
+
+def test_ros2_service_list(cli: Ros2, running: Any) -> None:
+    args = ("service", "list", "--no-daemon", *SPIN_TIME)
+    out = cli.wait_for(args, r"^/sim_node/set_parameters$")
+    for name in ("get_parameters", "set_parameters", "list_parameters", "describe_parameters"):
+        assert f"/sim_node/{name}" in out.split(), out
+
+
+def test_ros2_run_sigint_finalises_the_bag(cli: Ros2, running: Any) -> None:
+    assert cli.interrupt(running) == 0, cli.logs()
+    (bag,) = [p for p in (cli.cwd / "bags").iterdir() if p.is_dir()]
+    assert (bag / "metadata.yaml").is_file() and list(bag.glob("*.mcap"))
+    assert "closed" in (cli.cwd / "sim_node.log").read_text()
+
+
+def test_ros2_launch_show_args(cli: Ros2) -> None:
+    r = cli.run("launch", "drillstring_sim", "sim.launch.py", "--show-args", timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+    for name in ("config_file", "params_file", "namespace", "clock_mode", "record", "bag_dir"):
+        assert f"'{name}':" in r.stdout, (name, r.stdout)
+    share = cli.venv.path / "share" / "drillstring_sim" / "config" / "sim_node.params.yaml"
+    assert share.is_file() and "sim_node.params.yaml" in r.stdout, r.stdout
+
+
+def _launch(cli: Ros2, *args: str, node: str) -> Any:
+    proc = cli.start("launch", "drillstring_sim", "sim.launch.py", *args, log_name="launch")
+    try:
+        pattern = rf"^{re.escape(node)}$"
+        cli.wait_for(("node", "list", "--no-daemon", *SPIN_TIME), pattern, _start_wait_s(cli.venv))
+    except BaseException:
+        cli.interrupt(proc, group=False)
+        raise
+    return proc
+
+
+def test_ros2_launch_with_the_installed_params_file(cli: Ros2) -> None:
+    proc = _launch(cli, "namespace:=rig1", "record:=false", node="/rig1/sim_node")
+    try:
+        assert cli.param_get("/rig1/sim_node", "record") == "Boolean value is: False"
+        assert cli.param_get("/rig1/sim_node", "publish_rate_hz") == "Double value is: 100.0"
+        assert "data:" in cli.echo_once("/rig1/wob", "std_msgs/msg/Float64")
+    finally:
+        rc = cli.interrupt(proc, group=False)  # ros2 launch forwards SIGINT to the node
+    out = (cli.cwd / "launch.log").read_text()
+    assert rc == 0 and "process has finished cleanly" in out, out[-3000:]
+
+
+def test_ros2_launch_with_a_params_file_and_a_config(cli: Ros2, tmp_path: Path) -> None:
+    params = tmp_path / "my.params.yaml"
+    params.write_text(
+        "/**/sim_node:\n  ros__parameters:\n    publish_rate_hz: 50.0\n"
+        "    overrides: ['numerics.element_length_m=50']\n"
+    )
+    cases = cli.venv.path / "share" / "drillstring_sim" / "config" / "cases"
+    config_file = sorted(cases.glob("*.yaml"))[0]
+    proc = _launch(
+        cli,
+        f"params_file:={params}",
+        f"config_file:={config_file}",
+        f"bag_dir:={tmp_path / 'bags'}",
+        node="/sim_node",
+    )
+    try:
+        assert cli.param_get("/sim_node", "publish_rate_hz") == "Double value is: 50.0"
+        assert cli.param_get("/sim_node", "config_file") == f"String value is: {config_file}"
+        assert "data:" in cli.echo_once("/wob", "std_msgs/msg/Float64")
+    finally:
+        rc = cli.interrupt(proc, group=False)
+    assert rc == 0, (cli.cwd / "launch.log").read_text()[-3000:]
+    assert [p for p in (tmp_path / "bags").iterdir() if p.is_dir()]  # record: the default
+
+
+# -- features of issue 7 items 1-6: skipped until the node has them ------------------------------
+
+
+def _start_node(cli: Ros2, *params: str, log_name: str) -> Any:
+    args = ["run", "drillstring_sim", "sim_node", "--ros-args", "-p", COARSE, "-p", "record:=false"]
+    for p in params:
+        args += ["-p", p]
+    return cli.start(*args, log_name=log_name)
+
+
+def test_ros2_param_set_read_only_refused_and_live_applied(cli: Ros2) -> None:
+    proc = _start_node(cli, log_name="params_node")
+    try:
+        cli.echo_once("/wob", "std_msgs/msg/Float64", deadline_s=_start_wait_s(cli.venv))
+        cli.require_parameter("/sim_node", "clock_mode", FEATURES)
+        out = cli.param_set("/sim_node", "publish_rate_hz", "20.0")
+        assert out.startswith("Setting parameter failed") and "read" in out.lower(), out
+        assert cli.param_get("/sim_node", "publish_rate_hz") == "Double value is: 100.0"
+        # time_scale is live: half speed halves the publish rate
+        assert cli.param_set("/sim_node", "time_scale", "0.5") == "Set parameter successful"
+        rates = cli.hz("/wob", seconds=7.0)
+        assert rates and rates[-1] == pytest.approx(50.0, rel=0.15), rates
+    finally:
+        assert cli.interrupt(proc) == 0, cli.logs()
+
+
+def test_ros2_service_call_step_in_lockstep(cli: Ros2) -> None:
+    proc = _start_node(cli, "clock_mode:=lockstep", log_name="lockstep_node")
+    try:
+        try:  # the node exits 2 at once where it does not know clock_mode
+            proc.wait(5.0)
+        except subprocess.TimeoutExpired:
+            pass
+        log = (cli.cwd / "lockstep_node.log").read_text()
+        if proc.poll() == 2 and "clock_mode" in log:
+            pytest.skip(f"sim_node does not know clock_mode yet ({FEATURES})")
+        cli.require_service("/sim_node/step", FEATURES)
+        times = []
+        for _ in range(3):
+            out = cli.call("/sim_node/step", "std_srvs/srv/Trigger")
+            assert "success=True" in out, out
+            times.append(_number(_message(out)))
+        assert times[0] < times[1] < times[2], times  # each step advances the sim time
+        # stepped, not free-running: a second without a step adds no sim time
+        time.sleep(1.0)
+        t3 = _number(_message(cli.call("/sim_node/step", "std_srvs/srv/Trigger")))
+        assert t3 - times[2] == pytest.approx(times[2] - times[1], rel=1e-6)
+    finally:
+        assert cli.interrupt(proc) in (0, 2), cli.logs()
+
+
+def test_ros2_topic_echo_once_joint_states(cli: Ros2) -> None:
+    proc = _start_node(cli, log_name="joint_states_node")
+    try:
+        cli.echo_once("/wob", "std_msgs/msg/Float64", deadline_s=_start_wait_s(cli.venv))
+        args = ("topic", "list", "--no-daemon", *SPIN_TIME)
+        if "/joint_states" not in cli.wait_for(args, r"^/wob$").split():
+            pytest.skip(f"sim_node publishes no /joint_states yet ({FEATURES})")
+        out = cli.echo_once("/joint_states", "sensor_msgs/msg/JointState")
+        assert "stamp:" in out and "name:" in out and "effort:" in out, out
+        assert len(re.findall(r"^- ", out.split("name:", 1)[1].split("position:")[0], re.M)) == 4
+    finally:
+        assert cli.interrupt(proc) == 0, cli.logs()
