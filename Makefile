@@ -26,7 +26,7 @@ help:
 	@echo "make format     ruff format (and ruff check --fix)"
 	@echo "make bench      drillstring-sim bench --element-length 10 --dt 0.001"
 	@echo "make validate   drillstring-sim validate"
-	@echo "make docs       regenerate docs/config.md from the configuration schema"
+	@echo "make docs       regenerate docs/config.md and config/sim_node.params.yaml"
 	@echo "make clean      remove build output and caches (keeps .venv, runs/ and bags/)"
 
 # The virtual environment, created with a checked Python >= 3.11.
@@ -81,6 +81,7 @@ validate: $(STAMP)
 
 docs: $(STAMP)
 	$(VPY) -m drillstring_sim.config --markdown > docs/config.md
+	$(VPY) -m drillstring_sim.node.params --yaml > config/sim_node.params.yaml
 
 # Recordings (bags/) and run output (runs/) are results, not build output: clean keeps them.
 clean:

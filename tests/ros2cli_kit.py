@@ -59,6 +59,7 @@ REINSTALL_TIMEOUT_S = 300.0
 # The CLI's discovery defaults are shorter than discovery on 2 busy cores (kit README).
 SPIN_TIME = ("--spin-time", "3")
 PARAM_TIMEOUT = ("--timeout", "5")
+PARAM_ATTEMPT_S = 12.0  # one `ros2 param get/set --timeout 5`: CLI start + 5 s + the answer
 
 
 def kit_dir() -> Path | None:
@@ -214,8 +215,10 @@ class Ros2:
         """Re-run ``ros2 ARGS`` until stdout matches ``pattern``; returns that stdout.
 
         Discovery takes 0.02-3 s (kit README), and on a loaded machine a new participant now
-        and then does not discover the node for many seconds: each attempt is a new CLI
-        process (a new participant), bounded by ``attempt_timeout_s``.
+        and then does not discover the node for many seconds; a service client (param
+        get/set, service call) that sends its request right after discovery may never get the
+        response (the server has not matched its response reader yet) and the CLI then waits
+        for ever. So each attempt is a new CLI process, bounded by ``attempt_timeout_s``.
         """
         end = time.monotonic() + deadline_s
         while True:
@@ -237,20 +240,20 @@ class Ros2:
     def param_get(self, node: str, name: str, deadline_s: float = 60.0) -> str:
         """``ros2 param get NODE NAME``: e.g. 'Double value is: 100.0'."""
         args = ("param", "get", node, name, "--no-daemon", *PARAM_TIMEOUT)
-        return self.wait_for(args, r"values? (is|are): ", deadline_s).strip()
+        return self.wait_for(args, r"values? (is|are): ", deadline_s, PARAM_ATTEMPT_S).strip()
 
     def param_set(self, node: str, name: str, value: str, deadline_s: float = 60.0) -> str:
         """``ros2 param set NODE NAME VALUE``: 'Set parameter successful' or the failure."""
         args = ("param", "set", node, name, value, "--no-daemon", *PARAM_TIMEOUT)
-        return self.wait_for(
-            args, r"^(Set parameter successful|Setting parameter failed)", deadline_s
-        ).strip()
+        pattern = r"^(Set parameter successful|Setting parameter failed)"
+        return self.wait_for(args, pattern, deadline_s, PARAM_ATTEMPT_S).strip()
 
     def call(self, service: str, srv_type: str, *request: str, deadline_s: float = 60.0) -> str:
-        """``ros2 service call SERVICE TYPE [REQUEST]``: the printed response (re-run only while
-        the service is not found, so the request is served once)."""
+        """``ros2 service call SERVICE TYPE [REQUEST]``: the printed response. An attempt that
+        timed out may have been served (its response lost): a test of a non-idempotent service
+        must allow for that."""
         args = ("service", "call", service, srv_type, *request)
-        return self.wait_for(args, r"^response:", deadline_s, attempt_timeout_s=30.0)
+        return self.wait_for(args, r"^response:", deadline_s, attempt_timeout_s=20.0)
 
     def start(self, *args: str, log_name: str = "ros2") -> subprocess.Popen:
         """``ros2 ARGS`` in the background, in its own session (its process group is signalled

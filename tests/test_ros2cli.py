@@ -13,13 +13,13 @@ compiles the kernels (~10 s); later runs reuse both (about 40 s in all on 2 core
 from __future__ import annotations
 
 import re
-import subprocess
 import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
 from ros2cli_kit import (  # noqa: F401 (ros2_venv: a fixture)
     PARAM_TIMEOUT,
     SPIN_TIME,
@@ -146,8 +146,25 @@ def _launch(cli: Ros2, *args: str, node: str) -> Any:
     return proc
 
 
-def test_ros2_launch_with_the_installed_params_file(cli: Ros2) -> None:
-    proc = _launch(cli, "namespace:=rig1", "record:=false", node="/rig1/sim_node")
+def _coarse_config(cli: Ros2, folder: Path) -> Path:
+    """The installed default config with 50 m elements (a light model on a busy machine)."""
+    share = cli.venv.path / "share" / "drillstring_sim" / "config" / "default.yaml"
+    cfg = yaml.safe_load(share.read_text())
+    cfg.setdefault("numerics", {})["element_length_m"] = 50.0
+    path = folder / "coarse.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def test_ros2_launch_with_the_installed_params_file(cli: Ros2, tmp_path: Path) -> None:
+    config_file = _coarse_config(cli, tmp_path)
+    proc = _launch(
+        cli,
+        "namespace:=rig1",
+        "record:=false",
+        f"config_file:={config_file}",
+        node="/rig1/sim_node",
+    )
     try:
         assert cli.param_get("/rig1/sim_node", "record") == "Boolean value is: False"
         assert cli.param_get("/rig1/sim_node", "publish_rate_hz") == "Double value is: 100.0"
@@ -212,10 +229,12 @@ def test_ros2_param_set_read_only_refused_and_live_applied(cli: Ros2) -> None:
 def test_ros2_service_call_step_in_lockstep(cli: Ros2) -> None:
     proc = _start_node(cli, "clock_mode:=lockstep", log_name="lockstep_node")
     try:
-        try:  # the node exits 2 at once where it does not know clock_mode
-            proc.wait(5.0)
-        except subprocess.TimeoutExpired:
-            pass
+        # the node exits 2 during its start where it does not know clock_mode
+        deadline = time.monotonic() + _start_wait_s(cli.venv)
+        while proc.poll() is None and time.monotonic() < deadline:
+            r = cli.run("service", "list", "--no-daemon", *SPIN_TIME)
+            if "/sim_node/get_parameters" in r.stdout.split():
+                break
         log = (cli.cwd / "lockstep_node.log").read_text()
         if proc.poll() == 2 and "clock_mode" in log:
             pytest.skip(f"sim_node does not know clock_mode yet ({FEATURES})")
@@ -226,10 +245,13 @@ def test_ros2_service_call_step_in_lockstep(cli: Ros2) -> None:
             assert "success=True" in out, out
             times.append(_number(_message(out)))
         assert times[0] < times[1] < times[2], times  # each step advances the sim time
-        # stepped, not free-running: a second without a step adds no sim time
+        # stepped, not free-running: a second without a step adds no sim time, only the steps
+        # (a retried call may have been served once more: a whole number of steps)
         time.sleep(1.0)
         t3 = _number(_message(cli.call("/sim_node/step", "std_srvs/srv/Trigger")))
-        assert t3 - times[2] == pytest.approx(times[2] - times[1], rel=1e-6)
+        step = min(times[1] - times[0], times[2] - times[1])
+        n = round((t3 - times[2]) / step)
+        assert n in (1, 2) and t3 - times[2] == pytest.approx(n * step, rel=1e-6), (times, t3)
     finally:
         assert cli.interrupt(proc) in (0, 2), cli.logs()
 
