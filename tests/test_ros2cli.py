@@ -166,9 +166,10 @@ def test_ros2_launch_with_the_installed_params_file(cli: Ros2, tmp_path: Path) -
         node="/rig1/sim_node",
     )
     try:
+        # data first: the node's services answer reliably once it is up and discovered
+        assert "data:" in cli.echo_once("/rig1/wob", "std_msgs/msg/Float64")
         assert cli.param_get("/rig1/sim_node", "record") == "Boolean value is: False"
         assert cli.param_get("/rig1/sim_node", "publish_rate_hz") == "Double value is: 100.0"
-        assert "data:" in cli.echo_once("/rig1/wob", "std_msgs/msg/Float64")
     finally:
         rc = cli.interrupt(proc, group=False)  # ros2 launch forwards SIGINT to the node
     out = (cli.cwd / "launch.log").read_text()
@@ -191,9 +192,9 @@ def test_ros2_launch_with_a_params_file_and_a_config(cli: Ros2, tmp_path: Path) 
         node="/sim_node",
     )
     try:
+        assert "data:" in cli.echo_once("/wob", "std_msgs/msg/Float64")
         assert cli.param_get("/sim_node", "publish_rate_hz") == "Double value is: 50.0"
         assert cli.param_get("/sim_node", "config_file") == f"String value is: {config_file}"
-        assert "data:" in cli.echo_once("/wob", "std_msgs/msg/Float64")
     finally:
         rc = cli.interrupt(proc, group=False)
     assert rc == 0, (cli.cwd / "launch.log").read_text()[-3000:]
