@@ -269,3 +269,53 @@ def test_ros2_topic_echo_once_joint_states(cli: Ros2) -> None:
         assert len(re.findall(r"^- ", out.split("name:", 1)[1].split("position:")[0], re.M)) == 4
     finally:
         assert cli.interrupt(proc) == 0, cli.logs()
+
+
+# -- start-up (issue 7 item 9) -----------------------------------------------------------------
+
+
+def test_compile_command_fills_the_cache_and_the_node_announces_compilation(
+    cli: Ros2, tmp_path: Path
+) -> None:
+    """In the regular install: an empty cache is announced and filled by `drillstring-sim
+    compile`; the second run compiles nothing."""
+    import os
+    import subprocess
+
+    venv = cli.venv
+    env = isolated_env(venv, tmp_path)
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba")  # a fresh, private cache
+    exe = str(venv.path / "bin" / "drillstring-sim")
+    notice = subprocess.run(
+        [
+            str(venv.python),
+            "-c",
+            "import drillstring_sim.model as m, drillstring_sim.model._jit as j; "
+            "print(j.compile_notice())",
+        ],
+        env=env,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert notice.stdout.startswith("compiling ") and str(tmp_path / "numba") in notice.stdout
+    first = subprocess.run(
+        [exe, "compile"], env=env, cwd=tmp_path, capture_output=True, text=True, timeout=600
+    )
+    assert first.returncode == 0, first.stdout + first.stderr
+    n = int(re.search(r"^(\d+) kernels ready \((\d+) compiled now\)", first.stdout).group(2))
+    assert n > 10 and any(os.scandir(tmp_path / "numba"))
+    second = subprocess.run(
+        [exe, "compile"], env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert "(0 compiled now)" in second.stdout, second.stdout + second.stderr
+
+
+def test_bench_startup_times_ros2_run(cli: Ros2) -> None:
+    from drillstring_sim.node.bench_startup import run_startup_benchmark
+
+    res = run_startup_benchmark(cli.venv.path, runs=1, keep_cache=True, timeout_s=120.0)
+    assert res["command"] == "ros2 run drillstring_sim sim_node"
+    assert 0.0 < res["first_start_s"] < 120.0 and 0.0 < res["cached_start_s"] < 120.0
+    assert res["cache_files_removed"] == 0
