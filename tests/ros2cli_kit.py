@@ -13,7 +13,8 @@ Tests skip with the reason where the kit is absent. ``ros2`` (function fixture; 
 DDS-isolated environment: this session's random ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE=
 LOCALHOST, ROS_LOG_DIR in a temp dir; ``ros2 daemon stop`` runs at the end; nodes it started are
 stopped through their process group with SIGINT. After the lockstep feature, a test is a few
-lines, e.g.::
+lines, e.g. (the fixtures imported into the test module:
+``from ros2cli_kit import SPIN_TIME, ros2, ros2_venv  # noqa: F401``, and ``pytest.mark.slow``)::
 
     def test_step(ros2):
         ros2.start("run", "drillstring_sim", "sim_node", "--ros-args", "-p", "clock_mode:=lockstep")

@@ -9,8 +9,10 @@ a probe node in this process:
   kernels are compiled (or, with ``--keep-cache``, taken as found);
 - ``cached_start_s``: the median of the following starts, which load the kernels from the cache.
 
-Each start runs on its own random DDS domain restricted to localhost, without recording, and is
-stopped with SIGINT to its process group. The default prefix is this Python's (``sys.prefix``);
+Each start runs in a namespace of its own on a random DDS domain restricted to localhost (UDP),
+without recording, and is stopped with SIGINT to its process group. A start whose ``wob`` the
+probe never sees (discovery, on a loaded machine) is timed again once with a new probe
+(``retries``). The default prefix is this Python's (``sys.prefix``);
 point ``--prefix`` at a venv with a regular install to time what a user gets.
 """
 
@@ -172,29 +174,48 @@ def time_one_start(
 
 
 def run_startup_benchmark(
-    prefix: Path | None = None, runs: int = 5, keep_cache: bool = False, timeout_s: float = 120.0
+    prefix: Path | None = None, runs: int = 5, keep_cache: bool = False, timeout_s: float = 60.0
 ) -> dict[str, Any]:
     """First start (after removing the kernel cache) and ``runs`` cached starts, in seconds."""
     if runs < 1:
         raise ValueError(f"runs must be >= 1, got {runs!r}")
     root = Path(sys.prefix if prefix is None else prefix).resolve()
     command = node_command(root)
-    removed = 0
-    if not keep_cache:
-        for path in kernel_cache_files(root):
-            path.unlink(missing_ok=True)
-            removed += 1
-    # Linux's upper range of domain ids (the tests and other tools take 1-101): a domain shared
-    # with other participants on this machine can delay or lose localhost discovery
-    domain = random.SystemRandom().randint(102, 232)
-    # the probe (this process) and the nodes discover each other on localhost only
+    # the probe (this process) and the nodes discover each other on localhost only, over UDP
+    # (shared-memory segments left by killed processes can stall discovery on a shared machine)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    probe = _WobProbe(domain)
-    try:
-        first = time_one_start(command, probe, domain, 0, timeout_s)
-        cached = [time_one_start(command, probe, domain, k, timeout_s) for k in range(1, runs + 1)]
-    finally:
-        probe.close()
+    os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+    removed = 0
+    retries = 0
+
+    def clear_cache() -> int:
+        files = [] if keep_cache else kernel_cache_files(root)
+        for path in files:
+            path.unlink(missing_ok=True)
+        return len(files)
+
+    def start(run: int, cold: bool) -> float:
+        # A probe that never sees a node started after it happens now and then on a loaded
+        # machine (discovery); then the start is timed again with a new probe and domain.
+        nonlocal retries, removed
+        for attempt in range(2):
+            if cold:
+                removed += clear_cache()
+            # Linux's upper domain ids: the tests and other tools take 1-101
+            domain = random.SystemRandom().randint(102, 232)
+            probe = _WobProbe(domain)
+            try:
+                return time_one_start(command, probe, domain, run, timeout_s)
+            except StartupBenchmarkError:
+                if attempt == 1:
+                    raise
+                retries += 1
+            finally:
+                probe.close()
+        raise AssertionError("unreachable")
+
+    first = start(0, cold=True)
+    cached = [start(k, cold=False) for k in range(1, runs + 1)]
     return {
         "prefix": str(root),
         "command": " ".join([Path(command[0]).name, *command[1:]]),
@@ -203,6 +224,7 @@ def run_startup_benchmark(
         "cached_start_s": round(statistics.median(cached), 3),
         "cached_start_min_s": round(min(cached), 3),
         "cached_starts_s": [round(c, 3) for c in cached],
+        "retries": retries,
     }
 
 
