@@ -257,3 +257,22 @@ def test_node_publishes_and_records_the_markers(
     assert wob / len(msgs) == pytest.approx(100.0 / 5.0, rel=0.15)
     line = msgs[-1].markers[0]
     assert line.header.frame_id == "sea_level" and len(line.points) > 10
+
+
+def test_view3d_topics_and_messages_by_name(sim: Simulator) -> None:
+    from visualization_msgs.msg import MarkerArray
+
+    view = visual.View3D(sim.cfg, sim.info.hook_load_static_n)
+    names = [name for name, _, _ in view.topics()]
+    assert names[0] == "string/markers"
+    assert ("/tf" in names and "/tf_static" in names) == view.has_tf
+    out = sim.advance(None)
+    stamp = visual.stamp_from_ns(1_500_000_123)
+    assert (stamp.sec, stamp.nanosec) == (1, 500_000_123)
+    msgs = dict(view.messages(sim.string_profile(), out, stamp))
+    assert isinstance(msgs["string/markers"], MarkerArray)
+    assert msgs["string/markers"].markers[0].header.stamp == stamp
+    assert ("/tf" in msgs) == view.has_tf
+    sim.advance(None)
+    with pytest.raises(ValueError, match="does not belong"):
+        view.messages(sim.string_profile(), out, stamp)  # a profile of another period

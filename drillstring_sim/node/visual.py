@@ -23,7 +23,9 @@ the markers only, which need no TF (set the fixed/display frame to ``sea_level``
 once in the log.
 
 The message builders are plain functions of the model's ``Simulator.string_profile()`` and
-``StepOutputs``; :class:`VisualPublisher` holds the publishers for ``sim_node``.
+``StepOutputs``; :class:`View3D` gives the topics and the messages of a period by name (for a
+node that creates and records its publishers itself), :class:`VisualPublisher` adds the
+publishers for ``sim_node``.
 """
 
 from __future__ import annotations
@@ -233,62 +235,48 @@ def tf_message_class() -> type | None:
     return TFMessage
 
 
-class VisualPublisher:
-    """The 3-D view of ``sim_node``: publishers, bag topics and the messages of each period.
+def stamp_from_ns(t_ns: int) -> Time:
+    """``builtin_interfaces/Time`` of a stamp in integer nanoseconds."""
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 
-    ``hook_load_n`` (the static hook load) sets the colour scale of the axial force.
 
-    ``sim_node`` records and publishes what :meth:`static_messages` (once) and
-    :meth:`period_messages` (each profile period) return, as ``(topic, publisher, message)``.
+class View3D:
+    """The 3-D view without ROS plumbing: its topics and the messages of each profile period.
+
+    ``hook_load_n`` (the static hook load) sets the colour scale of the axial force. Topic names
+    are table names (``string/markers`` relative, ``/tf`` and ``/tf_static`` absolute).
     """
 
-    def __init__(self, node: Any, cfg: Any, namespace: str, hook_load_n: float) -> None:
+    def __init__(self, cfg: Any, hook_load_n: float) -> None:
         self.cfg = cfg
         self.hook_load_n = hook_load_n
-        self.markers_topic = tp.resolve_topic(MARKERS_TOPIC, namespace)
-        self._markers_pub = node.create_publisher(
-            MarkerArray, MARKERS_TOPIC, QOS_MARKERS.to_rclpy()
-        )
-        self._tf_cls = tf_message_class()
-        self._tf_pub = self._tf_static_pub = None
-        if self._tf_cls is not None:
-            self._tf_pub = node.create_publisher(self._tf_cls, TF_TOPIC, QOS_TF.to_rclpy())
-            self._tf_static_pub = node.create_publisher(
-                self._tf_cls, TF_STATIC_TOPIC, QOS_TF_STATIC.to_rclpy()
-            )
-        else:
-            node.get_logger().info(
-                "tf2_msgs is not installed (no PyPI wheel): /tf and /tf_static are not "
-                f"published; {self.markers_topic} is drawn in frame {SEA_FRAME!r} without TF"
-            )
+        self.tf_class = tf_message_class()
         self._scene: Scene | None = None
 
     @property
     def has_tf(self) -> bool:
-        """Whether /tf and /tf_static are published."""
-        return self._tf_cls is not None
+        """Whether /tf and /tf_static are produced (tf2_msgs importable)."""
+        return self.tf_class is not None
 
-    def bag_topics(self) -> list[tuple[str, str, str]]:
-        """(resolved topic, type, offered QoS YAML) of each topic to record."""
-        topics = [(self.markers_topic, MARKER_ARRAY_TYPE, QOS_MARKERS.rosbag2_yaml())]
+    def topics(self) -> list[tuple[str, str, Any]]:
+        """(name, type, topics.QosSpec) of each topic of the view."""
+        result: list[tuple[str, str, Any]] = [(MARKERS_TOPIC, MARKER_ARRAY_TYPE, QOS_MARKERS)]
         if self.has_tf:
-            topics += [
-                (TF_TOPIC, TF_MESSAGE_TYPE, QOS_TF.rosbag2_yaml()),
-                (TF_STATIC_TOPIC, TF_MESSAGE_TYPE, QOS_TF_STATIC.rosbag2_yaml()),
+            result += [
+                (TF_TOPIC, TF_MESSAGE_TYPE, QOS_TF),
+                (TF_STATIC_TOPIC, TF_MESSAGE_TYPE, QOS_TF_STATIC),
             ]
-        return topics
+        return result
 
-    def static_messages(self, stamp: Time) -> list[tuple[str, Any, Any]]:
-        """/tf_static (latched), once at start; empty without tf2_msgs."""
-        if self._tf_cls is None:
+    def static_messages(self, stamp: Time) -> list[tuple[str, Any]]:
+        """(name, message): /tf_static (latched), once at start; empty without tf2_msgs."""
+        if self.tf_class is None:
             return []
-        msg = self._tf_cls(transforms=static_transforms(stamp))
-        return [(TF_STATIC_TOPIC, self._tf_static_pub, msg)]
+        return [(TF_STATIC_TOPIC, self.tf_class(transforms=static_transforms(stamp)))]
 
-    def period_messages(
-        self, profile: dict[str, Any], out: Any, stamp: Time
-    ) -> list[tuple[str, Any, Any]]:
-        """The markers (and /tf) of one profile period; ``profile`` must be of ``out``'s time."""
+    def messages(self, profile: dict[str, Any], out: Any, stamp: Time) -> list[tuple[str, Any]]:
+        """(name, message): the markers (and /tf) of one profile period; ``profile``
+        (``Simulator.string_profile()``) must be of ``out``'s time."""
         if abs(float(profile["t_s"]) - float(out.t_s)) > 1e-9:
             raise ValueError(
                 f"string profile at t = {profile['t_s']!r} s does not belong to the outputs "
@@ -296,14 +284,52 @@ class VisualPublisher:
             )
         if self._scene is None:
             self._scene = Scene.from_model(self.cfg, profile, self.hook_load_n)
-        result = [
-            (
-                self.markers_topic,
-                self._markers_pub,
-                string_markers(profile, out, self._scene, stamp),
-            )
-        ]
-        if self._tf_cls is not None:
-            msg = self._tf_cls(transforms=moving_transforms(out, stamp))
-            result.append((TF_TOPIC, self._tf_pub, msg))
+        result = [(MARKERS_TOPIC, string_markers(profile, out, self._scene, stamp))]
+        if self.tf_class is not None:
+            result.append((TF_TOPIC, self.tf_class(transforms=moving_transforms(out, stamp))))
         return result
+
+
+class VisualPublisher:
+    """:class:`View3D` with its publishers, for ``sim_node``: what :meth:`static_messages`
+    (once) and :meth:`period_messages` (each profile period) return, as ``(resolved topic,
+    publisher, message)``, is published and recorded by the node; :meth:`bag_topics` are the
+    topics to declare in its bag."""
+
+    def __init__(self, node: Any, cfg: Any, namespace: str, hook_load_n: float) -> None:
+        self.view = View3D(cfg, hook_load_n)
+        self._pubs: dict[str, tuple[str, Any]] = {}  # name -> (resolved name, publisher)
+        self._bag: list[tuple[str, str, str]] = []
+        for name, msg_type, qos in self.view.topics():
+            cls = MarkerArray if msg_type == MARKER_ARRAY_TYPE else self.view.tf_class
+            resolved = tp.resolve_topic(name, namespace)
+            self._pubs[name] = (resolved, node.create_publisher(cls, name, qos.to_rclpy()))
+            self._bag.append((resolved, msg_type, qos.rosbag2_yaml()))
+        if not self.view.has_tf:
+            node.get_logger().info(
+                "tf2_msgs is not installed (no PyPI wheel): /tf and /tf_static are not "
+                f"published; {self._pubs[MARKERS_TOPIC][0]} is drawn in frame {SEA_FRAME!r} "
+                "without TF"
+            )
+
+    @property
+    def has_tf(self) -> bool:
+        """Whether /tf and /tf_static are published."""
+        return self.view.has_tf
+
+    def bag_topics(self) -> list[tuple[str, str, str]]:
+        """(resolved topic, type, offered QoS YAML) of each topic to record."""
+        return list(self._bag)
+
+    def _with_pubs(self, msgs: list[tuple[str, Any]]) -> list[tuple[str, Any, Any]]:
+        return [(*self._pubs[name], msg) for name, msg in msgs]
+
+    def static_messages(self, stamp: Time) -> list[tuple[str, Any, Any]]:
+        """/tf_static (latched), once at start; empty without tf2_msgs."""
+        return self._with_pubs(self.view.static_messages(stamp))
+
+    def period_messages(
+        self, profile: dict[str, Any], out: Any, stamp: Time
+    ) -> list[tuple[str, Any, Any]]:
+        """The markers (and /tf) of one profile period; ``profile`` must be of ``out``'s time."""
+        return self._with_pubs(self.view.messages(profile, out, stamp))
