@@ -58,8 +58,10 @@ def test_params_file_holds_every_parameter_with_its_default_and_meaning() -> Non
     values = doc["/**/sim_node"]["ros__parameters"]
     for spec in PARAM_SPECS:
         assert spec.description.split(";")[0][:40] in " ".join(text.split()), spec.name
-        if spec.kind == "str_array" and not spec.default:
+        if isinstance(spec.default, (list, tuple)) and not spec.default:
             assert spec.name not in values and f"# {spec.name}: [...]" in text
+        elif spec.description.lower().startswith("deprecated"):
+            assert spec.name not in values and f"# {spec.name}: " in text
         else:
             assert values[spec.name] == spec.default, spec.name
             assert type(values[spec.name]) is type(spec.default), spec.name

@@ -317,8 +317,9 @@ def _yaml_scalar(value: Any) -> str:
 def params_yaml(node_name: str = "sim_node", width: int = 100) -> str:
     """The params file of every parameter in PARAM_SPECS: default value, meaning, allowed values.
 
-    A parameter whose default cannot be written in a params file (an empty list has no type for
-    rcl's parser) is written commented out.
+    Written commented out: a parameter whose default cannot be written in a params file (an
+    empty list has no type for rcl's parser), and a deprecated one (described "Deprecated ...":
+    the file would count as giving it).
     """
     import textwrap
 
@@ -331,10 +332,12 @@ def params_yaml(node_name: str = "sim_node", width: int = 100) -> str:
         lines += textwrap.wrap(
             text, width=width, initial_indent=f"{indent}# ", subsequent_indent=f"{indent}# "
         )
-        if spec.kind == "str_array" and not spec.default:
+        if isinstance(spec.default, (list, tuple)) and not spec.default:
             lines.append(
                 f"{indent}# {spec.name}: [...]  (default: []; rcl cannot read an empty list)"
             )
+        elif spec.description.lower().startswith("deprecated"):
+            lines.append(f"{indent}# {spec.name}: {_yaml_scalar(spec.default)}  (deprecated)")
         else:
             lines.append(f"{indent}{spec.name}: {_yaml_scalar(spec.default)}")
     return "\n".join(lines) + "\n"
