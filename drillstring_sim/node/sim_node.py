@@ -294,6 +294,7 @@ class SimNode:
         from std_srvs.srv import SetBool, Trigger
 
         from drillstring_sim import topics as tp
+        from drillstring_sim.node import visual
 
         self.node = node
         self.params = params
@@ -411,6 +412,17 @@ class SimNode:
         ]
         node.add_on_set_parameters_callback(self._on_set_parameters)
         self._thread = threading.Thread(target=self._loop, name="sim_stepping", daemon=True)
+        # 3-D view (node/visual.py): string/markers and /tf at the profile rate, /tf_static once
+        self.view = visual.View3D(cfg, sim.info.hook_load_static_n)
+        for name, msg_type, qos in self.view.topics():
+            self.register_output(name, msg_type, qos)
+        self.add_producer(self._view_messages)
+        if not self.view.has_tf:
+            self.log.info(
+                "tf2_msgs is not installed (no PyPI wheel): /tf and /tf_static are not "
+                f"published; {self.resolved[visual.MARKERS_TOPIC]} is drawn in frame "
+                f"{visual.SEA_FRAME!r} without TF"
+            )
 
     # names and time ---------------------------------------------------------------------------
 
@@ -452,6 +464,12 @@ class SimNode:
             with self._bag_lock:
                 self.bag.add_topic(resolved, msg_type, qos.rosbag2_yaml())
         return resolved
+
+    def _view_messages(self, out: Any, t_ns: int, k: int) -> list[tuple[str, Any]]:
+        """The 3-D view's messages of period k (every profile period)."""
+        if k % self.params.profile_every:
+            return []
+        return self.view.messages(self.sim.string_profile(), out, self._tp.stamp_from_ns(t_ns))
 
     def add_producer(self, producer: Any) -> None:
         """``producer(out, t_ns, k) -> [(name, msg), ...]``: extra messages of period k, each
@@ -679,6 +697,8 @@ class SimNode:
         self._now_ns = self.stamp_ns(self.sim.t_s)
         self.config_yaml = self.session_yaml()
         self._emit(self.config_topic, self.config_pub, self._String(data=self.config_yaml))
+        for name, msg in self.view.static_messages(self._tp.stamp_from_ns(self._now_ns)):
+            self._emit(self.resolved[name], self.pubs[name], msg)  # /tf_static (latched)
         self.clock_pub.publish(self._tp.clock_message_ns(self._now_ns))
         self._thread.start()
 
@@ -890,6 +910,10 @@ def create(node: Any, argv: list[str] | None = None) -> SimNode:
         cfg = config_mod.load_config(path, params.model_overrides())
     except config_mod.ConfigError as exc:
         raise StartupError(f"config error: {exc}") from exc
+    from drillstring_sim.model._jit import compile_notice
+
+    if notice := compile_notice():  # first start after an install: say why it takes seconds
+        node.get_logger().info(notice)
     t0 = time.monotonic()
     try:
         sim = Simulator(cfg)

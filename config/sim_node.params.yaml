@@ -1,0 +1,70 @@
+# Parameters of sim_node, with their defaults: a ROS 2 params file.
+# Generated from drillstring_sim/node/params.py (PARAM_SPECS) by
+#   python -m drillstring_sim.node.params --yaml > config/sim_node.params.yaml
+# (make docs); edit the specs, not this file (a test checks that the two agree).
+# Use: ros2 run drillstring_sim sim_node --ros-args --params-file sim_node.params.yaml
+#      ros2 launch drillstring_sim sim.launch.py params_file:=my.params.yaml
+# The section /**/sim_node applies to a node named sim_node in any namespace.
+/**/sim_node:
+  ros__parameters:
+    # Path of the simulation config YAML; '' = the embedded default config. Allowed: a string.
+    config_file: ''
+
+    # Config overrides, each 'dotted.key=value' (YAML value), applied after the file. Allowed: a
+    # list of strings 'dotted.key=value'.
+    # overrides: [...]  (default: []; rcl cannot read an empty list)
+
+    # Output rate in Hz; the model's output period numerics.output_period_s is set to
+    # 1/publish_rate_hz. Allowed: a number in [0.1, 1000].
+    publish_rate_hz: 100.0
+
+    # Rate in Hz of seawater/lateral_profile (nav_msgs/Path); at most publish_rate_hz. Allowed: a
+    # number in [0.01, 1000].
+    profile_rate_hz: 10.0
+
+    # real_time: paced to the wall clock (times time_scale), sim epoch = wall time at start;
+    # lockstep: advances only on ~/step or, with lockstep_wait_for, when every listed input has
+    # delivered; fast: as fast as possible. /clock is published in every mode. Allowed: one of
+    # real_time, lockstep, fast.
+    clock_mode: real_time
+
+    # Deprecated alias of clock_mode (true = real_time, false = fast), honoured only when given and
+    # clock_mode is not. Allowed: true or false.
+    # real_time: true  (deprecated)
+
+    # Simulated seconds per wall-clock second in clock_mode real_time (1 = real time). Allowed: a
+    # number in [0.01, 100].
+    time_scale: 1.0
+
+    # Output periods advanced by one ~/step call, or after each complete set of lockstep_wait_for
+    # inputs. Allowed: an integer in [1, 1e+06].
+    lockstep_periods: 1
+
+    # Synchronous lockstep: input topics (table names, e.g. rotary_speed_cmd) that must each deliver
+    # a new message before the next lockstep_periods periods; [] = step only on ~/step. Allowed: a
+    # list of input topics from platform/heave, platform/drift, rotary_speed_cmd,
+    # compensator/force_cmd.
+    # lockstep_wait_for: [...]  (default: []; rcl cannot read an empty list)
+
+    # Synchronous lockstep: longest wait (s) for the listed inputs; then the periods are stepped
+    # with the inputs held and the timeout is reported on /diagnostics. Allowed: a number in [0.001,
+    # 3600].
+    lockstep_timeout_s: 5.0
+
+    # Folder under which each session's bag folder <timestamp>/ is created. Allowed: a string.
+    bag_dir: bags
+
+    # Record every input and output message to an MCAP bag (rosbag2 layout). Allowed: true or false.
+    record: true
+
+    # An input with no message for longer than this (s), after its first, is stale: its last value
+    # is held and /diagnostics warns. Allowed: a number in [0.01, 3600].
+    stale_timeout_s: 1.0
+
+    # Simulated time (s) after which the node finalises the bag and exits; 0 = run until
+    # SIGINT/SIGTERM. Allowed: a number in [0, 1e+07].
+    duration_s: 0.0
+
+    # Wall seconds between two one-line status logs (sim time, clock mode, real-time factor, WOB,
+    # bit speed, hook load, stroke, stick fraction); 0 = off. Allowed: a number in [0, 86400].
+    status_period_s: 10.0
