@@ -213,7 +213,8 @@ class Ros2:
         deadline_s: float = 60.0,
         attempt_timeout_s: float = 25.0,
     ) -> str:
-        """Re-run ``ros2 ARGS`` until stdout matches ``pattern``; returns that stdout.
+        """Re-run ``ros2 ARGS`` until its output matches ``pattern``; returns that output
+        (stdout, then stderr: ``ros2 param set`` prints a refusal on stderr).
 
         Discovery takes 0.02-3 s (kit README), and on a loaded machine a new participant now
         and then does not discover the node for many seconds; a service client (param
@@ -224,8 +225,9 @@ class Ros2:
         end = time.monotonic() + deadline_s
         while True:
             r = self.run(*args, timeout=min(attempt_timeout_s, max(end - time.monotonic(), 1.0)))
-            if re.search(pattern, r.stdout, re.M):
-                return r.stdout
+            output = r.stdout + r.stderr
+            if re.search(pattern, output, re.M):
+                return output
             if time.monotonic() > end:
                 raise AssertionError(
                     f"ros2 {' '.join(args)}: no {pattern!r} within {deadline_s} s in:\n"
@@ -367,7 +369,9 @@ def isolated_env(venv: KitVenv, tmp: Path) -> dict[str, str]:
     (conftest.py), localhost discovery, logs under ``tmp``, the venv's bin first, no source
     tree on PYTHONPATH (the installed package runs)."""
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "VIRTUAL_ENV"))}
-    for name in ("ROS_STATIC_PEERS", "AMENT_PREFIX_PATH"):
+    # Fast DDS's default transports (shared memory + UDP): with UDPv4 alone a new CLI
+    # participant missed the node ("Node not found") in about 1 of 3 tries here.
+    for name in ("ROS_STATIC_PEERS", "AMENT_PREFIX_PATH", "FASTDDS_BUILTIN_TRANSPORTS"):
         env.pop(name, None)
     env.update(
         ROS_DOMAIN_ID=os.environ["ROS_DOMAIN_ID"],
@@ -375,9 +379,6 @@ def isolated_env(venv: KitVenv, tmp: Path) -> dict[str, str]:
         ROS_LOG_DIR=str(tmp / "ros_log"),
         PYTHONUNBUFFERED="1",
         RCUTILS_LOGGING_BUFFERED_STREAM="0",
-        # UDP on loopback only: Fast DDS shared-memory segments left by killed processes of
-        # other sessions on this machine made discovery fail for many seconds now and then
-        FASTDDS_BUILTIN_TRANSPORTS="UDPv4",
         PATH=f"{venv.path / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}",
     )
     return env

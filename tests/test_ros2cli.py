@@ -48,9 +48,10 @@ def cli(ros2_venv: KitVenv, tmp_path_factory: pytest.TempPathFactory) -> Iterato
     c.close()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def running(cli: Ros2) -> Iterator[Any]:
-    """``ros2 run drillstring_sim sim_node`` (real time, recording under the temp dir)."""
+    """``ros2 run drillstring_sim sim_node`` (real time, recording under the temp dir), one per
+    test: a test that starts a node of its own must not find a second /sim_node on the domain."""
     proc = cli.start(
         "run",
         "drillstring_sim",
@@ -121,7 +122,7 @@ def test_ros2_service_list(cli: Ros2, running: Any) -> None:
 
 def test_ros2_run_sigint_finalises_the_bag(cli: Ros2, running: Any) -> None:
     assert cli.interrupt(running) == 0, cli.logs()
-    (bag,) = [p for p in (cli.cwd / "bags").iterdir() if p.is_dir()]
+    bag = sorted(p for p in (cli.cwd / "bags").iterdir() if p.is_dir())[-1]  # this test's
     assert (bag / "metadata.yaml").is_file() and list(bag.glob("*.mcap"))
     assert "closed" in (cli.cwd / "sim_node.log").read_text()
 
