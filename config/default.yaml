@@ -114,7 +114,8 @@ numerics:
   element_length_m: 10.0             # m, target element length
   coupling: two_way                  # two_way | i1 | i2 | linear (Sections 2.4-2.5)
   newton_tolerance: 1.0e-8           # -, relative residual
-  max_newton_iterations: 25          # per step; beyond it: SolverError
+  max_newton_iterations: 25          # per step; beyond it: refresh, then subdivision
+  max_step_subdivision_levels: 6     # a failed step is re-solved in 2, 4, .. 64 substeps
   refresh_interval_s: 0.05           # s, tangent / coupling-damping refresh period
   static_tolerance: 1.0e-6           # -, relative residual of the static state (eq 46)
   output_period_s: 0.01              # s, one output sample (Simulator.advance)
@@ -122,3 +123,17 @@ numerics:
   initial_state: static              # static (eq 46) | steady_rotation
   monitor_depth_m: 1250.0            # m, second torsion output point (paper: 1250 m)
   newmark_gamma: 0.5                 # -, Newmark gamma (0.5: average acceleration, MODEL_NOTES 5)
+
+inputs:                              # controller inputs (model/inputs.py, docs/model.md)
+  hold_max_s: 0.5                    # s, a new sample is reached over min(update interval, this)
+  heave_limit_m: 8.0                 # m, physical range of |heave| (and of heave.amplitude_m)
+  heave_speed_limit_m_s: 3.0         # m/s, vessel heave speed (slew limit)
+  heave_acceleration_limit_m_s2: 3.0 # m/s^2, vessel heave acceleration, ~0.3 g (slew limit)
+  drift_limit_fraction_of_depth: 0.1 # -, |drift| range as a fraction of the water depth (120 m)
+  drift_speed_limit_m_s: 3.0         # m/s, vessel drift speed (slew limit)
+  drift_acceleration_limit_m_s2: 0.5 # m/s^2, vessel drift acceleration (slew limit)
+  rotary_speed_limit_rad_s: 30.0     # rad/s, physical range of the rotary speed (286 rpm)
+  rotary_acceleration_limit_rad_s2: 3.0  # rad/s^2, top-drive acceleration (slew limit)
+  compensator_force_limit_n: 5.0e+5  # N, physical range of |active compensator force|
+  compensator_force_rate_limit_n_s: 1.0e+6  # N/s, active force rate (slew limit)
+  plausible_stroke_m: 3.8            # m, half stroke of a real compensator (25 ft total)

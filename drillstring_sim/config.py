@@ -498,7 +498,15 @@ class NumericsConfig:
         1.0e-8, doc="relative residual at which Newton stops", range_=_pos(1e-2)
     )
     max_newton_iterations: int = key(
-        25, doc="Newton iterations per step before SolverError", range_=_r(1, 1000)
+        25,
+        doc="Newton iterations per step before the step is re-solved (refresh, subdivision)",
+        range_=_r(1, 1000),
+    )
+    max_step_subdivision_levels: int = key(
+        6,
+        doc="a step that does not converge is re-solved in 2, 4, ... 2**levels substeps "
+        "before SolverError",
+        range_=_r(0, 12),
     )
     refresh_interval_s: float = key(
         0.05,
@@ -544,6 +552,74 @@ class NumericsConfig:
 
 
 @dataclass(frozen=True)
+class InputsConfig:
+    """Controller inputs: reconstruction between messages, slew limits and physical ranges
+    (model/inputs.py, docs/model.md "Inputs from a controller")."""
+
+    hold_max_s: float = key(
+        0.5,
+        unit="s",
+        doc="longest interval over which a new input sample is interpolated (first-order hold)",
+        range_=_r(0.001, 10.0),
+    )
+    heave_limit_m: float = key(
+        8.0,
+        unit="m",
+        doc="physical range of the platform heave |h|; also bounds platform.heave.amplitude_m",
+        range_=_pos(20.0),
+    )
+    heave_speed_limit_m_s: float = key(
+        3.0, unit="m/s", doc="slew limit: vessel heave speed", range_=_pos(20.0)
+    )
+    heave_acceleration_limit_m_s2: float = key(
+        3.0, unit="m/s^2", doc="slew limit: vessel heave acceleration", range_=_pos(20.0)
+    )
+    drift_limit_fraction_of_depth: float = key(
+        0.1,
+        doc="physical range of the drift |x|, |y| as a fraction of well.water_depth_m "
+        "(a riserless rig's watch circle); also bounds platform.drift",
+        range_=_pos(1.0),
+    )
+    drift_speed_limit_m_s: float = key(
+        3.0, unit="m/s", doc="slew limit: drift speed of the vessel", range_=_pos(20.0)
+    )
+    drift_acceleration_limit_m_s2: float = key(
+        0.5, unit="m/s^2", doc="slew limit: drift acceleration of the vessel", range_=_pos(10.0)
+    )
+    rotary_speed_limit_rad_s: float = key(
+        30.0,
+        unit="rad/s",
+        doc="physical range of the rotary speed (30 rad/s = 286 rpm)",
+        range_=_pos(100.0),
+    )
+    rotary_acceleration_limit_rad_s2: float = key(
+        3.0,
+        unit="rad/s^2",
+        doc="slew limit: top-drive acceleration of a commanded rotary speed",
+        range_=_pos(1000.0),
+    )
+    compensator_force_limit_n: float = key(
+        5.0e5,
+        unit="N",
+        doc="physical range of the active compensator force |F|",
+        range_=_pos(1e7),
+    )
+    compensator_force_rate_limit_n_s: float = key(
+        1.0e6,
+        unit="N/s",
+        doc="slew limit: rate of the active compensator force",
+        range_=_pos(1e9),
+    )
+    plausible_stroke_m: float = key(
+        3.8,
+        unit="m",
+        doc="half stroke of a real compensator (25 ft total): larger steady strokes of a force "
+        "command, and larger strokes in a run, are warned about once",
+        range_=_pos(50.0),
+    )
+
+
+@dataclass(frozen=True)
 class SimConfig:
     """A complete simulation configuration."""
 
@@ -557,6 +633,9 @@ class SimConfig:
     bit_rock: BitRockConfig = key(doc="bit-rock interaction", factory=BitRockConfig)
     damping: DampingConfig = key(doc="structural damping", factory=DampingConfig)
     numerics: NumericsConfig = key(doc="time stepping and solver", factory=NumericsConfig)
+    inputs: InputsConfig = key(
+        doc="controller inputs: reconstruction, slew limits, ranges", factory=InputsConfig
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -834,11 +913,93 @@ def _cross_checks(cfg: SimConfig) -> list[str]:
             f"numerics.record_length_s: {n.record_length_s!r} must be >= "
             f"output_period_s = {n.output_period_s!r}"
         )
+    errors += _input_checks(cfg)
     if n.monitor_depth_m > total:
         errors.append(
             f"numerics.monitor_depth_m: {n.monitor_depth_m!r} is below the bit; "
             f"allowed [0, {total!r}] (string length)"
         )
+    return errors
+
+
+def _input_checks(cfg: SimConfig) -> list[str]:
+    """The embedded platform motion and rotary speed within the physical ranges and slew
+    limits of ``inputs`` (the same limits a controller's inputs are held to)."""
+    errors: list[str] = []
+    ip = cfg.inputs
+    hv = cfg.platform.heave
+    w = 2.0 * math.pi / hv.period_s
+    checks = [
+        (
+            "platform.heave.amplitude_m",
+            hv.amplitude_m,
+            hv.amplitude_m,
+            "inputs.heave_limit_m",
+            ip.heave_limit_m,
+            "m",
+        ),
+        (
+            "platform.heave.amplitude_m",
+            hv.amplitude_m,
+            w * hv.amplitude_m,
+            "inputs.heave_speed_limit_m_s",
+            ip.heave_speed_limit_m_s,
+            "m/s",
+        ),
+        (
+            "platform.heave.amplitude_m",
+            hv.amplitude_m,
+            w * w * hv.amplitude_m,
+            "inputs.heave_acceleration_limit_m_s2",
+            ip.heave_acceleration_limit_m_s2,
+            "m/s^2",
+        ),
+    ]
+    dr = cfg.platform.drift
+    wd = 2.0 * math.pi / dr.period_s
+    drift_lim = ip.drift_limit_fraction_of_depth * cfg.well.water_depth_m
+    checks += [
+        (
+            "platform.drift.amplitude_m",
+            dr.amplitude_m,
+            abs(dr.mean_m) + dr.amplitude_m,
+            "inputs.drift_limit_fraction_of_depth x well.water_depth_m",
+            drift_lim,
+            "m",
+        ),
+        (
+            "platform.drift.amplitude_m",
+            dr.amplitude_m,
+            wd * dr.amplitude_m,
+            "inputs.drift_speed_limit_m_s",
+            ip.drift_speed_limit_m_s,
+            "m/s",
+        ),
+        (
+            "platform.drift.amplitude_m",
+            dr.amplitude_m,
+            wd * wd * dr.amplitude_m,
+            "inputs.drift_acceleration_limit_m_s2",
+            ip.drift_acceleration_limit_m_s2,
+            "m/s^2",
+        ),
+        (
+            "top_drive.rotary_speed_rad_s",
+            cfg.top_drive.rotary_speed_rad_s,
+            abs(cfg.top_drive.rotary_speed_rad_s),
+            "inputs.rotary_speed_limit_rad_s",
+            ip.rotary_speed_limit_rad_s,
+            "rad/s",
+        ),
+    ]
+    labels = {"m": "reaches", "m/s": "gives a speed of", "m/s^2": "gives an acceleration of"}
+    for path, value, derived, limit_key, limit, unit in checks:
+        if derived > limit * (1.0 + 1e-12):
+            label = labels.get(unit, "reaches")
+            errors.append(
+                f"{path}: {value!r} {label} {derived:.4g} {unit}, beyond {limit_key} = "
+                f"{limit:.4g} {unit}; allowed [0, {limit:.4g}] {unit}"
+            )
     return errors
 
 

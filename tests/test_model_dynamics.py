@@ -112,6 +112,8 @@ def _all_finite(out: StepOutputs) -> None:
             assert val.size > 0 and np.all(np.isfinite(val)), f.name
         elif isinstance(val, (bool, np.bool_)):
             continue
+        elif isinstance(val, tuple):  # warnings: strings
+            assert all(isinstance(x, str) for x in val), f.name
         else:
             assert math.isfinite(float(val)), f.name
 
@@ -182,15 +184,29 @@ def test_solver_error_when_newton_cannot_converge() -> None:
 
 
 @pytest.mark.parametrize(
-    "inputs",
-    [StepInputs(rotary_speed_rad_s=1e6), StepInputs(drift_x_m=1e5)],
+    ("inputs", "field"),
+    [
+        (StepInputs(rotary_speed_rad_s=1e6), "rotary_speed_rad_s"),
+        (StepInputs(drift_x_m=1e5), "drift_x_m"),
+    ],
     ids=["rotary", "drift"],
 )
-def test_solver_error_on_absurd_input(inputs: StepInputs) -> None:
+def test_absurd_input_is_warned_and_slew_limited(inputs: StepInputs, field: str) -> None:
+    """A value far outside the physical range is warned about once (naming the input, its value
+    and the range) and approached at the slew limit, without a solver failure."""
     sim = Simulator(load_config(None, COARSE))
-    with pytest.raises(SolverError):
-        for _ in range(20):
-            sim.advance(inputs)
+    for _ in range(20):
+        out = sim.advance(inputs)
+    assert len(out.warnings) == 1
+    assert field in out.warnings[0] and "outside the physical range" in out.warnings[0]
+    assert out.inputs_limited == 1 and out.inputs_limited_total == 20
+    lim = sim._limits
+    applied = out.rotary_speed_cmd_rad_s if field == "rotary_speed_rad_s" else out.drift_x_m
+    start = 0.0 if field == "rotary_speed_rad_s" else 5.0  # S0 - SL of the default drift
+    if field == "rotary_speed_rad_s":  # rate limit only: a straight ramp
+        assert applied == pytest.approx(lim.rate_max[field] * 0.2, rel=1e-9)
+    else:  # acceleration limit from rest: a parabola
+        assert applied - start == pytest.approx(0.5 * lim.accel_max[field] * 0.2**2, rel=0.1)
 
 
 def test_heave_input_changes_wob() -> None:
@@ -217,16 +233,24 @@ def test_heave_input_changes_wob() -> None:
 
 
 def test_rotary_speed_input_drives_top() -> None:
+    """A commanded rotary speed is reached at the top-drive acceleration limit
+    (inputs.rotary_acceleration_limit_rad_s2) and then held exactly."""
     sim = Simulator(load_config(None, COARSE))
+    acc = sim.cfg.inputs.rotary_acceleration_limit_rad_s2
     out = sim.advance(StepInputs(rotary_speed_rad_s=3.0))
-    assert out.rotary_speed_cmd_rad_s == pytest.approx(3.0)
-    assert out.rotary_speed_rad_s == pytest.approx(3.0)
-    twist0 = out.bit_twist_rad
-    for _ in range(20):
+    assert out.rotary_speed_cmd_rad_s == pytest.approx(acc * 0.01)
+    assert out.inputs_limited == 1
+    prev = out.rotary_speed_cmd_rad_s
+    for _ in range(120):
         out = sim.advance(StepInputs(rotary_speed_rad_s=3.0))
+        assert out.rotary_speed_cmd_rad_s - prev <= acc * 0.01 * (1 + 1e-9)
+        prev = out.rotary_speed_cmd_rad_s
+    assert out.rotary_speed_cmd_rad_s == 3.0
     assert out.rotary_speed_rad_s == pytest.approx(3.0)
-    assert out.bit_twist_rad < twist0 < 0.0  # the top runs ahead of the stuck bit
-    out = sim.advance(StepInputs(rotary_speed_rad_s=1.0))
+    assert out.inputs_limited == 0
+    assert out.bit_twist_rad < 0.0  # the top runs ahead of the (stuck or slower) bit
+    for _ in range(100):
+        out = sim.advance(StepInputs(rotary_speed_rad_s=1.0))
     assert out.rotary_speed_rad_s == pytest.approx(1.0)
 
 
@@ -253,7 +277,8 @@ def test_active_compensator_force_input() -> None:
 def test_drift_inputs() -> None:
     sim = Simulator(load_config(None, [*COARSE, *QUIET]))
     sim.advance()
-    out = sim.advance(StepInputs(drift_x_m=2.0, drift_y_m=1.0))
+    for _ in range(500):  # a 2 m step at 0.5 m/s^2, braking: 2 sqrt(2 / 0.5) = 4 s
+        out = sim.advance(StepInputs(drift_x_m=2.0, drift_y_m=1.0))
     assert out.drift_x_m == pytest.approx(2.0) and out.drift_y_m == pytest.approx(1.0)
     assert out.lateral_u_m[0] == pytest.approx(2.0)
     assert out.lateral_v_m[0] == pytest.approx(-1.0)  # model y = -y (REP-103 at the boundary)

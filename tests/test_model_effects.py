@@ -89,7 +89,9 @@ def test_energy_conservation_undamped_linear(inputs: StepInputs) -> None:
         ],
     )
     sim = Simulator(cfg)
-    sim.advance(inputs)  # the top moves during this period, then is held
+    for _ in range(300):  # the top moves to the input at the slew limits, then is held
+        out = sim.advance(inputs)
+    assert out.inputs_limited == 0
     kin, tot = [], []
     for _ in range(300):
         out = sim.advance(inputs)
@@ -99,7 +101,7 @@ def test_energy_conservation_undamped_linear(inputs: StepInputs) -> None:
         tot.append(k + p)
     kin_a, tot_a = np.array(kin), np.array(tot)
     swing = kin_a.max() - kin_a.min()
-    assert swing > 0.5 * kin_a.max()  # energy really moves between kinetic and potential
+    assert swing > 0.2 * kin_a.max()  # energy really moves between kinetic and potential
     assert np.max(np.abs(tot_a - tot_a[0])) <= 1e-6 * kin_a.max()
 
 

@@ -39,12 +39,26 @@ def friction_coefficient(speed_rad_s, mu_static, mu_coulomb, decay_s_rad):
 
 @njit
 def slip_torque(speed_rad_s, direction, wob_n, radius_m, mu_static, mu_coulomb, decay_s_rad):
-    """Eq 45 slip branch: T_b = mu(phi_dot) R_b W_b in the slip direction (+1 or -1);
-    returns (T_b, dT_b/dphi_dot)."""
-    mu = friction_coefficient(speed_rad_s, mu_static, mu_coulomb, decay_s_rad)
-    torque = direction * mu * radius_m * wob_n
-    dmu = -(mu_static - mu_coulomb) * decay_s_rad * math.exp(-decay_s_rad * abs(speed_rad_s))
-    return torque, dmu * radius_m * wob_n
+    """Eq 45 slip branch, one-sided in the slip direction ``direction`` (+1 or -1): with
+    s = direction * phi_dot the slip speed, T_b = direction mu(s) R_b W_b; returns
+    (T_b, dT_b/dphi_dot).
+
+    mu(s) is A29 for s >= 0 and its tangent line mu_s - (mu_s - mu_c) gamma s for s < 0, which
+    a Newton iterate reaches only on its way to the stick test (the step is then re-solved
+    stuck). A29 evaluated at |phi_dot| has a cusp at phi_dot = 0 that the slope in the Newton
+    matrix cannot follow; the continuation is C1 and monotone, so the slope is exact and the
+    iterates are pushed back toward s = 0 (MODEL_NOTES.md §9, docs/model.md)."""
+    s = direction * speed_rad_s
+    drop = mu_static - mu_coulomb
+    if s >= 0.0:
+        e = math.exp(-decay_s_rad * s)
+        mu = mu_coulomb + drop * e
+        dmu = -drop * decay_s_rad * e
+    else:
+        mu = mu_static - drop * decay_s_rad * s
+        dmu = -drop * decay_s_rad
+    # dT/dphi_dot = direction * dmu/ds * direction * R_b W_b = dmu/ds R_b W_b
+    return direction * mu * radius_m * wob_n, dmu * radius_m * wob_n
 
 
 def static_torque_limit(wob_n: float, radius_m: float, mu_static: float) -> float:

@@ -21,10 +21,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import inputs as ip
 from . import integrator as it
 from ._jit import HAVE_NUMBA, njit
 from .banded import band_cholesky, band_solve, constrain_band, new_band
-from .bitrock import static_torque_limit
+from .bitrock import slip_torque, static_torque_limit
 from .damping import DampingModel, build_damping
 from .element import GAUSS_S, GAUSS_W, tangent_band
 from .environment import drift_offset, heave_motion
@@ -38,7 +39,8 @@ _SAFETY = 4.0
 
 
 class SolverError(RuntimeError):
-    """A time step did not converge or the state became non-finite."""
+    """A time step did not converge, even subdivided, or the state became non-finite; the
+    message names the time, the largest residual and the state (bit, WOB, stroke, inputs)."""
 
     def __init__(self, message: str, t_s: float) -> None:
         super().__init__(message)
@@ -56,7 +58,7 @@ class StepInputs:
     compensator_force_n: float | None = None
 
 
-INPUT_FIELDS = ("heave_m", "drift_x_m", "drift_y_m", "rotary_speed_rad_s", "compensator_force_n")
+INPUT_FIELDS = ip.INPUT_FIELDS
 
 
 @dataclass
@@ -97,6 +99,10 @@ class StepOutputs:
     newton_iterations_max: int
     newton_iterations_mean: float
     steps: int
+    inputs_limited: int  # inputs whose slew limit acted in this period (model/inputs.py)
+    inputs_limited_total: int  # the same, summed over the run
+    step_subdivisions: int  # time steps of this period re-solved subdivided
+    warnings: tuple[str, ...]  # every warning of the run so far (inputs, validity), each once
 
 
 @dataclass(frozen=True)
@@ -135,13 +141,15 @@ class _State:
     bit_dir: float
     pi_integral: float
     top_angle_rad: float
-    applied: dict[str, float]  # last applied value of every input field
+    shaper: ip.ShaperState  # input reconstruction (applied values, samples, counters)
     damp_band: np.ndarray
     factor: np.ndarray
     stick_column: np.ndarray
     last_refresh_t_s: float
     slow_steps: int
     refreshes: int
+    slip_sigma: float = 0.0  # slip-torque slope term of the Newton matrix (rank one)
+    subdivisions: int = 0
     extras: dict = field(default_factory=dict)
 
 
@@ -242,11 +250,21 @@ class Simulator:
         v0 = np.zeros(n)
         stick, bit_dir, top_torque = True, 1.0, 0.0
         rotary0 = 0.0
-        if num.initial_state == "steady_rotation":
-            d0, v0, top_torque = self._steady_rotation_start(static_presc, values)
+        if num.initial_state == "steady_rotation" and cfg.top_drive.rotary_speed_rad_s != 0.0:
+            # The twisted start is a static state of its own (the twist shortens the string
+            # through the w' theta'^2 term of eq 25): its bit position and hook load are the
+            # WOB and compensator references, so that W_b(0) = W_b0 and s(0) = 0 exactly.
+            twisted = self._steady_rotation_start(static_presc, values)
+            d0, v0, top_torque = twisted.d, self._spin_velocity(), twisted.top_torque_nm
+            self.static = twisted
+            self._p[it.P_FT0] = twisted.hook_load_n
+            self._p[it.P_WB0] = twisted.bit_position_m
             stick = False
             rotary0 = emb.rotary_speed_rad_s
             bit_dir = 1.0 if rotary0 >= 0.0 else -1.0
+        # (a steady rotation at 0 rad/s is the static state, bit stuck: nothing to twist)
+        self._limits = ip.InputLimits.from_config(cfg)
+        self.string_stiffness_n_m = self._axial_stiffness()
         applied = {
             "heave_m": emb.heave_m,
             "drift_x_m": emb.drift_x_m,
@@ -268,7 +286,7 @@ class Simulator:
             bit_dir=bit_dir,
             pi_integral=pi_int,
             top_angle_rad=top_angle,
-            applied=applied,
+            shaper=ip.new_state(applied),
             damp_band=self.damping.linear_band.copy(),
             factor=new_band(n),
             stick_column=np.zeros(n),
@@ -276,8 +294,15 @@ class Simulator:
             slow_steps=0,
             refreshes=0,
         )
+        self._last_om = rotary0
+        self._bad_matrix_dof = -1
         self._initial_acceleration()
-        self._refresh(self._st.d, self._st.v)
+        if not self._refresh(self._st.d, self._st.v):
+            raise SolverError(
+                f"Newton matrix not positive definite at DOF {self._bad_matrix_dof} in the "
+                "initial state",
+                0.0,
+            )
         k_wave = sys_.wave_number_rad_m
         self.info = ModelInfo(
             dofs=n,
@@ -365,7 +390,7 @@ class Simulator:
         """a0 from M a0 = -R(d0, v0, 0) on the free DOFs (consistent start)."""
         st = self._st
         w = self._work
-        self._fill_step_values(w["s"], 0.0, self._kin_at(0.0, None, None, 0.0))
+        self._fill_step_values(w["s"], 0.0, self._kin_at(0.0, None))
         it.residual(
             st.d,
             st.v,
@@ -399,11 +424,28 @@ class Simulator:
         band_solve(lb, -w["r"], a0)
         st.a[:] = np.where(self._free_stick if st.stick else self._free, a0, 0.0)
 
-    def _steady_rotation_start(
-        self, static_presc: np.ndarray, values: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, float]:
+    def _spin_velocity(self) -> np.ndarray:
+        spin = np.zeros(self.system.n_dofs)
+        spin[TH::DOF_PER_NODE] = self.cfg.top_drive.rotary_speed_rad_s
+        return spin
+
+    def _axial_stiffness(self) -> float:
+        """Static axial stiffness of string and rock in series at the top (N/m)."""
+        ll = self.system.mesh.elem_length_m
+        ea = np.array([e.youngs_modulus_pa for e in self._sections_of_elements()])
+        area = np.array([e.area_m2 for e in self._sections_of_elements()])
+        return 1.0 / (float(np.sum(ll / (ea * area))) + 1.0 / self.cfg.bit_rock.rock_stiffness_n_m)
+
+    def _sections_of_elements(self):
+        from .system import _sections
+
+        sec = _sections(self.cfg)
+        return [sec[i] for i in self.system.mesh.elem_segment]
+
+    def _steady_rotation_start(self, static_presc: np.ndarray, values: np.ndarray):
         """A start from steady rotation: twist holding the slip torque at the rotary speed and
-        the torsional damping drag, every section spinning at Omega (MODEL_NOTES.md §10)."""
+        the torsional damping drag, every section spinning at Omega (MODEL_NOTES.md §10).
+        Returns the twisted StaticState."""
         cfg = self.cfg
         om = cfg.top_drive.rotary_speed_rad_s
         br = cfg.bit_rock
@@ -411,12 +453,10 @@ class Simulator:
             -br.decay_s_rad * abs(om)
         )
         t_slip = math.copysign(mu * br.bit_radius_m * br.wob_static_n, om)
-        spin = np.zeros(self.system.n_dofs)
-        spin[TH::DOF_PER_NODE] = om
-        drag = np.zeros_like(spin)
+        drag = np.zeros(self.system.n_dofs)
         if cfg.damping.torsion_reference == "absolute":
             drag = self._c_rigid * om
-        st = solve_static(
+        return solve_static(
             self.system,
             self._p,
             self._idx,
@@ -426,11 +466,16 @@ class Simulator:
             extra_load=-drag,
             bit_torque_nm=t_slip,
         )
-        return st.d, spin, st.top_torque_nm
 
     # ------------------------------------------------------------------ Newton matrix
-    def _refresh(self, d: np.ndarray, v: np.ndarray) -> None:
-        """Rebuild and factorise the Newton matrix at (d, v)."""
+    def _refresh(self, d: np.ndarray, v: np.ndarray) -> bool:
+        """Rebuild and factorise the Newton matrix at (d, v); False if it is not positive
+        definite (the caller re-solves the step subdivided: a shorter step weights the mass
+        matrix more).
+
+        Should the matrix not be positive definite, its diagonal is first raised by a growing
+        multiple of itself (up to 100 %) until it factorises: the residual is the exact one,
+        so modified Newton still converges to the same state, only slower."""
         st = self._st
         sys_ = self.system
         n = sys_.n_dofs
@@ -447,39 +492,62 @@ class Simulator:
         keff[0, 5::DOF_PER_NODE] += c1 * kn[:, it.K_TOR_C]
         diag = w["diag"]
         keff[0, sys_.bit_w] += diag[it.D_DWOB]
-        # The slip torque's slope (falling friction, eq 45/A29) is negative: it is left out so
-        # that the matrix stays positive definite; Newton converges on the exact residual.
         if self.cfg.compensator.enabled:
             keff[0, sys_.top_w] += diag[it.D_KCOMP] + c1 * diag[it.D_CCOMP]
         if self._pi_mode:
             keff[0, sys_.top_th] += -c1 * diag[it.D_DTMOTOR]
         constrain_band(keff, self._presc)
         info = band_cholesky(keff, st.factor)
-        if info != 0:
-            raise SolverError(f"Newton matrix not positive definite at DOF {info - 1}", st.t_s)
+        shift = 1e-3
+        while info != 0:
+            if shift > 1.0:
+                self._bad_matrix_dof = info - 1
+                st.last_refresh_t_s = -math.inf  # refresh again before the next step
+                return False
+            k_shift = keff.copy()
+            k_shift[0] *= 1.0 + shift
+            info = band_cholesky(k_shift, st.factor)
+            shift *= 10.0
         e = np.zeros(n)
         e[sys_.bit_th] = 1.0
         band_solve(st.factor, e, st.stick_column)
+        # The slip torque's slope dT_b/dphi_dot (falling friction, eq 45/A29, one-sided in the
+        # slip direction: bitrock.slip_torque) enters as a rank-one term sigma e e^T applied by
+        # Sherman-Morrison in _correct, with the column K^-1 e that the stick constraint uses
+        # anyway. It is negative; it is bounded so that K + sigma e e^T stays positive
+        # definite (1 + sigma (K^-1)_bb >= 0.1), which it is at dt = 1 ms for any WOB seen.
+        br = self.cfg.bit_rock
+        _, slope = slip_torque(
+            float(v[sys_.bit_th]),
+            st.bit_dir,
+            float(diag[it.D_WOB]),
+            br.bit_radius_m,
+            br.static_friction,
+            br.coulomb_friction,
+            br.decay_s_rad,
+        )
+        g = float(st.stick_column[sys_.bit_th])
+        st.slip_sigma = max(c1 * slope, -0.9 / g) if g > 0.0 else 0.0
         st.last_refresh_t_s = st.t_s
         st.refreshes += 1
+        return True
 
     # ------------------------------------------------------------------ stepping
-    def _kin_at(self, t_s, start, target, frac):
-        """Kinematics (value, rate, accel) of every input field at time t within a period."""
+    def _kin_at(self, t_s: float, plan: ip.PeriodPlan | None):
+        """Kinematics (value, rate, accel) of every input field at time ``t_s``: the planned
+        linear path of the controller inputs (model/inputs.py), else the embedded motion."""
         emb = self._embedded_kinematics(t_s)
         out = {}
         for name in INPUT_FIELDS:
-            if target is None or getattr(target, name) is None:
-                if name in emb:
-                    out[name] = emb[name]
-                elif name == "rotary_speed_rad_s":
-                    out[name] = (self._embedded_rotary(t_s), 0.0, 0.0)
-                else:
-                    out[name] = (0.0, 0.0, 0.0)
+            if plan is not None and name in plan.rate:
+                rate = plan.rate[name]
+                out[name] = (plan.start[name] + rate * (t_s - plan.t0_s), rate, 0.0)
+            elif name in emb:
+                out[name] = emb[name]
+            elif name == "rotary_speed_rad_s":
+                out[name] = (self._embedded_rotary(t_s), 0.0, 0.0)
             else:
-                x0 = start[name]
-                x1 = float(getattr(target, name))
-                out[name] = (x0 + frac * (x1 - x0), (x1 - x0) / self.output_period_s, 0.0)
+                out[name] = (0.0, 0.0, 0.0)
         return out
 
     def _fill_step_values(self, s: np.ndarray, t1: float, kin) -> None:
@@ -571,6 +639,8 @@ class Simulator:
                 w["delta"],
                 st.stick_column,
                 stick_dof,
+                bth,
+                st.slip_sigma,
                 d1,
                 v1,
                 a1,
@@ -595,7 +665,10 @@ class Simulator:
             self._a1[bth] = 0.0
 
     def _solve_step(self, t1: float, kin, top_angle, top_speed, top_acc, exact_end: bool) -> int:
-        """One time step with the Karnopp stick/slip switching of eq 45."""
+        """One time step with the Karnopp stick/slip switching of eq 45; returns the Newton
+        corrections, or -1 if Newton did not converge (even after a matrix refresh at the last
+        good state). The state ``self._st`` is untouched until the caller accepts the step,
+        except the stick flag and slip direction, set to those the result was solved with."""
         st = self._st
         sys_ = self.system
         bth = sys_.bit_th
@@ -611,12 +684,14 @@ class Simulator:
             n_it = self._newton(stick, exact_end)
             if n_it < 0:
                 # Refresh the Newton matrix at the last good state and try once more.
-                self._refresh(st.d, st.v)
+                if not self._refresh(st.d, st.v):
+                    return -1
                 self._predict(prescribed, stick)
                 n_it = self._newton(stick, exact_end)
                 if n_it < 0:
-                    raise SolverError(self._divergence_message(t1), t1)
+                    return -1
             total += n_it
+            solved = (stick, bit_dir)
             if not stick:
                 if self._v1[bth] * bit_dir <= br.stick_velocity_rad_s:
                     stick = True  # speed reached zero within the step: hold the bit
@@ -629,8 +704,86 @@ class Simulator:
                 bit_dir = -1.0 if t_hold > 0.0 else 1.0
                 continue
             break
+        else:
+            # Stick and slip both rejected four times (a bit at the edge of breakaway): keep
+            # the state solved last with the flags it was solved with; the next step decides.
+            stick, bit_dir = solved
         st.stick, st.bit_dir = stick, bit_dir
         return total
+
+    def _set_dt(self, dt_s: float) -> None:
+        self.dt_s = dt_s
+        _, self._c1, self._c2 = newmark_coefficients(dt_s, self.cfg.numerics.newmark_gamma)
+        self._p[it.P_DT] = dt_s
+
+    def _subdivided_step(self, t1: float, plan, om0: float) -> tuple[int, float]:
+        """Re-solve the step from the current state to ``t1`` in 2, 4, ... substeps, up to
+        2**numerics.max_step_subdivision_levels, restoring the step's start state exactly
+        before each level. Leaves the result in the trial arrays (as ``_solve_step`` does) and
+        returns (Newton corrections, top angle at t1); raises SolverError naming the state if
+        the finest level fails too."""
+        st = self._st
+        w = self._work
+        dt_full = self.dt_s
+        t_start = st.t_s
+        saved = (
+            st.d.copy(),
+            st.v.copy(),
+            st.a.copy(),
+            st.stick,
+            st.bit_dir,
+            st.pi_integral,
+        )
+        total = 0
+        ok = False
+        angle = st.top_angle_rad
+        for level in range(1, self.cfg.numerics.max_step_subdivision_levels + 1):
+            m = 2**level
+            h = (t1 - t_start) / m
+            self._set_dt(h)
+            ok = self._refresh(st.d, st.v)
+            om_prev = om0
+            angle = st.top_angle_rad
+            for j in range(m if ok else 0):
+                tj = t1 if j == m - 1 else t_start + (j + 1) * h
+                kin = self._kin_at(tj, plan)
+                om1 = kin["rotary_speed_rad_s"][0]
+                angle_j = angle + 0.5 * h * (om_prev + om1)
+                self._fill_step_values(w["s"], tj, kin)
+                n_it = self._solve_step(tj, kin, angle_j, om1, (om1 - om_prev) / h, True)
+                if n_it < 0 or not _finite_at(self._d1, self._idx):
+                    ok = False
+                    break
+                total += n_it
+                angle, om_prev = angle_j, om1
+                if j < m - 1:  # accept the substep
+                    st.d[:] = self._d1
+                    st.v[:] = self._v1
+                    st.a[:] = self._a1
+                    if self._pi_mode:
+                        st.pi_integral = float(w["diag"][it.D_PI_INT])
+            if ok:
+                break
+            st.d[:], st.v[:], st.a[:] = saved[0], saved[1], saved[2]
+            st.stick, st.bit_dir, st.pi_integral = saved[3], saved[4], saved[5]
+        self._set_dt(dt_full)
+        st.slow_steps = 1  # refactorise with the full step before the next one
+        st.subdivisions += 1
+        if not ok:
+            raise SolverError(self._divergence_message(t1), t1)
+        return total, angle
+
+    def _state_text(self) -> str:
+        st = self._st
+        sys_ = self.system
+        diag = self._work["diag"]
+        sh = st.shaper
+        inputs = ", ".join(f"{k} {sh.value[k]:.6g}" for k in INPUT_FIELDS)
+        return (
+            f"state at t = {st.t_s:.4f} s: bit {'stuck' if st.stick else 'slipping'}, bit "
+            f"speed {st.v[sys_.bit_th]:.4g} rad/s, WOB {diag[it.D_WOB]:.6g} N, top w "
+            f"{st.d[sys_.top_w]:.6g} m, applied inputs: {inputs}"
+        )
 
     def _divergence_message(self, t1: float) -> str:
         r = self._work["r"]
@@ -638,38 +791,102 @@ class Simulator:
         node, kind = divmod(worst, DOF_PER_NODE)
         names = ("u", "u'", "v", "v'", "w", "theta_z")
         z = self.system.mesh.node_z_m[node]
+        levels = self.cfg.numerics.max_step_subdivision_levels
+        if self._bad_matrix_dof >= 0:
+            node_b, kind_b = divmod(self._bad_matrix_dof, DOF_PER_NODE)
+            self._bad_matrix_dof = -1
+            return (
+                f"time step to t = {t1:.4f} s failed even in {2**levels} substeps: Newton "
+                f"matrix not positive definite on {names[kind_b]} at node {node_b} (depth "
+                f"{self.system.mesh.node_z_m[node_b]:.1f} m); {self._state_text()}"
+            )
         return (
             f"time step to t = {t1:.4f} s did not converge in "
-            f"{self.cfg.numerics.max_newton_iterations} Newton iterations: largest residual "
-            f"{abs(r[worst]):.3e} on {names[kind]} at node {node} (depth {z:.1f} m)"
+            f"{self.cfg.numerics.max_newton_iterations} Newton iterations, even in "
+            f"{2**levels} substeps: largest residual {abs(r[worst]):.3e} on {names[kind]} at "
+            f"node {node} (depth {z:.1f} m); {self._state_text()}"
         )
 
+    def _plan(self, inputs: StepInputs | None) -> ip.PeriodPlan | None:
+        """The reconstructed path of the controller inputs over the coming period."""
+        if inputs is None:
+            return None
+        samples = {}
+        for name in INPUT_FIELDS:
+            val = getattr(inputs, name)
+            if val is not None:
+                samples[name] = float(val)
+        if not samples:
+            return None
+        sh = self._st.shaper
+        force = samples.get("compensator_force_n")
+        if force is not None and force != 0.0:
+            self._check_force(force)
+        return ip.plan_period(sh, self._limits, self._st.t_s, self.output_period_s, samples)
+
+    def _check_force(self, force_n: float) -> None:
+        sh = self._st.shaper
+        if not self.cfg.compensator.enabled:
+            ip.warn_once(
+                sh,
+                "force:disabled",
+                "compensator force command ignored: compensator.enabled is false",
+            )
+            return
+        stroke = ip.steady_stroke_m(
+            force_n,
+            self.system.k_gas_n_m,
+            self.string_stiffness_n_m,
+            self.cfg.bit_rock.wob_static_n,
+        )
+        lim = self._limits.plausible_stroke_m
+        if stroke > lim:
+            ip.warn_once(
+                sh,
+                "force:stroke",
+                f"compensator force command {force_n:g} N would move the stroke by "
+                f"{stroke:.3g} m in steady state, more than a compensator of "
+                f"+/-{lim:g} m stroke allows (inputs.plausible_stroke_m)",
+            )
+
     def advance(self, inputs: StepInputs | None = None) -> StepOutputs:
-        """Advance one output period with ``inputs`` (None fields: embedded config values)."""
+        """Advance one output period with ``inputs`` (None fields: embedded config values).
+
+        Controller inputs are reconstructed between calls (model/inputs.py). A time step that
+        does not converge is re-solved subdivided (``_subdivided_step``); only when that fails
+        too does SolverError escape, naming the state."""
         st = self._st
         dt = self.dt_s
         n_sub = self.steps_per_output
-        start = dict(st.applied)
+        plan = self._plan(inputs)
         iters_max = 0
         iters_sum = 0
         hit = False
+        subdivided = 0
         for k in range(n_sub):
             t1 = st.t_s + dt
-            frac = (k + 1) / n_sub
-            kin = self._kin_at(t1, start, inputs, frac)
-            om0 = st.applied["rotary_speed_rad_s"] if k == 0 else self._last_om
+            kin = self._kin_at(t1, plan)
+            om0 = self._last_om
             om1 = kin["rotary_speed_rad_s"][0]
             top_angle = st.top_angle_rad + 0.5 * dt * (om0 + om1)
             self._fill_step_values(self._work["s"], t1, kin)
+            good = True
             if st.t_s - st.last_refresh_t_s >= self.cfg.numerics.refresh_interval_s or (
                 st.slow_steps > 0
             ):
-                self._refresh(st.d, st.v)
+                good = self._refresh(st.d, st.v)
                 st.slow_steps = 0
-            n_it = self._solve_step(
-                t1, kin, top_angle, om1, (om1 - om0) / dt, exact_end=k == n_sub - 1
-            )
-            if n_it > 6:
+            n_it = -1
+            if good:
+                n_it = self._solve_step(
+                    t1, kin, top_angle, om1, (om1 - om0) / dt, exact_end=k == n_sub - 1
+                )
+                if n_it >= 0 and not _finite_at(self._d1, self._idx):
+                    n_it = -1
+            if n_it < 0:
+                n_it, top_angle = self._subdivided_step(t1, plan, om0)
+                subdivided += 1
+            elif n_it > 6:
                 st.slow_steps += 1
             iters_max = max(iters_max, n_it)
             iters_sum += n_it
@@ -684,13 +901,17 @@ class Simulator:
             if self._pi_mode:
                 st.pi_integral = float(self._work["diag"][it.D_PI_INT])
             hit = hit or bool(self._work["diag"][it.D_HIT])
-            if not np.isfinite(st.d[self.system.bit_w]):
-                raise SolverError(f"non-finite state at t = {t1:.4f} s", t1)
+        sh = st.shaper
         for name in INPUT_FIELDS:
-            st.applied[name] = kin[name][0]
-        return self._outputs(kin, iters_max, iters_sum / n_sub, hit)
+            if plan is None or name not in plan.rate:  # embedded: follow it
+                sh.value[name] = kin[name][0]
+                sh.rate[name] = kin[name][1]
+        limited = 0 if plan is None else plan.limited
+        return self._outputs(kin, iters_max, iters_sum / n_sub, hit, limited, subdivided)
 
-    def _outputs(self, kin, iters_max: int, iters_mean: float, hit: bool) -> StepOutputs:
+    def _outputs(
+        self, kin, iters_max: int, iters_mean: float, hit: bool, limited: int, subdivided: int
+    ) -> StepOutputs:
         st = self._st
         sys_ = self.system
         diag = self._work["diag"]
@@ -707,8 +928,29 @@ class Simulator:
         mon = sys_.monitor_node
         w_plat = -kin["heave_m"][0]
         if not np.all(np.isfinite(d)):
-            raise SolverError(f"non-finite state at t = {st.t_s:.4f} s", st.t_s)
+            raise SolverError(
+                f"non-finite state at t = {st.t_s:.4f} s; {self._state_text()}", st.t_s
+            )
         speed = float(v[bth])
+        stroke = float(d[tw] - w_plat)
+        lim = self._limits.plausible_stroke_m
+        if self.cfg.compensator.enabled and abs(stroke) > lim:
+            ip.warn_once(
+                st.shaper,
+                "validity:stroke",
+                f"compensator stroke {stroke:.3g} m at t = {st.t_s:.3f} s is beyond the "
+                f"+/-{lim:g} m of a real compensator (inputs.plausible_stroke_m): outside the "
+                "validity of the passive compensator model (configure "
+                "compensator.stroke_limits_m for end stops)",
+            )
+        if top_tension < 0.0:
+            ip.warn_once(
+                st.shaper,
+                "validity:tension",
+                f"top tension {top_tension:.4g} N < 0 at t = {st.t_s:.3f} s: the rig pushes the "
+                "string down, which a hook cannot do; the string buckles in the sea, outside "
+                "the validity of the model (moderate rotations, no riser)",
+            )
         return StepOutputs(
             t_s=st.t_s,
             wob_n=wob,
@@ -719,7 +961,7 @@ class Simulator:
             top_tension_n=top_tension,
             top_torque_nm=top_torque,
             top_displacement_m=float(d[tw] - self.static.d[tw]),
-            stroke_m=float(d[tw] - w_plat),
+            stroke_m=stroke,
             heave_m=kin["heave_m"][0],
             drift_x_m=kin["drift_x_m"][0],
             drift_y_m=kin["drift_y_m"][0],
@@ -744,6 +986,10 @@ class Simulator:
             newton_iterations_max=int(iters_max),
             newton_iterations_mean=float(iters_mean),
             steps=self.steps_per_output,
+            inputs_limited=int(limited),
+            inputs_limited_total=int(st.shaper.limited_total),
+            step_subdivisions=int(subdivided),
+            warnings=tuple(st.shaper.warned),
         )
 
     # ------------------------------------------------------------------ state
@@ -753,7 +999,7 @@ class Simulator:
         rate, so that a restored run repeats the original bit for bit."""
         snap = copy.deepcopy(self._st)
         snap.extras = {
-            "last_om": getattr(self, "_last_om", snap.applied["rotary_speed_rad_s"]),
+            "last_om": self._last_om,
             "diag": self._work["diag"].copy(),
             "knode": self._work["knode"].copy(),
             "react": self._react.copy(),
@@ -773,14 +1019,28 @@ class Simulator:
 
 
 @njit
-def _correct(factor, r, delta, stick_column, stick_dof, d, v, a, c1, c2):
-    """Solve K delta = -r, hold the stuck bit (bordered system), update d, v, a (Newmark)."""
+def _correct(factor, r, delta, stick_column, stick_dof, bit_dof, slip_sigma, d, v, a, c1, c2):
+    """Solve K delta = -r, hold the stuck bit (bordered system) or add the slip-torque slope
+    sigma e e^T (Sherman-Morrison with the column K^-1 e), update d, v, a (Newmark)."""
     band_solve(factor, r, delta)
     for i in range(delta.shape[0]):
         delta[i] = -delta[i]
+    if stick_dof < 0 and slip_sigma != 0.0:
+        f = slip_sigma * delta[bit_dof] / (1.0 + slip_sigma * stick_column[bit_dof])
+        for i in range(delta.shape[0]):
+            delta[i] -= f * stick_column[i]
     if stick_dof >= 0:
         lam = delta[stick_dof] / stick_column[stick_dof]
         for i in range(delta.shape[0]):
             delta[i] -= lam * stick_column[i]
         delta[stick_dof] = 0.0  # exactly, not to round-off: the stuck bit does not move
     newmark_update(d, v, a, delta, c1, c2)
+
+
+@njit
+def _finite_at(d, idx):
+    """Whether the top and bit DOFs are finite (a diverged step shows there first)."""
+    for k in range(idx.shape[0]):
+        if not math.isfinite(d[idx[k]]):
+            return False
+    return True
