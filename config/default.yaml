@@ -31,6 +31,9 @@ well:
   wall_friction: 0.3                 # -, mu_w (eq 44, Table 6)
   contact_stiffness_n_m1_5: null     # N/m^1.5, K_h; null: Hertz formula of eq 44 per segment
   friction_velocity_m_s: 0.01        # m/s, regularisation of the wall-friction sign
+  contact_length_m: 10.0             # m, K_h acts per this length of string (per-metre law)
+  inclination_rad: 0.0175            # rad, hole inclination (1 deg): weight pushes to the low side
+  inclination_azimuth_rad: 0.0       # rad, low side of the hole from the model x axis
 
 fluids:
   seawater_density_kg_m3: 1025.0     # kg/m^3, rho_w (Table 5)

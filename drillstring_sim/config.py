@@ -233,6 +233,27 @@ class WellConfig:
         doc="slip velocity below which the wall-friction sign is regularised",
         range_=_pos(10.0),
     )
+    contact_length_m: float = key(
+        10.0,
+        unit="m",
+        doc="length of string over which K_h acts: a node gets K_h x (its tributary length in "
+        "the hole) / contact_length_m, so the wall stiffness per metre does not depend on the "
+        "element length (10 m: the paper's point law at 10 m elements)",
+        range_=_pos(1000.0),
+    )
+    inclination_rad: float = key(
+        0.0175,
+        unit="rad",
+        doc="hole inclination below the mudline (1 deg; near-vertical top holes run 0.5-3 deg): "
+        "the buoyed weight's component q sin(inclination) pushes the string to the low side",
+        range_=_nonneg(0.2),
+    )
+    inclination_azimuth_rad: float = key(
+        0.0,
+        unit="rad",
+        doc="direction of the low side of the hole from the model x axis",
+        range_=_ANGLE,
+    )
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ from .environment import drift_offset, heave_motion
 from .integrator import newmark_coefficients, newmark_update
 from .mesh import DOF_PER_NODE, TH
 from .statics import solve_static
-from .system import StringSystem, build_system
+from .system import N_HOLE, StringSystem, build_system
 
 # Safety factor on the measured contraction rate of modified Newton (see Simulator._newton).
 _SAFETY = 4.0
@@ -92,6 +92,8 @@ class StepOutputs:
     contact_nodes: int
     contact_force_max_n: float
     wall_torque_nm: float
+    hole_lateral_max_m: float  # largest radial displacement below the mudline
+    hole_lateral_max_depth_m: float  # where it is
     stick: bool
     bounce: bool
     reverse: bool
@@ -264,6 +266,7 @@ class Simulator:
             bit_dir = 1.0 if rotary0 >= 0.0 else -1.0
         # (a steady rotation at 0 rad/s is the static state, bit stuck: nothing to twist)
         self._limits = ip.InputLimits.from_config(cfg)
+        self._hole_nodes = np.nonzero(sys_.node[:, N_HOLE] != 0.0)[0]
         self.string_stiffness_n_m = self._axial_stiffness()
         applied = {
             "heave_m": emb.heave_m,
@@ -932,6 +935,12 @@ class Simulator:
                 f"non-finite state at t = {st.t_s:.4f} s; {self._state_text()}", st.t_s
             )
         speed = float(v[bth])
+        hole = self._hole_nodes
+        r_max, z_max = 0.0, 0.0
+        if hole.size:
+            r_hole = np.hypot(d[DOF_PER_NODE * hole], d[DOF_PER_NODE * hole + 2])
+            j = int(np.argmax(r_hole))
+            r_max, z_max = float(r_hole[j]), float(sys_.mesh.node_z_m[hole[j]])
         stroke = float(d[tw] - w_plat)
         lim = self._limits.plausible_stroke_m
         if self.cfg.compensator.enabled and abs(stroke) > lim:
@@ -979,6 +988,8 @@ class Simulator:
             contact_nodes=int(diag[it.D_NCONTACT]),
             contact_force_max_n=float(diag[it.D_FNMAX]),
             wall_torque_nm=float(diag[it.D_TWALL]),
+            hole_lateral_max_m=r_max,
+            hole_lateral_max_depth_m=z_max,
             stick=bool(st.stick),
             bounce=wob <= 0.0,
             reverse=(not st.stick) and speed < -self.cfg.bit_rock.stick_velocity_rad_s,

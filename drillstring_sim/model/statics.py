@@ -18,7 +18,7 @@ from . import integrator as it
 from .banded import constrain_band, new_band
 from .element import GAUSS_S, GAUSS_W, tangent_band
 from .mesh import DOF_PER_NODE, DU, DV, U, V
-from .system import N_CUR, StringSystem
+from .system import N_CLEAR, N_CUR, N_HOLE, N_KH, StringSystem
 
 
 class StaticSolveError(RuntimeError):
@@ -83,6 +83,27 @@ def solve_static(
     for kind in (U, DU, V, DV):
         lateral[kind::DOF_PER_NODE] = True
     lam_prev = 0.0
+    # The lateral load of the hole inclination (system.py) acts in full from the start, with
+    # the hole nodes started on the low-side wall: the Hertz law (eq 44) has no stiffness at
+    # zero penetration, and the hole section is decoupled laterally from the seawater section
+    # by the wellhead (eq 42), so Newton converges from there and not from the axis. Only the
+    # seawater section's lateral loads (current, offset) are ramped.
+    load = system.gravity_load_n + extra
+    hole_nodes = np.nonzero(system.node[:, N_HOLE] != 0.0)[0]
+    in_sea = np.zeros(n, dtype=bool)
+    in_sea[DOF_PER_NODE * np.nonzero(system.node[:, N_HOLE] == 0.0)[0][:, None] + np.arange(4)] = (
+        True
+    )
+    ramped = lateral & in_sea
+    g_u = system.gravity_load_n[DOF_PER_NODE * hole_nodes]
+    g_v = system.gravity_load_n[DOF_PER_NODE * hole_nodes + 2]
+    g_r = np.hypot(g_u, g_v)
+    if hole_nodes.size and np.any(g_r > 0.0):
+        kh = system.node[hole_nodes, N_KH]
+        r0 = system.node[hole_nodes, N_CLEAR] + (g_r / kh) ** (2.0 / 3.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            d[DOF_PER_NODE * hole_nodes] = np.where(g_r > 0, r0 * g_u / g_r, 0.0)
+            d[DOF_PER_NODE * hole_nodes + 2] = np.where(g_r > 0, r0 * g_v / g_r, 0.0)
 
     def evaluate(x: np.ndarray, node: np.ndarray) -> float:
         it.residual(
@@ -96,7 +117,7 @@ def solve_static(
             system.flags,
             GAUSS_S,
             GAUSS_W,
-            system.gravity_load_n + extra,
+            load,
             node,
             ps,
             idx,
@@ -113,11 +134,13 @@ def solve_static(
     # The one-way and linear modes mask rows of the gradient (element.py): their Jacobian is not
     # the symmetric tangent of the energy, so Newton uses a finite-difference banded Jacobian.
     exact_tangent = system.cfg.numerics.coupling == "two_way"
+    mu_lm = 10.0
+    kb = new_band(n)
     for lam in np.linspace(0.0, 1.0, n_load_steps + 1):
         node = node_full.copy()
         node[:, N_CUR] *= lam
         if lam_prev > 0.0:  # the previous lateral solution, scaled: exact for a linear string
-            d[lateral] *= lam / lam_prev
+            d[ramped] *= lam / lam_prev
         d[prescribed] = lam * prescribed_values
         lam_prev = lam
         rel = evaluate(d, node)
@@ -129,6 +152,10 @@ def solve_static(
             if exact_tangent:
                 kb = new_band(n)
                 tangent_band(d, system.elem, system.flags, GAUSS_S, GAUSS_W, kb)
+                # wall contact (eq 44): its radial stiffness on u and v, as in the Newton
+                # matrix of the time stepping (the residual is exact)
+                kb[0, U::DOF_PER_NODE] += knode[:, 0]
+                kb[0, V::DOF_PER_NODE] += knode[:, 0]
                 constrain_band(kb, prescribed)
                 delta = _solve_sym_band(kb, -r)
             else:
@@ -137,12 +164,25 @@ def solve_static(
                 r[:] = r_here
             # Backtracking line search on the residual norm.
             step = 1.0
+            r_start = r.copy()
             for _ls in range(12):
                 trial = d + step * delta
                 rel_trial = evaluate(trial, node)
                 if np.isfinite(rel_trial) and rel_trial < rel:
                     break
                 step *= 0.5
+            if step < 0.1 and exact_tangent:
+                # Little descent along the Newton step: the tangent is indefinite (compressed
+                # collars before they reach the wall) or the Hertz wall contact (eq 44), with
+                # no stiffness at zero penetration, makes it overshoot into the wall.
+                # Levenberg-Marquardt steps (K + mu M_diag) delta = -r instead.
+                r[:] = r_start
+                lm = _lm_step(lambda x, nd=node: evaluate(x, nd), d, r, rel, kb, system, mu_lm)
+                mu_lm = lm[2]
+                if lm[1] < rel_trial:
+                    trial, rel_trial = lm[0], lm[1]
+                else:
+                    rel_trial = evaluate(trial, node)
             d = trial
             rel = rel_trial
             total_iters += 1
@@ -166,6 +206,23 @@ def solve_static(
         iterations=total_iters,
         relative_residual=float(rel),
     )
+
+
+def _lm_step(evaluate, d, r, rel, kb, system, mu):
+    """One Levenberg-Marquardt step: (K + mu diag(M)) delta = -r with mu (1/s^2) raised until
+    the residual falls (at most 30 tries); returns (d, relative residual, next mu)."""
+    m_diag = system.mass_band[0]
+    r0 = r.copy()
+    for _ in range(30):
+        kl = kb.copy()
+        kl[0] += mu * m_diag
+        delta = _solve_sym_band(kl, -r0)
+        trial = d + delta
+        rel_trial = evaluate(trial)
+        if np.isfinite(rel_trial) and rel_trial < rel:
+            return trial, rel_trial, max(mu / 3.0, 1e-6)
+        mu *= 4.0
+    return trial, rel_trial, mu
 
 
 def _solve_sym_band(kb: np.ndarray, rhs: np.ndarray) -> np.ndarray:

@@ -6,6 +6,7 @@ Everything here is computed once at set-up; the stepping path uses only the arra
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -118,6 +119,7 @@ def build_system(cfg) -> StringSystem:
     w_dofs = DOF_PER_NODE * np.arange(mesh.n_nodes) + W
     np.add.at(grav, w_dofs[:-1], 0.5 * q * ll)
     np.add.at(grav, w_dofs[1:], 0.5 * q * ll)
+    grav += _inclination_load(cfg, mesh, q)
 
     node = _node_data(cfg, mesh, sections)
     bit = mesh.bit_node
@@ -160,6 +162,29 @@ def build_system(cfg) -> StringSystem:
     )
 
 
+def _inclination_load(cfg, mesh: Mesh, q: np.ndarray) -> np.ndarray:
+    """Lateral component q sin(alpha) of the buoyed weight in a hole inclined by alpha toward
+    azimuth beta (well.inclination_rad, well.inclination_azimuth_rad), lumped on the nodes of
+    the hole elements (model y = -y_ros is not involved: the azimuth is in the model frame).
+
+    The hole axis is taken as the string's z axis (a straight hole from the wellhead); the
+    axial component q cos(alpha) is kept at q (cos 1 deg = 0.99985). This is the asymmetry
+    that makes the compressed collars leave the unstable straight state toward the low side,
+    as the linearisation says they must (docs/model.md)."""
+    load = np.zeros(mesh.n_dofs)
+    alpha = cfg.well.inclination_rad
+    if alpha == 0.0:
+        return load
+    beta = cfg.well.inclination_azimuth_rad
+    hole = ~mesh.elem_in_sea
+    f = 0.5 * q * mesh.elem_length_m * math.sin(alpha) * hole
+    u_dofs = DOF_PER_NODE * np.arange(mesh.n_nodes) + U
+    for k, c in ((0, math.cos(beta)), (2, math.sin(beta))):
+        np.add.at(load, u_dofs[:-1] + k, c * f)
+        np.add.at(load, u_dofs[1:] + k, c * f)
+    return load
+
+
 def _node_data(cfg, mesh: Mesh, sections: list[Section]) -> np.ndarray:
     """Per-node data for the Morison loads (tributary length in the sea, weighted D_o, C_D,
     current speed) and the wall contact (clearance, K_h, torque arm)."""
@@ -199,16 +224,19 @@ def _node_data(cfg, mesh: Mesh, sections: list[Section]) -> np.ndarray:
             cur.ekman_depth_m,
         )
     # Contact: nodes strictly below the mudline and above the bit (both are held laterally).
+    # K_h (eq 44) acts per well.contact_length_m of string: a node carries its tributary
+    # length's share, so that the wall stiffness per metre is independent of the mesh.
     hole_d = cfg.well.hole_diameter_m
     override = cfg.well.contact_stiffness_n_m1_5
+    l_ref = cfg.well.contact_length_m
     for i in range(mesh.mudline_node + 1, nn - 1):
         adj = [e for e in (i - 1, i) if 0 <= e < mesh.n_elements]
         big = max(adj, key=lambda e: od_e[e])  # the larger section touches the wall first
+        l_trib = sum(half[e] for e in adj)
         node[i, N_HOLE] = 1.0
         node[i, N_CLEAR] = 0.5 * (hole_d - od_e[big])
-        node[i, N_KH] = (
-            override if override is not None else hertz_stiffness(e_e[big], od_e[big], id_e[big])
-        )
+        k_h = override if override is not None else hertz_stiffness(e_e[big], od_e[big], id_e[big])
+        node[i, N_KH] = k_h * l_trib / l_ref
         node[i, N_RAD] = 0.5 * od_e[big]
 
     return node
