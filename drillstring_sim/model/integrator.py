@@ -12,6 +12,8 @@ increment delta is d += delta, v += 2/dt delta, a += 4/dt^2 delta.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ._jit import njit
@@ -91,7 +93,11 @@ N_S = 8
 N_D = 14
 
 # Per-node matrix estimates K_NODE written by the residual (for the Newton matrix refresh).
-K_LAT_K, K_LAT_C, K_TOR_C = range(3)
+# Contact nodes: radial stiffness dF_n/dr, friction damping, its torsional part, the radial unit
+# vector (e_x, e_y) and the tangential (geometric) stiffness F_n/r; the Newton matrix builds
+# the 2x2 lateral block k_n e_r e_r^T + (F_n/r) e_t e_t^T + c e_t e_t^T from them.
+K_LAT_K, K_LAT_C, K_TOR_C, K_ERX, K_ERY, K_TAN = range(6)
+N_KNODE = 6
 
 
 @njit
@@ -133,9 +139,8 @@ def residual(
     fn_max = 0.0
     t_wall = 0.0
     for j in range(n_nodes):
-        knode[j, 0] = 0.0
-        knode[j, 1] = 0.0
-        knode[j, 2] = 0.0
+        for c in range(N_KNODE):
+            knode[j, c] = 0.0
         iu = 6 * j
         iv = 6 * j + 2
         ith = 6 * j + 5
@@ -194,6 +199,10 @@ def residual(
                 knode[j, 0] = kn
                 knode[j, 1] = cf
                 knode[j, 2] = cf * node[j, N_RAD] * node[j, N_RAD]
+                r_j = math.sqrt(d[iu] * d[iu] + d[iv] * d[iv])
+                knode[j, 3] = d[iu] / r_j
+                knode[j, 4] = d[iv] / r_j
+                knode[j, 5] = fn / r_j
     diag[D_NCONTACT] = n_contact
     diag[D_FNMAX] = fn_max
     diag[D_TWALL] = t_wall
@@ -297,6 +306,6 @@ def empty_work_arrays(n_dofs: int, n_nodes: int) -> dict[str, np.ndarray]:
         "r": np.zeros(n_dofs),
         "delta": np.zeros(n_dofs),
         "diag": np.zeros(N_D),
-        "knode": np.zeros((n_nodes, 3)),
+        "knode": np.zeros((n_nodes, N_KNODE)),
         "s": np.zeros(N_S),
     }

@@ -72,7 +72,7 @@ def solve_static(
     d = np.zeros(n)
     r = np.zeros(n)
     diag = np.zeros(it.N_D)
-    knode = np.zeros((system.mesh.n_nodes, 3))
+    knode = np.zeros((system.mesh.n_nodes, it.N_KNODE))
     grav_scale = max(float(np.max(np.abs(system.gravity_load_n))), p[it.P_W0], 1.0)
     node_full = system.node.copy()
     extra = np.zeros(n) if extra_load is None else extra_load
@@ -154,8 +154,11 @@ def solve_static(
                 tangent_band(d, system.elem, system.flags, GAUSS_S, GAUSS_W, kb)
                 # wall contact (eq 44): its radial stiffness on u and v, as in the Newton
                 # matrix of the time stepping (the residual is exact)
-                kb[0, U::DOF_PER_NODE] += knode[:, 0]
-                kb[0, V::DOF_PER_NODE] += knode[:, 0]
+                ex, ey = knode[:, it.K_ERX], knode[:, it.K_ERY]
+                kr, kt = knode[:, it.K_LAT_K], knode[:, it.K_TAN]
+                kb[0, U::DOF_PER_NODE] += kr * ex * ex + kt * ey * ey
+                kb[0, V::DOF_PER_NODE] += kr * ey * ey + kt * ex * ex
+                kb[2, U::DOF_PER_NODE] += (kr - kt) * ex * ey
                 constrain_band(kb, prescribed)
                 delta = _solve_sym_band(kb, -r)
             else:
