@@ -129,13 +129,13 @@ numerics:
 
 inputs:                              # controller inputs (model/inputs.py, docs/model.md)
   hold_max_s: 0.5                    # s, a new sample is reached over min(update interval, this)
-  heave_limit_m: 8.0                 # m, physical range of |heave| (and of heave.amplitude_m)
+  heave_limit_m: 3.0                 # m, physical range of |heave| (and of heave.amplitude_m)
   heave_speed_limit_m_s: 3.0         # m/s, vessel heave speed (slew limit)
   heave_acceleration_limit_m_s2: 3.0 # m/s^2, vessel heave acceleration, ~0.3 g (slew limit)
   drift_limit_fraction_of_depth: 0.1 # -, |drift| range as a fraction of the water depth (120 m)
   drift_speed_limit_m_s: 3.0         # m/s, vessel drift speed (slew limit)
   drift_acceleration_limit_m_s2: 0.5 # m/s^2, vessel drift acceleration (slew limit)
-  rotary_speed_limit_rad_s: 30.0     # rad/s, physical range of the rotary speed (286 rpm)
+  rotary_speed_limit_rad_s: 25.0     # rad/s, physical range of the rotary speed (239 rpm)
   rotary_acceleration_limit_rad_s2: 3.0  # rad/s^2, top-drive acceleration (slew limit)
   compensator_force_limit_n: 5.0e+5  # N, physical range of |active compensator force|
   compensator_force_rate_limit_n_s: 1.0e+6  # N/s, active force rate (slew limit)

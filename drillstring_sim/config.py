@@ -584,9 +584,10 @@ class InputsConfig:
         range_=_r(0.001, 10.0),
     )
     heave_limit_m: float = key(
-        8.0,
+        3.0,
         unit="m",
-        doc="physical range of the platform heave |h|; also bounds platform.heave.amplitude_m",
+        doc="physical range of the platform heave |h| (6 m double amplitude, beyond the usual "
+        "drilling limit of a 7.6 m stroke compensator); also bounds platform.heave.amplitude_m",
         range_=_pos(20.0),
     )
     heave_speed_limit_m_s: float = key(
@@ -608,9 +609,9 @@ class InputsConfig:
         0.5, unit="m/s^2", doc="slew limit: drift acceleration of the vessel", range_=_pos(10.0)
     )
     rotary_speed_limit_rad_s: float = key(
-        30.0,
+        25.0,
         unit="rad/s",
-        doc="physical range of the rotary speed (30 rad/s = 286 rpm)",
+        doc="physical range of the rotary speed (25 rad/s = 239 rpm, a top drive's top speed)",
         range_=_pos(100.0),
     )
     rotary_acceleration_limit_rad_s2: float = key(

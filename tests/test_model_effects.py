@@ -120,6 +120,7 @@ def test_lateral_deflection_under_uniform_drag() -> None:
         None,
         [
             f"well.water_depth_m={depth}",
+            "well.inclination_rad=0",  # no hole-side load: the seawater span alone
             "string.segments.0.length_m=200",
             "bit_rock.wob_static_n=0",
             "sea.current.tidal_surface_speed_m_s=0",
@@ -174,6 +175,7 @@ def _pendulum(omega: float, decay: float, wob: float = 10e3) -> tuple[Simulator,
         [
             *QUIET,
             "well.water_depth_m=100",
+            "well.inclination_rad=0",  # no wall contact: the torsional pendulum alone
             "well.hole_diameter_m=0.35",
             "string.segments.0.length_m=500",
             "string.segments.1.length_m=30",

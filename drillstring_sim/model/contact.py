@@ -26,8 +26,11 @@ def wall_contact(u, v, du, dv, dth, clearance_m, kh, mu, radius_m, v_reg_m_s):
     """Contact force on one node.
 
     Returns (fx, fy, torque, fn, kn, c_fric): lateral force components and torque on the string,
-    the normal force, the normal stiffness dF_n/dr and the regularised friction damping
-    dF_t/dv_slip (zero outside the regularisation band)."""
+    the normal force, the normal stiffness dF_n/dr and the friction damping for the Newton
+    matrix: the slope mu F_n / v_reg inside the regularisation band and the secant
+    mu F_n / |v_slip| outside it. (With the exact slope, zero outside the band, Newton iterates
+    of a node whose contact point should roll on the wall hop across the band and the friction
+    force flips every iteration; the secant slope damps them. The residual is exact.)"""
     r = math.sqrt(u * u + v * v)
     pen = r - clearance_m
     if pen <= 0.0 or r == 0.0:
@@ -42,10 +45,10 @@ def wall_contact(u, v, du, dv, dth, clearance_m, kh, mu, radius_m, v_reg_m_s):
     v_slip = du * etx + dv * ety + radius_m * dth
     if v_slip > v_reg_m_s:
         sgn = 1.0
-        c_fric = 0.0
+        c_fric = mu * fn / v_slip
     elif v_slip < -v_reg_m_s:
         sgn = -1.0
-        c_fric = 0.0
+        c_fric = -mu * fn / v_slip
     else:
         sgn = v_slip / v_reg_m_s
         c_fric = mu * fn / v_reg_m_s

@@ -166,8 +166,15 @@ def plan_period(
         a_max = limits.accel_max[name]
         v_max = limits.rate_max[name]
         if state.catching_up.get(name, False):
-            # time-optimal approach with braking: reach y and stop there
-            v_des = math.copysign(min(abs(e) / period_s, math.sqrt(2.0 * a_max * abs(e))), e)
+            # time-optimal approach with braking: reach y and stop there. With the rate
+            # changing by at most a P per period, the largest rate that can still stop within
+            # |e| is v_b with |e| = P (v_b + (v_b - a P) + ...) ~ v_b^2 / (2 a) + v_b P / 2.
+            ap = a_max * period_s
+            if math.isinf(ap):
+                v_brake = abs(e) / period_s
+            else:
+                v_brake = ap * (-0.5 + math.sqrt(0.25 + 2.0 * abs(e) / (ap * period_s)))
+            v_des = math.copysign(min(abs(e) / period_s, v_brake), e)
         else:
             v_des = e / max(state.t_due_s[name] - t0_s, period_s)
         v = min(max(v_des, -v_max), v_max)
@@ -178,8 +185,12 @@ def plan_period(
             limited += 1
             state.catching_up[name] = True
         x_end = x + v * period_s
-        if (y - x_end) * e <= 0.0 and state.catching_up.get(name, False):
-            # reached (or about to cross) the sample: land on it
+        if (
+            state.catching_up.get(name, False)
+            and (y - x_end) * e <= 0.0
+            and abs(e / period_s - v_prev) <= dv * (1.0 + 1e-9)
+        ):
+            # reaching (or about to cross) the sample within the limits: land on it
             v = e / period_s
             x_end = y
             state.catching_up[name] = False

@@ -36,6 +36,10 @@ from .system import N_HOLE, StringSystem, build_system
 
 # Safety factor on the measured contraction rate of modified Newton (see Simulator._newton).
 _SAFETY = 4.0
+# A Newton correction below this (m or rad) with a residual within _ROUNDOFF_FACTOR of the
+# tolerance is convergence to round-off (Simulator._newton).
+_INCREMENT_FLOOR = 1e-11
+_ROUNDOFF_FACTOR = 1e4
 
 
 class SolverError(RuntimeError):
@@ -266,6 +270,7 @@ class Simulator:
             bit_dir = 1.0 if rotary0 >= 0.0 else -1.0
         # (a steady rotation at 0 rad/s is the static state, bit stuck: nothing to twist)
         self._limits = ip.InputLimits.from_config(cfg)
+        self.input_limits = self._limits  # public: the ROS boundary may check with the same
         self._hole_nodes = np.nonzero(sys_.node[:, N_HOLE] != 0.0)[0]
         self.string_stiffness_n_m = self._axial_stiffness()
         applied = {
@@ -515,8 +520,11 @@ class Simulator:
         # The slip torque's slope dT_b/dphi_dot (falling friction, eq 45/A29, one-sided in the
         # slip direction: bitrock.slip_torque) enters as a rank-one term sigma e e^T applied by
         # Sherman-Morrison in _correct, with the column K^-1 e that the stick constraint uses
-        # anyway. It is negative; it is bounded so that K + sigma e e^T stays positive
-        # definite (1 + sigma (K^-1)_bb >= 0.1), which it is at dt = 1 ms for any WOB seen.
+        # anyway. It is negative; it is bounded so that K + sigma e e^T keeps at least half of
+        # its stiffness on the bit (1 + sigma (K^-1)_bb >= 0.5): where the friction slope
+        # exceeds that (WOB of MN), the matrix is an underestimate and Newton still converges
+        # on the exact residual, whereas an overestimate would overshoot. A stuck bit takes no
+        # slope: at breakaway the speed grows and the slope decays (A29).
         br = self.cfg.bit_rock
         _, slope = slip_torque(
             float(v[sys_.bit_th]),
@@ -528,10 +536,38 @@ class Simulator:
             br.decay_s_rad,
         )
         g = float(st.stick_column[sys_.bit_th])
-        st.slip_sigma = max(c1 * slope, -0.9 / g) if g > 0.0 else 0.0
+        st.slip_sigma = 0.0 if (st.stick or g <= 0.0) else max(c1 * slope, -0.5 / g)
         st.last_refresh_t_s = st.t_s
         st.refreshes += 1
         return True
+
+    def _refresh_at_state(self) -> bool:
+        """Refresh at the accepted state, with the nodal slopes (contact, WOB) evaluated there,
+        not at the last Newton iterate (which, after a failed step, is the diverged one)."""
+        st = self._st
+        sys_ = self.system
+        w = self._work
+        it.residual(
+            st.d,
+            st.v,
+            st.a,
+            sys_.mass_band,
+            st.damp_band,
+            self._c_rigid,
+            sys_.elem,
+            sys_.flags,
+            GAUSS_S,
+            GAUSS_W,
+            sys_.gravity_load_n,
+            sys_.node,
+            self._p,
+            self._idx,
+            w["s"],
+            w["delta"],
+            w["diag"],
+            w["knode"],
+        )
+        return self._refresh(st.d, st.v)
 
     # ------------------------------------------------------------------ stepping
     def _kin_at(self, t_s: float, plan: ip.PeriodPlan | None):
@@ -603,6 +639,7 @@ class Simulator:
         max_it = self.cfg.numerics.max_newton_iterations
         tol = self._tol_force
         err_prev = -1.0
+        inc = math.inf
         for k in range(max_it + 1):
             it.residual(
                 d1,
@@ -632,9 +669,13 @@ class Simulator:
                 self._rho = max(err / err_prev, 0.8 * self._rho)
             if err <= tol:
                 return k
+            if inc <= _INCREMENT_FLOOR and err <= _ROUNDOFF_FACTOR * tol:
+                # the correction is at round-off: the residual is as small as the inertia
+                # terms' rounding lets it be (deeply subdivided steps: 4/h^2 M a is large)
+                return k
             if not math.isfinite(err) or k == max_it:
                 return -1
-            _correct(
+            inc = _correct(
                 st.factor,
                 r,
                 w["delta"],
@@ -685,7 +726,7 @@ class Simulator:
             n_it = self._newton(stick, exact_end)
             if n_it < 0:
                 # Refresh the Newton matrix at the last good state and try once more.
-                if not self._refresh(st.d, st.v):
+                if not self._refresh_at_state():
                     return -1
                 self._predict(prescribed, stick)
                 n_it = self._newton(stick, exact_end)
@@ -742,7 +783,7 @@ class Simulator:
             m = 2**level
             h = (t1 - t_start) / m
             self._set_dt(h)
-            ok = self._refresh(st.d, st.v)
+            ok = self._refresh_at_state()
             om_prev = om0
             angle = st.top_angle_rad
             for j in range(m if ok else 0):
@@ -1030,7 +1071,8 @@ class Simulator:
 @njit
 def _correct(factor, r, delta, stick_column, stick_dof, bit_dof, slip_sigma, d, v, a, c1, c2):
     """Solve K delta = -r, hold the stuck bit (bordered system) or add the slip-torque slope
-    sigma e e^T (Sherman-Morrison with the column K^-1 e), update d, v, a (Newmark)."""
+    sigma e e^T (Sherman-Morrison with the column K^-1 e), update d, v, a (Newmark); returns
+    max |delta|."""
     band_solve(factor, r, delta)
     for i in range(delta.shape[0]):
         delta[i] = -delta[i]
@@ -1044,6 +1086,12 @@ def _correct(factor, r, delta, stick_column, stick_dof, bit_dof, slip_sigma, d, 
             delta[i] -= lam * stick_column[i]
         delta[stick_dof] = 0.0  # exactly, not to round-off: the stuck bit does not move
     newmark_update(d, v, a, delta, c1, c2)
+    m = 0.0
+    for i in range(delta.shape[0]):
+        x = abs(delta[i])
+        if x > m:
+            m = x
+    return m
 
 
 @njit
