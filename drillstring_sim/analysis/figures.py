@@ -106,6 +106,26 @@ def _finish(fig: plt.Figure, path: str | Path) -> Path:
     return path
 
 
+def plot_hole_contact(record: Record, path: str | Path) -> Path:
+    """Four panels over time: contact nodes, largest contact force, wall friction torque and the
+    largest radial displacement below the mudline (issue 9: the BHA in the hole)."""
+    fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
+    t = record.t_s
+    panels = (
+        (record.contact_nodes, 1.0, "contact nodes"),
+        (record.contact_force_max_n, 1e-3, "max contact force (kN)"),
+        (record.wall_torque_nm, 1e-3, "wall torque (kN m)"),
+        (record.hole_lateral_max_m, 1e3, "max radial displacement (mm)"),
+    )
+    for ax, (y, scale, label) in zip(axes, panels, strict=True):
+        ax.plot(t, scale * np.asarray(y), lw=0.6)
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_title("Hole section: wall contact and BHA lateral motion")
+    return _finish(fig, path)
+
+
 def plot_time_histories(
     curves: Mapping[str, Curve],
     ylabel: str,
@@ -533,6 +553,15 @@ def paper_figures(records: Mapping[str, Record], fig_dir: str | Path) -> list[Pa
             period,
         )
 
+    if present(("s3_3_sl15",)) and records["s3_3_sl15"].contact_nodes is not None:
+        path = plot_hole_contact(records["s3_3_sl15"], out / "hole_contact_s3_3.png")
+        figs.append(
+            PaperFigure(
+                path,
+                "Hole section (§3.3, SL = 15 m; not in the paper): wall-contact nodes, largest "
+                "contact force, wall friction torque and largest BHA radial displacement",
+            )
+        )
     if present(("s2_8_kyllingstad",)):
         history(
             ("s2_8_kyllingstad",),

@@ -75,6 +75,11 @@ class Record:
     stick: np.ndarray | None = None
     bounce: np.ndarray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
+    # hole section (model outputs only; None from a bag): wall contact and BHA lateral motion
+    contact_nodes: np.ndarray | None = None
+    contact_force_max_n: np.ndarray | None = None
+    wall_torque_nm: np.ndarray | None = None
+    hole_lateral_max_m: np.ndarray | None = None
 
     @property
     def dt_s(self) -> float:
@@ -285,6 +290,9 @@ _OUTPUT_SCALARS: tuple[str, ...] = (
 )
 
 
+_HOLE_SERIES = ("contact_nodes", "contact_force_max_n", "wall_torque_nm", "hole_lateral_max_m")
+
+
 class OutputCollector:
     """Accumulates ``StepOutputs`` into arrays; profiles every ``profile_every`` outputs.
 
@@ -302,6 +310,7 @@ class OutputCollector:
         self._pu: list[np.ndarray] = []
         self._pv: list[np.ndarray] = []
         self._pz: np.ndarray | None = None
+        self._hole: dict[str, list[float]] = {name: [] for name in _HOLE_SERIES}
 
     def add(self, out: Any) -> None:
         """Append one ``StepOutputs``."""
@@ -312,6 +321,9 @@ class OutputCollector:
             self._scalars[name].append(float("nan") if value is None else float(value))
         self._stick.append(bool(out.stick))
         self._bounce.append(bool(out.bounce))
+        for name in _HOLE_SERIES:
+            value = getattr(out, name, None)
+            self._hole[name].append(float("nan") if value is None else float(value))
         if n % self.profile_every == 0:
             if self._pz is None:
                 self._pz = np.asarray(out.lateral_z_m, dtype=float).copy()
@@ -337,6 +349,8 @@ class OutputCollector:
             bounce=np.asarray(self._bounce, dtype=bool),
             meta=dict(meta or {}),
         )
+        for name, series in self._hole.items():
+            values[name] = np.asarray(series, dtype=float)
         return Record(**values)
 
 

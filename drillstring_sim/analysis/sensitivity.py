@@ -210,6 +210,9 @@ COLUMNS: tuple[Column, ...] = (
     Column("bit_speed_dominant_hz", "dominant bit-speed f (Hz)"),
     Column("monitor_066_amp_rad_s", "monitor 0.66 Hz amp (rad/s)", 3),
     Column("monitor_066_hz", "monitor 0.66 Hz f (Hz)"),
+    Column("mid_span_u_amp_m", "mid-span u amp (m)", 3),
+    Column("contact_nodes_mean", "hole contact nodes (mean)", 3),
+    Column("wall_torque_mean_nm", "wall torque (mean, N m)", 3),
     Column("wall_s", "wall (s)", 3),
 )
 
@@ -227,8 +230,10 @@ def variant_values(
     """
     m: Metrics = metrics or {}
     monitor = {"freq_hz": float("nan"), "amp": float("nan")}
+    lateral = dict.fromkeys(("mid_span", "contact", "torque"), float("nan"))
     if record is not None and metrics is not None:
         monitor = band_component(record.monitor_speed_rad_s, record.dt_s)
+        lateral = _lateral_values(record)
     return {
         "wob_heave_bin_kn": _num(m, "spectra", "wob", "components", "heave", "bin_amp") / 1e3,
         "wob_drift_kn": _num(m, "spectra", "wob", "components", "drift", "true_amp") / 1e3,
@@ -238,8 +243,21 @@ def variant_values(
         "bit_speed_dominant_hz": _dominant_bit_speed_hz(m),
         "monitor_066_amp_rad_s": monitor["amp"],
         "monitor_066_hz": monitor["freq_hz"],
+        "mid_span_u_amp_m": lateral["mid_span"],
+        "contact_nodes_mean": lateral["contact"],
+        "wall_torque_mean_nm": lateral["torque"],
         "wall_s": float(wall_s),
     }
+
+
+def _lateral_values(record: Record) -> dict[str, float]:
+    """Lateral metrics: half the peak-to-peak lateral displacement at the seawater midpoint,
+    and the mean number of hole nodes on the wall and mean wall friction torque."""
+    u = np.asarray(record.mid_seawater_u_m, dtype=float)
+    out = {"mid_span": float(0.5 * np.ptp(u)) if u.size else float("nan")}
+    for key, series in (("contact", record.contact_nodes), ("torque", record.wall_torque_nm)):
+        out[key] = float(np.mean(series)) if series is not None and len(series) else float("nan")
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
