@@ -28,10 +28,19 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool, Float64, Float64MultiArray, MultiArrayDimension
 
 # -- validation ranges of incoming inputs (ROS side, SI units) ---------------------------------
-HEAVE_LIMIT_M = 20.0  # |platform heave|
-DRIFT_LIMIT_M = 500.0  # |drift x|, |drift y|
-ROTARY_SPEED_LIMIT_RAD_S = 50.0  # rotary speed command in [-limit, limit]
-COMPENSATOR_FORCE_LIMIT_N = 5.0e6  # |active compensator force|
+# The physical ranges of the default configuration (config ``inputs``, model/inputs.py): a
+# node built on another configuration passes ``limits=sim.input_limits.range_abs``.
+HEAVE_LIMIT_M = 3.0  # |platform heave| (inputs.heave_limit_m)
+DRIFT_LIMIT_M = 120.0  # |drift x|, |drift y|: 0.1 x the 1200 m water depth
+ROTARY_SPEED_LIMIT_RAD_S = 25.0  # rotary speed command in [-limit, limit] (239 rpm)
+COMPENSATOR_FORCE_LIMIT_N = 5.0e5  # |active compensator force|
+_DEFAULT_LIMITS = {
+    "heave_m": HEAVE_LIMIT_M,
+    "drift_x_m": DRIFT_LIMIT_M,
+    "drift_y_m": DRIFT_LIMIT_M,
+    "rotary_speed_rad_s": ROTARY_SPEED_LIMIT_RAD_S,
+    "compensator_force_n": COMPENSATOR_FORCE_LIMIT_N,
+}
 
 PROFILE_FRAME = "sea_level"
 PROFILE_RATE_HZ = 10.0
@@ -451,13 +460,17 @@ def diagnostics_message(
 ) -> DiagnosticArray:
     """``/diagnostics``: one status with the solver and contact figures of the last period.
 
-    Level WARN when the compensator hit its stroke limit or the bit rotates backwards, else OK.
+    Level WARN when the compensator hit its stroke limit, the bit rotates backwards, or the
+    model has warned (an input out of its physical range or implausible, the model outside its
+    validity: ``out.warnings``, each issued once and kept), else OK.
     """
     warnings = []
     if bool(out.stroke_limit_hit):
         warnings.append("compensator stroke limit hit")
     if bool(out.reverse):
         warnings.append("bit rotating backwards")
+    model_warnings = tuple(out.warnings)
+    warnings.extend(model_warnings)
     status = DiagnosticStatus()
     status.level = DiagnosticStatus.WARN if warnings else DiagnosticStatus.OK
     status.name = DIAGNOSTICS_NAME
@@ -475,6 +488,10 @@ def diagnostics_message(
         ("bounce", str(bool(out.bounce)).lower()),
         ("reverse", str(bool(out.reverse)).lower()),
         ("stroke_limit_hit", str(bool(out.stroke_limit_hit)).lower()),
+        ("inputs_slew_limited", str(int(out.inputs_limited))),
+        ("inputs_slew_limited_total", str(int(out.inputs_limited_total))),
+        ("step_subdivisions", str(int(out.step_subdivisions))),
+        ("model_warnings", str(len(model_warnings))),
     ]
     if real_time_factor is not None:
         pairs.append(("real_time_factor", f"{real_time_factor:.3f}"))
@@ -517,35 +534,41 @@ def _expect(topic_name: str, msg: Any, cls: type) -> None:
         )
 
 
-def parse_input(topic_name: str, msg: Any) -> dict[str, float]:
+def parse_input(
+    topic_name: str, msg: Any, limits: Mapping[str, float] | None = None
+) -> dict[str, float]:
     """Check one input message and map it onto ``StepInputs`` field names.
 
     ``topic_name`` is the table name (``platform/heave``, ...; a leading namespace is accepted:
-    the table name is matched at the end). Raises :class:`InputRejected` for an unknown topic,
-    a wrong message type, NaN/Inf, or a value outside the ranges of this module.
+    the table name is matched at the end). ``limits`` maps StepInputs field names to the
+    allowed |value| (default: the ranges of this module, those of the default configuration;
+    ``Simulator.input_limits.range_abs`` gives a configuration's). Raises
+    :class:`InputRejected` for an unknown topic, a wrong message type, NaN/Inf, or a value
+    outside the ranges.
     """
+    lim = _DEFAULT_LIMITS if limits is None else {**_DEFAULT_LIMITS, **limits}
     name = _table_input_name(topic_name)
     if name == "platform/heave":
         _expect(topic_name, msg, Float64)
-        return {"heave_m": _checked(topic_name, "heave", msg.data, HEAVE_LIMIT_M, "m")}
+        return {"heave_m": _checked(topic_name, "heave", msg.data, lim["heave_m"], "m")}
     if name == "platform/drift":
         _expect(topic_name, msg, Vector3)
         return {
-            "drift_x_m": _checked(topic_name, "drift x", msg.x, DRIFT_LIMIT_M, "m"),
-            "drift_y_m": _checked(topic_name, "drift y", msg.y, DRIFT_LIMIT_M, "m"),
+            "drift_x_m": _checked(topic_name, "drift x", msg.x, lim["drift_x_m"], "m"),
+            "drift_y_m": _checked(topic_name, "drift y", msg.y, lim["drift_y_m"], "m"),
         }
     if name == "rotary_speed_cmd":
         _expect(topic_name, msg, Float64)
         return {
             "rotary_speed_rad_s": _checked(
-                topic_name, "rotary speed", msg.data, ROTARY_SPEED_LIMIT_RAD_S, "rad/s"
+                topic_name, "rotary speed", msg.data, lim["rotary_speed_rad_s"], "rad/s"
             )
         }
     # compensator/force_cmd (the only input left after _table_input_name)
     _expect(topic_name, msg, Float64)
     return {
         "compensator_force_n": _checked(
-            topic_name, "compensator force", msg.data, COMPENSATOR_FORCE_LIMIT_N, "N"
+            topic_name, "compensator force", msg.data, lim["compensator_force_n"], "N"
         )
     }
 

@@ -71,7 +71,7 @@ def _random_sequence(rng: np.random.Generator, limits: ip.InputLimits, n: int, r
                 if name == "rotary_speed_rad_s":
                     target = float(rng.uniform(0.0, lim))
                 plan[name] = (k + length, kind, target, state.get(name, 0.0), k, length)
-            end, kind, target, origin, k0, length = plan[name]
+            _end, kind, target, origin, k0, length = plan[name]
             if k % every:
                 continue
             if kind == "step":
@@ -91,10 +91,20 @@ def _random_sequence(rng: np.random.Generator, limits: ip.InputLimits, n: int, r
 
 
 @pytest.mark.parametrize(
-    ("seed", "compensator", "rate_hz"),
-    [(1, True, 100.0), (2, True, 10.0), (3, False, 100.0), (4, False, 7.0)],
+    ("seed", "compensator", "rate_hz", "periods"),
+    [
+        (2, True, 10.0, 1000),
+        (3, False, 100.0, 1000),
+        pytest.param(1, True, 100.0, 1500, marks=pytest.mark.slow),
+        pytest.param(2, True, 10.0, 1500, marks=pytest.mark.slow),
+        pytest.param(4, False, 7.0, 1500, marks=pytest.mark.slow),
+        pytest.param(5, True, 3.0, 3000, marks=pytest.mark.slow),
+        pytest.param(6, False, 100.0, 3000, marks=pytest.mark.slow),
+    ],
 )
-def test_random_admissible_sequences_never_fail(seed: int, compensator: bool, rate_hz: float):
+def test_random_admissible_sequences_never_fail(
+    seed: int, compensator: bool, rate_hz: float, periods: int
+) -> None:
     """Seeded random steps, ramps and bursts over the whole documented range of every input
     (the config's ``inputs`` ranges, the same as the ROS boundary's), published at 100 Hz or
     slower: no exception, finite state, outputs within physical bounds. Without a compensator
@@ -105,7 +115,7 @@ def test_random_admissible_sequences_never_fail(seed: int, compensator: bool, ra
         over.append("inputs.heave_limit_m=1.5")
     sim = Simulator(load_config(None, over))
     rng = np.random.default_rng(seed)
-    seq = _random_sequence(rng, sim.input_limits, 1500, rate_hz)
+    seq = _random_sequence(rng, sim.input_limits, periods, rate_hz)
     limited = 0
     for fields in seq:
         out = sim.advance(StepInputs(**fields))

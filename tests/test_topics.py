@@ -56,6 +56,12 @@ class FakeOutputs:
     newton_iterations_max: int = 4
     newton_iterations_mean: float = 2.5
     steps: int = 10
+    inputs_limited: int = 2
+    inputs_limited_total: int = 7
+    step_subdivisions: int = 1
+    warnings: tuple[str, ...] = ()
+    hole_lateral_max_m: float = 0.09
+    hole_lateral_max_depth_m: float = 2400.0
 
 
 def test_table_matches_architecture() -> None:
@@ -252,19 +258,37 @@ def test_parse_input_rejects(name: str, msg: object, reason: str) -> None:
 
 
 def test_parse_input_accepts_limits_and_namespaces() -> None:
-    assert topics.parse_input("/rig1/platform/heave", Float64(data=-20.0)) == {"heave_m": -20.0}
-    assert topics.parse_input("rotary_speed_cmd", Float64(data=50.0)) == {
-        "rotary_speed_rad_s": 50.0
+    assert topics.parse_input("/rig1/platform/heave", Float64(data=-3.0)) == {"heave_m": -3.0}
+    assert topics.parse_input("rotary_speed_cmd", Float64(data=25.0)) == {
+        "rotary_speed_rad_s": 25.0
     }
     # z of the drift vector is ignored, even when it is not finite
-    assert topics.parse_input("platform/drift", Vector3(x=500.0, y=0.0, z=math.nan)) == {
-        "drift_x_m": 500.0,
+    assert topics.parse_input("platform/drift", Vector3(x=120.0, y=0.0, z=math.nan)) == {
+        "drift_x_m": 120.0,
         "drift_y_m": 0.0,
     }
-    assert topics.HEAVE_LIMIT_M == 20.0
-    assert topics.DRIFT_LIMIT_M == 500.0
-    assert topics.ROTARY_SPEED_LIMIT_RAD_S == 50.0
-    assert topics.COMPENSATOR_FORCE_LIMIT_N == 5.0e6
+    # the physical ranges of the default configuration (config inputs.*, issue 9)
+    assert topics.HEAVE_LIMIT_M == 3.0
+    assert topics.DRIFT_LIMIT_M == 120.0  # 0.1 x 1200 m water depth
+    assert topics.ROTARY_SPEED_LIMIT_RAD_S == 25.0
+    assert topics.COMPENSATOR_FORCE_LIMIT_N == 5.0e5
+
+
+def test_parse_input_physical_ranges_from_the_model() -> None:
+    """The (500, 500) m drift of issue 9 is refused with the key, value and range; a
+    configuration's own ranges (Simulator.input_limits.range_abs) can be passed."""
+    with pytest.raises(topics.InputRejected) as info:
+        topics.parse_input("platform/drift", Vector3(x=500.0, y=500.0, z=0.0))
+    assert "drift x 500 m is outside [-120, 120] m" in info.value.reason
+    from drillstring_sim.config import load_config
+    from drillstring_sim.model.inputs import InputLimits
+
+    cfg = load_config(None, ["well.water_depth_m=300", "platform.drift.mean_m=10"])
+    limits = InputLimits.from_config(cfg).range_abs
+    with pytest.raises(topics.InputRejected, match=r"outside \[-30, 30\] m"):
+        topics.parse_input("platform/drift", Vector3(x=40.0, y=0.0, z=0.0), limits)
+    with pytest.raises(topics.InputRejected, match="compensator force -5e\\+06 N"):
+        topics.parse_input("compensator/force_cmd", Float64(data=-5e6))
 
 
 def test_validate_inputs() -> None:
@@ -287,5 +311,10 @@ def test_diagnostics_and_clock() -> None:
     warn = topics.diagnostics_message(FakeOutputs(stroke_limit_hit=True))
     assert warn.status[0].level == DiagnosticStatus.WARN
     assert "stroke limit" in warn.status[0].message
+    assert values["inputs_slew_limited"] == "2" and values["inputs_slew_limited_total"] == "7"
+    assert values["step_subdivisions"] == "1" and values["model_warnings"] == "0"
+    model_warn = topics.diagnostics_message(FakeOutputs(warnings=("input heave_m = 5 m ...",)))
+    assert model_warn.status[0].level == DiagnosticStatus.WARN
+    assert "input heave_m = 5 m" in model_warn.status[0].message
     clock = topics.clock_message(2.25)
     assert (clock.clock.sec, clock.clock.nanosec) == (2, 250_000_000)

@@ -1,0 +1,140 @@
+"""The BHA in the hole (issue 9): the hole inclination puts the string on the low side of the
+wall, the Hertz contact (eq 44) and the wall friction torque act, and the wall stiffness per
+metre does not depend on the element length. Closed forms of the contact law, no pasted
+numbers; and the lateral natural frequency of the tensioned seawater span against a
+travel-time (taut-string) estimate."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drillstring_sim.config import load_config
+from drillstring_sim.model import Simulator
+from drillstring_sim.model.contact import hertz_stiffness
+from drillstring_sim.model.mesh import DOF_PER_NODE
+from drillstring_sim.model.system import N_CLEAR, N_HOLE, N_KH, N_RAD, build_system
+
+pytestmark = pytest.mark.timeout(300)
+
+QUIET = [
+    "sea.current.enabled=false",
+    "sea.waves.enabled=false",
+    "platform.drift.mean_m=0",
+    "platform.drift.amplitude_m=0",
+    "platform.heave.amplitude_m=0",
+]
+E_MOD = 2.1e11
+
+
+@pytest.mark.parametrize("element_length", [10.0, 5.0])
+def test_wall_stiffness_is_per_metre(element_length: float) -> None:
+    """K_h acts per well.contact_length_m of string: interior hole nodes carry
+    K_h x l_trib / 10 m, so the stiffness per metre is K_h / 10 m for any mesh."""
+    cfg = load_config(None, [*QUIET, f"numerics.element_length_m={element_length}"])
+    sys_ = build_system(cfg)
+    z = sys_.mesh.node_z_m
+    hole = np.nonzero(sys_.node[:, N_HOLE] != 0.0)[0]
+    k_pipe = hertz_stiffness(E_MOD, 0.127, 0.1086)
+    k_collar = hertz_stiffness(E_MOD, 0.2286, 0.0762)
+    for j in hole:
+        if abs(z[j] - 2500.0) < 1e-6 or j + 1 >= z.size:
+            continue  # the pipe-collar junction takes the collar's K_h on its whole length
+        l_trib = 0.5 * (z[j + 1] - z[j - 1])
+        k_h = k_collar if z[j] > 2500.0 else k_pipe
+        assert sys_.node[j, N_KH] / l_trib == pytest.approx(k_h / 10.0, rel=1e-12)
+
+
+def _static_contact(element_length: float, extra: tuple[str, ...] = ()):
+    cfg = load_config(None, [*QUIET, f"numerics.element_length_m={element_length}", *extra])
+    sim = Simulator(cfg)
+    sys_ = sim.system
+    d = sim.static.d
+    hole = np.nonzero(sys_.node[:, N_HOLE] != 0.0)[0]
+    r = np.hypot(d[DOF_PER_NODE * hole], d[DOF_PER_NODE * hole + 2])
+    pen = np.maximum(r - sys_.node[hole, N_CLEAR], 0.0)
+    force = sys_.node[hole, N_KH] * pen**1.5
+    return sim, hole, r, force
+
+
+@pytest.mark.parametrize("element_length", [10.0, pytest.param(5.0, marks=pytest.mark.slow)])
+def test_pipe_lies_on_the_low_side_with_the_hertz_force_of_its_weight(
+    element_length: float,
+) -> None:
+    """Inclined hole (1 deg): away from the wellhead, the junction and the bit, the pipe lies
+    straight on the low side (azimuth 0: +x), so every node's wall force balances its share of
+    the lateral weight, F = q sin(alpha) l_trib, and its radial position is the clearance plus
+    the Hertz penetration (F / K_node)^(2/3): the same position on both meshes (per-metre K_h)."""
+    sim, hole, r, force = _static_contact(element_length)
+    sys_ = sim.system
+    z = sys_.mesh.node_z_m
+    alpha = sim.cfg.well.inclination_rad
+    q = sys_.buoyed_weight_n_m[0]  # pipe, buoyed
+    inner = (z[hole] > 1500.0) & (z[hole] < 2300.0)
+    assert inner.sum() >= 50
+    d = sim.static.d
+    assert np.all(d[DOF_PER_NODE * hole[inner]] > 0.0)  # low side toward +x
+    assert np.allclose(d[DOF_PER_NODE * hole[inner] + 2], 0.0, atol=1e-9)
+    f_expected = q * math.sin(alpha) * element_length
+    assert force[inner] == pytest.approx(np.full(inner.sum(), f_expected), rel=2e-3)
+    k_per_m = hertz_stiffness(E_MOD, 0.127, 0.1086) / 10.0
+    pen = (q * math.sin(alpha) / k_per_m) ** (2.0 / 3.0)
+    assert r[inner] == pytest.approx(np.full(inner.sum(), 0.092 + pen), rel=1e-4)
+    # the compressed collars are on the wall too (but for the last ~30 m above the pinned bit):
+    # the unstable straight state is left
+    collar = (z[hole] > 2500.0) & (z[hole] < 2620.0)
+    assert np.all(r[collar] > sys_.node[hole[collar], N_CLEAR])
+
+
+def test_wall_friction_torque_in_rotation() -> None:
+    """Start from steady rotation at 5 rad/s: every contact point slips at about R Omega
+    (0.32 m/s for the pipe, far beyond the 0.01 m/s regularisation), so the wall torque is
+    -mu_w sum(F_n R_o) of the static contact forces (eq 44 with the outer radius)."""
+    sim, hole, _r, force = _static_contact(
+        10.0, ("numerics.initial_state=steady_rotation", "numerics.element_length_m=10")
+    )
+    out = sim.advance()
+    mu = sim.cfg.well.wall_friction
+    expected = -mu * float(np.sum(force * sim.system.node[hole, N_RAD]))
+    assert out.contact_nodes == int(np.sum(force > 0.0))
+    assert out.wall_torque_nm == pytest.approx(expected, rel=0.02)
+    assert out.wall_torque_nm < -50.0
+
+
+def test_lateral_frequency_of_the_tensioned_seawater_span() -> None:
+    """First lateral natural frequency of the seawater span (wellhead to a top held by the
+    platform) against the travel-time estimate of a taut string with varying tension,
+    f1 = 1 / (2 int dz / c(z)), c = sqrt(T(z) / m), m = steel + internal fluid + added mass
+    (C_a = C_M - 1): the hole section is made short (50 m of collar below a 1250 m pipe) so
+    that the span's mode is the first one."""
+    cfg = load_config(
+        None,
+        [
+            *QUIET,
+            "string.segments.0.length_m=1250",
+            "string.segments.1.length_m=50",
+            "bit_rock.wob_static_n=40000",
+            "numerics.element_length_m=10",
+        ],
+    )
+    sim = Simulator(cfg)
+    f_model = min(f for f in sim.info.frequencies_hz["lateral"] if f > 0.0)
+    sys_ = sim.system
+    z = sys_.mesh.node_z_m
+    w = sim.static.d[4::DOF_PER_NODE]
+    strain = np.diff(w) / np.diff(z)
+    ea = 2.1e11 * math.pi / 4 * (0.127**2 - 0.1086**2)
+    zm = 0.5 * (z[1:] + z[:-1])
+    sea = zm < 1200.0
+    tension = ea * strain[sea] * (1 + 1.5 * strain[sea])
+    rho_w = 1025.0
+    m = (
+        7850.0 * math.pi / 4 * (0.127**2 - 0.1086**2)
+        + rho_w * math.pi / 4 * 0.1086**2
+        + (2.0 - 1.0) * rho_w * math.pi / 4 * 0.127**2
+    )
+    travel = float(np.sum(np.diff(z)[sea] / np.sqrt(tension / m)))
+    f_string = 1.0 / (2.0 * travel)
+    assert f_model == pytest.approx(f_string, rel=0.02)
