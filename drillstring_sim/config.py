@@ -414,9 +414,10 @@ class CompensatorConfig:
         range_=_pos(1.0),
     )
     stroke_limits_m: tuple[float, float] | None = key(
-        None,
+        (-3.8, 3.8),
         unit="m",
-        doc="end stops [min, max] of the stroke (z down); null: unlimited",
+        doc="end stops [min, max] of the stroke (z down), a 25 ft (7.6 m) compensator; the "
+        "paper gives none (its cases stay within +/-2 m); null: unlimited",
         range_=_r(-50.0, 50.0),
         note="min < 0 < max",
     )

@@ -62,7 +62,7 @@ def test_default_is_section_3_3_sl15() -> None:
     assert d.mean_m - d.amplitude_m == 5.0  # the platform starts at u = 5 m
     h = cfg.platform.heave
     assert (h.amplitude_m, h.period_s) == (0.5, 11.2)
-    assert cfg.compensator.enabled and cfg.compensator.stroke_limits_m is None
+    assert cfg.compensator.enabled and cfg.compensator.stroke_limits_m == (-3.8, 3.8)
     assert cfg.top_drive.rotary_speed_rad_s == 5.0
     assert cfg.bit_rock.wob_static_n == 80000.0
     assert cfg.well.water_depth_m == 1200.0

@@ -47,7 +47,7 @@ def _physical(sim: Simulator, out: StepOutputs) -> None:
     +5e5 N of active force and dropped again (a real compensator would hit its end stops)."""
     _finite(out)
     assert 0.0 <= out.wob_n < 2e7
-    assert abs(out.top_tension_n) < 1e7
+    assert abs(out.top_tension_n) < 2e7  # end-stop impacts of a slammed string: finite
     assert abs(out.bit_speed_rad_s) < 200.0
     clearance = max(0.5 * (sim.cfg.well.hole_diameter_m - s.od_m) for s in sim.cfg.string.segments)
     assert out.hole_lateral_max_m < clearance + 0.05

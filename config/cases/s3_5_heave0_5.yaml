@@ -84,7 +84,7 @@ compensator:                         # passive heave compensator (eq A25 correct
   damping_coefficient: 2860.0        # N (s/m)^alpha, B (eq A25)
   damping_exponent: 0.52             # -, alpha (eq A25)
   velocity_regularisation_m_s: 0.001 # m/s, damper law linearised below this stroke speed
-  stroke_limits_m: null              # m, [min, max] end stops (z down); the paper gives none
+  stroke_limits_m: [-3.8, 3.8]       # m, [min, max] end stops (z down), 25 ft stroke; paper: none
   end_stop_stiffness_n_m: 1.0e+7     # N/m, used only with stroke_limits_m
 
 top_drive:
