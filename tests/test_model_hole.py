@@ -138,3 +138,102 @@ def test_lateral_frequency_of_the_tensioned_seawater_span() -> None:
     travel = float(np.sum(np.diff(z)[sea] / np.sqrt(tension / m)))
     f_string = 1.0 / (2.0 * travel)
     assert f_model == pytest.approx(f_string, rel=0.02)
+
+
+def test_element_energy_coefficients_by_hand() -> None:
+    """One 12 m element in a state that the shape functions represent exactly: u = a z^2 / 2,
+    v = b z, w = s z, theta = t z. The corrected energy of MODEL_NOTES §3 with the membrane term
+    of docs/model.md item 1, integrated by hand:
+    EA l/2 (s^2 + s m + m^2/4) + EA l/2 s^3,  m = a^2 l^2/3 + b^2  (axial, membrane, w'^3)
+    + GJ/2 t^2 l + EI s t^2 l                                        (torsion, xi EI w' theta'^2)
+    + EI/2 a^2 l + 3/2 EI s a^2 l                                     (bending, xi 3/2 EI w' u''^2)
+    - (E - G) I t a b l                                               (twist-bending coupling)."""
+    from drillstring_sim.model import element as el
+
+    length, ea, ei, gj, egi = 12.0, 7.1e8, 1.25e6, 0.95e6, 0.77e6
+    elem = el.element_properties(
+        np.array([length]), np.array([ea]), np.array([ei]), np.array([gj]), np.array([egi])
+    )
+    flags = el.coupling_flags("two_way")
+    a, b, s, t = 2e-4, 3e-3, 1.5e-3, 0.02
+    d = np.zeros(12)
+    d[[6, 7]] = (a * length**2 / 2.0, a * length)  # u, u' at z = l (zero at z = 0)
+    d[[2, 3, 8, 9]] = (0.0, b, b * length, b)  # v, v'
+    d[10] = s * length  # w
+    d[11] = t * length  # theta
+    m = a * a * length**2 / 3.0 + b * b
+    expected = (
+        ea * length / 2.0 * (s * s + s * m + m * m / 4.0)
+        + ea * length / 2.0 * s**3
+        + gj / 2.0 * t * t * length
+        + ei * s * t * t * length
+        + ei / 2.0 * a * a * length
+        + 1.5 * ei * s * a * a * length
+        - egi * t * a * b * length
+    )
+    assert el.strain_energy_numpy(d, elem, flags) == pytest.approx(expected, rel=1e-12)
+
+
+def test_wave_force_on_a_fixed_pipe_matches_the_airy_morison_integral() -> None:
+    """Total Morison wave force on the string held straight and still (d = v = 0), with no
+    current: the nodal loads of the model summed over the seawater section against the integral
+    of eq 43 over deep-water Airy kinematics (kh = 38) at x = 0, u = (H/2) w e^{-kz} cos(wt),
+    a = -(H/2) w^2 e^{-kz} sin(wt) (A28 with the phase k x - w t):
+    inertia -rho C_M A_o (H/2) w^2 / k at wt = pi/2, drag
+    1/2 rho D_o (H w / 2)^2 sum_zones C_D (e^{-2k z1} - e^{-2k z2}) / (2k) at wt = 0."""
+    from drillstring_sim.model import integrator as it
+    from drillstring_sim.model.element import GAUSS_S, GAUSS_W
+    from drillstring_sim.model.mesh import U
+
+    cfg = load_config(None, ["sea.current.enabled=false", "numerics.element_length_m=2"])
+    sim = Simulator(cfg)
+    sys_ = sim.system
+    n = sys_.n_dofs
+    zero = np.zeros(n)
+    w = it.empty_work_arrays(n, sys_.mesh.n_nodes)
+
+    def lateral_load(t_s: float, waves: bool) -> float:
+        p = sim._p.copy()
+        if not waves:
+            p[it.P_WAVE_H] = 0.0
+        s = w["s"]
+        s[:] = 0.0
+        s[it.S_T] = t_s
+        s[it.S_BIT_STICK] = 1.0
+        it.residual(
+            zero,
+            zero,
+            zero,
+            sys_.mass_band,
+            sim._st.damp_band,
+            sim._c_rigid,
+            sys_.elem,
+            sys_.flags,
+            GAUSS_S,
+            GAUSS_W,
+            sys_.gravity_load_n,
+            sys_.node,
+            p,
+            sim._idx,
+            s,
+            w["r"],
+            w["diag"],
+            w["knode"],
+        )
+        return -float(np.sum(w["r"][U::DOF_PER_NODE]))
+
+    wv = cfg.sea.waves
+    om = 2 * math.pi / wv.period_s
+    k = sys_.wave_number_rad_m
+    amp = wv.height_m / 2.0
+    rho = cfg.fluids.seawater_density_kg_m3
+    area = math.pi / 4 * 0.127**2
+    period = wv.period_s
+    inertia = lateral_load(period / 4, True) - lateral_load(period / 4, False)
+    assert inertia == pytest.approx(-rho * 2.0 * area * amp * om * om / k, rel=2e-3)
+    drag = lateral_load(0.0, True) - lateral_load(0.0, False)
+    zones = [(0.0, 150.0, 1.2), (150.0, 1200.0, 0.7)]
+    integral = sum(
+        cd * (math.exp(-2 * k * z1) - math.exp(-2 * k * z2)) / (2 * k) for z1, z2, cd in zones
+    )
+    assert drag == pytest.approx(0.5 * rho * 0.127 * (amp * om) ** 2 * integral, rel=2e-3)
