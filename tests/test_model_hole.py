@@ -6,6 +6,7 @@ travel-time (taut-string) estimate."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -185,15 +186,22 @@ def test_wave_force_on_a_fixed_pipe_matches_the_airy_morison_integral() -> None:
     from drillstring_sim.model.element import GAUSS_S, GAUSS_W
     from drillstring_sim.model.mesh import U
 
-    cfg = load_config(None, ["sea.current.enabled=false", "numerics.element_length_m=2"])
-    sim = Simulator(cfg)
-    sys_ = sim.system
+    cfg = load_config(
+        None,
+        ["sea.current.enabled=false", "numerics.element_length_m=2", "well.inclination_rad=0"],
+    )
+    from drillstring_sim.model.banded import new_band
+    from drillstring_sim.model.simulator import _build_parameters
+
+    sys_ = build_system(cfg)
+    p_model, idx = _build_parameters(sys_)
     n = sys_.n_dofs
     zero = np.zeros(n)
+    band = new_band(n)
     w = it.empty_work_arrays(n, sys_.mesh.n_nodes)
 
     def lateral_load(t_s: float, waves: bool) -> float:
-        p = sim._p.copy()
+        p = p_model.copy()
         if not waves:
             p[it.P_WAVE_H] = 0.0
         s = w["s"]
@@ -205,8 +213,8 @@ def test_wave_force_on_a_fixed_pipe_matches_the_airy_morison_integral() -> None:
             zero,
             zero,
             sys_.mass_band,
-            sim._st.damp_band,
-            sim._c_rigid,
+            band,
+            zero,
             sys_.elem,
             sys_.flags,
             GAUSS_S,
@@ -214,7 +222,7 @@ def test_wave_force_on_a_fixed_pipe_matches_the_airy_morison_integral() -> None:
             sys_.gravity_load_n,
             sys_.node,
             p,
-            sim._idx,
+            idx,
             s,
             w["r"],
             w["diag"],
@@ -237,3 +245,57 @@ def test_wave_force_on_a_fixed_pipe_matches_the_airy_morison_integral() -> None:
         cd * (math.exp(-2 * k * z1) - math.exp(-2 * k * z2)) / (2 * k) for z1, z2, cd in zones
     )
     assert drag == pytest.approx(0.5 * rho * 0.127 * (amp * om) ** 2 * integral, rel=2e-3)
+
+
+@pytest.mark.slow
+def test_morison_drag_free_decay_of_the_seawater_span() -> None:
+    """A 60 m seawater span (tension ~40 kN, no structural damping, still water), set swinging
+    by a 0.1 m offset of the top: quadratic Morison drag (eq 43, relative velocity) takes
+    Delta A = (64 / (9 pi)) (c_q / m) A^2 per cycle off the first-mode amplitude
+    (mode sin(pi z / L); energy loss c_q int|phi|^3 A^3 w^2 8/3 per cycle), c_q = rho C_D D / 2,
+    m = steel + internal fluid + added mass. So 1 / A grows by that slope per cycle."""
+    from drillstring_sim.model import StepInputs
+
+    depth, cd = 60.0, 1.2
+    cfg = load_config(
+        None,
+        [
+            *QUIET,
+            f"well.water_depth_m={depth}",
+            "well.inclination_rad=0",
+            "string.segments.0.length_m=200",
+            "bit_rock.wob_static_n=0",
+            "top_drive.rotary_speed_rad_s=0",
+            "damping.ratio=0",
+            f"sea.drag_zones=[{{to_depth_m: {depth}, drag_coefficient: {cd}}}]",
+            "numerics.element_length_m=2",
+            "numerics.monitor_depth_m=100",
+            "damping.coupling_damping=false",
+        ],
+    )
+    sim = Simulator(cfg)
+    t, u = [], []
+    for _ in range(2500):
+        out = sim.advance(StepInputs(drift_x_m=0.1))
+        t.append(out.t_s)
+        u.append(out.mid_seawater_u_m - 0.05)  # about the straight line to the wellhead
+    t, u = np.array(t), np.array(u)
+    keep = t > 2.0  # the top has stopped (slew-limited offset)
+    t, u = t[keep], u[keep]
+    # peaks of |u| per half cycle
+    sign = np.sign(u)
+    cuts = np.nonzero(np.diff(sign) != 0)[0]
+    amps = np.array([np.max(np.abs(u[a:b])) for a, b in itertools.pairwise(cuts)])
+    assert amps.size >= 8
+    rho = 1025.0
+    m = (
+        7850.0 * math.pi / 4 * (0.127**2 - 0.1086**2)
+        + rho * math.pi / 4 * 0.1086**2
+        + rho * math.pi / 4 * 0.127**2
+    )
+    c_q = 0.5 * rho * cd * 0.127
+    slope_per_cycle = 64.0 / (9.0 * math.pi) * c_q / m
+    inv = 1.0 / amps
+    n_half = np.arange(inv.size)
+    fit = np.polyfit(n_half, inv, 1)[0] * 2.0  # per cycle (two half cycles)
+    assert fit == pytest.approx(slope_per_cycle, rel=0.15), (fit, slope_per_cycle)
