@@ -11,6 +11,13 @@ the converged state does not depend on the refresh schedule beyond the tolerance
 The bit's stick phase (eq 45, MODEL_NOTES.md §9) is a constraint: a slipping bit whose speed
 reaches zero or reverses within a step is re-solved stuck (speed zero at the step end), and a stuck
 bit breaks away, re-solving the step in slip, when the holding torque exceeds T_0 = mu_s R_b W_b.
+In slip the friction is one-sided in the slip direction, with its slope in the Newton matrix.
+
+Robustness (issue 9, docs/model.md "Numerical choices"): a step that does not converge is
+re-solved with the matrix refreshed at the accepted state, then in 2, 4, ... substeps from the
+exactly restored start state; only then does SolverError escape, naming the state. Controller
+inputs are reconstructed between calls with physical slew limits (inputs.py), so the node, the
+offline runner and resim step the model identically.
 """
 
 from __future__ import annotations
@@ -439,16 +446,11 @@ class Simulator:
 
     def _axial_stiffness(self) -> float:
         """Static axial stiffness of string and rock in series at the top (N/m)."""
-        ll = self.system.mesh.elem_length_m
-        ea = np.array([e.youngs_modulus_pa for e in self._sections_of_elements()])
-        area = np.array([e.area_m2 for e in self._sections_of_elements()])
-        return 1.0 / (float(np.sum(ll / (ea * area))) + 1.0 / self.cfg.bit_rock.rock_stiffness_n_m)
-
-    def _sections_of_elements(self):
-        from .system import _sections
-
-        sec = _sections(self.cfg)
-        return [sec[i] for i in self.system.mesh.elem_segment]
+        mesh = self.system.mesh
+        sec = [mesh.sections[i] for i in mesh.elem_segment]
+        ea = np.array([s.youngs_modulus_pa * s.area_m2 for s in sec])
+        compliance = float(np.sum(mesh.elem_length_m / ea))
+        return 1.0 / (compliance + 1.0 / self.cfg.bit_rock.rock_stiffness_n_m)
 
     def _steady_rotation_start(self, static_presc: np.ndarray, values: np.ndarray):
         """A start from steady rotation: twist holding the slip torque at the rotary speed and
