@@ -948,80 +948,44 @@ def _cross_checks(cfg: SimConfig) -> list[str]:
 def _input_checks(cfg: SimConfig) -> list[str]:
     """The embedded platform motion and rotary speed within the physical ranges and slew
     limits of ``inputs`` (the same limits a controller's inputs are held to)."""
-    errors: list[str] = []
     ip = cfg.inputs
     hv = cfg.platform.heave
     w = 2.0 * math.pi / hv.period_s
-    checks = [
-        (
-            "platform.heave.amplitude_m",
-            hv.amplitude_m,
-            hv.amplitude_m,
-            "inputs.heave_limit_m",
-            ip.heave_limit_m,
-            "m",
-        ),
-        (
-            "platform.heave.amplitude_m",
-            hv.amplitude_m,
-            w * hv.amplitude_m,
-            "inputs.heave_speed_limit_m_s",
-            ip.heave_speed_limit_m_s,
-            "m/s",
-        ),
-        (
-            "platform.heave.amplitude_m",
-            hv.amplitude_m,
-            w * w * hv.amplitude_m,
-            "inputs.heave_acceleration_limit_m_s2",
-            ip.heave_acceleration_limit_m_s2,
-            "m/s^2",
-        ),
-    ]
     dr = cfg.platform.drift
     wd = 2.0 * math.pi / dr.period_s
     drift_lim = ip.drift_limit_fraction_of_depth * cfg.well.water_depth_m
-    checks += [
-        (
-            "platform.drift.amplitude_m",
-            dr.amplitude_m,
-            abs(dr.mean_m) + dr.amplitude_m,
-            "inputs.drift_limit_fraction_of_depth x well.water_depth_m",
-            drift_lim,
-            "m",
-        ),
-        (
-            "platform.drift.amplitude_m",
-            dr.amplitude_m,
-            wd * dr.amplitude_m,
-            "inputs.drift_speed_limit_m_s",
-            ip.drift_speed_limit_m_s,
-            "m/s",
-        ),
-        (
-            "platform.drift.amplitude_m",
-            dr.amplitude_m,
-            wd * wd * dr.amplitude_m,
-            "inputs.drift_acceleration_limit_m_s2",
-            ip.drift_acceleration_limit_m_s2,
-            "m/s^2",
-        ),
-        (
-            "top_drive.rotary_speed_rad_s",
-            cfg.top_drive.rotary_speed_rad_s,
-            abs(cfg.top_drive.rotary_speed_rad_s),
-            "inputs.rotary_speed_limit_rad_s",
-            ip.rotary_speed_limit_rad_s,
-            "rad/s",
-        ),
-    ]
-    labels = {"m": "reaches", "m/s": "gives a speed of", "m/s^2": "gives an acceleration of"}
-    for path, value, derived, limit_key, limit, unit in checks:
+    rot = cfg.top_drive.rotary_speed_rad_s
+    # (key, value, what it gives, unit, limit key, limit, largest allowed value of the key)
+    checks = [
+        ("platform.heave.amplitude_m", hv.amplitude_m, hv.amplitude_m, "m",
+         "inputs.heave_limit_m", ip.heave_limit_m, ip.heave_limit_m),
+        ("platform.heave.amplitude_m", hv.amplitude_m, w * hv.amplitude_m, "m/s",
+         "inputs.heave_speed_limit_m_s", ip.heave_speed_limit_m_s, ip.heave_speed_limit_m_s / w),
+        ("platform.heave.amplitude_m", hv.amplitude_m, w * w * hv.amplitude_m, "m/s^2",
+         "inputs.heave_acceleration_limit_m_s2", ip.heave_acceleration_limit_m_s2,
+         ip.heave_acceleration_limit_m_s2 / (w * w)),
+        ("platform.drift.amplitude_m", dr.amplitude_m, abs(dr.mean_m) + dr.amplitude_m, "m",
+         "inputs.drift_limit_fraction_of_depth x well.water_depth_m", drift_lim,
+         drift_lim - abs(dr.mean_m)),
+        ("platform.drift.amplitude_m", dr.amplitude_m, wd * dr.amplitude_m, "m/s",
+         "inputs.drift_speed_limit_m_s", ip.drift_speed_limit_m_s, ip.drift_speed_limit_m_s / wd),
+        ("platform.drift.amplitude_m", dr.amplitude_m, wd * wd * dr.amplitude_m, "m/s^2",
+         "inputs.drift_acceleration_limit_m_s2", ip.drift_acceleration_limit_m_s2,
+         ip.drift_acceleration_limit_m_s2 / (wd * wd)),
+        ("top_drive.rotary_speed_rad_s", rot, abs(rot), "rad/s",
+         "inputs.rotary_speed_limit_rad_s", ip.rotary_speed_limit_rad_s,
+         ip.rotary_speed_limit_rad_s),
+    ]  # fmt: skip
+    labels = {"m": "reaches", "m/s": "needs a speed of", "m/s^2": "needs an acceleration of"}
+    errors: list[str] = []
+    for path, value, derived, unit, limit_key, limit, allowed in checks:
         if derived > limit * (1.0 + 1e-12):
-            label = labels.get(unit, "reaches")
+            key_unit = "rad/s" if path.startswith("top_drive") else "m"
+            lo = -allowed if path.startswith("top_drive") else 0.0
             errors.append(
-                f"{path}: {value!r} {label} {derived:.4g} {unit}, beyond {limit_key} = "
-                f"{limit:.4g} {unit}; allowed [0, {limit:.4g}] {unit}"
+                f"{path}: {value!r} {labels.get(unit, 'reaches')} {derived:.4g} {unit}, beyond "
+                f"{limit_key} = {limit:.4g} {unit}; allowed [{lo:.4g}, {max(allowed, 0.0):.4g}] "
+                f"{key_unit} here"
             )
     return errors
 
