@@ -233,6 +233,27 @@ class WellConfig:
         doc="slip velocity below which the wall-friction sign is regularised",
         range_=_pos(10.0),
     )
+    contact_length_m: float = key(
+        10.0,
+        unit="m",
+        doc="length of string over which K_h acts: a node gets K_h x (its tributary length in "
+        "the hole) / contact_length_m, so the wall stiffness per metre does not depend on the "
+        "element length (10 m: the paper's point law at 10 m elements)",
+        range_=_pos(1000.0),
+    )
+    inclination_rad: float = key(
+        0.0175,
+        unit="rad",
+        doc="hole inclination below the mudline (1 deg; near-vertical top holes run 0.5-3 deg): "
+        "the buoyed weight's component q sin(inclination) pushes the string to the low side",
+        range_=_nonneg(0.2),
+    )
+    inclination_azimuth_rad: float = key(
+        0.0,
+        unit="rad",
+        doc="direction of the low side of the hole from the model x axis",
+        range_=_ANGLE,
+    )
 
 
 @dataclass(frozen=True)
@@ -393,9 +414,10 @@ class CompensatorConfig:
         range_=_pos(1.0),
     )
     stroke_limits_m: tuple[float, float] | None = key(
-        None,
+        (-3.8, 3.8),
         unit="m",
-        doc="end stops [min, max] of the stroke (z down); null: unlimited",
+        doc="end stops [min, max] of the stroke (z down), a 25 ft (7.6 m) compensator; the "
+        "paper gives none (its cases stay within +/-2 m); null: unlimited",
         range_=_r(-50.0, 50.0),
         note="min < 0 < max",
     )
@@ -498,7 +520,15 @@ class NumericsConfig:
         1.0e-8, doc="relative residual at which Newton stops", range_=_pos(1e-2)
     )
     max_newton_iterations: int = key(
-        25, doc="Newton iterations per step before SolverError", range_=_r(1, 1000)
+        25,
+        doc="Newton iterations per step before the step is re-solved (refresh, subdivision)",
+        range_=_r(1, 1000),
+    )
+    max_step_subdivision_levels: int = key(
+        6,
+        doc="a step that does not converge is re-solved in 2, 4, ... 2**levels substeps "
+        "before SolverError",
+        range_=_r(0, 12),
     )
     refresh_interval_s: float = key(
         0.05,
@@ -544,6 +574,75 @@ class NumericsConfig:
 
 
 @dataclass(frozen=True)
+class InputsConfig:
+    """Controller inputs: reconstruction between messages, slew limits and physical ranges
+    (model/inputs.py, docs/model.md "Inputs from a controller")."""
+
+    hold_max_s: float = key(
+        0.5,
+        unit="s",
+        doc="longest interval over which a new input sample is interpolated (first-order hold)",
+        range_=_r(0.001, 10.0),
+    )
+    heave_limit_m: float = key(
+        3.0,
+        unit="m",
+        doc="physical range of the platform heave |h| (6 m double amplitude, beyond the usual "
+        "drilling limit of a 7.6 m stroke compensator); also bounds platform.heave.amplitude_m",
+        range_=_pos(20.0),
+    )
+    heave_speed_limit_m_s: float = key(
+        3.0, unit="m/s", doc="slew limit: vessel heave speed", range_=_pos(20.0)
+    )
+    heave_acceleration_limit_m_s2: float = key(
+        3.0, unit="m/s^2", doc="slew limit: vessel heave acceleration", range_=_pos(20.0)
+    )
+    drift_limit_fraction_of_depth: float = key(
+        0.1,
+        doc="physical range of the drift |x|, |y| as a fraction of well.water_depth_m "
+        "(a riserless rig's watch circle); also bounds platform.drift",
+        range_=_pos(1.0),
+    )
+    drift_speed_limit_m_s: float = key(
+        3.0, unit="m/s", doc="slew limit: drift speed of the vessel", range_=_pos(20.0)
+    )
+    drift_acceleration_limit_m_s2: float = key(
+        0.5, unit="m/s^2", doc="slew limit: drift acceleration of the vessel", range_=_pos(10.0)
+    )
+    rotary_speed_limit_rad_s: float = key(
+        25.0,
+        unit="rad/s",
+        doc="physical range of the rotary speed (25 rad/s = 239 rpm, a top drive's top speed)",
+        range_=_pos(100.0),
+    )
+    rotary_acceleration_limit_rad_s2: float = key(
+        3.0,
+        unit="rad/s^2",
+        doc="slew limit: top-drive acceleration of a commanded rotary speed",
+        range_=_pos(1000.0),
+    )
+    compensator_force_limit_n: float = key(
+        5.0e5,
+        unit="N",
+        doc="physical range of the active compensator force |F|",
+        range_=_pos(1e7),
+    )
+    compensator_force_rate_limit_n_s: float = key(
+        1.0e6,
+        unit="N/s",
+        doc="slew limit: rate of the active compensator force",
+        range_=_pos(1e9),
+    )
+    plausible_stroke_m: float = key(
+        3.8,
+        unit="m",
+        doc="half stroke of a real compensator (25 ft total): larger steady strokes of a force "
+        "command, and larger strokes in a run, are warned about once",
+        range_=_pos(50.0),
+    )
+
+
+@dataclass(frozen=True)
 class SimConfig:
     """A complete simulation configuration."""
 
@@ -557,6 +656,9 @@ class SimConfig:
     bit_rock: BitRockConfig = key(doc="bit-rock interaction", factory=BitRockConfig)
     damping: DampingConfig = key(doc="structural damping", factory=DampingConfig)
     numerics: NumericsConfig = key(doc="time stepping and solver", factory=NumericsConfig)
+    inputs: InputsConfig = key(
+        doc="controller inputs: reconstruction, slew limits, ranges", factory=InputsConfig
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -834,11 +936,57 @@ def _cross_checks(cfg: SimConfig) -> list[str]:
             f"numerics.record_length_s: {n.record_length_s!r} must be >= "
             f"output_period_s = {n.output_period_s!r}"
         )
+    errors += _input_checks(cfg)
     if n.monitor_depth_m > total:
         errors.append(
             f"numerics.monitor_depth_m: {n.monitor_depth_m!r} is below the bit; "
             f"allowed [0, {total!r}] (string length)"
         )
+    return errors
+
+
+def _input_checks(cfg: SimConfig) -> list[str]:
+    """The embedded platform motion and rotary speed within the physical ranges and slew
+    limits of ``inputs`` (the same limits a controller's inputs are held to)."""
+    ip = cfg.inputs
+    hv = cfg.platform.heave
+    w = 2.0 * math.pi / hv.period_s
+    dr = cfg.platform.drift
+    wd = 2.0 * math.pi / dr.period_s
+    drift_lim = ip.drift_limit_fraction_of_depth * cfg.well.water_depth_m
+    rot = cfg.top_drive.rotary_speed_rad_s
+    # (key, value, what it gives, unit, limit key, limit, largest allowed value of the key)
+    checks = [
+        ("platform.heave.amplitude_m", hv.amplitude_m, hv.amplitude_m, "m",
+         "inputs.heave_limit_m", ip.heave_limit_m, ip.heave_limit_m),
+        ("platform.heave.amplitude_m", hv.amplitude_m, w * hv.amplitude_m, "m/s",
+         "inputs.heave_speed_limit_m_s", ip.heave_speed_limit_m_s, ip.heave_speed_limit_m_s / w),
+        ("platform.heave.amplitude_m", hv.amplitude_m, w * w * hv.amplitude_m, "m/s^2",
+         "inputs.heave_acceleration_limit_m_s2", ip.heave_acceleration_limit_m_s2,
+         ip.heave_acceleration_limit_m_s2 / (w * w)),
+        ("platform.drift.amplitude_m", dr.amplitude_m, abs(dr.mean_m) + dr.amplitude_m, "m",
+         "inputs.drift_limit_fraction_of_depth x well.water_depth_m", drift_lim,
+         drift_lim - abs(dr.mean_m)),
+        ("platform.drift.amplitude_m", dr.amplitude_m, wd * dr.amplitude_m, "m/s",
+         "inputs.drift_speed_limit_m_s", ip.drift_speed_limit_m_s, ip.drift_speed_limit_m_s / wd),
+        ("platform.drift.amplitude_m", dr.amplitude_m, wd * wd * dr.amplitude_m, "m/s^2",
+         "inputs.drift_acceleration_limit_m_s2", ip.drift_acceleration_limit_m_s2,
+         ip.drift_acceleration_limit_m_s2 / (wd * wd)),
+        ("top_drive.rotary_speed_rad_s", rot, abs(rot), "rad/s",
+         "inputs.rotary_speed_limit_rad_s", ip.rotary_speed_limit_rad_s,
+         ip.rotary_speed_limit_rad_s),
+    ]  # fmt: skip
+    labels = {"m": "reaches", "m/s": "needs a speed of", "m/s^2": "needs an acceleration of"}
+    errors: list[str] = []
+    for path, value, derived, unit, limit_key, limit, allowed in checks:
+        if derived > limit * (1.0 + 1e-12):
+            key_unit = "rad/s" if path.startswith("top_drive") else "m"
+            lo = -allowed if path.startswith("top_drive") else 0.0
+            errors.append(
+                f"{path}: {value!r} {labels.get(unit, 'reaches')} {derived:.4g} {unit}, beyond "
+                f"{limit_key} = {limit:.4g} {unit}; allowed [{lo:.4g}, {max(allowed, 0.0):.4g}] "
+                f"{key_unit} here"
+            )
     return errors
 
 

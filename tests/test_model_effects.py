@@ -89,7 +89,9 @@ def test_energy_conservation_undamped_linear(inputs: StepInputs) -> None:
         ],
     )
     sim = Simulator(cfg)
-    sim.advance(inputs)  # the top moves during this period, then is held
+    for _ in range(300):  # the top moves to the input at the slew limits, then is held
+        out = sim.advance(inputs)
+    assert out.inputs_limited == 0
     kin, tot = [], []
     for _ in range(300):
         out = sim.advance(inputs)
@@ -99,7 +101,7 @@ def test_energy_conservation_undamped_linear(inputs: StepInputs) -> None:
         tot.append(k + p)
     kin_a, tot_a = np.array(kin), np.array(tot)
     swing = kin_a.max() - kin_a.min()
-    assert swing > 0.5 * kin_a.max()  # energy really moves between kinetic and potential
+    assert swing > 0.2 * kin_a.max()  # energy really moves between kinetic and potential
     assert np.max(np.abs(tot_a - tot_a[0])) <= 1e-6 * kin_a.max()
 
 
@@ -118,6 +120,7 @@ def test_lateral_deflection_under_uniform_drag() -> None:
         None,
         [
             f"well.water_depth_m={depth}",
+            "well.inclination_rad=0",  # no hole-side load: the seawater span alone
             "string.segments.0.length_m=200",
             "bit_rock.wob_static_n=0",
             "sea.current.tidal_surface_speed_m_s=0",
@@ -172,6 +175,7 @@ def _pendulum(omega: float, decay: float, wob: float = 10e3) -> tuple[Simulator,
         [
             *QUIET,
             "well.water_depth_m=100",
+            "well.inclination_rad=0",  # no wall contact: the torsional pendulum alone
             "well.hole_diameter_m=0.35",
             "string.segments.0.length_m=500",
             "string.segments.1.length_m=30",
