@@ -56,10 +56,11 @@ def analyze(
 
 def _run_analyze(args: argparse.Namespace) -> int:
     from drillstring_sim.analysis.loader import RecordError
+    from drillstring_sim.bag import BagError
 
     try:
         data = analyze(Path(args.bag), args.out, args.heave_period, args.t_start, args.t_end)
-    except (RecordError, FileNotFoundError, ValueError) as exc:
+    except (RecordError, BagError, FileNotFoundError, ValueError) as exc:
         print(f"analyze: {exc}", file=sys.stderr)
         return 1
     rec = data["record"]

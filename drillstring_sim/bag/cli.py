@@ -7,11 +7,19 @@ import sys
 from typing import Any
 
 from .errors import BagError
-from .reader import bag_info, format_bag_info
+from .reader import bag_info, check_bag, format_bag_info
 from .repair import repair_bag
 
 
 def _info(args: argparse.Namespace) -> int:
+    if args.check:
+        try:
+            report = check_bag(args.bag)
+        except BagError as exc:
+            print(f"drillstring-sim bag info: {exc}", file=sys.stderr)
+            return 1
+        print(report.format())
+        return 0 if report.ok else 1
     try:
         info = bag_info(args.bag)
     except BagError as exc:
@@ -42,17 +50,27 @@ def register(subparsers: Any) -> None:
     info = sub.add_parser(
         "info",
         help="duration, start, message counts per topic",
-        description="Show what `ros2 bag info` shows.",
+        description="Show what `ros2 bag info` shows. Every chunk is checked against its CRC "
+        "(a corrupt chunk: one line naming it, exit 1).",
     )
     info.add_argument("bag", help="bag folder (with metadata.yaml) or .mcap file")
+    info.add_argument(
+        "--check",
+        action="store_true",
+        help="verify the bag whole: every chunk CRC, the structure of the data section, "
+        "message indexes, statistics, summary CRC and metadata.yaml; lists every problem, "
+        "exit 1 if there is one",
+    )
     info.set_defaults(func=_info)
     repair = sub.add_parser(
         "repair",
         help="recover a bag whose recorder was killed",
-        description="Recover every complete chunk of an unfinished MCAP file, keep the original "
-        "as <file>.broken and write a valid .mcap and metadata.yaml.",
+        description="Recover every good chunk of an unfinished or damaged MCAP file (bad chunks "
+        "are skipped and reported), write the repaired bag beside it and swap it in only when "
+        "complete; the original is kept as <file>.broken. A finished bag that passes every "
+        "check is left alone. Exit 1 with one line when nothing can be done.",
     )
-    repair.add_argument("bag", help="bag folder (or its .mcap file)")
+    repair.add_argument("bag", help="bag folder, its .mcap file or an .mcap.broken backup")
     repair.set_defaults(func=_repair)
 
     def _usage(_args: argparse.Namespace) -> int:

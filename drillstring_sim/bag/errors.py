@@ -15,5 +15,9 @@ class BagReadError(BagError):
     """A bag cannot be opened or read (missing files, no footer, unknown topic)."""
 
 
+class BagCorruptError(BagReadError):
+    """A bag's bytes fail their checks (chunk or summary CRC, damaged records)."""
+
+
 class BagRepairError(BagError):
     """A bag cannot be repaired (nothing recoverable, no MCAP file)."""

@@ -9,7 +9,7 @@ bytes, which is about a hundred times faster for long records. :func:`bag_info` 
 from __future__ import annotations
 
 import datetime as _dt
-import struct
+import itertools
 from collections.abc import Collection, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,13 +17,12 @@ from typing import Any
 
 import numpy as np
 import yaml
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
 from mcap.records import Channel, Message, Schema
 from mcap.summary import Summary
 
 from . import msgdefs
 from .errors import BagReadError
+from .integrity import check_file, iter_chunk_records, iter_loose_messages, mapped, read_finished
 from .writer import METADATA_FILENAME
 
 FLOAT64_TYPE = "std_msgs/msg/Float64"
@@ -132,32 +131,59 @@ def _load_metadata(path: Path) -> dict[str, Any]:
 
 
 def read_summary(mcap_path: Path) -> Summary:
-    """The summary section of a finished MCAP file; :class:`BagReadError` when it has none."""
-    try:
-        with mcap_path.open("rb") as stream:
-            summary = make_reader(stream).get_summary()
-    except (McapError, struct.error, OSError, ValueError) as exc:
-        raise BagReadError(
-            f"{str(mcap_path)!r} is not a finished MCAP file ({type(exc).__name__}: {exc}); "
-            "if its writer was killed, run `drillstring-sim bag repair` on the bag folder"
-        ) from exc
-    if summary is None:
-        raise BagReadError(f"{str(mcap_path)!r} has no summary section")
-    return summary
+    """The summary section of a finished MCAP file, its CRC checked.
+
+    :class:`BagReadError` when the file is unfinished (no footer or summary),
+    :class:`BagCorruptError` when the summary fails its CRC.
+    """
+    with mapped(Path(mcap_path)) as buf:
+        return read_finished(Path(mcap_path), buf).summary
 
 
 def _iter_raw(
     path: Path | str, topics: Collection[str] | None
 ) -> Iterator[tuple[Schema | None, Channel, Message]]:
+    """Every message of the bag's files (in file order), each chunk checked against its CRC."""
     files, _ = bag_files(path)
     for mcap_path in files:
-        read_summary(mcap_path)  # reject unfinished files with a clear message
-        with mcap_path.open("rb") as stream:
-            reader = make_reader(stream)
-            try:
-                yield from reader.iter_messages(topics=list(topics) if topics else None)
-            except (McapError, struct.error, ValueError) as exc:
-                raise BagReadError(f"{str(mcap_path)!r}: corrupt data ({exc})") from exc
+        with mapped(mcap_path) as buf:
+            fin = read_finished(mcap_path, buf)
+            schemas = dict(fin.summary.schemas)
+            channels = dict(fin.summary.channels)
+
+            for _, records in iter_chunk_records(mcap_path, buf, fin):
+                for _, rec in records:
+                    if isinstance(rec, Schema):
+                        schemas.setdefault(rec.id, rec)
+                    elif isinstance(rec, Channel):
+                        channels.setdefault(rec.id, rec)
+                    elif isinstance(rec, Message):
+                        found = _resolve(schemas, channels, rec, topics)
+                        if found is not None:
+                            yield found[0], found[1], rec
+            for rec in iter_loose_messages(mcap_path, buf, fin):
+                found = _resolve(schemas, channels, rec, topics)
+                if found is not None:
+                    yield found[0], found[1], rec
+
+
+def _resolve(
+    schemas: dict[int, Schema],
+    channels: dict[int, Channel],
+    message: Message,
+    topics: Collection[str] | None,
+) -> tuple[Schema | None, Channel] | None:
+    channel = channels.get(message.channel_id)
+    if channel is None or (topics and channel.topic not in topics):
+        return None
+    return schemas.get(channel.schema_id), channel
+
+
+def read_raw(path: Path | str) -> list[tuple[Schema | None, Channel, Message]]:
+    """Every (schema, channel, message) of a bag in log-time order, chunk CRCs checked."""
+    items = list(_iter_raw(path, None))
+    items.sort(key=lambda item: item[2].log_time)  # stable: file order within one log time
+    return items
 
 
 def _collect(
@@ -172,6 +198,10 @@ def _collect(
             entry = raw[channel.topic] = (msg_type, [], [])
         entry[1].append(message.log_time)
         entry[2].append(message.data)
+    for topic, (msg_type, times, payloads) in list(raw.items()):
+        if any(b < a for a, b in itertools.pairwise(times)):
+            order = sorted(range(len(times)), key=times.__getitem__)
+            raw[topic] = (msg_type, [times[i] for i in order], [payloads[i] for i in order])
     # topics declared but without messages appear with empty series
     files, _ = bag_files(path)
     for mcap_path in files:
@@ -257,7 +287,10 @@ def read_float64(
 
 
 def bag_info(path: Path | str) -> BagInfo:
-    """What ``ros2 bag info`` shows, from the MCAP summary (and metadata.yaml when present)."""
+    """What ``ros2 bag info`` shows, from the MCAP summary (and metadata.yaml when present).
+
+    Every chunk is checked against its CRC: a corrupt bag raises :class:`BagCorruptError`.
+    """
     files, meta = bag_files(path)
     counts: dict[str, int] = {}
     types: dict[str, str] = {}
@@ -266,7 +299,11 @@ def bag_info(path: Path | str) -> BagInfo:
     end: int | None = None
     total = 0
     for mcap_path in files:
-        summary = read_summary(mcap_path)
+        with mapped(mcap_path) as buf:
+            fin = read_finished(mcap_path, buf)
+            for _ in iter_chunk_records(mcap_path, buf, fin):  # every chunk's CRC
+                pass
+        summary = fin.summary
         stats = summary.statistics
         per_channel = dict(stats.channel_message_counts) if stats else {}
         for cid, channel in summary.channels.items():
@@ -333,3 +370,77 @@ def format_bag_info(info: BagInfo) -> str:
     if not info.has_metadata_yaml:
         lines.append("(no metadata.yaml: read from the MCAP summary only)")
     return "\n".join(lines)
+
+
+@dataclass
+class CheckReport:
+    """``bag info --check``: every file verified whole, and metadata.yaml against the files."""
+
+    path: Path
+    files: list[Any] = field(default_factory=list)  # integrity.FileCheck per file
+    problems: list[str] = field(default_factory=list)  # bag-level problems
+
+    @property
+    def ok(self) -> bool:
+        """No problem anywhere."""
+        return not self.problems and all(f.ok for f in self.files)
+
+    @property
+    def message_count(self) -> int:
+        """Messages found in the readable chunks."""
+        return sum(f.messages for f in self.files)
+
+    def format(self) -> str:
+        """Report for the command line: one line per file, then every problem."""
+        lines = []
+        for f in self.files:
+            lines.append(
+                f"{f.path.name}: {f.chunks} chunks ({f.chunks_bad} bad), {f.messages} messages"
+                f"{'' if f.finished else ', unfinished'}"
+            )
+            lines += [f"  PROBLEM: {p}" for p in f.problems]
+        lines += [f"PROBLEM: {p}" for p in self.problems]
+        n_problems = len(self.problems) + sum(len(f.problems) for f in self.files)
+        lines.append(
+            f"check: OK, {self.message_count} messages verified"
+            if self.ok
+            else f"check: FAILED, {n_problems} problem(s)"
+        )
+        return "\n".join(lines)
+
+
+def check_bag(path: Path | str) -> CheckReport:
+    """Verify a bag whole (see :func:`.integrity.check_file`); problems are listed, not raised.
+
+    Raises :class:`BagReadError` only when ``path`` is not a bag at all.
+    """
+    files, meta = bag_files(path)
+    report = CheckReport(path=Path(path))
+    for mcap_path in files:
+        report.files.append(check_file(mcap_path))
+    if meta is None:
+        report.problems.append("no metadata.yaml (rosbag2 needs it; `bag repair` writes it)")
+    elif all(f.finished and not f.chunks_bad for f in report.files):
+        actual: dict[str, int] = {}
+        for f in report.files:
+            for cid, n in f.channel_counts.items():
+                topic = f.topics.get(cid, "")
+                actual[topic] = actual.get(topic, 0) + n
+        total = sum(actual.values())
+        if int(meta.get("message_count", -1)) != total:
+            report.problems.append(
+                f"metadata.yaml counts {meta.get('message_count')} messages, the files hold {total}"
+            )
+        for entry in meta.get("topics_with_message_count") or []:
+            try:
+                name = entry["topic_metadata"]["name"]
+                count = int(entry["message_count"])
+            except (KeyError, TypeError, ValueError):
+                report.problems.append("metadata.yaml: malformed topics_with_message_count entry")
+                continue
+            if actual.get(name, 0) != count:
+                report.problems.append(
+                    f"metadata.yaml counts {count} messages on {name}, the files hold "
+                    f"{actual.get(name, 0)}"
+                )
+    return report

@@ -24,6 +24,8 @@ from types import TracebackType
 from typing import IO, Any, Self
 
 import yaml
+from mcap.data_stream import RecordBuilder
+from mcap.records import Channel, Schema
 from mcap.writer import CompressionType, Writer
 
 from drillstring_sim import __version__
@@ -32,6 +34,9 @@ from . import msgdefs
 from .errors import BagWriteError
 
 METADATA_FILENAME = "metadata.yaml"
+# Space kept free in a bag folder while recording (see drillstring_sim.node.recorder), so that a
+# full disk still leaves room for the summary, footer and metadata.yaml; removed on close.
+RESERVE_FILENAME = ".space_reserve"
 METADATA_VERSION = 9
 STORAGE_IDENTIFIER = "mcap"
 SERIALIZATION_FORMAT = "cdr"
@@ -279,12 +284,29 @@ class BagWriter:
                     name=full_type, encoding="ros2msg", data=schema_text.encode("utf-8")
                 )
                 self._schemas[full_type] = schema_id
+                self._write_outside_chunks(
+                    Schema(
+                        id=schema_id,
+                        name=full_type,
+                        encoding="ros2msg",
+                        data=schema_text.encode("utf-8"),
+                    )
+                )
             digest = msgdefs.type_hash(full_type) if type_hash is None else type_hash
             channel_id = self._writer.register_channel(
                 topic=topic,
                 message_encoding=SERIALIZATION_FORMAT,
                 schema_id=schema_id,
                 metadata={"offered_qos_profiles": qos_text, "topic_type_hash": digest},
+            )
+            self._write_outside_chunks(
+                Channel(
+                    id=channel_id,
+                    topic=topic,
+                    message_encoding=SERIALIZATION_FORMAT,
+                    metadata={"offered_qos_profiles": qos_text, "topic_type_hash": digest},
+                    schema_id=schema_id,
+                )
             )
             self._topics[topic] = _Topic(
                 name=topic,
@@ -295,6 +317,17 @@ class BagWriter:
                 type_hash=digest,
             )
             return channel_id
+
+    def _write_outside_chunks(self, record: Schema | Channel) -> None:
+        """A copy of a schema or channel record in the data section outside any chunk.
+
+        mcap's writer puts definitions only into the open chunk; a copy between chunks keeps
+        every channel definable when that first chunk is lost (repair recovers the others).
+        MCAP allows repeated identical definitions.
+        """
+        builder = RecordBuilder()
+        record.write(builder)
+        self._stream.write(builder.end())
 
     @property
     def topics(self) -> dict[str, str]:
@@ -384,6 +417,25 @@ class BagWriter:
             end_ns=self._end_ns or 0,
             message_count=self._count,
         )
+
+    @property
+    def bytes_written(self) -> int:
+        """Size of the MCAP file so far (bytes handed to the stream, buffered or not)."""
+        with self._lock:
+            return 0 if self._stream.closed else self._stream.tell()
+
+    def abort(self) -> None:
+        """Give up after a write error: close the file as it is, without footer or metadata.
+
+        The file then holds every chunk completed before the error (and perhaps a torn one);
+        :func:`drillstring_sim.bag.repair.finish_in_place` or ``bag repair`` finishes it.
+        """
+        with self._lock:
+            self._closed = True
+            try:
+                self._stream.close()
+            except OSError:
+                pass  # the buffered tail could not be written (the file is closed anyway)
 
     @property
     def closed(self) -> bool:

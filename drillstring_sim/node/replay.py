@@ -52,30 +52,25 @@ def read_messages(bag: Path) -> tuple[dict[str, BagTopic], list[tuple[int, str, 
 
     A bag without a footer (its recorder was killed) is refused with a hint to repair it.
     """
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
+    from drillstring_sim.bag import BagError, read_raw
 
     path = mcap_file(bag)
     topics: dict[str, BagTopic] = {}
     messages: list[tuple[int, str, bytes]] = []
     try:
-        with path.open("rb") as stream:
-            reader = make_reader(stream)
-            for schema, channel, message in reader.iter_messages(log_time_order=True):
-                if channel.topic not in topics:
-                    if schema is None:
-                        raise ReplayError(f"topic {channel.topic!r} has no schema in {path}")
-                    topics[channel.topic] = BagTopic(
-                        channel.topic,
-                        schema.name,
-                        channel.metadata.get("offered_qos_profiles", ""),
-                    )
-                messages.append((message.log_time, channel.topic, message.data))
-    except (McapError, EOFError, OSError, ValueError) as exc:
-        raise ReplayError(
-            f"cannot read {str(path)!r} ({type(exc).__name__}: {exc}); if its recorder was "
-            "killed, run 'drillstring-sim bag repair' on the bag first"
-        ) from exc
+        items = read_raw(path)  # every chunk checked against its CRC
+    except BagError as exc:
+        raise ReplayError(str(exc)) from exc
+    for schema, channel, message in items:
+        if channel.topic not in topics:
+            if schema is None:
+                raise ReplayError(f"topic {channel.topic!r} has no schema in {path}")
+            topics[channel.topic] = BagTopic(
+                channel.topic,
+                schema.name,
+                channel.metadata.get("offered_qos_profiles", ""),
+            )
+        messages.append((message.log_time, channel.topic, message.data))
     return topics, messages
 
 
