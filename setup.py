@@ -67,7 +67,7 @@ setup(
     entry_points={
         "console_scripts": [
             f"drillstring-sim = {PACKAGE}.cli:main",
-            f"sim_node = {PACKAGE}.node.sim_node:main",
+            f"sim_node = {PACKAGE}.node.launch:main",
         ],
     },
 )

@@ -105,7 +105,7 @@ def test_console_scripts(egg_info: Path) -> None:
     scripts = {k: v.replace(" ", "") for k, v in ep["console_scripts"].items()}
     assert scripts == {
         "drillstring-sim": f"{PKG}.cli:main",
-        "sim_node": f"{PKG}.node.sim_node:main",
+        "sim_node": f"{PKG}.node.launch:main",
     }
     # Each target module exists and defines main() (parsed, not imported: no rclpy here).
     for target in scripts.values():
@@ -197,7 +197,7 @@ def test_launcher_runs_the_node_with_the_prefix_python(data_root: Path, tmp_path
     _fake_python(prefix / "bin" / "python3", log)
     subprocess.run([str(launcher), "--ros-args", "-p", "rate:=2.0"], check=True, timeout=30)
     args = log.read_text().splitlines()
-    assert args[0] == "-c" and f"from {PKG}.node.sim_node import main" in args[1]
+    assert args[0] == "-c" and f"from {PKG}.node.launch import main" in args[1]
     assert args[2:] == ["--ros-args", "-p", "rate:=2.0"]
 
 

@@ -4,15 +4,26 @@ Three statuses, all with hardware_id ``drillstring_sim``:
 
 - ``drillstring_sim: pacing`` - real-time factor, lag behind the wall clock, step overruns, step
   time and load (fraction of the period spent stepping), input-to-output latency. WARN when the
-  loop is behind the wall clock by more than ``LAG_WARN_PERIODS`` periods.
-- ``drillstring_sim: inputs`` - per input topic: received, rejected, age, stale. WARN when an
-  input is stale or an input was rejected in the window.
+  loop was behind the wall clock by more than ``LAG_WARN_PERIODS`` periods at any moment of the
+  window (its worst lag, not the lag at report time).
+- ``drillstring_sim: inputs`` - per input topic: received, rejected, superseded (replaced by a
+  newer value before the model took it), age, stale. WARN when an input is stale, an input was
+  rejected in the window, or a burst arrived (more than half of at least ``BURST_MIN_MESSAGES``
+  messages of the window superseded: only the latest value of a period reaches the model).
 - ``drillstring_sim: solver`` - simulated time, Newton iterations. ERROR on solver failure.
+
+:class:`StatusChangeLog` writes every change of a status to WARN or ERROR to the node's log
+once (and its return to OK), with a reminder every ``REMIND_PERIOD_S`` while it lasts and the
+count of reports in that state.
 """
 
 from __future__ import annotations
 
+import re
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -20,10 +31,16 @@ from drillstring_sim.node.pacing import PacingStats
 
 HARDWARE_ID = "drillstring_sim"
 LAG_WARN_PERIODS = 5.0  # "behind the wall clock by more than a few periods"
+BURST_MIN_MESSAGES = 10
+REMIND_PERIOD_S = 10.0
 
-OK = DiagnosticStatus.OK
-WARN = DiagnosticStatus.WARN
-ERROR = DiagnosticStatus.ERROR
+# Levels as ints (rclpy's DiagnosticStatus constants are one-byte ``bytes``), comparable with
+# level_of(status).
+OK = DiagnosticStatus.OK[0]
+WARN = DiagnosticStatus.WARN[0]
+ERROR = DiagnosticStatus.ERROR[0]
+STALE = DiagnosticStatus.STALE[0]
+LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
 
 
 def _kv(key: str, value: object) -> KeyValue:
@@ -60,12 +77,15 @@ def pacing_status(
     """Status of the stepping loop over the last window."""
     n_lat, lat_med, lat_p99, lat_max = latency
     behind = stats.lag_s / wall_period_s
+    worst = max(stats.lag_s, stats.lag_max_s)
+    behind_max = worst / wall_period_s
     values = [
         _kv("real_time", real_time),
         _kv("real_time_factor", stats.real_time_factor),
         _kv("lag_s", stats.lag_s),
         _kv("lag_max_s", stats.lag_max_s),
         _kv("behind_periods", behind),
+        _kv("behind_periods_max", behind_max),
         _kv("steps", stats.steps),
         _kv("overruns", stats.overruns),
         _kv("overruns_total", stats.overruns_total),
@@ -78,12 +98,13 @@ def pacing_status(
         _kv("latency_p99_ms", 1e3 * lat_p99),
         _kv("latency_max_ms", 1e3 * lat_max),
     ]
-    if real_time and behind > LAG_WARN_PERIODS:
+    if real_time and behind_max > LAG_WARN_PERIODS:
         return _status(
             "drillstring_sim: pacing",
             WARN,
-            f"behind the wall clock by {stats.lag_s:.3f} s ({behind:.0f} periods); "
-            f"real-time factor {stats.real_time_factor:.3f}",
+            f"fell behind the wall clock by up to {worst:.3f} s ({behind_max:.0f} periods) "
+            f"in the last {stats.window_wall_s:.1f} s, now {stats.lag_s:.3f} s; real-time "
+            f"factor {stats.real_time_factor:.3f}, {stats.overruns} step overrun(s)",
             values,
         )
     msg = f"real-time factor {stats.real_time_factor:.3f}, load {100 * stats.load:.0f} %"
@@ -103,6 +124,17 @@ class InputReport:
     age_s: float | None  # None: never received
     stale: bool
     last_rejection: str = ""
+    received_in_window: int = 0
+    superseded: int = 0  # replaced by a newer value before the model took them
+    superseded_in_window: int = 0
+
+    @property
+    def burst(self) -> bool:
+        """More than half of at least BURST_MIN_MESSAGES messages of the window superseded."""
+        return (
+            self.received_in_window >= BURST_MIN_MESSAGES
+            and 2 * self.superseded_in_window > self.received_in_window
+        )
 
 
 @dataclass
@@ -117,9 +149,12 @@ def inputs_status(summary: InputsSummary) -> DiagnosticStatus:
     values: list[KeyValue] = []
     stale: list[str] = []
     rejected: list[str] = []
+    bursts: list[str] = []
     for r in summary.reports:
         values.append(_kv(f"{r.topic}/received", r.received))
         values.append(_kv(f"{r.topic}/rejected", r.rejected))
+        values.append(_kv(f"{r.topic}/superseded", r.superseded))
+        values.append(_kv(f"{r.topic}/received_in_window", r.received_in_window))
         values.append(_kv(f"{r.topic}/age_s", -1.0 if r.age_s is None else r.age_s))
         values.append(_kv(f"{r.topic}/stale", r.stale))
         values.append(_kv(f"{r.topic}/source", "embedded" if r.age_s is None else "topic"))
@@ -127,11 +162,20 @@ def inputs_status(summary: InputsSummary) -> DiagnosticStatus:
             stale.append(r.topic)
         if r.rejected_in_window:
             rejected.append(f"{r.topic} ({r.rejected_in_window}: {r.last_rejection})")
+        if r.burst:
+            bursts.append(
+                f"{r.topic} ({r.received_in_window} received, {r.superseded_in_window} "
+                "superseded before the model took them)"
+            )
     parts = []
     if stale:
         parts.append("stale input(s), holding last value: " + ", ".join(stale))
     if rejected:
         parts.append("rejected input(s): " + "; ".join(rejected))
+    if bursts:
+        parts.append(
+            "input burst(s), only the latest value per period is used: " + "; ".join(bursts)
+        )
     if parts:
         return _status("drillstring_sim: inputs", WARN, "; ".join(parts), values)
     return _status("drillstring_sim: inputs", OK, "inputs ok", values)
@@ -156,3 +200,84 @@ def diagnostic_array(statuses: list[DiagnosticStatus], stamp: object) -> Diagnos
     arr = DiagnosticArray(status=statuses)
     arr.header.stamp = stamp
     return arr
+
+
+def _shape(message: str) -> str:
+    """A status message with its numbers masked: a change of shape is a change of state."""
+    return re.sub(r"[-+]?\d[\d.e+-]*", "#", message)
+
+
+@dataclass
+class _Tracked:
+    level: int
+    shape: str
+    since: float
+    reports: int = 0
+    episodes: int = 0  # times the status entered a non-OK level
+    last_log: float = 0.0
+
+
+class StatusChangeLog:
+    """Log WARN/ERROR status changes once, remind while they last, note the return to OK.
+
+    ``logger`` is an rclpy logger (``warning``, ``error``, ``info``); ``clock`` a monotonic
+    clock in seconds.
+    """
+
+    def __init__(
+        self,
+        logger: Any,
+        remind_period_s: float = REMIND_PERIOD_S,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self._log = logger
+        self._remind = remind_period_s
+        self._clock = clock
+        self._state: dict[str, _Tracked] = {}
+
+    def _emit(self, level: int, text: str) -> None:
+        if level >= ERROR:
+            self._log.error(text)
+        elif level == WARN:
+            self._log.warning(text)
+        else:
+            self._log.info(text)
+
+    def update(self, statuses: list[DiagnosticStatus]) -> None:
+        """Take one /diagnostics report."""
+        now = self._clock()
+        for s in statuses:
+            level = level_of(s)
+            shape = _shape(s.message)
+            t = self._state.get(s.name)
+            if t is None:
+                t = self._state[s.name] = _Tracked(level=OK, shape="", since=now)
+            if level != t.level or (level != OK and shape != t.shape):
+                was = t.level
+                if level != OK:
+                    if was == OK:
+                        t.episodes += 1
+                    t.reports = 1
+                    self._emit(
+                        level,
+                        f"{s.name}: {LEVEL_NAMES.get(level, level)}: {s.message} "
+                        f"(occurrence {t.episodes})",
+                    )
+                    t.last_log = now
+                elif was != OK:
+                    self._log.info(
+                        f"{s.name}: back to OK after {now - t.since:.1f} s in "
+                        f"{LEVEL_NAMES.get(was, was)} ({t.reports} report(s))"
+                    )
+                if level != was:
+                    t.since = now
+                t.level, t.shape = level, shape
+            elif level != OK:
+                t.reports += 1
+                if now - t.last_log >= self._remind:
+                    self._emit(
+                        level,
+                        f"{s.name}: still {LEVEL_NAMES.get(level, level)} for "
+                        f"{now - t.since:.1f} s ({t.reports} report(s)): {s.message}",
+                    )
+                    t.last_log = now

@@ -122,6 +122,24 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
         0.0,
         1.0e7,
     ),
+    # recording robustness (issue 10), see drillstring_sim.node.recorder
+    ParamSpec(
+        "on_record_error",
+        "stop",
+        "str",
+        "What the node does when the bag cannot be written (disk full, I/O error): 'stop' "
+        "(finalise the bag and exit with code 3) or 'continue' (finalise the bag, keep "
+        "simulating unrecorded, exit with code 3 at the end).",
+    ),
+    ParamSpec(
+        "record_min_free_mb",
+        64.0,
+        "float",
+        "Free space (MiB) the bag folder's file system needs for recording to start; "
+        "recording stops cleanly when less than a quarter of it is left.",
+        0.0,
+        1.0e6,
+    ),
 )
 
 SPECS_BY_NAME: dict[str, ParamSpec] = {s.name: s for s in PARAM_SPECS}
@@ -141,6 +159,8 @@ class NodeParams:
     record: bool = True
     stale_timeout_s: float = 1.0
     duration_s: float = 0.0
+    on_record_error: str = "stop"
+    record_min_free_mb: float = 64.0
 
     @property
     def output_period_s(self) -> float:
@@ -175,6 +195,8 @@ class NodeParams:
             "record": self.record,
             "stale_timeout_s": self.stale_timeout_s,
             "duration_s": self.duration_s,
+            "on_record_error": self.on_record_error,
+            "record_min_free_mb": self.record_min_free_mb,
         }
 
 
@@ -240,6 +262,8 @@ def validate_params(values: dict[str, Any]) -> NodeParams:
     for spec in PARAM_SPECS:
         checked[spec.name] = _check(spec, values.get(spec.name, spec.default))
     params = NodeParams(**checked)
+    if params.on_record_error not in ("stop", "continue"):
+        raise _bad(SPECS_BY_NAME["on_record_error"], params.on_record_error, "not stop|continue")
     if params.profile_rate_hz > params.publish_rate_hz:
         spec = SPECS_BY_NAME["profile_rate_hz"]
         raise ParamError(

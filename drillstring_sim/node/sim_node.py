@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import signal
 import sys
 import threading
 import time
@@ -79,6 +78,11 @@ class _Slot:
     rejected: int = 0
     rejected_reported: int = 0
     last_rejection: str = ""
+    # input bursts: values replaced by a newer one before the model took them (the store keeps
+    # only the latest value of a topic per period), and the window's counts
+    superseded: int = 0
+    superseded_reported: int = 0
+    received_reported: int = 0
 
 
 class InputStore:
@@ -96,6 +100,8 @@ class InputStore:
         """Store a validated value."""
         with self._lock:
             slot = self._slots[topic]
+            if slot.fields is not None and slot.arrival != slot.applied_arrival:
+                slot.superseded += 1
             slot.fields = dict(fields)
             slot.arrival = arrival
             slot.received += 1
@@ -138,9 +144,14 @@ class InputStore:
                         age_s=age,
                         stale=age is not None and age > self.stale_timeout_s,
                         last_rejection=slot.last_rejection,
+                        received_in_window=slot.received - slot.received_reported,
+                        superseded=slot.superseded,
+                        superseded_in_window=slot.superseded - slot.superseded_reported,
                     )
                 )
                 slot.rejected_reported = slot.rejected
+                slot.received_reported = slot.received
+                slot.superseded_reported = slot.superseded
         return diag.InputsSummary(reports)
 
 
@@ -177,9 +188,14 @@ def fields_from_row(row: list[float] | np.ndarray) -> dict[str, float]:
 def session_config_yaml(cfg: Any, params: NodeParams, namespace: str = "/") -> str:
     """The YAML recorded on /sim/config: resolved config, node parameters and namespace."""
     from drillstring_sim import config as config_mod
+    from drillstring_sim.node.recorder import shareable_node_params
 
     return yaml.safe_dump(
-        {"config": config_mod.to_dict(cfg), "node": params.as_dict(), "namespace": namespace},
+        {
+            "config": config_mod.to_dict(cfg),
+            "node": shareable_node_params(params.as_dict()),
+            "namespace": namespace,
+        },
         sort_keys=False,
         default_flow_style=None,
     )
@@ -236,9 +252,9 @@ class SimNode:
         self._tp = tp
         self.stop_event = threading.Event()
         self.failure: str | None = None
-        self.bag: Any = None
+        self.recorder: Any = None  # node.recorder.Recorder when recording
         self.bag_folder: Path | None = None
-        self._bag_lock = threading.Lock()
+        self._status_log = diag.StatusChangeLog(self.log)
         self._wall0_ns = time.time_ns()
         self._mono0 = time.monotonic()
         self._Float64MultiArray = Float64MultiArray
@@ -292,38 +308,43 @@ class SimNode:
     # recording --------------------------------------------------------------------------------
 
     def _open_bag(self) -> None:
-        from drillstring_sim.bag.errors import BagError
-        from drillstring_sim.bag.writer import BagWriter
+        from drillstring_sim.node.launch import install_stop_handlers
+        from drillstring_sim.node.recorder import Recorder, RecorderError
 
-        folder = new_bag_folder(Path(self.params.bag_dir))
         diag_spec = self._tp.topic("/diagnostics")
+        topics = [
+            (self.resolved[t.name], t.msg_type, t.qos.rosbag2_yaml())
+            for t in (*self.outputs, *self.inputs)
+        ]
+        topics += [
+            (diag_spec.name, diag_spec.msg_type, diag_spec.qos.rosbag2_yaml()),
+            (self.config_topic, "std_msgs/msg/String", CONFIG_QOS_YAML),
+            (self.step_inputs_topic, "std_msgs/msg/Float64MultiArray", None),
+        ]
         try:
-            bag = BagWriter(folder, chunk_duration_s=1.0)
-            for t in (*self.outputs, *self.inputs):
-                bag.add_topic(self.resolved[t.name], t.msg_type, t.qos.rosbag2_yaml())
-            bag.add_topic(diag_spec.name, diag_spec.msg_type, diag_spec.qos.rosbag2_yaml())
-            bag.add_topic(self.config_topic, "std_msgs/msg/String", CONFIG_QOS_YAML)
-            bag.add_topic(self.step_inputs_topic, "std_msgs/msg/Float64MultiArray")
-        except (BagError, OSError) as exc:
-            raise StartupError(f"cannot create the bag in {str(folder)!r}: {exc}") from exc
-        self.bag = bag
-        self.bag_folder = folder
-        self.log.info(f"recording to bag {folder}")
+            self.recorder = Recorder.open(
+                new_bag_folder(Path(self.params.bag_dir)),
+                topics,
+                min_free_bytes=round(self.params.record_min_free_mb * 2**20),
+                on_error=self.params.on_record_error,
+                log_info=self.log.info,
+                log_error=self.log.error,
+                on_stop=self.stop_event.set,
+                cancelled=install_stop_handlers(),
+            )
+        except RecorderError as exc:
+            raise StartupError(str(exc)) from exc
+        self.bag_folder = self.recorder.folder
+        self.log.info(f"recording to bag {self.bag_folder}")
 
     def _record(self, topic: str, t_ns: int, data: bytes) -> None:
-        bag = self.bag
-        if bag is None:
-            return
-        with self._bag_lock:
-            if not bag.closed:
-                bag.write(topic, t_ns, data)
+        if self.recorder is not None:
+            self.recorder.write(topic, t_ns, data)
 
     def close_bag(self) -> None:
         """Finalise the bag (footer, metadata.yaml); safe to call twice."""
-        with self._bag_lock:
-            if self.bag is not None and not self.bag.closed:
-                self.bag.close()
-                self.log.info(f"bag {self.bag_folder} closed ({self.bag.message_count} messages)")
+        if self.recorder is not None:
+            self.recorder.close()
 
     def _stamp_ns(self, sim_t_s: float | None = None) -> int:
         """Log time of a message: the wall clock, or in fast mode start + sim time."""
@@ -476,9 +497,7 @@ class SimNode:
         self._emit(
             self._tp.topic("/diagnostics").name, self.diag_pub, arr, self._stamp_ns(self.sim.t_s)
         )
-        for s in statuses:
-            if diag.level_of(s) == diag.WARN:
-                self.log.warning(f"{s.name}: {s.message}", throttle_duration_sec=5.0)
+        self._status_log.update(statuses)
 
 
 # -- start-up and main ---------------------------------------------------------------------------
@@ -558,7 +577,9 @@ def _one_line(exc: BaseException) -> str:
 def main(args: list[str] | None = None) -> int:
     """Console script ``sim_node``: init, spin until SIGINT/SIGTERM/duration/failure, shutdown.
 
-    Exit codes: 0 normal end (signal or duration_s), 1 solver failure, 2 bad parameters/config.
+    Exit codes: 0 normal end (signal or duration_s, also a signal during start-up), 1 solver
+    failure, 2 bad parameters/config or too little free space, 3 recording stopped on an error
+    (see :mod:`.recorder`).
     """
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
@@ -566,6 +587,11 @@ def main(args: list[str] | None = None) -> int:
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
 
+    from drillstring_sim.node.launch import install_stop_handlers
+    from drillstring_sim.node.recorder import EXIT_RECORD_ERROR, RecorderCancelled
+
+    # Before anything is built or opened: a signal from now on only asks the node to stop.
+    requested = install_stop_handlers()
     argv = sys.argv if args is None else args
     missing = _missing_params_files(argv)
     if missing:
@@ -591,29 +617,35 @@ def main(args: list[str] | None = None) -> int:
         node = Node(NODE_NAME)
         try:
             sim_node = create(node)
-        except (ParamError, StartupError) as exc:
+        except StartupError as exc:
+            if isinstance(exc.__cause__, RecorderCancelled):
+                return 0  # stopped during start-up: nothing was recorded
+            print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
+            return 2
+        except ParamError as exc:
             print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
             return 2
         except SolverFailure as exc:
             print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
             return 1
         stop = sim_node.stop_event
-
-        def _on_signal(signum: int, frame: object) -> None:
-            stop.set()
-
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, _on_signal)
+        if requested.is_set():  # stopped during start-up, before the first period
+            if sim_node.recorder is not None:
+                sim_node.recorder.discard()
+            return 0
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         sim_node.start()
-        while not stop.is_set():
+        while not stop.is_set() and not requested.is_set():
             executor.spin_once(timeout_sec=0.05)
+        stop.set()
         sim_node.join(timeout=10.0)
         sim_node.close_bag()
         if sim_node.failure:
             print(f"{NODE_NAME}: error: {sim_node.failure}", file=sys.stderr)
             return 1
+        if sim_node.recorder is not None and sim_node.recorder.failure:
+            return EXIT_RECORD_ERROR
         return 0
     finally:
         if sim_node is not None:

@@ -1,0 +1,37 @@
+"""Entry point of the ``sim_node`` program: stop handlers first, everything else after.
+
+SIGINT and SIGTERM are caught from the first moment of the program (before rclpy, the model and
+the bag are even imported), so that a signal at any time of start-up ends the node cleanly with
+exit code 0: no traceback and no stub bag (see :func:`drillstring_sim.node.sim_node.main`).
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+
+_STOP = threading.Event()
+
+
+def _on_signal(signum: int, frame: object) -> None:
+    _STOP.set()
+
+
+def install_stop_handlers() -> threading.Event:
+    """Make SIGINT and SIGTERM set (only) the returned event; safe to call again."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _on_signal)
+    return _STOP
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``sim_node``."""
+    install_stop_handlers()
+    from drillstring_sim.node.sim_node import main as node_main
+
+    return node_main(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
