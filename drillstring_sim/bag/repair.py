@@ -62,6 +62,7 @@ from .writer import (
     RESERVE_FILENAME,
     BagWriter,
     bag_metadata,
+    dump_metadata_yaml,
     parse_qos_yaml,
     write_metadata_file,
 )
@@ -73,6 +74,7 @@ _BROKEN_RE = re.compile(r"^(?P<target>.+\.mcap)\.broken(\.\d+)?$")
 # bound on top of the chunks themselves.
 _OVERHEAD_BYTES = 256 * 1024
 _PER_CHUNK_BYTES = 1024
+_BLOCK_BYTES = 4096
 
 
 @dataclass
@@ -401,13 +403,32 @@ def finish_in_place(mcap_path: Path | str) -> RepairReport:
         path.name, sc.schemas, sc.channels, counts, min(times, default=0), max(times, default=0)
     )
     tail = _tail_bytes(cut, sc, info, counts)
-    with path.open("r+b") as f:
-        f.truncate(cut)  # frees the torn tail before anything is written
-        f.seek(cut)
-        f.write(tail)
-        f.flush()
-        os.fsync(f.fileno())
-    write_metadata_file(folder, info)
+    meta_bytes = len(dump_metadata_yaml(info).encode("utf-8"))
+    needed = len(tail) + meta_bytes + 2 * _BLOCK_BYTES
+    available = (
+        shutil.disk_usage(folder).free + max(0, sc.size - cut) // _BLOCK_BYTES * _BLOCK_BYTES
+    )
+    if available < needed:
+        raise BagRepairError(
+            f"finishing {str(path)!r} in place needs about {needed} bytes free, "
+            f"{shutil.disk_usage(folder).free} are available: free some space and run it again "
+            "(nothing was changed)"
+        )
+    try:
+        with path.open("r+b") as f:
+            f.truncate(cut)  # frees the torn tail before anything is written
+            f.seek(cut)
+            f.write(tail)
+            f.flush()
+            os.fsync(f.fileno())
+        write_metadata_file(folder, info)
+    except OSError as exc:
+        with path.open("r+b") as f:  # back to a clean truncated file, repairable later
+            f.truncate(cut)
+        raise BagRepairError(
+            f"finishing {str(path)!r} in place failed ({exc.strerror or exc}); it needs about "
+            f"{needed} bytes free: free some space and run `drillstring-sim bag repair` again"
+        ) from exc
     return RepairReport(
         folder=folder,
         mcap_path=path,

@@ -1,8 +1,11 @@
 """Entry point of the ``sim_node`` program: stop handlers first, everything else after.
 
-SIGINT and SIGTERM are caught from the first moment of the program (before rclpy, the model and
-the bag are even imported), so that a signal at any time of start-up ends the node cleanly with
-exit code 0: no traceback and no stub bag (see :func:`drillstring_sim.node.sim_node.main`).
+SIGINT and SIGTERM are caught from the first moment the program runs code (before rclpy, the
+model and the bag are even imported), so that a signal at any time of start-up ends the node
+cleanly with exit code 0: no traceback and no stub bag (see
+:func:`drillstring_sim.node.sim_node.main`). Only a signal during the Python interpreter's own
+start-up, before any of this package's code runs, ends the process as Python does; no file has
+been created at that point.
 """
 
 from __future__ import annotations
@@ -33,5 +36,9 @@ def main(args: list[str] | None = None) -> int:
     return node_main(args)
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # python -m drillstring_sim.node.launch
+    # Run the importable module's main, not this __main__ copy's: sim_node imports
+    # drillstring_sim.node.launch, whose stop event must be the one the handlers set.
+    from drillstring_sim.node import launch as _launch
+
+    sys.exit(_launch.main())

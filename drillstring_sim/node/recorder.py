@@ -199,9 +199,11 @@ class Recorder:
         """Grow the reserve with the bag; stop cleanly when the disk runs low."""
         target = RESERVE_BASE_BYTES + int(self._bag.bytes_written * RESERVE_PER_BYTE)
         if target > self._reserve_size:
-            self._grow_reserve(
-                self._reserve_size + max(RESERVE_STEP_BYTES, target - self._reserve_size)
-            )
+            try:
+                self._grow_reserve(max(target, self._reserve_size + RESERVE_STEP_BYTES))
+            except OSError as exc:  # the disk is full, but the reserve still holds the space
+                self._stop_cleanly(f"no space to grow the space reserve ({_one_line(exc)})")
+                return
         free = free_bytes(self.folder)
         if free < self._min_running:
             self._stop_cleanly(
