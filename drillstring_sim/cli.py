@@ -17,6 +17,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "drillstring_sim.bag.cli",
     "drillstring_sim.node.replay",
     "drillstring_sim.node.resim",
+    "drillstring_sim.node.soak",
     "drillstring_sim.analysis.cli",
 )
 

@@ -25,30 +25,20 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import struct
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
-from mcap.data_stream import RecordBuilder
-from mcap.opcode import Opcode
 from mcap.records import (
     Channel,
     ChunkIndex,
-    DataEnd,
-    Footer,
-    Metadata,
-    MetadataIndex,
     Schema,
     Statistics,
-    SummaryOffset,
 )
 
 from .errors import BagError, BagReadError, BagRepairError
 from .integrity import (
-    MAGIC,
     Scan,
     check_file,
     has_magic,
@@ -56,6 +46,7 @@ from .integrity import (
     read_finished,
     scan,
 )
+from .mcapfile import MAGIC, closing_bytes
 from .reader import bag_files
 from .writer import (
     METADATA_FILENAME,
@@ -298,14 +289,6 @@ def _counts_by_topic(channels: dict[int, Channel], counts: dict[int, int]) -> di
 
 def _tail_bytes(start: int, sc: Scan, info: dict[str, Any], counts: dict[int, int]) -> bytes:
     """rosbag2 metadata record, DataEnd, summary, footer and magic for a file cut at ``start``."""
-    head = RecordBuilder()
-    Metadata(
-        name="rosbag2",
-        metadata={"serialized_metadata": yaml.safe_dump(info, sort_keys=False)},
-    ).write(head)
-    meta_length = head.count
-    DataEnd(data_section_crc=0).write(head)
-    summary_start = start + head.count
     times = [m.log_time for m in sc.messages]
     stats = Statistics(
         message_count=len(times),
@@ -334,39 +317,14 @@ def _tail_bytes(start: int, sc: Scan, info: dict[str, Any], counts: dict[int, in
                 uncompressed_size=c.chunk.uncompressed_size,
             )
         )
-    body = RecordBuilder()
-    offsets: list[SummaryOffset] = []
-    groups: list[tuple[Opcode, list[Any]]] = [
-        (Opcode.SCHEMA, list(sc.schemas.values())),
-        (Opcode.CHANNEL, list(sc.channels.values())),
-        (Opcode.STATISTICS, [stats]),
-        (Opcode.CHUNK_INDEX, indexes),
-        (Opcode.METADATA_INDEX, [MetadataIndex(offset=start, length=meta_length, name="rosbag2")]),
-    ]
-    for opcode, records in groups:
-        group_start = body.count
-        for rec in records:
-            rec.write(body)
-        offsets.append(
-            SummaryOffset(
-                group_opcode=opcode,
-                group_start=summary_start + group_start,
-                group_length=body.count - group_start,
-            )
-        )
-    summary_offset_start = summary_start + body.count
-    for off in offsets:
-        off.write(body)
-    summary = body.end()
-    crc = zlib.crc32(summary)
-    crc = zlib.crc32(
-        struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc
+    return closing_bytes(
+        start,
+        schemas=sc.schemas.values(),
+        channels=sc.channels.values(),
+        statistics=stats,
+        chunk_indexes=indexes,
+        rosbag2_metadata_yaml=yaml.safe_dump(info, sort_keys=False),
     )
-    foot = RecordBuilder()
-    Footer(
-        summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc
-    ).write(foot)
-    return head.end() + summary + foot.end() + MAGIC
 
 
 def finish_in_place(mcap_path: Path | str) -> RepairReport:

@@ -24,14 +24,13 @@ from types import TracebackType
 from typing import IO, Any, Self
 
 import yaml
-from mcap.data_stream import RecordBuilder
-from mcap.records import Channel, Schema
-from mcap.writer import CompressionType, Writer
+from mcap.records import Channel, Header, Message, Schema, Statistics
 
 from drillstring_sim import __version__
 
 from . import msgdefs
 from .errors import BagWriteError
+from .mcapfile import MAGIC, ChunkTable, OpenChunk, chunk_and_indexes, closing_bytes, record_bytes
 
 METADATA_FILENAME = "metadata.yaml"
 # Space kept free in a bag folder while recording (see drillstring_sim.node.recorder), so that a
@@ -61,12 +60,7 @@ DEFAULT_QOS_PROFILE: dict[str, Any] = {
 
 _QOS_KEYS = frozenset(DEFAULT_QOS_PROFILE)
 
-_COMPRESSIONS = {
-    "none": CompressionType.NONE,
-    "": CompressionType.NONE,
-    "zstd": CompressionType.ZSTD,
-    "lz4": CompressionType.LZ4,
-}
+_COMPRESSIONS = {"none": "", "": "", "zstd": "zstd", "lz4": "lz4"}
 
 
 def qos_profiles_to_yaml(profiles: list[dict[str, Any]]) -> str:
@@ -217,11 +211,15 @@ class BagWriter:
         self._lock = threading.Lock()
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}
+        self._compression = _COMPRESSIONS[key]
+        self._chunk_size = chunk_size_bytes
         self._stream: IO[bytes] = self.mcap_path.open("wb")
-        self._writer = Writer(
-            self._stream, chunk_size=chunk_size_bytes, compression=_COMPRESSIONS[key]
-        )
-        self._writer.start(profile=PROFILE, library=LIBRARY)
+        self._stream.write(MAGIC + record_bytes(Header(profile=PROFILE, library=LIBRARY)))
+        self._schema_records: dict[int, Schema] = {}
+        self._channel_records: dict[int, Channel] = {}
+        self._channel_counts: dict[int, int] = {}
+        self._chunk = OpenChunk()
+        self._chunk_table = ChunkTable(self._compression)
         self._closed = False
         self._start_ns: int | None = None
         self._end_ns: int | None = None
@@ -280,34 +278,27 @@ class BagWriter:
                         schema_text = msgdefs.ros2msg_schema(full_type)
                     except msgdefs.MessageTypeError as exc:
                         raise BagWriteError(f"topic {topic!r}: {exc}") from exc
-                schema_id = self._writer.register_schema(
-                    name=full_type, encoding="ros2msg", data=schema_text.encode("utf-8")
+                schema_id = len(self._schemas) + 1
+                schema = Schema(
+                    id=schema_id, name=full_type, encoding="ros2msg", data=schema_text.encode()
                 )
                 self._schemas[full_type] = schema_id
-                self._write_outside_chunks(
-                    Schema(
-                        id=schema_id,
-                        name=full_type,
-                        encoding="ros2msg",
-                        data=schema_text.encode("utf-8"),
-                    )
-                )
+                self._schema_records[schema_id] = schema
+                self._stream.write(record_bytes(schema))
             digest = msgdefs.type_hash(full_type) if type_hash is None else type_hash
-            channel_id = self._writer.register_channel(
+            channel_id = len(self._channel_records) + 1
+            channel = Channel(
+                id=channel_id,
                 topic=topic,
                 message_encoding=SERIALIZATION_FORMAT,
-                schema_id=schema_id,
                 metadata={"offered_qos_profiles": qos_text, "topic_type_hash": digest},
+                schema_id=schema_id,
             )
-            self._write_outside_chunks(
-                Channel(
-                    id=channel_id,
-                    topic=topic,
-                    message_encoding=SERIALIZATION_FORMAT,
-                    metadata={"offered_qos_profiles": qos_text, "topic_type_hash": digest},
-                    schema_id=schema_id,
-                )
-            )
+            self._channel_records[channel_id] = channel
+            self._channel_counts[channel_id] = 0
+            # Definitions go into the data section outside any chunk (MCAP allows it), so
+            # that every channel stays defined when a chunk is lost (repair keeps the others).
+            self._stream.write(record_bytes(channel))
             self._topics[topic] = _Topic(
                 name=topic,
                 msg_type=full_type,
@@ -317,17 +308,6 @@ class BagWriter:
                 type_hash=digest,
             )
             return channel_id
-
-    def _write_outside_chunks(self, record: Schema | Channel) -> None:
-        """A copy of a schema or channel record in the data section outside any chunk.
-
-        mcap's writer puts definitions only into the open chunk; a copy between chunks keeps
-        every channel definable when that first chunk is lost (repair recovers the others).
-        MCAP allows repeated identical definitions.
-        """
-        builder = RecordBuilder()
-        record.write(builder)
-        self._stream.write(builder.end())
 
     @property
     def topics(self) -> dict[str, str]:
@@ -373,9 +353,18 @@ class BagWriter:
             if self._chunk_first_ns is None:
                 self._chunk_first_ns = t
                 self._chunk_wall_start = time.monotonic()
-            self._writer.add_message(
-                channel_id=info.channel_id, log_time=t, data=bytes(data), publish_time=pub
+            self._chunk.add(
+                Message(
+                    channel_id=info.channel_id,
+                    log_time=t,
+                    data=bytes(data),
+                    publish_time=pub,
+                    sequence=0,
+                )
             )
+            if self._chunk.size > self._chunk_size:
+                self._flush_locked()
+            self._channel_counts[info.channel_id] += 1
             info.message_count += 1
             self._count += 1
             self._last_ns = t
@@ -389,7 +378,22 @@ class BagWriter:
             self._flush_locked()
 
     def _flush_locked(self) -> None:
-        self._writer.flush()
+        chunk = self._chunk
+        if chunk.count:
+            offset = self._stream.tell()
+            blob, length, compressed, uncompressed = chunk_and_indexes(chunk, self._compression)
+            self._chunk = OpenChunk()  # the messages are in blob; a failed write loses them
+            self._stream.write(blob)
+            self._chunk_table.add(
+                chunk.start_ns,
+                chunk.end_ns,
+                offset,
+                length,
+                len(blob) - length,
+                compressed,
+                uncompressed,
+            )
+        self._stream.flush()
         self._chunk_first_ns = None
 
     def _check_open(self) -> None:
@@ -450,18 +454,38 @@ class BagWriter:
             self._closed = True
             info = self.metadata()
             try:
-                self._writer.add_metadata(
-                    "rosbag2",
-                    {
-                        "serialized_metadata": yaml.safe_dump(
+                self._flush_locked()
+                with self.mcap_path.open("rb") as back:
+                    indexes = self._chunk_table.chunk_indexes(back)
+                self._stream.write(
+                    closing_bytes(
+                        self._stream.tell(),
+                        schemas=self._schema_records.values(),
+                        channels=self._channel_records.values(),
+                        statistics=self._statistics(),
+                        chunk_indexes=indexes,
+                        rosbag2_metadata_yaml=yaml.safe_dump(
                             info, sort_keys=False, default_flow_style=False
-                        )
-                    },
+                        ),
+                    )
                 )
-                self._writer.finish()
+                self._stream.flush()
             finally:
                 self._stream.close()
             write_metadata_file(self.folder, info)
+
+    def _statistics(self) -> Statistics:
+        return Statistics(
+            message_count=self._count,
+            schema_count=len(self._schema_records),
+            channel_count=len(self._channel_records),
+            attachment_count=0,
+            metadata_count=1,
+            chunk_count=len(self._chunk_table),
+            message_start_time=self._start_ns or 0,
+            message_end_time=self._end_ns or 0,
+            channel_message_counts=dict(self._channel_counts),
+        )
 
     def __enter__(self) -> Self:
         return self

@@ -1,0 +1,43 @@
+"""``drillstring-sim soak``: the 10-minute soak (slow) and the report's verdict logic."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from drillstring_sim.node.soak import PERIOD_TOPICS, SoakReport, _slope_per_hour, run_soak
+
+
+def _report(**kw: object) -> SoakReport:
+    base: dict[str, object] = dict(
+        duration_s=600.0,
+        warmup_s=60.0,
+        exit_code=0,
+        rss_warmup_mib=200.0,
+        rss_end_mib=200.05,
+        rss_growth_mib_per_h=0.3,
+        published={"/platform/heave": 100},
+        received={"/wob": 90},
+        in_bag={"/platform/heave": 100, **{t: 1000 for t in PERIOD_TOPICS}},
+    )
+    base.update(kw)
+    return SoakReport(**base)  # type: ignore[arg-type]
+
+
+def test_soak_verdict() -> None:
+    assert _report().ok
+    assert not _report(rss_growth_mib_per_h=1.5).ok
+    assert not _report(in_bag={"/platform/heave": 99, **{t: 1000 for t in PERIOD_TOPICS}}).ok
+    assert not _report(received={"/wob": 1001}).ok  # more received than recorded
+    assert not _report(in_bag={"/platform/heave": 100, "/wob": 1000}).ok  # periods disagree
+    assert not _report(exit_code=1).ok
+    assert _slope_per_hour([(0.0, 100.0), (1800.0, 100.5), (3600.0, 101.0)]) == pytest.approx(1.0)
+
+
+@pytest.mark.slow
+def test_soak_ten_minutes(tmp_path: Path) -> None:
+    """10 minutes of the live node under a controller-like load (make test-slow)."""
+    report = run_soak(600.0, warmup_s=60.0, out_dir=tmp_path, progress=print)
+    print(report.format())
+    assert report.ok, report.format()
