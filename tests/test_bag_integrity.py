@@ -230,3 +230,59 @@ def test_finish_in_place_after_truncation(tmp_path: Path) -> None:
     assert _wob(folder).tolist() == [float(i) for i in range(200)]
     with AnyReader([folder]) as reader:
         assert sum(c.msgcount for c in reader.connections) == report.message_count
+
+
+def _bad_bags(tmp_path: Path) -> dict[str, Path]:
+    """A corrupt-chunk bag, an unfinished (killed) bag, an empty folder and a .broken path."""
+    corrupt = tmp_path / "corrupt"
+    write_sample_bag(corrupt, seconds=3.0)
+    offset, _, size = _chunks(corrupt / "corrupt_0.mcap")[1]
+    _flip(corrupt / "corrupt_0.mcap", offset + HEADER_BYTES + size // 2)
+    killed = tmp_path / "killed"
+    write_sample_bag(killed, seconds=3.0)
+    data = (killed / "killed_0.mcap").read_bytes()
+    (killed / "killed_0.mcap").write_bytes(data[: len(data) * 2 // 3])
+    (killed / "metadata.yaml").unlink()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    broken = tmp_path / "b" / "b_0.mcap.broken"
+    broken.parent.mkdir()
+    broken.write_bytes(data)
+    return {"corrupt": corrupt, "killed": killed, "empty": empty, "broken": broken}
+
+
+@pytest.mark.parametrize("command", ["analyze", "resim", "bag info"])
+def test_read_commands_print_one_line_on_a_bad_bag(
+    tmp_path: Path, capsys: pytest.CaptureFixture, command: str
+) -> None:
+    from drillstring_sim.cli import main
+
+    for name, bag in _bad_bags(tmp_path).items():
+        argv = [*command.split(), str(bag)]
+        if command == "analyze":
+            argv += ["--out", str(tmp_path / f"out_{name}")]
+        rc = main(argv)
+        err = capsys.readouterr().err.strip()
+        assert rc != 0, (command, name)
+        assert len(err.splitlines()) == 1 and "Traceback" not in err, (command, name, err)
+
+
+def test_replay_prints_one_line_on_a_corrupt_bag(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    bags = _bad_bags(tmp_path)
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    for name in ("corrupt", "killed"):
+        res = subprocess.run(
+            [sys.executable, "-m", "drillstring_sim.cli", "replay", str(bags[name])],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=60,
+        )
+        assert res.returncode == 2, res.stderr
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and "Traceback" not in res.stderr, res.stderr
+        assert ("corrupt chunk 2" if name == "corrupt" else "bag repair") in lines[0]
