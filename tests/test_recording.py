@@ -147,9 +147,11 @@ def test_disk_full_write_error_finalises_what_was_written(
     assert len(log.error) == 1 and "finalised" in log.error[0], log.error
     report = check_bag(small_disk / "bag")
     assert report.ok, report.format()
-    # the finalised bag holds a gap-free prefix of what was written
+    # the finalised bag holds everything written: the chunk whose write failed is appended
+    # after the cut once the reserve is freed
     _, x = read_float64(small_disk / "bag", ["/x"])["/x"]
     assert x.tolist() == [float(i) for i in range(len(x))]
+    assert report.message_count == rec.message_count, log.error
     before = rec.dropped  # messages after the failure are counted, never raise
     rec.write("/x", 10**12, serialize_message(Float64(data=1.0)))
     assert rec.dropped == before + 1

@@ -327,18 +327,32 @@ def _tail_bytes(start: int, sc: Scan, info: dict[str, Any], counts: dict[int, in
     )
 
 
-def finish_in_place(mcap_path: Path | str) -> RepairReport:
+def finish_in_place(mcap_path: Path | str, pending: bytes = b"") -> RepairReport:
     """Finish an unfinished MCAP file where it lies: cut the torn tail, append the summary.
 
     Only for a file that is merely truncated (every record before the tear is good); needs a
-    few kilobytes of free space (less than the torn tail usually frees). Writes
-    ``metadata.yaml`` beside it. Raises :class:`BagRepairError` otherwise.
+    few kilobytes of free space (less than the torn tail usually frees). ``pending`` are
+    complete chunk records a writer could not write (:meth:`BagWriter.abort`): they are
+    appended after the cut when the space allows. Writes ``metadata.yaml`` beside it. Raises
+    :class:`BagRepairError` otherwise.
     """
     path = Path(mcap_path)
     folder = path.parent
     try:
         with mapped(path) as buf:
             sc = scan(buf)
+        if pending and sc.pure_truncation:
+            try:
+                with path.open("r+b") as f:
+                    f.truncate(sc.clean_end)
+                    f.seek(sc.clean_end)
+                    f.write(pending)
+                    f.flush()
+            except OSError:  # no room for them: back to the clean cut
+                with path.open("r+b") as f:
+                    f.truncate(sc.clean_end)
+            with mapped(path) as buf:
+                sc = scan(buf)
     except BagReadError as exc:
         raise BagRepairError(str(exc)) from exc
     if not sc.pure_truncation:

@@ -220,6 +220,7 @@ class BagWriter:
         self._channel_counts: dict[int, int] = {}
         self._chunk = OpenChunk()
         self._chunk_table = ChunkTable(self._compression)
+        self._unwritten = b""
         self._closed = False
         self._start_ns: int | None = None
         self._end_ns: int | None = None
@@ -382,8 +383,10 @@ class BagWriter:
         if chunk.count:
             offset = self._stream.tell()
             blob, length, compressed, uncompressed = chunk_and_indexes(chunk, self._compression)
-            self._chunk = OpenChunk()  # the messages are in blob; a failed write loses them
+            self._chunk = OpenChunk()
+            self._unwritten = blob  # kept until written: abort() hands it over
             self._stream.write(blob)
+            self._unwritten = b""
             self._chunk_table.add(
                 chunk.start_ns,
                 chunk.end_ns,
@@ -428,18 +431,26 @@ class BagWriter:
         with self._lock:
             return 0 if self._stream.closed else self._stream.tell()
 
-    def abort(self) -> None:
+    def abort(self) -> bytes:
         """Give up after a write error: close the file as it is, without footer or metadata.
 
         The file then holds every chunk completed before the error (and perhaps a torn one);
         :func:`drillstring_sim.bag.repair.finish_in_place` or ``bag repair`` finishes it.
+        Returns the records not on disk (the chunk whose write failed and the open chunk, as
+        complete chunk and message index records) for ``finish_in_place(pending=...)``.
         """
         with self._lock:
+            pending = self._unwritten
+            if self._chunk.count:
+                pending += chunk_and_indexes(self._chunk, self._compression)[0]
+            self._unwritten = b""
+            self._chunk = OpenChunk()
             self._closed = True
             try:
                 self._stream.close()
             except OSError:
                 pass  # the buffered tail could not be written (the file is closed anyway)
+            return pending
 
     @property
     def closed(self) -> bool:

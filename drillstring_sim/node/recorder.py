@@ -240,9 +240,8 @@ class Recorder:
         try:
             self._bag.close()
             state = f"bag {self.folder} closed with {self._bag.message_count} messages"
-        except (OSError, BagError) as exc:
-            self._bag.abort()
-            state = self._finish(exc)
+        except (OSError, BagError):
+            state = self._finish(self._bag.abort())
         self._log_error(f"recording stopped: {reason}; {state}; {self._policy_text()}")
         if self.on_error == "stop":
             self._on_stop()
@@ -250,19 +249,20 @@ class Recorder:
     def _fail(self, exc: BaseException) -> None:
         self._active = False
         self.failure = _one_line(exc)
-        self._bag.abort()
+        pending = self._bag.abort()
         self._release_reserve()
-        state = self._finish(exc)
+        state = self._finish(pending)
         self._log_error(
             f"recording stopped: write error {self.failure}; {state}; {self._policy_text()}"
         )
         if self.on_error == "stop":
             self._on_stop()
 
-    def _finish(self, cause: BaseException) -> str:
-        """Finish the aborted bag in place; the text says what it holds."""
+    def _finish(self, pending: bytes) -> str:
+        """Finish the aborted bag in place (with the records the writer could not write, when
+        they fit); the text says what it holds."""
         try:
-            report = finish_in_place(self._bag.mcap_path)
+            report = finish_in_place(self._bag.mcap_path, pending=pending)
         except (BagError, OSError) as exc:
             return (
                 f"bag {self.folder} left unfinished ({_one_line(exc)}): run "
@@ -285,8 +285,7 @@ class Recorder:
                 self._bag.close()
             except (OSError, BagError) as exc:
                 self.failure = _one_line(exc)
-                self._bag.abort()
-                state = self._finish(exc)
+                state = self._finish(self._bag.abort())
                 self._log_error(f"recording: closing the bag failed: {self.failure}; {state}")
                 return
             self._log_info(f"bag {self.folder} closed ({self._bag.message_count} messages)")
