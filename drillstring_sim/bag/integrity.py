@@ -150,11 +150,9 @@ def decode_chunk(chunk: Chunk) -> list[tuple[int, Any]]:
     try:
         stream, size = get_chunk_data_stream(chunk, validate_crc=True)
         data = stream.read(size) if size else b""
-    except McapError as exc:
-        if "crc" in type(exc).__name__.lower() or "CRC" in str(exc):
-            raise _Bad("CRC mismatch") from exc
-        raise _Bad(f"cannot decompress ({type(exc).__name__}: {exc})") from exc
     except DECODE_ERRORS as exc:
+        if "crc" in type(exc).__name__.lower():
+            raise _Bad(f"CRC mismatch (stored 0x{chunk.uncompressed_crc:08x})") from exc
         raise _Bad(f"cannot decompress ({type(exc).__name__}: {exc})") from exc
     if len(data) != chunk.uncompressed_size:
         raise _Bad(f"decompressed to {len(data)} bytes, header says {chunk.uncompressed_size}")
@@ -615,7 +613,7 @@ def scan(buf: Any) -> Scan:
                     result.metadata.append((pos, rec_end - pos, rec))
                 else:
                     _take_definition(result, rec)
-                last_chunk = None if opcode != Opcode.HEADER else last_chunk
+                last_chunk = None  # message indexes follow their chunk directly
             pos = rec_end
             if not result.bad:
                 result.clean_end = pos

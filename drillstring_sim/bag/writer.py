@@ -11,7 +11,14 @@ and ``mcap-ros2-support`` read the bag:
 
 Chunks are closed about every ``chunk_duration_s`` of log time (or of wall time, whichever comes
 first) and flushed to the operating system, so a writer killed with SIGKILL loses at most the open
-chunk; :func:`drillstring_sim.bag.repair.repair_bag` recovers the rest.
+chunk; :func:`drillstring_sim.bag.repair.repair_bag` recovers the rest. Schema and channel
+records are written outside the chunks, so a lost chunk never takes the channel definitions
+with it.
+
+The MCAP records are written by :mod:`.mcapfile` (with ``mcap``'s record classes) rather than
+``mcap.writer.Writer``, which keeps a full chunk index object per chunk in memory (about 2 kB
+with two dozen channels, 8 MiB per hour of 1 s chunks): here a chunk costs seven integers, and
+its message index offsets are read back from the file when the summary is written.
 """
 
 from __future__ import annotations
