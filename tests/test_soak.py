@@ -36,6 +36,7 @@ def test_soak_verdict() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1200)
 def test_soak_ten_minutes(tmp_path: Path) -> None:
     """10 minutes of the live node under a controller-like load (make test-slow)."""
     report = run_soak(600.0, warmup_s=60.0, out_dir=tmp_path, progress=print)
