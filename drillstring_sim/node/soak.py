@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 MAX_GROWTH_MIB_PER_H = 1.0
+SOAK_DOMAINS = tuple(range(215, 233))
 PERIOD_TOPICS = ("/wob", "/bit/speed", "/sim/step_inputs", "/sim/applied_inputs")
 
 
@@ -242,15 +243,15 @@ def run_soak(
     sample_period_s: float = 5.0,
     startup_timeout_s: float = 120.0,
     progress: Any = None,
-    transport: str | None = "UDPv4",
+    transport: str | None = None,
 ) -> SoakReport:
     """Run the soak; see the module docstring. ``duration_s`` counts from the first output.
 
-    ``transport`` sets FASTDDS_BUILTIN_TRANSPORTS for the node and this process (None: Fast
-    DDS's default, shared memory plus UDP). UDP is the default because on the machine this was
-    written on, Fast DDS's shared-memory transport at times stopped delivering between two
-    processes after 5 to 15 s under load, with or without this project's changes; UDP on the
-    loopback did not.
+    The DDS domain is drawn from ``SOAK_DOMAINS`` (215..232: valid for Fast DDS's port
+    arithmetic, above Linux's ephemeral ports, and apart from the 1..101 that test sessions
+    use), because a soak that shares its domain with another session on the machine measures
+    that session too. ``transport`` sets FASTDDS_BUILTIN_TRANSPORTS for the node and this
+    process (None: Fast DDS's default, shared memory plus UDP).
     """
     if not duration_s > warmup_s:
         raise ValueError(f"duration_s ({duration_s}) must exceed warmup_s ({warmup_s})")
@@ -259,7 +260,7 @@ def run_soak(
 
     from drillstring_sim.bag import BagError, bag_info
 
-    domain = random.SystemRandom().randint(1, 101)
+    domain = random.SystemRandom().choice(SOAK_DOMAINS)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     env.pop("ROS_STATIC_PEERS", None)
     if transport:
@@ -394,7 +395,7 @@ def _run(args: argparse.Namespace) -> int:
             overrides=tuple(args.set or ()),
             out_dir=args.out,
             progress=lambda text: print(text, flush=True),
-            transport=None if args.shm else "UDPv4",
+            transport="UDPv4" if args.udp else None,
         )
     except (SoakError, ValueError) as exc:
         print(f"soak: {exc}", file=sys.stderr)
@@ -441,9 +442,9 @@ def register(subparsers: Any) -> None:
         "--set", action="append", metavar="KEY=VALUE", help="config override (repeatable)"
     )
     p.add_argument(
-        "--shm",
+        "--udp",
         action="store_true",
-        help="keep Fast DDS's shared-memory transport (default: UDP on the loopback only)",
+        help="Fast DDS over UDP on the loopback only (default: its shared memory and UDP)",
     )
     p.add_argument(
         "--out", type=Path, default=None, help="keep the bag, node.log and soak.json here"
