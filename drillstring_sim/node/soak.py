@@ -243,7 +243,7 @@ def run_soak(
     sample_period_s: float = 5.0,
     startup_timeout_s: float = 120.0,
     progress: Any = None,
-    transport: str | None = None,
+    transport: str | None = "UDPv4",
 ) -> SoakReport:
     """Run the soak; see the module docstring. ``duration_s`` counts from the first output.
 
@@ -251,7 +251,10 @@ def run_soak(
     arithmetic, above Linux's ephemeral ports, and apart from the 1..101 that test sessions
     use), because a soak that shares its domain with another session on the machine measures
     that session too. ``transport`` sets FASTDDS_BUILTIN_TRANSPORTS for the node and this
-    process (None: Fast DDS's default, shared memory plus UDP).
+    process (None: Fast DDS's default, shared memory plus UDP). UDP is the default: on the
+    machine this was written on, with the default transports every delivery between the soak
+    process and the node stopped after 3 to 15 s (all topics at once, both directions, the
+    node running on), with or without this project's changes; over UDP it did not.
     """
     if not duration_s > warmup_s:
         raise ValueError(f"duration_s ({duration_s}) must exceed warmup_s ({warmup_s})")
@@ -395,7 +398,7 @@ def _run(args: argparse.Namespace) -> int:
             overrides=tuple(args.set or ()),
             out_dir=args.out,
             progress=lambda text: print(text, flush=True),
-            transport="UDPv4" if args.udp else None,
+            transport=None if args.shm else "UDPv4",
         )
     except (SoakError, ValueError) as exc:
         print(f"soak: {exc}", file=sys.stderr)
@@ -442,9 +445,10 @@ def register(subparsers: Any) -> None:
         "--set", action="append", metavar="KEY=VALUE", help="config override (repeatable)"
     )
     p.add_argument(
-        "--udp",
+        "--shm",
         action="store_true",
-        help="Fast DDS over UDP on the loopback only (default: its shared memory and UDP)",
+        help="Fast DDS's default transports, shared memory and UDP (default: UDP on the "
+        "loopback only)",
     )
     p.add_argument(
         "--out", type=Path, default=None, help="keep the bag, node.log and soak.json here"
