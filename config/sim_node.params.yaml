@@ -68,3 +68,12 @@
     # Wall seconds between two one-line status logs (sim time, clock mode, real-time factor, WOB,
     # bit speed, hook load, stroke, stick fraction); 0 = off. Allowed: a number in [0, 86400].
     status_period_s: 10.0
+
+    # What the node does when the bag cannot be written (disk full, I/O error): 'stop' (finalise the
+    # bag and exit with code 3) or 'continue' (finalise the bag, keep simulating unrecorded, exit
+    # with code 3 at the end). Allowed: one of stop, continue.
+    on_record_error: stop
+
+    # Free space (MiB) the bag folder's file system needs for recording to start; recording stops
+    # cleanly when less than a quarter of it is left. Allowed: a number in [0, 1e+06].
+    record_min_free_mb: 64.0

@@ -161,7 +161,12 @@ def test_markers_are_the_deformed_string_in_rep103(sim: Simulator) -> None:
     top, bit = line.colors[0], line.colors[-1]
     assert top.r > 0.9 and top.b == 0.0  # tension: red
     assert bit.b > 0.0 and bit.r == 0.0  # compression: blue
-    assert by_id[visual.ID_CONTACTS].action == Marker.DELETE  # nothing touches the wall
+    # the inclined hole (well.inclination_rad) lays the collars on the wall: contact spheres
+    contacts = by_id[visual.ID_CONTACTS]
+    assert p["contact"].any() and contacts.action == Marker.ADD
+    assert len(contacts.points) == int(p["contact"].sum())
+    magenta = [c for c, touching in zip(line.colors, p["contact"], strict=True) if touching]
+    assert all(c.r == 1.0 and c.b == 1.0 and c.g == 0.0 for c in magenta)
     hole = by_id[visual.ID_HOLE]
     assert hole.scale.x == pytest.approx(sim.cfg.well.hole_diameter_m)
     assert hole.pose.position.z + 0.5 * hole.scale.z == pytest.approx(-sim.cfg.well.water_depth_m)

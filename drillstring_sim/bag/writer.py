@@ -11,7 +11,14 @@ and ``mcap-ros2-support`` read the bag:
 
 Chunks are closed about every ``chunk_duration_s`` of log time (or of wall time, whichever comes
 first) and flushed to the operating system, so a writer killed with SIGKILL loses at most the open
-chunk; :func:`drillstring_sim.bag.repair.repair_bag` recovers the rest.
+chunk; :func:`drillstring_sim.bag.repair.repair_bag` recovers the rest. Schema and channel
+records are written outside the chunks, so a lost chunk never takes the channel definitions
+with it.
+
+The MCAP records are written by :mod:`.mcapfile` (with ``mcap``'s record classes) rather than
+``mcap.writer.Writer``, which keeps a full chunk index object per chunk in memory (about 2 kB
+with two dozen channels, 8 MiB per hour of 1 s chunks): here a chunk costs seven integers, and
+its message index offsets are read back from the file when the summary is written.
 """
 
 from __future__ import annotations
@@ -24,14 +31,18 @@ from types import TracebackType
 from typing import IO, Any, Self
 
 import yaml
-from mcap.writer import CompressionType, Writer
+from mcap.records import Channel, Header, Message, Schema, Statistics
 
 from drillstring_sim import __version__
 
 from . import msgdefs
 from .errors import BagWriteError
+from .mcapfile import MAGIC, ChunkTable, OpenChunk, chunk_and_indexes, closing_bytes, record_bytes
 
 METADATA_FILENAME = "metadata.yaml"
+# Space kept free in a bag folder while recording (see drillstring_sim.node.recorder), so that a
+# full disk still leaves room for the summary, footer and metadata.yaml; removed on close.
+RESERVE_FILENAME = ".space_reserve"
 METADATA_VERSION = 9
 STORAGE_IDENTIFIER = "mcap"
 SERIALIZATION_FORMAT = "cdr"
@@ -56,12 +67,7 @@ DEFAULT_QOS_PROFILE: dict[str, Any] = {
 
 _QOS_KEYS = frozenset(DEFAULT_QOS_PROFILE)
 
-_COMPRESSIONS = {
-    "none": CompressionType.NONE,
-    "": CompressionType.NONE,
-    "zstd": CompressionType.ZSTD,
-    "lz4": CompressionType.LZ4,
-}
+_COMPRESSIONS = {"none": "", "": "", "zstd": "zstd", "lz4": "lz4"}
 
 
 def qos_profiles_to_yaml(profiles: list[dict[str, Any]]) -> str:
@@ -212,11 +218,16 @@ class BagWriter:
         self._lock = threading.Lock()
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}
+        self._compression = _COMPRESSIONS[key]
+        self._chunk_size = chunk_size_bytes
         self._stream: IO[bytes] = self.mcap_path.open("wb")
-        self._writer = Writer(
-            self._stream, chunk_size=chunk_size_bytes, compression=_COMPRESSIONS[key]
-        )
-        self._writer.start(profile=PROFILE, library=LIBRARY)
+        self._stream.write(MAGIC + record_bytes(Header(profile=PROFILE, library=LIBRARY)))
+        self._schema_records: dict[int, Schema] = {}
+        self._channel_records: dict[int, Channel] = {}
+        self._channel_counts: dict[int, int] = {}
+        self._chunk = OpenChunk()
+        self._chunk_table = ChunkTable(self._compression)
+        self._unwritten = b""
         self._closed = False
         self._start_ns: int | None = None
         self._end_ns: int | None = None
@@ -275,17 +286,27 @@ class BagWriter:
                         schema_text = msgdefs.ros2msg_schema(full_type)
                     except msgdefs.MessageTypeError as exc:
                         raise BagWriteError(f"topic {topic!r}: {exc}") from exc
-                schema_id = self._writer.register_schema(
-                    name=full_type, encoding="ros2msg", data=schema_text.encode("utf-8")
+                schema_id = len(self._schemas) + 1
+                schema = Schema(
+                    id=schema_id, name=full_type, encoding="ros2msg", data=schema_text.encode()
                 )
                 self._schemas[full_type] = schema_id
+                self._schema_records[schema_id] = schema
+                self._stream.write(record_bytes(schema))
             digest = msgdefs.type_hash(full_type) if type_hash is None else type_hash
-            channel_id = self._writer.register_channel(
+            channel_id = len(self._channel_records) + 1
+            channel = Channel(
+                id=channel_id,
                 topic=topic,
                 message_encoding=SERIALIZATION_FORMAT,
-                schema_id=schema_id,
                 metadata={"offered_qos_profiles": qos_text, "topic_type_hash": digest},
+                schema_id=schema_id,
             )
+            self._channel_records[channel_id] = channel
+            self._channel_counts[channel_id] = 0
+            # Definitions go into the data section outside any chunk (MCAP allows it), so
+            # that every channel stays defined when a chunk is lost (repair keeps the others).
+            self._stream.write(record_bytes(channel))
             self._topics[topic] = _Topic(
                 name=topic,
                 msg_type=full_type,
@@ -340,9 +361,18 @@ class BagWriter:
             if self._chunk_first_ns is None:
                 self._chunk_first_ns = t
                 self._chunk_wall_start = time.monotonic()
-            self._writer.add_message(
-                channel_id=info.channel_id, log_time=t, data=bytes(data), publish_time=pub
+            self._chunk.add(
+                Message(
+                    channel_id=info.channel_id,
+                    log_time=t,
+                    data=bytes(data),
+                    publish_time=pub,
+                    sequence=0,
+                )
             )
+            if self._chunk.size > self._chunk_size:
+                self._flush_locked()
+            self._channel_counts[info.channel_id] += 1
             info.message_count += 1
             self._count += 1
             self._last_ns = t
@@ -356,7 +386,24 @@ class BagWriter:
             self._flush_locked()
 
     def _flush_locked(self) -> None:
-        self._writer.flush()
+        chunk = self._chunk
+        if chunk.count:
+            offset = self._stream.tell()
+            blob, length, compressed, uncompressed = chunk_and_indexes(chunk, self._compression)
+            self._chunk = OpenChunk()
+            self._unwritten = blob  # kept until written: abort() hands it over
+            self._stream.write(blob)
+            self._unwritten = b""
+            self._chunk_table.add(
+                chunk.start_ns,
+                chunk.end_ns,
+                offset,
+                length,
+                len(blob) - length,
+                compressed,
+                uncompressed,
+            )
+        self._stream.flush()
         self._chunk_first_ns = None
 
     def _check_open(self) -> None:
@@ -386,6 +433,33 @@ class BagWriter:
         )
 
     @property
+    def bytes_written(self) -> int:
+        """Size of the MCAP file so far (bytes handed to the stream, buffered or not)."""
+        with self._lock:
+            return 0 if self._stream.closed else self._stream.tell()
+
+    def abort(self) -> bytes:
+        """Give up after a write error: close the file as it is, without footer or metadata.
+
+        The file then holds every chunk completed before the error (and perhaps a torn one);
+        :func:`drillstring_sim.bag.repair.finish_in_place` or ``bag repair`` finishes it.
+        Returns the records not on disk (the chunk whose write failed and the open chunk, as
+        complete chunk and message index records) for ``finish_in_place(pending=...)``.
+        """
+        with self._lock:
+            pending = self._unwritten
+            if self._chunk.count:
+                pending += chunk_and_indexes(self._chunk, self._compression)[0]
+            self._unwritten = b""
+            self._chunk = OpenChunk()
+            self._closed = True
+            try:
+                self._stream.close()
+            except OSError:
+                pass  # the buffered tail could not be written (the file is closed anyway)
+            return pending
+
+    @property
     def closed(self) -> bool:
         """Whether :meth:`close` has run."""
         return self._closed
@@ -398,18 +472,38 @@ class BagWriter:
             self._closed = True
             info = self.metadata()
             try:
-                self._writer.add_metadata(
-                    "rosbag2",
-                    {
-                        "serialized_metadata": yaml.safe_dump(
+                self._flush_locked()
+                with self.mcap_path.open("rb") as back:
+                    indexes = self._chunk_table.chunk_indexes(back)
+                self._stream.write(
+                    closing_bytes(
+                        self._stream.tell(),
+                        schemas=self._schema_records.values(),
+                        channels=self._channel_records.values(),
+                        statistics=self._statistics(),
+                        chunk_indexes=indexes,
+                        rosbag2_metadata_yaml=yaml.safe_dump(
                             info, sort_keys=False, default_flow_style=False
-                        )
-                    },
+                        ),
+                    )
                 )
-                self._writer.finish()
+                self._stream.flush()
             finally:
                 self._stream.close()
             write_metadata_file(self.folder, info)
+
+    def _statistics(self) -> Statistics:
+        return Statistics(
+            message_count=self._count,
+            schema_count=len(self._schema_records),
+            channel_count=len(self._channel_records),
+            attachment_count=0,
+            metadata_count=1,
+            chunk_count=len(self._chunk_table),
+            message_start_time=self._start_ns or 0,
+            message_end_time=self._end_ns or 0,
+            channel_message_counts=dict(self._channel_counts),
+        )
 
     def __enter__(self) -> Self:
         return self

@@ -26,7 +26,8 @@ class SimLifecycleNode(LifecycleNode):
     """The rclpy lifecycle node hosting a SimNode.
 
     ``startup_error`` holds (exit code, message) when configure failed: bad parameters or
-    config (2) or a model that cannot be built (1).
+    config (2), a model that cannot be built (1), or (0, "") when a stop signal came before
+    recording started.
     """
 
     def __init__(self, node_name: str, argv: list[str]) -> None:
@@ -37,6 +38,7 @@ class SimLifecycleNode(LifecycleNode):
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         from drillstring_sim.node.params import ParamError
+        from drillstring_sim.node.recorder import RecorderCancelled
         from drillstring_sim.node.sim_node import SolverFailure, StartupError, create
 
         if self.sim_node is not None:
@@ -44,7 +46,10 @@ class SimLifecycleNode(LifecycleNode):
         try:
             self.sim_node = create(self, self._argv)
         except (ParamError, StartupError) as exc:
-            self.startup_error = (2, str(exc))
+            if isinstance(exc.__cause__, RecorderCancelled):  # a signal during start-up
+                self.startup_error = (0, "")
+            else:
+                self.startup_error = (2, str(exc))
             return TransitionCallbackReturn.FAILURE
         except SolverFailure as exc:
             self.startup_error = (1, str(exc))

@@ -206,6 +206,25 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
         86400.0,
         live=True,
     ),
+    # recording robustness (issue 10), see drillstring_sim.node.recorder
+    ParamSpec(
+        "on_record_error",
+        "stop",
+        "choice",
+        "What the node does when the bag cannot be written (disk full, I/O error): 'stop' "
+        "(finalise the bag and exit with code 3) or 'continue' (finalise the bag, keep "
+        "simulating unrecorded, exit with code 3 at the end).",
+        choices=("stop", "continue"),
+    ),
+    ParamSpec(
+        "record_min_free_mb",
+        64.0,
+        "float",
+        "Free space (MiB) the bag folder's file system needs for recording to start; "
+        "recording stops cleanly when less than a quarter of it is left.",
+        0.0,
+        1.0e6,
+    ),
 )
 
 SPECS_BY_NAME: dict[str, ParamSpec] = {s.name: s for s in PARAM_SPECS}
@@ -229,6 +248,8 @@ class NodeParams:
     stale_timeout_s: float = 1.0
     duration_s: float = 0.0
     status_period_s: float = 10.0
+    on_record_error: str = "stop"
+    record_min_free_mb: float = 64.0
 
     @property
     def real_time(self) -> bool:
@@ -272,6 +293,8 @@ class NodeParams:
             "stale_timeout_s": self.stale_timeout_s,
             "duration_s": self.duration_s,
             "status_period_s": self.status_period_s,
+            "on_record_error": self.on_record_error,
+            "record_min_free_mb": self.record_min_free_mb,
         }
 
     def raw(self) -> dict[str, Any]:

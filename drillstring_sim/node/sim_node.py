@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import signal
 import sys
 import threading
 import time
@@ -96,6 +95,11 @@ class _Slot:
     rejected: int = 0
     rejected_reported: int = 0
     last_rejection: str = ""
+    # input bursts: values replaced by a newer one before the model took them (the store keeps
+    # only the latest value of a topic per period), and the window's counts
+    superseded: int = 0
+    superseded_reported: int = 0
+    received_reported: int = 0
 
 
 class InputStore:
@@ -113,6 +117,8 @@ class InputStore:
         """Store a validated value."""
         with self._lock:
             slot = self._slots[topic]
+            if slot.fields is not None and slot.arrival != slot.applied_arrival:
+                slot.superseded += 1
             slot.fields = dict(fields)
             slot.arrival = arrival
             slot.received += 1
@@ -155,9 +161,14 @@ class InputStore:
                         age_s=age,
                         stale=age is not None and age > self.stale_timeout_s,
                         last_rejection=slot.last_rejection,
+                        received_in_window=slot.received - slot.received_reported,
+                        superseded=slot.superseded,
+                        superseded_in_window=slot.superseded - slot.superseded_reported,
                     )
                 )
                 slot.rejected_reported = slot.rejected
+                slot.received_reported = slot.received
+                slot.superseded_reported = slot.superseded
         return diag.InputsSummary(reports)
 
 
@@ -197,11 +208,12 @@ def session_config_yaml(
     """The YAML recorded on /sim/config: resolved config, node parameters, namespace and
     ``extra`` (the node's name, resolved topic names and time base)."""
     from drillstring_sim import config as config_mod
+    from drillstring_sim.node.recorder import shareable_node_params
 
     return yaml.safe_dump(
         {
             "config": config_mod.to_dict(cfg),
-            "node": params.as_dict(),
+            "node": shareable_node_params(params.as_dict()),
             "namespace": namespace,
             **(extra or {}),
         },
@@ -306,9 +318,9 @@ class SimNode:
         self._String = String
         self.stop_event = threading.Event()
         self.failure: str | None = None
-        self.bag: Any = None
+        self.recorder: Any = None  # node.recorder.Recorder when recording
         self.bag_folder: Path | None = None
-        self._bag_lock = threading.Lock()
+        self._status_log = diag.StatusChangeLog(self.log)
         self._Float64MultiArray = Float64MultiArray
         self.namespace = node.get_namespace()
         self.node_name = node.get_fully_qualified_name()
@@ -460,9 +472,8 @@ class SimNode:
         resolved = self.node.resolve_topic_name(name)
         self.resolved[name] = resolved
         self.pubs[name] = self.node.create_publisher(cls, name, qos.to_rclpy())
-        if self.bag is not None:
-            with self._bag_lock:
-                self.bag.add_topic(resolved, msg_type, qos.rosbag2_yaml())
+        if self.recorder is not None:
+            self.recorder.add_topic(resolved, msg_type, qos.rosbag2_yaml())
         return resolved
 
     def _view_messages(self, out: Any, t_ns: int, k: int) -> list[tuple[str, Any]]:
@@ -479,34 +490,33 @@ class SimNode:
     # recording --------------------------------------------------------------------------------
 
     def _open_bag(self) -> None:
-        from drillstring_sim.bag.errors import BagError
-        from drillstring_sim.bag.writer import BagWriter
+        from drillstring_sim.node.launch import install_stop_handlers
+        from drillstring_sim.node.recorder import Recorder, RecorderError
 
-        folder = new_bag_folder(Path(self.params.bag_dir))
         try:
-            bag = BagWriter(folder, chunk_duration_s=1.0)
-            for name, msg_type, qos_yaml in self._bag_topics:
-                bag.add_topic(name, msg_type, qos_yaml)
-        except (BagError, OSError) as exc:
-            raise StartupError(f"cannot create the bag in {str(folder)!r}: {exc}") from exc
-        self.bag = bag
-        self.bag_folder = folder
-        self.log.info(f"recording to bag {folder}")
+            self.recorder = Recorder.open(
+                new_bag_folder(Path(self.params.bag_dir)),
+                self._bag_topics,
+                min_free_bytes=round(self.params.record_min_free_mb * 2**20),
+                on_error=self.params.on_record_error,
+                log_info=self.log.info,
+                log_error=self.log.error,
+                on_stop=self.stop_event.set,
+                cancelled=install_stop_handlers(),
+            )
+        except RecorderError as exc:
+            raise StartupError(str(exc)) from exc
+        self.bag_folder = self.recorder.folder
+        self.log.info(f"recording to bag {self.bag_folder}")
 
     def _record(self, topic: str, t_ns: int, data: bytes) -> None:
-        bag = self.bag
-        if bag is None:
-            return
-        with self._bag_lock:
-            if not bag.closed:
-                bag.write(topic, t_ns, data)
+        if self.recorder is not None:
+            self.recorder.write(topic, t_ns, data)
 
     def close_bag(self) -> None:
         """Finalise the bag (footer, metadata.yaml); safe to call twice."""
-        with self._bag_lock:
-            if self.bag is not None and not self.bag.closed:
-                self.bag.close()
-                self.log.info(f"bag {self.bag_folder} closed ({self.bag.message_count} messages)")
+        if self.recorder is not None:
+            self.recorder.close()
 
     def _emit(self, topic: str, pub: Any, msg: Any, t_ns: int | None = None) -> None:
         """Serialise once; publish and record the same bytes (log time: the time base)."""
@@ -872,9 +882,7 @@ class SimNode:
             s.values.append(diag.KeyValue(key="node", value=self.node_name))
         arr = diag.diagnostic_array(statuses, self._tp.stamp_from_ns(self._now_ns))
         self._emit(self.diag_topic, self.diag_pub, arr)
-        for s in statuses:
-            if diag.level_of(s) == diag.WARN:
-                self.log.warning(f"{s.name}: {s.message}", throttle_duration_sec=5.0)
+        self._status_log.update(statuses)
 
 
 # -- start-up and main ---------------------------------------------------------------------------
@@ -1019,15 +1027,21 @@ def _one_line(exc: BaseException) -> str:
 def main(args: list[str] | None = None) -> int:
     """Console script ``sim_node``: init, spin until SIGINT/SIGTERM/duration/failure, shutdown.
 
-    Exit codes: 0 normal end (signal or duration_s), 1 solver failure, 2 bad parameters/config.
+    Exit codes: 0 normal end (signal or duration_s, also a signal during start-up), 1 solver
+    failure, 2 bad parameters/config or too little free space, 3 recording stopped on an error
+    (see :mod:`.recorder`).
     """
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import MultiThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from drillstring_sim.node.launch import install_stop_handlers
     from drillstring_sim.node.lifecycle import SimLifecycleNode
+    from drillstring_sim.node.recorder import EXIT_RECORD_ERROR
 
+    # Before anything is built or opened: a signal from now on only asks the node to stop.
+    requested = install_stop_handlers()
     argv = sys.argv if args is None else args
     missing = _missing_params_files(argv)
     if missing:
@@ -1055,24 +1069,23 @@ def main(args: list[str] | None = None) -> int:
         node.trigger_configure()
         if node.startup_error is not None:
             code, message = node.startup_error
-            print(f"{NODE_NAME}: error: {message}", file=sys.stderr)
+            if message:  # (0, "") is a stop requested during start-up: nothing was recorded
+                print(f"{NODE_NAME}: error: {message}", file=sys.stderr)
             return code
         sim_node = node.sim_node
         assert sim_node is not None
         stop = sim_node.stop_event
-
-        def _on_signal(signum: int, frame: object) -> None:
-            stop.set()
-
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, _on_signal)
+        if requested.is_set():  # stopped during start-up, before the first period
+            if sim_node.recorder is not None:
+                sim_node.recorder.discard()
+            return 0
         # two threads: the services' group (a ~/step call blocks until its periods are done)
         # and the default group (inputs, parameters)
         executor = MultiThreadedExecutor(num_threads=2)
         executor.add_node(node)
         node.trigger_activate()  # starts the stepping thread
         try:
-            while not stop.is_set():
+            while not stop.is_set() and not requested.is_set():
                 executor.spin_once(timeout_sec=0.05)
         finally:
             sim_node.stop()
@@ -1082,6 +1095,8 @@ def main(args: list[str] | None = None) -> int:
         if sim_node.failure:
             print(f"{NODE_NAME}: error: {sim_node.failure}", file=sys.stderr)
             return 1
+        if sim_node.recorder is not None and sim_node.recorder.failure:
+            return EXIT_RECORD_ERROR
         return 0
     finally:
         if sim_node is not None:
