@@ -6,8 +6,9 @@ that never lets a write error crash the node or lose what was already written.
   and the node exits with code 2 before anything is published.
 - **Running low**: about twice a second, and every time an eighth of the running margin has
   been written since the last look (a fast writer must not fill the margin between two looks),
-  the free space is looked at; below a quarter of the start margin the recorder stops *cleanly*: the bag is closed as usual (footer, summary,
-  ``metadata.yaml``), nothing written is lost.
+  the free space is looked at; below a quarter of the start margin the recorder stops
+  *cleanly*: the bag is closed as usual (footer, summary, ``metadata.yaml``), nothing written
+  is lost.
 - **Write errors** (disk full despite that, I/O errors, a removed folder): the bag is closed as
   it is and finished in place (:func:`drillstring_sim.bag.finish_in_place`: the torn tail, at
   most the chunk being written, is cut and the summary appended). A *space reserve* file kept
