@@ -69,6 +69,11 @@
     # bit speed, hook load, stroke, stick fraction); 0 = off. Allowed: a number in [0, 86400].
     status_period_s: 10.0
 
+    # What the node does when the model cannot step (a SolverError that survived every re-solve):
+    # 'pause' (log and report the error, restore the last ~/snapshot or the initial state, pause;
+    # ~/pause false or ~/step goes on) or 'exit' (exit with code 1). Allowed: one of pause, exit.
+    on_solver_error: pause
+
     # What the node does when the bag cannot be written (disk full, I/O error): 'stop' (finalise the
     # bag and exit with code 3) or 'continue' (finalise the bag, keep simulating unrecorded, exit
     # with code 3 at the end). Allowed: one of stop, continue.

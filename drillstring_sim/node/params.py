@@ -206,6 +206,16 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
         86400.0,
         live=True,
     ),
+    ParamSpec(
+        "on_solver_error",
+        "pause",
+        "choice",
+        "What the node does when the model cannot step (a SolverError that survived every "
+        "re-solve): 'pause' (log and report the error, restore the last ~/snapshot or the "
+        "initial state, pause; ~/pause false or ~/step goes on) or 'exit' (exit with code 1).",
+        choices=("pause", "exit"),
+        live=True,
+    ),
     # recording robustness (issue 10), see drillstring_sim.node.recorder
     ParamSpec(
         "on_record_error",
@@ -248,6 +258,7 @@ class NodeParams:
     stale_timeout_s: float = 1.0
     duration_s: float = 0.0
     status_period_s: float = 10.0
+    on_solver_error: str = "pause"
     on_record_error: str = "stop"
     record_min_free_mb: float = 64.0
 
@@ -293,6 +304,7 @@ class NodeParams:
             "stale_timeout_s": self.stale_timeout_s,
             "duration_s": self.duration_s,
             "status_period_s": self.status_period_s,
+            "on_solver_error": self.on_solver_error,
             "on_record_error": self.on_record_error,
             "record_min_free_mb": self.record_min_free_mb,
         }

@@ -283,6 +283,15 @@ def resimulate(
         if not math.isclose(row[0], sim.t_s, rel_tol=0.0, abs_tol=1e-9):
             failure = f"period {k}: recorded start time {row[0]:.6f} s, model at {sim.t_s:.6f} s"
             break
+        # a period that failed live (on_solver_error = pause): the node published nothing for
+        # it and restored a state (events of period k + 1); whatever the model does here
+        if any(ev.get("event") == "solver_error" for ev in events.get(k + 1, [])):
+            try:
+                sim.advance(StepInputs(**fields_from_row(row)))
+            except SolverError:
+                pass
+            done += 1
+            continue
         try:
             out = sim.advance(StepInputs(**fields_from_row(row)))
         except SolverError as exc:

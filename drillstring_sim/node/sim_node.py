@@ -326,6 +326,7 @@ class SimNode:
         self.node_name = node.get_fully_qualified_name()
         self._initial_state = sim.save_state()
         self._snapshot: Any = None
+        self.failures_recovered = 0  # solver failures survived by on_solver_error = pause
         self._commands: list[_Command] = []
         self._commands_lock = threading.Lock()
         self._periods = 0  # periods stepped (and rows of /sim/step_inputs recorded)
@@ -531,13 +532,14 @@ class SimNode:
 
         resolved = self.resolved[topic.name]
         parse_input = self._tp.parse_input
+        limits = self.sim.input_limits.range_abs  # the configuration's physical ranges
 
         def _callback(data: bytes) -> None:
             arrival = time.monotonic()
             self._record(resolved, self._now_ns, data)
             try:
                 msg = deserialize_message(data, topic.msg_class)
-                fields = parse_input(topic.name, msg)
+                fields = parse_input(topic.name, msg, limits)
             except ValueError as exc:  # topics.InputRejected
                 n = self.store.reject(topic.name, str(exc))
                 self.log.warning(
@@ -766,7 +768,14 @@ class SimNode:
                             "stepping with the inputs held",
                             throttle_duration_sec=WARN_THROTTLE_S,
                         )
-                    out, newest = self._step(StepInputs, SolverError)
+                    try:
+                        out, newest = self._step(StepInputs, SolverError)
+                    except SolverFailure as exc:
+                        if p.on_solver_error == "exit":
+                            raise
+                        self._pause_after_failure(str(exc))
+                        self.clock.period_done(grant)
+                        continue
                     if grant.hold_output:
                         pending = (out, newest)
                     else:
@@ -790,6 +799,23 @@ class SimNode:
         finally:
             self.stop_event.set()
             self.clock.close()
+
+    def _pause_after_failure(self, text: str) -> None:
+        """on_solver_error = pause: report, restore the last snapshot (or the initial state),
+        pause. The failed period counts (its sim/step_inputs row is in the bag) and the markers
+        ``solver_error`` and ``restore``/``reset`` on sim/events let resim repeat it."""
+        self._periods += 1
+        back = "restore" if self._snapshot is not None else "reset"
+        self._event("solver_error")
+        self._command(back)
+        self.clock.set_paused(True)
+        where = "the last ~/snapshot" if back == "restore" else "the initial state"
+        self.failures_recovered += 1
+        self.log.error(
+            f"{text}; model back to {where}, paused (on_solver_error = pause): change the "
+            "inputs, then ~/pause false or ~/step to go on"
+        )
+        self._publish_diagnostics(error=text)
 
     def _step(self, step_inputs_cls: Any, solver_error: Any) -> tuple[Any, float | None]:
         """Simulate one period with the latest inputs; record what advance() was given."""
