@@ -34,7 +34,8 @@ from drillstring_sim.sweep.spec import SweepError, load_sweep
 REPO_ROOT = Path(__file__).resolve().parents[1]
 TIMING = ("summary.wall_s", "summary.build_s", "summary.real_time_factor")
 
-# 4 cases: two converge, two (tolerance 1e-15 in 2 Newton iterations) diverge at the first step.
+# 4 cases: two converge, two (tolerance 1e-15 in 2 Newton iterations, one level of step
+# subdivision: the model's re-solve of issue 9 rescues everything less) diverge in 0.3 s.
 TINY = """
 description: tiny test sweep
 base: {base}
@@ -42,6 +43,7 @@ set:
   numerics.element_length_m: {element_m}
   numerics.record_length_s: {record_s}
   numerics.max_newton_iterations: 2
+  numerics.max_step_subdivision_levels: 1
 grid:
   platform.heave.amplitude_m: {heave}
   numerics.newton_tolerance: [1.0e-8, 1.0e-15]
@@ -223,7 +225,7 @@ def _check_outputs(out: Path, sweep: Any, serial: dict[str, dict[str, Any]]) -> 
             assert row["metrics.top_tension.max"] > row["metrics.top_tension.min"] > 0
         else:
             assert row["status"] == STATUS_DIVERGED
-            assert row["error"].startswith("SolverError: time step to t = 0.0010 s did not")
+            assert row["error"].startswith("SolverError: time step to t = 0.2890 s did not")
             assert row["summary.completed"] is False
     statuses = sorted(r["status"] for r in rows)
     assert statuses == [STATUS_DIVERGED, STATUS_DIVERGED, STATUS_OK, STATUS_OK]
@@ -445,9 +447,9 @@ def test_resume_after_a_killed_sweep(tmp_path: Path) -> None:
         assert (res.case_dir(out, case_id) / res.RESULT_FILE).read_text() == text
     rows = res.read_table(out)
     assert [r["index"] for r in rows] == list(range(8))
-    for r in rows:  # the 1e-15 cases diverge at once; the others may later (2 iterations)
+    for r in rows:  # the 1e-15 cases diverge within 0.5 s; the others may later (2 iterations)
         if r["numerics.newton_tolerance"] < 1e-12:
-            assert r["status"] == STATUS_DIVERGED and r["summary.n_outputs"] == 0, r
+            assert r["status"] == STATUS_DIVERGED and r["summary.n_outputs"] < 50, r
         else:
             assert r["status"] in (STATUS_OK, STATUS_DIVERGED) and r["summary.n_outputs"] > 0, r
     assert any(r["status"] == STATUS_OK for r in rows)
