@@ -462,7 +462,8 @@ def test_sigkill_bag_is_repaired(start_node: Any, probe: Probe, tmp_path: Path) 
 def test_solver_failure_sends_error_and_finalises_the_bag(
     rclpy_context: Any, tmp_path: Path
 ) -> None:
-    """A model that diverges at t = 0.5 s: ERROR on /diagnostics, bag closed, failure message."""
+    """A model that diverges at t = 0.5 s, on_solver_error = exit: ERROR on /diagnostics, bag
+    closed, failure message (the default, pause: tests/test_node_solver_failure.py)."""
     from rclpy.node import Node
 
     from drillstring_sim.bag import read_bag
@@ -475,6 +476,7 @@ def test_solver_failure_sends_error_and_finalises_the_bag(
             "real_time": False,
             "bag_dir": str(tmp_path / "bags"),
             "overrides": ["numerics.element_length_m=50"],
+            "on_solver_error": "exit",
         }
     )
     cfg = load_config(None, params.model_overrides())
