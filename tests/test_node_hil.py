@@ -450,7 +450,7 @@ def test_namespace_and_remap_in_bag_resim_and_replay(
             "--rate",
             "1",
             "--delay",
-            "3.0",
+            "6.0",  # discovery of the client can take seconds on a loaded 2-core machine
             "--topics",
             "/rig1/weight_on_bit",
             "--ros-args",
