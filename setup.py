@@ -39,11 +39,20 @@ setup(
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/config/cases", sorted(glob("config/cases/*.yaml"))),
         (f"share/{PACKAGE}/config/sweeps", sorted(glob("config/sweeps/*.yaml"))),
+        (f"share/{PACKAGE}/config/scenarios", sorted(glob("config/scenarios/*.yaml"))),
         # `ros2 launch drillstring_sim sim.launch.py` finds launch files in share/PKG/launch.
         (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
         # `ros2 run drillstring_sim sim_node` for pip installs (drillstring_sim/_launcher/sim_node);
         # under colcon, setup.cfg's install_scripts puts the console script at the same place.
-        (f"lib/{PACKAGE}", [f"{PACKAGE}/_launcher/sim_node"]),
+        (
+            f"lib/{PACKAGE}",
+            [
+                f"{PACKAGE}/_launcher/sim_node",
+                f"{PACKAGE}/_launcher/softtorque_node",
+                f"{PACKAGE}/_launcher/ahc_node",
+                f"{PACKAGE}/_launcher/example_controller",
+            ],
+        ),
     ],
     install_requires=[
         "numpy>=1.26",
@@ -78,6 +87,9 @@ setup(
         "console_scripts": [
             f"drillstring-sim = {PACKAGE}.cli:main",
             f"sim_node = {PACKAGE}.node.sim_node:main",
+            f"softtorque_node = {PACKAGE}.node.controllers:softtorque_main",
+            f"ahc_node = {PACKAGE}.node.controllers:ahc_main",
+            f"example_controller = {PACKAGE}.node.example_controller:main",
         ],
     },
 )

@@ -42,6 +42,10 @@ class SampledController:
         self._command = None
         self._reset_law()
 
+    def initial_command(self) -> dict[str, float]:
+        """The command to apply before the first sample (the law's neutral output)."""
+        return self._initial_command()
+
     def update(self, t_s: float, measurements: Mapping[str, float]) -> dict[str, float]:
         """One sample: check it, run the law over the interval since the last one."""
         reason = self._check(t_s, measurements)

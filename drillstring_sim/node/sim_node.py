@@ -940,7 +940,11 @@ def create(node: Any, argv: list[str] | None = None) -> SimNode:
         f"{sim.info.dofs} DOF, dt {sim.info.dt_s * 1e3:g} ms, output every "
         f"{params.output_period_s * 1e3:g} ms, {pace}; /clock published"
     )
-    return SimNode(node, params, cfg, sim)
+    sim_node = SimNode(node, params, cfg, sim)
+    from drillstring_sim.node import motion
+
+    motion.attach(sim_node)  # platform/motion, the MRU of an active heave compensator
+    return sim_node
 
 
 def _parameter_overrides(node: Any) -> list[str]:

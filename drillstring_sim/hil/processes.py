@@ -1,0 +1,122 @@
+"""Node processes on a private DDS domain: what the scenario runner and the test fixture start.
+
+Each bench gets a random ``ROS_DOMAIN_ID`` (1..101, the portable range) and
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, so that its nodes see nothing of other benches,
+other users' nodes or the network. Nodes run as ``python -m`` of the package with this
+interpreter (no dependence on PATH or a sourced ROS install).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["NODE_MODULES", "NodeProcess", "private_ros_env", "ros_param_args"]
+
+# node name -> argv after the interpreter (python -m ...)
+NODE_MODULES: dict[str, list[str]] = {
+    "sim_node": ["-m", "drillstring_sim.node.sim_node"],
+    "softtorque_node": ["-m", "drillstring_sim.node.controllers", "softtorque_node"],
+    "ahc_node": ["-m", "drillstring_sim.node.controllers", "ahc_node"],
+    "example_controller": ["-m", "drillstring_sim.node.example_controller"],
+}
+
+
+def private_ros_env(domain_id: int | None = None, base: Mapping[str, str] | None = None) -> dict:
+    """A copy of ``base`` (default os.environ) on a private, localhost-only DDS domain."""
+    env = dict(os.environ if base is None else base)
+    if domain_id is None:
+        domain_id = random.SystemRandom().randint(1, 101)
+    env["ROS_DOMAIN_ID"] = str(int(domain_id))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_STATIC_PEERS", None)
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env["PYTHONUNBUFFERED"] = "1"
+    env.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
+    return env
+
+
+def _param_text(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(_param_text(v) for v in value) + "]"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def ros_param_args(params: Mapping[str, Any]) -> list[str]:
+    """``-p name:=value`` pairs (lists as ``[a,b]``, floats with a decimal point)."""
+    args: list[str] = []
+    for name, value in params.items():
+        args += ["-p", f"{name}:={_param_text(value)}"]
+    return args
+
+
+class NodeProcess:
+    """One node subprocess, its stdout and stderr in ``log_path``."""
+
+    def __init__(
+        self,
+        node: str,
+        params: Mapping[str, Any],
+        env: Mapping[str, str],
+        log_path: Path,
+        cwd: Path | None = None,
+        extra_ros_args: Sequence[str] = (),
+    ) -> None:
+        if node not in NODE_MODULES:
+            raise ValueError(f"unknown node {node!r}; known: {', '.join(NODE_MODULES)}")
+        self.name = node
+        self.log_path = Path(log_path)
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        self._log = self.log_path.open("wb")
+        argv = [sys.executable, *NODE_MODULES[node], "--ros-args", *ros_param_args(params)]
+        self.proc = subprocess.Popen(
+            [*argv, *extra_ros_args],
+            env=dict(env),
+            cwd=cwd,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+        )
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def running(self) -> bool:
+        return self.proc.poll() is None
+
+    def output(self) -> str:
+        """What the node has written so far."""
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def wait(self, timeout_s: float) -> int | None:
+        """Wait for the node to end by itself; its exit code, or None at the timeout."""
+        try:
+            return self.proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def stop(self, timeout_s: float = 20.0) -> int:
+        """SIGINT, then SIGKILL after ``timeout_s``; the exit code."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            deadline = time.monotonic() + timeout_s
+            while self.proc.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+            if self.proc.poll() is None:
+                self.proc.kill()
+        rc = self.proc.wait(10)
+        self._log.close()
+        return rc
