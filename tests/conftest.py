@@ -21,6 +21,9 @@ from typing import Any
 
 import pytest
 
+# the lockstep_sim fixture of the package (drillstring_sim/testing.py), used by test_hil.py
+pytest_plugins = ["drillstring_sim.testing"]
+
 # Domain IDs 0..101 are the portable range (port arithmetic); 0 is everyone's default.
 os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 101))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

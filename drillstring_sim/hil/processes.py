@@ -62,24 +62,33 @@ def ros_param_args(params: Mapping[str, Any]) -> list[str]:
 
 
 class NodeProcess:
-    """One node subprocess, its stdout and stderr in ``log_path``."""
+    """One node subprocess, its stdout and stderr in ``log_path``.
+
+    ``node``: a name of :data:`NODE_MODULES`, or the command line of any node (``[python,
+    my_node.py]``); ``params`` are passed as ``--ros-args -p name:=value``.
+    """
 
     def __init__(
         self,
-        node: str,
+        node: str | Sequence[str],
         params: Mapping[str, Any],
         env: Mapping[str, str],
         log_path: Path,
         cwd: Path | None = None,
         extra_ros_args: Sequence[str] = (),
     ) -> None:
-        if node not in NODE_MODULES:
-            raise ValueError(f"unknown node {node!r}; known: {', '.join(NODE_MODULES)}")
-        self.name = node
+        if isinstance(node, str):
+            if node not in NODE_MODULES:
+                raise ValueError(f"unknown node {node!r}; known: {', '.join(NODE_MODULES)}")
+            command = [sys.executable, *NODE_MODULES[node]]
+            self.name = node
+        else:  # a user's own node: its command line, the ROS arguments appended
+            command = list(node)
+            self.name = Path(command[-1]).name
         self.log_path = Path(log_path)
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
         self._log = self.log_path.open("wb")
-        argv = [sys.executable, *NODE_MODULES[node], "--ros-args", *ros_param_args(params)]
+        argv = [*command, "--ros-args", *ros_param_args(params)]
         self.proc = subprocess.Popen(
             [*argv, *extra_ros_args],
             env=dict(env),
