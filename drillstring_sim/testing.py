@@ -80,7 +80,10 @@ class LockstepSim:
         """Start ``sim_node`` (after the nodes under test)."""
         if self.sim is None:
             self.sim = NodeProcess(
-                "sim_node", self.sim_params, self.env, self.work_dir / "sim_node.log",
+                "sim_node",
+                self.sim_params,
+                self.env,
+                self.work_dir / "sim_node.log",
                 cwd=self.work_dir,
             )
         return self.sim

@@ -43,7 +43,7 @@ def test_softtorque_node_closes_the_loop_in_lockstep(lockstep_sim) -> None:
     assert periods == 200
     # one command per period (the initial one, then one answer per sample)
     assert _count(bag, "/rotary_speed_cmd") in (periods, periods + 1)
-    t_cmd, cmd = read_float64(bag, ["/rotary_speed_cmd"])["/rotary_speed_cmd"]
+    _, cmd = read_float64(bag, ["/rotary_speed_cmd"])["/rotary_speed_cmd"]
     assert np.all(np.isfinite(cmd)) and np.all((cmd >= 0.0) & (cmd <= 25.0))
     rec = sim.record()
     # the applied rotary speed is the controller's (slew-limited by the model), not the case's

@@ -28,11 +28,10 @@ import math
 import sys
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, ClassVar
 
 import yaml
 
-from drillstring_sim import topics as tp
 from drillstring_sim.control import ActiveHeaveCompensation, SampledController, SoftTorque
 
 __all__ = ["AhcNode", "ControllerNode", "SoftTorqueNode", "ahc_main", "softtorque_main"]
@@ -71,7 +70,7 @@ class ControllerNode:
     NODE_NAME = ""
     COMMAND_TOPIC = ""
     COMMAND_KEY = ""
-    PARAMETERS: dict[str, tuple[float, float, float, str]] = {}
+    PARAMETERS: ClassVar[dict[str, tuple[float, float, float, str]]] = {}
 
     def __init__(self, node: Any) -> None:
         from rclpy.clock import Clock, ClockType
@@ -146,8 +145,10 @@ class ControllerNode:
         gains = getattr(self.law, "gains", None)
         if gains is None:
             return ""
-        return ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
-                         for k, v in vars(gains).items())
+        return ", ".join(
+            f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
+            for k, v in vars(gains).items()
+        )
 
     # sampling --------------------------------------------------------------------------------
 
@@ -209,7 +210,7 @@ class SoftTorqueNode(ControllerNode):
     NODE_NAME = "softtorque_node"
     COMMAND_TOPIC = "rotary_speed_cmd"
     COMMAND_KEY = "rotary_speed_cmd_rad_s"
-    PARAMETERS = {
+    PARAMETERS: ClassVar[dict[str, tuple[float, float, float, str]]] = {
         "speed_setpoint_rad_s": (
             -1.0,
             -1.0,
@@ -277,7 +278,7 @@ class AhcNode(ControllerNode):
     NODE_NAME = "ahc_node"
     COMMAND_TOPIC = "compensator/force_cmd"
     COMMAND_KEY = "compensator_force_cmd_n"
-    PARAMETERS = {
+    PARAMETERS: ClassVar[dict[str, tuple[float, float, float, str]]] = {
         "feedforward_gain": (1.0, 0.0, 2.0, "g_ff: 1 cancels the heave-induced passive force"),
         "position_stiffness_factor": (
             1.0,

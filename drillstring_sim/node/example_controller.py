@@ -37,10 +37,14 @@ class ExampleController(Node):
         self.speed_rad_s = float(self.declare_parameter("speed_rad_s", 5.0).value)
         self.gain = float(self.declare_parameter("gain", 0.5).value)
         self.pub = self.create_publisher(Float64, "rotary_speed_cmd", qos_profile_sensor_data)
-        self.create_subscription(JointState, "joint_states", self.on_sample, qos_profile_sensor_data)
+        self.create_subscription(
+            JointState, "joint_states", self.on_sample, qos_profile_sensor_data
+        )
         self.sampled = False
         # until the first sample comes; a wall-clock timer (sim time stands still until then)
-        self.create_timer(0.5, self.offer_first_command, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(
+            0.5, self.offer_first_command, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
 
     def offer_first_command(self) -> None:
         if not self.sampled and self.pub.get_subscription_count() > 0:

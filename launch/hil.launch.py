@@ -1,0 +1,91 @@
+"""Launch ``sim_node`` of drillstring_sim with a reference controller closing the loop.
+
+    ros2 launch drillstring_sim hil.launch.py controller:=softtorque|ahc|both
+        [config_file:=F] [clock_mode:=lockstep|real_time] [namespace:=NS] [bag_dir:=DIR]
+    ros2 launch drillstring_sim hil.launch.py --show-args
+
+``clock_mode`` lockstep (the default here) makes sim_node wait, every output period, for the
+controller's command (``lockstep_wait_for``): a deterministic loop. real_time paces the model
+on the wall clock and the controller runs alongside it. The controllers tune themselves from
+the latched ``/sim/config`` (docs/controllers.md); ``drillstring-sim hil`` runs the same loop
+with a baseline run and KPIs.
+"""
+
+from __future__ import annotations
+
+from launch import LaunchContext, LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+PACKAGE = "drillstring_sim"
+
+# controller argument -> (executable, command topic)
+CONTROLLERS = {
+    "softtorque": (("softtorque_node", "rotary_speed_cmd"),),
+    "ahc": (("ahc_node", "compensator/force_cmd"),),
+    "both": (("softtorque_node", "rotary_speed_cmd"), ("ahc_node", "compensator/force_cmd")),
+}
+
+ARGUMENTS = (
+    ("controller", "softtorque", "softtorque | ahc | both"),
+    ("config_file", "", "simulation config YAML; empty: the embedded default case"),
+    ("clock_mode", "lockstep", "lockstep (waits for the controller) | real_time"),
+    ("namespace", "", "ROS namespace of every node; empty: none"),
+    ("bag_dir", "bags", "folder under which sim_node records its bag"),
+)
+
+
+def _nodes(context: LaunchContext) -> list[Node]:
+    def arg(name: str) -> str:
+        return LaunchConfiguration(name).perform(context)
+
+    choice = arg("controller")
+    if choice not in CONTROLLERS:
+        raise ValueError(
+            f"launch argument 'controller': {choice!r} is not one of {list(CONTROLLERS)}"
+        )
+    mode = arg("clock_mode")
+    if mode not in ("lockstep", "real_time"):
+        raise ValueError(f"launch argument 'clock_mode': {mode!r} is not lockstep or real_time")
+    sim_params: dict[str, object] = {"clock_mode": mode, "bag_dir": arg("bag_dir")}
+    if arg("config_file"):
+        sim_params["config_file"] = arg("config_file")
+    if mode == "lockstep":
+        sim_params["lockstep_wait_for"] = [topic for _, topic in CONTROLLERS[choice]]
+    nodes = [
+        Node(
+            package=PACKAGE,
+            executable=executable,
+            name=executable,
+            namespace=arg("namespace"),
+            output="screen",
+            emulate_tty=True,
+        )
+        for executable, _ in CONTROLLERS[choice]
+    ]
+    nodes.append(
+        Node(
+            package=PACKAGE,
+            executable="sim_node",
+            name="sim_node",
+            namespace=arg("namespace"),
+            parameters=[sim_params],
+            output="screen",
+            emulate_tty=True,
+        )
+    )
+    return nodes
+
+
+def generate_launch_description() -> LaunchDescription:
+    """The launch arguments, the controller node(s) and sim_node."""
+    return LaunchDescription(
+        [
+            *(
+                DeclareLaunchArgument(name, default_value=default, description=description)
+                for name, default, description in ARGUMENTS
+            ),
+            OpaqueFunction(function=_nodes),
+        ]
+    )
