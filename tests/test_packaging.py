@@ -106,6 +106,9 @@ def test_console_scripts(egg_info: Path) -> None:
     assert scripts == {
         "drillstring-sim": f"{PKG}.cli:main",
         "sim_node": f"{PKG}.node.sim_node:main",
+        "softtorque_node": f"{PKG}.node.controllers:softtorque_main",
+        "ahc_node": f"{PKG}.node.controllers:ahc_main",
+        "example_controller": f"{PKG}.node.example_controller:main",
     }
     # Each target module exists and defines main() (parsed, not imported: no rclpy here).
     for target in scripts.values():
@@ -181,8 +184,11 @@ def test_data_files_layout_for_ros2_run(data_root: Path) -> None:
     assert len(shipped) >= 18
     sweeps = {p.name for p in (share / "config" / "sweeps").glob("*.yaml")}
     assert sweeps == {p.name for p in (REPO / "config" / "sweeps").glob("*.yaml")} and sweeps
-    launcher = data_root / "lib" / PKG / "sim_node"
-    assert launcher.is_file() and launcher.stat().st_mode & stat.S_IXUSR
+    scenarios = {p.name for p in (share / "config" / "scenarios").glob("*.yaml")}
+    assert scenarios == {p.name for p in (REPO / "config" / "scenarios").glob("*.yaml")}
+    for name in ("sim_node", "softtorque_node", "ahc_node", "example_controller"):
+        launcher = data_root / "lib" / PKG / name
+        assert launcher.is_file() and launcher.stat().st_mode & stat.S_IXUSR
 
 
 def _fake_python(path: Path, log: Path) -> None:
