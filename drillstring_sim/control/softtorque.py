@@ -61,16 +61,20 @@ class SoftTorqueGains:
         *,
         impedance_factor: float = 1.0,
         mean_periods: float = 1.0,
+        tracking_periods: float = 10.0,
         speed_max_rad_s: float = 30.0,
         accel_max_rad_s2: float = 20.0,
     ) -> SoftTorqueGains:
         """Gains from the string: Z = impedance_factor * zeta; the torque mean over
-        ``mean_periods`` first-mode periods; set-point tracking ten times slower than that."""
+        ``mean_periods`` first-mode periods; set-point tracking ``tracking_periods`` times
+        slower than that (integral gain ``1 / (tracking_periods * tau)``)."""
+        if not tracking_periods > 0.0:
+            raise ValueError(f"tracking_periods must be > 0, got {tracking_periods!r}")
         tau = mean_periods * props.first_mode_period_s
         return cls(
             impedance_nm_s_rad=impedance_factor * props.impedance_nm_s_rad,
             torque_mean_tau_s=tau,
-            speed_ki_per_s=0.1 / tau,
+            speed_ki_per_s=1.0 / (tracking_periods * tau),
             speed_min_rad_s=0.0,
             speed_max_rad_s=speed_max_rad_s,
             accel_max_rad_s2=accel_max_rad_s2,

@@ -1,7 +1,8 @@
 """Node processes on a private DDS domain: what the scenario runner and the test fixture start.
 
-Each bench gets a random ``ROS_DOMAIN_ID`` (1..101, the portable range) and
-``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, so that its nodes see nothing of other benches,
+Each bench gets a random ``ROS_DOMAIN_ID`` (1..101, the portable range),
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and Fast DDS on loopback UDP alone (see
+:func:`private_ros_env`), so that its nodes see nothing of other benches,
 other users' nodes or the network. Nodes run as ``python -m`` of the package with this
 interpreter (no dependence on PATH or a sourced ROS install).
 """
@@ -38,6 +39,10 @@ def private_ros_env(domain_id: int | None = None, base: Mapping[str, str] | None
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.pop("ROS_STATIC_PEERS", None)
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    # UDP on loopback only, no shared memory: a bench's /dev/shm segments can be removed under
+    # it by another process's cleanup (a test session ending on the same machine), which stalls
+    # a lockstep; loopback UDP costs a little speed and nothing else.
+    env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
     env["PYTHONUNBUFFERED"] = "1"
     env.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
     return env

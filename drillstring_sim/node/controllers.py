@@ -229,6 +229,12 @@ class SoftTorqueNode(ControllerNode):
             20.0,
             "surface-torque mean time constant, in first torsional mode periods",
         ),
+        "tracking_periods": (
+            10.0,
+            0.5,
+            1000.0,
+            "set-point tracking integral time, in torque-mean time constants",
+        ),
         "speed_max_rad_s": (25.0, 0.1, 25.0, "top-drive speed command limit (rad/s)"),
         "accel_max_rad_s2": (50.0, 0.1, 1000.0, "top-drive acceleration limit (rad/s^2)"),
     }
@@ -249,6 +255,7 @@ class SoftTorqueNode(ControllerNode):
             None if setpoint < 0.0 else setpoint,
             impedance_factor=p["impedance_factor"],
             mean_periods=p["mean_periods"],
+            tracking_periods=p["tracking_periods"],
             speed_max_rad_s=p["speed_max_rad_s"],
             accel_max_rad_s2=p["accel_max_rad_s2"],
         )
