@@ -1,8 +1,7 @@
 """Node processes on a private DDS domain: what the scenario runner and the test fixture start.
 
-Each bench gets a random ``ROS_DOMAIN_ID`` (1..101, the portable range),
-``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and Fast DDS on loopback UDP alone (see
-:func:`private_ros_env`), so that its nodes see nothing of other benches,
+Each bench gets a random ``ROS_DOMAIN_ID`` (1..101, the portable range) and
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, so that its nodes see nothing of other benches,
 other users' nodes or the network. Nodes run as ``python -m`` of the package with this
 interpreter (no dependence on PATH or a sourced ROS install).
 """
@@ -24,7 +23,6 @@ __all__ = [
     "NodeProcess",
     "private_ros_env",
     "ros_param_args",
-    "udp_only_profile",
 ]
 
 # node name -> argv after the interpreter (python -m ...)
@@ -45,48 +43,9 @@ def private_ros_env(domain_id: int | None = None, base: Mapping[str, str] | None
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.pop("ROS_STATIC_PEERS", None)
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    # UDP on loopback only, no shared memory: a bench's /dev/shm segments can be removed under
-    # it by another process's cleanup (a test session ending on the same machine removes the
-    # fastrtps_* files it did not see at its start), which silently cuts every connection and
-    # stalls a lockstep. Fast DDS takes the transports of its default participant profile.
-    if "FASTRTPS_DEFAULT_PROFILES_FILE" not in env:
-        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(udp_only_profile())
     env["PYTHONUNBUFFERED"] = "1"
     env.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
     return env
-
-
-_UDP_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
-<!-- drillstring_sim HIL bench: Fast DDS on UDPv4 alone (no shared-memory transport) -->
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <transport_descriptors>
-    <transport_descriptor>
-      <transport_id>udp_only</transport_id>
-      <type>UDPv4</type>
-    </transport_descriptor>
-  </transport_descriptors>
-  <participant profile_name="drillstring_sim_udp_only" is_default_profile="true">
-    <rtps>
-      <userTransports>
-        <transport_id>udp_only</transport_id>
-      </userTransports>
-      <useBuiltinTransports>false</useBuiltinTransports>
-    </rtps>
-  </participant>
-</profiles>
-"""
-
-
-def udp_only_profile() -> Path:
-    """A Fast DDS XML profile file with UDPv4 as the only transport (written once per user)."""
-    import tempfile
-
-    path = Path(tempfile.gettempdir()) / f"drillstring_sim_udp_only_{os.getuid()}.xml"
-    if not path.is_file() or path.read_text(encoding="utf-8") != _UDP_PROFILE:
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(_UDP_PROFILE, encoding="utf-8")
-        tmp.replace(path)
-    return path
 
 
 def _param_text(value: Any) -> str:

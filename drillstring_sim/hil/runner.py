@@ -103,6 +103,16 @@ def run_once(
                     )
             if rc is None and time.monotonic() > deadline:
                 raise HilError(f"{run}: sim_node did not finish within {timeout_s:g} s")
+            if rc is None and wait_for and LOCKSTEP_TIMEOUT_MARK in sim.output():
+                # a period stepped without the controller's answer: the run is no longer the
+                # deterministic closed loop it claims to be, and each further one costs
+                # lockstep_timeout_s. Seen when the DDS connection is cut under the bench
+                # (e.g. its Fast DDS shared-memory files removed by another process).
+                raise HilError(
+                    f"{run}: the controller(s) stopped answering ({LOCKSTEP_TIMEOUT_MARK} "
+                    f"on {', '.join(wait_for)} within lockstep_timeout_s); see "
+                    f"{sim.log_path} and the controller logs; run again"
+                )
         wall_s = time.monotonic() - t0
         if rc != 0:
             tail = sim.output().strip().splitlines()[-3:]
