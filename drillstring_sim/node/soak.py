@@ -94,16 +94,25 @@ class SoakReport:
         }
 
     @property
-    def ok(self) -> bool:
-        """Targets met: memory growth, no message lost, clean exit, readable bag."""
+    def records_ok(self) -> bool:
+        """No message lost, clean exit, readable and consistent bag."""
         return (
             self.exit_code == 0
             and not self.bag_error
-            and self.rss_growth_mib_per_h < MAX_GROWTH_MIB_PER_H
             and not any(self.inputs_lost.values())
             and not self.outputs_missing_from_bag
             and self.periods_consistent
         )
+
+    @property
+    def memory_ok(self) -> bool:
+        """Memory growth after the warm-up below the target."""
+        return self.rss_growth_mib_per_h < MAX_GROWTH_MIB_PER_H
+
+    @property
+    def ok(self) -> bool:
+        """Targets met: memory growth, no message lost, clean exit, readable bag."""
+        return self.records_ok and self.memory_ok
 
     def format(self) -> str:
         """Report for the command line."""
