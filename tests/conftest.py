@@ -51,17 +51,36 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def _shm_in_use() -> set[Path]:
+    """Shared-memory files some live process has open or mapped (another session's nodes)."""
+    used: set[Path] = set()
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            for fd in (proc / "fd").iterdir():
+                target = os.readlink(fd)
+                if target.startswith("/dev/shm/"):
+                    used.add(Path(target))
+            for line in (proc / "maps").read_text().splitlines():
+                if "/dev/shm/" in line:
+                    used.add(Path(line[line.index("/dev/shm/") :].split(" (")[0]))
+        except OSError:
+            continue
+    return used
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _fastdds_shm_cleanup() -> Iterator[None]:
     """Remove the Fast DDS shm files created during this session whose owner is gone.
 
-    Only files that did not exist when the session began are touched (other engineers' live
-    nodes keep theirs). Port-lock files carry no pid, so files of this session are removed only
-    after all its node processes have ended (the node fixtures stop them first).
+    Only files that did not exist when the session began and that no live process has open
+    or mapped are touched (other sessions' running nodes keep theirs); the node fixtures stop
+    this session's nodes first.
     """
     before = _shm_files()
     yield
-    for path in sorted(_shm_files() - before):
+    for path in sorted(_shm_files() - before - _shm_in_use()):
         try:
             path.unlink()
         except OSError:

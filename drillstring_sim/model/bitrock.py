@@ -31,9 +31,11 @@ def weight_on_bit(w_bit_m, w_bit_static_m, wob_static_n, rock_stiffness_n_m):
     return wob, rock_stiffness_n_m
 
 
-@njit
-def friction_coefficient(speed_rad_s, mu_static, mu_coulomb, decay_s_rad):
-    """A29: mu = mu_c + (mu_s - mu_c) exp(-gamma |phi_dot|)."""
+def friction_coefficient(
+    speed_rad_s: float, mu_static: float, mu_coulomb: float, decay_s_rad: float
+) -> float:
+    """A29: mu = mu_c + (mu_s - mu_c) exp(-gamma |phi_dot|) (the reference form; the model's
+    kernel :func:`slip_torque` evaluates it inline with its slope, so this is not compiled)."""
     return mu_coulomb + (mu_static - mu_coulomb) * math.exp(-decay_s_rad * abs(speed_rad_s))
 
 
