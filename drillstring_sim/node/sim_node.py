@@ -326,7 +326,6 @@ class SimNode:
         self.node_name = node.get_fully_qualified_name()
         self._initial_state = sim.save_state()
         self._snapshot: Any = None
-        self.failures_recovered = 0  # solver failures survived by on_solver_error = pause
         self._commands: list[_Command] = []
         self._commands_lock = threading.Lock()
         self._periods = 0  # periods stepped (and rows of /sim/step_inputs recorded)
@@ -810,7 +809,6 @@ class SimNode:
         self._command(back)
         self.clock.set_paused(True)
         where = "the last ~/snapshot" if back == "restore" else "the initial state"
-        self.failures_recovered += 1
         self.log.error(
             f"{text}; model back to {where}, paused (on_solver_error = pause): change the "
             "inputs, then ~/pause false or ~/step to go on"
