@@ -465,7 +465,11 @@ def test_namespace_and_remap_in_bag_resim_and_replay(
     assert proc.returncode == 0, proc.stderr
     assert c.wait(lambda: len(c.get("/replayed_wob")) >= 45, 3.0)
     recorded = [m.data for m in series["/rig1/weight_on_bit"].messages]
-    assert [m.data for m in c.get("/replayed_wob")] == recorded[-len(c.get("/replayed_wob")) :]
+    got = [m.data for m in c.get("/replayed_wob")]
+    # the replayed values in order: a contiguous run of the recording (the first may have been
+    # published before discovery completed, the last may still be in flight)
+    n = len(got)
+    assert any(recorded[i : i + n] == got for i in range(len(recorded) - n + 1)), got
 
 
 def test_wildcard_params_ignored_named_unknown_exits_2(start_node: Any, tmp_path: Path) -> None:
