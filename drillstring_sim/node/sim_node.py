@@ -1061,9 +1061,9 @@ def main(args: list[str] | None = None) -> int:
     """
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
-    from rclpy.executors import MultiThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from drillstring_sim.node.executor import NodeExecutor
     from drillstring_sim.node.launch import install_stop_handlers
     from drillstring_sim.node.lifecycle import SimLifecycleNode
     from drillstring_sim.node.recorder import EXIT_RECORD_ERROR
@@ -1108,8 +1108,9 @@ def main(args: list[str] | None = None) -> int:
                 sim_node.recorder.discard()
             return 0
         # two threads: the services' group (a ~/step call blocks until its periods are done)
-        # and the default group (inputs, parameters)
-        executor = MultiThreadedExecutor(num_threads=2)
+        # and the default group (inputs, parameters); NodeExecutor: rclpy's MultiThreadedExecutor
+        # without the busy loop of the Jazzy wheels (executor.py)
+        executor = NodeExecutor(num_threads=2)
         executor.add_node(node)
         node.trigger_activate()  # starts the stepping thread
         try:
