@@ -104,17 +104,53 @@ def test_force_is_energy_gradient(mode: str) -> None:
 
 
 def test_energy_density_matches_strain_energy() -> None:
-    """strain_energy_numpy integrates energy_density; a pure axial state has V = EA a^2 L/2
-    (1 + a) (linear + cubic terms of the corrected eq 25)."""
+    """strain_energy_numpy integrates energy_density; a pure axial state has V = EA L/2
+    (a + a^2/2)^2 = EA a^2 L/2 (1 + a + a^2/4): the linear and cubic terms of the corrected
+    eq 25 and the quartic one of the same Green strain (docs/model.md item 1)."""
     elem = _elem()[:1]
     d = np.zeros(12)
     a = 1e-3
     d[10] = a * elem[0, el.EL_L]
     v = el.strain_energy_numpy(d, elem, el.coupling_flags("two_way"))
     ea, ll = elem[0, el.EL_EA], elem[0, el.EL_L]
-    assert v == pytest.approx(0.5 * ea * ll * (a**2 + a**3), rel=1e-12)
+    assert v == pytest.approx(0.5 * ea * ll * (a**2 + a**3 + 0.25 * a**4), rel=1e-12)
     s = np.array([a, 0.0, 0.0, 0.0, 0.0, 0.0])
     assert float(el.energy_density(s, elem[0], 1.0)) * ll == pytest.approx(v, rel=1e-12)
+
+
+def _inclined(theta: float, stretch: float, length: float) -> np.ndarray:
+    """One straight element inclined by ``theta`` in the x-z plane and stretched by
+    ``stretch``: 1 + w' = stretch cos(theta), u' = stretch sin(theta) (exact in the shape
+    functions: u linear, u'' = 0)."""
+    d = np.zeros(12)
+    p = stretch * np.sin(theta)
+    d[[0, 1, 6, 7]] = (0.0, p, p * length, p)
+    d[10] = (stretch * np.cos(theta) - 1.0) * length
+    return d
+
+
+@pytest.mark.parametrize("theta", [0.1, 0.3, 0.6])
+def test_axial_energy_is_the_green_strain_energy(theta: float) -> None:
+    """The axial part of the energy is EA l/2 E^2 with the Green strain
+    E = w' + (w'^2 + u'^2 + v'^2)/2 (docs/model.md item 1): a rigid rotation stores no energy,
+    a stretch lambda at any inclination stores EA l/2 ((lambda^2 - 1)/2)^2. Truncated after
+    the cubic terms (eq 25 as printed), a rigid rotation by theta released ~EA l theta^6/16
+    and the element under tension lost its lateral stiffness beyond ~0.25 rad: the failure of
+    the seed-5 robustness sequence, docs/model.md "Large slopes at the top"."""
+    elem = _elem()[:1]
+    ea, ll = elem[0, el.EL_EA], elem[0, el.EL_L]
+    flags = el.coupling_flags("two_way")
+    rigid = el.strain_energy_numpy(_inclined(theta, 1.0, ll), elem, flags)
+    assert abs(rigid) <= 1e-12 * ea * ll
+    lam = 1.0 + 1.4e-3  # the top tension of the default string, ~1 MN
+    stretched = el.strain_energy_numpy(_inclined(theta, lam, ll), elem, flags)
+    assert stretched == pytest.approx(0.5 * ea * ll * (0.5 * (lam * lam - 1.0)) ** 2, rel=1e-9)
+    # tensioned and inclined, the element is stable: its tangent has no negative eigenvalue
+    # beyond round-off (rigid-body modes are zero)
+    kb = new_band(12)
+    el.tangent_band(_inclined(theta, lam, ll), elem, flags, el.GAUSS_S, el.GAUSS_W, kb)
+    k = band_to_dense(kb)
+    assert np.min(np.linalg.eigvalsh(k)) > -1e-9 * np.max(np.abs(k))
 
 
 @pytest.mark.parametrize("seed", [1, 7])

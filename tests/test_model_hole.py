@@ -146,6 +146,7 @@ def test_element_energy_coefficients_by_hand() -> None:
     v = b z, w = s z, theta = t z. The corrected energy of MODEL_NOTES §3 with the membrane term
     of docs/model.md item 1, integrated by hand:
     EA l/2 (s^2 + s m + m^2/4) + EA l/2 s^3,  m = a^2 l^2/3 + b^2  (axial, membrane, w'^3)
+    + EA l (s^4/8 + s^2 m/4)                                   (quartic Green-strain terms)
     + GJ/2 t^2 l + EI s t^2 l                                        (torsion, xi EI w' theta'^2)
     + EI/2 a^2 l + 3/2 EI s a^2 l                                     (bending, xi 3/2 EI w' u''^2)
     - (E - G) I t a b l                                               (twist-bending coupling)."""
@@ -166,6 +167,7 @@ def test_element_energy_coefficients_by_hand() -> None:
     expected = (
         ea * length / 2.0 * (s * s + s * m + m * m / 4.0)
         + ea * length / 2.0 * s**3
+        + ea * length * (s**4 / 8.0 + s * s * m / 4.0)
         + gj / 2.0 * t * t * length
         + ei * s * t * t * length
         + ei / 2.0 * a * a * length

@@ -5,7 +5,8 @@ seawater inside and outside) with no current, no platform offset and no waves. T
 static state is computed here with the project's Simulator/solve_static and compared.
 
 The oracle displacements are linear-elastic (N = EA w'). The nonlinear (two_way) model carries
-the eq 25 term xi EA/2 w'^3, i.e. N = EA (w' + 3/2 w'^2), which shortens the string by
+the eq 25 term xi EA/2 w'^3 and the quartic term of the same Green strain (docs/model.md
+item 1), i.e. N = EA (w' + 3/2 w'^2 + 1/2 w'^3), which shortens the string by
 O(strain) ~ 0.13 %: the oracle tolerance (0.1 %) is tested on the linear model, and the
 nonlinear model is tested against the closed form of its own constitutive law.
 """
@@ -54,15 +55,16 @@ def on_bottom_two_way() -> Simulator:
 
 
 def _axial_force(sim: Simulator) -> tuple[np.ndarray, np.ndarray]:
-    """Element axial force from the static state: dV/dw' = EA a (+ 3/2 EA a^2 if nonlinear),
-    at the element midpoints (exact there for linear elements under a uniform load)."""
+    """Element axial force from the static state: dV/dw' = EA a (+ EA (3/2 a^2 + 1/2 a^3) if
+    nonlinear), at the element midpoints (exact there for linear elements under a uniform
+    load)."""
     sys_ = sim.system
     z = sys_.mesh.node_z_m
     w = sim.static.d[W::DOF_PER_NODE]
     a = np.diff(w) / np.diff(z)
     ea = sys_.elem[:, 1]
     xi = sys_.flags[0]
-    force = ea * a + xi * 1.5 * ea * a * a
+    force = ea * a + xi * ea * (1.5 * a * a + 0.5 * a**3)
     return 0.5 * (z[1:] + z[:-1]), force
 
 
@@ -118,8 +120,8 @@ def test_bit_displacement_two_way_matches_its_constitutive_law(
     on_bottom_two_way: Simulator,
 ) -> None:
     """The nonlinear model's stretch: the element force is statically determinate (hook load
-    minus the buoyed weight above), so a + 3/2 a^2 = N/EA gives the exact stretch of the
-    corrected eq 25 energy; and it stays within 0.3 % of the linear oracle 1.9997 m."""
+    minus the buoyed weight above), so a + 3/2 a^2 + 1/2 a^3 = N/EA gives the exact stretch of
+    the corrected eq 25 energy; and it stays within 0.3 % of the linear oracle 1.9997 m."""
     sim = on_bottom_two_way
     sys_ = sim.system
     ll = sys_.mesh.elem_length_m
@@ -129,7 +131,9 @@ def test_bit_displacement_two_way_matches_its_constitutive_law(
     above = np.concatenate([[0.0], np.cumsum(q * ll)])
     n_mid = top_force - 0.5 * (above[:-1] + above[1:])  # element midpoint force
     eps = n_mid / ea
-    a = (-1.0 + np.sqrt(1.0 + 6.0 * eps)) / 3.0
+    a = (-1.0 + np.sqrt(1.0 + 6.0 * eps)) / 3.0  # the root without the a^3 term
+    for _ in range(2):  # Newton on the cubic from there (a^3 ~ 1e-9: converged at once)
+        a -= (a + 1.5 * a * a + 0.5 * a**3 - eps) / (1.0 + 3.0 * a + 1.5 * a * a)
     expected = float(np.sum(a * ll))
     assert sim.static.bit_position_m == pytest.approx(expected, rel=2e-4)
     assert sim.static.bit_position_m == pytest.approx(1.9997, rel=3e-3)

@@ -116,6 +116,7 @@ def energy_density(s: np.ndarray, props: np.ndarray, xi: float) -> np.ndarray:
     ea, ei, gj, egi = props[..., EL_EA], props[..., EL_EI], props[..., EL_GJ], props[..., EL_EGI]
     return (
         0.5 * ea * (a**2 + xi * a * (p**2 + q**2 + a**2))
+        + xi * ea * (0.125 * a**4 + 0.25 * a**2 * (p**2 + q**2))
         + 0.5 * gj * t**2
         + 0.5 * ei * (pp**2 + qq**2)
         + xi * (ei * a * t**2 + 1.5 * ei * a * (pp**2 + qq**2) + egi * t * (p * qq - pp * q))
@@ -141,11 +142,16 @@ def strain_gradient(s, ea, ei, gj, egi, xi, c_ax, c_lt, m, g):
     t = s[5]
     g[0] = ea * a + xi * (
         1.5 * ea * a * a
-        + c_ax * (0.5 * ea * (p * p + q * q) + ei * t * t + 1.5 * ei * (pp * pp + qq * qq))
+        + c_ax
+        * (
+            0.5 * ea * (a * a * a + (1.0 + a) * (p * p + q * q))
+            + ei * t * t
+            + 1.5 * ei * (pp * pp + qq * qq)
+        )
     )
     lat2 = 0.5 * c_ax * c_lt * ea * m
-    g[1] = xi * (c_lt * ea * a * p + lat2 * p + egi * t * qq)
-    g[2] = xi * (c_lt * ea * a * q + lat2 * q - egi * t * pp)
+    g[1] = xi * (c_lt * ea * (a + 0.5 * a * a) * p + lat2 * p + egi * t * qq)
+    g[2] = xi * (c_lt * ea * (a + 0.5 * a * a) * q + lat2 * q - egi * t * pp)
     g[3] = ei * pp + xi * (c_lt * 3.0 * ei * a * pp - egi * t * q)
     g[4] = ei * qq + xi * (c_lt * 3.0 * ei * a * qq + egi * t * p)
     g[5] = gj * t + xi * (c_lt * 2.0 * ei * a * t + egi * (p * qq - pp * q))
@@ -171,15 +177,15 @@ def strain_hessian(s, ea, ei, gj, egi, xi, m, h):
     h[5, 5] = gj
     if xi == 0.0:
         return
-    # w-w (k7)
-    h[0, 0] += xi * 3.0 * ea * a
+    # w-w (k7, and the quartic Green-strain terms)
+    h[0, 0] += xi * ea * (3.0 * a + 1.5 * a * a + 0.5 * (p * p + q * q))
     # u-w (k4, k5)
-    h[0, 1] = h[1, 0] = xi * ea * p
-    h[0, 2] = h[2, 0] = xi * ea * q
+    h[0, 1] = h[1, 0] = xi * ea * (1.0 + a) * p
+    h[0, 2] = h[2, 0] = xi * ea * (1.0 + a) * q
     h[0, 3] = h[3, 0] = xi * 3.0 * ei * pp
     h[0, 4] = h[4, 0] = xi * 3.0 * ei * qq
-    h[1, 1] += xi * ea * (a + 0.5 * m)
-    h[2, 2] += xi * ea * (a + 0.5 * m)
+    h[1, 1] += xi * ea * (a + 0.5 * a * a + 0.5 * m)
+    h[2, 2] += xi * ea * (a + 0.5 * a * a + 0.5 * m)
     h[3, 3] += xi * 3.0 * ei * a
     h[4, 4] += xi * 3.0 * ei * a
     # w-theta (k6)
@@ -429,11 +435,13 @@ def _gradient_numpy(
     ea, ei, gj, egi = (props[..., k] for k in (EL_EA, EL_EI, EL_GJ, EL_EGI))
     g = np.empty_like(s)
     g[..., SA] = ea * a + xi * (
-        1.5 * ea * a**2 + c_ax * (0.5 * ea * (p**2 + q**2) + ei * t**2 + 1.5 * ei * (pp**2 + qq**2))
+        1.5 * ea * a**2
+        + c_ax
+        * (0.5 * ea * (a**3 + (1 + a) * (p**2 + q**2)) + ei * t**2 + 1.5 * ei * (pp**2 + qq**2))
     )
     lat2 = 0.5 * c_ax * c_lt * ea * m
-    g[..., SP] = xi * (c_lt * ea * a * p + lat2 * p + egi * t * qq)
-    g[..., SQ] = xi * (c_lt * ea * a * q + lat2 * q - egi * t * pp)
+    g[..., SP] = xi * (c_lt * ea * (a + 0.5 * a**2) * p + lat2 * p + egi * t * qq)
+    g[..., SQ] = xi * (c_lt * ea * (a + 0.5 * a**2) * q + lat2 * q - egi * t * pp)
     g[..., SPP] = ei * pp + xi * (c_lt * 3 * ei * a * pp - egi * t * q)
     g[..., SQQ] = ei * qq + xi * (c_lt * 3 * ei * a * qq + egi * t * p)
     g[..., ST] = gj * t + xi * (c_lt * 2 * ei * a * t + egi * (p * qq - pp * q))
