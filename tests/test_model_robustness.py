@@ -98,21 +98,10 @@ def _random_sequence(rng: np.random.Generator, limits: ip.InputLimits, n: int, r
         pytest.param(1, True, 100.0, 1500, marks=pytest.mark.slow),
         pytest.param(2, True, 10.0, 1500, marks=pytest.mark.slow),
         pytest.param(4, False, 7.0, 1500, marks=pytest.mark.slow),
-        pytest.param(
-            5,
-            True,
-            3.0,
-            3000,
-            marks=[
-                pytest.mark.slow,
-                pytest.mark.xfail(
-                    reason="known limit (issue 9 report): after -0.36 MN of active force on a "
-                    "bit at 2 MN WOB and 17 rad/s, the seawater section buckles laterally "
-                    "without a wall at t = 15 s and pulls the top through its end stop",
-                    strict=False,
-                ),
-            ],
-        ),
+        # seed 5 drifts the vessel 23 m at up to 3 m/s while the active force lifts and drops
+        # the bit: the string leaves the top at ~0.3 rad, where the energy truncated after its
+        # cubic terms buckled the top element (docs/model.md "Large slopes at the top")
+        pytest.param(5, True, 3.0, 3000, marks=pytest.mark.slow),
         pytest.param(6, False, 100.0, 3000, marks=pytest.mark.slow),
     ],
 )

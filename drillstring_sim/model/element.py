@@ -6,7 +6,8 @@ measures s = (a, p, q, P, Q, t) = (w', u', v', u'', v'', theta_z'):
     EA/2 (a^2 + xi a (p^2 + q^2 + a^2)) + G I_p/2 t^2 + EI/2 (P^2 + Q^2)
     + xi (EI a t^2 + 3/2 EI a (P^2 + Q^2) + (E - G) I t (p Q - P q))
 
-which is eq 25 with the EI bracket corrected (3w'u'^2 -> 3w'u''^2, MODEL_NOTES.md §3), plus one
+which is eq 25 with the EI bracket corrected (3w'u'^2 -> 3w'u''^2, MODEL_NOTES.md §3), plus
+the quartic terms of the same Green strain, xi EA (a^4/8 + a^2 (p^2 + q^2)/4), and one
 element-level term, xi EA l/8 m^2 with m = (1/l) int (p^2 + q^2) dz the element mean of the
 squared slope. The paper drops that term of the Green strain as higher order, but it is of the
 same order as the xi EA/2 a (p^2 + q^2) term it keeps (the tension strain a ~ 1e-3 is of the
@@ -17,7 +18,11 @@ problem of eq 46 has a limit point and the top elements, where the string leaves
 the energy is EA l/2 (a + m/2)^2 + EA/2 a^3 per element: the von Karman energy with the
 element-averaged membrane strain (the usual cure for membrane locking of a linear axial and cubic
 lateral interpolation), the axial force is N = EA (a + m/2 + 3a^2/2), constant along the element,
-and the lateral stiffness is N. This deviation is recorded in docs/model.md.
+and the lateral stiffness is N. With the quartic terms the axial energy is EA l/2 E^2,
+E = a + (a^2 + m)/2, the Green membrane strain: zero for a rigid rotation and bounded below
+(truncated after the cubic terms, a rigid rotation by theta released ~EA l theta^6/16, and a
+tensioned element leaning beyond ~0.25 rad lost its lateral stiffness: issue 9); the lateral
+tension is EA E and N = EA E (1 + a). These deviations are recorded in docs/model.md.
 
 The element internal force f = dV/dd and tangent K = d2V/dd2 follow from the gradient and
 Hessian in s, integrated with 3-point Gauss quadrature over the cubic-Hermite / linear shape
@@ -110,8 +115,8 @@ def hermite_derivatives(s: float, length_m: float) -> tuple[np.ndarray, np.ndarr
 
 
 def energy_density(s: np.ndarray, props: np.ndarray, xi: float) -> np.ndarray:
-    """Corrected eq 25 strain energy per unit length; ``s`` (..., 6), ``props`` (..., 5).
-    The element-level membrane term is ``membrane_energy``."""
+    """Corrected eq 25 strain energy per unit length, with the quartic Green-strain terms;
+    ``s`` (..., 6), ``props`` (..., 5). The element-level membrane term is ``membrane_energy``."""
     a, p, q, pp, qq, t = (s[..., k] for k in range(6))
     ea, ei, gj, egi = props[..., EL_EA], props[..., EL_EI], props[..., EL_GJ], props[..., EL_EGI]
     return (

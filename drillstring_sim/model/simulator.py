@@ -823,10 +823,14 @@ class Simulator:
         diag = self._work["diag"]
         sh = st.shaper
         inputs = ", ".join(f"{k} {sh.value[k]:.6g}" for k in INPUT_FIELDS)
+        top = f"top w {st.d[sys_.top_w]:.6g} m"
+        if self.cfg.compensator.enabled:  # stroke z down from the platform (of the step)
+            stroke = st.d[sys_.top_w] - self._work["s"][it.S_WPLAT]
+            top += f", stroke {stroke:.4g} m, top tension {diag[it.D_FCOMP]:.4g} N"
         return (
             f"state at t = {st.t_s:.4f} s: bit {'stuck' if st.stick else 'slipping'}, bit "
-            f"speed {st.v[sys_.bit_th]:.4g} rad/s, WOB {diag[it.D_WOB]:.6g} N, top w "
-            f"{st.d[sys_.top_w]:.6g} m, applied inputs: {inputs}"
+            f"speed {st.v[sys_.bit_th]:.4g} rad/s, WOB {diag[it.D_WOB]:.6g} N, {top}, "
+            f"applied inputs: {inputs}"
         )
 
     def _divergence_message(self, t1: float) -> str:
