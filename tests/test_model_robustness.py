@@ -100,8 +100,9 @@ def _random_sequence(rng: np.random.Generator, limits: ip.InputLimits, n: int, r
         pytest.param(4, False, 7.0, 1500, marks=pytest.mark.slow),
         # seed 5 drifts the vessel 23 m at up to 3 m/s while the active force lifts and drops
         # the bit: the string leaves the top at ~0.3 rad, where the energy truncated after its
-        # cubic terms buckled the top element (docs/model.md "Large slopes at the top")
-        pytest.param(5, True, 3.0, 3000, marks=pytest.mark.slow),
+        # cubic terms buckled the top element (docs/model.md "Large slopes at the top"). It
+        # needs many subdivided steps: ~90 s on a quiet machine, more under load
+        pytest.param(5, True, 3.0, 3000, marks=[pytest.mark.slow, pytest.mark.timeout(1200)]),
         pytest.param(6, False, 100.0, 3000, marks=pytest.mark.slow),
     ],
 )
