@@ -300,6 +300,14 @@ def newmark_predict(d0, v0, a0, dt, d, v, a):
         a[i] = a0[i]
 
 
+@njit
+def predictor_increment(d0, v0, a0, dt, d1, out):
+    """out = d1 - (the ``newmark_predict`` displacement from d0, v0, a0): the Newton
+    correction a step made, same arithmetic as the predictor."""
+    for i in range(d0.shape[0]):
+        out[i] = d1[i] - (d0[i] + dt * v0[i] + 0.5 * dt * dt * a0[i])
+
+
 def empty_work_arrays(n_dofs: int, n_nodes: int) -> dict[str, np.ndarray]:
     """Preallocated work arrays of the stepping path."""
     return {

@@ -162,6 +162,9 @@ class _State:
     slow_steps: int
     refreshes: int
     slip_sigma: float = 0.0  # slip-torque slope term of the Newton matrix (rank one)
+    # d_n minus its Newmark predictor: the last step's Newton correction, which the next
+    # step's predictor extrapolates (Simulator._predict); zero after a subdivided step
+    increment: np.ndarray | None = None
     subdivisions: int = 0
     extras: dict = field(default_factory=dict)
 
@@ -308,6 +311,7 @@ class Simulator:
             last_refresh_t_s=0.0,
             slow_steps=0,
             refreshes=0,
+            increment=np.zeros(n),
         )
         self._last_om = rotary0
         self._bad_matrix_dof = -1
@@ -702,6 +706,11 @@ class Simulator:
         st = self._st
         bth = self.system.bit_th
         it.newmark_predict(st.d, st.v, st.a, self.dt_s, self._d1, self._v1, self._a1)
+        # Extrapolate the change of acceleration: start from the Newmark state whose increment
+        # over the plain predictor is the last step's (a constant third derivative). The
+        # residual is the exact one, so this only moves Newton's start: 1.14 instead of 1.58
+        # corrections per step on the benchmark (issue 11).
+        it.newmark_update(self._d1, self._v1, self._a1, st.increment, self._c1, self._c2)
         self._apply_prescribed(*prescribed)
         if stick:
             self._d1[bth] = st.d[bth] + 0.5 * self.dt_s * st.v[bth]
@@ -927,7 +936,8 @@ class Simulator:
                 )
                 if n_it >= 0 and not _finite_at(self._d1, self._idx):
                     n_it = -1
-            if n_it < 0:
+            split = n_it < 0
+            if split:
                 n_it, top_angle = self._subdivided_step(t1, plan, om0)
                 subdivided += 1
             elif n_it > 6:
@@ -935,6 +945,10 @@ class Simulator:
             iters_max = max(iters_max, n_it)
             iters_sum += n_it
             # accept
+            if split:
+                st.increment[:] = 0.0
+            else:
+                it.predictor_increment(st.d, st.v, st.a, dt, self._d1, st.increment)
             st.d, self._d1 = self._d1, st.d
             st.v, self._v1 = self._v1, st.v
             st.a, self._a1 = self._a1, st.a
