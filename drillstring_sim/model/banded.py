@@ -26,6 +26,107 @@ def new_band(n_dofs: int, kd: int = HALF_BANDWIDTH) -> np.ndarray:
 @njit
 def band_matvec2(ab, x, cb, z, y):
     """y += A x + C z for two symmetric band matrices of the same shape (one pass)."""
+    if ab.shape[0] == 12 and ab.shape[1] > 24:
+        _band_matvec2_11(ab, x, cb, z, y)
+    else:
+        _band_matvec2_any(ab, x, cb, z, y)
+
+
+@njit
+def _band_matvec2_11(ab, x, cb, z, y):
+    """``band_matvec2`` for half-bandwidth 11: the partial sums y[j..j+10] that the columns
+    scatter into stay in local variables, and the dot product of each column runs as two
+    interleaved sums, so no step waits on a store or on a chain of 22 additions. Needs
+    n > 24. (~3x faster than the generic loop at 1596 DOF, issue 11.)"""
+    n = ab.shape[1]
+    w0 = y[0]
+    w1 = y[1]
+    w2 = y[2]
+    w3 = y[3]
+    w4 = y[4]
+    w5 = y[5]
+    w6 = y[6]
+    w7 = y[7]
+    w8 = y[8]
+    w9 = y[9]
+    w10 = y[10]
+    for j in range(n - 11):
+        xj = x[j]
+        zj = z[j]
+        s0 = ab[0, j] * xj + cb[0, j] * zj
+        s1 = 0.0
+        a1 = ab[1, j]
+        c1 = cb[1, j]
+        s1 += a1 * x[j + 1] + c1 * z[j + 1]
+        a2 = ab[2, j]
+        c2 = cb[2, j]
+        s0 += a2 * x[j + 2] + c2 * z[j + 2]
+        a3 = ab[3, j]
+        c3 = cb[3, j]
+        s1 += a3 * x[j + 3] + c3 * z[j + 3]
+        a4 = ab[4, j]
+        c4 = cb[4, j]
+        s0 += a4 * x[j + 4] + c4 * z[j + 4]
+        a5 = ab[5, j]
+        c5 = cb[5, j]
+        s1 += a5 * x[j + 5] + c5 * z[j + 5]
+        a6 = ab[6, j]
+        c6 = cb[6, j]
+        s0 += a6 * x[j + 6] + c6 * z[j + 6]
+        a7 = ab[7, j]
+        c7 = cb[7, j]
+        s1 += a7 * x[j + 7] + c7 * z[j + 7]
+        a8 = ab[8, j]
+        c8 = cb[8, j]
+        s0 += a8 * x[j + 8] + c8 * z[j + 8]
+        a9 = ab[9, j]
+        c9 = cb[9, j]
+        s1 += a9 * x[j + 9] + c9 * z[j + 9]
+        a10 = ab[10, j]
+        c10 = cb[10, j]
+        s0 += a10 * x[j + 10] + c10 * z[j + 10]
+        a11 = ab[11, j]
+        c11 = cb[11, j]
+        s1 += a11 * x[j + 11] + c11 * z[j + 11]
+        y[j] = w0 + (s0 + s1)
+        w0 = w1 + (a1 * xj + c1 * zj)
+        w1 = w2 + (a2 * xj + c2 * zj)
+        w2 = w3 + (a3 * xj + c3 * zj)
+        w3 = w4 + (a4 * xj + c4 * zj)
+        w4 = w5 + (a5 * xj + c5 * zj)
+        w5 = w6 + (a6 * xj + c6 * zj)
+        w6 = w7 + (a7 * xj + c7 * zj)
+        w7 = w8 + (a8 * xj + c8 * zj)
+        w8 = w9 + (a9 * xj + c9 * zj)
+        w9 = w10 + (a10 * xj + c10 * zj)
+        w10 = y[j + 11] + (a11 * xj + c11 * zj)
+    y[n - 11] = w0
+    y[n - 10] = w1
+    y[n - 9] = w2
+    y[n - 8] = w3
+    y[n - 7] = w4
+    y[n - 6] = w5
+    y[n - 5] = w6
+    y[n - 4] = w7
+    y[n - 3] = w8
+    y[n - 2] = w9
+    y[n - 1] = w10
+    for j in range(n - 11, n):
+        xj = x[j]
+        zj = z[j]
+        acc = ab[0, j] * xj + cb[0, j] * zj
+        for i in range(j + 1, n):
+            aij = ab[i - j, j]
+            cij = cb[i - j, j]
+            y[i] += aij * xj + cij * zj
+            acc += aij * x[i] + cij * z[i]
+        y[j] += acc
+
+
+
+@njit
+def _band_matvec2_any(ab, x, cb, z, y):
+    """``band_matvec2`` for any half-bandwidth."""
     kd = ab.shape[0] - 1
     n = ab.shape[1]
     for j in range(n):
@@ -88,22 +189,133 @@ def band_cholesky(ab, lb):
 @njit
 def band_solve(lb, b, x):
     """Solve L L^T x = b with the factor from ``band_cholesky`` (x may alias b)."""
+    if lb.shape[0] == 12 and lb.shape[1] > 24:
+        _band_solve_11(lb, b, x)
+    else:
+        _band_solve_any(lb, b, x)
+
+
+@njit
+def _band_solve_any(lb, b, x):
+    """``band_solve`` for any half-bandwidth: column-oriented forward and backward sweeps."""
     kd = lb.shape[0] - 1
     n = lb.shape[1]
     for i in range(n):
         x[i] = b[i]
-    for j in range(n):  # forward: L y = b (column oriented)
+    for j in range(n):  # forward: L y = b
         xj = x[j] * lb[0, j]
         x[j] = xj
         top = min(n - 1, j + kd)
         for i in range(j + 1, top + 1):
             x[i] -= lb[i - j, j] * xj
-    for j in range(n - 1, -1, -1):  # backward: L^T x = y
-        s = x[j]
-        top = min(n - 1, j + kd)
-        for i in range(j + 1, top + 1):
-            s -= lb[i - j, j] * x[i]
-        x[j] = s * lb[0, j]
+    for j in range(n - 1, -1, -1):  # backward: L^T x = y (x_j known: remove it above)
+        xj = x[j] * lb[0, j]
+        x[j] = xj
+        for i in range(max(0, j - kd), j):
+            x[i] -= lb[j - i, i] * xj
+
+
+@njit
+def _band_solve_11(lb, b, x):
+    """``band_solve`` for half-bandwidth 11 with the 11 open unknowns of each sweep held in
+    local variables (registers) instead of being stored and reloaded every column: the same
+    operations in the same order as the generic loops (forward sweep) and the column-oriented
+    backward sweep. Needs n > 24.
+
+    (The solve is latency bound: ~2x faster than the generic loops, 15 vs 30 us at 1596
+    DOF, issue 11.)"""
+    n = lb.shape[1]
+    # forward L y = b: w0..w10 hold y[j..j+10], partially reduced
+    w0 = b[0]
+    w1 = b[1]
+    w2 = b[2]
+    w3 = b[3]
+    w4 = b[4]
+    w5 = b[5]
+    w6 = b[6]
+    w7 = b[7]
+    w8 = b[8]
+    w9 = b[9]
+    w10 = b[10]
+    for j in range(n - 11):
+        xj = w0 * lb[0, j]
+        x[j] = xj
+        w0 = w1 - lb[1, j] * xj
+        w1 = w2 - lb[2, j] * xj
+        w2 = w3 - lb[3, j] * xj
+        w3 = w4 - lb[4, j] * xj
+        w4 = w5 - lb[5, j] * xj
+        w5 = w6 - lb[6, j] * xj
+        w6 = w7 - lb[7, j] * xj
+        w7 = w8 - lb[8, j] * xj
+        w8 = w9 - lb[9, j] * xj
+        w9 = w10 - lb[10, j] * xj
+        w10 = b[j + 11] - lb[11, j] * xj
+    x[n - 11] = w0
+    x[n - 10] = w1
+    x[n - 9] = w2
+    x[n - 8] = w3
+    x[n - 7] = w4
+    x[n - 6] = w5
+    x[n - 5] = w6
+    x[n - 4] = w7
+    x[n - 3] = w8
+    x[n - 2] = w9
+    x[n - 1] = w10
+    for j in range(n - 11, n):
+        xj = x[j] * lb[0, j]
+        x[j] = xj
+        for i in range(j + 1, n):
+            x[i] -= lb[i - j, j] * xj
+    # backward L^T x = y, column oriented: once x_j is known its multiples leave the 11
+    # unknowns above it; w1..w11 hold x[j-1..j-11], partially reduced
+    for j in range(n - 1, n - 1 - 11, -1):
+        xj = x[j] * lb[0, j]
+        x[j] = xj
+        for i in range(max(0, j - 11), j):
+            x[i] -= lb[j - i, i] * xj
+    j0 = n - 1 - 11
+    w1 = x[j0 - 0]
+    w2 = x[j0 - 1]
+    w3 = x[j0 - 2]
+    w4 = x[j0 - 3]
+    w5 = x[j0 - 4]
+    w6 = x[j0 - 5]
+    w7 = x[j0 - 6]
+    w8 = x[j0 - 7]
+    w9 = x[j0 - 8]
+    w10 = x[j0 - 9]
+    w11 = x[j0 - 10]
+    for j in range(j0, 10, -1):
+        xj = w1 * lb[0, j]
+        x[j] = xj
+        w1 = w2 - lb[1, j - 1] * xj
+        w2 = w3 - lb[2, j - 2] * xj
+        w3 = w4 - lb[3, j - 3] * xj
+        w4 = w5 - lb[4, j - 4] * xj
+        w5 = w6 - lb[5, j - 5] * xj
+        w6 = w7 - lb[6, j - 6] * xj
+        w7 = w8 - lb[7, j - 7] * xj
+        w8 = w9 - lb[8, j - 8] * xj
+        w9 = w10 - lb[9, j - 9] * xj
+        w10 = w11 - lb[10, j - 10] * xj
+        w11 = x[j - 11] - lb[11, j - 11] * xj
+    x[11 - 1] = w1
+    x[11 - 2] = w2
+    x[11 - 3] = w3
+    x[11 - 4] = w4
+    x[11 - 5] = w5
+    x[11 - 6] = w6
+    x[11 - 7] = w7
+    x[11 - 8] = w8
+    x[11 - 9] = w9
+    x[11 - 10] = w10
+    x[11 - 11] = w11
+    for j in range(10, -1, -1):
+        xj = x[j] * lb[0, j]
+        x[j] = xj
+        for i in range(0, j):
+            x[i] -= lb[j - i, i] * xj
 
 
 def band_to_dense(ab: np.ndarray) -> np.ndarray:
