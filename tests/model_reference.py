@@ -7,7 +7,11 @@ import numpy as np
 
 DURATION_S = 20.0
 SAMPLE_EVERY = 10  # output periods (0.01 s each) per stored sample
-OVERRIDES = ("numerics.element_length_m=10.0", "numerics.dt_s=0.001", "numerics.output_period_s=0.01")
+OVERRIDES = (
+    "numerics.element_length_m=10.0",
+    "numerics.dt_s=0.001",
+    "numerics.output_period_s=0.01",
+)
 # The scalar outputs stored at every sample (StepOutputs fields).
 FIELDS = (
     "t_s",

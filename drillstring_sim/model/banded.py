@@ -123,7 +123,6 @@ def _band_matvec2_11(ab, x, cb, z, y):
         y[j] += acc
 
 
-
 @njit
 def _band_matvec2_any(ab, x, cb, z, y):
     """``band_matvec2`` for any half-bandwidth."""

@@ -133,22 +133,25 @@ def membrane_energy(
 def strain_gradient(s, ea, ei, gj, egi, xi, c_ax, c_lt, m, g):
     """dV/ds of the corrected eq 25 with the one-way masks, plus the membrane term's part at
     this Gauss point (``m`` = element mean of u'^2 + v'^2); writes ``g`` (6)."""
-    a = s[0]
-    p = s[1]
-    q = s[2]
-    pp = s[3]
-    qq = s[4]
-    t = s[5]
-    g[0] = ea * a + xi * (
+    g[0], g[1], g[2], g[3], g[4], g[5] = _gradient(
+        s[0], s[1], s[2], s[3], s[4], s[5], ea, ei, gj, egi, xi, c_ax, c_lt, m
+    )
+
+
+@njit
+def _gradient(a, p, q, pp, qq, t, ea, ei, gj, egi, xi, c_ax, c_lt, m):
+    """``strain_gradient`` on scalars (the element loop keeps everything in registers)."""
+    g0 = ea * a + xi * (
         1.5 * ea * a * a
         + c_ax * (0.5 * ea * (p * p + q * q) + ei * t * t + 1.5 * ei * (pp * pp + qq * qq))
     )
     lat2 = 0.5 * c_ax * c_lt * ea * m
-    g[1] = xi * (c_lt * ea * a * p + lat2 * p + egi * t * qq)
-    g[2] = xi * (c_lt * ea * a * q + lat2 * q - egi * t * pp)
-    g[3] = ei * pp + xi * (c_lt * 3.0 * ei * a * pp - egi * t * q)
-    g[4] = ei * qq + xi * (c_lt * 3.0 * ei * a * qq + egi * t * p)
-    g[5] = gj * t + xi * (c_lt * 2.0 * ei * a * t + egi * (p * qq - pp * q))
+    g1 = xi * (c_lt * ea * a * p + lat2 * p + egi * t * qq)
+    g2 = xi * (c_lt * ea * a * q + lat2 * q - egi * t * pp)
+    g3 = ei * pp + xi * (c_lt * 3.0 * ei * a * pp - egi * t * q)
+    g4 = ei * qq + xi * (c_lt * 3.0 * ei * a * qq + egi * t * p)
+    g5 = gj * t + xi * (c_lt * 2.0 * ei * a * t + egi * (p * qq - pp * q))
+    return g0, g1, g2, g3, g4, g5
 
 
 @njit
@@ -239,7 +242,11 @@ def _shape(s, length, dn, ddn):
 
 @njit
 def internal_force(d, elem, flags, gauss_s, gauss_w, f):
-    """Add the element internal forces dV/dd of every element to the global vector ``f``."""
+    """Add the element internal forces dV/dd of every element to the global vector ``f``.
+
+    The shape-function derivatives are recomputed only where the element length changes (a
+    section boundary), and each element's forces are summed over its Gauss points before
+    they are added to ``f`` (issue 11: 16 -> ~9 us at 265 elements)."""
     n_el = elem.shape[0]
     ng = gauss_s.shape[0]
     xi = flags[0]
@@ -249,8 +256,7 @@ def internal_force(d, elem, flags, gauss_s, gauss_w, f):
     ddn = np.empty((ng, 4))
     sp = np.empty(ng)
     sq = np.empty(ng)
-    s = np.empty(6)
-    g = np.empty(6)
+    last_length = -1.0
     for e in range(n_el):
         b = 6 * e
         length = elem[e, 0]
@@ -258,6 +264,10 @@ def internal_force(d, elem, flags, gauss_s, gauss_w, f):
         ei = elem[e, 2]
         gj = elem[e, 3]
         egi = elem[e, 4]
+        if length != last_length:
+            for k in range(ng):
+                _shape(gauss_s[k], length, dn[k], ddn[k])
+            last_length = length
         inv_l = 1.0 / length
         a = (d[b + 10] - d[b + 4]) * inv_l
         t = (d[b + 11] - d[b + 5]) * inv_l
@@ -271,38 +281,44 @@ def internal_force(d, elem, flags, gauss_s, gauss_w, f):
         v3 = d[b + 9]
         m = 0.0  # element mean of u'^2 + v'^2 (membrane term)
         for k in range(ng):
-            _shape(gauss_s[k], length, dn[k], ddn[k])
             sp[k] = dn[k, 0] * u0 + dn[k, 1] * u1 + dn[k, 2] * u2 + dn[k, 3] * u3
             sq[k] = dn[k, 0] * v0 + dn[k, 1] * v1 + dn[k, 2] * v2 + dn[k, 3] * v3
             m += gauss_w[k] * (sp[k] * sp[k] + sq[k] * sq[k])
         fa = 0.0
         ft = 0.0
+        f0 = f1 = f2 = f3 = f6 = f7 = f8 = f9 = 0.0
         for k in range(ng):
             wl = gauss_w[k] * length
-            s[0] = a
-            s[1] = sp[k]
-            s[2] = sq[k]
-            s[3] = ddn[k, 0] * u0 + ddn[k, 1] * u1 + ddn[k, 2] * u2 + ddn[k, 3] * u3
-            s[4] = ddn[k, 0] * v0 + ddn[k, 1] * v1 + ddn[k, 2] * v2 + ddn[k, 3] * v3
-            s[5] = t
-            strain_gradient(s, ea, ei, gj, egi, xi, c_ax, c_lt, m, g)
-            fa += wl * g[0]
-            ft += wl * g[5]
-            cu0 = wl * g[1]
-            cu1 = wl * g[3]
-            cv0 = wl * g[2]
-            cv1 = wl * g[4]
-            f[b] += cu0 * dn[k, 0] + cu1 * ddn[k, 0]
-            f[b + 1] += cu0 * dn[k, 1] + cu1 * ddn[k, 1]
-            f[b + 6] += cu0 * dn[k, 2] + cu1 * ddn[k, 2]
-            f[b + 7] += cu0 * dn[k, 3] + cu1 * ddn[k, 3]
-            f[b + 2] += cv0 * dn[k, 0] + cv1 * ddn[k, 0]
-            f[b + 3] += cv0 * dn[k, 1] + cv1 * ddn[k, 1]
-            f[b + 8] += cv0 * dn[k, 2] + cv1 * ddn[k, 2]
-            f[b + 9] += cv0 * dn[k, 3] + cv1 * ddn[k, 3]
+            pp = ddn[k, 0] * u0 + ddn[k, 1] * u1 + ddn[k, 2] * u2 + ddn[k, 3] * u3
+            qq = ddn[k, 0] * v0 + ddn[k, 1] * v1 + ddn[k, 2] * v2 + ddn[k, 3] * v3
+            g0, g1, g2, g3, g4, g5 = _gradient(
+                a, sp[k], sq[k], pp, qq, t, ea, ei, gj, egi, xi, c_ax, c_lt, m
+            )
+            fa += wl * g0
+            ft += wl * g5
+            cu0 = wl * g1
+            cu1 = wl * g3
+            cv0 = wl * g2
+            cv1 = wl * g4
+            f0 += cu0 * dn[k, 0] + cu1 * ddn[k, 0]
+            f1 += cu0 * dn[k, 1] + cu1 * ddn[k, 1]
+            f6 += cu0 * dn[k, 2] + cu1 * ddn[k, 2]
+            f7 += cu0 * dn[k, 3] + cu1 * ddn[k, 3]
+            f2 += cv0 * dn[k, 0] + cv1 * ddn[k, 0]
+            f3 += cv0 * dn[k, 1] + cv1 * ddn[k, 1]
+            f8 += cv0 * dn[k, 2] + cv1 * ddn[k, 2]
+            f9 += cv0 * dn[k, 3] + cv1 * ddn[k, 3]
+        f[b] += f0
+        f[b + 1] += f1
+        f[b + 2] += f2
+        f[b + 3] += f3
         f[b + 4] -= fa * inv_l
-        f[b + 10] += fa * inv_l
         f[b + 5] -= ft * inv_l
+        f[b + 6] += f6
+        f[b + 7] += f7
+        f[b + 8] += f8
+        f[b + 9] += f9
+        f[b + 10] += fa * inv_l
         f[b + 11] += ft * inv_l
 
 

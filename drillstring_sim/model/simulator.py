@@ -30,23 +30,17 @@ import numpy as np
 
 from . import inputs as ip
 from . import integrator as it
+from . import newton as nw
 from ._jit import HAVE_NUMBA, njit
 from .banded import band_cholesky, band_solve, constrain_band, new_band
 from .bitrock import slip_torque, static_torque_limit
 from .damping import DampingModel, build_damping
 from .element import GAUSS_S, GAUSS_W, tangent_band
 from .environment import drift_offset, heave_motion
-from .integrator import newmark_coefficients, newmark_update
+from .integrator import newmark_coefficients
 from .mesh import DOF_PER_NODE, TH
 from .statics import solve_static
 from .system import N_HOLE, StringSystem, build_system
-
-# Safety factor on the measured contraction rate of modified Newton (see Simulator._newton).
-_SAFETY = 4.0
-# A Newton correction below this (m or rad) with a residual within _ROUNDOFF_FACTOR of the
-# tolerance is convergence to round-off (Simulator._newton).
-_INCREMENT_FLOOR = 1e-11
-_ROUNDOFF_FACTOR = 1e4
 
 
 class SolverError(RuntimeError):
@@ -259,7 +253,14 @@ class Simulator:
         self._v1 = np.zeros(n)
         self._a1 = np.zeros(n)
         self._react = np.zeros(3)
-        self._rho = 1.0  # measured contraction rate of modified Newton
+        self._rho = np.ones(1)  # measured contraction rate of modified Newton (newton.iterate)
+        # prescribed top DOFs and their (value, rate, acceleration) of the step (newton.predict)
+        self._top_dofs = np.array([*sys_.top_lateral, sys_.top_th, sys_.top_w], dtype=np.int64)
+        self._top_mask = np.array(
+            [True] * 4 + [not self._pi_mode, not cfg.compensator.enabled], dtype=np.bool_
+        )
+        self._top = np.zeros((3, nw.N_TOP))
+        self._fixed = np.asarray(sys_.lateral_fixed, dtype=np.int64)
 
         # The paper's start: twist zero, bit stuck, the rotary starting at t = 0 (§2.7).
         d0 = self.static.d.copy()
@@ -525,7 +526,7 @@ class Simulator:
         band_solve(st.factor, e, st.stick_column)
         # The slip torque's slope dT_b/dphi_dot (falling friction, eq 45/A29, one-sided in the
         # slip direction: bitrock.slip_torque) enters as a rank-one term sigma e e^T applied by
-        # Sherman-Morrison in _correct, with the column K^-1 e that the stick constraint uses
+        # Sherman-Morrison in newton.correct, with the column K^-1 e that the stick constraint uses
         # anyway. It is negative; it is bounded so that K + sigma e e^T keeps at least half of
         # its stiffness on the bit (1 + sigma (K^-1)_bb >= 0.5): where the friction slope
         # exceeds that (WOB of MN), the matrix is an underestimate and Newton still converges
@@ -604,118 +605,82 @@ class Simulator:
         s[it.S_BIT_STICK] = 1.0 if st.stick else 0.0
         s[it.S_BIT_DIR] = st.bit_dir
 
-    def _apply_prescribed(self, kin, top_angle: float, top_speed: float, top_acc: float) -> None:
-        sys_ = self.system
-        d1, v1, a1 = self._d1, self._v1, self._a1
-        d1[sys_.lateral_fixed] = 0.0
-        v1[sys_.lateral_fixed] = 0.0
-        a1[sys_.lateral_fixed] = 0.0
-        tl = sys_.top_lateral  # u, u', v, v'
-        x, y = kin["drift_x_m"], kin["drift_y_m"]
-        d1[tl] = (x[0], 0.0, -y[0], 0.0)
-        v1[tl] = (x[1], 0.0, -y[1], 0.0)
-        a1[tl] = (x[2], 0.0, -y[2], 0.0)
-        if not self._pi_mode:
-            d1[sys_.top_th] = top_angle
-            v1[sys_.top_th] = top_speed
-            a1[sys_.top_th] = top_acc
-        if not self.cfg.compensator.enabled:
-            h = kin["heave_m"]
-            d1[sys_.top_w] = -h[0]
-            v1[sys_.top_w] = -h[1]
-            a1[sys_.top_w] = -h[2]
+    def _prescribed_top(self, kin, top_angle: float, top_speed: float, top_acc: float) -> None:
+        """The prescribed top motion of the step into ``self._top`` (rows value, rate,
+        acceleration; model frame y_model = -y_ros): platform drift, and the rotary and the
+        heave where they are prescribed (newton.predict applies the masked ones)."""
+        top = self._top
+        x, y, h = kin["drift_x_m"], kin["drift_y_m"], kin["heave_m"]
+        for row in range(3):
+            top[row, nw.TOP_U] = x[row]
+            top[row, nw.TOP_V] = -y[row]
+            top[row, nw.TOP_W] = -h[row]
+        top[0, nw.TOP_TH] = top_angle
+        top[1, nw.TOP_TH] = top_speed
+        top[2, nw.TOP_TH] = top_acc
 
     def _newton(self, stick: bool, exact_end: bool) -> int:
-        """Iterate one step to convergence; returns the number of corrections or -1.
-
-        Modified Newton contracts linearly; its rate ``self._rho`` is measured whenever two
-        residuals are seen in a row. A correction whose predicted residual (rate x safety x
-        current residual) is already below the tolerance is accepted without evaluating the
-        residual once more (an inexact-Newton acceptance that halves the cost of most steps).
-        With ``exact_end`` (the last step of an output period) the residual is always checked,
-        so that the published outputs and reactions are those of a converged state."""
+        """Iterate one step to convergence (newton.iterate); returns the number of corrections
+        or -1."""
         st = self._st
         sys_ = self.system
         w = self._work
-        r, diag, knode, s = w["r"], w["diag"], w["knode"], w["s"]
-        d1, v1, a1 = self._d1, self._v1, self._a1
-        free = self._free_stick if stick else self._free
-        bth = sys_.bit_th
-        stick_dof = bth if stick else -1
-        max_it = self.cfg.numerics.max_newton_iterations
-        tol = self._tol_force
-        err_prev = -1.0
-        inc = math.inf
-        for k in range(max_it + 1):
-            it.residual(
-                d1,
-                v1,
-                a1,
-                sys_.mass_band,
-                st.damp_band,
-                self._c_rigid,
-                sys_.elem,
-                sys_.flags,
-                GAUSS_S,
-                GAUSS_W,
-                sys_.gravity_load_n,
-                sys_.node,
-                self._p,
-                self._idx,
-                s,
-                r,
-                diag,
-                knode,
-            )
-            self._react[0] = r[sys_.top_w]
-            self._react[1] = r[sys_.top_th]
-            self._react[2] = r[bth]
-            err = it.free_norm(r, free)
-            if err_prev > 0.0:
-                self._rho = max(err / err_prev, 0.8 * self._rho)
-            if err <= tol:
-                return k
-            if inc <= _INCREMENT_FLOOR and err <= _ROUNDOFF_FACTOR * tol:
-                # the correction is at round-off: the residual is as small as the inertia
-                # terms' rounding lets it be (deeply subdivided steps: 4/h^2 M a is large)
-                return k
-            if not math.isfinite(err) or k == max_it:
-                return -1
-            inc = _correct(
-                st.factor,
-                r,
-                w["delta"],
-                st.stick_column,
-                stick_dof,
-                bth,
-                st.slip_sigma,
-                d1,
-                v1,
-                a1,
-                self._c1,
-                self._c2,
-            )
-            if not exact_end and _SAFETY * self._rho * err <= tol:
-                return k + 1
-            err_prev = err
-        return -1
+        return nw.iterate(
+            self._d1,
+            self._v1,
+            self._a1,
+            sys_.mass_band,
+            st.damp_band,
+            self._c_rigid,
+            sys_.elem,
+            sys_.flags,
+            GAUSS_S,
+            GAUSS_W,
+            sys_.gravity_load_n,
+            sys_.node,
+            self._p,
+            self._idx,
+            w["s"],
+            w["r"],
+            w["diag"],
+            w["knode"],
+            st.factor,
+            w["delta"],
+            st.stick_column,
+            sys_.bit_th if stick else -1,
+            st.slip_sigma,
+            self._free_stick if stick else self._free,
+            self._c1,
+            self._c2,
+            self._tol_force,
+            self.cfg.numerics.max_newton_iterations,
+            exact_end,
+            self._rho,
+            self._react,
+        )
 
-    def _predict(self, prescribed: tuple, stick: bool) -> None:
-        """Start a step: Newmark predictor, prescribed DOFs, and the bit held if stuck (its
-        speed zero at the step end, the trapezoidal displacement)."""
+    def _predict(self, stick: bool) -> None:
+        """Start a step (newton.predict) from the accepted state, with the prescribed top
+        motion of ``_prescribed_top`` and the bit held if stuck."""
         st = self._st
-        bth = self.system.bit_th
-        it.newmark_predict(st.d, st.v, st.a, self.dt_s, self._d1, self._v1, self._a1)
-        # Extrapolate the change of acceleration: start from the Newmark state whose increment
-        # over the plain predictor is the last step's (a constant third derivative). The
-        # residual is the exact one, so this only moves Newton's start: 1.14 instead of 1.58
-        # corrections per step on the benchmark (issue 11).
-        it.newmark_update(self._d1, self._v1, self._a1, st.increment, self._c1, self._c2)
-        self._apply_prescribed(*prescribed)
-        if stick:
-            self._d1[bth] = st.d[bth] + 0.5 * self.dt_s * st.v[bth]
-            self._v1[bth] = 0.0
-            self._a1[bth] = 0.0
+        nw.predict(
+            st.d,
+            st.v,
+            st.a,
+            self.dt_s,
+            st.increment,
+            self._c1,
+            self._c2,
+            self._fixed,
+            self._top_dofs,
+            self._top_mask,
+            self._top,
+            self.system.bit_th,
+            stick,
+            self._d1,
+            self._v1,
+            self._a1,
+        )
 
     def _solve_step(self, t1: float, kin, top_angle, top_speed, top_acc, exact_end: bool) -> int:
         """One time step with the Karnopp stick/slip switching of eq 45; returns the Newton
@@ -729,17 +694,17 @@ class Simulator:
         w = self._work
         stick, bit_dir = st.stick, st.bit_dir
         total = 0
-        prescribed = (kin, top_angle, top_speed, top_acc)
+        self._prescribed_top(kin, top_angle, top_speed, top_acc)
         for _attempt in range(4):
             w["s"][it.S_BIT_STICK] = 1.0 if stick else 0.0
             w["s"][it.S_BIT_DIR] = bit_dir
-            self._predict(prescribed, stick)
+            self._predict(stick)
             n_it = self._newton(stick, exact_end)
             if n_it < 0:
                 # Refresh the Newton matrix at the last good state and try once more.
                 if not self._refresh_at_state():
                     return -1
-                self._predict(prescribed, stick)
+                self._predict(stick)
                 n_it = self._newton(stick, exact_end)
                 if n_it < 0:
                     return -1
@@ -1069,7 +1034,7 @@ class Simulator:
             "diag": self._work["diag"].copy(),
             "knode": self._work["knode"].copy(),
             "react": self._react.copy(),
-            "rho": self._rho,
+            "rho": float(self._rho[0]),
         }
         return snap
 
@@ -1081,7 +1046,7 @@ class Simulator:
         self._work["diag"][:] = ex["diag"]
         self._work["knode"][:] = ex["knode"]
         self._react[:] = ex["react"]
-        self._rho = ex["rho"]
+        self._rho[0] = ex["rho"]
 
     # ------------------------------------------------------------------ whole-string view
     def string_profile(self) -> dict[str, np.ndarray | float]:
@@ -1131,32 +1096,6 @@ class Simulator:
             "contact": in_hole & (radial > sys_.node[:, N_CLEAR]),
             "axial_force_n": sys_.elem[:, EL_EA] * (a + xi * (1.5 * a * a + 0.5 * c_ax * m)),
         }
-
-
-@njit
-def _correct(factor, r, delta, stick_column, stick_dof, bit_dof, slip_sigma, d, v, a, c1, c2):
-    """Solve K delta = -r, hold the stuck bit (bordered system) or add the slip-torque slope
-    sigma e e^T (Sherman-Morrison with the column K^-1 e), update d, v, a (Newmark); returns
-    max |delta|."""
-    band_solve(factor, r, delta)
-    for i in range(delta.shape[0]):
-        delta[i] = -delta[i]
-    if stick_dof < 0 and slip_sigma != 0.0:
-        f = slip_sigma * delta[bit_dof] / (1.0 + slip_sigma * stick_column[bit_dof])
-        for i in range(delta.shape[0]):
-            delta[i] -= f * stick_column[i]
-    if stick_dof >= 0:
-        lam = delta[stick_dof] / stick_column[stick_dof]
-        for i in range(delta.shape[0]):
-            delta[i] -= lam * stick_column[i]
-        delta[stick_dof] = 0.0  # exactly, not to round-off: the stuck bit does not move
-    newmark_update(d, v, a, delta, c1, c2)
-    m = 0.0
-    for i in range(delta.shape[0]):
-        x = abs(delta[i])
-        if x > m:
-            m = x
-    return m
 
 
 @njit

@@ -1,0 +1,157 @@
+"""One time step's predictor and Newton iteration, compiled (issue 11).
+
+``Simulator._solve_step`` decides stick or slip (eq 45); what it runs for each decision is here:
+``predict`` (the Newmark predictor with the extrapolated correction, the prescribed DOFs and the
+held bit) and ``iterate`` (modified Newton on the exact residual of integrator.py with the
+factorised matrix of ``Simulator._refresh``). Compiled as one call each, so that an iteration
+does not go back to Python between the residual, its norm and the correction (about a third
+of the step time before).
+"""
+
+from __future__ import annotations
+
+import math
+
+from . import integrator as it
+from ._jit import njit
+from .banded import band_solve
+
+# Safety factor on the measured contraction rate of modified Newton (see ``iterate``).
+SAFETY = 4.0
+# A Newton correction below this (m or rad) with a residual within ROUNDOFF_FACTOR of the
+# tolerance is convergence to round-off (``iterate``).
+INCREMENT_FLOOR = 1e-11
+ROUNDOFF_FACTOR = 1e4
+
+# Prescribed top values: rows (value, rate, acceleration) of the columns below, in the order of
+# the DOF array ``top_dofs`` that ``predict`` takes.
+TOP_U, TOP_DU, TOP_V, TOP_DV, TOP_TH, TOP_W = range(6)
+N_TOP = 6
+
+
+@njit
+def correct(factor, r, delta, stick_column, stick_dof, bit_dof, slip_sigma, d, v, a, c1, c2):
+    """Solve K delta = -r, hold the stuck bit (bordered system) or add the slip-torque slope
+    sigma e e^T (Sherman-Morrison with the column K^-1 e), update d, v, a (Newmark); returns
+    max |delta|."""
+    band_solve(factor, r, delta)
+    for i in range(delta.shape[0]):
+        delta[i] = -delta[i]
+    if stick_dof < 0 and slip_sigma != 0.0:
+        f = slip_sigma * delta[bit_dof] / (1.0 + slip_sigma * stick_column[bit_dof])
+        for i in range(delta.shape[0]):
+            delta[i] -= f * stick_column[i]
+    if stick_dof >= 0:
+        lam = delta[stick_dof] / stick_column[stick_dof]
+        for i in range(delta.shape[0]):
+            delta[i] -= lam * stick_column[i]
+        delta[stick_dof] = 0.0  # exactly, not to round-off: the stuck bit does not move
+    it.newmark_update(d, v, a, delta, c1, c2)
+    m = 0.0
+    for i in range(delta.shape[0]):
+        x = abs(delta[i])
+        if x > m:
+            m = x
+    return m
+
+
+@njit
+def predict(
+    d0, v0, a0, dt, increment, c1, c2, fixed, top_dofs, top_mask, top, bit_dof, stick, d, v, a
+):
+    """Start a step: the Newmark predictor from (d0, v0, a0) plus the last step's correction
+    ``increment`` (extrapolating the change of acceleration; the residual is exact, so this only
+    moves Newton's start), the prescribed DOFs (``fixed`` zero, ``top_dofs[k]`` where
+    ``top_mask[k]`` to ``top[:, k]`` = value, rate, acceleration) and, if ``stick``, the bit
+    held (its speed zero at the step end, the trapezoidal displacement)."""
+    it.newmark_predict(d0, v0, a0, dt, d, v, a)
+    it.newmark_update(d, v, a, increment, c1, c2)
+    for k in range(fixed.shape[0]):
+        j = fixed[k]
+        d[j] = 0.0
+        v[j] = 0.0
+        a[j] = 0.0
+    for k in range(top_dofs.shape[0]):
+        if top_mask[k]:
+            j = top_dofs[k]
+            d[j] = top[0, k]
+            v[j] = top[1, k]
+            a[j] = top[2, k]
+    if stick:
+        d[bit_dof] = d0[bit_dof] + 0.5 * dt * v0[bit_dof]
+        v[bit_dof] = 0.0
+        a[bit_dof] = 0.0
+
+
+@njit
+def iterate(
+    d,
+    v,
+    a,
+    mass_band,
+    damp_band,
+    c_rigid,
+    elem,
+    flags,
+    gauss_s,
+    gauss_w,
+    grav,
+    node,
+    p,
+    idx,
+    s,
+    r,
+    diag,
+    knode,
+    factor,
+    delta,
+    stick_column,
+    stick_dof,
+    slip_sigma,
+    free,
+    c1,
+    c2,
+    tol,
+    max_it,
+    exact_end,
+    rho,
+    react,
+):
+    """Iterate one step from the predicted (d, v, a) to convergence; returns the number of
+    corrections, or -1.
+
+    Modified Newton contracts linearly; its rate ``rho[0]`` is measured whenever two residuals
+    are seen in a row. A correction whose predicted residual (rate x safety x current residual)
+    is already below the tolerance is accepted without evaluating the residual once more (an
+    inexact-Newton acceptance that halves the cost of most steps). With ``exact_end`` (the last
+    step of an output period) the residual is always checked, so that the published outputs and
+    the reactions ``react`` (top w, top theta, bit theta) are those of a converged state."""
+    top_w = idx[it.I_TOP_W]
+    top_th = idx[it.I_TOP_TH]
+    bth = idx[it.I_BIT_TH]
+    err_prev = -1.0
+    inc = math.inf
+    for k in range(max_it + 1):
+        it.residual(
+            d, v, a, mass_band, damp_band, c_rigid, elem, flags, gauss_s, gauss_w, grav, node,
+            p, idx, s, r, diag, knode,
+        )  # fmt: skip
+        react[0] = r[top_w]
+        react[1] = r[top_th]
+        react[2] = r[bth]
+        err = it.free_norm(r, free)
+        if err_prev > 0.0:
+            rho[0] = max(err / err_prev, 0.8 * rho[0])
+        if err <= tol:
+            return k
+        if inc <= INCREMENT_FLOOR and err <= ROUNDOFF_FACTOR * tol:
+            # the correction is at round-off: the residual is as small as the inertia
+            # terms' rounding lets it be (deeply subdivided steps: 4/h^2 M a is large)
+            return k
+        if not math.isfinite(err) or k == max_it:
+            return -1
+        inc = correct(factor, r, delta, stick_column, stick_dof, bth, slip_sigma, d, v, a, c1, c2)
+        if not exact_end and SAFETY * rho[0] * err <= tol:
+            return k + 1
+        err_prev = err
+    return -1
