@@ -19,8 +19,14 @@ import numpy as np
 
 
 def _kernel_profile(sim) -> dict[str, float]:
-    """Median cost (us) of the pieces of one time step at the current state."""
+    """Median CPU cost (us) of the pieces of one time step at the current state: the residual
+    (internal force part named), one Newton correction (banded solve + Newmark update), one
+    matrix refresh, and the Python stepping overhead: a step with the Newton iteration and the
+    refresh replaced by no-ops (kinematics, predictor, stick/slip logic, acceptance, outputs;
+    per step), plus the cost of entering the compiled iteration. The state is restored
+    afterwards."""
     from .model import integrator as it
+    from .model import newton as nw
     from .model.banded import band_solve
     from .model.element import GAUSS_S, GAUSS_W, internal_force
 
@@ -40,27 +46,69 @@ def _kernel_profile(sim) -> dict[str, float]:
         sy.node,
         sim._p,
         sim._idx,
-        w["s"],
+        w["s"].copy(),
         w["r"].copy(),
         w["diag"].copy(),
         w["knode"].copy(),
     )
-    f = np.zeros(sy.n_dofs)
-    x = np.zeros(sy.n_dofs)
+    n = sy.n_dofs
+    f = np.zeros(n)
+    x = np.zeros(n)
+    r = w["r"].copy()
+    d, v, a = st.d.copy(), st.v.copy(), st.a.copy()
 
     def med(fn, number: int) -> float:
-        return 1e6 * float(np.median(timeit.repeat(fn, number=number, repeat=5))) / number
+        # CPU time of this process: on a shared machine, wall time counts the other loads too
+        reps = timeit.repeat(fn, number=number, repeat=5, timer=time.process_time)
+        return 1e6 * float(np.median(reps)) / number
+
+    def correction() -> None:
+        nw.correct(
+            st.factor, r, x, st.stick_column, -1, sy.bit_th, st.slip_sigma, d, v, a, 1.0, 1.0
+        )
 
     saved = sim.save_state()
+    counts = sim.newton_counts.copy()
     out = {
         "residual_us": med(lambda: it.residual(*args), 300),
         "internal_force_us": med(
             lambda: internal_force(st.d, sy.elem, sy.flags, GAUSS_S, GAUSS_W, f), 300
         ),
         "banded_solve_us": med(lambda: band_solve(st.factor, f, x), 300),
+        "correction_us": med(correction, 300),
         "refresh_us": med(lambda: sim._refresh(st.d, st.v), 10),
     }
+    # the cost of entering the compiled Newton iteration (argument checks; max_it = -1 returns
+    # before the first residual)
+    it_args = list(sim._iterate_args(False, False))
+    it_args[27] = -1
+    out["newton_call_us"] = med(lambda: nw.iterate(*it_args), 300)
     sim.restore_state(saved)
+    sim._newton = lambda stick, exact_end: 1  # instance attributes shadow the methods
+    sim._refresh = lambda d, v: True
+    try:
+        n_periods = 20
+        out["python_step_us"] = med(sim.advance, n_periods) / sim.steps_per_output
+    finally:
+        del sim._newton, sim._refresh
+        sim.restore_state(saved)
+        sim.newton_counts[:] = counts
+    return out
+
+
+def _breakdown(res: dict[str, Any], dt_s: float) -> dict[str, float]:
+    """Where the measured step time goes: each piece's cost times how often a step runs it, as
+    a fraction of the step's CPU time (``breakdown_accounted_fraction``; the pieces are timed in
+    CPU time) and of its wall time (the same on a quiet machine)."""
+    parts = {
+        "residual": res["residual_us"] * res["residuals_per_step"],
+        "correction": res["correction_us"] * res["newton_corrections_per_step"],
+        "refresh": res["refresh_us"] * res["refreshes_per_s"] * dt_s,
+        "python": res["python_step_us"] + res["newton_call_us"] * res["newton_calls_per_step"],
+    }
+    out = {f"breakdown_{k}_us": v for k, v in parts.items()}
+    out["breakdown_accounted_fraction"] = sum(parts.values()) / res["step_cpu_us"]
+    out["breakdown_accounted_fraction_wall"] = sum(parts.values()) / res["step_us"]
     return out
 
 
@@ -93,6 +141,7 @@ def run_model_benchmark(
     n_out = max(1, round(duration_s / sim.output_period_s))
     iters = 0
     refreshes0 = sim._st.refreshes
+    counts0 = sim.newton_counts.copy()
     t0 = time.perf_counter()
     cpu0 = time.process_time()
     stick_steps = 0
@@ -104,6 +153,7 @@ def run_model_benchmark(
     cpu = time.process_time() - cpu0
     steps = n_out * sim.steps_per_output
     sim_s = n_out * sim.output_period_s
+    calls, residuals, _ = (sim.newton_counts - counts0).tolist()
     res = {
         "dofs": sim.info.dofs,
         "elements": sim.info.n_elements,
@@ -116,13 +166,17 @@ def run_model_benchmark(
         "steps_per_s": steps / wall,
         "real_time_factor": sim_s / wall,
         "step_us": 1e6 * wall / steps,
+        "step_cpu_us": 1e6 * cpu / steps,
         "step_us_per_element": 1e6 * wall / steps / sim.info.n_elements,
         "newton_corrections_per_step": iters / steps,
+        "residuals_per_step": residuals / steps,
+        "newton_calls_per_step": calls / steps,
         "refreshes_per_s": (sim._st.refreshes - refreshes0) / sim_s,
         "stick_fraction": stick_steps / n_out,
         "backend": sim.info.backend,
     }
     res.update(_kernel_profile(sim))
+    res.update(_breakdown(res, sim.dt_s))
     return res
 
 
@@ -136,10 +190,14 @@ def _print_table(rows: list[dict[str, Any]]) -> None:
         ("step_us", "us/step", "{:.1f}"),
         ("step_us_per_element", "us/step/elem", "{:.3f}"),
         ("newton_corrections_per_step", "corr/step", "{:.2f}"),
+        ("residuals_per_step", "res/step", "{:.2f}"),
         ("residual_us", "residual us", "{:.1f}"),
         ("banded_solve_us", "solve us", "{:.1f}"),
+        ("correction_us", "corr us", "{:.1f}"),
         ("refresh_us", "refresh us", "{:.0f}"),
         ("refreshes_per_s", "refresh/s", "{:.1f}"),
+        ("python_step_us", "python us", "{:.1f}"),
+        ("breakdown_accounted_fraction", "accounted", "{:.2f}"),
     ]
     print("  ".join(h for _, h, _ in cols))
     for r in rows:

@@ -116,6 +116,7 @@ def iterate(
     exact_end,
     rho,
     react,
+    counts,
 ):
     """Iterate one step from the predicted (d, v, a) to convergence; returns the number of
     corrections, or -1.
@@ -125,17 +126,20 @@ def iterate(
     is already below the tolerance is accepted without evaluating the residual once more (an
     inexact-Newton acceptance that halves the cost of most steps). With ``exact_end`` (the last
     step of an output period) the residual is always checked, so that the published outputs and
-    the reactions ``react`` (top w, top theta, bit theta) are those of a converged state."""
+    the reactions ``react`` (top w, top theta, bit theta) are those of a converged state.
+    ``counts`` (calls, residual evaluations, corrections) is incremented for the benchmark."""
     top_w = idx[it.I_TOP_W]
     top_th = idx[it.I_TOP_TH]
     bth = idx[it.I_BIT_TH]
     err_prev = -1.0
     inc = math.inf
+    counts[0] += 1
     for k in range(max_it + 1):
         it.residual(
             d, v, a, mass_band, damp_band, c_rigid, elem, flags, gauss_s, gauss_w, grav, node,
             p, idx, s, r, diag, knode,
         )  # fmt: skip
+        counts[1] += 1
         react[0] = r[top_w]
         react[1] = r[top_th]
         react[2] = r[bth]
@@ -151,6 +155,7 @@ def iterate(
         if not math.isfinite(err) or k == max_it:
             return -1
         inc = correct(factor, r, delta, stick_column, stick_dof, bth, slip_sigma, d, v, a, c1, c2)
+        counts[2] += 1
         if not exact_end and SAFETY * rho[0] * err <= tol:
             return k + 1
         err_prev = err

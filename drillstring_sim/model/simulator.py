@@ -254,6 +254,9 @@ class Simulator:
         self._a1 = np.zeros(n)
         self._react = np.zeros(3)
         self._rho = np.ones(1)  # measured contraction rate of modified Newton (newton.iterate)
+        # Newton iterations (calls), residual evaluations and corrections so far (read by
+        # `drillstring-sim bench`)
+        self.newton_counts = np.zeros(3, dtype=np.int64)
         # prescribed top DOFs and their (value, rate, acceleration) of the step (newton.predict)
         self._top_dofs = np.array([*sys_.top_lateral, sys_.top_th, sys_.top_w], dtype=np.int64)
         self._top_mask = np.array(
@@ -622,10 +625,14 @@ class Simulator:
     def _newton(self, stick: bool, exact_end: bool) -> int:
         """Iterate one step to convergence (newton.iterate); returns the number of corrections
         or -1."""
+        return nw.iterate(*self._iterate_args(stick, exact_end))
+
+    def _iterate_args(self, stick: bool, exact_end: bool) -> tuple:
+        """The arguments of newton.iterate for the trial state of this step."""
         st = self._st
         sys_ = self.system
         w = self._work
-        return nw.iterate(
+        return (
             self._d1,
             self._v1,
             self._a1,
@@ -657,6 +664,7 @@ class Simulator:
             exact_end,
             self._rho,
             self._react,
+            self.newton_counts,
         )
 
     def _predict(self, stick: bool) -> None:
