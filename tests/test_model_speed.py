@@ -1,0 +1,76 @@
+"""The fast paths of issue 11: the half-bandwidth-11 banded kernels agree with the generic ones
+and with dense algebra, and the benchmark's step breakdown leaves the model as it found it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drillstring_sim.model import banded
+from drillstring_sim.model.banded import band_to_dense, dense_to_band, new_band
+
+
+def _spd_band(n: int, kd: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    a = np.zeros((n, n))
+    for k in range(1, kd + 1):
+        off = rng.standard_normal(n - k)
+        a[np.arange(k, n), np.arange(n - k)] = off
+        a[np.arange(n - k), np.arange(k, n)] = off
+    a[np.arange(n), np.arange(n)] = 2.0 * kd + 1.0 + rng.random(n)
+    return a
+
+
+@pytest.mark.parametrize("n", [25, 26, 37, 300])
+def test_band_solve_11_matches_generic_and_dense(n: int) -> None:
+    a = _spd_band(n, banded.HALF_BANDWIDTH, n)
+    lb = new_band(n)
+    assert banded.band_cholesky(dense_to_band(a), lb) == 0
+    b = np.random.default_rng(n + 1).standard_normal(n)
+    fast, generic = np.empty(n), np.empty(n)
+    banded.band_solve(lb, b, fast)  # n > 24: the register-window kernel
+    banded._band_solve_any(lb, b, generic)
+    np.testing.assert_allclose(fast, generic, rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(a @ fast, b, rtol=1e-10, atol=1e-10)
+    inplace = b.copy()
+    banded.band_solve(lb, inplace, inplace)  # x may alias b
+    np.testing.assert_array_equal(inplace, fast)
+
+
+@pytest.mark.parametrize("n", [25, 26, 37, 300])
+def test_band_matvec2_11_matches_generic_and_dense(n: int) -> None:
+    kd = banded.HALF_BANDWIDTH
+    a, c = _spd_band(n, kd, 2 * n), _spd_band(n, kd, 2 * n + 1)
+    rng = np.random.default_rng(n)
+    x, z, y0 = rng.standard_normal(n), rng.standard_normal(n), rng.standard_normal(n)
+    ab, cb = dense_to_band(a), dense_to_band(c)
+    fast, generic = y0.copy(), y0.copy()
+    banded.band_matvec2(ab, x, cb, z, fast)
+    banded._band_matvec2_any(ab, x, cb, z, generic)
+    ref = y0 + a @ x + c @ z
+    np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    np.testing.assert_allclose(fast, generic, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    np.testing.assert_array_equal(band_to_dense(ab), a)
+
+
+def test_benchmark_breakdown_leaves_the_run_unchanged() -> None:
+    from drillstring_sim.bench import _kernel_profile
+    from drillstring_sim.config import load_config
+    from drillstring_sim.model import Simulator
+
+    cfg = load_config(None, ["numerics.element_length_m=50", "numerics.output_period_s=0.01"])
+    probed, plain = Simulator(cfg), Simulator(cfg)
+    for sim in (probed, plain):
+        for _ in range(20):
+            sim.advance()
+    calls = probed.newton_counts.copy()
+    prof = _kernel_profile(probed)
+    assert np.array_equal(probed.newton_counts, calls)
+    for key in ("residual_us", "correction_us", "refresh_us", "python_step_us", "newton_call_us"):
+        assert prof[key] > 0.0, key
+    for _ in range(20):
+        a, b = probed.advance(), plain.advance()
+    assert a.wob_n == b.wob_n and a.bit_speed_rad_s == b.bit_speed_rad_s
+    np.testing.assert_array_equal(probed._st.d, plain._st.d)
+    calls, residuals, corrections = plain.newton_counts
+    assert residuals >= corrections and residuals >= calls > 0
