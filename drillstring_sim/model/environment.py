@@ -98,13 +98,30 @@ def wave_kinematics(z_m, x_m, t_s, height_m, omega_rad_s, k_rad_m, depth_m):
     """A28 (Airy, finite depth): horizontal particle velocity and acceleration at depth z below
     the still water level, horizontal position x along the wave direction.
 
-    u = (w H / 2) cosh(k (h - z)) / sinh(k h) cos(k x - w t); the depth factor is evaluated as
-    (e^{-kz} + e^{-k(2h - z)}) / (1 - e^{-2kh}), which tends to the paper's e^{-kz}."""
+    u = (w H / 2) cosh(k (h - z)) / sinh(k h) cos(k x - w t) (``wave_depth_factor`` times
+    ``wave_kinematics_scaled``)."""
+    decay = wave_depth_factor(z_m, k_rad_m, depth_m)
+    return wave_kinematics_scaled(decay, x_m, t_s, height_m, omega_rad_s, k_rad_m)
+
+
+@njit
+def wave_depth_factor(z_m, k_rad_m, depth_m):
+    """The depth factor cosh(k (h - z)) / sinh(k h) of A28, evaluated as
+    (e^{-kz} + e^{-k(2h - z)}) / (1 - e^{-2kh}), which tends to the paper's e^{-kz}; zero below
+    the seabed. A per-node constant (system.py stores it, issue 11)."""
     if z_m > depth_m:
-        return 0.0, 0.0
-    decay = (math.exp(-k_rad_m * z_m) + math.exp(-k_rad_m * (2.0 * depth_m - z_m))) / (
+        return 0.0
+    return (math.exp(-k_rad_m * z_m) + math.exp(-k_rad_m * (2.0 * depth_m - z_m))) / (
         1.0 - math.exp(-2.0 * k_rad_m * depth_m)
     )
+
+
+@njit
+def wave_kinematics_scaled(decay, x_m, t_s, height_m, omega_rad_s, k_rad_m):
+    """A28 velocity and acceleration at a point of depth factor ``decay``
+    (``wave_depth_factor``)."""
+    if decay == 0.0:
+        return 0.0, 0.0
     ph = k_rad_m * x_m - omega_rad_s * t_s
     amp = 0.5 * height_m * omega_rad_s * decay
     return amp * math.cos(ph), amp * omega_rad_s * math.sin(ph)

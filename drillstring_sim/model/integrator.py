@@ -22,9 +22,9 @@ from .bitrock import slip_torque, weight_on_bit
 from .compensator import compensator_force
 from .contact import wall_contact
 from .element import internal_force
-from .environment import wave_kinematics
+from .environment import wave_kinematics_scaled
 from .sealoads import morison_node
-from .system import N_CD, N_CLEAR, N_CUR, N_DO, N_HOLE, N_KH, N_LTRIB, N_RAD, N_SEA, N_Z
+from .system import N_CD, N_CLEAR, N_CUR, N_DO, N_HOLE, N_KH, N_LTRIB, N_RAD, N_SEA, N_WAVE
 from .topdrive import pi_torque
 
 # Parameter vector P.
@@ -152,8 +152,8 @@ def residual(
             afy = 0.0
             if p[P_WAVE_H] != 0.0:
                 x_along = d[iu] * p[P_WAVE_CX] + d[iv] * p[P_WAVE_CY]
-                uw, aw = wave_kinematics(
-                    node[j, N_Z], x_along, t, p[P_WAVE_H], p[P_WAVE_OM], p[P_WAVE_K], p[P_DEPTH]
+                uw, aw = wave_kinematics_scaled(
+                    node[j, N_WAVE], x_along, t, p[P_WAVE_H], p[P_WAVE_OM], p[P_WAVE_K]
                 )
                 ufx += uw * p[P_WAVE_CX]
                 ufy += uw * p[P_WAVE_CY]

@@ -15,13 +15,13 @@ from . import element as el
 from .banded import HALF_BANDWIDTH, scatter_element_matrices
 from .compensator import gas_spring_stiffness
 from .contact import hertz_stiffness
-from .environment import current_speed, resolve_wave_number
+from .environment import current_speed, resolve_wave_number, wave_depth_factor
 from .mass import DirectionalMatrices, directional_matrices
 from .mesh import DOF_PER_NODE, DU, DV, TH, Mesh, Section, U, V, W, build_mesh
 
 # Node data columns (``StringSystem.node``).
-N_Z, N_SEA, N_DO, N_LTRIB, N_CD, N_CUR, N_HOLE, N_CLEAR, N_KH, N_RAD = range(10)
-N_NODE_COLS = 10
+N_Z, N_SEA, N_DO, N_LTRIB, N_CD, N_CUR, N_HOLE, N_CLEAR, N_KH, N_RAD, N_WAVE = range(11)
+N_NODE_COLS = 11  # N_WAVE: the wave depth factor of A28 (environment.wave_depth_factor)
 
 
 @dataclass
@@ -137,6 +137,8 @@ def build_system(cfg) -> StringSystem:
     )
     wv = cfg.sea.waves
     k_wave = resolve_wave_number(wv.period_s, water_depth, fl.gravity_m_s2, wv.wavelength_m)
+    # the A28 depth factor is a constant of each node: the residual adds only the phase
+    node[:, N_WAVE] = [wave_depth_factor(float(z), k_wave, water_depth) for z in mesh.node_z_m]
     sea_nodes = np.nonzero(mesh.node_z_m <= water_depth + 1e-9)[0]
     return StringSystem(
         cfg=cfg,
