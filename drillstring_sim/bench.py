@@ -147,6 +147,10 @@ def _print_table(rows: list[dict[str, Any]]) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    if getattr(args, "accuracy", False):  # speed against accuracy (bench_accuracy.py)
+        from .bench_accuracy import main as accuracy_main
+
+        return accuracy_main(args)
     if getattr(args, "lockstep", 0):
         from .node.bench_node import run_lockstep_benchmark
 
@@ -243,6 +247,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="KEY=VALUE",
         help="config override (repeatable)",
     )
+    from .bench_accuracy import add_arguments as add_accuracy_arguments
+
+    add_accuracy_arguments(p)
     p.set_defaults(func=_run)
 
 
