@@ -113,6 +113,7 @@ damping:                             # Rayleigh per direction (eqs 34-37, MODEL_
   torsion_reference: absolute        # absolute | relative (to the rotary speed)
 
 numerics:
+  preset: null                       # reference | fast | hil: sets dt_s, element_length_m (docs/config.md); keys written here win
   dt_s: 0.001                        # s, Newmark average-acceleration step (MODEL_NOTES 5)
   element_length_m: 10.0             # m, target element length
   coupling: two_way                  # two_way | i1 | i2 | linear (Sections 2.4-2.5)

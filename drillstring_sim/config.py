@@ -61,6 +61,7 @@ __all__ = [
     "cases_dir",
     "config_dir",
     "default_config_path",
+    "expand_preset",
     "load_config",
     "load_config_dict",
     "schema_markdown",
@@ -500,8 +501,28 @@ class DampingConfig:
     )
 
 
+# numerics.preset: named numerics for users who trade accuracy for speed, chosen with
+# `drillstring-sim bench --accuracy` (README "Performance", docs/config.md "Presets"). A preset
+# sets exactly these keys; every other key keeps its own value or default.
+PRESET_KEYS: tuple[str, ...] = ("dt_s", "element_length_m")
+NUMERICS_PRESETS: dict[str, dict[str, float]] = {
+    # the defaults of config/default.yaml: the numerics every validation figure is made with
+    "reference": {"dt_s": 0.001, "element_length_m": 10.0},
+    # the fastest grid point with every Section 3.3 metric within 1 % of 0.5 ms / 5 m
+    "fast": {"dt_s": 0.005, "element_length_m": 20.0},
+    # the fastest within 1 % that keeps dt = 1 ms (the live node's outputs up to 1 kHz)
+    "hil": {"dt_s": 0.001, "element_length_m": 20.0},
+}
+
+
 @dataclass(frozen=True)
 class NumericsConfig:
+    preset: str | None = key(
+        None,
+        doc='named numerics: sets dt_s and element_length_m (docs/config.md "Presets"); keys '
+        "written in the same file, or in the same --set list, win over it; null: none",
+        choices=tuple(NUMERICS_PRESETS),
+    )
     dt_s: float = key(
         0.001,
         unit="s",
@@ -924,6 +945,15 @@ def _cross_checks(cfg: SimConfig) -> list[str]:
     if not d.mode_j > d.mode_i:
         errors.append(f"damping.mode_j: {d.mode_j!r} must exceed mode_i = {d.mode_i!r}")
     n = cfg.numerics
+    if n.preset is not None:
+        preset = NUMERICS_PRESETS[n.preset]
+        if all(getattr(n, k) != v for k, v in preset.items()):
+            given = ", ".join(f"numerics.{k} = {getattr(n, k)!r}" for k in preset)
+            wanted = ", ".join(f"{k} {v!r}" for k, v in preset.items())
+            errors.append(
+                f"numerics.preset: {n.preset!r} has no effect: {given} are set explicitly and "
+                f"win over it; remove them to get the preset's {wanted}, or remove the preset"
+            )
     ratio = n.output_period_s / n.dt_s
     steps = round(ratio)
     if steps < 1 or abs(ratio - steps) > 1e-9 * ratio:
@@ -990,10 +1020,59 @@ def _input_checks(cfg: SimConfig) -> list[str]:
     return errors
 
 
+def expand_preset(d: Mapping[str, Any], explicit: Iterable[str] | None = None) -> dict[str, Any]:
+    """``d`` with ``numerics.preset`` written out: each key the preset sets
+    (:data:`NUMERICS_PRESETS`) that is not in ``explicit`` takes the preset's value.
+
+    ``explicit`` None: the keys written in ``d["numerics"]`` (a single file: its own keys win
+    over its preset). An unknown or mistyped preset is left for the validation to report.
+    """
+    out = dict(d)
+    numerics = out.get("numerics")
+    if not isinstance(numerics, Mapping):
+        return out
+    name = numerics.get("preset")
+    if not isinstance(name, str) or name not in NUMERICS_PRESETS:
+        return out
+    keep = set(numerics) if explicit is None else set(explicit)
+    out["numerics"] = dict(numerics)
+    for k, v in NUMERICS_PRESETS[name].items():
+        if k not in keep:
+            out["numerics"][k] = v
+    return out
+
+
+def _override_numerics_keys(overrides: Iterable[str]) -> set[str]:
+    """The ``numerics`` keys a list of overrides sets."""
+    keys: set[str] = set()
+    for item in overrides:
+        parts, value = _split_override(item)
+        if parts[0] != "numerics":
+            continue
+        if len(parts) == 1 and isinstance(value, Mapping):
+            keys.update(str(k) for k in value)
+        elif len(parts) >= 2:
+            keys.add(parts[1])
+    return keys
+
+
+def _layered(base: Mapping[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """``base`` (one layer: its preset, then its own keys) under ``overrides`` (the next layer:
+    a preset named there replaces every preset key the overrides do not set themselves)."""
+    raw = _apply_to_dict(expand_preset(base), overrides)
+    keys = _override_numerics_keys(overrides)
+    if "preset" in keys:
+        raw = expand_preset(raw, explicit=keys)
+    return raw
+
+
 def load_config_dict(d: Mapping[str, Any]) -> SimConfig:
-    """Validate a raw mapping (as parsed from YAML) and build a :class:`SimConfig`."""
+    """Validate a raw mapping (as parsed from YAML) and build a :class:`SimConfig`.
+
+    A ``numerics.preset`` is written out first (:func:`expand_preset`: keys of ``d`` win).
+    """
     checker = _Checker()
-    cfg = checker.build(SimConfig, d, "")
+    cfg = checker.build(SimConfig, expand_preset(d), "")
     if checker.errors:
         raise _error(checker.errors)
     errors = _cross_checks(cfg)
@@ -1126,12 +1205,14 @@ def apply_overrides(cfg: SimConfig | dict[str, Any], overrides: Iterable[str]) -
 
     Given a SimConfig, returns a new, validated SimConfig; given a raw mapping, returns a new
     raw mapping (validated later by :func:`load_config_dict`). List entries are addressed by
-    index: ``string.segments.0.length_m=2000``.
+    index: ``string.segments.0.length_m=2000``. The overrides are a layer above ``cfg``: a
+    ``numerics.preset=...`` among them replaces the preset keys of ``cfg`` except those the
+    overrides set themselves (docs/config.md "Presets").
     """
     overrides = list(overrides)
     if isinstance(cfg, SimConfig):
-        return load_config_dict(_apply_to_dict(to_dict(cfg), overrides))
-    return _apply_to_dict(dict(cfg), overrides)
+        return load_config_dict(_layered(to_dict(cfg), overrides))
+    return _layered(dict(cfg), overrides)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1144,7 +1225,7 @@ def load_config(
     """Load, override and validate a configuration file (None: the shipped default)."""
     p = default_config_path() if path is None else Path(path)
     overrides = list(overrides)
-    raw = _apply_to_dict(read_config_file(p), overrides)
+    raw = _layered(read_config_file(p), overrides)
     try:
         return load_config_dict(raw)
     except ConfigError as exc:
@@ -1329,8 +1410,45 @@ _DOC_CONSTRAINTS = """
 - `damping.mode_j` > `damping.mode_i`;
 - `numerics.output_period_s` is a whole multiple of `numerics.dt_s` (within 1e-9 relative);
 - `numerics.record_length_s` >= `numerics.output_period_s`;
-- `numerics.monitor_depth_m` <= the string length.
+- `numerics.monitor_depth_m` <= the string length;
+- a `numerics.preset` has an effect: not every key it sets is set explicitly to another value.
+
+## Presets
+
+`numerics.preset` names a set of numerics for users who trade accuracy for speed. A preset sets
+`numerics.dt_s` and `numerics.element_length_m`, nothing else (the refresh interval, the
+tolerances and `numerics.output_period_s` keep their own values: the output period must stay a
+multiple of the preset's `dt_s`). The values come from `drillstring-sim bench --accuracy` on the
+Section 3.3 case (README "Performance"): every metric it checks (WOB heave bin, bit-speed peak,
+stick-slip frequency, mid-span lateral amplitude) within 1 % of the finest grid point,
+dt = 0.5 ms with 5 m elements.
+
+PRESET_TABLE
+
+Precedence: a key written in the same place as the preset wins over it, and a later place wins
+over an earlier one. The places are the configuration file, then the `--set` list:
+
+- a file with `preset: fast` and `dt_s: 0.001` runs at 1 ms with the preset's element length;
+- `--set numerics.preset=fast` on a file that writes `dt_s` and `element_length_m` (as
+  `config/default.yaml` and every case file do) runs the preset's values;
+- `--set numerics.preset=fast --set numerics.dt_s=0.001` runs at 1 ms with the preset's element
+  length, in either order;
+- a preset every one of whose keys is overridden with another value in its place is an error (it
+  would do nothing: a copy of `config/default.yaml` with `preset: fast` added), so is an unknown
+  name.
+
+`reference` is the default numerics: a run with it is the same run as one without a preset.
 """
+
+
+def _preset_table() -> str:
+    lines = ["| preset | " + " | ".join(f"`numerics.{k}`" for k in PRESET_KEYS) + " |"]
+    lines.append("|---|" + "---|" * len(PRESET_KEYS))
+    for name, values in NUMERICS_PRESETS.items():
+        lines.append(
+            f"| `{name}` | " + " | ".join(_yaml_value(values[k]) for k in PRESET_KEYS) + " |"
+        )
+    return "\n".join(lines)
 
 
 def schema_markdown() -> str:
@@ -1350,7 +1468,7 @@ def schema_markdown() -> str:
             out.append("|---|---|---|---|---|---|\n")
         cells = [f"`{row[0]}`", *row[1:]]
         out.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |\n")
-    out.append(_DOC_CONSTRAINTS)
+    out.append(_DOC_CONSTRAINTS.replace("PRESET_TABLE", _preset_table()))
     return "".join(out)
 
 

@@ -1,0 +1,217 @@
+"""numerics.preset (config.py) and ``drillstring-sim bench --accuracy`` (bench_accuracy.py)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drillstring_sim import bench_accuracy as ba
+from drillstring_sim import config as c
+from drillstring_sim.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def numerics(cfg: c.SimConfig) -> tuple[float, float]:
+    return cfg.numerics.dt_s, cfg.numerics.element_length_m
+
+
+def preset(name: str) -> tuple[float, float]:
+    v = c.NUMERICS_PRESETS[name]
+    return v["dt_s"], v["element_length_m"]
+
+
+# -- preset resolution ---------------------------------------------------------------------------
+
+
+def test_presets_set_only_dt_and_element_length() -> None:
+    assert set(c.NUMERICS_PRESETS) == {"reference", "fast", "hil"}
+    for values in c.NUMERICS_PRESETS.values():
+        assert tuple(values) == c.PRESET_KEYS == ("dt_s", "element_length_m")
+    # every preset keeps the default 10 ms output period a whole multiple of its dt
+    for name in c.NUMERICS_PRESETS:
+        assert c.load_config(None, [f"numerics.preset={name}"]).numerics.output_period_s == 0.01
+
+
+def test_no_preset_is_the_default_and_reference_reproduces_it() -> None:
+    default = c.load_config()
+    assert default.numerics.preset is None
+    ref = c.load_config(None, ["numerics.preset=reference"])
+    assert dataclasses.replace(ref, numerics=dataclasses.replace(ref.numerics, preset=None)) == (
+        default
+    )
+    # ... and the same run: a preset-only config (no numerics key of its own) steps identically
+    from drillstring_sim.model import Simulator
+
+    raw = c.read_config_file(c.default_config_path())
+    raw["numerics"] = {"preset": "reference"}
+    runs = []
+    for cfg in (default, c.load_config_dict(raw)):
+        sim = Simulator(cfg)
+        outs = [sim.advance() for _ in range(5)]
+        runs.append([(o.wob_n, o.bit_speed_rad_s, o.top_displacement_m) for o in outs])
+    assert np.array_equal(np.array(runs[0]), np.array(runs[1]))
+
+
+def test_set_preset_wins_over_the_file_keys() -> None:
+    # default.yaml writes dt_s and element_length_m: the --set layer is above the file
+    for name in c.NUMERICS_PRESETS:
+        assert numerics(c.load_config(None, [f"numerics.preset={name}"])) == preset(name)
+
+
+def test_explicit_key_in_the_same_set_list_wins_in_either_order() -> None:
+    a = c.load_config(None, ["numerics.preset=fast", "numerics.dt_s=0.0005"])
+    b = c.load_config(None, ["numerics.dt_s=0.0005", "numerics.preset=fast"])
+    assert numerics(a) == numerics(b) == (0.0005, preset("fast")[1])
+    assert a.numerics.preset == "fast"
+
+
+def test_explicit_key_in_the_same_file_wins(tmp_path: Path) -> None:
+    raw = c.read_config_file(c.default_config_path())
+    raw["numerics"] = {"preset": "fast", "dt_s": 0.0005, "output_period_s": 0.01}
+    path = tmp_path / "p.yaml"
+    path.write_text(json.dumps(raw), encoding="utf-8")  # JSON is YAML
+    assert numerics(c.load_config(path)) == (0.0005, preset("fast")[1])
+    # a later --set preset replaces the file's preset keys but not its own explicit key
+    cfg = c.load_config(path, ["numerics.preset=hil", "numerics.element_length_m=30"])
+    assert numerics(cfg) == (preset("hil")[0], 30.0)
+    assert c.load_config_dict(raw) == c.load_config(path)
+
+
+def test_overrides_on_a_config_are_a_layer_above_it() -> None:
+    fast = c.load_config(None, ["numerics.preset=fast"])
+    assert numerics(c.apply_overrides(fast, ["numerics.preset=hil"])) == preset("hil")
+    assert c.load_config_dict(c.to_dict(fast)) == fast  # round trip
+    raw = c.apply_overrides(c.read_config_file(c.default_config_path()), ["numerics.preset=hil"])
+    assert numerics(c.load_config_dict(raw)) == preset("hil")
+
+
+def test_a_preset_without_effect_is_an_error(tmp_path: Path) -> None:
+    # a copy of default.yaml (explicit dt_s and element_length_m) with a preset added
+    text = (REPO / "config" / "default.yaml").read_text(encoding="utf-8")
+    path = tmp_path / "copy.yaml"
+    path.write_text(text.replace("preset: null", "preset: fast"), encoding="utf-8")
+    with pytest.raises(c.ConfigError) as err:
+        c.load_config(path)
+    msg = str(err.value)
+    assert "numerics.preset: 'fast' has no effect" in msg and "numerics.dt_s = 0.001" in msg
+    # the same preset equal to the explicit values is fine
+    path.write_text(text.replace("preset: null", "preset: reference"), encoding="utf-8")
+    assert c.load_config(path).numerics.preset == "reference"
+
+
+@pytest.mark.parametrize(
+    ("value", "expected"),
+    [
+        ("turbo", "numerics.preset: 'turbo' is not allowed; allowed: reference, fast, hil"),
+        ("3", "numerics.preset: 3 has type int; expected a non-empty string"),
+    ],
+)
+def test_bad_preset_names_the_allowed_values(value: str, expected: str) -> None:
+    with pytest.raises(c.ConfigError, match=r"numerics\.preset") as err:
+        c.load_config(None, [f"numerics.preset={value}"])
+    assert expected in str(err.value)
+
+
+def test_docs_list_the_presets() -> None:
+    md = (REPO / "docs" / "config.md").read_text(encoding="utf-8")
+    for name, values in c.NUMERICS_PRESETS.items():
+        assert f"| `{name}` | {values['dt_s']!r} | {values['element_length_m']!r} |" in md
+
+
+# -- bench --accuracy ----------------------------------------------------------------------------
+
+
+def test_grid_points_put_the_reference_first() -> None:
+    pts = ba.grid_points([0.001, 0.002], [10.0], (0.0005, 5.0))
+    assert pts == [(0.0005, 5.0), (0.001, 10.0), (0.002, 10.0)]
+    assert ba.grid_points([0.001], [10.0], (0.001, 10.0)) == [(0.001, 10.0)]
+    assert ba.output_period_s(0.005) == pytest.approx(0.01)
+    assert ba.output_period_s(0.003) == pytest.approx(0.009)
+
+
+def test_deviations_against_the_reference() -> None:
+    keys = [m.key for m in ba.METRICS]
+    rows = [
+        {"name": "ref", "error": None, "values": dict.fromkeys(keys, 2.0)},
+        {"name": "a", "error": None, "values": dict.fromkeys(keys, 2.01)},
+        {"name": "b", "error": None, "values": {**dict.fromkeys(keys, 2.0), keys[0]: 1.9}},
+        {"name": "c", "error": "SolverError: no"},
+        {"name": "d", "error": None, "values": {**dict.fromkeys(keys, 2.0), keys[2]: math.nan}},
+    ]
+    ba.deviations(rows, "ref")
+    assert rows[0]["within_tolerance"] and rows[0]["max_abs_deviation"] == 0.0
+    assert rows[1]["within_tolerance"] and rows[1]["max_abs_deviation"] == pytest.approx(0.005)
+    assert not rows[2]["within_tolerance"]
+    assert rows[2]["deviation"][keys[0]] == pytest.approx(-0.05)
+    assert not rows[3]["within_tolerance"] and math.isnan(rows[3]["max_abs_deviation"])
+    assert not rows[4]["within_tolerance"]  # an undefined metric is not "within"
+
+
+def test_bench_accuracy_json_on_a_tiny_grid(capsys: pytest.CaptureFixture[str]) -> None:
+    # 0.1 m elements are out of range: a failing point is a row with its error, and the bench
+    # goes on
+    argv = ["bench", "--accuracy", "--grid-dt", "0.005", "--grid-element-length", "50", "0.1"]
+    argv += ["--reference", "0.0025", "50", "--accuracy-duration", "2", "--json"]
+    assert main(argv) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["reference"] == {"name": "dt2.5ms_el50m", "dt_s": 0.0025, "element_length_m": 50.0}
+    assert res["tolerance"] == 0.01 and res["duration_s"] == 2.0
+    assert [m["key"] for m in res["metrics"]] == [
+        "wob_heave_bin_kn",
+        "bit_speed_max_rad_s",
+        "stick_slip_hz",
+        "mid_span_u_amp_m",
+    ]
+    assert {"date_utc", "commit", "load_average"} <= set(res["machine"])
+    names = [r["name"] for r in res["rows"]]
+    assert names == ["dt2.5ms_el50m", "dt5ms_el50m", "dt5ms_el0.1m"]
+    ref, coarse, bad = res["rows"]
+    for r in (ref, coarse):
+        assert r["error"] is None and r["dofs"] > 0
+        assert r["real_time_factor"] > 0 and r["cpu_real_time_factor"] > 0
+        assert r["values"]["wob_heave_bin_kn"] > 0 and r["values"]["bit_speed_max_rad_s"] >= 0
+        assert r["values"]["stick_slip_hz"] is None  # 2 s: no complete stick-slip cycle
+        assert r["within_tolerance"] is False  # an undefined metric is never "within"
+    assert ref["deviation"]["wob_heave_bin_kn"] == 0.0
+    assert coarse["deviation"]["bit_speed_max_rad_s"] is not None
+    assert bad["error"].startswith("ConfigError: numerics.element_length_m: 0.1 is out of range")
+    assert bad["within_tolerance"] is False and "values" not in bad
+    assert res["within_tolerance"] == []
+
+
+def test_bench_accuracy_records_a_solver_failure_and_prints_a_table(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    argv = ["bench", "--accuracy", "--grid-dt", "0.005", "--grid-element-length", "50"]
+    argv += ["--reference", "0.005", "50", "--accuracy-duration", "1"]
+    argv += ["--set", "numerics.max_newton_iterations=1"]
+    argv += ["--set", "numerics.max_step_subdivision_levels=0"]
+    argv += ["--set", "numerics.newton_tolerance=1e-14"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("| dt (ms) | element (m) | DOFs | RTF |")
+    row = out.splitlines()[2]
+    assert row.startswith("| 5 | 50 |") and "error: SolverError: time step" in row
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--jobs", "3"], "--jobs 3: allowed 1 to 2"),
+        (["--grid-dt", "nan"], "--grid-dt: nan is not a positive number"),
+        (["--accuracy-duration", "0"], "--accuracy-duration 0.0: must be > 0 s"),
+        (["--case", "nosuchcase"], "--case nosuchcase: no such case (have: "),
+    ],
+)
+def test_bench_accuracy_bad_options(
+    extra: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["bench", "--accuracy", *extra]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
