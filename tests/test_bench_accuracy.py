@@ -179,7 +179,7 @@ def test_bench_accuracy_json_on_a_tiny_grid(capsys: pytest.CaptureFixture[str]) 
         assert r["values"]["stick_slip_hz"] is None  # 2 s: no complete stick-slip cycle
         assert r["within_tolerance"] is False  # an undefined metric is never "within"
     assert ref["deviation"]["wob_heave_bin_kn"] == 0.0
-    assert coarse["deviation"]["bit_speed_max_rad_s"] is not None
+    assert coarse["deviation"]["wob_heave_bin_kn"] is not None
     assert bad["error"].startswith("ConfigError: numerics.element_length_m: 0.1 is out of range")
     assert bad["within_tolerance"] is False and "values" not in bad
     assert res["within_tolerance"] == []
