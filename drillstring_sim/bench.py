@@ -151,6 +151,10 @@ def _run(args: argparse.Namespace) -> int:
         from .bench_accuracy import main as accuracy_main
 
         return accuracy_main(args)
+    if getattr(args, "scaling", False):  # cost growth and memory per DOF (bench_scaling.py)
+        from .bench_scaling import main as scaling_main
+
+        return scaling_main(args)
     if getattr(args, "lockstep", 0):
         from .node.bench_node import run_lockstep_benchmark
 
@@ -250,6 +254,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     from .bench_accuracy import add_arguments as add_accuracy_arguments
 
     add_accuracy_arguments(p)
+    from .bench_scaling import add_arguments as add_scaling_arguments
+
+    add_scaling_arguments(p)
     p.set_defaults(func=_run)
 
 

@@ -246,7 +246,7 @@ def run_grid(
         from drillstring_sim.sweep.cluster import run_tasks as run_on_dask
 
         tasks = [Task(name, _dask_point, (name, *a)) for name, a in args.items()]
-        with dask_client(None, jobs, dashboard_address=None) as (client, info):
+        with dask_client(None, jobs, dashboard_address="127.0.0.1:0") as (client, info):
             log(f"bench --accuracy: LocalCluster {info.scheduler}, {info.workers} worker(s)")
             run_on_dask(client, tasks, done)
     ordered = [rows[n] for n in args]
@@ -493,4 +493,12 @@ def main(args: argparse.Namespace) -> int:
         print(f"bench: {exc}", file=sys.stderr)
         return 2
     print(json.dumps(res, indent=1) if args.json else format_table(res))
+    if getattr(args, "readme", None):
+        from drillstring_sim.bench_scaling import write_block
+
+        try:
+            write_block(args.readme, "bench-accuracy", format_table(res))
+        except ValueError as exc:
+            print(f"bench: {exc}", file=sys.stderr)
+            return 2
     return 0
