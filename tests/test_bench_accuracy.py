@@ -215,3 +215,56 @@ def test_bench_accuracy_bad_options(
     assert main(["bench", "--accuracy", *extra]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+# -- bench --scaling ----------------------------------------------------------------------------
+
+
+def test_length_overrides_keep_the_section_3_3_proportions() -> None:
+    from drillstring_sim.bench_scaling import length_overrides
+
+    cfg = c.load_config(None, length_overrides(2650.0))
+    default = c.load_config()
+    assert cfg.string.segments == default.string.segments
+    assert cfg.well.water_depth_m == pytest.approx(default.well.water_depth_m)
+    assert cfg.numerics.monitor_depth_m == pytest.approx(default.numerics.monitor_depth_m)
+    eight = c.load_config(None, length_overrides(8000.0))
+    assert sum(s.length_m for s in eight.string.segments) == 8000.0
+    assert eight.sea.drag_zones[-1].to_depth_m == pytest.approx(eight.well.water_depth_m)
+    with pytest.raises(ValueError, match="must exceed the 150 m collar"):
+        length_overrides(100.0)
+
+
+def test_replace_block() -> None:
+    from drillstring_sim.bench_scaling import replace_block
+
+    text = "a\n<!-- x:begin -->\nold\n<!-- x:end -->\nb\n"
+    assert replace_block(text, "x", "new\n") == "a\n<!-- x:begin -->\nnew\n<!-- x:end -->\nb\n"
+    with pytest.raises(ValueError, match="no <!-- y:begin -->"):
+        replace_block(text, "y", "new")
+
+
+def test_bench_scaling_json_and_readme_block(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    readme = tmp_path / "README.md"
+    readme.write_text("# t\n<!-- bench-scaling:begin -->\n<!-- bench-scaling:end -->\nend\n")
+    argv = ["bench", "--scaling", "--scaling-element-length", "50", "--string-length-km", "1"]
+    argv += ["--duration", "0.2", "--json", "--readme", str(readme)]
+    assert main(argv) == 0
+    res = json.loads(capsys.readouterr().out)
+    (el,) = res["element_count"]
+    (km,) = res["string_length"]
+    assert el["element_length_m"] == 50.0 and km["string_length_m"] == 1000.0
+    for r in (el, km):
+        assert r["real_time_factor"] > 0 and r["dofs"] > 0
+        assert 0 < r["held_bytes"] < r["construction_peak_bytes"]
+    assert km["dofs"] != el["dofs"]
+    assert res["memory"]["held_bytes_per_dof"] is not None
+    text = readme.read_text()
+    assert (
+        text.startswith("# t\n<!-- bench-scaling:begin -->\nElement count") and "| 1 km |" in text
+    )
+    assert text.endswith("<!-- bench-scaling:end -->\nend\n")
+    assert main(["bench", "--scaling", "--string-length-km", "-1"]) == 2
+    assert "--string-length-km: -1.0 is not a positive number" in capsys.readouterr().err
