@@ -367,6 +367,7 @@ def format_table(res: Mapping[str, Any]) -> str:
             cells.append("yes" if r.get("within_tolerance") else "no")
             cells.append("ok")
         lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", *presets_table(res)]
     m = res["machine"]
     lines.append("")
     lines.append(
@@ -376,6 +377,59 @@ def format_table(res: Mapping[str, Any]) -> str:
         f"job(s)); {m['date_utc']}, commit {m['commit']}, load {m['load_average']}."
     )
     return "\n".join(lines)
+
+
+def _fastest(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any] | None:
+    ok = [r for r in rows if r.get("within_tolerance") and r.get("cpu_real_time_factor")]
+    return max(ok, key=lambda r: r["cpu_real_time_factor"]) if ok else None
+
+
+def presets_table(res: Mapping[str, Any]) -> list[str]:
+    """The ``numerics.preset`` values (config.py) with their row of this bench, and the fastest
+    points within the tolerance (by CPU RTF: all of them and those at dt = 1 ms)."""
+    from drillstring_sim.config import NUMERICS_PRESETS
+
+    rows = res["rows"]
+    lines = [
+        "| preset | dt (ms) | element (m) | max dev % | within | RTF | RTF (CPU) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, v in NUMERICS_PRESETS.items():
+        r = next(
+            (
+                x
+                for x in rows
+                if math.isclose(x["dt_s"], v["dt_s"])
+                and math.isclose(x["element_length_m"], v["element_length_m"])
+            ),
+            None,
+        )
+        cells = [f"`{name}`", f"{1e3 * v['dt_s']:g}", f"{v['element_length_m']:g}"]
+        if r is None or r.get("error"):
+            cells += ["not in this run" if r is None else "error: " + r["error"]] + [""] * 3
+        else:
+            mx = r.get("max_abs_deviation")
+            cells += [
+                "ref"
+                if r["name"] == res["reference"]["name"]
+                else _f(None if mx is None else 100 * mx, "{:.2f}"),
+                "yes" if r.get("within_tolerance") else "no",
+                _f(r["real_time_factor"], "{:.2f}"),
+                _f(r["cpu_real_time_factor"], "{:.2f}"),
+            ]
+        lines.append("| " + " | ".join(cells) + " |")
+    best = _fastest(rows)
+    best_1ms = _fastest([r for r in rows if math.isclose(r["dt_s"], 0.001)])
+    tol = f"{100 * res['tolerance']:g} %"
+    lines.append("")
+    lines.append(
+        f"Fastest within {tol} (CPU RTF): "
+        + (f"{best['name']}" if best else "none")
+        + "; at dt = 1 ms: "
+        + (f"{best_1ms['name']}" if best_1ms else "none")
+        + "."
+    )
+    return lines
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
