@@ -12,7 +12,9 @@ point, the *reference* (0.5 ms / 5 m unless ``--reference`` says otherwise):
 - ``wob_heave_bin_kn``: WOB amplitude in the spectral bin at the heave frequency (Fig. 13);
 - ``bit_speed_max_rad_s``: the bit-speed peak, maximum of the bit speed (Fig. 14, the "nearly
   4 x the rotary speed" claim);
-- ``stick_slip_hz``: stick-slip frequency, from complete stick-to-stick cycles (metrics.py);
+- ``stick_slip_hz``: stick-slip frequency, from complete stick-to-stick cycles (metrics.py),
+  a slip shorter than :data:`MIN_SLIP_S` not ending a stick (metrics.py's default counts every
+  threshold crossing: kept as ``stick_slip_every_crossing_hz``);
 - ``mid_span_u_amp_m``: half the peak-to-peak lateral displacement at mid water depth.
 
 Every point is compared with the reference at the same duration and output period (10 ms), so
@@ -47,6 +49,11 @@ DEFAULT_CASE = "s3_3_sl15"
 DEFAULT_DURATION_S = 120.0
 OUTPUT_PERIOD_S = 0.01  # as the validation cases; a multiple of every grid dt
 TOLERANCE = 0.01  # "within 1 %" of the reference, per metric
+# A stick interrupted by a slip shorter than this is one stick (the stick-slip frequency): the
+# bit speed can cross the 0.1 rad/s stick threshold for one output sample inside a stick, and
+# counting that as a cycle moves the frequency of a 120 s record by 1/13 (7.7 %) between
+# otherwise identical runs (bench --accuracy, 2026-12-15).
+MIN_SLIP_S = 0.1
 MAX_JOBS = 2  # the project's machines have 2 cores shared by several users
 
 
@@ -110,7 +117,7 @@ def run_point(
 ) -> dict[str, Any]:
     """Run one grid point; returns its row (never raises: a failure is the row's ``error``)."""
     from drillstring_sim.analysis.loader import OutputCollector
-    from drillstring_sim.analysis.metrics import compute_metrics, to_json
+    from drillstring_sim.analysis.metrics import compute_metrics, stick_slip_cycles, to_json
     from drillstring_sim.analysis.sensitivity import variant_values
     from drillstring_sim.analysis.validate import forcing_periods
     from drillstring_sim.config import apply_overrides, load_config_dict
@@ -158,6 +165,11 @@ def run_point(
         metrics = to_json(compute_metrics(record, heave_period_s=heave_t, drift_period_s=drift_t))
         values = variant_values(metrics, record, wall)
         values["bit_speed_max_rad_s"] = float(record.bit_speed_rad_s.max())
+        # metrics.py's cycle count, debounced: a slip shorter than MIN_SLIP_S is no cycle
+        values["stick_slip_every_crossing_hz"] = values.pop("stick_slip_hz")
+        cycles = stick_slip_cycles(record.t_s, record.bit_speed_rad_s, min_slip_s=MIN_SLIP_S)
+        values["stick_slip_hz"] = cycles["frequency_hz"]
+        row["stick_slip_cycles"] = cycles["cycles"]
         row.update(
             simulated_s=simulated,
             wall_s=wall,

@@ -190,13 +190,14 @@ def format_tables(res: dict[str, Any]) -> str:
             f"{r['dofs']:d}",
             f"{r['step_us']:.0f}",
             f"{r['real_time_factor']:.1f}",
+            _num(r["simulated_s"] / r["cpu_s"] if r.get("cpu_s") else None, "{:.1f}"),
             f"{r['step_us_per_element']:.3f}",
             f"{r['newton_corrections_per_step']:.2f}",
             f"{r['held_bytes'] / 1e6:.1f}",
             f"{r['construction_peak_bytes'] / 1e6:.0f}",
         ]
 
-    head = ["DOFs", "us/step", "RTF", "us/step/element", "corrections/step"]
+    head = ["DOFs", "us/step", "RTF", "RTF (CPU)", "us/step/element", "corrections/step"]
     head += ["held MB", "build peak MB"]
     out = ["Element count (the 2650 m Section 3.3 string):", ""]
     out += [_row(["elements", *head]), "|" + "---|" * (len(head) + 1)]
@@ -219,7 +220,8 @@ def format_tables(res: dict[str, Any]) -> str:
         f"{kb(mem['held_bytes_per_dof'])} per DOF; the peak while it is built grows as DOFs "
         f"squared, {_num(mem['construction_peak_bytes_per_dof2'], '{:.1f}')} bytes x DOFs^2.",
         "",
-        f"dt {1e3 * res['dt_s']:g} ms, {res['duration_s']:g} s simulated per row; "
+        f"dt {1e3 * res['dt_s']:g} ms, {res['duration_s']:g} s simulated per row; RTF on the "
+        "wall clock and on the process CPU time (the latter less sensitive to other load); "
         f"{m['date_utc']}, commit {m['commit']}, {m['host_cpus']} CPUs, load {m['load_average']}.",
     ]
     return "\n".join(out)

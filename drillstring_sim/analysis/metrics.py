@@ -76,19 +76,30 @@ def stick_slip_cycles(
     t_s: np.ndarray,
     speed_rad_s: np.ndarray,
     threshold_rad_s: float = DEFAULT_STICK_THRESHOLD_RAD_S,
+    min_slip_s: float = 0.0,
 ) -> dict[str, Any]:
     """Stick/slip statistics of a bit-speed record.
 
     Returns ``cycles`` (complete cycles), per-cycle means ``stick_time_s``, ``slip_time_s``,
     ``period_s`` and ``frequency_hz`` (NaN without a complete cycle), ``stick_fraction`` over the
     whole record, and the per-cycle lists ``stick_times_s``, ``slip_times_s``.
+
+    ``min_slip_s`` > 0: two stick intervals separated by a slip shorter than this are one stick
+    (a bit speed that crosses the threshold for a sample or two inside a stick does not count
+    as a cycle); 0, the default, counts every crossing. ``stick_fraction`` is unaffected.
     """
     t = np.asarray(t_s, dtype=float)
     v = np.asarray(speed_rad_s, dtype=float)
     n = v.size
     dt = float(np.median(np.diff(t))) if n > 1 else float("nan")
     stick = np.abs(v) < threshold_rad_s
-    intervals = [(a, b) for a, b in runs(stick) if a > 0 and b < n]
+    merged: list[tuple[int, int]] = []
+    for a, b in runs(stick):
+        if merged and min_slip_s > 0.0 and (a - merged[-1][1]) * dt < min_slip_s:
+            merged[-1] = (merged[-1][0], b)
+        else:
+            merged.append((a, b))
+    intervals = [(a, b) for a, b in merged if a > 0 and b < n]
     stick_times: list[float] = []
     slip_times: list[float] = []
     for (a0, b0), (a1, _) in itertools.pairwise(intervals):
