@@ -74,6 +74,18 @@ METRICS: tuple[Metric, ...] = (
 )
 
 
+# Not in the issue's four, shown beside them (sensitivity.py's columns): the true WOB drift
+# amplitude, the 0.60-0.73 Hz torsional component at the monitor point (amplitude, frequency),
+# the dominant bit-speed frequency and the stick fraction.
+OTHER_METRICS: tuple[str, ...] = (
+    "wob_drift_kn",
+    "monitor_066_amp_rad_s",
+    "monitor_066_hz",
+    "bit_speed_dominant_hz",
+    "stick_fraction",
+)
+
+
 def point_name(dt_s: float, element_length_m: float) -> str:
     """The name of a grid point, e.g. ``dt1ms_el10m``."""
     return f"dt{1e3 * dt_s:g}ms_el{element_length_m:g}m"
@@ -200,23 +212,38 @@ def _dask_point(name: str, *args: Any) -> dict[str, Any]:
 # The grid
 
 
+def _relative(
+    r: Mapping[str, Any], ref_values: Mapping[str, float] | None, keys: Sequence[str]
+) -> dict[str, float]:
+    dev: dict[str, float] = {}
+    for k in keys:
+        v = r.get("values", {}).get(k, float("nan")) if not r.get("error") else math.nan
+        b = ref_values.get(k, float("nan")) if ref_values else float("nan")
+        ok = v is not None and b is not None and math.isfinite(v) and math.isfinite(b) and b != 0
+        dev[k] = (v - b) / abs(b) if ok else float("nan")
+    return dev
+
+
+def _max_abs(dev: Mapping[str, float]) -> float:
+    """Largest |deviation|, NaN when any is undefined."""
+    finite = [abs(d) for d in dev.values() if math.isfinite(d)]
+    return max(finite) if finite and len(finite) == len(dev) else float("nan")
+
+
 def deviations(rows: Sequence[dict[str, Any]], reference_name: str) -> None:
     """Add to every row ``deviation`` (relative, per metric, vs the reference row),
-    ``max_abs_deviation`` and ``within_tolerance`` (every metric within :data:`TOLERANCE`)."""
+    ``max_abs_deviation`` and ``within_tolerance`` (every metric within :data:`TOLERANCE`),
+    and the same for the other validation metrics of the row (:data:`OTHER_METRICS`):
+    ``deviation_other``, ``max_abs_deviation_other``, ``within_tolerance_other``."""
     ref = next((r for r in rows if r["name"] == reference_name), None)
     ref_values = ref.get("values") if ref and not ref.get("error") else None
     for r in rows:
-        dev: dict[str, float] = {}
-        for m in METRICS:
-            v = r.get("values", {}).get(m.key, float("nan")) if not r.get("error") else math.nan
-            b = ref_values.get(m.key, float("nan")) if ref_values else float("nan")
-            ok = math.isfinite(v) and math.isfinite(b) and b != 0.0
-            dev[m.key] = (v - b) / abs(b) if ok else float("nan")
-        r["deviation"] = dev
-        finite = [abs(d) for d in dev.values() if math.isfinite(d)]
-        complete = len(finite) == len(METRICS)
-        r["max_abs_deviation"] = max(finite) if complete else float("nan")
-        r["within_tolerance"] = bool(complete and max(finite) <= TOLERANCE)
+        for suffix, keys in (("", [m.key for m in METRICS]), ("_other", OTHER_METRICS)):
+            dev = _relative(r, ref_values, keys)
+            mx = _max_abs(dev)
+            r["deviation" + suffix] = dev
+            r["max_abs_deviation" + suffix] = mx
+            r["within_tolerance" + suffix] = bool(math.isfinite(mx) and mx <= TOLERANCE)
 
 
 def run_grid(
@@ -352,12 +379,12 @@ def format_table(res: Mapping[str, Any]) -> str:
     ref = res["reference"]
     head = ["dt (ms)", "element (m)", "DOFs", "RTF", "RTF (CPU)"]
     head += [f"{m['name']} ({m['unit']}, dev %)" for m in res["metrics"]]
-    head += ["max dev %", f"within {100 * res['tolerance']:g} %", "status"]
+    head += ["max dev %", f"within {100 * res['tolerance']:g} %", "others: max dev %", "status"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in res["rows"]:
         cells = [f"{1e3 * r['dt_s']:g}", f"{r['element_length_m']:g}", _f(r.get("dofs"), "{:d}")]
         if r.get("error"):
-            cells += ["n/a"] * (2 + len(res["metrics"]) + 2)
+            cells += ["n/a"] * (2 + len(res["metrics"]) + 3)
             cells.append("error: " + r["error"].replace("|", "/"))
         else:
             cells += [_f(r["real_time_factor"], "{:.2f}"), _f(r["cpu_real_time_factor"], "{:.2f}")]
@@ -377,6 +404,12 @@ def format_table(res: Mapping[str, Any]) -> str:
                 else _f(None if mx is None else 100 * mx, "{:.2f}")
             )
             cells.append("yes" if r.get("within_tolerance") else "no")
+            mo = r.get("max_abs_deviation_other")
+            cells.append(
+                "ref"
+                if r["name"] == ref["name"]
+                else _f(None if mo is None else 100 * mo, "{:.2f}")
+            )
             cells.append("ok")
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", *presets_table(res)]
@@ -391,9 +424,15 @@ def format_table(res: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _fastest(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any] | None:
-    ok = [r for r in rows if r.get("within_tolerance") and r.get("cpu_real_time_factor")]
-    return max(ok, key=lambda r: r["cpu_real_time_factor"]) if ok else None
+def _fastest(rows: Sequence[Mapping[str, Any]], other: bool = False) -> str:
+    ok = [
+        r
+        for r in rows
+        if r.get("within_tolerance")
+        and (r.get("within_tolerance_other") or not other)
+        and r.get("cpu_real_time_factor")
+    ]
+    return max(ok, key=lambda r: r["cpu_real_time_factor"])["name"] if ok else "none"
 
 
 def presets_table(res: Mapping[str, Any]) -> list[str]:
@@ -430,16 +469,13 @@ def presets_table(res: Mapping[str, Any]) -> list[str]:
                 _f(r["cpu_real_time_factor"], "{:.2f}"),
             ]
         lines.append("| " + " | ".join(cells) + " |")
-    best = _fastest(rows)
-    best_1ms = _fastest([r for r in rows if math.isclose(r["dt_s"], 0.001)])
+    at_1ms = [r for r in rows if math.isclose(r["dt_s"], 0.001)]
     tol = f"{100 * res['tolerance']:g} %"
     lines.append("")
     lines.append(
-        f"Fastest within {tol} (CPU RTF): "
-        + (f"{best['name']}" if best else "none")
-        + "; at dt = 1 ms: "
-        + (f"{best_1ms['name']}" if best_1ms else "none")
-        + "."
+        f"Fastest (CPU RTF) with the four metrics within {tol}: {_fastest(rows)}, at dt = 1 ms "
+        f"{_fastest(at_1ms)}; with the others ({', '.join(OTHER_METRICS)}) within {tol} too: "
+        f"{_fastest(rows, True)}, at dt = 1 ms {_fastest(at_1ms, True)}."
     )
     return lines
 

@@ -268,3 +268,17 @@ def test_bench_scaling_json_and_readme_block(
     assert text.endswith("<!-- bench-scaling:end -->\nend\n")
     assert main(["bench", "--scaling", "--string-length-km", "-1"]) == 2
     assert "--string-length-km: -1.0 is not a positive number" in capsys.readouterr().err
+
+
+def test_stick_slip_cycles_debounce() -> None:
+    from drillstring_sim.analysis.metrics import stick_slip_cycles
+
+    t = np.arange(0.0, 30.0, 0.01)
+    v = np.where((t % 7.0) < 3.0, 0.0, 5.0)
+    v[:10] = 5.0  # start in a slip: the first stick is complete
+    v[np.searchsorted(t, 8.0)] = 0.2  # one sample over the threshold inside a stick
+    every = stick_slip_cycles(t, v)
+    debounced = stick_slip_cycles(t, v, min_slip_s=0.1)
+    assert every["cycles"] == 4 and debounced["cycles"] == 3
+    assert debounced["period_s"] == pytest.approx(7.0, abs=0.02)
+    assert debounced["stick_fraction"] == every["stick_fraction"]
