@@ -280,5 +280,5 @@ def test_stick_slip_cycles_debounce() -> None:
     every = stick_slip_cycles(t, v)
     debounced = stick_slip_cycles(t, v, min_slip_s=0.1)
     assert every["cycles"] == 4 and debounced["cycles"] == 3
-    assert debounced["period_s"] == pytest.approx(7.0, abs=0.02)
+    assert debounced["period_s"] == pytest.approx((6.9 + 7.0 + 7.0) / 3.0)
     assert debounced["stick_fraction"] == every["stick_fraction"]
