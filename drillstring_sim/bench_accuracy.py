@@ -36,7 +36,6 @@ import platform
 import subprocess
 import sys
 import time
-import traceback
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -194,7 +193,6 @@ def run_point(
         )
     except Exception as exc:  # a failing point is a row, never the end of the bench
         row["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
-        row["traceback"] = traceback.format_exc(limit=3)
     row["elapsed_s"] = time.perf_counter() - t_start
     return row
 
@@ -360,7 +358,7 @@ def accuracy_bench(
             "jobs": jobs,
             "machine": machine(),
             "total_wall_s": time.perf_counter() - t0,
-            "rows": [{k: v for k, v in r.items() if k != "traceback"} for r in rows],
+            "rows": rows,
             "within_tolerance": [r["name"] for r in rows if r.get("within_tolerance")],
         }
     )
