@@ -22,6 +22,22 @@
     # number in [0.01, 1000].
     profile_rate_hz: 10.0
 
+    # Also publish sim/state (std_msgs/Float64MultiArray, fields named in its layout label): every
+    # scalar output of the period and its stamp in one message, every output period (up to 1 kHz).
+    # Allowed: true or false.
+    compact_state: false
+
+    # Rate in Hz of the per-quantity output topics (wob, bit/speed, ..., joint_states, the wrenches,
+    # sim/applied_inputs); 0 = every output period (publish_rate_hz); at most publish_rate_hz.
+    # Allowed: a number in [0, 1000].
+    topics_rate_hz: 0.0
+
+    # clock_mode real_time: 'deadline' publishes a period's outputs when the wall clock reaches
+    # their stamp (one period after they are computed: steady publish times, none early); 'computed'
+    # publishes them as soon as they are computed (one period less command-to-effect latency, up to
+    # one period before their stamp, more jitter). Allowed: one of deadline, computed.
+    publish_at: deadline
+
     # real_time: paced to the wall clock (times time_scale), sim epoch = wall time at start;
     # lockstep: advances only on ~/step or, with lockstep_wait_for, when every listed input has
     # delivered; fast: as fast as possible. /clock is published in every mode. Allowed: one of

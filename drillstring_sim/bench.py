@@ -165,7 +165,14 @@ def _run(args: argparse.Namespace) -> int:
     if args.node:
         from .node.bench_node import run_node_benchmark
 
-        res = run_node_benchmark(duration_s=args.duration)
+        res = run_node_benchmark(
+            duration_s=args.duration,
+            overrides=tuple(args.set),
+            publish_rate_hz=args.rate,
+            compact_state=args.compact,
+            topics_rate_hz=args.topics_rate,
+            publish_at=args.publish_at,
+        )
         print(json.dumps(res, indent=2) if args.json else _format_node(res))
         return 0
     rows = [
@@ -211,6 +218,32 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--node",
         action="store_true",
         help="benchmark the live node in real time (jitter, CPU, latency)",
+    )
+    # --node options (node/bench_node.py)
+    p.add_argument(
+        "--rate",
+        type=float,
+        default=100.0,
+        metavar="HZ",
+        help="with --node: the node's publish_rate_hz (default 100, at most 1000)",
+    )
+    p.add_argument(
+        "--compact",
+        action="store_true",
+        help="with --node: compact_state on; jitter and latency measured on sim/state",
+    )
+    p.add_argument(
+        "--topics-rate",
+        type=float,
+        default=0.0,
+        metavar="HZ",
+        help="with --node: the node's topics_rate_hz (default 0: every period)",
+    )
+    p.add_argument(
+        "--publish-at",
+        choices=("deadline", "computed"),
+        default="deadline",
+        help="with --node: the node's publish_at (default deadline)",
     )
     p.add_argument(
         "--lockstep",

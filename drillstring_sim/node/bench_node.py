@@ -60,22 +60,37 @@ def _stats(samples: list[float]) -> dict[str, float]:
 
 
 class _Probe:
-    """Subscriber/publisher node recording arrival times (monotonic s)."""
+    """Subscriber/publisher node recording arrival times (monotonic s).
 
-    def __init__(self, context: Any) -> None:
+    ``compact``: the jitter and the command's effect are taken on ``sim/state`` (every period),
+    else on ``wob`` and ``sim/applied_inputs``.
+    """
+
+    def __init__(self, context: Any, compact: bool = False) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from std_msgs.msg import Float64, Float64MultiArray
 
+        from drillstring_sim.node.state import STATE_INDEX, STATE_TOPIC
+
         self.node = Node("drillstring_sim_bench_probe", context=context)
         self.lock = threading.Lock()
-        self.wob_arrivals: list[float] = []
+        self.wob_arrivals: list[float] = []  # arrivals of the jitter topic
         self.applied: list[tuple[float, float]] = []  # (arrival, rotary speed)
         self.loads: list[float] = []
+        self.rtfs: list[float] = []
+        self.overruns: list[int] = []
         self.node_latency_ms: list[float] = []
-        self.node.create_subscription(Float64, "wob", self._on_wob, 50)
-        self.node.create_subscription(Float64MultiArray, "sim/applied_inputs", self._on_applied, 50)
+        if compact:
+            self._rotary = STATE_INDEX["rotary_speed_cmd_rad_s"]
+            self.node.create_subscription(Float64MultiArray, STATE_TOPIC, self._on_state, 200)
+        else:
+            self._rotary = ROTARY_INDEX
+            self.node.create_subscription(Float64, "wob", self._on_wob, 50)
+            self.node.create_subscription(
+                Float64MultiArray, "sim/applied_inputs", self._on_applied, 50
+            )
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
         self.cmd_pub = self.node.create_publisher(Float64, "rotary_speed_cmd", 10)
         self._Float64 = Float64
@@ -97,7 +112,13 @@ class _Probe:
     def _on_applied(self, msg: Any) -> None:
         t = time.monotonic()
         with self.lock:
-            self.applied.append((t, float(msg.data[ROTARY_INDEX])))
+            self.applied.append((t, float(msg.data[self._rotary])))
+
+    def _on_state(self, msg: Any) -> None:
+        t = time.monotonic()
+        with self.lock:
+            self.wob_arrivals.append(t)
+            self.applied.append((t, float(msg.data[self._rotary])))
 
     def _on_diag(self, msg: Any) -> None:
         for status in msg.status:
@@ -108,6 +129,8 @@ class _Probe:
                 try:
                     if int(values.get("steps", "0")) > 0:
                         self.loads.append(float(values["load"]))
+                        self.rtfs.append(float(values["real_time_factor"]))
+                        self.overruns.append(int(values["overruns"]))
                     if int(values.get("latency_samples", "0")) > 0:
                         self.node_latency_ms.append(float(values["latency_median_ms"]))
                 except (KeyError, ValueError):
@@ -131,18 +154,30 @@ def run_node_benchmark(
     overrides: tuple[str, ...] = (),
     publish_rate_hz: float = 100.0,
     startup_timeout_s: float = 120.0,
-    command_period_s: float = 0.5,
+    command_period_s: float = 0.2,
     rotary_speeds_rad_s: tuple[float, float] = (5.0, 6.0),
+    *,
+    compact_state: bool = False,
+    topics_rate_hz: float = 0.0,
+    publish_at: str = "deadline",
 ) -> dict[str, Any]:
     """Run ``sim_node`` for ``duration_s`` wall seconds of measurement; return the numbers.
 
-    Times in the result are in milliseconds (keys say so); ``cpu_fraction`` is of one core.
+    Times in the result are in milliseconds (keys say so), latencies also in output periods;
+    ``cpu_fraction`` is of one core; ``real_time_factor`` and ``overruns`` are the node's own
+    (/diagnostics, pacing). ``compact_state``, ``topics_rate_hz``, ``publish_at``: the node's
+    parameters; with ``compact_state`` the jitter and the latency are measured on sim/state.
     """
     if not duration_s > 0:
         raise ValueError(f"duration_s must be > 0, got {duration_s!r}")
+    if not 0.1 <= publish_rate_hz <= 1000.0:
+        raise ValueError(f"publish_rate_hz must be in [0.1, 1000], got {publish_rate_hz!r}")
+    if publish_at not in ("deadline", "computed"):
+        raise ValueError(f"publish_at must be 'deadline' or 'computed', got {publish_at!r}")
     import rclpy
     from rclpy.context import Context
 
+    sys.setswitchinterval(0.0005)  # the probe's callbacks are not held up by the main thread
     domain = random.SystemRandom().randint(1, 101)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
@@ -159,7 +194,13 @@ def run_node_benchmark(
             "record:=false",
             "-p",
             f"publish_rate_hz:={float(publish_rate_hz)}",
+            "-p",
+            f"publish_at:={publish_at}",
         ]
+        if compact_state:
+            args += ["-p", "compact_state:=true"]
+        if topics_rate_hz:
+            args += ["-p", f"topics_rate_hz:={float(topics_rate_hz)}"]
         if overrides:
             args += ["-p", f"overrides:={overrides_arg}"]
         log = open(Path(tmp) / "node.log", "wb")  # closed in finally
@@ -172,7 +213,7 @@ def run_node_benchmark(
         )
         probe = None
         try:
-            probe = _Probe(ctx)
+            probe = _Probe(ctx, compact=compact_state)
             deadline = time.monotonic() + startup_timeout_s
             while time.monotonic() < deadline and proc.poll() is None:
                 with probe.lock:
@@ -183,10 +224,13 @@ def run_node_benchmark(
                 log.flush()
                 tail = (Path(tmp) / "node.log").read_text(errors="replace")[-2000:]
                 raise NodeBenchmarkError(f"sim_node did not start publishing:\n{tail}")
+            time.sleep(1.0)  # the first /diagnostics window includes the start
             # Measurement window.
             with probe.lock:
                 probe.wob_arrivals.clear()
                 probe.loads.clear()
+                probe.rtfs.clear()
+                probe.overruns.clear()
                 probe.node_latency_ms.clear()
             cpu0, wall0 = _cpu_seconds(proc.pid), time.monotonic()
             latencies: list[float] = []
@@ -214,6 +258,8 @@ def run_node_benchmark(
             with probe.lock:
                 arrivals = list(probe.wob_arrivals)
                 loads = list(probe.loads)
+                rtfs = list(probe.rtfs)
+                overruns = list(probe.overruns)
                 node_lat = list(probe.node_latency_ms)
         finally:
             if probe is not None:
@@ -235,6 +281,11 @@ def run_node_benchmark(
     return {
         "duration_s": wall1 - wall0,
         "publish_rate_hz": publish_rate_hz,
+        "period_ms": 1e3 * period,
+        "compact_state": compact_state,
+        "topics_rate_hz": topics_rate_hz,
+        "publish_at": publish_at,
+        "measured_topic": "sim/state" if compact_state else "wob",
         "wob_messages": len(arrivals),
         "wob_rate_hz": (len(arrivals) - 1) / (arrivals[-1] - arrivals[0])
         if len(arrivals) > 1
@@ -248,7 +299,12 @@ def run_node_benchmark(
         "command_latency_median_ms": 1e3 * lat["median"],
         "command_latency_p99_ms": 1e3 * lat["p99"],
         "command_latency_max_ms": 1e3 * lat["max"],
+        "command_latency_median_periods": lat["median"] / period,
+        "command_latency_p99_periods": lat["p99"] / period,
         "node_input_latency_median_ms": float(np.median(node_lat)) if node_lat else math.nan,
+        "real_time_factor": float(np.mean(rtfs)) if rtfs else math.nan,
+        "real_time_factor_min": float(np.min(rtfs)) if rtfs else math.nan,
+        "overruns": int(np.sum(overruns)) if overruns else 0,
         "step_load": mean_load,
         "realtime_headroom": 1.0 - mean_load if loads else math.nan,
     }

@@ -108,6 +108,36 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
         0.01,
         MAX_PUBLISH_RATE_HZ,
     ),
+    # the node loop at high rates (issue 11), see drillstring_sim.node.state
+    ParamSpec(
+        "compact_state",
+        False,
+        "bool",
+        "Also publish sim/state (std_msgs/Float64MultiArray, fields named in its layout "
+        "label): every scalar output of the period and its stamp in one message, every "
+        "output period (up to 1 kHz).",
+    ),
+    ParamSpec(
+        "topics_rate_hz",
+        0.0,
+        "float",
+        "Rate in Hz of the per-quantity output topics (wob, bit/speed, ..., joint_states, the "
+        "wrenches, sim/applied_inputs); 0 = every output period (publish_rate_hz); at most "
+        "publish_rate_hz.",
+        0.0,
+        MAX_PUBLISH_RATE_HZ,
+    ),
+    ParamSpec(
+        "publish_at",
+        "deadline",
+        "choice",
+        "clock_mode real_time: 'deadline' publishes a period's outputs when the wall clock "
+        "reaches their stamp (one period after they are computed: steady publish times, none "
+        "early); 'computed' publishes them as soon as they are computed (one period less "
+        "command-to-effect latency, up to one period before their stamp, more jitter).",
+        live=True,
+        choices=("deadline", "computed"),
+    ),
     ParamSpec(
         "clock_mode",
         "real_time",
@@ -248,6 +278,9 @@ class NodeParams:
     overrides: tuple[str, ...] = ()
     publish_rate_hz: float = 100.0
     profile_rate_hz: float = 10.0
+    compact_state: bool = False
+    topics_rate_hz: float = 0.0
+    publish_at: str = "deadline"
     clock_mode: str = "real_time"
     time_scale: float = 1.0
     lockstep_periods: int = 1
@@ -282,6 +315,13 @@ class NodeParams:
         """The lateral profile is published every this many output periods."""
         return max(1, round(self.publish_rate_hz / self.profile_rate_hz))
 
+    @property
+    def topics_every(self) -> int:
+        """The per-quantity output topics are published every this many output periods."""
+        if self.topics_rate_hz == 0.0:
+            return 1
+        return max(1, round(self.publish_rate_hz / self.topics_rate_hz))
+
     def model_overrides(self) -> list[str]:
         """Config overrides for load_config: the user's, then the output period."""
         return [*self.overrides, f"numerics.output_period_s={self.output_period_s!r}"]
@@ -294,6 +334,10 @@ class NodeParams:
             "publish_rate_hz": self.publish_rate_hz,
             "profile_rate_hz": self.profile_rate_hz,
             "profile_every": self.profile_every,
+            "compact_state": self.compact_state,
+            "topics_rate_hz": self.topics_rate_hz,
+            "topics_every": self.topics_every,
+            "publish_at": self.publish_at,
             "clock_mode": self.clock_mode,
             "time_scale": self.time_scale,
             "lockstep_periods": self.lockstep_periods,
@@ -437,6 +481,13 @@ def validate_params(values: dict[str, Any], given: set[str] | None = None) -> No
         spec = SPECS_BY_NAME["profile_rate_hz"]
         raise ParamError(
             f"parameter 'profile_rate_hz': invalid value {params.profile_rate_hz!r} (above "
+            f"publish_rate_hz = {params.publish_rate_hz:g}); allowed: {spec.allowed} and at "
+            "most publish_rate_hz"
+        )
+    if params.topics_rate_hz > params.publish_rate_hz:
+        spec = SPECS_BY_NAME["topics_rate_hz"]
+        raise ParamError(
+            f"parameter 'topics_rate_hz': invalid value {params.topics_rate_hz!r} (above "
             f"publish_rate_hz = {params.publish_rate_hz:g}); allowed: {spec.allowed} and at "
             "most publish_rate_hz"
         )

@@ -33,9 +33,9 @@ from drillstring_sim.node.sim_node import (
     EVENTS_TOPIC,
     STEP_INPUTS_TOPIC,
     fields_from_row,
-    output_messages,
     output_topics,
 )
+from drillstring_sim.node.state import STATE_TOPIC, card_messages, state_message
 
 DEFAULT_RTOL = 1e-9
 DEFAULT_ATOL = 1e-12
@@ -251,6 +251,8 @@ def resimulate(
     recorded, series = load_session(bag)
     cfg = build_config(recorded, config_file, overrides or [])
     profile_every = int(recorded["node"].get("profile_every", 1))
+    topics_every = int(recorded["node"].get("topics_every", 1))
+    compact = bool(recorded["node"].get("compact_state", False))
     sim = Simulator(cfg)
     initial = sim.save_state()
     snapshot: Any = None
@@ -259,6 +261,8 @@ def resimulate(
     step_topic = recorded["topics"].get(STEP_INPUTS_TOPIC, STEP_INPUTS_TOPIC)
     rows = [np.asarray(m.data, dtype=np.float64) for m in series[step_topic].messages]
     resolved = {t.name: recorded["topics"].get(t.name, t.name) for t in output_topics()}
+    if compact:
+        resolved[STATE_TOPIC] = recorded["topics"].get(STATE_TOPIC, STATE_TOPIC)
     names = [name for name, full in resolved.items() if full in series]
     recorded_msgs = {name: series[resolved[name]].messages for name in names}
     next_index = dict.fromkeys(names, 0)
@@ -299,7 +303,10 @@ def resimulate(
             break
         done += 1
         stamp_ns = time_base_ns + round(out.t_s * 1e9)
-        for topic, msg in output_messages(out, k % profile_every == 0, stamp_ns):
+        produced = card_messages(out, k, topics_every, profile_every, stamp_ns)
+        if compact:
+            produced.append((STATE_TOPIC, state_message(out, stamp_ns)))
+        for topic, msg in produced:
             if topic not in recorded_msgs:
                 continue
             i = next_index[topic]

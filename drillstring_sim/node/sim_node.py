@@ -37,6 +37,14 @@ from drillstring_sim.node.params import (
     ParamError,
     declare_params,
 )
+from drillstring_sim.node.state import (
+    STATE_MSG_TYPE,
+    STATE_TOPIC,
+    ArrayEncoder,
+    ClockEncoder,
+    StateEncoder,
+    card_messages,
+)
 
 NODE_NAME = "sim_node"
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -73,6 +81,12 @@ LOOP_WAIT_S = 0.1  # longest sleep of the stepping loop between two housekeeping
 STEP_TIMEOUT_S = 30.0  # ~/step answers failure when its periods are not done in time
 STEP_TIMEOUT_PER_PERIOD_S = 0.5
 COMMAND_TIMEOUT_S = 30.0  # reset / snapshot / restore
+# The interpreter's GIL switch interval in the node process (Python's default 5 ms): a thread
+# woken by a deadline or a message waits at most this long for a thread that holds the GIL
+# (the stepping thread in the model, an executor thread in a callback). 5 ms is half a period
+# at 100 Hz and five at 1 kHz; 0.5 ms keeps the publish jitter and the input latency well
+# inside one period (bench --node measures both).
+GIL_SWITCH_INTERVAL_S = 0.0005
 
 
 class StartupError(RuntimeError):
@@ -302,7 +316,7 @@ class SimNode:
         from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
         from rclpy.qos import DurabilityPolicy, QoSProfile
         from rclpy.serialization import serialize_message
-        from std_msgs.msg import Float64MultiArray, String
+        from std_msgs.msg import String
         from std_srvs.srv import SetBool, Trigger
 
         from drillstring_sim import topics as tp
@@ -321,7 +335,6 @@ class SimNode:
         self.recorder: Any = None  # node.recorder.Recorder when recording
         self.bag_folder: Path | None = None
         self._status_log = diag.StatusChangeLog(self.log)
-        self._Float64MultiArray = Float64MultiArray
         self.namespace = node.get_namespace()
         self.node_name = node.get_fully_qualified_name()
         self._initial_state = sim.save_state()
@@ -388,6 +401,8 @@ class SimNode:
         self.config_topic = node.resolve_topic_name(CONFIG_TOPIC.lstrip("/"))
         self.step_inputs_topic = node.resolve_topic_name(STEP_INPUTS_TOPIC.lstrip("/"))
         self.events_topic = node.resolve_topic_name(EVENTS_TOPIC.lstrip("/"))
+        self._step_inputs_encoder = ArrayEncoder(1 + len(STEP_INPUT_FIELDS))
+        self._clock_encoder = ClockEncoder()
         self._bag_topics += [
             (self.config_topic, "std_msgs/msg/String", CONFIG_QOS_YAML),
             (self.step_inputs_topic, "std_msgs/msg/Float64MultiArray", None),
@@ -429,6 +444,11 @@ class SimNode:
         for name, msg_type, qos in self.view.topics():
             self.register_output(name, msg_type, qos)
         self.add_producer(self._view_messages)
+        # sim/state (compact_state): every scalar output in one message, every period
+        self._state_encoder: StateEncoder | None = None
+        if params.compact_state:
+            self._state_encoder = StateEncoder()
+            self.state_topic = self.register_output(STATE_TOPIC, STATE_MSG_TYPE, tp.QOS_STREAM)
         if not self.view.has_tf:
             self.log.info(
                 "tf2_msgs is not installed (no PyPI wheel): /tf and /tf_static are not "
@@ -734,8 +754,8 @@ class SimNode:
         self._status = _StatusWindow(last_diag)
         # Real time: the period computed after deadline k is held and published at deadline
         # k + 1, so the publish period jitters only with the wake-up, not with the varying cost
-        # of a step, and no output is seen before the wall clock reaches its time stamp. The
-        # other modes publish at once.
+        # of a step, and no output is seen before the wall clock reaches its time stamp
+        # (publish_at = deadline). publish_at = computed, and the other modes, publish at once.
         pending: tuple[Any, float | None] | None = None
         try:
             while not self.stop_event.is_set():
@@ -775,7 +795,7 @@ class SimNode:
                         self._pause_after_failure(str(exc))
                         self.clock.period_done(grant)
                         continue
-                    if grant.hold_output:
+                    if grant.hold_output and p.publish_at == "deadline":
                         pending = (out, newest)
                     else:
                         self._publish_pending((out, newest))
@@ -819,8 +839,9 @@ class SimNode:
         """Simulate one period with the latest inputs; record what advance() was given."""
         fields, newest = self.store.take()
         t_start = self.sim.t_s
-        row = self._Float64MultiArray(data=step_inputs_row(t_start, fields))
-        self._record(self.step_inputs_topic, self.stamp_ns(t_start), self._serialize(row))
+        if self.recorder is not None:
+            row = self._step_inputs_encoder.encode(step_inputs_row(t_start, fields))
+            self._record(self.step_inputs_topic, self.stamp_ns(t_start), row)
         try:
             out = self.sim.advance(step_inputs_cls(**fields))
         except solver_error as exc:
@@ -842,14 +863,18 @@ class SimNode:
         (same stamp, same path) and /clock."""
         k = self._periods - 1  # index of the period these outputs end
         t_ns = self.stamp_ns(out.t_s)
-        with_profile = k % self.params.profile_every == 0
-        for name, msg in output_messages(out, with_profile, t_ns):
+        p = self.params
+        if self._state_encoder is not None:  # first: the every-period topic at its deadline
+            data = self._state_encoder.encode_state(out, t_ns)
+            self.pubs[STATE_TOPIC].publish(data)
+            self._record(self.state_topic, t_ns, data)
+        for name, msg in card_messages(out, k, p.topics_every, p.profile_every, t_ns):
             self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
         for producer in self._extra_producers:
             for name, msg in producer(out, t_ns, k):
                 self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
         self._now_ns = t_ns
-        self.clock_pub.publish(self._tp.clock_message_ns(t_ns))
+        self.clock_pub.publish(self._clock_encoder.encode(t_ns))
         self._last_out = out
         self._status.add(out)
 
@@ -1070,6 +1095,7 @@ def main(args: list[str] | None = None) -> int:
 
     # Before anything is built or opened: a signal from now on only asks the node to stop.
     requested = install_stop_handlers()
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     argv = sys.argv if args is None else args
     missing = _missing_params_files(argv)
     if missing:
