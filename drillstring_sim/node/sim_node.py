@@ -38,12 +38,14 @@ from drillstring_sim.node.params import (
     declare_params,
 )
 from drillstring_sim.node.state import (
+    PROFILE_TOPIC,
     STATE_MSG_TYPE,
     STATE_TOPIC,
     ArrayEncoder,
     ClockEncoder,
+    PathEncoder,
     StateEncoder,
-    card_messages,
+    card_due,
 )
 
 NODE_NAME = "sim_node"
@@ -403,6 +405,7 @@ class SimNode:
         self.events_topic = node.resolve_topic_name(EVENTS_TOPIC.lstrip("/"))
         self._step_inputs_encoder = ArrayEncoder(1 + len(STEP_INPUT_FIELDS))
         self._clock_encoder = ClockEncoder()
+        self._profile_encoder = PathEncoder(len(sim.info.seawater_node_z_m))
         self._bag_topics += [
             (self.config_topic, "std_msgs/msg/String", CONFIG_QOS_YAML),
             (self.step_inputs_topic, "std_msgs/msg/Float64MultiArray", None),
@@ -868,8 +871,16 @@ class SimNode:
             data = self._state_encoder.encode_state(out, t_ns)
             self.pubs[STATE_TOPIC].publish(data)
             self._record(self.state_topic, t_ns, data)
-        for name, msg in card_messages(out, k, p.topics_every, p.profile_every, t_ns):
-            self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
+        topics_due, profile_due = card_due(k, p.topics_every, p.profile_every)
+        if topics_due:
+            for name, msg in output_messages(out, False, t_ns):
+                self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
+        if profile_due:
+            if self._profile_encoder.n != len(out.lateral_u_m):
+                self._profile_encoder = PathEncoder(len(out.lateral_u_m))
+            data = self._profile_encoder.encode(out, t_ns)
+            self.pubs[PROFILE_TOPIC].publish(data)
+            self._record(self.resolved[PROFILE_TOPIC], t_ns, data)
         for producer in self._extra_producers:
             for name, msg in producer(out, t_ns, k):
                 self._emit(self.resolved[name], self.pubs[name], msg, t_ns)

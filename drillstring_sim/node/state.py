@@ -31,6 +31,7 @@ import numpy as np
 
 STATE_TOPIC = "sim/state"
 STATE_MSG_TYPE = "std_msgs/msg/Float64MultiArray"
+PROFILE_TOPIC = "seawater/lateral_profile"
 
 # (field name, StepOutputs attribute, sign at the REP-103 boundary as on the scalar topics);
 # the stamp fields come first and are filled from the stamp, not from an attribute
@@ -70,13 +71,10 @@ STATE_FIELDS: tuple[str, ...] = ("stamp_sec", "stamp_nanosec", *(a[0] for a in _
 STATE_INDEX: dict[str, int] = {name: i for i, name in enumerate(STATE_FIELDS)}
 
 
-def state_values(out: Any, stamp_ns: int, into: np.ndarray | None = None) -> np.ndarray:
+def state_values(out: Any, stamp_ns: int) -> list[float]:
     """The ``sim/state`` values of one period (``out``: StepOutputs), flags as 0.0 / 1.0."""
-    values = np.empty(len(STATE_FIELDS)) if into is None else into
-    values[0] = stamp_ns // 1_000_000_000
-    values[1] = stamp_ns % 1_000_000_000
-    for i, (_, attr, sign) in enumerate(_STATE_ATTRS, start=2):
-        values[i] = sign * float(getattr(out, attr))
+    values = [float(stamp_ns // 1_000_000_000), float(stamp_ns % 1_000_000_000)]
+    values += [sign * float(getattr(out, attr)) for _, attr, sign in _STATE_ATTRS]
     return values
 
 
@@ -124,21 +122,11 @@ class ArrayEncoder:
                 "rclpy serialises std_msgs/Float64MultiArray differently than expected"
             )
         self._head = data[: len(data) - len(tail)]
-        self._values = np.zeros(self.n, dtype="<f8")
+        self._pack = struct.Struct(f"<{self.n}d").pack
 
-    @property
-    def values(self) -> np.ndarray:
-        """The buffer :meth:`encode_buffer` serialises (fill it in place)."""
-        return self._values
-
-    def encode_buffer(self) -> bytes:
-        """The serialised message of the current :attr:`values`."""
-        return self._head + self._values.tobytes()
-
-    def encode(self, values: Sequence[float] | np.ndarray) -> bytes:
-        """The serialised message of ``values`` (length ``n``)."""
-        self._values[:] = values
-        return self._head + self._values.tobytes()
+    def encode(self, values: Sequence[float]) -> bytes:
+        """The serialised message of ``values`` (``n`` floats)."""
+        return self._head + self._pack(*values)
 
 
 class StateEncoder(ArrayEncoder):
@@ -149,8 +137,7 @@ class StateEncoder(ArrayEncoder):
 
     def encode_state(self, out: Any, stamp_ns: int) -> bytes:
         """The serialised ``sim/state`` of ``out`` stamped ``stamp_ns``."""
-        state_values(out, stamp_ns, into=self._values)
-        return self.encode_buffer()
+        return self._head + self._pack(*state_values(out, stamp_ns))
 
 
 class ClockEncoder:
@@ -173,19 +160,99 @@ class ClockEncoder:
         return self._head + struct.pack("<iI", t_ns // 1_000_000_000, t_ns % 1_000_000_000)
 
 
+class PathEncoder:
+    """Serialised ``seawater/lateral_profile`` (nav_msgs/Path) of ``n`` poses, built fast.
+
+    The message has a fixed layout for a given pose count and frame: rclpy serialises a probe
+    message once, whose sentinel values locate the stamps (path and every pose) and the
+    positions; :meth:`encode` writes the period's values into a copy through strided views.
+    Equal, field for field, to ``serialize_message(topics.lateral_profile_message(...))``
+    (checked at construction and in tests/test_node_state.py). Building the Path of 121 poses
+    and serialising it costs milliseconds, a whole 1 kHz period; this costs microseconds.
+    """
+
+    _SEC = 0x5A5A5A01  # sentinel stamp of the probe (no other int32 of the message equals it)
+    _NSEC = 0x2A5A5A02
+
+    def __init__(self, n: int) -> None:
+        from types import SimpleNamespace
+
+        from rclpy.serialization import serialize_message
+
+        from drillstring_sim import topics as tp
+
+        self.n = int(n)
+        if self.n < 2:
+            raise EncoderError("PathEncoder needs at least 2 poses")
+        i = np.arange(self.n, dtype=np.float64)
+        probe = SimpleNamespace(
+            t_s=0.0,
+            lateral_u_m=1.0e6 + i + 0.125,
+            lateral_v_m=-(2.0e6 + i + 0.125),
+            lateral_z_m=-(3.0e6 + i + 0.125),
+        )
+        t_ns = self._SEC * 1_000_000_000 + self._NSEC
+        ref = serialize_message(tp.lateral_profile_message(probe, t_ns))
+        buf = bytes(ref)
+        x0 = buf.find(struct.pack("<d", 1.0e6 + 0.125))
+        x1 = buf.find(struct.pack("<d", 1.0e6 + 1.125))
+        stamp = struct.pack("<iI", self._SEC, self._NSEC)
+        # every stamp (the path's and each pose's; the padding before the first pose's
+        # position may differ from the others', so the stamps are located one by one)
+        stamps = [buf.find(stamp)]
+        while stamps[-1] >= 0:
+            stamps.append(buf.find(stamp, stamps[-1] + 1))
+        stamps.pop()
+        if min(x0, x1) < 0 or len(stamps) != self.n + 1 or buf[:2] != b"\x00\x01":
+            raise EncoderError("rclpy serialises nav_msgs/Path differently than expected")
+        self._stride = x1 - x0
+        self._x0 = x0
+        # byte indexes of the 8 stamp bytes (sec int32, nanosec uint32) of every stamp
+        self._stamp_bytes = np.asarray(stamps)[:, None] + np.arange(8)
+        self._template = bytearray(buf)
+        expected = np.stack([probe.lateral_u_m, -probe.lateral_v_m, -probe.lateral_z_m], 1)
+        if not np.array_equal(self._xyz(self._template), expected):
+            raise EncoderError("nav_msgs/Path poses are not laid out at a fixed stride")
+
+    def _xyz(self, buf: bytearray) -> np.ndarray:
+        st = self._stride
+        return np.ndarray((self.n, 3), dtype="<f8", buffer=buf, offset=self._x0, strides=(st, 8))
+
+    def encode(self, out: Any, stamp_ns: int) -> bytes:
+        """The serialised lateral profile of ``out`` stamped ``stamp_ns`` (REP-103 as
+        :func:`drillstring_sim.topics.lateral_profile_message`: x = u, y = -v, z = -depth)."""
+        u = np.asarray(out.lateral_u_m, dtype=np.float64)
+        if u.shape != (self.n,):
+            raise ValueError(f"lateral profile of {u.shape} nodes, encoder built for {self.n}")
+        buf = bytearray(self._template)
+        xyz = self._xyz(buf)
+        xyz[:, 0] = u
+        xyz[:, 1] = -np.asarray(out.lateral_v_m, dtype=np.float64)
+        xyz[:, 2] = -np.asarray(out.lateral_z_m, dtype=np.float64)
+        s, ns = divmod(int(stamp_ns), 1_000_000_000)
+        raw = np.frombuffer(buf, dtype=np.uint8)
+        raw[self._stamp_bytes] = np.frombuffer(struct.pack("<iI", s, ns), dtype=np.uint8)
+        return bytes(buf)
+
+
 # -- the schedule of the design-card topics ----------------------------------------------------
+
+
+def card_due(k: int, topics_every: int, profile_every: int) -> tuple[bool, bool]:
+    """Whether period ``k`` (0-based) publishes the per-quantity topics (every
+    ``topics_every`` periods) and ``seawater/lateral_profile`` (every ``profile_every``)."""
+    return k % topics_every == 0, k % profile_every == 0
 
 
 def card_messages(
     out: Any, k: int, topics_every: int, profile_every: int, stamp_ns: int | None
 ) -> list[tuple[str, Any]]:
-    """The table's output messages due in period ``k`` (0-based): the per-quantity topics every
-    ``topics_every`` periods, ``seawater/lateral_profile`` every ``profile_every``."""
+    """The table's output messages due in period ``k`` (:func:`card_due`), in table order."""
     from drillstring_sim import topics as tp
 
-    with_profile = k % profile_every == 0
-    if k % topics_every == 0:
-        return tp.outputs_to_messages(out, include_profile=with_profile, stamp_ns=stamp_ns)
-    if with_profile:
-        return [("seawater/lateral_profile", tp.lateral_profile_message(out, stamp_ns))]
+    topics, profile = card_due(k, topics_every, profile_every)
+    if topics:
+        return tp.outputs_to_messages(out, include_profile=profile, stamp_ns=stamp_ns)
+    if profile:
+        return [(PROFILE_TOPIC, tp.lateral_profile_message(out, stamp_ns))]
     return []
