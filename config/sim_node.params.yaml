@@ -32,6 +32,10 @@
     # Allowed: a number in [0, 1000].
     topics_rate_hz: 0.0
 
+    # Rate in Hz of string/markers and /tf (the 3-D view; building the markers costs milliseconds);
+    # 0 = profile_rate_hz; at most publish_rate_hz. Allowed: a number in [0, 1000].
+    markers_rate_hz: 0.0
+
     # clock_mode real_time: 'deadline' publishes a period's outputs when the wall clock reaches
     # their stamp (one period after they are computed: steady publish times, none early); 'computed'
     # publishes them as soon as they are computed (one period less command-to-effect latency, up to

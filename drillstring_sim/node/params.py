@@ -128,6 +128,15 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
         MAX_PUBLISH_RATE_HZ,
     ),
     ParamSpec(
+        "markers_rate_hz",
+        0.0,
+        "float",
+        "Rate in Hz of string/markers and /tf (the 3-D view; building the markers costs "
+        "milliseconds); 0 = profile_rate_hz; at most publish_rate_hz.",
+        0.0,
+        MAX_PUBLISH_RATE_HZ,
+    ),
+    ParamSpec(
         "publish_at",
         "deadline",
         "choice",
@@ -280,6 +289,7 @@ class NodeParams:
     profile_rate_hz: float = 10.0
     compact_state: bool = False
     topics_rate_hz: float = 0.0
+    markers_rate_hz: float = 0.0
     publish_at: str = "deadline"
     clock_mode: str = "real_time"
     time_scale: float = 1.0
@@ -322,6 +332,12 @@ class NodeParams:
             return 1
         return max(1, round(self.publish_rate_hz / self.topics_rate_hz))
 
+    @property
+    def markers_every(self) -> int:
+        """string/markers and /tf are published every this many output periods."""
+        rate = self.markers_rate_hz or self.profile_rate_hz
+        return max(1, round(self.publish_rate_hz / rate))
+
     def model_overrides(self) -> list[str]:
         """Config overrides for load_config: the user's, then the output period."""
         return [*self.overrides, f"numerics.output_period_s={self.output_period_s!r}"]
@@ -337,6 +353,8 @@ class NodeParams:
             "compact_state": self.compact_state,
             "topics_rate_hz": self.topics_rate_hz,
             "topics_every": self.topics_every,
+            "markers_rate_hz": self.markers_rate_hz,
+            "markers_every": self.markers_every,
             "publish_at": self.publish_at,
             "clock_mode": self.clock_mode,
             "time_scale": self.time_scale,
@@ -484,13 +502,15 @@ def validate_params(values: dict[str, Any], given: set[str] | None = None) -> No
             f"publish_rate_hz = {params.publish_rate_hz:g}); allowed: {spec.allowed} and at "
             "most publish_rate_hz"
         )
-    if params.topics_rate_hz > params.publish_rate_hz:
-        spec = SPECS_BY_NAME["topics_rate_hz"]
-        raise ParamError(
-            f"parameter 'topics_rate_hz': invalid value {params.topics_rate_hz!r} (above "
-            f"publish_rate_hz = {params.publish_rate_hz:g}); allowed: {spec.allowed} and at "
-            "most publish_rate_hz"
-        )
+    for name in ("topics_rate_hz", "markers_rate_hz"):
+        value = getattr(params, name)
+        if value > params.publish_rate_hz:
+            spec = SPECS_BY_NAME[name]
+            raise ParamError(
+                f"parameter '{name}': invalid value {value!r} (above publish_rate_hz = "
+                f"{params.publish_rate_hz:g}); allowed: {spec.allowed} and at most "
+                "publish_rate_hz"
+            )
     return params
 
 

@@ -500,8 +500,8 @@ class SimNode:
         return resolved
 
     def _view_messages(self, out: Any, t_ns: int, k: int) -> list[tuple[str, Any]]:
-        """The 3-D view's messages of period k (every profile period)."""
-        if k % self.params.profile_every:
+        """The 3-D view's messages of period k (every markers_every periods)."""
+        if k % self.params.markers_every:
             return []
         return self.view.messages(self.sim.string_profile(), out, self._tp.stamp_from_ns(t_ns))
 
