@@ -114,9 +114,9 @@ def test_card_schedule_and_rate_parameters() -> None:
     due = [card_due(k, 10, 100) for k in range(200)]
     assert [k for k, (t, _) in enumerate(due) if t] == list(range(0, 200, 10))
     assert [k for k, (_, pr) in enumerate(due) if pr] == [0, 100]
-    with pytest.raises(ParamError, match="'topics_rate_hz'.*above publish_rate_hz"):
+    with pytest.raises(ParamError, match=r"'topics_rate_hz'.*above publish_rate_hz"):
         validate_params({"publish_rate_hz": 100.0, "topics_rate_hz": 200.0})
-    with pytest.raises(ParamError, match="'publish_at'.*one of deadline, computed"):
+    with pytest.raises(ParamError, match=r"'publish_at'.*one of deadline, computed"):
         validate_params({"publish_at": "soon"})
     with pytest.raises(ParamError, match="'compact_state'"):
         validate_params({"compact_state": "yes"})
