@@ -172,6 +172,7 @@ def _run(args: argparse.Namespace) -> int:
             compact_state=args.compact,
             topics_rate_hz=args.topics_rate,
             publish_at=args.publish_at,
+            node_params=tuple(args.node_param),
         )
         print(json.dumps(res, indent=2) if args.json else _format_node(res))
         return 0
@@ -244,6 +245,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         choices=("deadline", "computed"),
         default="deadline",
         help="with --node: the node's publish_at (default deadline)",
+    )
+    p.add_argument(
+        "--node-param",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="with --node: a further node parameter, e.g. markers_rate_hz:=1.0 (repeatable)",
     )
     p.add_argument(
         "--lockstep",

@@ -160,6 +160,7 @@ def run_node_benchmark(
     compact_state: bool = False,
     topics_rate_hz: float = 0.0,
     publish_at: str = "deadline",
+    node_params: tuple[str, ...] = (),
 ) -> dict[str, Any]:
     """Run ``sim_node`` for ``duration_s`` wall seconds of measurement; return the numbers.
 
@@ -167,6 +168,7 @@ def run_node_benchmark(
     ``cpu_fraction`` is of one core; ``real_time_factor`` and ``overruns`` are the node's own
     (/diagnostics, pacing). ``compact_state``, ``topics_rate_hz``, ``publish_at``: the node's
     parameters; with ``compact_state`` the jitter and the latency are measured on sim/state.
+    ``node_params``: further ``name:=value`` node parameters (e.g. ``markers_rate_hz:=1.0``).
     """
     if not duration_s > 0:
         raise ValueError(f"duration_s must be > 0, got {duration_s!r}")
@@ -203,6 +205,8 @@ def run_node_benchmark(
             args += ["-p", f"topics_rate_hz:={float(topics_rate_hz)}"]
         if overrides:
             args += ["-p", f"overrides:={overrides_arg}"]
+        for item in node_params:
+            args += ["-p", item]
         log = open(Path(tmp) / "node.log", "wb")  # closed in finally
         proc = subprocess.Popen(args, env=env, cwd=tmp, stdout=log, stderr=subprocess.STDOUT)
         ctx = Context()
@@ -285,6 +289,7 @@ def run_node_benchmark(
         "compact_state": compact_state,
         "topics_rate_hz": topics_rate_hz,
         "publish_at": publish_at,
+        "node_params": list(node_params),
         "measured_topic": "sim/state" if compact_state else "wob",
         "wob_messages": len(arrivals),
         "wob_rate_hz": (len(arrivals) - 1) / (arrivals[-1] - arrivals[0])
