@@ -442,7 +442,7 @@ class SimNode:
         ]
         node.add_on_set_parameters_callback(self._on_set_parameters)
         self._thread = threading.Thread(target=self._loop, name="sim_stepping", daemon=True)
-        # 3-D view (node/visual.py): string/markers and /tf at the profile rate, /tf_static once
+        # 3-D view (node/visual.py): string/markers and /tf at markers_rate_hz, /tf_static once
         self.view = visual.View3D(cfg, sim.info.hook_load_static_n)
         for name, msg_type, qos in self.view.topics():
             self.register_output(name, msg_type, qos)
