@@ -13,14 +13,21 @@ one block to stderr (the node's log):
   1) whose traced size grew most since the first report (the baseline, taken after one period:
   choose a period longer than the warm-up).
 
-Tracing costs the node CPU (every Python allocation is recorded); it is meant for diagnosis, not
-for measuring the real-time factor. Without the variable nothing here runs.
+Tracing costs the node CPU (every Python allocation is recorded, and a snapshot of a few hundred
+thousand blocks takes seconds and tens of MiB); it is meant for diagnosis, not for measuring the
+real-time factor or the RSS. ``DRILLSTRING_SIM_MEMTRACE_FRAMES=0`` traces nothing and reports
+only the cheap totals (RSS, malloc, Python's allocated blocks and gc-tracked objects), which
+separate Python's heap from native growth without disturbing the node.
+``DRILLSTRING_SIM_MEMTRACE_TRIM=1`` also calls glibc's ``malloc_trim(0)`` after each report and
+gives the RSS after it: memory that comes back is free memory malloc held (fragmentation), not
+a leak. Without ``DRILLSTRING_SIM_MEMTRACE`` nothing here runs.
 """
 
 from __future__ import annotations
 
 import ctypes
 import functools
+import gc
 import os
 import sys
 import threading
@@ -31,6 +38,7 @@ from typing import Any, TextIO
 
 ENV_PERIOD = "DRILLSTRING_SIM_MEMTRACE"
 ENV_FRAMES = "DRILLSTRING_SIM_MEMTRACE_FRAMES"
+ENV_TRIM = "DRILLSTRING_SIM_MEMTRACE_TRIM"
 TOP_SITES = 12
 
 
@@ -64,6 +72,15 @@ def _mallinfo2() -> Any:
     return fn
 
 
+def malloc_trim() -> bool:
+    """glibc's ``malloc_trim(0)``: give free heap memory back to the system; False elsewhere."""
+    try:
+        fn = getattr(ctypes.CDLL(None), "malloc_trim", None)
+    except OSError:
+        return False
+    return bool(fn is not None and fn(0) >= 0)
+
+
 def malloc_bytes() -> tuple[int, int] | None:
     """(bytes in use, bytes held from the system) of glibc's malloc, or None elsewhere."""
     fn = _mallinfo2()
@@ -91,9 +108,12 @@ def _mib(n: float) -> str:
 class MemTracer:
     """Periodic tracemalloc reports to ``out``; see the module docstring."""
 
-    def __init__(self, period_s: float, frames: int = 1, out: TextIO | None = None) -> None:
+    def __init__(
+        self, period_s: float, frames: int = 1, out: TextIO | None = None, trim: bool = False
+    ) -> None:
         self.period_s = period_s
         self.frames = frames
+        self.trim = trim
         self.out = out if out is not None else sys.stderr
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="memtrace", daemon=True)
@@ -101,7 +121,7 @@ class MemTracer:
 
     def start(self) -> None:
         """Start tracing and the reporting thread."""
-        if not tracemalloc.is_tracing():
+        if self.frames > 0 and not tracemalloc.is_tracing():
             tracemalloc.start(self.frames)
         self._thread.start()
 
@@ -117,8 +137,14 @@ class MemTracer:
             tracemalloc.Filter(False, __file__),
         ]
         while not self._stop.wait(self.period_s):
-            snap = tracemalloc.take_snapshot().filter_traces(filters)
             line = self._totals()
+            if self.trim:
+                malloc_trim()
+                line += f"; after malloc_trim RSS {_mib(rss_self_bytes())}"
+            if self.frames == 0:
+                self._write(f"memtrace: {line}")
+                continue
+            snap = tracemalloc.take_snapshot().filter_traces(filters)
             if baseline is None:
                 baseline, base_line = snap, line
                 self._write(f"memtrace baseline: {line}")
@@ -138,15 +164,16 @@ class MemTracer:
             self._write("\n".join(lines))
 
     def _totals(self) -> str:
-        traced, _peak = tracemalloc.get_traced_memory()
-        text = (
-            f"t {time.monotonic() - self._t0:.0f} s, RSS {_mib(rss_self_bytes())}, "
-            f"python traced {_mib(traced)}"
-        )
+        text = f"t {time.monotonic() - self._t0:.0f} s, RSS {_mib(rss_self_bytes())}"
+        if self.frames > 0:
+            traced, _peak = tracemalloc.get_traced_memory()
+            text += f", python traced {_mib(traced)}"
         m = malloc_bytes()
         if m is not None:
             text += f", malloc in use {_mib(m[0])}, held {_mib(m[1])}"
-        return text
+        return (
+            text + f", python blocks {sys.getallocatedblocks()}, gc objects {len(gc.get_objects())}"
+        )
 
     def _write(self, text: str) -> None:
         try:
@@ -164,15 +191,15 @@ def start_from_env() -> MemTracer | None:
     try:
         period = float(raw)
         frames = int(os.environ.get(ENV_FRAMES, "1") or 1)
-        if not (period > 0.0 and period < float("inf")) or not 1 <= frames <= 50:
+        if not (period > 0.0 and period < float("inf")) or not 0 <= frames <= 50:
             raise ValueError
     except ValueError:
         print(
             f"memtrace: ignoring {ENV_PERIOD}={raw!r} / {ENV_FRAMES}: need a period > 0 s and "
-            "1..50 frames",
+            "0..50 frames",
             file=sys.stderr,
         )
         return None
-    tracer = MemTracer(period, frames)
+    tracer = MemTracer(period, frames, trim=os.environ.get(ENV_TRIM, "") not in ("", "0"))
     tracer.start()
     return tracer

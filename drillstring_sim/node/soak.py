@@ -35,7 +35,10 @@ from typing import Any
 
 import numpy as np
 
-MAX_GROWTH_MIB_PER_H = 1.0
+from drillstring_sim.bag.mcapfile import ChunkTable
+
+MAX_GROWTH_MIB_PER_H = 1e6 / 2**20  # the issue's 1 MB per hour, in MiB
+CHUNK_TABLE_BYTES = 8 * ChunkTable.FIELDS  # what the recorder keeps in memory per written chunk
 SOAK_DOMAINS = tuple(range(215, 233))
 PERIOD_TOPICS = ("/wob", "/bit/speed", "/sim/step_inputs", "/sim/applied_inputs")
 
@@ -63,6 +66,11 @@ class SoakReport:
     rss_end_mib: float
     rss_growth_mib_per_h: float  # least-squares slope after the warm-up
     rss_samples: list[tuple[float, float]] = field(default_factory=list)  # (t s, MiB)
+    rss_max_mib: float = math.nan
+    # least-squares slope over the second half of the samples after the warm-up: about the
+    # whole slope for a steady leak, well below it for a growth that levels off
+    rss_growth_late_mib_per_h: float = math.nan
+    bag_chunks: int = 0
     real_time_factor_min: float = math.nan
     real_time_factor_mean: float = math.nan
     overruns_total: int = 0
@@ -72,6 +80,15 @@ class SoakReport:
     in_bag: dict[str, int] = field(default_factory=dict)
     bag: str = ""
     bag_error: str = ""
+
+    @property
+    def index_growth_mib_per_h(self) -> float:
+        """Memory the recorder keeps per written chunk (its chunk table, for the MCAP summary
+        written at close), per hour: inherent in MCAP, grows with the bag's length, part of
+        the RSS growth but not a leak."""
+        if not self.bag_chunks or not self.duration_s > 0:
+            return math.nan
+        return self.bag_chunks * CHUNK_TABLE_BYTES / 2**20 / (self.duration_s / 3600.0)
 
     @property
     def inputs_lost(self) -> dict[str, int]:
@@ -120,8 +137,11 @@ class SoakReport:
         lines = [
             f"soak: {self.duration_s:.0f} s, node exit code {self.exit_code}",
             f"  RSS at {self.warmup_s:.0f} s: {self.rss_warmup_mib:.1f} MiB, at the end: "
-            f"{self.rss_end_mib:.1f} MiB; growth after warm-up {self.rss_growth_mib_per_h:+.2f} "
-            f"MiB/h (target < {MAX_GROWTH_MIB_PER_H:g})",
+            f"{self.rss_end_mib:.1f} MiB, max {self.rss_max_mib:.1f} MiB; growth after warm-up "
+            f"{self.rss_growth_mib_per_h:+.2f} MiB/h (target < {MAX_GROWTH_MIB_PER_H:.3f} MiB/h "
+            f"= 1 MB/h), over the last half {self.rss_growth_late_mib_per_h:+.2f} MiB/h",
+            f"  of which the recorder's chunk table (MCAP summary, {self.bag_chunks} chunks; "
+            f"inherent, bounded by the bag's length): {self.index_growth_mib_per_h:+.3f} MiB/h",
             f"  real-time factor min {self.real_time_factor_min:.3f}, mean "
             f"{self.real_time_factor_mean:.3f}; overruns {self.overruns_total}; worst lag "
             f"{self.lag_max_s * 1e3:.1f} ms",
@@ -231,6 +251,19 @@ class _Load:
         self._thread.join(2.0)
         self.executor.shutdown()
         self.node.destroy_node()
+
+
+def _chunk_count(files: list[Path]) -> int:
+    """Chunks in the bag's MCAP files (from their summary statistics)."""
+    from mcap.reader import make_reader
+
+    n = 0
+    for path in files:
+        with path.open("rb") as f:
+            summary = make_reader(f).get_summary()
+        if summary is not None and summary.statistics is not None:
+            n += summary.statistics.chunk_count
+    return n
 
 
 def _slope_per_hour(samples: list[tuple[float, float]]) -> float:
@@ -374,6 +407,8 @@ def run_soak(
         rss_end_mib=samples[-1][1],
         rss_growth_mib_per_h=_slope_per_hour(after),
         rss_samples=samples,
+        rss_max_mib=max(s[1] for s in samples),
+        rss_growth_late_mib_per_h=_slope_per_hour(after[len(after) // 2 :]),
         real_time_factor_min=min(rtf[1:] or rtf or [math.nan]),
         real_time_factor_mean=float(np.mean(rtf[1:])) if len(rtf) > 1 else math.nan,
         overruns_total=overruns,
@@ -389,6 +424,7 @@ def run_soak(
         try:
             info = bag_info(folders[0])
             report.in_bag = {t.name: t.message_count for t in info.topics}
+            report.bag_chunks = _chunk_count(info.files)
         except BagError as exc:
             report.bag_error = str(exc)
     (work / "soak.json").write_text(json.dumps(asdict(report), indent=1) + "\n")
