@@ -6,7 +6,14 @@ from pathlib import Path
 
 import pytest
 
-from drillstring_sim.node.soak import PERIOD_TOPICS, SoakReport, _slope_per_hour, run_soak
+from drillstring_sim.node.soak import (
+    CHUNK_TABLE_BYTES,
+    MAX_GROWTH_MIB_PER_H,
+    PERIOD_TOPICS,
+    SoakReport,
+    _slope_per_hour,
+    run_soak,
+)
 
 
 def _report(**kw: object) -> SoakReport:
@@ -35,6 +42,19 @@ def test_soak_verdict() -> None:
     assert not _report(in_bag={"/platform/heave": 100, "/wob": 1000}).ok  # periods disagree
     assert not _report(exit_code=1).ok
     assert _slope_per_hour([(0.0, 100.0), (1800.0, 100.5), (3600.0, 101.0)]) == pytest.approx(1.0)
+    assert MAX_GROWTH_MIB_PER_H == pytest.approx(1e6 / 2**20)  # the 1 MB/h
+    assert not _report(rss_growth_mib_per_h=float("nan")).memory_ok  # too few samples
+
+
+def test_soak_report_figures() -> None:
+    # one 1 s chunk per second for an hour: the chunk table grows 3600 x 56 B = 0.19 MiB/h
+    r = _report(duration_s=3600.0, bag_chunks=3600, rss_max_mib=201.0)
+    assert CHUNK_TABLE_BYTES == 56
+    assert r.index_growth_mib_per_h == pytest.approx(3600 * 56 / 2**20)
+    text = r.format()
+    assert "RSS at 60 s: 200.0 MiB, at the end: 200.1 MiB, max 201.0 MiB" in text
+    assert "chunk table" in text and "3600 chunks" in text
+    assert text.endswith("soak: PASS")
 
 
 @pytest.mark.slow

@@ -36,6 +36,8 @@ import tracemalloc
 from pathlib import Path
 from typing import Any, TextIO
 
+from drillstring_sim.node.allocator import arena_count
+
 ENV_PERIOD = "DRILLSTRING_SIM_MEMTRACE"
 ENV_FRAMES = "DRILLSTRING_SIM_MEMTRACE_FRAMES"
 ENV_TRIM = "DRILLSTRING_SIM_MEMTRACE_TRIM"
@@ -170,7 +172,7 @@ class MemTracer:
             text += f", python traced {_mib(traced)}"
         m = malloc_bytes()
         if m is not None:
-            text += f", malloc in use {_mib(m[0])}, held {_mib(m[1])}"
+            text += f", malloc in use {_mib(m[0])}, held {_mib(m[1])} in {arena_count()} arena(s)"
         return (
             text + f", python blocks {sys.getallocatedblocks()}, gc objects {len(gc.get_objects())}"
         )
