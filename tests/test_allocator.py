@@ -1,0 +1,97 @@
+"""node/allocator.py: sim_node caps glibc's malloc arenas before its threads start."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from drillstring_sim.node import allocator
+
+# Eight threads allocating at once: glibc gives them up to 8 x cores arenas unless capped.
+_THREADS = textwrap.dedent(
+    """
+    import sys, threading
+    from drillstring_sim.node import allocator
+    if sys.argv[1] == "cap":
+        print("set", allocator.limit_arenas())
+    go = threading.Barrier(8)
+    def work():
+        go.wait()
+        keep = [bytearray(2000) for _ in range(20000)]
+        del keep[::2]
+    threads = [threading.Thread(target=work) for _ in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    print("arenas", allocator.arena_count())
+    """
+)
+
+
+def _arenas(mode: str, **env: str) -> tuple[str, int]:
+    environ = {k: v for k, v in os.environ.items() if k != allocator.ENV_ARENA_MAX}
+    r = subprocess.run(
+        [sys.executable, "-c", _THREADS, mode],
+        env={**environ, **env},
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    return r.stdout, int(r.stdout.split("arenas ")[1])
+
+
+@pytest.mark.skipif(allocator.arena_count() is None, reason="not glibc")
+def test_limit_arenas() -> None:
+    out, capped = _arenas("cap")
+    assert "set True" in out and 1 <= capped <= allocator.ARENA_MAX
+    out, chosen = _arenas("cap", MALLOC_ARENA_MAX="3")  # the environment's choice wins
+    assert "set False" in out and chosen <= 3
+    with pytest.raises(ValueError, match="arena count"):
+        allocator.limit_arenas(0)
+
+
+# sim_node's entry point with the node replaced by the same eight threads.
+_LAUNCH = textwrap.dedent(
+    """
+    import sys, threading
+    from drillstring_sim.node import allocator, launch, sim_node
+
+    def node_main(args):
+        go = threading.Barrier(8)
+        def work():
+            go.wait()
+            keep = [bytearray(2000) for _ in range(20000)]
+            del keep[::2]
+        threads = [threading.Thread(target=work) for _ in range(8)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        print("arenas", allocator.arena_count())
+        return 0
+
+    sim_node.main = node_main
+    sys.exit(launch.main([]))
+    """
+)
+
+
+@pytest.mark.skipif(allocator.arena_count() is None, reason="not glibc")
+def test_launch_caps_arenas_first() -> None:
+    """sim_node's entry point caps the arenas before the node (and its threads) starts."""
+    environ = {k: v for k, v in os.environ.items() if k != allocator.ENV_ARENA_MAX}
+    r = subprocess.run(
+        [sys.executable, "-c", _LAUNCH],
+        env=environ,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 0, r.stderr
+    assert 1 <= int(r.stdout.split("arenas ")[1]) <= allocator.ARENA_MAX, r.stdout
