@@ -137,8 +137,10 @@ QOS_STREAM = QosSpec("stream", depth=10)
 # Large, low-rate messages: only the newest few matter.
 QOS_PROFILE = QosSpec("profile", depth=2)
 # Inputs are subscribed best effort: a best-effort subscription matches reliable and
-# best-effort (sensor-data) publishers alike; the node keeps the newest valid value.
-QOS_INPUT = QosSpec("input", depth=10, reliability="best_effort")
+# best-effort (sensor-data) publishers alike; the node keeps the newest valid value. Keep last
+# 100 (2 s of a 50 Hz controller): the node records every input it takes, and a shallow reader
+# history lost inputs before the callbacks ran on a loaded machine (soak, issue 10).
+QOS_INPUT = QosSpec("input", depth=100, reliability="best_effort")
 QOS_DIAGNOSTICS = QosSpec("diagnostics", depth=10)
 # as rclpy's time source subscribes to /clock (keep last 1, best effort)
 QOS_CLOCK = QosSpec("clock", depth=1, reliability="best_effort")
