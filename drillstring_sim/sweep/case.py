@@ -19,6 +19,7 @@ does. That path needs the ROS 2 message packages on the workers; the default pat
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import socket
@@ -46,6 +47,10 @@ PROGRESS_TOPIC = "drillstring-sim-sweep"
 STATUS_OK = "ok"
 STATUS_DIVERGED = "diverged"
 STATUS_FAILED = "failed"
+# The warm-up case of every worker (:func:`warm_worker`): a coarse mesh and a short record, so
+# that it builds the model, steps it and computes the metrics in about a second (the kernels'
+# signatures do not depend on the mesh, see drillstring_sim/precompile.py).
+WARM_UP_OVERRIDES = {"numerics.element_length_m": 100.0, "numerics.record_length_s": 0.5}
 
 
 def limit_threads() -> None:
@@ -209,3 +214,52 @@ def run_case(
     result["wall_s"] = time.perf_counter() - start
     result["cpu_s"] = time.thread_time() - start_cpu  # below wall_s: the core was shared
     return result
+
+
+def warm_worker() -> dict[str, Any]:
+    """Make this process ready for cases (a Dask task pinned to each worker before a sweep).
+
+    Sets :data:`THREAD_ENV`, imports the package (model, runner, analysis) and runs one tiny case
+    of the default configuration (:data:`WARM_UP_OVERRIDES`), which loads every compiled model
+    kernel the cases use from numba's cache (or compiles it on the first run after an install)
+    and the analysis' lazy imports. Nothing of it stays in the model's state: a case builds its
+    own simulator. Returns the worker, the seconds it took, how many kernels had no cached code
+    before, and the tiny case's status.
+    """
+    limit_threads()
+    t0 = time.perf_counter()
+    from drillstring_sim.config import default_config_path, read_config_file
+    from drillstring_sim.model import _jit
+
+    cold = len(_jit.uncached_kernels())
+    config = read_config_file(default_config_path())
+    for dotted, value in WARM_UP_OVERRIDES.items():
+        section, key = dotted.split(".")
+        config[section][key] = value
+    result = run_case("warm-up", config, notify_start=lambda *_: None)
+    return {
+        "worker": result["worker"],
+        "seconds": time.perf_counter() - t0,
+        "kernels_compiled": cold,
+        "status": result["status"],
+        "error": result["error"],
+    }
+
+
+def estimated_cost(config: Mapping[str, Any]) -> float:
+    """A case's relative cost: elements x time steps (its run time grows linearly with both).
+
+    Used to start the longest cases first, so that a sweep's last cases are short ones and the
+    workers finish together. An estimate only: 1.0 when the configuration lacks the keys.
+    """
+    try:
+        numerics = config["numerics"]
+        h = float(numerics["element_length_m"])
+        steps = float(numerics["record_length_s"]) / float(numerics["dt_s"])
+        elements = sum(
+            max(1, math.ceil(float(s["length_m"]) / h - 1e-9)) for s in config["string"]["segments"]
+        )
+    except (KeyError, TypeError, ValueError, ZeroDivisionError):
+        return 1.0
+    cost = elements * steps
+    return cost if math.isfinite(cost) and cost > 0 else 1.0

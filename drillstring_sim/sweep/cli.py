@@ -8,20 +8,19 @@ sweep: the JSON summary and the log count them), 1 no cluster or an output folde
 be written, 2 a bad sweep file, option or output folder, 130 interrupted by Ctrl-C or SIGTERM
 (what finished is saved; ``--resume`` continues).
 
-``--bench-workers 1,2`` is the speed-up benchmark: the sweep runs afresh once per worker count,
-each on its own LocalCluster, into ``DIR/bench-w<N>``; it prints the wall time of each, the
-speed-up against the first count, the parallel efficiency, the share of a core the cases got
-(CPU time / wall time of the cases: below 1 when other processes compete for the cores), the
-machine's 1-minute load average before and after, and whether every case's metrics are
-identical across the runs (one JSON object on stdout with ``--json``).
+``--bench-workers 1,2 [--bench-repeat R]`` is the speed-up benchmark (:mod:`.bench`): the sweep
+runs afresh once per worker count (R rounds, the counts alternating), each on its own warmed-up
+LocalCluster, into ``DIR/bench-r<round>-w<N>``; it prints the sweep's wall time on the warm
+cluster and end to end (cluster start included), the speed-ups of both against the first count,
+where the time went (Dask's task stream), the share of a core the cases got, the machine's load
+average and whether every case's metrics are identical across the runs (one JSON object on
+stdout with ``--json``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
-import os
 import signal
 import sys
 import threading
@@ -58,61 +57,19 @@ def _positive_int(text: str) -> int:
     return n
 
 
-def _metric_columns(row: dict[str, Any]) -> dict[str, Any]:
-    """The result columns that must agree between two runs of a case (not timing or worker)."""
-    skip = ("summary.wall_s", "summary.build_s", "summary.real_time_factor")
-    return {
-        k: v
-        for k, v in row.items()
-        if (k.startswith("metrics.") or k.startswith("summary.") or k == "status") and k not in skip
-    }
-
-
 def _bench(args: argparse.Namespace, sweep: Any) -> int:
-    from drillstring_sim.sweep.run import run_sweep
+    from drillstring_sim.sweep.bench import run_bench
 
-    runs = []
-    loads: dict[int, tuple[float, float]] = {}
-    for n in args.bench_workers:
-        out = Path(args.out) / f"bench-w{n}"
-        load_before = os.getloadavg()[0]
-        outcome = run_sweep(
-            sweep,
-            out,
-            workers=n,
-            resume=False,
-            bags=args.bags,
-            progress=not args.no_progress,
-        )
-        if outcome.interrupted:
-            return EXIT_INTERRUPTED
-        loads[n] = (load_before, os.getloadavg()[0])
-        runs.append((n, outcome))
-    n0, first = runs[0]
-    reference = {r["case_id"]: _metric_columns(r) for r in first.rows}
-    report: dict[str, Any] = {"cases": len(sweep.cases), "runs": []}
-    print(f"sweep benchmark: {len(sweep.cases)} case(s) of {sweep.path}", file=sys.stderr)
-    for n, outcome in runs:
-        same = all(reference.get(r["case_id"]) == _metric_columns(r) for r in outcome.rows)
-        speedup = first.wall_s / outcome.wall_s if outcome.wall_s > 0 else math.nan
-        entry = outcome.to_json()
-        entry.update(
-            speedup_vs_first=round(speedup, 3),
-            identical_to_first=same,
-            load_average_1min_before=round(loads[n][0], 2),
-            load_average_1min_after=round(loads[n][1], 2),
-            cpu_count=os.cpu_count(),
-        )
-        report["runs"].append(entry)
-        print(
-            f"  {n} worker(s): {outcome.wall_s:7.1f} s wall (cluster start "
-            f"{outcome.startup_s:.1f} s), {outcome.ok} ok / {outcome.ran}, speed-up vs {n0}: "
-            f"{speedup:.2f}, efficiency {entry['parallel_efficiency']}, cases got "
-            f"{entry['cpu_share']} of a core, results identical to {n0} worker(s): "
-            f"{'yes' if same else 'NO'}; load average {loads[n][0]:.2f} before, "
-            f"{loads[n][1]:.2f} after on {os.cpu_count()} cores",
-            file=sys.stderr,
-        )
+    report = run_bench(
+        sweep,
+        Path(args.out),
+        args.bench_workers,
+        repeat=args.bench_repeat,
+        bags=args.bags,
+        progress=not args.no_progress,
+    )
+    if report is None:
+        return EXIT_INTERRUPTED
     if args.json:
         print(json.dumps(report, indent=1))
     return EXIT_OK
@@ -155,6 +112,9 @@ def _run_sweep_command(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     if args.retry_failed and not args.resume:
         _err("--retry-failed needs --resume")
+        return EXIT_USAGE
+    if args.bench_repeat != 1 and not args.bench_workers:
+        _err("--bench-repeat needs --bench-workers")
         return EXIT_USAGE
     if args.bench_workers:
         if args.scheduler or args.resume:
@@ -253,6 +213,13 @@ def register(subparsers: Any) -> None:
         metavar="N1,N2",
         help="benchmark: run the sweep afresh on LocalClusters of N1, N2, ... workers into "
         "DIR/bench-w<N> and print the speed-ups",
+    )
+    p.add_argument(
+        "--bench-repeat",
+        type=_positive_int,
+        default=1,
+        metavar="R",
+        help="with --bench-workers: R rounds, the worker counts alternating (default 1)",
     )
     p.set_defaults(func=_run)
 

@@ -7,8 +7,12 @@ and one loop that submits tasks and hands back each result as it finishes.
   numba thread): as the nanny's environment on the LocalCluster, through a worker plugin on a
   running cluster (effective for libraries the worker has not loaded yet; start external workers
   with the variables set too, see docs/sweeps.md).
-- :func:`run_tasks`: submit ``(key, function, args)`` tasks and call ``on_result(key, value)``
-  as each completes (a task that raised, or whose worker died, gives its exception as value), with
+- :func:`warm_up`: one pinned task per worker (:func:`~.case.warm_worker`) that imports the
+  package and loads the compiled model kernels, so that a sweep's first cases do not pay for it
+  and its timing starts on a warm cluster.
+- :func:`run_tasks`: submit ``(key, function, args)`` tasks all at once, the costliest first
+  (Dask ``priority``), and call ``on_result(key, value)`` as each completes (harvested with
+  ``as_completed``; a task that raised, or whose worker died, gives its exception as value), with
   the number of tasks running (from the tasks' "start" events) for the progress display.
 """
 
@@ -21,13 +25,14 @@ import threading
 import time
 import uuid
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
-from drillstring_sim.sweep.case import PROGRESS_TOPIC, THREAD_ENV, limit_threads
+from drillstring_sim.sweep.case import PROGRESS_TOPIC, THREAD_ENV, limit_threads, warm_worker
 
 CONNECT_TIMEOUT_S = 30.0
 POLL_S = 0.5
+WARM_UP_TIMEOUT_S = 300.0  # the first run after an install compiles the kernels (~10 s idle)
 DEFAULT_DASHBOARD = "127.0.0.1:8787"  # taken: Dask picks a free port and says so
 
 
@@ -138,13 +143,81 @@ def dask_client(
         cluster.close()
 
 
+@dataclass
+class WarmUp:
+    """What :func:`warm_up` did: its wall time and, per worker, the warm-up task's figures."""
+
+    seconds: float = 0.0
+    workers: dict[str, dict[str, Any]] = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)  # one line per worker that failed
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready figures."""
+        return {
+            "seconds": round(self.seconds, 3),
+            "per_worker_s": {w: round(float(r["seconds"]), 3) for w, r in self.workers.items()},
+            "kernels_compiled": max(
+                (int(r.get("kernels_compiled", 0)) for r in self.workers.values()), default=0
+            ),
+            "problems": list(self.problems),
+        }
+
+
+def warm_up(client: Any, timeout_s: float = WARM_UP_TIMEOUT_S) -> WarmUp:
+    """Run :func:`~.case.warm_worker` once on every worker now connected, all in parallel.
+
+    Each is an ordinary task pinned to its worker (``workers=[address]``, no other worker
+    allowed), so it runs in the worker's task thread like a case and the worker stays responsive.
+    A worker that fails it (e.g. a cluster worker without the package) is a line in
+    ``problems``, not an error: its cases will fail as rows with the reason. Workers that join
+    later warm up in their first case.
+    """
+    t0 = time.perf_counter()
+    out = WarmUp()
+    token = uuid.uuid4().hex[:8]
+    futures = {
+        client.submit(
+            warm_worker,
+            key=f"warm-up-{i}-{token}",
+            workers=[address],
+            allow_other_workers=False,
+            pure=False,
+        ): address
+        for i, address in enumerate(sorted(client.nthreads()))
+    }
+    if futures:
+        from distributed import wait
+
+        try:
+            wait(list(futures), timeout=timeout_s)
+        except TimeoutError:
+            out.problems.append(f"warm-up not finished after {timeout_s:.0f} s")
+        for fut, address in futures.items():
+            if not fut.done():
+                fut.cancel()
+                continue
+            try:
+                res = fut.result()
+            except Exception as exc:  # the task could not run on that worker
+                out.problems.append(f"{address}: {type(exc).__name__}: {exc}".splitlines()[0])
+                continue
+            out.workers[address] = res
+            if res.get("status") != "ok":
+                out.problems.append(f"{address}: warm-up case {res['status']}: {res['error']}")
+            fut.release()
+    out.seconds = time.perf_counter() - t0
+    return out
+
+
 @dataclass(frozen=True)
 class Task:
-    """One Dask task: a readable key prefix, the function and its arguments."""
+    """One Dask task: a readable key prefix, the function and its arguments, and its estimated
+    relative cost (:func:`run_tasks` starts the costliest first)."""
 
     name: str
     func: Callable[..., Any]
     args: tuple[Any, ...]
+    cost: float = 1.0
 
 
 class _Running:
@@ -177,12 +250,17 @@ def run_tasks(
 ) -> None:
     """Submit every task and call ``on_result(name, value_or_exception)`` as each finishes.
 
-    A task that raised, or that Dask gave up on (``KilledWorker``: its worker died), passes the
-    exception as the value; the loop goes on. ``on_tick(running)`` is called about every
-    :data:`POLL_S` with the number of tasks that started (their ``start`` event, see
+    All tasks are submitted at once, with a Dask ``priority`` that starts the costliest first
+    (ties in the given order): the workers then end on short tasks and finish together. Results
+    are harvested with :class:`distributed.as_completed`, in the calling thread. A task that
+    raised, or that Dask gave up on (``KilledWorker``: its worker died), passes the exception as
+    the value; the loop goes on. ``on_tick(running)`` is called about every :data:`POLL_S`
+    (from a helper thread) with the number of tasks that started (their ``start`` event, see
     :func:`~.case.run_case`) and have not finished. The task's name is its ``case_id`` event key.
     Ctrl-C cancels the tasks not yet finished and re-raises.
     """
+    from distributed import as_completed
+
     names = [t.name for t in tasks]
     if len(set(names)) != len(names):
         raise ValueError("task names must be unique")
@@ -191,28 +269,40 @@ def run_tasks(
     running = _Running()
     client.subscribe_topic(PROGRESS_TOPIC, running.start)
     token = uuid.uuid4().hex[:8]
-    pending = {
-        client.submit(t.func, *t.args, key=f"{t.name}-{token}", pure=False): t.name for t in tasks
-    }
-    try:
-        while pending:
-            done = [f for f in pending if f.done()]
-            for fut in done:
-                name = pending.pop(fut)
-                try:
-                    value = fut.result()
-                except Exception as exc:  # the task raised, or its worker died (KilledWorker)
-                    value = exc
-                running.finish(name)
-                fut.release()
-                on_result(name, value)
-            if on_tick is not None:
+    order = sorted(range(len(tasks)), key=lambda i: (-float(tasks[i].cost), i))
+    pending = {}
+    for rank, i in enumerate(order):
+        t = tasks[i]
+        fut = client.submit(
+            t.func, *t.args, key=f"{t.name}-{token}", pure=False, priority=len(order) - rank
+        )
+        pending[fut] = t.name
+    stop = threading.Event()
+    ticker = None
+    if on_tick is not None:
+
+        def tick() -> None:
+            while not stop.wait(POLL_S):
                 on_tick(len(running))
-            if pending and not done:
-                time.sleep(POLL_S)
+
+        ticker = threading.Thread(target=tick, name="sweep-progress", daemon=True)
+        ticker.start()
+    try:
+        for fut in as_completed(list(pending)):
+            name = pending.pop(fut)
+            try:
+                value = fut.result()
+            except Exception as exc:  # the task raised, or its worker died (KilledWorker)
+                value = exc
+            running.finish(name)
+            fut.release()
+            on_result(name, value)
     except BaseException:
         client.cancel(list(pending))
         raise
     finally:
+        stop.set()
+        if ticker is not None:
+            ticker.join()
         with contextlib.suppress(Exception):
             client.unsubscribe_topic(PROGRESS_TOPIC)

@@ -1,14 +1,17 @@
 """Running a sweep: every case as a Dask task, results saved as each case finishes.
 
 :func:`run_sweep` plans (skipping, with ``resume``, the cases whose ``result.json`` exists),
-submits the rest through :func:`~.cluster.run_tasks`, writes each case's files as its result
-arrives, rewrites the results table every :data:`TABLE_EVERY_S` and at the end, and shows a
-progress bar (cases done / failed / running, ETA). A case that diverges or fails is a row with its
+warms the cluster up (:func:`~.cluster.warm_up`: imports and compiled kernels loaded in every
+worker), submits the rest at once, the costliest first, through :func:`~.cluster.run_tasks`,
+writes each case's files as its result arrives, rewrites the results table every
+:data:`TABLE_EVERY_S` and at the end, and shows a progress bar (cases done / failed / running,
+ETA). A case that diverges or fails is a row with its
 status and error; a task whose worker died is a ``failed`` row too. Ctrl-C keeps what finished.
 """
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import sys
 import time
@@ -18,8 +21,15 @@ from pathlib import Path
 from typing import Any
 
 from drillstring_sim.sweep import results as res
-from drillstring_sim.sweep.case import STATUS_FAILED, STATUS_OK, run_case
-from drillstring_sim.sweep.cluster import ClusterInfo, Task, dask_client, run_tasks
+from drillstring_sim.sweep.case import STATUS_FAILED, STATUS_OK, estimated_cost, run_case
+from drillstring_sim.sweep.cluster import (
+    ClusterInfo,
+    Task,
+    WarmUp,
+    dask_client,
+    run_tasks,
+    warm_up,
+)
 from drillstring_sim.sweep.spec import Case, Sweep
 
 TABLE_EVERY_S = 10.0
@@ -40,13 +50,20 @@ class SweepOutcome:
     ok: int = 0
     diverged: int = 0
     failed: int = 0
-    wall_s: float = 0.0  # first submission to last result
+    wall_s: float = 0.0  # first submission to last result, on the warm cluster
     startup_s: float = 0.0  # cluster start / connection
+    warmup: WarmUp | None = None  # the workers' warm-up (imports, compiled kernels)
+    end_to_end_s: float = 0.0  # cluster start to the cluster's end: what the user waits
     case_wall_s: float = 0.0  # sum over the cases run
     case_cpu_s: float = 0.0  # CPU time of the cases' threads, summed
     cluster: ClusterInfo | None = None
     interrupted: bool = False
     rows: list[dict[str, Any]] = field(default_factory=list)
+    # with ``task_stream``: Dask's task stream of the cases (one dict per task, times in s
+    # from the first submission), see drillstring_sim/sweep/bench.py
+    task_stream: list[dict[str, Any]] | None = None
+    # case_id -> seconds from the first submission to its result's arrival at the client
+    arrived_s: dict[str, float] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready summary (without the rows)."""
@@ -62,6 +79,9 @@ class SweepOutcome:
             "interrupted": self.interrupted,
             "wall_s": round(self.wall_s, 3),
             "startup_s": round(self.startup_s, 3),
+            "warmup_s": round(self.warmup.seconds, 3) if self.warmup else None,
+            "warmup": self.warmup.to_json() if self.warmup else None,
+            "end_to_end_s": round(self.end_to_end_s, 3),
             "case_wall_s_sum": round(self.case_wall_s, 3),
             "case_cpu_s_sum": round(self.case_cpu_s, 3),
             # share of a core the cases got while running (< 1: other processes took the rest)
@@ -93,6 +113,22 @@ def _failed_result(case: Case, exc: BaseException) -> dict[str, Any]:
     }
 
 
+def _relative_stream(data: Any, t0_unix: float) -> list[dict[str, Any]]:
+    """Dask's task-stream records as worker, key and phases in seconds from ``t0_unix``."""
+    out = []
+    for rec in data or []:
+        phases = [
+            {
+                "action": str(ss.get("action")),
+                "start_s": float(ss["start"]) - t0_unix,
+                "stop_s": float(ss["stop"]) - t0_unix,
+            }
+            for ss in rec.get("startstops", ())
+        ]
+        out.append({"key": str(rec.get("key")), "worker": str(rec.get("worker")), "phases": phases})
+    return out
+
+
 def _check_out_dir(out_dir: Path, resume: bool) -> None:
     if out_dir.exists() and not out_dir.is_dir():
         raise SweepRunError(f"--out {out_dir}: exists and is not a folder")
@@ -116,13 +152,19 @@ def run_sweep(
     progress: bool = True,
     log: Callable[[str], None] = lambda line: print(line, file=sys.stderr),
     dashboard_address: str | None = "127.0.0.1:8787",
+    task_stream: bool = False,
 ) -> SweepOutcome:
     """Run (or, with ``resume``, continue) a sweep into ``out_dir``; returns what it did.
 
     ``bags``: each case also writes its bag under ``DIR/cases/<id>/bag`` (from the worker: on a
     cluster ``out_dir`` must be a path the workers share). Raises :class:`SweepRunError` for an
     output folder that holds another run without ``resume``, :class:`~.cluster.ClusterError`
-    when no cluster can be had.
+    when no cluster can be had. ``task_stream``: keep Dask's task stream of the cases in the
+    outcome (for the benchmark).
+
+    Timing: ``startup_s`` the cluster's start (or connection), then the warm-up, then
+    ``wall_s`` from the first submission to the last result (the sweep on a warm cluster);
+    ``end_to_end_s`` covers all of it and the cluster's shutdown.
     """
     from tqdm import tqdm
 
@@ -199,11 +241,24 @@ def run_sweep(
             stale = res.case_dir(out_dir, case.case_id) / "bag"
             if stale.is_dir():
                 shutil.rmtree(stale)
-        tasks.append(Task(case.case_id, run_case, (case.case_id, case.config, bag_dir)))
+        tasks.append(
+            Task(
+                case.case_id,
+                run_case,
+                (case.case_id, case.config, bag_dir),
+                cost=estimated_cost(case.config),
+            )
+        )
 
+    t1 = 0.0
+
+    def on_arrival(case_id: str, value: Any) -> None:
+        outcome.arrived_s[case_id] = time.perf_counter() - t1
+        on_result(case_id, value)
+
+    t0 = time.perf_counter()
     try:
         if todo:
-            t0 = time.perf_counter()
             with dask_client(scheduler, workers, dashboard_address) as (client, info):
                 outcome.cluster = info
                 outcome.startup_s = time.perf_counter() - t0
@@ -215,6 +270,13 @@ def run_sweep(
                 )
                 if info.threads == 0:
                     log("sweep: the scheduler has no workers yet: waiting for some to join")
+                outcome.warmup = warm_up(client)
+                log(
+                    f"sweep: cluster ready in {outcome.startup_s:.1f} s, workers warmed up "
+                    f"(imports, compiled kernels) in {outcome.warmup.seconds:.1f} s"
+                )
+                for line in outcome.warmup.problems:
+                    log(f"sweep: warm-up: {line}")
                 bar = tqdm(
                     total=len(todo),
                     unit="case",
@@ -223,11 +285,20 @@ def run_sweep(
                     disable=not progress,
                     dynamic_ncols=True,
                 )
-                t1 = time.perf_counter()
-                try:
-                    run_tasks(client, tasks, on_result, on_tick)
-                finally:
-                    outcome.wall_s = time.perf_counter() - t1
+                with contextlib.ExitStack() as stack:
+                    stream = None
+                    if task_stream:  # Dask's record of every task's phases, per worker
+                        from distributed import get_task_stream
+
+                        stream = stack.enter_context(get_task_stream(client))
+                    t1 = time.perf_counter()
+                    t1_unix = time.time()
+                    try:
+                        run_tasks(client, tasks, on_arrival, on_tick)
+                    finally:
+                        outcome.wall_s = time.perf_counter() - t1
+                if stream is not None:
+                    outcome.task_stream = _relative_stream(stream.data, t1_unix)
     except KeyboardInterrupt:
         outcome.interrupted = True
         log(
@@ -238,6 +309,7 @@ def run_sweep(
         bar.close()
         if rows:
             res.write_table(out_dir, rows.values(), sweep.axes)
+        outcome.end_to_end_s = time.perf_counter() - t0
     outcome.rows = sorted(rows.values(), key=lambda r: int(r["index"]))
     log(
         f"sweep: {out_dir}: {outcome.ok} ok, {outcome.diverged} diverged, {outcome.failed} "
