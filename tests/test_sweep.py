@@ -259,18 +259,91 @@ def test_sweep_on_local_cluster_matches_serial_runs(
 
 
 @pytest.mark.timeout(120)
-def test_local_cluster_workers_are_single_threaded() -> None:
-    from drillstring_sim.sweep.cluster import dask_client
+def test_local_cluster_workers_are_single_threaded_warm_and_run_costliest_first() -> None:
+    from drillstring_sim.sweep.cluster import Task, dask_client, run_tasks, warm_up
 
-    def probe() -> tuple[str | None, ...]:
+    def probe() -> tuple[Any, ...]:
+        import sys
+
         import numba
 
         names = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
-        return (*(os.environ.get(n) for n in names), str(numba.config.NUMBA_NUM_THREADS))
+        threads = (*(os.environ.get(n) for n in names), str(numba.config.NUMBA_NUM_THREADS))
+        model = sys.modules.get("drillstring_sim.model._jit")
+        loaded = sum(1 for k in model.KERNELS if k.signatures) if model else 0
+        return threads, "drillstring_sim.analysis.metrics" in sys.modules, loaded
+
+    def stamp(name: str) -> tuple[str, float]:
+        started = time.time()
+        time.sleep(0.05)
+        return name, started
 
     with dask_client(None, 1, dashboard_address=None) as (client, info):
         assert info.local and info.threads == 1
-        assert list(client.run(probe).values()) == [("1", "1", "1", "1")]
+        warm = warm_up(client)
+        assert warm.problems == [] and len(warm.workers) == 1, warm
+        ((address, figures),) = warm.workers.items()
+        assert figures["status"] == "ok" and 0 < figures["seconds"] <= warm.seconds
+        threads, analysis_imported, kernels_loaded = client.run(probe)[address]
+        assert threads == ("1", "1", "1", "1")
+        assert analysis_imported and kernels_loaded > 0  # the cases' imports and kernels are in
+
+        costs = {"a": 1.0, "b": 5.0, "c": 3.0, "d": 3.0, "e": 0.5}
+        started: dict[str, float] = {}
+        tasks = [Task(n, stamp, (n,), cost=c) for n, c in costs.items()]
+        run_tasks(client, tasks, lambda _n, value: started.__setitem__(*value))
+        assert sorted(started, key=started.__getitem__) == ["b", "c", "d", "a", "e"]
+
+
+def test_estimated_cost_grows_with_elements_and_steps() -> None:
+    from drillstring_sim.config import read_config_file
+    from drillstring_sim.sweep.case import estimated_cost
+
+    base = read_config_file(default_config_path())
+    cost = estimated_cost(base)
+    finer = json.loads(json.dumps(base))
+    finer["numerics"]["element_length_m"] = base["numerics"]["element_length_m"] / 2
+    longer = json.loads(json.dumps(base))
+    longer["numerics"]["record_length_s"] = 2 * base["numerics"]["record_length_s"]
+    assert estimated_cost(finer) == pytest.approx(2 * cost, rel=0.02)
+    assert estimated_cost(longer) == pytest.approx(2 * cost)
+    assert estimated_cost({"numerics": {}}) == 1.0  # no estimate: every case alike
+
+
+def test_bench_timeline_says_where_the_wall_time_went() -> None:
+    from drillstring_sim.sweep.bench import timeline
+    from drillstring_sim.sweep.cluster import ClusterInfo
+    from drillstring_sim.sweep.run import SweepOutcome
+
+    def task(case_id: str, worker: str, start: float, stop: float) -> dict[str, Any]:
+        return {
+            "key": f"{case_id}-0123abcd",
+            "worker": worker,
+            "phases": [
+                {"action": "deserialize", "start_s": start - 0.1, "stop_s": start},
+                {"action": "compute", "start_s": start, "stop_s": stop},
+            ],
+        }
+
+    outcome = SweepOutcome(out_dir=Path("."), cases=3, wall_s=10.0)
+    outcome.cluster = ClusterInfo("tcp://x", True, 2, 2, None)
+    outcome.task_stream = [
+        task("c1", "w1", 0.5, 4.5),
+        task("c2", "w1", 5.0, 9.0),
+        task("c3", "w2", 0.2, 6.2),
+    ]
+    outcome.arrived_s = {"c1": 4.6, "c2": 9.3, "c3": 6.2}
+    tl = timeline(outcome)
+    assert tl["workers"]["w1"] == {
+        "tasks": 2,
+        "compute_s": 8.0,
+        "idle_before_first_s": 0.5,
+        "idle_between_s": 0.5,
+        "idle_after_last_s": 1.0,
+    }
+    assert tl["workers"]["w2"]["idle_after_last_s"] == pytest.approx(3.8)
+    assert tl["outside_cases_s"] == pytest.approx(20.0 - 14.0)
+    assert tl["result_lag_s"] == {"mean": pytest.approx(0.1333, abs=1e-4), "max": 0.3}
 
 
 def _free_port() -> int:
@@ -600,7 +673,17 @@ def test_bench_workers_reports_speedup_and_identical_results(
         assert run["identical_to_first"] is True and run["ran"] == 6
         assert run["wall_s"] > 0 and 0 < run["cpu_share"] <= 1.05
         assert run["load_average_1min_before"] >= 0
-    assert report["runs"][0]["speedup_vs_first"] == 1.0
-    assert report["runs"][1]["speedup_vs_first"] == pytest.approx(
-        report["runs"][0]["wall_s"] / report["runs"][1]["wall_s"], rel=0.01
+        # the sweep is timed on a warm cluster; start and warm-up are reported apart
+        assert len(run["warmup"]["per_worker_s"]) == run["workers"]
+        assert run["warmup"]["problems"] == []
+        assert run["end_to_end_s"] > run["startup_s"] + run["warmup_s"] + run["wall_s"]
+        workers = run["timeline"]["workers"]
+        assert len(workers) == run["workers"] and sum(w["tasks"] for w in workers.values()) == 6
+        assert run["timeline"]["outside_cases_s"] >= 0
+    first, second = report["runs"]
+    assert first["speedup_vs_first"] == 1.0 == first["speedup_end_to_end_vs_first"]
+    assert second["speedup_vs_first"] == pytest.approx(first["wall_s"] / second["wall_s"], rel=0.01)
+    assert second["speedup_end_to_end_vs_first"] == pytest.approx(
+        first["end_to_end_s"] / second["end_to_end_s"], rel=0.01
     )
+    assert (tmp_path / "b" / "bench-r1-w2" / "results.parquet").is_file()
