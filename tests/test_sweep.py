@@ -293,6 +293,11 @@ def test_local_cluster_workers_are_single_threaded_warm_and_run_costliest_first(
         tasks = [Task(n, stamp, (n,), cost=c) for n, c in costs.items()]
         run_tasks(client, tasks, lambda _n, value: started.__setitem__(*value))
         assert sorted(started, key=started.__getitem__) == ["b", "c", "d", "a", "e"]
+        # one case per worker thread at a time: the next one waits on the scheduler
+        saturation = client.run_on_scheduler(
+            lambda dask_scheduler: dask_scheduler.WORKER_SATURATION
+        )
+        assert saturation == 1.0
 
 
 def test_estimated_cost_grows_with_elements_and_steps() -> None:
@@ -310,6 +315,18 @@ def test_estimated_cost_grows_with_elements_and_steps() -> None:
     assert estimated_cost({"numerics": {}}) == 1.0  # no estimate: every case alike
 
 
+def test_case_tasks_form_one_dask_task_group() -> None:
+    """One group (whatever the case names), so that Dask queues the cases on the scheduler."""
+    from distributed.utils import key_split_group
+
+    from drillstring_sim.sweep.cluster import TASK_KEY_PREFIX, task_key, task_name
+
+    for token in ("0123abcd", "deadbeef", "12345678"):
+        for name in ("c19082e5abcdef12", "1a2b3c4d5e6f7a8b", "tiny", "s3_3_sl15", "a-b"):
+            key = task_key(token, name)
+            assert key_split_group(key) == TASK_KEY_PREFIX and task_name(key) == name
+
+
 def test_bench_timeline_says_where_the_wall_time_went() -> None:
     from drillstring_sim.sweep.bench import timeline
     from drillstring_sim.sweep.cluster import ClusterInfo
@@ -317,7 +334,7 @@ def test_bench_timeline_says_where_the_wall_time_went() -> None:
 
     def task(case_id: str, worker: str, start: float, stop: float) -> dict[str, Any]:
         return {
-            "key": f"{case_id}-0123abcd",
+            "key": f"drillstring_sim_case-0123abcd-{case_id}",
             "worker": worker,
             "phases": [
                 {"action": "deserialize", "start_s": start - 0.1, "stop_s": start},

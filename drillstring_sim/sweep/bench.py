@@ -26,6 +26,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from drillstring_sim.sweep.cluster import task_name
 from drillstring_sim.sweep.run import SweepOutcome, run_sweep
 from drillstring_sim.sweep.spec import Sweep
 
@@ -40,11 +41,6 @@ def metric_columns(row: Mapping[str, Any]) -> dict[str, Any]:
         if (k.startswith("metrics.") or k.startswith("summary.") or k == "status")
         and k not in TIMING_COLUMNS
     }
-
-
-def _case_of(key: str) -> str:
-    """The case id of a task key ``<case_id>-<token>`` (see :func:`~.cluster.run_tasks`)."""
-    return key.rsplit("-", 1)[0]
 
 
 def timeline(outcome: SweepOutcome) -> dict[str, Any]:
@@ -66,7 +62,7 @@ def timeline(outcome: SweepOutcome) -> dict[str, Any]:
             continue
         start, stop = compute[0]["start_s"], compute[-1]["stop_s"]
         per.setdefault(rec["worker"], {"spans": []})["spans"].append((start, stop))
-        arrived = outcome.arrived_s.get(_case_of(rec["key"]))
+        arrived = outcome.arrived_s.get(task_name(rec["key"]))
         if arrived is not None:
             lags.append(arrived - stop)
     workers: dict[str, dict[str, Any]] = {}

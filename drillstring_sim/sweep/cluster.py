@@ -33,6 +33,17 @@ from drillstring_sim.sweep.case import PROGRESS_TOPIC, THREAD_ENV, limit_threads
 CONNECT_TIMEOUT_S = 30.0
 POLL_S = 0.5
 WARM_UP_TIMEOUT_S = 300.0  # the first run after an install compiles the kernels (~10 s idle)
+# Every case task's key starts with this, so that the cases form one Dask task group (one
+# colour in the dashboard's task stream, one duration estimate), which Dask treats as "root-ish"
+# once it outnumbers twice the threads: queued on the scheduler and handed to a worker when it
+# has a free thread, in priority order. (Keys of their own would make a group per case: then
+# every case goes to a worker's queue at submission, and a worker that finishes early idles
+# unless work stealing happens to move a case over.)
+TASK_KEY_PREFIX = "drillstring_sim_case"
+# The LocalCluster's scheduler hands a worker a queued case only when it has a free thread
+# (default 1.1: ceil(1.1 x 1 thread) = 2 cases each, so at the end of a sweep one worker can
+# sit idle while another still holds a case in its queue).
+LOCAL_SCHEDULER_CONFIG = {"distributed.scheduler.worker-saturation": 1.0}
 DEFAULT_DASHBOARD = "127.0.0.1:8787"  # taken: Dask picks a free port and says so
 
 
@@ -120,16 +131,19 @@ def dask_client(
     n = default_workers() if workers is None else int(workers)
     if n < 1:
         raise ClusterError(f"--workers {n}: need at least 1 worker")
+    import dask
+
     try:
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=dashboard_address,
-            env=dict(THREAD_ENV),
-            silence_logs=logging.ERROR,
-        )
+        with dask.config.set(LOCAL_SCHEDULER_CONFIG):  # read when the scheduler starts
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=dashboard_address,
+                env=dict(THREAD_ENV),
+                silence_logs=logging.ERROR,
+            )
     except (OSError, RuntimeError, TimeoutError) as exc:
         raise ClusterError(f"cannot start a Dask LocalCluster of {n} workers: {exc}") from None
     try:
@@ -242,6 +256,17 @@ class _Running:
             return len(self._names)
 
 
+def task_key(token: str, name: str) -> str:
+    """The Dask key of a case task: ``drillstring_sim_case-<token>-<name>`` (see
+    :data:`TASK_KEY_PREFIX`; the hex token ends Dask's group name, whatever the name)."""
+    return f"{TASK_KEY_PREFIX}-{token}-{name}"
+
+
+def task_name(key: str) -> str:
+    """The task's name in a key made by :func:`task_key`."""
+    return key.split("-", 2)[-1]
+
+
 def run_tasks(
     client: Any,
     tasks: Sequence[Task],
@@ -256,7 +281,8 @@ def run_tasks(
     raised, or that Dask gave up on (``KilledWorker``: its worker died), passes the exception as
     the value; the loop goes on. ``on_tick(running)`` is called about every :data:`POLL_S`
     (from a helper thread) with the number of tasks that started (their ``start`` event, see
-    :func:`~.case.run_case`) and have not finished. The task's name is its ``case_id`` event key.
+    :func:`~.case.run_case`) and have not finished. The task's name is its ``case_id`` event key;
+    the Dask keys are :func:`task_key`.
     Ctrl-C cancels the tasks not yet finished and re-raises.
     """
     from distributed import as_completed
@@ -274,7 +300,11 @@ def run_tasks(
     for rank, i in enumerate(order):
         t = tasks[i]
         fut = client.submit(
-            t.func, *t.args, key=f"{t.name}-{token}", pure=False, priority=len(order) - rank
+            t.func,
+            *t.args,
+            key=task_key(token, t.name),
+            pure=False,
+            priority=len(order) - rank,
         )
         pending[fut] = t.name
     stop = threading.Event()
