@@ -97,9 +97,11 @@ def run_bench(
     bags: bool = False,
     progress: bool = True,
     log: Callable[[str], None] = lambda line: print(line, file=sys.stderr),
-) -> dict[str, Any] | None:
-    """Run the benchmark; its JSON report (None when interrupted: what finished is saved)."""
+) -> dict[str, Any]:
+    """Run the benchmark; its JSON report (when interrupted, of the runs that finished, with
+    ``interrupted`` true)."""
     report: dict[str, Any] = {
+        "interrupted": False,
         "sweep": str(sweep.path),
         "cases": len(sweep.cases),
         "cpu_count": os.cpu_count(),
@@ -122,7 +124,8 @@ def run_bench(
                 task_stream=True,
             )
             if outcome.interrupted:
-                return None
+                report["interrupted"] = True
+                return report
             load_after = os.getloadavg()[0]
             rows = {r["case_id"]: metric_columns(r) for r in outcome.rows}
             if reference is None:

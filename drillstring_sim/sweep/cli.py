@@ -68,11 +68,9 @@ def _bench(args: argparse.Namespace, sweep: Any) -> int:
         bags=args.bags,
         progress=not args.no_progress,
     )
-    if report is None:
-        return EXIT_INTERRUPTED
     if args.json:
         print(json.dumps(report, indent=1))
-    return EXIT_OK
+    return EXIT_INTERRUPTED if report["interrupted"] else EXIT_OK
 
 
 def _interrupt(signum: int, _frame: Any) -> None:

@@ -5,8 +5,8 @@ warms the cluster up (:func:`~.cluster.warm_up`: imports and compiled kernels lo
 worker), submits the rest at once, the costliest first, through :func:`~.cluster.run_tasks`,
 writes each case's files as its result arrives, rewrites the results table every
 :data:`TABLE_EVERY_S` and at the end, and shows a progress bar (cases done / failed / running,
-ETA). A case that diverges or fails is a row with its
-status and error; a task whose worker died is a ``failed`` row too. Ctrl-C keeps what finished.
+ETA). A case that diverges or fails is a row with its status and error; a task whose worker died
+is a ``failed`` row too. Ctrl-C keeps what finished.
 """
 
 from __future__ import annotations
