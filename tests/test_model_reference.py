@@ -1,7 +1,7 @@
 """The speed work of issue 11 keeps the model's results: a 20 s run of the benchmark
 configuration (every effect on) compared with the trace main computed before it
 (tests/data/model_reference_10m.npz, made by tests/data/make_model_reference.py at commit
-9b585bb; nothing of it is in the code path).
+9f436eb, the physics of issue 9 before the speed work; nothing of it is in the code path).
 
 Tolerance. The kernel rewrites only change the rounding. The extrapolating predictor
 (Simulator._predict) changes where Newton starts, so the accepted state of a step moves within

@@ -2,7 +2,9 @@
 string, 10 m elements, dt = 1 ms, every effect on) as the model computed it before the speed
 work of issue 11. ``tests/test_model_reference.py`` re-runs the same configuration and compares.
 
-The file was produced by this script on main at commit 9b585bb (before issue 11 items 1-2):
+The file was produced by this script at commit 9f436eb (main with the full Green-strain axial
+energy of issue 9, before the speed work of issue 11 items 1-2; first made at 9b585bb, remade
+when issue 9 changed the element energy on purpose):
 
     .venv/bin/python tests/data/make_model_reference.py
 
