@@ -250,6 +250,7 @@ class Simulator:
         self._c_rigid = self.damping.rigid_rotation_force
         self._work = it.empty_work_arrays(n, sys_.mesh.n_nodes)
         self._d1 = np.zeros(n)
+        self._no_increment = np.zeros(n)  # the plain Newmark predictor (``_predict``)
         self._v1 = np.zeros(n)
         self._a1 = np.zeros(n)
         self._react = np.zeros(3)
@@ -667,16 +668,18 @@ class Simulator:
             self.newton_counts,
         )
 
-    def _predict(self, stick: bool) -> None:
+    def _predict(self, stick: bool, extrapolate: bool = True) -> None:
         """Start a step (newton.predict) from the accepted state, with the prescribed top
-        motion of ``_prescribed_top`` and the bit held if stuck."""
+        motion of ``_prescribed_top`` and the bit held if stuck. ``extrapolate``: add the last
+        step's correction (``_StepState.increment``); the re-solves of a step that failed
+        start from the plain Newmark predictor, as the model did before issue 11."""
         st = self._st
         nw.predict(
             st.d,
             st.v,
             st.a,
             self.dt_s,
-            st.increment,
+            st.increment if extrapolate else self._no_increment,
             self._c1,
             self._c2,
             self._fixed,
@@ -712,7 +715,7 @@ class Simulator:
                 # Refresh the Newton matrix at the last good state and try once more.
                 if not self._refresh_at_state():
                     return -1
-                self._predict(stick)
+                self._predict(stick, extrapolate=False)
                 n_it = self._newton(stick, exact_end)
                 if n_it < 0:
                     return -1
@@ -752,6 +755,9 @@ class Simulator:
         w = self._work
         dt_full = self.dt_s
         t_start = st.t_s
+        # the last full step's correction is no prediction of a substep's: plain predictor
+        # (the step after a subdivided one starts without extrapolation too, see ``advance``)
+        st.increment[:] = 0.0
         saved = (
             st.d.copy(),
             st.v.copy(),

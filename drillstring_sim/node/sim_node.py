@@ -89,6 +89,10 @@ COMMAND_TIMEOUT_S = 30.0  # reset / snapshot / restore
 # at 100 Hz and five at 1 kHz; 0.5 ms keeps the publish jitter and the input latency well
 # inside one period (bench --node measures both).
 GIL_SWITCH_INTERVAL_S = 0.0005
+# While no period is stepped (lockstep waiting for ~/step, paused, failed) /clock is published
+# again at this wall period with the unchanged sim time, as a paused Gazebo does: a node that
+# starts later (a controller with use_sim_time) learns the sim time without a step.
+CLOCK_IDLE_PERIOD_S = 0.5
 
 
 class StartupError(RuntimeError):
@@ -405,6 +409,7 @@ class SimNode:
         self.events_topic = node.resolve_topic_name(EVENTS_TOPIC.lstrip("/"))
         self._step_inputs_encoder = ArrayEncoder(1 + len(STEP_INPUT_FIELDS))
         self._clock_encoder = ClockEncoder()
+        self._clock_published_mono = -math.inf
         self._profile_encoder = PathEncoder(len(sim.info.seawater_node_z_m))
         self._bag_topics += [
             (self.config_topic, "std_msgs/msg/String", CONFIG_QOS_YAML),
@@ -733,8 +738,14 @@ class SimNode:
         self._emit(self.config_topic, self.config_pub, self._String(data=self.config_yaml))
         for name, msg in self.view.static_messages(self._tp.stamp_from_ns(self._now_ns)):
             self._emit(self.resolved[name], self.pubs[name], msg)  # /tf_static (latched)
-        self.clock_pub.publish(self._tp.clock_message_ns(self._now_ns))
+        self._publish_clock(self._now_ns)
         self._thread.start()
+
+    def _publish_clock(self, t_ns: int) -> None:
+        """/clock at sim time ``t_ns`` (published, not recorded: the bag's log times are the
+        sim time)."""
+        self.clock_pub.publish(self._clock_encoder.encode(t_ns))
+        self._clock_published_mono = time.monotonic()
 
     def stop(self) -> None:
         """Ask the stepping thread to stop (returns at once)."""
@@ -778,6 +789,8 @@ class SimNode:
                     ):
                         self._publish_pending(pending)
                         pending = None
+                    if now - self._clock_published_mono >= CLOCK_IDLE_PERIOD_S:
+                        self._publish_clock(self._now_ns)  # idle: the same sim time again
                 else:
                     if pending is not None:
                         self._publish_pending(pending)
@@ -885,7 +898,7 @@ class SimNode:
             for name, msg in producer(out, t_ns, k):
                 self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
         self._now_ns = t_ns
-        self.clock_pub.publish(self._clock_encoder.encode(t_ns))
+        self._publish_clock(t_ns)
         self._last_out = out
         self._status.add(out)
 
