@@ -508,10 +508,12 @@ PRESET_KEYS: tuple[str, ...] = ("dt_s", "element_length_m")
 NUMERICS_PRESETS: dict[str, dict[str, float]] = {
     # the defaults of config/default.yaml: the numerics every validation figure is made with
     "reference": {"dt_s": 0.001, "element_length_m": 10.0},
-    # the fastest grid point with every Section 3.3 metric within 1 % of 0.5 ms / 5 m
-    "fast": {"dt_s": 0.005, "element_length_m": 20.0},
-    # the fastest within 1 % that keeps dt = 1 ms (the live node's outputs up to 1 kHz)
-    "hil": {"dt_s": 0.001, "element_length_m": 20.0},
+    # the fastest grid point with every Section 3.3 metric (the four and the others) within 1 %
+    # of 0.5 ms / 5 m (bench --accuracy, 2026-12-19: 2.4x the reference's speed)
+    "fast": {"dt_s": 0.005, "element_length_m": 10.0},
+    # within 1 % too, outputs up to 500 Hz (1.5x); a 1 kHz node needs dt = 1 ms: `reference`
+    # (20 m elements at 1 ms miss the stick-slip frequency by one cycle in 120 s, 7.7 %)
+    "hil": {"dt_s": 0.002, "element_length_m": 10.0},
 }
 
 
@@ -946,8 +948,14 @@ def _cross_checks(cfg: SimConfig) -> list[str]:
         errors.append(f"damping.mode_j: {d.mode_j!r} must exceed mode_i = {d.mode_i!r}")
     n = cfg.numerics
     if n.preset is not None:
-        preset = NUMERICS_PRESETS[n.preset]
-        if all(getattr(n, k) != v for k, v in preset.items()):
+        # the keys in which the preset differs from the default numerics (``reference``): it
+        # has no effect when every one of them is set explicitly to another value
+        preset = {
+            k: v
+            for k, v in NUMERICS_PRESETS[n.preset].items()
+            if v != NUMERICS_PRESETS["reference"][k]
+        }
+        if preset and all(getattr(n, k) != v for k, v in preset.items()):
             given = ", ".join(f"numerics.{k} = {getattr(n, k)!r}" for k in preset)
             wanted = ", ".join(f"{k} {v!r}" for k, v in preset.items())
             errors.append(
@@ -1428,14 +1436,15 @@ PRESET_TABLE
 Precedence: a key written in the same place as the preset wins over it, and a later place wins
 over an earlier one. The places are the configuration file, then the `--set` list:
 
-- a file with `preset: fast` and `dt_s: 0.001` runs at 1 ms with the preset's element length;
+- a file with `preset: fast` and `element_length_m: 20` runs the preset's time step with 20 m
+  elements;
 - `--set numerics.preset=fast` on a file that writes `dt_s` and `element_length_m` (as
   `config/default.yaml` and every case file do) runs the preset's values;
-- `--set numerics.preset=fast --set numerics.dt_s=0.001` runs at 1 ms with the preset's element
-  length, in either order;
-- a preset every one of whose keys is overridden with another value in its place is an error (it
-  would do nothing: a copy of `config/default.yaml` with `preset: fast` added), so is an unknown
-  name.
+- `--set numerics.preset=fast --set numerics.element_length_m=20` runs the preset's time step
+  with 20 m elements, in either order;
+- a preset every one of whose keys that differ from `reference` is overridden with another value
+  in its place is an error (it would do nothing: a copy of `config/default.yaml` with
+  `preset: fast` added, or `preset: fast` with an explicit `dt_s`), so is an unknown name.
 
 `reference` is the default numerics: a run with it is the same run as one without a preset.
 """

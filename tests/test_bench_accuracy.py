@@ -65,18 +65,18 @@ def test_set_preset_wins_over_the_file_keys() -> None:
 
 
 def test_explicit_key_in_the_same_set_list_wins_in_either_order() -> None:
-    a = c.load_config(None, ["numerics.preset=fast", "numerics.dt_s=0.0005"])
-    b = c.load_config(None, ["numerics.dt_s=0.0005", "numerics.preset=fast"])
-    assert numerics(a) == numerics(b) == (0.0005, preset("fast")[1])
+    a = c.load_config(None, ["numerics.preset=fast", "numerics.element_length_m=20"])
+    b = c.load_config(None, ["numerics.element_length_m=20", "numerics.preset=fast"])
+    assert numerics(a) == numerics(b) == (preset("fast")[0], 20.0)
     assert a.numerics.preset == "fast"
 
 
 def test_explicit_key_in_the_same_file_wins(tmp_path: Path) -> None:
     raw = c.read_config_file(c.default_config_path())
-    raw["numerics"] = {"preset": "fast", "dt_s": 0.0005, "output_period_s": 0.01}
+    raw["numerics"] = {"preset": "fast", "element_length_m": 20.0, "output_period_s": 0.01}
     path = tmp_path / "p.yaml"
     path.write_text(json.dumps(raw), encoding="utf-8")  # JSON is YAML
-    assert numerics(c.load_config(path)) == (0.0005, preset("fast")[1])
+    assert numerics(c.load_config(path)) == (preset("fast")[0], 20.0)
     # a later --set preset replaces the file's preset keys but not its own explicit key
     cfg = c.load_config(path, ["numerics.preset=hil", "numerics.element_length_m=30"])
     assert numerics(cfg) == (preset("hil")[0], 30.0)
