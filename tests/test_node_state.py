@@ -236,10 +236,14 @@ def test_khz_session_publishes_every_period_on_the_time_base(
         series["/compensator/stroke"].t_ns, series["/compensator/stroke"].messages, strict=True
     ):
         assert by_t[t].data[i_stroke] == msg.data
-    # a subscriber got them live, in order, about 1000 per wall second (count, loose bound)
-    assert len(received) >= 0.95 * periods
+    # a subscriber got them live, in order, about 1000 per wall second (count, loose bound),
+    # from the first one it got on: a node that starts quickly publishes before discovery has
+    # matched the subscriber (a volatile topic keeps nothing for late joiners)
     got = [int(s) * 1_000_000_000 + int(ns) for _, (s, ns) in received]
     assert got == sorted(got) and set(got) <= set(stamps.tolist())
+    live = periods - stamps.tolist().index(got[0])
+    assert live >= 500, f"the subscriber was matched only for the last {live} periods"
+    assert len(received) >= 0.95 * live
     wall = received[-1][0] - received[0][0]
     assert len(received) / wall > 250.0, f"{len(received)} messages in {wall:.2f} s"
 
