@@ -59,16 +59,13 @@ def test_soak_report_figures() -> None:
 
 @pytest.mark.slow
 @pytest.mark.timeout(1200)
-@pytest.mark.xfail(
-    reason="issues 9/10 open: under the soak's input sequence the merged model (wall contact, "
-    "step re-solves) slowed to RTF 0.1-0.3 after ~100 s in one run here, and the node then "
-    "drops inputs; the memory slope is above target too",
-    strict=False,
-)
 def test_soak_ten_minutes(tmp_path: Path) -> None:
     """10 minutes of the live node under a controller-like load (make test-slow)."""
     report = run_soak(600.0, warmup_s=60.0, out_dir=tmp_path, progress=print)
     print(report.format())
     assert report.records_ok, report.format()
-    if not report.memory_ok:  # issue 10, open: native growth (rclpy / Fast DDS), not pinned down
+    if not report.memory_ok:
+        # issue 10, open: the resident size still grows after the warm-up in runs this short
+        # (20 min on 2026-12-19: +4.0 MiB/h, +1.5 MiB/h over the last half, flat over the last
+        # 5 min); the records must be complete in any case (asserted above)
         pytest.xfail(f"memory growth {report.rss_growth_mib_per_h:+.2f} MiB/h above the target")

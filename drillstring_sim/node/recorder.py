@@ -101,7 +101,7 @@ class Recorder:
         self.dropped = 0  # messages not recorded after the recorder stopped
         self._next_check = 0.0
         self._check_every_bytes = max(1, self._min_running // 8)
-        self._next_check_bytes = 0
+        self._unchecked_bytes = 0  # recorded since the last space check (uncompressed)
         self._reserve_path = self.folder / RESERVE_FILENAME
         self._reserve_size = 0
 
@@ -203,10 +203,13 @@ class Recorder:
             try:
                 self._bag.write(topic, t_ns, data)
                 now = time.monotonic()
-                written = self._bag.bytes_written
-                if now >= self._next_check or written >= self._next_check_bytes:
+                # the message sizes before compression: at least what reaches the file, so the
+                # space is checked at least every eighth of the margin (and no file position is
+                # asked for each message: a syscall per message in the stepping thread)
+                self._unchecked_bytes += len(data)
+                if now >= self._next_check or self._unchecked_bytes >= self._check_every_bytes:
                     self._next_check = now + CHECK_PERIOD_S
-                    self._next_check_bytes = written + self._check_every_bytes
+                    self._unchecked_bytes = 0
                     self._check_space()
             except (OSError, BagError) as exc:
                 self._fail(exc)
