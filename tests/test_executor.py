@@ -3,6 +3,7 @@ the busy loop of the Jazzy wheels (ros2/rclpy#1452), which starved the stepping 
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from typing import Any
@@ -22,17 +23,28 @@ def test_each_task_is_submitted_once_under_a_message_stream(rclpy_context: Any) 
     """Four topics at 50 Hz into the executor while another Python thread computes (the stepping
     thread's situation in the soak). The upstream executor yields a task again while it waits for
     a pool thread and submits it again each time: measured here 7 400-9 400 submissions for
-    430-460 callbacks (its list of futures grows and is scanned on every loop, holding the GIL).
-    NodeExecutor submits each task once."""
+    430-460 callbacks with Python's default 5 ms GIL switch interval, 1 380 for 380 with the
+    node's 0.5 ms (its list of futures grows and is scanned on every loop, holding the GIL).
+    NodeExecutor submits each task once. (With the 5 ms interval and a reader history of 10,
+    NodeExecutor itself delivered only 221 of 336 messages on a slow machine: the node runs with
+    0.5 ms and keeps the last 100 inputs, and so does this test.)"""
     from rclpy.node import Node
     from std_msgs.msg import Float64
 
+    from drillstring_sim import topics as tp
     from drillstring_sim.node.executor import NodeExecutor
+    from drillstring_sim.node.sim_node import GIL_SWITCH_INTERVAL_S
 
+    # as in sim_node: its GIL switch interval and its input reader history (keep last 100)
+    switch_interval = sys.getswitchinterval()
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     node = _node(rclpy_context, "executor_probe")
     received: list[int] = []
+    depth = tp.QOS_INPUT.depth
     for i in range(4):
-        node.create_subscription(Float64, f"executor_probe_t{i}", lambda _m: received.append(1), 10)
+        node.create_subscription(
+            Float64, f"executor_probe_t{i}", lambda _m: received.append(1), depth
+        )
     source = Node(f"executor_source_{time.monotonic_ns()}", context=rclpy_context)
     pubs = [source.create_publisher(Float64, f"executor_probe_t{i}", 10) for i in range(4)]
     executor = NodeExecutor(num_threads=2, context=rclpy_context)
@@ -80,6 +92,7 @@ def test_each_task_is_submitted_once_under_a_message_stream(rclpy_context: Any) 
         executor.shutdown(timeout_sec=2.0)
         node.destroy_node()
         source.destroy_node()
+        sys.setswitchinterval(switch_interval)
     assert len(received) >= 0.9 * published > 0
     assert submitted <= len(received) + 4, (submitted, len(received))
 
