@@ -136,17 +136,11 @@ def membrane_energy(
 
 
 @njit
-def strain_gradient(s, ea, ei, gj, egi, xi, c_ax, c_lt, m, g):
-    """dV/ds of the corrected eq 25 with the one-way masks, plus the membrane term's part at
-    this Gauss point (``m`` = element mean of u'^2 + v'^2); writes ``g`` (6)."""
-    g[0], g[1], g[2], g[3], g[4], g[5] = _gradient(
-        s[0], s[1], s[2], s[3], s[4], s[5], ea, ei, gj, egi, xi, c_ax, c_lt, m
-    )
-
-
-@njit
 def _gradient(a, p, q, pp, qq, t, ea, ei, gj, egi, xi, c_ax, c_lt, m):
-    """``strain_gradient`` on scalars (the element loop keeps everything in registers)."""
+    """dV/ds of the corrected eq 25 (with the quartic Green-strain terms) and the one-way
+    masks, plus the membrane term's part at this Gauss point (``m`` = element mean of
+    u'^2 + v'^2), for the strain measures s = (a, p, q, pp, qq, t) as scalars (the element loop
+    keeps everything in registers); returns the six components."""
     g0 = ea * a + xi * (
         1.5 * ea * a * a
         + c_ax

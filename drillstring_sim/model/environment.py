@@ -94,17 +94,6 @@ def resolve_wave_number(
 
 
 @njit
-def wave_kinematics(z_m, x_m, t_s, height_m, omega_rad_s, k_rad_m, depth_m):
-    """A28 (Airy, finite depth): horizontal particle velocity and acceleration at depth z below
-    the still water level, horizontal position x along the wave direction.
-
-    u = (w H / 2) cosh(k (h - z)) / sinh(k h) cos(k x - w t) (``wave_depth_factor`` times
-    ``wave_kinematics_scaled``)."""
-    decay = wave_depth_factor(z_m, k_rad_m, depth_m)
-    return wave_kinematics_scaled(decay, x_m, t_s, height_m, omega_rad_s, k_rad_m)
-
-
-@njit
 def wave_depth_factor(z_m, k_rad_m, depth_m):
     """The depth factor cosh(k (h - z)) / sinh(k h) of A28, evaluated as
     (e^{-kz} + e^{-k(2h - z)}) / (1 - e^{-2kh}), which tends to the paper's e^{-kz}; zero below
@@ -118,8 +107,10 @@ def wave_depth_factor(z_m, k_rad_m, depth_m):
 
 @njit
 def wave_kinematics_scaled(decay, x_m, t_s, height_m, omega_rad_s, k_rad_m):
-    """A28 velocity and acceleration at a point of depth factor ``decay``
-    (``wave_depth_factor``)."""
+    """A28 (Airy, finite depth): horizontal particle velocity and acceleration at a point of
+    depth factor ``decay`` (``wave_depth_factor`` of its depth below the still water level),
+    horizontal position x along the wave direction:
+    u = (w H / 2) cosh(k (h - z)) / sinh(k h) cos(k x - w t)."""
     if decay == 0.0:
         return 0.0, 0.0
     ph = k_rad_m * x_m - omega_rad_s * t_s
