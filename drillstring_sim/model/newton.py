@@ -6,6 +6,14 @@ held bit) and ``iterate`` (modified Newton on the exact residual of integrator.p
 factorised matrix of ``Simulator._refresh``). Compiled as one call each, so that an iteration
 does not go back to Python between the residual, its norm and the correction (about a third
 of the step time before).
+
+Paper §2.5 (eq 38 with Newmark-beta) solved as MODEL_NOTES.md §5 asks: Newton on the full nonlinear
+residual with a reused factorised matrix (modified Newton), iterations bounded, a step that
+does not converge reported (-1). Two choices beyond the notes, recorded in docs/model.md
+("Predictor"): the predictor extrapolates the last step's correction (only Newton's start
+moves; the residual is exact), and inside an output period a correction whose predicted
+residual (measured contraction rate x SAFETY) is below the tolerance is accepted without one
+more residual evaluation; the last step of every output period is always checked exactly.
 """
 
 from __future__ import annotations
