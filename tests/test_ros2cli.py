@@ -272,6 +272,32 @@ def test_ros2_topic_echo_once_joint_states(cli: Ros2) -> None:
         assert cli.interrupt(proc) == 0, cli.logs()
 
 
+def test_ros2_topic_echo_once_compact_state(cli: Ros2) -> None:
+    """`compact_state` (issue 11): `ros2 topic echo` reads sim/state with its named layout."""
+    proc = _start_node(cli, "compact_state:=true", "topics_rate_hz:=10.0", log_name="state_node")
+    try:
+        out = cli.echo_once(
+            "/sim/state", "std_msgs/msg/Float64MultiArray", deadline_s=_start_wait_s(cli.venv)
+        )
+        label = re.search(r"label: (\S+)", out)
+        assert label and label.group(1).startswith("stamp_sec,stamp_nanosec,"), out
+        assert "wob_n" in label.group(1).split(","), out
+        assert "data:" in out, out
+    finally:
+        assert cli.interrupt(proc) == 0, cli.logs()
+
+
+def test_ros2_topic_echo_once_clock_in_lockstep_before_any_step(cli: Ros2) -> None:
+    """A late subscriber (the CLI starts after the node) gets the lockstep sim time from /clock
+    without a step: the node republishes it while idle."""
+    proc = _start_node(cli, "clock_mode:=lockstep", log_name="idle_clock_node")
+    try:
+        out = cli.echo_once("/clock", "rosgraph_msgs/msg/Clock", deadline_s=_start_wait_s(cli.venv))
+        assert re.search(r"sec: 0\s+nanosec: 0", out), out
+    finally:
+        assert cli.interrupt(proc) == 0, cli.logs()
+
+
 # -- start-up (issue 7 item 9) -----------------------------------------------------------------
 
 
