@@ -756,7 +756,7 @@ class Simulator:
         dt_full = self.dt_s
         t_start = st.t_s
         # the last full step's correction is no prediction of a substep's: plain predictor
-        # (the step after a subdivided one starts without extrapolation too, see ``advance``)
+        # (``advance`` leaves it zero, so the step after this one starts plain too)
         st.increment[:] = 0.0
         saved = (
             st.d.copy(),
@@ -927,10 +927,8 @@ class Simulator:
                 st.slow_steps += 1
             iters_max = max(iters_max, n_it)
             iters_sum += n_it
-            # accept
-            if split:
-                st.increment[:] = 0.0
-            else:
+            # accept (after a subdivided step the increment stays zero: _subdivided_step)
+            if not split:
                 it.predictor_increment(st.d, st.v, st.a, dt, self._d1, st.increment)
             st.d, self._d1 = self._d1, st.d
             st.v, self._v1 = self._v1, st.v
