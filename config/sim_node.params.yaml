@@ -74,6 +74,11 @@
     # Folder under which each session's bag folder <timestamp>/ is created. Allowed: a string.
     bag_dir: bags
 
+    # Activate at start: step at once. false: configure and stay inactive (paused: /clock at the
+    # initial sim time, nothing stepped, subscribers can match) until `ros2 lifecycle set /sim_node
+    # activate`, ~/pause false or ~/step. Allowed: true or false.
+    autostart: true
+
     # Record every input and output message to an MCAP bag (rosbag2 layout). Allowed: true or false.
     record: true
 

@@ -591,19 +591,34 @@ def test_lifecycle_transitions_drive_the_simulator(start_node: Any, client_facto
     from lifecycle_msgs.srv import ChangeState, GetState
     from sensor_msgs.msg import JointState
 
-    node = start_node("-p", COARSE, "-p", "record:=false", "-p", "clock_mode:=fast")
+    # autostart false: configured and inactive, so that the client matches before the first
+    # period (in fast mode a late subscriber would miss the first messages)
+    node = start_node(
+        "-p", COARSE, "-p", "record:=false", "-p", "clock_mode:=fast", "-p", "autostart:=false"
+    )
     c = client_factory({"joint_states": JointState})
-    # a plain start runs at once: configured and active
     assert c.wait(
-        lambda: len(c.get("joint_states")) >= 10 or node.proc.poll() is not None, START_TIMEOUT_S
+        lambda: c.node.count_publishers("/joint_states") > 0 or node.proc.poll() is not None,
+        START_TIMEOUT_S,
     ), node.output()
     state = c.call(GetState, "/sim_node/get_state", GetState.Request()).current_state
-    assert state.label == "active"
+    assert state.label == "inactive"
+    time.sleep(0.5)
+    assert c.get("joint_states") == [], "an inactive node stepped"
 
     def change(transition_id: int) -> None:
         req = ChangeState.Request()
         req.transition.id = transition_id
         assert c.call(ChangeState, "/sim_node/change_state", req).success, transition_id
+
+    change(Transition.TRANSITION_ACTIVATE)
+    assert c.wait(
+        lambda: len(c.get("joint_states")) >= 10 or node.proc.poll() is not None, START_TIMEOUT_S
+    ), node.output()
+    state = c.call(GetState, "/sim_node/get_state", GetState.Request()).current_state
+    assert state.label == "active"
+    first = c.get("joint_states")[0]
+    assert _stamp_ns(first) == round(PERIOD_S * 1e9)  # the first period, none missed
 
     change(Transition.TRANSITION_DEACTIVATE)  # = pause
     time.sleep(0.3)
@@ -614,7 +629,6 @@ def test_lifecycle_transitions_drive_the_simulator(start_node: Any, client_facto
     change(Transition.TRANSITION_CONFIGURE)
     change(Transition.TRANSITION_ACTIVATE)  # = step again, from the initial state
     assert c.wait(lambda: len(c.get("joint_states")) >= n + 5, 10.0)
-    first = c.get("joint_states")[0]
     after_reset = c.get("joint_states")[n]
     assert list(after_reset.position) == list(first.position)
     assert _stamp_ns(after_reset) > _stamp_ns(c.get("joint_states")[n - 1])  # time runs on

@@ -56,6 +56,24 @@ class Collector:
         with self.lock:
             return list(self.msgs[name])
 
+    def activate(self, node_name: str, timeout_s: float = 30.0) -> None:
+        """The lifecycle transition activate of ``node_name`` (asserts success)."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+
+        client = self.node.create_client(ChangeState, f"{node_name}/change_state")
+        try:
+            assert client.wait_for_service(timeout_sec=timeout_s), "no change_state service"
+            req = ChangeState.Request()
+            req.transition.id = Transition.TRANSITION_ACTIVATE
+            future = client.call_async(req)
+            deadline = time.monotonic() + timeout_s
+            while not future.done() and time.monotonic() < deadline:
+                time.sleep(0.005)
+            assert future.done() and future.result().success, "activate failed"
+        finally:
+            self.node.destroy_client(client)
+
     def close(self) -> None:
         self._stop.set()
         self._thread.join(2.0)
@@ -89,6 +107,8 @@ def fast_bag(
             f"bag_dir:={work / 'bags'}",
             "-p",
             "overrides:=['numerics.element_length_m=50']",
+            "-p",
+            "autostart:=false",  # inactive until every probe has matched (a fast run is short)
         ],
         ros_env,
         work,
@@ -99,6 +119,16 @@ def fast_bag(
     heave = pub_node.create_publisher(Float64, "platform/heave", 10)
     try:
         deadline = time.monotonic() + 60.0
+        while node.proc.poll() is None and not (
+            collector.node.count_publishers("/wob") > 0
+            and collector.node.count_publishers("/clock") > 0
+            and rot.get_subscription_count() > 0
+            and heave.get_subscription_count() > 0
+        ):
+            assert time.monotonic() < deadline, node.output()
+            time.sleep(0.01)
+        time.sleep(0.2)
+        collector.activate("/sim_node")
         while not collector.get("wob") and node.proc.poll() is None:
             assert time.monotonic() < deadline, node.output()
             time.sleep(0.005)
@@ -127,6 +157,10 @@ def test_fast_mode_publishes_clock_and_ends_at_duration(fast_bag: tuple[Path, li
     bag, clocks = fast_bag
     assert clocks, "no /clock in fast mode"
     t = np.asarray([c.clock.sec + 1e-9 * c.clock.nanosec for c in clocks])
+    # while inactive (autostart false) /clock repeats the initial time 0; then it only advances
+    stepping = np.flatnonzero(t > 0)
+    assert stepping.size and np.all(t[: stepping[0]] == 0.0)
+    t = t[stepping[0] :]
     assert np.all(np.diff(t) > 0)
     assert t[-1] == pytest.approx(DURATION_S, abs=1e-6)
     series = read_bag(bag)

@@ -298,6 +298,24 @@ def test_ros2_topic_echo_once_clock_in_lockstep_before_any_step(cli: Ros2) -> No
         assert cli.interrupt(proc) == 0, cli.logs()
 
 
+def test_ros2_lifecycle_activates_a_node_started_with_autostart_false(cli: Ros2) -> None:
+    """`autostart:=false`: `ros2 lifecycle get` shows inactive, /clock holds the initial time
+    and nothing is stepped until `ros2 lifecycle set /sim_node activate`."""
+    proc = _start_node(cli, "clock_mode:=fast", "autostart:=false", log_name="autostart_node")
+    try:
+        out = cli.echo_once("/clock", "rosgraph_msgs/msg/Clock", deadline_s=_start_wait_s(cli.venv))
+        assert re.search(r"sec: 0\s+nanosec: 0", out), out
+        state = cli.wait_for(("lifecycle", "get", "/sim_node"), r"^inactive")
+        assert state.startswith("inactive"), state
+        # a retried attempt may find the node active already (its first answer lost)
+        cli.wait_for(("lifecycle", "set", "/sim_node", "activate"), r"Transitioning|Unknown")
+        assert cli.wait_for(("lifecycle", "get", "/sim_node"), r"^active").startswith("active")
+        out = cli.echo_once("/clock", "rosgraph_msgs/msg/Clock")
+        assert not re.search(r"sec: 0\s+nanosec: 0", out), out  # stepping: time has moved on
+    finally:
+        assert cli.interrupt(proc) == 0, cli.logs()
+
+
 # -- start-up (issue 7 item 9) -----------------------------------------------------------------
 
 

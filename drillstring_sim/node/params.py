@@ -210,6 +210,14 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
         "Folder under which each session's bag folder <timestamp>/ is created.",
     ),
     ParamSpec(
+        "autostart",
+        True,
+        "bool",
+        "Activate at start: step at once. false: configure and stay inactive (paused: /clock "
+        "at the initial sim time, nothing stepped, subscribers can match) until `ros2 "
+        "lifecycle set /sim_node activate`, ~/pause false or ~/step.",
+    ),
+    ParamSpec(
         "record",
         True,
         "bool",
@@ -297,6 +305,7 @@ class NodeParams:
     lockstep_wait_for: tuple[str, ...] = ()
     lockstep_timeout_s: float = 5.0
     bag_dir: str = "bags"
+    autostart: bool = True
     record: bool = True
     stale_timeout_s: float = 1.0
     duration_s: float = 0.0
@@ -362,6 +371,7 @@ class NodeParams:
             "lockstep_wait_for": list(self.lockstep_wait_for),
             "lockstep_timeout_s": self.lockstep_timeout_s,
             "bag_dir": self.bag_dir,
+            "autostart": self.autostart,
             "record": self.record,
             "stale_timeout_s": self.stale_timeout_s,
             "duration_s": self.duration_s,

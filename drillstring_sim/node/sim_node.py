@@ -1162,7 +1162,12 @@ def main(args: list[str] | None = None) -> int:
         # without the busy loop of the Jazzy wheels (executor.py)
         executor = NodeExecutor(num_threads=2)
         executor.add_node(node)
-        node.trigger_activate()  # starts the stepping thread
+        if sim_node.params.autostart:
+            node.trigger_activate()  # starts the stepping thread
+        else:  # configured and inactive: the stepping thread runs paused until activate
+            sim_node.clock.set_paused(True)
+            sim_node.start()
+            node.get_logger().info("inactive (autostart false): paused until activate")
         try:
             while not stop.is_set() and not requested.is_set():
                 executor.spin_once(timeout_sec=0.05)
