@@ -212,6 +212,78 @@ def test_coupling_damping_is_s_kt_s() -> None:
     assert np.all(off.damping.coupling_band(kb) == 0.0)
 
 
+def _newton_matrix_numpy(sim: object, kb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The Newton matrix as the numpy expressions before issue 11 built it (the oracle of the
+    compiled newton.newton_matrix)."""
+    from drillstring_sim.model import integrator as it
+    from drillstring_sim.model.mesh import DOF_PER_NODE
+
+    sys_, dm, w = sim.system, sim.damping, sim._work  # type: ignore[attr-defined]
+    c1, c2 = sim._c1, sim._c2  # type: ignore[attr-defined]
+    damp = dm.linear_band + dm.coupling_band(kb)
+    band = kb + c1 * damp + c2 * sys_.mass_band
+    kn = w["knode"]
+    ex, ey = kn[:, it.K_ERX], kn[:, it.K_ERY]
+    contact = (ex != 0.0) | (ey != 0.0)
+    c = c1 * kn[:, it.K_LAT_C]
+    kr = kn[:, it.K_LAT_K]
+    kt = kn[:, it.K_TAN] + c
+    iso = np.where(contact, 0.0, c)
+    band[0, 0::DOF_PER_NODE] += iso + kr * ex * ex + kt * ey * ey
+    band[0, 2::DOF_PER_NODE] += iso + kr * ey * ey + kt * ex * ex
+    band[2, 0::DOF_PER_NODE] += (kr - kt) * ex * ey
+    cf = kn[:, it.K_LAT_C]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        radius = np.where(contact & (cf > 0.0), np.sqrt(kn[:, it.K_TOR_C] / cf), 0.0)
+    cr = np.where(contact, c * radius, 0.0)
+    band[5, 0::DOF_PER_NODE] += -cr * ey
+    band[3, 2::DOF_PER_NODE] += cr * ex
+    band[0, 5::DOF_PER_NODE] += c1 * kn[:, it.K_TOR_C]
+    diag = w["diag"]
+    band[0, sys_.bit_w] += diag[it.D_DWOB]
+    if sim.cfg.compensator.enabled:  # type: ignore[attr-defined]
+        band[0, sys_.top_w] += diag[it.D_KCOMP] + c1 * diag[it.D_CCOMP]
+    if sim._pi_mode:  # type: ignore[attr-defined]
+        band[0, sys_.top_th] += -c1 * diag[it.D_DTMOTOR]
+    banded.constrain_band(band, sim._presc)  # type: ignore[attr-defined]
+    return damp, band
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        [],  # compensator on, BHA on the wall, seawater nodes
+        ["compensator.enabled=false", "damping.coupling_damping=false"],
+        ["top_drive.mode=pi"],
+    ],
+)
+def test_compiled_newton_matrix_is_the_numpy_one_to_the_bit(overrides: list[str]) -> None:
+    """newton.newton_matrix (one compiled pass, issue 11) against the numpy expressions it
+    replaced, after 0.5 s of simulation (wall contact engaged), and its factor (the
+    right-looking banded Cholesky) against LAPACK."""
+    from drillstring_sim.config import load_config
+    from drillstring_sim.model import Simulator
+    from drillstring_sim.model import integrator as it
+
+    sim = Simulator(load_config(None, ["numerics.element_length_m=50", *overrides]))
+    for _ in range(50):
+        sim.advance()
+    st = sim._st
+    assert sim._refresh(st.d, st.v)
+    if not overrides:
+        assert sim._work["diag"][it.D_NCONTACT] > 0  # the contact blocks are exercised
+    kb = new_band(sim.system.n_dofs)
+    el.tangent_band(st.d, sim.system.elem, sim.system.flags, el.GAUSS_S, el.GAUSS_W, kb)
+    damp, keff = _newton_matrix_numpy(sim, kb)
+    assert np.array_equal(st.damp_band, damp)
+    lb = new_band(sim.system.n_dofs)
+    assert banded.band_cholesky(keff, lb) == 0
+    assert np.array_equal(lb, st.factor)  # the refresh factorised exactly this matrix
+    ref = scipy.linalg.cholesky_banded(keff, lower=True)
+    np.testing.assert_allclose(1.0 / lb[0], ref[0], rtol=1e-12)
+    np.testing.assert_allclose(lb[1:], ref[1:], rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+
+
 def test_linear_mode_is_the_linear_stiffness_matrix() -> None:
     """xi = 0: f = (k1 + k2 + k3) d with the closed-form matrices of mass.py."""
     elem = _elem()

@@ -161,7 +161,13 @@ def band_matvec(ab, x, y):
 def band_cholesky(ab, lb):
     """Banded Cholesky A = L L^T into ``lb`` (lower band storage, except that the diagonal row
     lb[0, :] holds the reciprocals 1/L_jj, so that the solves multiply instead of divide).
-    Returns 0 on success or 1 + the index of the first non-positive pivot."""
+    Returns 0 on success or 1 + the index of the first non-positive pivot.
+
+    Right-looking: column j of L scales, then updates the kd columns after it (contiguous
+    runs of the column-major band); for half-bandwidth 11 the loops of a full column have
+    constant bounds, which the compiler unrolls (4-5x faster than the left-looking loop at
+    1596 DOF, issue 11). Each entry receives its subtractions in the order of the left-looking
+    form, so the factor is the same to the last bit."""
     kd = ab.shape[0] - 1
     n = ab.shape[1]
     for j in range(n):
@@ -169,19 +175,27 @@ def band_cholesky(ab, lb):
             lb[k, j] = ab[k, j]
     for j in range(n):
         s = lb[0, j]
-        for k in range(max(0, j - kd), j):
-            ljk = lb[j - k, k]
-            s -= ljk * ljk
         if not s > 0.0:
             return j + 1
         inv = 1.0 / math.sqrt(s)
         lb[0, j] = inv
-        top = min(n - 1, j + kd)
-        for i in range(j + 1, top + 1):
-            s = lb[i - j, j]
-            for k in range(max(0, i - kd), j):
-                s -= lb[i - k, k] * lb[j - k, k]
-            lb[i - j, j] = s * inv
+        if kd == HALF_BANDWIDTH and j + HALF_BANDWIDTH < n:
+            for p in range(1, HALF_BANDWIDTH + 1):
+                lb[p, j] *= inv
+            for p in range(1, HALF_BANDWIDTH + 1):
+                lp = lb[p, j]
+                jp = j + p
+                for q in range(p, HALF_BANDWIDTH + 1):
+                    lb[q - p, jp] -= lb[q, j] * lp
+        else:
+            m = min(kd, n - 1 - j)
+            for p in range(1, m + 1):
+                lb[p, j] *= inv
+            for p in range(1, m + 1):
+                lp = lb[p, j]
+                jp = j + p
+                for q in range(p, m + 1):
+                    lb[q - p, jp] -= lb[q, j] * lp
     return 0
 
 

@@ -23,6 +23,7 @@ import math
 from . import integrator as it
 from ._jit import njit
 from .banded import band_solve
+from .integrator import K_ERX, K_ERY, K_LAT_C, K_LAT_K, K_TAN, K_TOR_C
 
 # Safety factor on the measured contraction rate of modified Newton (see ``iterate``).
 SAFETY = 4.0
@@ -35,6 +36,69 @@ ROUNDOFF_FACTOR = 1e4
 # the DOF array ``top_dofs`` that ``predict`` takes.
 TOP_U, TOP_DU, TOP_V, TOP_DV, TOP_TH, TOP_W = range(6)
 N_TOP = 6
+
+
+@njit
+def newton_matrix(
+    kb, k_lin, sqrt_beta, c_lin, mass, knode, c1, c2, slope_dofs, slopes, presc, damp, keff
+):
+    """The Newton matrix of a refresh, in one pass over the band (``Simulator._refresh``):
+
+        damp = C_lin + S (K_T - K_lin) S                  (eq 36a + 36b, MODEL_NOTES.md §4)
+        keff = K_T + c1 damp + c2 M + the nodal blocks    (Newmark, §2.5)
+
+    ``kb`` the tangent K_T, ``k_lin`` its linear part (k1 + k2 + k3, whose damping is in
+    ``c_lin``), ``sqrt_beta`` S per DOF (DampingModel.coupling_band is the same formula). The
+    nodal blocks from ``knode`` (the last residual's load slopes): isotropic Morison damping on
+    seawater nodes; on wall-contact nodes (eq 44) the 2x2 block k_n e_r e_r^T + (F_n/r) e_t
+    e_t^T + c1 c_f g g^T, e_t = (-e_y, e_x), g = (e_t, R) on (u, v, theta): the Hertz stiffness
+    acts radially, the rotation of the normal force tangentially, and the regularised friction
+    on the slip velocity e_t . v + R theta_dot. The prescribed DOFs ``presc`` get identity rows
+    and columns, after the scalar load slopes ``slopes`` (WOB, compensator, top drive) are added
+    to the diagonal at ``slope_dofs``.
+
+    The operations are those of the numpy expressions this replaces, in the same order, so the
+    matrix is the same to the last bit (tests/test_model_element.py); one compiled call instead
+    of a dozen array expressions takes a refresh from about 1.3 to 0.6 ms at 1596 DOF."""
+    kd = kb.shape[0] - 1
+    n = kb.shape[1]
+    for j in range(n):
+        for k in range(kd + 1):
+            x = kb[k, j] - k_lin[k, j]
+            if j + k < n:
+                x *= sqrt_beta[j + k] * sqrt_beta[j]
+            dk = c_lin[k, j] + x
+            damp[k, j] = dk
+            keff[k, j] = (kb[k, j] + c1 * dk) + c2 * mass[k, j]
+    for j in range(knode.shape[0]):
+        ex = knode[j, K_ERX]
+        ey = knode[j, K_ERY]
+        contact = ex != 0.0 or ey != 0.0
+        cf = knode[j, K_LAT_C]
+        c = c1 * cf
+        kr = knode[j, K_LAT_K]
+        kt = knode[j, K_TAN] + c
+        iso = 0.0 if contact else c
+        iu = 6 * j
+        keff[0, iu] += (iso + kr * ex * ex) + kt * ey * ey
+        keff[0, iu + 2] += (iso + kr * ey * ey) + kt * ex * ex
+        keff[2, iu] += (kr - kt) * ex * ey  # entry (v_j, u_j)
+        # friction coupling of the slip velocity: c R e_t on (theta_j, u_j) and (theta_j, v_j),
+        # R = sqrt(c_f R^2 / c_f)
+        radius = math.sqrt(knode[j, K_TOR_C] / cf) if contact and cf > 0.0 else 0.0
+        cr = c * radius if contact else 0.0
+        keff[5, iu] += -cr * ey  # (theta_j, u_j): e_t,x = -e_y
+        keff[3, iu + 2] += cr * ex  # (theta_j, v_j): e_t,y = e_x
+        keff[0, iu + 5] += c1 * knode[j, K_TOR_C]
+    for m in range(slope_dofs.shape[0]):
+        keff[0, slope_dofs[m]] += slopes[m]
+    for m in range(presc.shape[0]):
+        j = presc[m]
+        for k in range(kd + 1):
+            keff[k, j] = 0.0
+            if j - k >= 0:
+                keff[k, j - k] = 0.0
+        keff[0, j] = 1.0
 
 
 @njit

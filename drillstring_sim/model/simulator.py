@@ -500,20 +500,35 @@ class Simulator:
         n = sys_.n_dofs
         kb = new_band(n)
         tangent_band(d, sys_.elem, sys_.flags, GAUSS_S, GAUSS_W, kb)
-        st.damp_band = self.damping.linear_band + self.damping.coupling_band(kb)
         c1, c2 = self._c1, self._c2
-        keff = kb + c1 * st.damp_band + c2 * sys_.mass_band
         w = self._work
-        kn = w["knode"]
-        _add_lateral_blocks(keff, kn, c1)
-        keff[0, 5::DOF_PER_NODE] += c1 * kn[:, it.K_TOR_C]
         diag = w["diag"]
-        keff[0, sys_.bit_w] += diag[it.D_DWOB]
+        slope_dofs = [sys_.bit_w]
+        slopes = [diag[it.D_DWOB]]
         if self.cfg.compensator.enabled:
-            keff[0, sys_.top_w] += diag[it.D_KCOMP] + c1 * diag[it.D_CCOMP]
+            slope_dofs.append(sys_.top_w)
+            slopes.append(diag[it.D_KCOMP] + c1 * diag[it.D_CCOMP])
         if self._pi_mode:
-            keff[0, sys_.top_th] += -c1 * diag[it.D_DTMOTOR]
-        constrain_band(keff, self._presc)
+            slope_dofs.append(sys_.top_th)
+            slopes.append(-c1 * diag[it.D_DTMOTOR])
+        dm = self.damping
+        st.damp_band = new_band(n)
+        keff = new_band(n)
+        nw.newton_matrix(
+            kb,
+            dm.linear_stiffness_band,
+            dm.sqrt_beta,
+            dm.linear_band,
+            sys_.mass_band,
+            w["knode"],
+            c1,
+            c2,
+            np.array(slope_dofs, dtype=np.int64),
+            np.array(slopes),
+            self._presc,
+            st.damp_band,
+            keff,
+        )
         info = band_cholesky(keff, st.factor)
         shift = 1e-3
         while info != 0:
@@ -1121,29 +1136,3 @@ def _finite_at(d, idx):
         if not math.isfinite(d[idx[k]]):
             return False
     return True
-
-
-def _add_lateral_blocks(band: np.ndarray, knode: np.ndarray, c1: float) -> None:
-    """Add the nodal lateral stiffness and damping to the Newton matrix (lower band storage):
-    isotropic Morison damping on seawater nodes; on wall-contact nodes (eq 44) the 2x2 block
-    k_n e_r e_r^T + (F_n/r) e_t e_t^T + c1 c_f g g^T, e_t = (-e_y, e_x), g = (e_t, R) on
-    (u, v, theta): the Hertz stiffness acts radially, the rotation of the normal force
-    tangentially, and the regularised friction on the slip velocity e_t . v + R theta_dot
-    (the torsional part c_f R^2 is added by the caller)."""
-    ex, ey = knode[:, it.K_ERX], knode[:, it.K_ERY]
-    contact = (ex != 0.0) | (ey != 0.0)
-    c = c1 * knode[:, it.K_LAT_C]
-    kr = knode[:, it.K_LAT_K]
-    kt = knode[:, it.K_TAN] + c
-    iso = np.where(contact, 0.0, c)
-    band[0, 0::DOF_PER_NODE] += iso + kr * ex * ex + kt * ey * ey
-    band[0, 2::DOF_PER_NODE] += iso + kr * ey * ey + kt * ex * ex
-    band[2, 0::DOF_PER_NODE] += (kr - kt) * ex * ey  # entry (v_j, u_j)
-    # friction coupling of the slip velocity: c R e_t on (theta_j, u_j) and (theta_j, v_j),
-    # R = sqrt(c_f R^2 / c_f)
-    cf = knode[:, it.K_LAT_C]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        radius = np.where(contact & (cf > 0.0), np.sqrt(knode[:, it.K_TOR_C] / cf), 0.0)
-    cr = np.where(contact, c * radius, 0.0)
-    band[5, 0::DOF_PER_NODE] += -cr * ey  # (theta_j, u_j): e_t,x = -e_y
-    band[3, 2::DOF_PER_NODE] += cr * ex  # (theta_j, v_j): e_t,y = e_x
