@@ -35,7 +35,7 @@ def _kernel_profile(sim) -> dict[str, float]:
         st.d,
         st.v,
         st.a,
-        sy.mass_band,
+        sim._mass_m,  # the form the step multiplies (banded.mass_diagonals)
         st.damp_band,
         sim._c_rigid,
         sy.elem,

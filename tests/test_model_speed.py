@@ -53,6 +53,38 @@ def test_band_matvec2_11_matches_generic_and_dense(n: int) -> None:
     np.testing.assert_array_equal(band_to_dense(ab), a)
 
 
+@pytest.mark.parametrize("n", [25, 26, 37, 300])
+def test_band_matvec2_with_the_mass_diagonals_is_the_full_product_to_the_bit(n: int) -> None:
+    """A in the compact form of banded.mass_diagonals (nonzeros on MASS_OFFSETS only): the same
+    sums as the full band, bit for bit, and the dense product; a band with another nonzero
+    diagonal is not compacted."""
+    kd = banded.HALF_BANDWIDTH
+    a, c = _spd_band(n, kd, 3 * n), _spd_band(n, kd, 3 * n + 1)
+    i, j = np.indices(a.shape)
+    a[~np.isin(np.abs(i - j), banded.MASS_OFFSETS)] = 0.0
+    rng = np.random.default_rng(n)
+    x, z, y0 = rng.standard_normal(n), rng.standard_normal(n), rng.standard_normal(n)
+    ab, cb = dense_to_band(a), dense_to_band(c)
+    mb = banded.mass_diagonals(ab)
+    assert mb.shape == (banded.N_MASS_DIAGONALS, n)
+    compact, full = y0.copy(), y0.copy()
+    banded.band_matvec2(mb, x, cb, z, compact)
+    banded.band_matvec2(ab, x, cb, z, full)
+    np.testing.assert_array_equal(compact, full)
+    ref = y0 + a @ x + c @ z
+    np.testing.assert_allclose(compact, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    ab[2, 0] = 1.0  # an entry off the mass diagonals: kept as a full band
+    assert banded.mass_diagonals(ab) is ab
+
+
+def test_the_simulator_multiplies_its_mass_matrix_in_compact_form() -> None:
+    from drillstring_sim.config import load_config
+    from drillstring_sim.model import Simulator
+
+    sim = Simulator(load_config(None, ["numerics.element_length_m=100"]))
+    assert sim._mass_m.shape[0] == banded.N_MASS_DIAGONALS
+
+
 def test_benchmark_breakdown_leaves_the_run_unchanged() -> None:
     from drillstring_sim.bench import _kernel_profile
     from drillstring_sim.config import load_config

@@ -15,6 +15,12 @@ import numpy as np
 from ._jit import njit
 
 HALF_BANDWIDTH = 11
+# The nonzero diagonals (offsets i - j) of the consistent mass matrix in the node-by-node
+# numbering (u, u', v, v', w, theta per node): u-u' within a node (1), and u', u, u' of the next
+# node (5, 6, 7); MASS_ROW maps an offset to its row in the compact form (-1: zero).
+MASS_OFFSETS = (0, 1, 5, 6, 7)
+N_MASS_DIAGONALS = len(MASS_OFFSETS)
+MASS_ROW = np.array([MASS_OFFSETS.index(k) if k in MASS_OFFSETS else -1 for k in range(12)])
 
 
 def new_band(n_dofs: int, kd: int = HALF_BANDWIDTH) -> np.ndarray:
@@ -25,8 +31,11 @@ def new_band(n_dofs: int, kd: int = HALF_BANDWIDTH) -> np.ndarray:
 
 @njit
 def band_matvec2(ab, x, cb, z, y):
-    """y += A x + C z for two symmetric band matrices of the same shape (one pass)."""
-    if ab.shape[0] == 12 and ab.shape[1] > 24:
+    """y += A x + C z for two symmetric band matrices of the same shape (one pass), or with A
+    in the compact form of :func:`mass_diagonals` (its nonzero diagonals only)."""
+    if ab.shape[0] == N_MASS_DIAGONALS and cb.shape[0] == 12 and cb.shape[1] > 24:
+        _band_matvec2_11_mass(ab, x, cb, z, y)
+    elif ab.shape[0] == 12 and ab.shape[1] > 24:
         _band_matvec2_11(ab, x, cb, z, y)
     else:
         _band_matvec2_any(ab, x, cb, z, y)
@@ -124,6 +133,92 @@ def _band_matvec2_11(ab, x, cb, z, y):
 
 
 @njit
+def _band_matvec2_11_mass(mb, x, cb, z, y):
+    """``_band_matvec2_11`` with A a consistent mass matrix in ``mass_diagonals`` form: only
+    the diagonals MASS_OFFSETS of the node-by-node numbering are nonzero (u-u', u-u, u-u' of
+    the next node, ...), so 7 of the 12 products per column are skipped (the terms left out
+    are exact zeros: the sum is the same to the last bit)."""
+    n = mb.shape[1]
+    w0 = y[0]
+    w1 = y[1]
+    w2 = y[2]
+    w3 = y[3]
+    w4 = y[4]
+    w5 = y[5]
+    w6 = y[6]
+    w7 = y[7]
+    w8 = y[8]
+    w9 = y[9]
+    w10 = y[10]
+    for j in range(n - 11):
+        xj = x[j]
+        zj = z[j]
+        s0 = mb[0, j] * xj + cb[0, j] * zj
+        s1 = 0.0
+        a1 = mb[1, j]
+        c1 = cb[1, j]
+        s1 += a1 * x[j + 1] + c1 * z[j + 1]
+        c2 = cb[2, j]
+        s0 += c2 * z[j + 2]
+        c3 = cb[3, j]
+        s1 += c3 * z[j + 3]
+        c4 = cb[4, j]
+        s0 += c4 * z[j + 4]
+        a5 = mb[2, j]
+        c5 = cb[5, j]
+        s1 += a5 * x[j + 5] + c5 * z[j + 5]
+        a6 = mb[3, j]
+        c6 = cb[6, j]
+        s0 += a6 * x[j + 6] + c6 * z[j + 6]
+        a7 = mb[4, j]
+        c7 = cb[7, j]
+        s1 += a7 * x[j + 7] + c7 * z[j + 7]
+        c8 = cb[8, j]
+        s0 += c8 * z[j + 8]
+        c9 = cb[9, j]
+        s1 += c9 * z[j + 9]
+        c10 = cb[10, j]
+        s0 += c10 * z[j + 10]
+        c11 = cb[11, j]
+        s1 += c11 * z[j + 11]
+        y[j] = w0 + (s0 + s1)
+        w0 = w1 + (a1 * xj + c1 * zj)
+        w1 = w2 + c2 * zj
+        w2 = w3 + c3 * zj
+        w3 = w4 + c4 * zj
+        w4 = w5 + (a5 * xj + c5 * zj)
+        w5 = w6 + (a6 * xj + c6 * zj)
+        w6 = w7 + (a7 * xj + c7 * zj)
+        w7 = w8 + c8 * zj
+        w8 = w9 + c9 * zj
+        w9 = w10 + c10 * zj
+        w10 = y[j + 11] + c11 * zj
+    y[n - 11] = w0
+    y[n - 10] = w1
+    y[n - 9] = w2
+    y[n - 8] = w3
+    y[n - 7] = w4
+    y[n - 6] = w5
+    y[n - 5] = w6
+    y[n - 4] = w7
+    y[n - 3] = w8
+    y[n - 2] = w9
+    y[n - 1] = w10
+    for j in range(n - 11, n):
+        xj = x[j]
+        zj = z[j]
+        acc = mb[0, j] * xj + cb[0, j] * zj
+        for i in range(j + 1, n):
+            k = i - j
+            r = MASS_ROW[k]
+            aij = mb[r, j] if r >= 0 else 0.0
+            cij = cb[k, j]
+            y[i] += aij * xj + cij * zj
+            acc += aij * x[i] + cij * z[i]
+        y[j] += acc
+
+
+@njit
 def _band_matvec2_any(ab, x, cb, z, y):
     """``band_matvec2`` for any half-bandwidth."""
     kd = ab.shape[0] - 1
@@ -139,6 +234,18 @@ def _band_matvec2_any(ab, x, cb, z, y):
             y[i] += aij * xj + cij * zj
             acc += aij * x[i] + cij * z[i]
         y[j] += acc
+
+
+def mass_diagonals(mass_band: np.ndarray) -> np.ndarray:
+    """The compact form of a band matrix with nonzeros only on MASS_OFFSETS (its rows of those
+    diagonals), which ``band_matvec2`` multiplies with 5 instead of 12 products per column; the
+    band itself if it has other nonzero diagonals or another bandwidth."""
+    if mass_band.shape[0] != HALF_BANDWIDTH + 1:
+        return mass_band
+    others = [k for k in range(mass_band.shape[0]) if k not in MASS_OFFSETS]
+    if np.any(mass_band[others] != 0.0):
+        return mass_band
+    return np.asfortranarray(mass_band[list(MASS_OFFSETS)])
 
 
 @njit

@@ -32,7 +32,7 @@ from . import inputs as ip
 from . import integrator as it
 from . import newton as nw
 from ._jit import HAVE_NUMBA, njit
-from .banded import band_cholesky, band_solve, constrain_band, new_band
+from .banded import band_cholesky, band_solve, constrain_band, mass_diagonals, new_band
 from .bitrock import slip_torque, static_torque_limit
 from .damping import DampingModel, build_damping
 from .element import GAUSS_S, GAUSS_W, tangent_band
@@ -248,6 +248,8 @@ class Simulator:
         tangent_band(self.static.d, sys_.elem, sys_.flags, GAUSS_S, GAUSS_W, kt)
         self.damping: DampingModel = build_damping(sys_, kt)
         self._c_rigid = self.damping.rigid_rotation_force
+        # M in the form the residual's M a + C v multiplies fastest (banded.mass_diagonals)
+        self._mass_m = mass_diagonals(self.system.mass_band)
         self._work = it.empty_work_arrays(n, sys_.mesh.n_nodes)
         self._d1 = np.zeros(n)
         self._no_increment = np.zeros(n)  # the plain Newmark predictor (``_predict``)
@@ -577,7 +579,7 @@ class Simulator:
             st.d,
             st.v,
             st.a,
-            sys_.mass_band,
+            self._mass_m,
             st.damp_band,
             self._c_rigid,
             sys_.elem,
@@ -652,7 +654,7 @@ class Simulator:
             self._d1,
             self._v1,
             self._a1,
-            sys_.mass_band,
+            self._mass_m,
             st.damp_band,
             self._c_rigid,
             sys_.elem,
