@@ -504,3 +504,23 @@ def test_solver_failure_sends_error_and_finalises_the_bag(
     last = series["/diagnostics"].messages[-1]
     solver = _status(last, "drillstring_sim: solver")
     assert _level(solver) == 2 and "diverged at node 12" in solver.message
+
+
+def test_non_finite_fields_names_each_bad_field() -> None:
+    """The node's guard on every period's outputs (fast path: sums) names NaN/Inf scalars and
+    arrays, and a sum that overflows on finite values is no false alarm."""
+    import dataclasses
+
+    from drillstring_sim.config import load_config
+    from drillstring_sim.model import Simulator
+    from drillstring_sim.node.sim_node import non_finite_fields
+
+    out = Simulator(load_config(None, ["numerics.element_length_m=100"])).advance()
+    assert non_finite_fields(out) == []
+    assert non_finite_fields(dataclasses.replace(out, wob_n=float("nan"))) == ["wob_n"]
+    u = out.lateral_u_m.copy()
+    u[3] = -np.inf
+    bad = dataclasses.replace(out, lateral_u_m=u, stroke_m=float("inf"))
+    assert non_finite_fields(bad) == ["stroke_m", "lateral_u_m"]
+    huge = dataclasses.replace(out, wob_n=1.7e308, top_tension_n=1.7e308)
+    assert non_finite_fields(huge) == []

@@ -3,6 +3,7 @@ a 1 kHz session (bag, resim, analysis loader) and ``bench --node --json``."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import threading
@@ -101,6 +102,22 @@ def test_array_clock_and_path_encoders_match_rclpy(outputs: list[Any]) -> None:
         assert message_bits(path) == message_bits(tp.lateral_profile_message(out, t_ns))
     with pytest.raises(ValueError, match="encoder built for"):
         PathEncoder(len(out.lateral_u_m) + 1).encode(out, 0)
+
+
+def test_motion_encoder_is_the_serialised_odometry(outputs: list[Any]) -> None:
+    """platform/motion every period: MotionReference.encode gives the bytes rclpy gives for
+    MotionReference.message (heave, drift and their backward-difference rates), NaN included."""
+    from rclpy.serialization import serialize_message
+
+    from drillstring_sim.node.motion import MotionReference
+
+    built, encoded = MotionReference(0.01), MotionReference(0.01)
+    for k, out in enumerate(outputs):
+        t_ns = 1_797_355_682_972_000_123 + 10_000_000 * k
+        assert encoded.encode(out, t_ns) == bytes(serialize_message(built.message(out, t_ns)))
+    assert any(m != 0.0 for m in (outputs[-1].heave_m, outputs[-1].drift_x_m))
+    odd = dataclasses.replace(outputs[-1], heave_m=math.nan, t_s=outputs[-1].t_s + 0.01)
+    assert encoded.encode(odd, 0) == bytes(serialize_message(built.message(odd, 0)))
 
 
 def test_card_schedule_and_rate_parameters() -> None:

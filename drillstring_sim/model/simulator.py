@@ -289,6 +289,11 @@ class Simulator:
         self._limits = ip.InputLimits.from_config(cfg)
         self.input_limits = self._limits  # public: the ROS boundary may check with the same
         self._hole_nodes = np.nonzero(sys_.node[:, N_HOLE] != 0.0)[0]
+        # index arrays of the per-period outputs (_outputs), built once
+        self._hole_u = DOF_PER_NODE * self._hole_nodes
+        self._sea_u = DOF_PER_NODE * sys_.seawater_nodes
+        self._sea_v = self._sea_u + 2
+        self._sea_z = sys_.mesh.node_z_m[sys_.seawater_nodes]
         self.string_stiffness_n_m = self._axial_stiffness()
         applied = {
             "heave_m": emb.heave_m,
@@ -979,21 +984,20 @@ class Simulator:
             float(diag[it.D_FCOMP]) if self.cfg.compensator.enabled else -float(self._react[0])
         )
         top_torque = float(diag[it.D_TMOTOR]) if self._pi_mode else float(self._react[1])
-        sea = sys_.seawater_nodes
         mid = sys_.mid_seawater_node
         mon = sys_.monitor_node
         w_plat = -kin["heave_m"][0]
-        if not np.all(np.isfinite(d)):
+        finite, r_max, j = _scan_state(d, self._hole_u)
+        if not finite:
             raise SolverError(
                 f"non-finite state at t = {st.t_s:.4f} s; {self._state_text()}", st.t_s
             )
         speed = float(v[bth])
-        hole = self._hole_nodes
-        r_max, z_max = 0.0, 0.0
-        if hole.size:
-            r_hole = np.hypot(d[DOF_PER_NODE * hole], d[DOF_PER_NODE * hole + 2])
-            j = int(np.argmax(r_hole))
-            r_max, z_max = float(r_hole[j]), float(sys_.mesh.node_z_m[hole[j]])
+        z_max = 0.0
+        if j >= 0:
+            z_max = float(sys_.mesh.node_z_m[self._hole_nodes[j]])
+        else:
+            r_max = 0.0
         stroke = float(d[tw] - w_plat)
         lim = self._limits.plausible_stroke_m
         if self.cfg.compensator.enabled and abs(stroke) > lim:
@@ -1030,9 +1034,9 @@ class Simulator:
             rotary_speed_cmd_rad_s=kin["rotary_speed_rad_s"][0],
             compensator_force_cmd_n=kin["compensator_force_n"][0],
             rotary_speed_rad_s=float(v[tth]),
-            lateral_z_m=sys_.mesh.node_z_m[sea].copy(),
-            lateral_u_m=d[DOF_PER_NODE * sea].copy(),
-            lateral_v_m=d[DOF_PER_NODE * sea + 2].copy(),
+            lateral_z_m=self._sea_z.copy(),
+            lateral_u_m=d[self._sea_u],  # fancy indexing: a copy
+            lateral_v_m=d[self._sea_v],
             mid_seawater_u_m=float(d[DOF_PER_NODE * mid]),
             mid_seawater_v_m=float(d[DOF_PER_NODE * mid + 2]),
             mid_seawater_u_speed_m_s=float(v[DOF_PER_NODE * mid]),
@@ -1138,3 +1142,20 @@ def _finite_at(d, idx):
         if not math.isfinite(d[idx[k]]):
             return False
     return True
+
+
+@njit
+def _scan_state(d, hole_u):
+    """(every entry of ``d`` finite, the largest radial displacement hypot(u, v) over the nodes
+    whose u DOF is ``hole_u[k]``, its index k; -1 when there is none or ``d`` is not finite)."""
+    for i in range(d.shape[0]):
+        if not math.isfinite(d[i]):
+            return False, 0.0, -1
+    r_max = 0.0
+    k_max = -1
+    for k in range(hole_u.shape[0]):
+        r = math.hypot(d[hole_u[k]], d[hole_u[k] + 2])
+        if k_max < 0 or r > r_max:
+            r_max = r
+            k_max = k
+    return True, r_max, k_max

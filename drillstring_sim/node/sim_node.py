@@ -196,7 +196,25 @@ class InputStore:
 
 
 def non_finite_fields(out: Any) -> list[str]:
-    """Names of StepOutputs fields holding NaN or Inf (scalars and arrays)."""
+    """Names of StepOutputs fields holding NaN or Inf (scalars and arrays).
+
+    Every period, so a fast path first: the sum of the float fields, and of each float array,
+    is finite when each of them is (NaN and Inf propagate through a sum); only when a sum is
+    not (or a field's type is not the one seen first) are the fields looked at one by one."""
+    kinds = _FIELD_KINDS.get(type(out))
+    if kinds is None:
+        kinds = _FIELD_KINDS[type(out)] = _field_kinds(out)
+    floats, arrays = kinds
+    try:
+        total = 0.0
+        for name in floats:
+            total += getattr(out, name)
+        for name in arrays:
+            total += float(getattr(out, name).sum())
+        if math.isfinite(total):
+            return []
+    except (TypeError, AttributeError):
+        pass
     bad = []
     for f in dataclasses.fields(out):
         value = getattr(out, f.name)
@@ -209,6 +227,22 @@ def non_finite_fields(out: Any) -> list[str]:
             if not np.all(np.isfinite(value)):
                 bad.append(f.name)
     return bad
+
+
+_FIELD_KINDS: dict[type, tuple[tuple[str, ...], tuple[str, ...]]] = {}
+
+
+def _field_kinds(out: Any) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(float fields, float-array fields) of a StepOutputs, as :func:`non_finite_fields` checks
+    them (bools and integers cannot be non-finite)."""
+    floats, arrays = [], []
+    for f in dataclasses.fields(out):
+        value = getattr(out, f.name)
+        if isinstance(value, float):
+            floats.append(f.name)
+        elif isinstance(value, np.ndarray) and value.dtype.kind == "f":
+            arrays.append(f.name)
+    return tuple(floats), tuple(arrays)
 
 
 def step_inputs_row(t_start_s: float, fields: dict[str, float]) -> list[float]:
@@ -512,7 +546,8 @@ class SimNode:
 
     def add_producer(self, producer: Any) -> None:
         """``producer(out, t_ns, k) -> [(name, msg), ...]``: extra messages of period k, each
-        on a name given to :meth:`register_output`; published and recorded like the others."""
+        on a name given to :meth:`register_output`; published and recorded like the others.
+        ``msg`` is a message, or its serialised CDR bytes (an encoder's, as node/motion.py)."""
         self._extra_producers.append(producer)
 
     # recording --------------------------------------------------------------------------------
@@ -547,8 +582,9 @@ class SimNode:
             self.recorder.close()
 
     def _emit(self, topic: str, pub: Any, msg: Any, t_ns: int | None = None) -> None:
-        """Serialise once; publish and record the same bytes (log time: the time base)."""
-        data = self._serialize(msg)
+        """Serialise once (``msg`` may be serialised already: bytes); publish and record the
+        same bytes (log time: the time base)."""
+        data = msg if isinstance(msg, bytes) else self._serialize(msg)
         pub.publish(data)
         self._record(topic, self._now_ns if t_ns is None else t_ns, data)
 
