@@ -993,11 +993,7 @@ class Simulator:
                 f"non-finite state at t = {st.t_s:.4f} s; {self._state_text()}", st.t_s
             )
         speed = float(v[bth])
-        z_max = 0.0
-        if j >= 0:
-            z_max = float(sys_.mesh.node_z_m[self._hole_nodes[j]])
-        else:
-            r_max = 0.0
+        z_max = float(sys_.mesh.node_z_m[self._hole_nodes[j]]) if j >= 0 else 0.0
         stroke = float(d[tw] - w_plat)
         lim = self._limits.plausible_stroke_m
         if self.cfg.compensator.enabled and abs(stroke) > lim:
