@@ -286,3 +286,43 @@ def test_replay_prints_one_line_on_a_corrupt_bag(tmp_path: Path) -> None:
         lines = res.stderr.strip().splitlines()
         assert len(lines) == 1 and "Traceback" not in res.stderr, res.stderr
         assert ("corrupt chunk 2" if name == "corrupt" else "bag repair") in lines[0]
+
+
+def test_finish_in_place_drops_pending_chunks_that_leave_no_room_for_the_summary(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A write error's pending chunks fit on the disk but then the summary does not: the bag is
+    finished without them (every record written before the error) instead of left unfinished.
+    (On a 2 MiB tmpfs at 1 kHz the pending 1 s chunk, ~0.5 MB, did just that.)"""
+    from collections import namedtuple
+
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    from drillstring_sim.bag import repair
+    from drillstring_sim.bag.writer import BagWriter
+
+    writer = BagWriter(tmp_path / "bag", chunk_duration_s=0.05)
+    writer.add_topic("/x", "std_msgs/msg/Float64")
+    for i in range(400):  # 0.4 s of log time: about 8 chunks on disk
+        writer.write("/x", i * 1_000_000, serialize_message(Float64(data=float(i))))
+    writer.flush()
+    on_disk = writer.message_count
+    for i in range(400, 430):  # the open chunk, handed over by abort()
+        writer.write("/x", i * 1_000_000, serialize_message(Float64(data=float(i))))
+    pending = writer.abort()
+    assert pending
+    with mapped(writer.mcap_path) as buf:
+        without = repair._finish_plan(writer.mcap_path, repair.scan(buf))
+    real = shutil.disk_usage
+    usage = namedtuple("usage", "total used free")
+    # room for the summary of the records on disk, not for that and the pending ones
+    monkeypatch.setattr(
+        repair.shutil, "disk_usage", lambda p: usage(real(p).total, real(p).used, without[4])
+    )
+    report = finish_in_place(writer.mcap_path, pending=pending)
+    monkeypatch.undo()
+    assert report.message_count == on_disk
+    assert check_bag(tmp_path / "bag").ok
+    _, x = read_float64(tmp_path / "bag", ["/x"])["/x"]
+    assert x.tolist() == [float(i) for i in range(on_disk)]

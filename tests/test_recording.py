@@ -134,6 +134,7 @@ def test_disk_full_write_error_finalises_what_was_written(
 
     # no reserve growth and no free-space stop: the write itself meets the full disk
     monkeypatch.setattr(recorder_mod, "RESERVE_PER_BYTE", 0.0)
+    monkeypatch.setattr(recorder_mod, "RESERVE_CHUNKS", 0)
     log = _Log()
     rec = _open(small_disk / "bag", log, min_free_bytes=0, chunk_duration_s=0.05)
     _fill_disk(small_disk / "fill")

@@ -341,45 +341,33 @@ def finish_in_place(mcap_path: Path | str, pending: bytes = b"") -> RepairReport
     try:
         with mapped(path) as buf:
             sc = scan(buf)
-        if pending and sc.pure_truncation:
+        before_pending = sc.clean_end if pending and sc.pure_truncation else None
+        if before_pending is not None:
             try:
                 with path.open("r+b") as f:
-                    f.truncate(sc.clean_end)
-                    f.seek(sc.clean_end)
+                    f.truncate(before_pending)
+                    f.seek(before_pending)
                     f.write(pending)
                     f.flush()
             except OSError:  # no room for them: back to the clean cut
                 with path.open("r+b") as f:
-                    f.truncate(sc.clean_end)
+                    f.truncate(before_pending)
+                before_pending = None
             with mapped(path) as buf:
                 sc = scan(buf)
     except BagReadError as exc:
         raise BagRepairError(str(exc)) from exc
-    if not sc.pure_truncation:
-        raise BagRepairError(
-            f"{str(path)!r} has damaged chunks before its end: it cannot be finished in place"
-        )
-    if not sc.channels:
-        raise BagRepairError(f"{str(path)!r}: no channel definitions could be recovered")
-    cut = sc.clean_end
-    if sc.chunks:  # a rosbag2 metadata record written by a close that failed later is redone
-        last_chunk_end = sc.chunks[-1].offset + sc.chunks[-1].length
-        for off, _, meta in sc.metadata:
-            if meta.name == "rosbag2" and off >= last_chunk_end:
-                cut = min(cut, off)
-    counts: dict[int, int] = {}
-    for msg in sc.messages:
-        counts[msg.channel_id] = counts.get(msg.channel_id, 0) + 1
+    plan = _finish_plan(path, sc)
+    if before_pending is not None and plan[5] < plan[4]:
+        # the pending records fit, but then the summary does not: without them it may (a bag
+        # that holds every record written before the error beats an unfinished one)
+        with path.open("r+b") as f:
+            f.truncate(before_pending)
+        with mapped(path) as buf:
+            sc = scan(buf)
+        plan = _finish_plan(path, sc)
+    cut, info, counts, tail, needed, available = plan
     times = [m.log_time for m in sc.messages]
-    info = _rosbag2_info(
-        path.name, sc.schemas, sc.channels, counts, min(times, default=0), max(times, default=0)
-    )
-    tail = _tail_bytes(cut, sc, info, counts)
-    meta_bytes = len(dump_metadata_yaml(info).encode("utf-8"))
-    needed = len(tail) + meta_bytes + 2 * _BLOCK_BYTES
-    available = (
-        shutil.disk_usage(folder).free + max(0, sc.size - cut) // _BLOCK_BYTES * _BLOCK_BYTES
-    )
     if available < needed:
         raise BagRepairError(
             f"finishing {str(path)!r} in place needs about {needed} bytes free, "
@@ -414,6 +402,40 @@ def finish_in_place(mcap_path: Path | str, pending: bytes = b"") -> RepairReport
         stop_reason=sc.torn_reason,
         in_place=True,
     )
+
+
+def _finish_plan(
+    path: Path, sc: Any
+) -> tuple[int, dict[str, Any], dict[int, int], bytes, int, int]:
+    """(cut, rosbag2 info, messages per channel, summary tail, bytes needed, bytes available)
+    for finishing the scanned file ``sc`` at ``path`` in place; raises BagRepairError where it
+    cannot be."""
+    if not sc.pure_truncation:
+        raise BagRepairError(
+            f"{str(path)!r} has damaged chunks before its end: it cannot be finished in place"
+        )
+    if not sc.channels:
+        raise BagRepairError(f"{str(path)!r}: no channel definitions could be recovered")
+    cut = sc.clean_end
+    if sc.chunks:  # a rosbag2 metadata record written by a close that failed later is redone
+        last_chunk_end = sc.chunks[-1].offset + sc.chunks[-1].length
+        for off, _, meta in sc.metadata:
+            if meta.name == "rosbag2" and off >= last_chunk_end:
+                cut = min(cut, off)
+    counts: dict[int, int] = {}
+    for msg in sc.messages:
+        counts[msg.channel_id] = counts.get(msg.channel_id, 0) + 1
+    times = [m.log_time for m in sc.messages]
+    info = _rosbag2_info(
+        path.name, sc.schemas, sc.channels, counts, min(times, default=0), max(times, default=0)
+    )
+    tail = _tail_bytes(cut, sc, info, counts)
+    meta_bytes = len(dump_metadata_yaml(info).encode("utf-8"))
+    needed = len(tail) + meta_bytes + 2 * _BLOCK_BYTES
+    available = (
+        shutil.disk_usage(path.parent).free + max(0, sc.size - cut) // _BLOCK_BYTES * _BLOCK_BYTES
+    )
+    return cut, info, counts, tail, needed, available
 
 
 # -- repair ------------------------------------------------------------------------------------

@@ -227,6 +227,7 @@ class BagWriter:
         self._channel_counts: dict[int, int] = {}
         self._chunk = OpenChunk()
         self._chunk_table = ChunkTable(self._compression)
+        self._largest_chunk = 0
         self._unwritten = b""
         self._closed = False
         self._start_ns: int | None = None
@@ -394,6 +395,7 @@ class BagWriter:
             self._unwritten = blob  # kept until written: abort() hands it over
             self._stream.write(blob)
             self._unwritten = b""
+            self._largest_chunk = max(self._largest_chunk, len(blob))
             self._chunk_table.add(
                 chunk.start_ns,
                 chunk.end_ns,
@@ -431,6 +433,11 @@ class BagWriter:
             end_ns=self._end_ns or 0,
             message_count=self._count,
         )
+
+    @property
+    def largest_chunk_bytes(self) -> int:
+        """The largest chunk written so far, with its message indexes (bytes in the file)."""
+        return self._largest_chunk
 
     @property
     def bytes_written(self) -> int:

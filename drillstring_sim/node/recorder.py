@@ -44,6 +44,11 @@ CHECK_PERIOD_S = 0.5  # how often free space and the reserve are looked at
 RESERVE_BASE_BYTES = 256 * 1024  # summary + metadata.yaml of a short bag, generously
 RESERVE_PER_BYTE = 1 / 32  # the summary grows with the chunks (~0.5 kB per 1 s chunk)
 RESERVE_STEP_BYTES = 256 * 1024
+# The reserve also holds this many of the largest chunks written so far: a write error leaves
+# the chunk whose write failed and the open chunk to append before the summary, and a clean
+# stop (the reserve cannot grow) writes the open chunk; with room for them nothing recorded is
+# lost (at 1 kHz a 1 s chunk is about 0.5 MB).
+RESERVE_CHUNKS = 2
 
 Topic = tuple[str, str, str | None]  # (resolved name, pkg/msg/Type, offered QoS YAML)
 
@@ -216,7 +221,11 @@ class Recorder:
 
     def _check_space(self) -> None:
         """Grow the reserve with the bag; stop cleanly when the disk runs low."""
-        target = RESERVE_BASE_BYTES + int(self._bag.bytes_written * RESERVE_PER_BYTE)
+        target = (
+            RESERVE_BASE_BYTES
+            + int(self._bag.bytes_written * RESERVE_PER_BYTE)
+            + RESERVE_CHUNKS * self._bag.largest_chunk_bytes
+        )
         if target > self._reserve_size:
             try:
                 self._grow_reserve(max(target, self._reserve_size + RESERVE_STEP_BYTES))
