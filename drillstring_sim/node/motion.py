@@ -102,7 +102,6 @@ class OdometryEncoder:
         from nav_msgs.msg import Odometry
         from rclpy.serialization import serialize_message
 
-        self._Odometry = Odometry
         t_ns = self._SEC * 1_000_000_000 + self._NSEC
         buf = bytes(serialize_message(odometry_message(Odometry, t_ns, self._PROBE)))
         stamp = buf.find(struct.pack("<iI", self._SEC, self._NSEC))
