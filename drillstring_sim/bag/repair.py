@@ -357,16 +357,15 @@ def finish_in_place(mcap_path: Path | str, pending: bytes = b"") -> RepairReport
                 sc = scan(buf)
     except BagReadError as exc:
         raise BagRepairError(str(exc)) from exc
-    plan = _finish_plan(path, sc)
-    if before_pending is not None and plan[5] < plan[4]:
+    cut, info, counts, tail, needed, available = _finish_plan(path, sc)
+    if before_pending is not None and available < needed:
         # the pending records fit, but then the summary does not: without them it may (a bag
         # that holds every record written before the error beats an unfinished one)
         with path.open("r+b") as f:
             f.truncate(before_pending)
         with mapped(path) as buf:
             sc = scan(buf)
-        plan = _finish_plan(path, sc)
-    cut, info, counts, tail, needed, available = plan
+        cut, info, counts, tail, needed, available = _finish_plan(path, sc)
     times = [m.log_time for m in sc.messages]
     if available < needed:
         raise BagRepairError(
