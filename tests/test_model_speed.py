@@ -3,6 +3,8 @@ and with dense algebra, and the benchmark's step breakdown leaves the model as i
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -106,3 +108,25 @@ def test_benchmark_breakdown_leaves_the_run_unchanged() -> None:
     np.testing.assert_array_equal(probed._st.d, plain._st.d)
     calls, residuals, corrections = plain.newton_counts
     assert residuals >= corrections and residuals >= calls > 0
+
+
+def test_stale_kernel_caches_are_purged_once(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """numba keys a cache by its own file only: after a change of any model source the model's
+    cache files go (once), other files stay."""
+    from drillstring_sim.model import _jit
+
+    if not _jit.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    monkeypatch.setattr(_jit, "_model_cache_dirs", lambda: [tmp_path])
+    stale = [tmp_path / "integrator.residual-103.py311.nbi", tmp_path / "banded.x-1.py311.1.nbc"]
+    other = tmp_path / "someone_else.f-1.py311.nbi"
+    for f in [*stale, other]:
+        f.write_bytes(b"old")
+    (tmp_path / _jit.DIGEST_FILENAME).write_text("a digest of other sources\n")
+    assert _jit.purge_stale_cache() == 2
+    assert not any(f.exists() for f in stale) and other.exists()
+    assert (tmp_path / _jit.DIGEST_FILENAME).read_text().strip() == _jit.sources_digest()
+    stale[0].write_bytes(b"compiled from these sources")
+    assert _jit.purge_stale_cache() == 0 and stale[0].exists()

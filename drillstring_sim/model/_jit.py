@@ -11,10 +11,19 @@ writable (a system or shared install) and ``NUMBA_CACHE_DIR`` is not set, the ca
 ``$XDG_CACHE_HOME/drillstring_sim/numba`` (default ``~/.cache/...``). :func:`compile_notice`
 tells, before the model is built, whether compilation is about to happen;
 ``drillstring-sim compile`` does it at install time.
+
+numba keys a kernel's cache by the content of the kernel's own source file only, while the
+compiled code inlines the kernels it calls from other files; and cache files survive a
+``pip install --upgrade`` (they are not in the wheel's RECORD). So a kernel whose file did not
+change would load code with an old callee inlined (after an upgrade that changed only
+banded.py, the cached residual diverged in its first step). :func:`purge_stale_cache` therefore
+records a digest of every model source beside the cache and, when it differs, removes the
+model's cache files once before any kernel is loaded.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -56,6 +65,59 @@ def cache_dir() -> str:
     if HAVE_NUMBA and numba.config.CACHE_DIR:
         return str(numba.config.CACHE_DIR)
     return str(MODEL_DIR / "__pycache__")
+
+
+DIGEST_FILENAME = "drillstring_sim_kernels.sha256"
+
+
+def sources_digest() -> str:
+    """sha256 of every model source file (name and content) and of the numba version."""
+    h = hashlib.sha256(str(getattr(numba, "__version__", "")).encode())
+    for path in sorted(MODEL_DIR.glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def _model_cache_dirs() -> list[Path]:
+    """The folders holding the model's numba cache files: the package's ``__pycache__``, or
+    under NUMBA_CACHE_DIR the folder numba mirrors the package path into."""
+    root = Path(cache_dir())
+    if root == MODEL_DIR / "__pycache__":
+        return [root]
+    if not root.is_dir():
+        return []
+    return sorted({p.parent for p in root.rglob("integrator.*.nbi")})
+
+
+def purge_stale_cache() -> int:
+    """Remove the model's numba cache files when the model sources differ from those they were
+    compiled from (see the module docstring); returns how many were removed. Failures to read
+    or write (a read-only install) leave the cache as it is."""
+    if not HAVE_NUMBA:
+        return 0
+    removed = 0
+    try:
+        digest = sources_digest()
+        modules = {p.stem for p in MODEL_DIR.glob("*.py")}
+        for folder in _model_cache_dirs():
+            stamp = folder / DIGEST_FILENAME
+            if stamp.is_file() and stamp.read_text().strip() == digest:
+                continue
+            for f in list(folder.glob("*.nbi")) + list(folder.glob("*.nbc")):
+                if f.name.split(".", 1)[0] in modules:
+                    f.unlink(missing_ok=True)
+                    removed += 1
+            tmp = folder / f".{DIGEST_FILENAME}.{os.getpid()}"
+            tmp.write_text(digest + "\n")
+            os.replace(tmp, stamp)
+    except OSError:
+        pass
+    return removed
+
+
+# Before any kernel is called (every model module imports this one first).
+purge_stale_cache()
 
 
 def package_dir() -> str:
