@@ -110,23 +110,26 @@ def test_benchmark_breakdown_leaves_the_run_unchanged() -> None:
     assert residuals >= corrections and residuals >= calls > 0
 
 
-def test_stale_kernel_caches_are_purged_once(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_stale_kernel_caches_are_purged_once(tmp_path: Path) -> None:
     """numba keys a cache by its own file only: after a change of any model source the model's
     cache files go (once), other files stay."""
     from drillstring_sim.model import _jit
 
     if not _jit.HAVE_NUMBA:
         pytest.skip("numba not installed")
-    monkeypatch.setattr(_jit, "_model_cache_dirs", lambda: [tmp_path])
-    stale = [tmp_path / "integrator.residual-103.py311.nbi", tmp_path / "banded.x-1.py311.1.nbc"]
-    other = tmp_path / "someone_else.f-1.py311.nbi"
-    for f in [*stale, other]:
+    mirrored = tmp_path / "work" / "drillstring_sim" / "model"  # as under NUMBA_CACHE_DIR
+    mirrored.mkdir(parents=True)
+    stale = [mirrored / "integrator.residual-103.py311.nbi", mirrored / "banded.x-1.py311.1.nbc"]
+    others = [mirrored / "someone_else.f-1.py311.nbi", tmp_path / "lib" / "banded.f-1.py311.nbi"]
+    others[1].parent.mkdir()
+    for f in [*stale, *others]:
         f.write_bytes(b"old")
     (tmp_path / _jit.DIGEST_FILENAME).write_text("a digest of other sources\n")
-    assert _jit.purge_stale_cache() == 2
-    assert not any(f.exists() for f in stale) and other.exists()
+    assert _jit.purge_stale_cache(tmp_path) == 2
+    assert not any(f.exists() for f in stale) and all(f.exists() for f in others)
     assert (tmp_path / _jit.DIGEST_FILENAME).read_text().strip() == _jit.sources_digest()
     stale[0].write_bytes(b"compiled from these sources")
-    assert _jit.purge_stale_cache() == 0 and stale[0].exists()
+    assert _jit.purge_stale_cache(tmp_path) == 0 and stale[0].exists()
+    empty = tmp_path / "fresh"  # a cache folder that does not exist yet gets the digest
+    assert _jit.purge_stale_cache(empty) == 0
+    assert (empty / _jit.DIGEST_FILENAME).is_file()

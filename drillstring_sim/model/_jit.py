@@ -79,38 +79,42 @@ def sources_digest() -> str:
     return h.hexdigest()
 
 
-def _model_cache_dirs() -> list[Path]:
-    """The folders holding the model's numba cache files: the package's ``__pycache__``, or
-    under NUMBA_CACHE_DIR the folder numba mirrors the package path into."""
-    root = Path(cache_dir())
-    if root == MODEL_DIR / "__pycache__":
-        return [root]
+def _model_cache_files(root: Path) -> list[Path]:
+    """The model's numba cache files under ``root``: in the package's ``__pycache__``, or in the
+    folder under NUMBA_CACHE_DIR that numba mirrors the package path into."""
     if not root.is_dir():
         return []
-    return sorted({p.parent for p in root.rglob("integrator.*.nbi")})
+    modules = {p.stem for p in MODEL_DIR.glob("*.py")}
+    files = []
+    for pattern in ("*.nbi", "*.nbc"):
+        for f in root.rglob(pattern):
+            in_model = f.parent == root or "drillstring_sim" in f.parent.parts
+            if in_model and f.name.split(".", 1)[0] in modules:
+                files.append(f)
+    return files
 
 
-def purge_stale_cache() -> int:
-    """Remove the model's numba cache files when the model sources differ from those they were
-    compiled from (see the module docstring); returns how many were removed. Failures to read
-    or write (a read-only install) leave the cache as it is."""
+def purge_stale_cache(root: Path | None = None) -> int:
+    """Remove the model's numba cache files under ``root`` (default :func:`cache_dir`) when the
+    model sources differ from those recorded in its digest file (see the module docstring);
+    returns how many were removed. Failures to read or write (a read-only install) leave the
+    cache as it is."""
     if not HAVE_NUMBA:
         return 0
+    root = Path(cache_dir()) if root is None else root
+    stamp = root / DIGEST_FILENAME
     removed = 0
     try:
         digest = sources_digest()
-        modules = {p.stem for p in MODEL_DIR.glob("*.py")}
-        for folder in _model_cache_dirs():
-            stamp = folder / DIGEST_FILENAME
-            if stamp.is_file() and stamp.read_text().strip() == digest:
-                continue
-            for f in list(folder.glob("*.nbi")) + list(folder.glob("*.nbc")):
-                if f.name.split(".", 1)[0] in modules:
-                    f.unlink(missing_ok=True)
-                    removed += 1
-            tmp = folder / f".{DIGEST_FILENAME}.{os.getpid()}"
-            tmp.write_text(digest + "\n")
-            os.replace(tmp, stamp)
+        if stamp.is_file() and stamp.read_text().strip() == digest:
+            return 0
+        for f in _model_cache_files(root):
+            f.unlink(missing_ok=True)
+            removed += 1
+        root.mkdir(parents=True, exist_ok=True)
+        tmp = root / f".{DIGEST_FILENAME}.{os.getpid()}"
+        tmp.write_text(digest + "\n")
+        os.replace(tmp, stamp)
     except OSError:
         pass
     return removed
