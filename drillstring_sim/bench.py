@@ -9,6 +9,7 @@ second) and where the time of one step goes.
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import sys
 import time
@@ -21,10 +22,10 @@ import numpy as np
 def _kernel_profile(sim) -> dict[str, float]:
     """Median CPU cost (us) of the pieces of one time step at the current state: the residual
     (internal force part named), one Newton correction (banded solve + Newmark update), one
-    matrix refresh, and the Python stepping overhead: a step with the Newton iteration and the
-    refresh replaced by no-ops (kinematics, predictor, stick/slip logic, acceptance, outputs;
-    per step), plus the cost of entering the compiled iteration. The state is restored
-    afterwards."""
+    matrix refresh, and the Python stepping overhead: a step with the step attempt (predictor
+    and Newton iteration, newton.attempt) and the refresh replaced by no-ops (kinematics,
+    stick/slip logic, acceptance, outputs; per step), plus the cost of entering the compiled
+    attempt (argument checks and the predictor). The state is restored afterwards."""
     from .model import integrator as it
     from .model import newton as nw
     from .model.banded import band_solve
@@ -78,19 +79,20 @@ def _kernel_profile(sim) -> dict[str, float]:
         "correction_us": med(correction, 300),
         "refresh_us": med(lambda: sim._refresh(st.d, st.v), 10),
     }
-    # the cost of entering the compiled Newton iteration (argument checks; max_it = -1 returns
-    # before the first residual)
-    it_args = list(sim._iterate_args(False, False))
-    it_args[27] = -1
-    out["newton_call_us"] = med(lambda: nw.iterate(*it_args), 300)
+    # the cost of entering the compiled step attempt (argument checks and the predictor;
+    # max_it = -1 returns before the first residual)
+    at_args = list(sim._attempt_args(False, False))
+    at_params = inspect.signature(getattr(nw.attempt, "py_func", nw.attempt)).parameters
+    at_args[list(at_params).index("max_it")] = -1
+    out["newton_call_us"] = med(lambda: nw.attempt(*at_args), 300)
     sim.restore_state(saved)
-    sim._newton = lambda stick, exact_end: 1  # instance attributes shadow the methods
+    sim._attempt = lambda stick, exact_end, extrapolate=True: 1  # shadows the method
     sim._refresh = lambda d, v: True
     try:
         n_periods = 20
         out["python_step_us"] = med(sim.advance, n_periods) / sim.steps_per_output
     finally:
-        del sim._newton, sim._refresh
+        del sim._attempt, sim._refresh
         sim.restore_state(saved)
         sim.newton_counts[:] = counts
     return out

@@ -56,10 +56,11 @@ def test_band_matvec2_11_matches_generic_and_dense(n: int) -> None:
 
 
 @pytest.mark.parametrize("n", [25, 26, 37, 300])
-def test_band_matvec2_with_the_mass_diagonals_is_the_full_product_to_the_bit(n: int) -> None:
-    """A in the compact form of banded.mass_diagonals (nonzeros on MASS_OFFSETS only): the same
-    sums as the full band, bit for bit, and the dense product; a band with another nonzero
-    diagonal is not compacted."""
+def test_band_matvec2_with_the_mass_diagonals_is_the_full_product(n: int) -> None:
+    """A in the compact form of banded.mass_diagonals (nonzeros on MASS_OFFSETS only, row-major)
+    and C row-major (banded.new_band_rows), as the simulator keeps them: the dense product to
+    round-off, in both storage orders of C, including the 11 rows at each end; a band with
+    another nonzero diagonal is not compacted."""
     kd = banded.HALF_BANDWIDTH
     a, c = _spd_band(n, kd, 3 * n), _spd_band(n, kd, 3 * n + 1)
     i, j = np.indices(a.shape)
@@ -69,12 +70,23 @@ def test_band_matvec2_with_the_mass_diagonals_is_the_full_product_to_the_bit(n: 
     ab, cb = dense_to_band(a), dense_to_band(c)
     mb = banded.mass_diagonals(ab)
     assert mb.shape == (banded.N_MASS_DIAGONALS, n)
-    compact, full = y0.copy(), y0.copy()
-    banded.band_matvec2(mb, x, cb, z, compact)
-    banded.band_matvec2(ab, x, cb, z, full)
-    np.testing.assert_array_equal(compact, full)
+    assert mb.flags.c_contiguous
+    rows = banded.new_band_rows(n)
+    rows[:] = cb
+    assert rows.flags.c_contiguous
     ref = y0 + a @ x + c @ z
-    np.testing.assert_allclose(compact, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    tol = {"rtol": 1e-12, "atol": 1e-12 * np.abs(ref).max()}
+    for damp in (rows, cb):
+        compact, full = y0.copy(), y0.copy()
+        banded.band_matvec2(mb, x, damp, z, compact)
+        banded.band_matvec2(ab, x, cb, z, full)
+        np.testing.assert_allclose(compact, ref, **tol)
+        np.testing.assert_allclose(compact, full, **tol)
+    # each row's sum is in a fixed order: the two storage orders give the same bits
+    r1, r2 = y0.copy(), y0.copy()
+    banded.band_matvec2(mb, x, rows, z, r1)
+    banded.band_matvec2(mb, x, cb, z, r2)
+    np.testing.assert_array_equal(r1, r2)
     ab[2, 0] = 1.0  # an entry off the mass diagonals: kept as a full band
     assert banded.mass_diagonals(ab) is ab
 
@@ -85,6 +97,50 @@ def test_the_simulator_multiplies_its_mass_matrix_in_compact_form() -> None:
 
     sim = Simulator(load_config(None, ["numerics.element_length_m=100"]))
     assert sim._mass_m.shape[0] == banded.N_MASS_DIAGONALS
+    for band in (sim._mass_m, sim._st.damp_band):  # the layout the product vectorises over
+        assert band.flags.c_contiguous
+    sim.advance()  # refreshed: still row-major
+    assert sim._st.damp_band.flags.c_contiguous
+
+
+@pytest.mark.parametrize("stick", [False, True])
+def test_attempt_is_predict_then_iterate(stick: bool) -> None:
+    """newton.attempt (one compiled call per step) gives the bits of its pieces called one by
+    one: predict, iterate, the predictor increment and the finite check of the top and bit."""
+    from drillstring_sim.config import load_config
+    from drillstring_sim.model import Simulator
+    from drillstring_sim.model import integrator as it
+    from drillstring_sim.model import newton as nw
+
+    sim = Simulator(load_config(None, ["numerics.element_length_m=50"]))
+    for _ in range(30):
+        sim.advance()
+    st = sim._st
+    t1 = st.t_s + sim.dt_s
+    kin = sim._kin_at(t1, None)
+    sim._fill_step_values(sim._work["s"], t1, kin)
+    sim._prescribed_top(kin, st.top_angle_rad, 1.0, 0.0)
+    saved = sim.save_state()
+    counts = sim.newton_counts.copy()
+    args = sim._attempt_args(stick, True)
+    n_fused = nw.attempt(*args)
+    fused = [x.copy() for x in (sim._d1, sim._v1, sim._a1, sim._increment1, sim._react)]
+    assert n_fused >= 0 and sim._status[0] == 1.0
+    # the same pieces, one call each, from the same state
+    sim.restore_state(saved)
+    sim.newton_counts[:] = counts
+    (d0, v0, a0, dt, incr, fixed, top_dofs, top_mask, top, stick_, d, v, a) = args[:13]
+    rest = args[13:]
+    bth = sim.system.bit_th
+    nw.predict(d0, v0, a0, dt, incr, sim._c1, sim._c2, fixed, top_dofs, top_mask, top, bth,
+               stick_, d, v, a)  # fmt: skip
+    it_args = (d, v, a, *rest[:18], bth if stick else -1, *rest[18:-2])
+    n_split = nw.iterate(*it_args)
+    out = np.empty_like(d)
+    it.predictor_increment(d0, v0, a0, dt, d, out)
+    assert n_split == n_fused
+    for x, y in zip(fused, (d, v, a, out, sim._react), strict=True):
+        np.testing.assert_array_equal(x, y)
 
 
 def test_benchmark_breakdown_leaves_the_run_unchanged() -> None:

@@ -17,10 +17,10 @@ from ._jit import njit
 HALF_BANDWIDTH = 11
 # The nonzero diagonals (offsets i - j) of the consistent mass matrix in the node-by-node
 # numbering (u, u', v, v', w, theta per node): u-u' within a node (1), and u', u, u' of the next
-# node (5, 6, 7); MASS_ROW maps an offset to its row in the compact form (-1: zero).
+# node (5, 6, 7).
 MASS_OFFSETS = (0, 1, 5, 6, 7)
 N_MASS_DIAGONALS = len(MASS_OFFSETS)
-MASS_ROW = np.array([MASS_OFFSETS.index(k) if k in MASS_OFFSETS else -1 for k in range(12)])
+MASS_OFFSETS_ARRAY = np.array(MASS_OFFSETS, dtype=np.int64)
 
 
 def new_band(n_dofs: int, kd: int = HALF_BANDWIDTH) -> np.ndarray:
@@ -29,12 +29,21 @@ def new_band(n_dofs: int, kd: int = HALF_BANDWIDTH) -> np.ndarray:
     return np.zeros((kd + 1, n_dofs), order="F")
 
 
+def new_band_rows(n_dofs: int, kd: int = HALF_BANDWIDTH) -> np.ndarray:
+    """Zeroed band storage, the same indexing as ``new_band`` but row-major: each diagonal
+    ab[k, :] is contiguous, the layout the residual's products (``band_matvec2`` with the mass
+    diagonals) run through in vector registers. Kernels that walk columns (factorisation,
+    solve) keep ``new_band``."""
+    return np.zeros((kd + 1, n_dofs))
+
+
 @njit
 def band_matvec2(ab, x, cb, z, y):
     """y += A x + C z for two symmetric band matrices of the same shape (one pass), or with A
-    in the compact form of :func:`mass_diagonals` (its nonzero diagonals only)."""
+    in the compact form of :func:`mass_diagonals` (its nonzero diagonals only; fastest with C
+    in ``new_band_rows`` storage, as the simulator keeps its damping matrix)."""
     if ab.shape[0] == N_MASS_DIAGONALS and cb.shape[0] == 12 and cb.shape[1] > 24:
-        _band_matvec2_11_mass(ab, x, cb, z, y)
+        _band_matvec2_rows_mass(ab, x, cb, z, y)
     elif ab.shape[0] == 12 and ab.shape[1] > 24:
         _band_matvec2_11(ab, x, cb, z, y)
     else:
@@ -133,89 +142,50 @@ def _band_matvec2_11(ab, x, cb, z, y):
 
 
 @njit
-def _band_matvec2_11_mass(mb, x, cb, z, y):
-    """``_band_matvec2_11`` with A a consistent mass matrix in ``mass_diagonals`` form: only
-    the diagonals MASS_OFFSETS of the node-by-node numbering are nonzero (u-u', u-u, u-u' of
-    the next node, ...), so 7 of the 12 products per column are skipped (the terms left out
-    are exact zeros: the sum is the same to the last bit)."""
-    n = mb.shape[1]
-    w0 = y[0]
-    w1 = y[1]
-    w2 = y[2]
-    w3 = y[3]
-    w4 = y[4]
-    w5 = y[5]
-    w6 = y[6]
-    w7 = y[7]
-    w8 = y[8]
-    w9 = y[9]
-    w10 = y[10]
-    for j in range(n - 11):
-        xj = x[j]
-        zj = z[j]
-        s0 = mb[0, j] * xj + cb[0, j] * zj
-        s1 = 0.0
-        a1 = mb[1, j]
-        c1 = cb[1, j]
-        s1 += a1 * x[j + 1] + c1 * z[j + 1]
-        c2 = cb[2, j]
-        s0 += c2 * z[j + 2]
-        c3 = cb[3, j]
-        s1 += c3 * z[j + 3]
-        c4 = cb[4, j]
-        s0 += c4 * z[j + 4]
-        a5 = mb[2, j]
-        c5 = cb[5, j]
-        s1 += a5 * x[j + 5] + c5 * z[j + 5]
-        a6 = mb[3, j]
-        c6 = cb[6, j]
-        s0 += a6 * x[j + 6] + c6 * z[j + 6]
-        a7 = mb[4, j]
-        c7 = cb[7, j]
-        s1 += a7 * x[j + 7] + c7 * z[j + 7]
-        c8 = cb[8, j]
-        s0 += c8 * z[j + 8]
-        c9 = cb[9, j]
-        s1 += c9 * z[j + 9]
-        c10 = cb[10, j]
-        s0 += c10 * z[j + 10]
-        c11 = cb[11, j]
-        s1 += c11 * z[j + 11]
-        y[j] = w0 + (s0 + s1)
-        w0 = w1 + (a1 * xj + c1 * zj)
-        w1 = w2 + c2 * zj
-        w2 = w3 + c3 * zj
-        w3 = w4 + c4 * zj
-        w4 = w5 + (a5 * xj + c5 * zj)
-        w5 = w6 + (a6 * xj + c6 * zj)
-        w6 = w7 + (a7 * xj + c7 * zj)
-        w7 = w8 + c8 * zj
-        w8 = w9 + c9 * zj
-        w9 = w10 + c10 * zj
-        w10 = y[j + 11] + c11 * zj
-    y[n - 11] = w0
-    y[n - 10] = w1
-    y[n - 9] = w2
-    y[n - 8] = w3
-    y[n - 7] = w4
-    y[n - 6] = w5
-    y[n - 5] = w6
-    y[n - 4] = w7
-    y[n - 3] = w8
-    y[n - 2] = w9
-    y[n - 1] = w10
-    for j in range(n - 11, n):
-        xj = x[j]
-        zj = z[j]
-        acc = mb[0, j] * xj + cb[0, j] * zj
-        for i in range(j + 1, n):
-            k = i - j
-            r = MASS_ROW[k]
-            aij = mb[r, j] if r >= 0 else 0.0
-            cij = cb[k, j]
-            y[i] += aij * xj + cij * zj
-            acc += aij * x[i] + cij * z[i]
-        y[j] += acc
+def _band_matvec2_rows_mass(mb, x, cb, z, y):
+    """``band_matvec2`` for A a consistent mass matrix in ``mass_diagonals`` form (its nonzero
+    diagonals MASS_OFFSETS only) and C a half-bandwidth-11 band, both best in row-major
+    storage (``new_band_rows``: each diagonal contiguous). Row by row, y[i] += sum_k
+    (C[i + k, i] z[i + k] + C[i, i - k] z[i - k]) + the same over the mass diagonals: every
+    row's sum reads only, so the compiler runs four rows at once in the vector unit (the
+    column-wise scatter of ``_band_matvec2_11`` cannot; 15 -> 8.5 us at 1596 DOF, issue 11).
+    The sum of each row is in a fixed order, the same on every run. Needs n > 24."""
+    n = cb.shape[1]
+    for j in range(n - 22):
+        i = j + 11  # written as j + constant: every index is provably in range
+        s = cb[0, i] * z[i] + mb[0, i] * x[i]
+        s += cb[1, i] * z[j + 12] + cb[1, j + 10] * z[j + 10]
+        s += cb[2, i] * z[j + 13] + cb[2, j + 9] * z[j + 9]
+        s += cb[3, i] * z[j + 14] + cb[3, j + 8] * z[j + 8]
+        s += cb[4, i] * z[j + 15] + cb[4, j + 7] * z[j + 7]
+        s += cb[5, i] * z[j + 16] + cb[5, j + 6] * z[j + 6]
+        s += cb[6, i] * z[j + 17] + cb[6, j + 5] * z[j + 5]
+        s += cb[7, i] * z[j + 18] + cb[7, j + 4] * z[j + 4]
+        s += cb[8, i] * z[j + 19] + cb[8, j + 3] * z[j + 3]
+        s += cb[9, i] * z[j + 20] + cb[9, j + 2] * z[j + 2]
+        s += cb[10, i] * z[j + 21] + cb[10, j + 1] * z[j + 1]
+        s += cb[11, i] * z[j + 22] + cb[11, j] * z[j]
+        s += mb[1, i] * x[j + 12] + mb[1, j + 10] * x[j + 10]
+        s += mb[2, i] * x[j + 16] + mb[2, j + 6] * x[j + 6]
+        s += mb[3, i] * x[j + 17] + mb[3, j + 5] * x[j + 5]
+        s += mb[4, i] * x[j + 18] + mb[4, j + 4] * x[j + 4]
+        y[i] += s
+    for i in range(n):  # the 11 rows at each end, where a diagonal runs out
+        if 11 <= i < n - 11:
+            continue
+        s = cb[0, i] * z[i] + mb[0, i] * x[i]
+        for k in range(1, 12):
+            if i + k < n:
+                s += cb[k, i] * z[i + k]
+            if i - k >= 0:
+                s += cb[k, i - k] * z[i - k]
+        for r in range(1, N_MASS_DIAGONALS):
+            k = MASS_OFFSETS_ARRAY[r]
+            if i + k < n:
+                s += mb[r, i] * x[i + k]
+            if i - k >= 0:
+                s += mb[r, i - k] * x[i - k]
+        y[i] += s
 
 
 @njit
@@ -238,14 +208,15 @@ def _band_matvec2_any(ab, x, cb, z, y):
 
 def mass_diagonals(mass_band: np.ndarray) -> np.ndarray:
     """The compact form of a band matrix with nonzeros only on MASS_OFFSETS (its rows of those
-    diagonals), which ``band_matvec2`` multiplies with 5 instead of 12 products per column; the
-    band itself if it has other nonzero diagonals or another bandwidth."""
+    diagonals, row-major as ``new_band_rows``), which ``band_matvec2`` multiplies with 9 instead
+    of 23 products per row; the band itself if it has other nonzero diagonals or another
+    bandwidth."""
     if mass_band.shape[0] != HALF_BANDWIDTH + 1:
         return mass_band
     others = [k for k in range(mass_band.shape[0]) if k not in MASS_OFFSETS]
     if np.any(mass_band[others] != 0.0):
         return mass_band
-    return np.asfortranarray(mass_band[list(MASS_OFFSETS)])
+    return np.ascontiguousarray(mass_band[list(MASS_OFFSETS)])
 
 
 @njit

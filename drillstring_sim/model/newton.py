@@ -232,3 +232,72 @@ def iterate(
             return k + 1
         err_prev = err
     return -1
+
+
+@njit
+def attempt(
+    d0,
+    v0,
+    a0,
+    dt,
+    increment,
+    fixed,
+    top_dofs,
+    top_mask,
+    top,
+    stick,
+    d,
+    v,
+    a,
+    mass_band,
+    damp_band,
+    c_rigid,
+    elem,
+    flags,
+    gauss_s,
+    gauss_w,
+    grav,
+    node,
+    p,
+    idx,
+    s,
+    r,
+    diag,
+    knode,
+    factor,
+    delta,
+    stick_column,
+    slip_sigma,
+    free,
+    c1,
+    c2,
+    tol,
+    max_it,
+    exact_end,
+    rho,
+    react,
+    counts,
+    increment_out,
+    status,
+):
+    """One attempt at a time step, in one call from Python (issue 11: the per-step cost of
+    entering compiled code is paid once, not four times): ``predict`` from (d0, v0, a0) with
+    ``increment``, ``iterate`` to convergence (the bit held if ``stick``), then, if it
+    converged, the correction it made into ``increment_out`` (``predictor_increment``: what
+    the next step extrapolates if this one is accepted) and in ``status[0]`` whether the top
+    and bit DOFs are finite (1.0) or not (0.0). Returns ``iterate``'s count or -1."""
+    bth = idx[it.I_BIT_TH]
+    predict(d0, v0, a0, dt, increment, c1, c2, fixed, top_dofs, top_mask, top, bth, stick, d, v, a)
+    stick_dof = bth if stick else -1
+    n_it = iterate(
+        d, v, a, mass_band, damp_band, c_rigid, elem, flags, gauss_s, gauss_w, grav, node, p,
+        idx, s, r, diag, knode, factor, delta, stick_column, stick_dof, slip_sigma,
+        free, c1, c2, tol, max_it, exact_end, rho, react, counts,
+    )  # fmt: skip
+    status[0] = 1.0
+    if n_it >= 0:
+        it.predictor_increment(d0, v0, a0, dt, d, increment_out)
+        for k in range(idx.shape[0]):
+            if not math.isfinite(d[idx[k]]):
+                status[0] = 0.0
+    return n_it

@@ -32,7 +32,14 @@ from . import inputs as ip
 from . import integrator as it
 from . import newton as nw
 from ._jit import HAVE_NUMBA, njit
-from .banded import band_cholesky, band_solve, constrain_band, mass_diagonals, new_band
+from .banded import (
+    band_cholesky,
+    band_solve,
+    constrain_band,
+    mass_diagonals,
+    new_band,
+    new_band_rows,
+)
 from .bitrock import slip_torque, static_torque_limit
 from .damping import DampingModel, build_damping
 from .element import GAUSS_S, GAUSS_W, tangent_band
@@ -157,7 +164,7 @@ class _State:
     refreshes: int
     slip_sigma: float = 0.0  # slip-torque slope term of the Newton matrix (rank one)
     # d_n minus its Newmark predictor: the last step's Newton correction, which the next
-    # step's predictor extrapolates (Simulator._predict); zero after a subdivided step
+    # step's predictor extrapolates (Simulator._attempt_args); zero after a subdivided step
     increment: np.ndarray | None = None
     subdivisions: int = 0
     extras: dict = field(default_factory=dict)
@@ -252,7 +259,9 @@ class Simulator:
         self._mass_m = mass_diagonals(self.system.mass_band)
         self._work = it.empty_work_arrays(n, sys_.mesh.n_nodes)
         self._d1 = np.zeros(n)
-        self._no_increment = np.zeros(n)  # the plain Newmark predictor (``_predict``)
+        self._no_increment = np.zeros(n)  # the plain Newmark predictor (``_attempt_args``)
+        self._increment1 = np.zeros(n)  # the correction of the step being solved
+        self._status = np.ones(1)  # newton.attempt: 1.0 when the top and bit are finite
         self._v1 = np.zeros(n)
         self._a1 = np.zeros(n)
         self._react = np.zeros(3)
@@ -317,7 +326,8 @@ class Simulator:
             pi_integral=pi_int,
             top_angle_rad=top_angle,
             shaper=ip.new_state(applied),
-            damp_band=self.damping.linear_band.copy(),
+            # row-major, as the residual's product M a + C v reads it (banded.new_band_rows)
+            damp_band=np.array(self.damping.linear_band, order="C"),
             factor=new_band(n),
             stick_column=np.zeros(n),
             last_refresh_t_s=0.0,
@@ -519,7 +529,7 @@ class Simulator:
             slope_dofs.append(sys_.top_th)
             slopes.append(-c1 * diag[it.D_DTMOTOR])
         dm = self.damping
-        st.damp_band = new_band(n)
+        st.damp_band = new_band_rows(n)
         keff = new_band(n)
         nw.newton_matrix(
             kb,
@@ -635,27 +645,49 @@ class Simulator:
         """The prescribed top motion of the step into ``self._top`` (rows value, rate,
         acceleration; model frame y_model = -y_ros): platform drift, and the rotary and the
         heave where they are prescribed (newton.predict applies the masked ones)."""
-        top = self._top
+        tf = self._top.reshape(-1)  # a view, row by row (1-D indexing: a third of the cost)
         x, y, h = kin["drift_x_m"], kin["drift_y_m"], kin["heave_m"]
-        for row in range(3):
-            top[row, nw.TOP_U] = x[row]
-            top[row, nw.TOP_V] = -y[row]
-            top[row, nw.TOP_W] = -h[row]
-        top[0, nw.TOP_TH] = top_angle
-        top[1, nw.TOP_TH] = top_speed
-        top[2, nw.TOP_TH] = top_acc
+        u, vv, w, th = nw.TOP_U, nw.TOP_V, nw.TOP_W, nw.TOP_TH
+        n = nw.N_TOP
+        tf[u] = x[0]
+        tf[n + u] = x[1]
+        tf[2 * n + u] = x[2]
+        tf[vv] = -y[0]
+        tf[n + vv] = -y[1]
+        tf[2 * n + vv] = -y[2]
+        tf[w] = -h[0]
+        tf[n + w] = -h[1]
+        tf[2 * n + w] = -h[2]
+        tf[th] = top_angle
+        tf[n + th] = top_speed
+        tf[2 * n + th] = top_acc
 
-    def _newton(self, stick: bool, exact_end: bool) -> int:
-        """Iterate one step to convergence (newton.iterate); returns the number of corrections
-        or -1."""
-        return nw.iterate(*self._iterate_args(stick, exact_end))
+    def _attempt(self, stick: bool, exact_end: bool, extrapolate: bool = True) -> int:
+        """One attempt at the step (newton.attempt: predict, iterate to convergence, the
+        correction for the next step's predictor into ``_increment1``, the finite check into
+        ``_status``); returns the number of corrections or -1."""
+        return nw.attempt(*self._attempt_args(stick, exact_end, extrapolate))
 
-    def _iterate_args(self, stick: bool, exact_end: bool) -> tuple:
-        """The arguments of newton.iterate for the trial state of this step."""
+    def _attempt_args(self, stick: bool, exact_end: bool, extrapolate: bool = True) -> tuple:
+        """The arguments of newton.attempt for this step from the accepted state, with the
+        prescribed top motion of ``_prescribed_top`` and the bit held if stuck.
+        ``extrapolate``: the predictor adds the last step's correction
+        (``_StepState.increment``); the re-solves of a step that failed start from the plain
+        Newmark predictor, as the model did before issue 11."""
         st = self._st
         sys_ = self.system
         w = self._work
         return (
+            st.d,
+            st.v,
+            st.a,
+            self.dt_s,
+            st.increment if extrapolate else self._no_increment,
+            self._fixed,
+            self._top_dofs,
+            self._top_mask,
+            self._top,
+            stick,
             self._d1,
             self._v1,
             self._a1,
@@ -677,7 +709,6 @@ class Simulator:
             st.factor,
             w["delta"],
             st.stick_column,
-            sys_.bit_th if stick else -1,
             st.slip_sigma,
             self._free_stick if stick else self._free,
             self._c1,
@@ -688,31 +719,8 @@ class Simulator:
             self._rho,
             self._react,
             self.newton_counts,
-        )
-
-    def _predict(self, stick: bool, extrapolate: bool = True) -> None:
-        """Start a step (newton.predict) from the accepted state, with the prescribed top
-        motion of ``_prescribed_top`` and the bit held if stuck. ``extrapolate``: add the last
-        step's correction (``_StepState.increment``); the re-solves of a step that failed
-        start from the plain Newmark predictor, as the model did before issue 11."""
-        st = self._st
-        nw.predict(
-            st.d,
-            st.v,
-            st.a,
-            self.dt_s,
-            st.increment if extrapolate else self._no_increment,
-            self._c1,
-            self._c2,
-            self._fixed,
-            self._top_dofs,
-            self._top_mask,
-            self._top,
-            self.system.bit_th,
-            stick,
-            self._d1,
-            self._v1,
-            self._a1,
+            self._increment1,
+            self._status,
         )
 
     def _solve_step(self, t1: float, kin, top_angle, top_speed, top_acc, exact_end: bool) -> int:
@@ -731,14 +739,12 @@ class Simulator:
         for _attempt in range(4):
             w["s"][it.S_BIT_STICK] = 1.0 if stick else 0.0
             w["s"][it.S_BIT_DIR] = bit_dir
-            self._predict(stick)
-            n_it = self._newton(stick, exact_end)
+            n_it = self._attempt(stick, exact_end)
             if n_it < 0:
                 # Refresh the Newton matrix at the last good state and try once more.
                 if not self._refresh_at_state():
                     return -1
-                self._predict(stick, extrapolate=False)
-                n_it = self._newton(stick, exact_end)
+                n_it = self._attempt(stick, exact_end, extrapolate=False)
                 if n_it < 0:
                     return -1
             total += n_it
@@ -805,7 +811,7 @@ class Simulator:
                 angle_j = angle + 0.5 * h * (om_prev + om1)
                 self._fill_step_values(w["s"], tj, kin)
                 n_it = self._solve_step(tj, kin, angle_j, om1, (om1 - om_prev) / h, True)
-                if n_it < 0 or not _finite_at(self._d1, self._idx):
+                if n_it < 0 or self._status[0] == 0.0:
                     ok = False
                     break
                 total += n_it
@@ -939,7 +945,7 @@ class Simulator:
                 n_it = self._solve_step(
                     t1, kin, top_angle, om1, (om1 - om0) / dt, exact_end=k == n_sub - 1
                 )
-                if n_it >= 0 and not _finite_at(self._d1, self._idx):
+                if n_it >= 0 and self._status[0] == 0.0:  # top or bit not finite
                     n_it = -1
             split = n_it < 0
             if split:
@@ -950,8 +956,8 @@ class Simulator:
             iters_max = max(iters_max, n_it)
             iters_sum += n_it
             # accept (after a subdivided step the increment stays zero: _subdivided_step)
-            if not split:
-                it.predictor_increment(st.d, st.v, st.a, dt, self._d1, st.increment)
+            if not split:  # the accepted attempt's correction (newton.attempt)
+                st.increment, self._increment1 = self._increment1, st.increment
             st.d, self._d1 = self._d1, st.d
             st.v, self._v1 = self._v1, st.v
             st.a, self._a1 = self._a1, st.a
@@ -1129,15 +1135,6 @@ class Simulator:
             "contact": in_hole & (radial > sys_.node[:, N_CLEAR]),
             "axial_force_n": sys_.elem[:, EL_EA] * (a + xi * (1.5 * a * a + 0.5 * c_ax * m)),
         }
-
-
-@njit
-def _finite_at(d, idx):
-    """Whether the top and bit DOFs are finite (a diverged step shows there first)."""
-    for k in range(idx.shape[0]):
-        if not math.isfinite(d[idx[k]]):
-            return False
-    return True
 
 
 @njit
