@@ -542,3 +542,46 @@ def test_chunks_close_on_log_time_and_wall_time(tmp_path: Path) -> None:
     w.write("/x", 1, data)
     assert _chunks_on_disk(w.mcap_path) == 1
     w.close()
+
+
+def test_deferred_chunk_waits_for_write_pending(tmp_path: Path) -> None:
+    """defer_chunk_writes (the node's recorder): the write that closes a chunk only sets it
+    aside; write_pending() compresses and writes it; the next close, flush and close write a
+    waiting chunk first, so the file keeps log-time order and loses nothing."""
+    data = [serialize_message(Float64(data=float(i))) for i in range(400)]
+    w = BagWriter(tmp_path / "bag", chunk_duration_s=1.0, defer_chunk_writes=True)
+    w.add_topic("/x", "std_msgs/msg/Float64")
+    for i in range(101):  # message 100 is 1 s after message 0: the chunk closes
+        w.write("/x", i * PERIOD_NS, data[i])
+    assert w.chunk_waiting and _chunks_on_disk(w.mcap_path) == 0
+    assert w.write_pending() and not w.chunk_waiting
+    assert _chunks_on_disk(w.mcap_path) == 1
+    assert not w.write_pending()  # nothing waits
+    for i in range(101, 301):  # two more closes without write_pending: one waits at most
+        w.write("/x", i * PERIOD_NS, data[i])
+    assert w.chunk_waiting and _chunks_on_disk(w.mcap_path) == 2
+    w.flush()  # the waiting chunk, then the open one
+    assert not w.chunk_waiting and _chunks_on_disk(w.mcap_path) == 4
+    for i in range(301, 400):
+        w.write("/x", i * PERIOD_NS, data[i])
+    w.close()
+    t, x = read_float64(tmp_path / "bag", ["/x"])["/x"]
+    assert x.tolist() == [float(i) for i in range(400)]
+    assert np.all(np.diff(t) > 0)
+
+
+def test_abort_hands_over_a_waiting_chunk(tmp_path: Path) -> None:
+    """A write error while a closed chunk waits: abort() returns it with the open chunk, in
+    file order, and finish_in_place recovers every message."""
+    from drillstring_sim.bag.repair import finish_in_place
+
+    w = BagWriter(tmp_path / "bag", chunk_duration_s=1.0, defer_chunk_writes=True)
+    w.add_topic("/x", "std_msgs/msg/Float64")
+    for i in range(150):
+        w.write("/x", i * PERIOD_NS, serialize_message(Float64(data=float(i))))
+    assert w.chunk_waiting
+    pending = w.abort()
+    report = finish_in_place(w.mcap_path, pending=pending)
+    assert report.message_count == 150
+    _, x = read_float64(tmp_path / "bag", ["/x"])["/x"]
+    assert x.tolist() == [float(i) for i in range(150)]

@@ -179,6 +179,9 @@ class BagWriter:
     ``folder`` is created if needed; it must not already hold ``metadata.yaml`` or the target
     ``<storage_name>_0.mcap`` (default storage name: the folder name). ``compression`` is the
     MCAP chunk compression: ``None`` or ``"zstd"`` (rosbag2's default), ``"lz4"`` or ``"none"``.
+    With ``defer_chunk_writes`` a chunk that closes is not compressed and written by the
+    :meth:`write` call that closed it but waits for :meth:`write_pending` (at most one waits:
+    the next close, :meth:`flush`, :meth:`close` and :meth:`abort` write or return it first).
     """
 
     def __init__(
@@ -189,6 +192,7 @@ class BagWriter:
         chunk_duration_s: float = 1.0,
         compression: str | None = None,
         chunk_size_bytes: int = 4 * 1024 * 1024,
+        defer_chunk_writes: bool = False,
     ) -> None:
         self.folder = Path(folder)
         if not (chunk_duration_s > 0.0):
@@ -226,6 +230,10 @@ class BagWriter:
         self._channel_records: dict[int, Channel] = {}
         self._channel_counts: dict[int, int] = {}
         self._chunk = OpenChunk()
+        # defer_chunk_writes: a chunk that closed waits here, not yet compressed nor written,
+        # until write_pending() (or the next chunk's close, flush, close, abort)
+        self._defer = bool(defer_chunk_writes)
+        self._closed_chunk: OpenChunk | None = None
         self._chunk_table = ChunkTable(self._compression)
         self._largest_chunk = 0
         self._unwritten = b""
@@ -358,7 +366,7 @@ class BagWriter:
                     and time.monotonic() - self._chunk_wall_start >= self._chunk_wall_s
                 )
             ):
-                self._flush_locked()
+                self._end_chunk_locked()
             if self._chunk_first_ns is None:
                 self._chunk_first_ns = t
                 self._chunk_wall_start = time.monotonic()
@@ -372,7 +380,7 @@ class BagWriter:
                 )
             )
             if self._chunk.size > self._chunk_size:
-                self._flush_locked()
+                self._end_chunk_locked()
             self._channel_counts[info.channel_id] += 1
             info.message_count += 1
             self._count += 1
@@ -386,25 +394,69 @@ class BagWriter:
             self._check_open()
             self._flush_locked()
 
-    def _flush_locked(self) -> None:
-        chunk = self._chunk
-        if chunk.count:
-            offset = self._stream.tell()
-            blob, length, compressed, uncompressed = chunk_and_indexes(chunk, self._compression)
+    def write_pending(self) -> bool:
+        """Compress and write the chunk that closed and waits (``defer_chunk_writes``), and hand
+        it to the operating system; False when none waits. A real-time caller calls this where
+        it has time to spare (``sim_node``: right after publishing a period), so that the
+        chunk's compression (milliseconds, once per chunk) does not delay the message whose
+        log time closed the chunk, nor the messages published after it."""
+        with self._lock:
+            self._check_open()
+            if self._closed_chunk is None:
+                return False
+            self._write_closed_locked()
+            self._stream.flush()
+            return True
+
+    @property
+    def chunk_waiting(self) -> bool:
+        """Whether a closed chunk waits for :meth:`write_pending`."""
+        return self._closed_chunk is not None
+
+    def _end_chunk_locked(self) -> None:
+        """Close the open chunk: written now, or, deferred, left to wait (one at most: a chunk
+        still waiting is written first)."""
+        if not self._defer:
+            self._flush_locked()
+            return
+        if self._closed_chunk is not None:
+            self._write_closed_locked()
+            self._stream.flush()
+        if self._chunk.count:
+            self._closed_chunk = self._chunk
             self._chunk = OpenChunk()
-            self._unwritten = blob  # kept until written: abort() hands it over
-            self._stream.write(blob)
-            self._unwritten = b""
-            self._largest_chunk = max(self._largest_chunk, len(blob))
-            self._chunk_table.add(
-                chunk.start_ns,
-                chunk.end_ns,
-                offset,
-                length,
-                len(blob) - length,
-                compressed,
-                uncompressed,
-            )
+        self._chunk_first_ns = None
+
+    def _write_closed_locked(self) -> None:
+        chunk = self._closed_chunk
+        if chunk is not None:
+            self._closed_chunk = None
+            self._write_chunk_locked(chunk)
+
+    def _write_chunk_locked(self, chunk: OpenChunk) -> None:
+        if not chunk.count:
+            return
+        offset = self._stream.tell()
+        blob, length, compressed, uncompressed = chunk_and_indexes(chunk, self._compression)
+        self._unwritten = blob  # kept until written: abort() hands it over
+        self._stream.write(blob)
+        self._unwritten = b""
+        self._largest_chunk = max(self._largest_chunk, len(blob))
+        self._chunk_table.add(
+            chunk.start_ns,
+            chunk.end_ns,
+            offset,
+            length,
+            len(blob) - length,
+            compressed,
+            uncompressed,
+        )
+
+    def _flush_locked(self) -> None:
+        self._write_closed_locked()  # a waiting chunk precedes the open one in the file
+        chunk = self._chunk
+        self._chunk = OpenChunk()
+        self._write_chunk_locked(chunk)
         self._stream.flush()
         self._chunk_first_ns = None
 
@@ -450,14 +502,17 @@ class BagWriter:
 
         The file then holds every chunk completed before the error (and perhaps a torn one);
         :func:`drillstring_sim.bag.repair.finish_in_place` or ``bag repair`` finishes it.
-        Returns the records not on disk (the chunk whose write failed and the open chunk, as
-        complete chunk and message index records) for ``finish_in_place(pending=...)``.
+        Returns the records not on disk (the chunk whose write failed, a closed chunk that
+        waits for :meth:`write_pending` and the open chunk, in file order, as complete chunk
+        and message index records) for ``finish_in_place(pending=...)``.
         """
         with self._lock:
             pending = self._unwritten
-            if self._chunk.count:
-                pending += chunk_and_indexes(self._chunk, self._compression)[0]
+            for chunk in (self._closed_chunk, self._chunk):
+                if chunk is not None and chunk.count:
+                    pending += chunk_and_indexes(chunk, self._compression)[0]
             self._unwritten = b""
+            self._closed_chunk = None
             self._chunk = OpenChunk()
             self._closed = True
             try:

@@ -147,7 +147,7 @@ class Recorder:
         existed = folder.exists()
         writer: BagWriter | None = None
         try:
-            writer = BagWriter(folder, chunk_duration_s=chunk_duration_s)
+            writer = BagWriter(folder, chunk_duration_s=chunk_duration_s, defer_chunk_writes=True)
             for name, msg_type, qos in topics:
                 writer.add_topic(name, msg_type, qos)
             rec = cls(
@@ -216,6 +216,20 @@ class Recorder:
                     self._next_check = now + CHECK_PERIOD_S
                     self._unchecked_bytes = 0
                     self._check_space()
+            except (OSError, BagError) as exc:
+                self._fail(exc)
+
+    def write_pending(self) -> None:
+        """Compress and write a chunk that closed (BagWriter.write_pending): the caller's spare
+        time (``sim_node`` after publishing a period); a write error stops recording as in
+        :meth:`write`."""
+        if not self._bag.chunk_waiting:  # the common case, without locks (a chunk set aside
+            return  # just now waits until the next call)
+        with self._lock:
+            if not self._active:
+                return
+            try:
+                self._bag.write_pending()
             except (OSError, BagError) as exc:
                 self._fail(exc)
 
