@@ -95,3 +95,73 @@ def test_launch_caps_arenas_first() -> None:
     )
     assert r.returncode == 0, r.stderr
     assert 1 <= int(r.stdout.split("arenas ")[1]) <= allocator.ARENA_MAX, r.stdout
+
+
+# A freed mapped block raises glibc's dynamic mmap threshold to its size; fixed, it stays.
+_THRESHOLD = textwrap.dedent(
+    """
+    import sys
+    from drillstring_sim.node import allocator
+    from drillstring_sim.node.memtrace import _mallinfo2
+    if sys.argv[1] == "fix":
+        print("set", allocator.fix_mmap_threshold())
+    big = bytearray(4 << 20)  # mapped on its own
+    del big  # freed: the dynamic threshold rises to 4 MiB
+    before = _mallinfo2()().hblks
+    mid = bytearray(300 * 1024)
+    print("mapped", _mallinfo2()().hblks - before)
+    """
+)
+
+
+def _mapped(mode: str, **env: str) -> tuple[str, int]:
+    environ = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in (allocator.ENV_MMAP_THRESHOLD, "GLIBC_TUNABLES")
+    }
+    r = subprocess.run(
+        [sys.executable, "-c", _THRESHOLD, mode],
+        env={**environ, **env},
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    return r.stdout, int(r.stdout.split("mapped ")[1])
+
+
+@pytest.mark.skipif(allocator.arena_count() is None, reason="not glibc")
+def test_fixed_mmap_threshold_keeps_large_buffers_off_the_heap() -> None:
+    """Without the fix a 300 KiB buffer after a freed 4 MiB one comes from the heap (where it
+    leaves a hole when freed); fixed, it is mapped on its own."""
+    out, dynamic = _mapped("plain")
+    assert dynamic == 0, out
+    out, fixed = _mapped("fix")
+    assert "set True" in out and fixed == 1, out
+    out, chosen = _mapped("fix", MALLOC_MMAP_THRESHOLD_="8388608")  # the environment wins
+    assert "set False" in out and chosen == 0, out
+    with pytest.raises(ValueError, match="mmap threshold"):
+        allocator.fix_mmap_threshold(0)
+
+
+def test_configure_sets_both() -> None:
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in (allocator.ENV_ARENA_MAX, allocator.ENV_MMAP_THRESHOLD, "GLIBC_TUNABLES")
+    }
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "from drillstring_sim.node import allocator; print(allocator.configure())",
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    expected = allocator.arena_count() is not None  # glibc
+    assert f"'arena_max': {expected}, 'mmap_threshold': {expected}" in r.stdout, r.stdout

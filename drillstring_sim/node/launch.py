@@ -33,7 +33,7 @@ def main(args: list[str] | None = None) -> int:
     install_stop_handlers()
     from drillstring_sim.node import allocator, memtrace
 
-    allocator.limit_arenas()  # before any thread: flat RSS over long runs (allocator.py)
+    allocator.configure()  # before any thread: flat RSS over long runs (allocator.py)
     memtrace.start_from_env()  # DRILLSTRING_SIM_MEMTRACE=<period_s>: soak diagnosis only
     from drillstring_sim.node.sim_node import main as node_main
 

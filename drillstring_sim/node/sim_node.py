@@ -17,6 +17,7 @@ Start: ``sim_node [--ros-args --params-file F -p name:=value ...]``. Parameters:
 from __future__ import annotations
 
 import dataclasses
+import gc
 import math
 import sys
 import threading
@@ -827,6 +828,7 @@ class SimNode:
                         pending = None
                     if now - self._clock_published_mono >= CLOCK_IDLE_PERIOD_S:
                         self._publish_clock(self._now_ns)  # idle: the same sim time again
+                    self._write_pending_chunk()  # inputs recorded while idle reach the disk
                 else:
                     if pending is not None:
                         self._publish_pending(pending)
@@ -937,6 +939,14 @@ class SimNode:
         self._publish_clock(t_ns)
         self._last_out = out
         self._status.add(out)
+        self._write_pending_chunk()
+
+    def _write_pending_chunk(self) -> None:
+        """Write the bag chunk that closed during this period's publishing, now that every
+        message of the period is out (BagWriter.write_pending): its compression no longer
+        delays the messages published after the one that closed it (issue 11, jitter)."""
+        if self.recorder is not None:
+            self.recorder.write_pending()
 
     def _log_status(self, now: float) -> None:
         """The one-line status: sim time, mode, real-time factor, main outputs, stick %."""
@@ -1193,6 +1203,11 @@ def main(args: list[str] | None = None) -> int:
             if sim_node.recorder is not None:
                 sim_node.recorder.discard()
             return 0
+        # The ~120 000 objects of start-up (model, numba, rclpy, config) live as long as the
+        # process: out of the collector's reach, a full collection no longer walks them (43 ms
+        # at the paper's size, a stall of several periods); cycles made later are still
+        # collected. 100 Hz publish jitter p99 2.5-3.2 ms instead of 3.5-4.0 (issue 11).
+        gc.freeze()
         # two threads: the services' group (a ~/step call blocks until its periods are done)
         # and the default group (inputs, parameters); NodeExecutor: rclpy's MultiThreadedExecutor
         # without the busy loop of the Jazzy wheels (executor.py)
