@@ -33,17 +33,28 @@ _THREADS = textwrap.dedent(
 )
 
 
-def _arenas(mode: str, **env: str) -> tuple[str, int]:
-    environ = {k: v for k, v in os.environ.items() if k != allocator.ENV_ARENA_MAX}
+# the malloc settings of the environment, which the tests replace with their own
+_MALLOC_ENV = (allocator.ENV_ARENA_MAX, allocator.ENV_MMAP_THRESHOLD, "GLIBC_TUNABLES")
+
+
+def _run(code: str, *argv: str, **env: str) -> str:
+    """stdout of ``python -c code argv`` without the malloc settings of the environment, with
+    ``env``."""
+    environ = {k: v for k, v in os.environ.items() if k not in _MALLOC_ENV}
     r = subprocess.run(
-        [sys.executable, "-c", _THREADS, mode],
+        [sys.executable, "-c", code, *argv],
         env={**environ, **env},
         capture_output=True,
         text=True,
         timeout=60,
         check=True,
     )
-    return r.stdout, int(r.stdout.split("arenas ")[1])
+    return r.stdout
+
+
+def _arenas(mode: str, **env: str) -> tuple[str, int]:
+    out = _run(_THREADS, mode, **env)
+    return out, int(out.split("arenas ")[1])
 
 
 @pytest.mark.skipif(allocator.arena_count() is None, reason="not glibc")
@@ -115,20 +126,8 @@ _THRESHOLD = textwrap.dedent(
 
 
 def _mapped(mode: str, **env: str) -> tuple[str, int]:
-    environ = {
-        k: v
-        for k, v in os.environ.items()
-        if k not in (allocator.ENV_MMAP_THRESHOLD, "GLIBC_TUNABLES")
-    }
-    r = subprocess.run(
-        [sys.executable, "-c", _THRESHOLD, mode],
-        env={**environ, **env},
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=True,
-    )
-    return r.stdout, int(r.stdout.split("mapped ")[1])
+    out = _run(_THRESHOLD, mode, **env)
+    return out, int(out.split("mapped ")[1])
 
 
 @pytest.mark.skipif(allocator.arena_count() is None, reason="not glibc")
@@ -146,22 +145,6 @@ def test_fixed_mmap_threshold_keeps_large_buffers_off_the_heap() -> None:
 
 
 def test_configure_sets_both() -> None:
-    env = {
-        k: v
-        for k, v in os.environ.items()
-        if k not in (allocator.ENV_ARENA_MAX, allocator.ENV_MMAP_THRESHOLD, "GLIBC_TUNABLES")
-    }
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-c",
-            "from drillstring_sim.node import allocator; print(allocator.configure())",
-        ],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=True,
-    )
+    out = _run("from drillstring_sim.node import allocator; print(allocator.configure())")
     expected = allocator.arena_count() is not None  # glibc
-    assert f"'arena_max': {expected}, 'mmap_threshold': {expected}" in r.stdout, r.stdout
+    assert f"'arena_max': {expected}, 'mmap_threshold': {expected}" in out, out
