@@ -328,6 +328,10 @@ def test_bench_node_json_at_1khz(capsys: pytest.CaptureFixture[str]) -> None:
         assert isinstance(res[key], (int, float)), key
     assert res["publish_rate_hz"] == 1000.0 and res["publish_at"] == "computed"
     assert res["measured_topic"] == "sim/state"
+    # at the DDS reception: the same messages, before the probe's executor took them
+    for key in ("jitter_rx_p99_ms", "command_latency_rx_median_ms", "command_latency_rx_p99_ms"):
+        assert math.isfinite(res[key]), key
+    assert 0.0 < res["command_latency_rx_median_ms"] <= res["command_latency_median_ms"]
     assert res["wob_messages"] > 1000  # sim/state arrivals in the 3 s window
     assert res["command_latency_n"] > 0
     assert 0.0 <= res["jitter_median_ms"] <= res["jitter_p99_ms"] <= res["jitter_max_ms"]

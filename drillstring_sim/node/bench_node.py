@@ -12,6 +12,9 @@ this process:
 - command latency: the probe toggles ``rotary_speed_cmd`` and times the arrival of the first
   ``sim/applied_inputs`` whose rotary speed differs from the previous one (the first output
   computed with the new command);
+- both at the probe's callback (what a Python controller sees: it includes the probe's own
+  executor, 0.2-0.6 ms a message here) and, ``*_rx_*``, at the DDS reception of the message
+  (rclpy's message info ``received_timestamp``: the node and the transport only);
 - real-time headroom and the node's own input-to-output latency, from /diagnostics.
 """
 
@@ -76,8 +79,10 @@ class _Probe:
 
         self.node = Node("drillstring_sim_bench_probe", context=context)
         self.lock = threading.Lock()
-        self.wob_arrivals: list[float] = []  # arrivals of the jitter topic
-        self.applied: list[tuple[float, float]] = []  # (arrival, rotary speed)
+        self.wob_arrivals: list[float] = []  # arrivals of the jitter topic (callback, monotonic)
+        self.wob_rx_ns: list[int] = []  # the same messages' DDS reception times (wall clock)
+        # (arrival in the callback, monotonic; rotary speed; DDS reception, wall clock ns)
+        self.applied: list[tuple[float, float, int]] = []
         self.loads: list[float] = []
         self.rtfs: list[float] = []
         self.overruns: list[int] = []
@@ -104,21 +109,27 @@ class _Probe:
         while not self._stop.is_set():
             self.executor.spin_once(timeout_sec=0.05)
 
-    def _on_wob(self, msg: Any) -> None:
+    # The callbacks take rclpy's message info: ``received_timestamp`` is when DDS received the
+    # message (the middleware's receive thread, wall clock ns), before this probe's Python
+    # executor got to it; the ``*_rx_*`` figures use it, the others the callback's time.
+    def _on_wob(self, msg: Any, info: dict[str, Any]) -> None:
         t = time.monotonic()
         with self.lock:
             self.wob_arrivals.append(t)
+            self.wob_rx_ns.append(int(info["received_timestamp"]))
 
-    def _on_applied(self, msg: Any) -> None:
+    def _on_applied(self, msg: Any, info: dict[str, Any]) -> None:
         t = time.monotonic()
         with self.lock:
-            self.applied.append((t, float(msg.data[self._rotary])))
+            self.applied.append((t, float(msg.data[self._rotary]), int(info["received_timestamp"])))
 
-    def _on_state(self, msg: Any) -> None:
+    def _on_state(self, msg: Any, info: dict[str, Any]) -> None:
         t = time.monotonic()
+        rx = int(info["received_timestamp"])
         with self.lock:
             self.wob_arrivals.append(t)
-            self.applied.append((t, float(msg.data[self._rotary])))
+            self.wob_rx_ns.append(rx)
+            self.applied.append((t, float(msg.data[self._rotary]), rx))
 
     def _on_diag(self, msg: Any) -> None:
         for status in msg.status:
@@ -136,11 +147,11 @@ class _Probe:
                 except (KeyError, ValueError):
                     pass
 
-    def send(self, value: float) -> float:
-        """Publish a rotary speed command; returns the send time."""
-        t = time.monotonic()
+    def send(self, value: float) -> tuple[float, int]:
+        """Publish a rotary speed command; returns the send time (monotonic s, wall ns)."""
+        t, t_ns = time.monotonic(), time.time_ns()
         self.cmd_pub.publish(self._Float64(data=value))
-        return t
+        return t, t_ns
 
     def close(self) -> None:
         self._stop.set()
@@ -232,12 +243,14 @@ def run_node_benchmark(
             # Measurement window.
             with probe.lock:
                 probe.wob_arrivals.clear()
+                probe.wob_rx_ns.clear()
                 probe.loads.clear()
                 probe.rtfs.clear()
                 probe.overruns.clear()
                 probe.node_latency_ms.clear()
             cpu0, wall0 = _cpu_seconds(proc.pid), time.monotonic()
             latencies: list[float] = []
+            latencies_rx: list[float] = []
             k = 0
             end = wall0 + duration_s
             while time.monotonic() < end - command_period_s:
@@ -245,22 +258,34 @@ def run_node_benchmark(
                 k += 1
                 with probe.lock:
                     seen = len(probe.applied)
-                    previous = probe.applied[-1][1]
-                sent = probe.send(target)
+                sent, sent_ns = probe.send(target)
                 wait_until = sent + command_period_s
                 while time.monotonic() < wait_until:
                     time.sleep(0.001)
                     with probe.lock:
-                        new = [a for a in probe.applied[seen:] if a[0] >= sent]
-                    changed = [a for a in new if abs(a[1] - previous) > 1e-9]
-                    if changed:
-                        latencies.append(changed[0][0] - sent)
+                        last = probe.applied[seen - 1]
+                        new = probe.applied[seen:]
+                    # The effect is the first output DDS received after the command was sent
+                    # whose applied rotary speed differs from the output received just before
+                    # the send. Both go by the reception time, not by the callback's: a probe
+                    # behind on its queue (at 1 kHz it can be by tens of periods) still has
+                    # outputs of the previous command to take, and would count one of them.
+                    after = [a for a in new if a[2] >= sent_ns]
+                    if not after:  # the outputs received before the send may still come
+                        continue
+                    before = [a for a in new if a[2] < sent_ns]
+                    prior = before[-1] if before else last
+                    hit = next((a for a in after if abs(a[1] - prior[1]) > 1e-9), None)
+                    if hit is not None:
+                        latencies.append(hit[0] - sent)
+                        latencies_rx.append(1e-9 * (hit[2] - sent_ns))
                         break
                 time.sleep(max(0.0, wait_until - time.monotonic()))
             wall1 = time.monotonic()
             cpu1 = _cpu_seconds(proc.pid)
             with probe.lock:
                 arrivals = list(probe.wob_arrivals)
+                rx_ns = list(probe.wob_rx_ns)
                 loads = list(probe.loads)
                 rtfs = list(probe.rtfs)
                 overruns = list(probe.overruns)
@@ -280,7 +305,10 @@ def run_node_benchmark(
     period = 1.0 / publish_rate_hz
     dt = np.diff(np.asarray(arrivals))
     jitter = _stats(list(np.abs(dt - period))) if dt.size else _stats([])
+    dt_rx = 1e-9 * np.diff(np.asarray(rx_ns, dtype=np.int64))
+    jitter_rx = _stats(list(np.abs(dt_rx - period))) if dt_rx.size else _stats([])
     lat = _stats(latencies)
+    lat_rx = _stats(latencies_rx)
     mean_load = float(np.mean(loads)) if loads else math.nan
     return {
         "duration_s": wall1 - wall0,
@@ -298,6 +326,9 @@ def run_node_benchmark(
         "jitter_median_ms": 1e3 * jitter["median"],
         "jitter_p99_ms": 1e3 * jitter["p99"],
         "jitter_max_ms": 1e3 * jitter["max"],
+        "jitter_rx_median_ms": 1e3 * jitter_rx["median"],
+        "jitter_rx_p99_ms": 1e3 * jitter_rx["p99"],
+        "jitter_rx_max_ms": 1e3 * jitter_rx["max"],
         "cpu_fraction": (cpu1 - cpu0) / (wall1 - wall0),
         "command_steps": k,
         "command_latency_n": lat["n"],
@@ -306,6 +337,10 @@ def run_node_benchmark(
         "command_latency_max_ms": 1e3 * lat["max"],
         "command_latency_median_periods": lat["median"] / period,
         "command_latency_p99_periods": lat["p99"] / period,
+        "command_latency_rx_median_ms": 1e3 * lat_rx["median"],
+        "command_latency_rx_p99_ms": 1e3 * lat_rx["p99"],
+        "command_latency_rx_median_periods": lat_rx["median"] / period,
+        "command_latency_rx_p99_periods": lat_rx["p99"] / period,
         "node_input_latency_median_ms": float(np.median(node_lat)) if node_lat else math.nan,
         "real_time_factor": float(np.mean(rtfs)) if rtfs else math.nan,
         "real_time_factor_min": float(np.min(rtfs)) if rtfs else math.nan,
