@@ -55,7 +55,7 @@ def test_band_matvec2_11_matches_generic_and_dense(n: int) -> None:
     np.testing.assert_array_equal(band_to_dense(ab), a)
 
 
-@pytest.mark.parametrize("n", [25, 26, 37, 300])
+@pytest.mark.parametrize("n", [12, 13, 23, 25, 26, 37, 300])
 def test_band_matvec2_with_the_mass_diagonals_is_the_full_product(n: int) -> None:
     """A in the compact form of banded.mass_diagonals (nonzeros on MASS_OFFSETS only, row-major)
     and C row-major (banded.new_band_rows), as the simulator keeps them: the dense product to

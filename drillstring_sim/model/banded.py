@@ -42,7 +42,7 @@ def band_matvec2(ab, x, cb, z, y):
     """y += A x + C z for two symmetric band matrices of the same shape (one pass), or with A
     in the compact form of :func:`mass_diagonals` (its nonzero diagonals only; fastest with C
     in ``new_band_rows`` storage, as the simulator keeps its damping matrix)."""
-    if ab.shape[0] == N_MASS_DIAGONALS and cb.shape[0] == 12 and cb.shape[1] > 24:
+    if ab.shape[0] == N_MASS_DIAGONALS and cb.shape[0] == 12:
         _band_matvec2_rows_mass(ab, x, cb, z, y)
     elif ab.shape[0] == 12 and ab.shape[1] > 24:
         _band_matvec2_11(ab, x, cb, z, y)
@@ -149,7 +149,8 @@ def _band_matvec2_rows_mass(mb, x, cb, z, y):
     (C[i + k, i] z[i + k] + C[i, i - k] z[i - k]) + the same over the mass diagonals: every
     row's sum reads only, so the compiler runs four rows at once in the vector unit (the
     column-wise scatter of ``_band_matvec2_11`` cannot; 15 -> 8.5 us at 1596 DOF, issue 11).
-    The sum of each row is in a fixed order, the same on every run. Needs n > 24."""
+    The sum of each row is in a fixed order, the same on every run. Any n (the rows within 11
+    of an end take the bounds-checked loop)."""
     n = cb.shape[1]
     for j in range(n - 22):
         i = j + 11  # written as j + constant: every index is provably in range
