@@ -10,14 +10,16 @@ and one loop that submits tasks and hands back each result as it finishes.
 - :func:`warm_up`: one pinned task per worker (:func:`~.case.warm_worker`) that imports the
   package and loads the compiled model kernels, so that a sweep's first cases do not pay for it
   and its timing starts on a warm cluster.
-- :func:`run_tasks`: submit ``(key, function, args)`` tasks all at once, the costliest first
-  (Dask ``priority``), and call ``on_result(key, value)`` as each completes (harvested with
-  ``as_completed``; a task that raised, or whose worker died, gives its exception as value), with
-  the number of tasks running (from the tasks' "start" events) for the progress display.
+- :func:`run_tasks`: submit ``(key, function, args)`` tasks, the costliest first, no more in
+  flight than the cluster has threads, and call ``on_result(key, value)`` as each completes
+  (harvested with ``as_completed``; a task that raised, or whose worker died, gives its
+  exception as value), with the number of tasks running (from the tasks' "start" events) for
+  the progress display.
 """
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import logging
 import os
@@ -275,8 +277,12 @@ def run_tasks(
 ) -> None:
     """Submit every task and call ``on_result(name, value_or_exception)`` as each finishes.
 
-    All tasks are submitted at once, with a Dask ``priority`` that starts the costliest first
-    (ties in the given order): the workers then end on short tasks and finish together. Results
+    Tasks go to Dask costliest first (ties in the given order, with a matching ``priority``): the
+    workers then end on short tasks and finish together. No more are in flight than the cluster
+    has threads (counted again as each finishes, so workers that join are used): a worker holds
+    only the task it runs, so a case that kills its worker takes no other case with it (Dask
+    counts every task assigned to a dying worker as a suspect, and with few cases it assigns
+    them ahead, two to a worker). Results
     are harvested with :class:`distributed.as_completed`, in the calling thread. A task that
     raised, or that Dask gave up on (``KilledWorker``: its worker died), passes the exception as
     the value; the loop goes on. ``on_tick(running)`` is called about every :data:`POLL_S`
@@ -296,17 +302,29 @@ def run_tasks(
     client.subscribe_topic(PROGRESS_TOPIC, running.start)
     token = uuid.uuid4().hex[:8]
     order = sorted(range(len(tasks)), key=lambda i: (-float(tasks[i].cost), i))
-    pending = {}
-    for rank, i in enumerate(order):
-        t = tasks[i]
-        fut = client.submit(
-            t.func,
-            *t.args,
-            key=task_key(token, t.name),
-            pure=False,
-            priority=len(order) - rank,
-        )
-        pending[fut] = t.name
+    waiting = collections.deque(enumerate(order))  # (rank, task index), costliest first
+    pending: dict[Any, str] = {}
+    done = as_completed()
+
+    def capacity() -> int:
+        return max(1, sum(client.nthreads().values()))
+
+    def submit_more() -> None:
+        room = capacity() - len(pending)
+        while waiting and room > 0:
+            rank, i = waiting.popleft()
+            t = tasks[i]
+            fut = client.submit(
+                t.func,
+                *t.args,
+                key=task_key(token, t.name),
+                pure=False,
+                priority=len(order) - rank,
+            )
+            pending[fut] = t.name
+            done.add(fut)
+            room -= 1
+
     stop = threading.Event()
     ticker = None
     if on_tick is not None:
@@ -318,7 +336,8 @@ def run_tasks(
         ticker = threading.Thread(target=tick, name="sweep-progress", daemon=True)
         ticker.start()
     try:
-        for fut in as_completed(list(pending)):
+        submit_more()
+        for fut in done:
             name = pending.pop(fut)
             try:
                 value = fut.result()
@@ -326,6 +345,7 @@ def run_tasks(
                 value = exc
             running.finish(name)
             fut.release()
+            submit_more()  # before on_result: the workers are not kept waiting on it
             on_result(name, value)
     except BaseException:
         client.cancel(list(pending))

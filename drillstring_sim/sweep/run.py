@@ -2,7 +2,7 @@
 
 :func:`run_sweep` plans (skipping, with ``resume``, the cases whose ``result.json`` exists),
 warms the cluster up (:func:`~.cluster.warm_up`: imports and compiled kernels loaded in every
-worker), submits the rest at once, the costliest first, through :func:`~.cluster.run_tasks`,
+worker), submits the rest, the costliest first, through :func:`~.cluster.run_tasks`,
 writes each case's files as its result arrives, rewrites the results table every
 :data:`TABLE_EVERY_S` and at the end, and shows a progress bar (cases done / failed / running,
 ETA). A case that diverges or fails is a row with its status and error; a task whose worker died
