@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -85,7 +86,9 @@ def write_sample_bag(folder: Path, seconds: float = 3.0) -> dict[str, int]:
         "/diagnostics": 0,
         "/never": 0,
     }
-    with BagWriter(folder, chunk_duration_s=1.0) as w:
+    # chunks by log time only: the same chunks (and bytes) on a slow machine, which the damage
+    # tests of test_bag_integrity.py rely on
+    with BagWriter(folder, chunk_duration_s=1.0, chunk_wall_s=math.inf) as w:
         w.add_topic("/wob", "std_msgs/msg/Float64")
         w.add_topic("/bit/stick", "std_msgs/msg/Bool", BEST_EFFORT_QOS)
         w.add_topic("/profile", "nav_msgs/msg/Path")

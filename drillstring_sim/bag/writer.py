@@ -193,6 +193,7 @@ class BagWriter:
         compression: str | None = None,
         chunk_size_bytes: int = 4 * 1024 * 1024,
         defer_chunk_writes: bool = False,
+        chunk_wall_s: float | None = None,
     ) -> None:
         self.folder = Path(folder)
         if not (chunk_duration_s > 0.0):
@@ -218,7 +219,12 @@ class BagWriter:
                 )
         self.folder.mkdir(parents=True, exist_ok=True)
         self._chunk_duration_ns = round(chunk_duration_s * 1e9)
-        self._chunk_wall_s = float(chunk_duration_s)
+        # a slow writer closes its chunk after this much wall time too (default: as much wall
+        # time as chunk_duration_s of log time; math.inf: log time only, e.g. for tests that need
+        # the same chunks on any machine)
+        self._chunk_wall_s = float(chunk_duration_s if chunk_wall_s is None else chunk_wall_s)
+        if not self._chunk_wall_s > 0.0:
+            raise BagWriteError(f"chunk_wall_s must be > 0, got {chunk_wall_s!r}")
         self._lock = threading.Lock()
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}
