@@ -171,22 +171,30 @@ def _band_matvec2_rows_mass(mb, x, cb, z, y):
         s += mb[3, i] * x[j + 17] + mb[3, j + 5] * x[j + 5]
         s += mb[4, i] * x[j + 18] + mb[4, j + 4] * x[j + 4]
         y[i] += s
-    for i in range(n):  # the 11 rows at each end, where a diagonal runs out
-        if 11 <= i < n - 11:
-            continue
-        s = cb[0, i] * z[i] + mb[0, i] * x[i]
-        for k in range(1, 12):
-            if i + k < n:
-                s += cb[k, i] * z[i + k]
-            if i - k >= 0:
-                s += cb[k, i - k] * z[i - k]
-        for r in range(1, N_MASS_DIAGONALS):
-            k = MASS_OFFSETS_ARRAY[r]
-            if i + k < n:
-                s += mb[r, i] * x[i + k]
-            if i - k >= 0:
-                s += mb[r, i - k] * x[i - k]
-        y[i] += s
+    # the 11 rows at each end, where a diagonal runs out (all rows when n < 22)
+    for i in range(min(11, n)):
+        _band_row_rows_mass(mb, x, cb, z, y, i)
+    for i in range(max(11, n - 11), n):
+        _band_row_rows_mass(mb, x, cb, z, y, i)
+
+
+@njit
+def _band_row_rows_mass(mb, x, cb, z, y, i):
+    """Row ``i`` of ``_band_matvec2_rows_mass`` with every index checked."""
+    n = cb.shape[1]
+    s = cb[0, i] * z[i] + mb[0, i] * x[i]
+    for k in range(1, 12):
+        if i + k < n:
+            s += cb[k, i] * z[i + k]
+        if i - k >= 0:
+            s += cb[k, i - k] * z[i - k]
+    for r in range(1, N_MASS_DIAGONALS):
+        k = MASS_OFFSETS_ARRAY[r]
+        if i + k < n:
+            s += mb[r, i] * x[i + k]
+        if i - k >= 0:
+            s += mb[r, i - k] * x[i - k]
+    y[i] += s
 
 
 @njit
