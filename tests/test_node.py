@@ -506,6 +506,53 @@ def test_solver_failure_sends_error_and_finalises_the_bag(
     assert _level(solver) == 2 and "diverged at node 12" in solver.message
 
 
+def test_inputs_waiting_at_the_stop_are_recorded(rclpy_context: Any, tmp_path: Path) -> None:
+    """Messages that reached the node's readers but not yet the executor (a loaded machine)
+    are taken and recorded at the stop, before the bag closes (SimNode.drain_inputs)."""
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+
+    from drillstring_sim.bag import read_bag
+    from drillstring_sim.config import load_config
+    from drillstring_sim.model import Simulator
+    from drillstring_sim.node.sim_node import SimNode
+    from drillstring_sim.topics import QOS_INPUT
+
+    params = validate_params(
+        {
+            "real_time": False,
+            "bag_dir": str(tmp_path / "bags"),
+            "overrides": ["numerics.element_length_m=50"],
+        }
+    )
+    cfg = load_config(None, params.model_overrides())
+    node = Node("sim_node_drain_test", context=rclpy_context)
+    source = Node("drain_test_source", context=rclpy_context)
+    try:
+        sim_node = SimNode(node, params, cfg, Simulator(cfg))  # no executor: nothing is taken
+        pub = source.create_publisher(Float64, "/platform/heave", QOS_INPUT.to_rclpy())
+        deadline = time.monotonic() + 10.0
+        while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert pub.get_subscription_count() == 1
+        values = [0.01 * k for k in range(40)]  # within the reader's depth
+        for v in values:
+            pub.publish(Float64(data=v))
+        drained = 0
+        deadline = time.monotonic() + 10.0
+        while drained < len(values) and time.monotonic() < deadline:
+            time.sleep(0.05)  # delivery is asynchronous
+            drained += sim_node.drain_inputs()
+        assert sim_node.drain_inputs() == 0  # nothing left, nothing twice
+        sim_node.close_bag()
+    finally:
+        source.destroy_node()
+        node.destroy_node()
+    assert drained == len(values)
+    heave = read_bag(sim_node.bag_folder, ["/platform/heave"])["/platform/heave"]
+    assert heave.values().tolist() == values  # every one, in order
+
+
 def test_non_finite_fields_names_each_bad_field() -> None:
     """The node's guard on every period's outputs (fast path: sums) names NaN/Inf scalars and
     arrays, and a sum that overflows on finite values is no false alarm."""

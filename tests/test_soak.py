@@ -8,11 +8,15 @@ import pytest
 
 from drillstring_sim.node.soak import (
     CHUNK_TABLE_BYTES,
+    MATCH_GRACE_S,
     MAX_GROWTH_MIB_PER_H,
     PERIOD_TOPICS,
     SoakReport,
     _slope_per_hour,
+    _times_text,
+    locate_losses,
     run_soak,
+    udp_receive_buffer_errors,
 )
 
 
@@ -57,6 +61,34 @@ def test_soak_report_figures() -> None:
     assert text.endswith("soak: PASS")
 
 
+def test_losses_are_located_by_matching_the_published_values() -> None:
+    sent = [(0.02 * k, 1.0 + 1e-3 * k) for k in range(1000)]  # 20 s at 50 Hz
+    kept = [v for t, v in sent if not (5.0 <= t < 5.1) and t < 19.9]
+    lost, before = locate_losses(sent, kept)
+    assert before == 0
+    assert lost == pytest.approx([5.0, 5.02, 5.04, 5.06, 5.08, 19.9, 19.92, 19.94, 19.96, 19.98])
+    assert _times_text(lost) == "5.00-5.08, 19.90-19.98 s"
+    # not delivered before the node's reader matched: apart, within the grace only
+    lost, before = locate_losses(sent, [v for t, v in sent if t >= 0.3])
+    assert (lost, before) == ([], 15)
+    late = [(MATCH_GRACE_S + 0.02 * k, v) for k, (_, v) in enumerate(sent)]
+    lost, before = locate_losses(late, [v for t, v in late if t >= MATCH_GRACE_S + 0.3])
+    assert (len(lost), before) == (0, 15)
+    lost, before = locate_losses(sent, [v for t, v in sent if t >= MATCH_GRACE_S + 1.0])
+    assert (len(lost), before) == (50, 500)  # the last second before the first delivery: lost
+    lost, before = locate_losses(sent, [])
+    assert (len(lost), before) == (500, 500)  # nothing delivered: lost after the grace
+    # the matched losses are the verdict's
+    r = _report(inputs_lost_matched={"/platform/heave": 0}, in_bag={"/platform/heave": 90})
+    assert r.inputs_lost == {"/platform/heave": 0}
+    r = _report(
+        inputs_lost_matched={"/platform/heave": 2}, inputs_lost_at_s={"/platform/heave": [1, 2]}
+    )
+    assert not r.records_ok and "lost on /platform/heave: 2, published at 1.00-2.00 s" in r.format()
+    drops = udp_receive_buffer_errors()
+    assert drops is None or drops >= 0
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(1200)
 def test_soak_ten_minutes(tmp_path: Path) -> None:
@@ -65,7 +97,7 @@ def test_soak_ten_minutes(tmp_path: Path) -> None:
     print(report.format())
     assert report.records_ok, report.format()
     if not report.memory_ok:
-        # issue 10, open: the resident size still grows after the warm-up in runs this short
-        # (20 min on 2026-12-19: +4.0 MiB/h, +1.5 MiB/h over the last half, flat over the last
-        # 5 min); the records must be complete in any case (asserted above)
+        # the 1 h soak meets the target (docs/soak.md); a 10-minute window on a loaded machine
+        # can still show the start-up's last settling (+2.7 MiB/h once, 2026-12-20). The records
+        # must be complete in any case (asserted above)
         pytest.xfail(f"memory growth {report.rss_growth_mib_per_h:+.2f} MiB/h above the target")

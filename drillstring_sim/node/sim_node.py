@@ -94,6 +94,9 @@ GIL_SWITCH_INTERVAL_S = 0.0005
 # again at this wall period with the unchanged sim time, as a paused Gazebo does: a node that
 # starts later (a controller with use_sim_time) learns the sim time without a step.
 CLOCK_IDLE_PERIOD_S = 0.5
+# At the stop, the input messages still waiting in the DDS readers are taken and recorded
+# within this wall time (SimNode.drain_inputs).
+DRAIN_TIMEOUT_S = 2.0
 
 
 class StartupError(RuntimeError):
@@ -798,6 +801,33 @@ class SimNode:
         """Whether the stepping thread is alive."""
         return self._thread.is_alive()
 
+    def drain_inputs(self, timeout_s: float = DRAIN_TIMEOUT_S) -> int:
+        """Take and record every input message still waiting in the subscriptions' reader
+        histories; returns how many.
+
+        For the stop, once the stepping thread and the executor have ended and before the bag
+        is closed: on a loaded machine the executor can be some messages behind the DDS
+        readers, and a message that reached the node before the stop belongs in the bag (the
+        soak counts every input from publication to bag). The messages go through the input
+        callback as any other (recorded at the last sim time, validated, counted); nothing is
+        simulated with them. Bounded by ``timeout_s`` against a publisher that never stops.
+        """
+        n = 0
+        deadline = time.monotonic() + timeout_s
+        for sub in self.subs:
+            while time.monotonic() < deadline:
+                try:
+                    with sub.handle:  # as rclpy's executor takes a message
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                except Exception as exc:  # a destroyed subscription or context: nothing to take
+                    self.log.warning(f"inputs not drained at the stop: {_one_line(exc)}")
+                    return n
+                if taken is None:
+                    break
+                sub.callback(taken[0])
+                n += 1
+        return n
+
     def _loop(self) -> None:
         from drillstring_sim.model import SolverError, StepInputs
 
@@ -1226,6 +1256,11 @@ def main(args: list[str] | None = None) -> int:
             sim_node.stop()
             sim_node.join(timeout=10.0)
             executor.shutdown(timeout_sec=2.0)
+            drained = sim_node.drain_inputs()
+            if drained:
+                node.get_logger().info(
+                    f"recorded {drained} input messages that were waiting at the stop"
+                )
         sim_node.close_bag()
         if sim_node.failure:
             print(f"{NODE_NAME}: error: {sim_node.failure}", file=sys.stderr)

@@ -14,6 +14,14 @@ and received. Memory growth is the least-squares slope of RSS after ``warmup_s``
 the targets are a growth below ``MAX_GROWTH_MIB_PER_H`` and no input message lost between its
 publication and the bag (the node records every input message it receives, and every output it
 publishes; the periods on all output topics must agree).
+
+Every input value published is kept and matched, in order, with the bag's messages of its topic,
+so that a loss is located: the report gives the publication times of the lost messages and the
+host's UDP receive-buffer drops during the run (a best-effort input dropped by the kernel
+never reaches the node). Publishing begins once every input publisher has matched the node's
+subscription; a message published before the node's reader has matched the soak's writer
+(discovery is two-sided) is not delivered by DDS and is reported apart, not as lost, when it
+comes before the first delivered message of its topic and within ``MATCH_GRACE_S``.
 """
 
 from __future__ import annotations
@@ -41,6 +49,51 @@ MAX_GROWTH_MIB_PER_H = 1e6 / 2**20  # the issue's 1 MB per hour, in MiB
 CHUNK_TABLE_BYTES = 8 * ChunkTable.FIELDS  # what the recorder keeps in memory per written chunk
 SOAK_DOMAINS = tuple(range(215, 233))
 PERIOD_TOPICS = ("/wob", "/bit/speed", "/sim/step_inputs", "/sim/applied_inputs")
+# losses before the first delivered message of a topic and within this long after the first
+# publication: the node's reader had not matched the soak's writer yet (see the module docstring)
+MATCH_GRACE_S = 10.0
+LOST_TIMES_KEPT = 200  # publication times of lost messages kept per topic in the report
+KEY_FIELDS = {"/platform/drift": "x"}  # the field that identifies a published input (else data)
+
+
+def udp_receive_buffer_errors() -> int | None:
+    """The host's count of UDP datagrams dropped for a full socket receive buffer
+    (``RcvbufErrors`` in /proc/net/snmp; None where it cannot be read)."""
+    try:
+        lines = [
+            line.split()
+            for line in Path("/proc/net/snmp").read_text().splitlines()
+            if line.startswith("Udp:")
+        ]
+        return int(lines[1][lines[0].index("RcvbufErrors")])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def locate_losses(
+    sent: list[tuple[float, float]], recorded: list[float] | np.ndarray
+) -> tuple[list[float], int]:
+    """Match published ``(t_s, value)`` in order with the recorded values of one topic.
+
+    Returns the publication times of the messages not in the bag, and how many more came
+    before the first delivered message and within ``MATCH_GRACE_S`` of the first publication
+    (not delivered before the reader matched: see the module docstring; not in the returned
+    times). Values are compared exactly (CDR keeps a float64 bit for bit).
+    """
+    rec = list(recorded)
+    j = 0
+    missing: list[float] = []
+    first_delivered = math.inf
+    for t_s, value in sent:
+        if j < len(rec) and rec[j] == value:
+            j += 1
+            first_delivered = min(first_delivered, t_s)
+        else:
+            missing.append(t_s)
+    if not sent:
+        return [], 0
+    limit = min(first_delivered, sent[0][0] + MATCH_GRACE_S)
+    return [t for t in missing if t >= limit], sum(1 for t in missing if t < limit)
 
 
 class SoakError(RuntimeError):
@@ -78,6 +131,11 @@ class SoakReport:
     published: dict[str, int] = field(default_factory=dict)  # inputs we sent
     received: dict[str, int] = field(default_factory=dict)  # outputs we got
     in_bag: dict[str, int] = field(default_factory=dict)
+    # from matching every published value with the bag (locate_losses); empty when not done
+    inputs_lost_matched: dict[str, int] = field(default_factory=dict)
+    inputs_lost_at_s: dict[str, list[float]] = field(default_factory=dict)  # first few
+    inputs_before_match: dict[str, int] = field(default_factory=dict)
+    udp_rcvbuf_drops: int | None = None  # the host's, during the run
     bag: str = ""
     bag_error: str = ""
 
@@ -92,7 +150,10 @@ class SoakReport:
 
     @property
     def inputs_lost(self) -> dict[str, int]:
-        """Input messages published but not in the bag, per topic."""
+        """Input messages published but not in the bag, per topic (from matching the values
+        when that was done, else from the counts)."""
+        if self.inputs_lost_matched:
+            return dict(self.inputs_lost_matched)
         return {t: n - self.in_bag.get(t, 0) for t, n in self.published.items()}
 
     @property
@@ -146,7 +207,16 @@ class SoakReport:
             f"{self.real_time_factor_mean:.3f}; overruns {self.overruns_total}; worst lag "
             f"{self.lag_max_s * 1e3:.1f} ms",
             f"  inputs published {sum(self.published.values())}, in the bag "
-            f"{sum(self.in_bag.get(t, 0) for t in self.published)}, lost {lost}",
+            f"{sum(self.in_bag.get(t, 0) for t in self.published)}, lost {lost}; published "
+            f"before the node's reader matched (not delivered, not counted) "
+            f"{sum(self.inputs_before_match.values())}; UDP receive-buffer drops on this host "
+            f"during the run: {'?' if self.udp_rcvbuf_drops is None else self.udp_rcvbuf_drops}",
+            *(
+                f"    lost on {t}: {n}, published at "
+                + _times_text(self.inputs_lost_at_s.get(t, []))
+                for t, n in self.inputs_lost.items()
+                if n
+            ),
             f"  outputs received {sum(self.received.values())}, in the bag "
             f"{sum(self.in_bag.get(t, 0) for t in self.received)}; periods in the bag "
             f"{self.in_bag.get('/wob', 0)} (all period topics agree: {self.periods_consistent})",
@@ -170,6 +240,7 @@ class _Load:
         self.lock = threading.Lock()
         self.received: dict[str, int] = {}
         self.published: dict[str, int] = {}
+        self.sent: dict[str, list[tuple[float, float]]] = {}  # (t s, identifying value)
         self.rtf: list[float] = []
         self.overruns_total = 0
         self.lag_max_s = 0.0
@@ -242,15 +313,50 @@ class _Load:
             "/compensator/force_cmd": Float64(data=force0 + 1000.0 * math.sin(w / 20.0)),
         }
         for name, (_, pub) in self.inputs.items():
-            pub.publish(values[name])
+            msg = values[name]
+            pub.publish(msg)
             with self.lock:
                 self.published[name] = self.published.get(name, 0) + 1
+                self.sent.setdefault(name, []).append(
+                    (t_s, float(getattr(msg, KEY_FIELDS.get(name, "data"))))
+                )
+
+    def inputs_matched(self) -> bool:
+        """Every input publisher has matched a subscription (the node's)."""
+        return all(pub.get_subscription_count() > 0 for _, pub in self.inputs.values())
 
     def close(self) -> None:
         self._stop.set()
         self._thread.join(2.0)
         self.executor.shutdown()
         self.node.destroy_node()
+
+
+def _locate(report: SoakReport, folder: Path, sent: dict[str, list[tuple[float, float]]]) -> None:
+    """Match the published inputs with the bag's (``locate_losses``) into the report."""
+    from drillstring_sim.bag import read_bag
+
+    series = read_bag(folder, [t for t in sent if report.in_bag.get(t)])
+    for topic, values in sent.items():
+        recorded = series[topic].values(KEY_FIELDS.get(topic, "data")) if topic in series else []
+        lost, before = locate_losses(values, recorded)
+        report.inputs_lost_matched[topic] = len(lost)
+        report.inputs_lost_at_s[topic] = lost[:LOST_TIMES_KEPT]
+        report.inputs_before_match[topic] = before
+
+
+def _times_text(times: list[float]) -> str:
+    """Publication times (s since the first input) of lost messages, runs within 1 s merged."""
+    if not times:
+        return "?"
+    runs: list[list[float]] = [[times[0], times[0]]]
+    for t in times[1:]:
+        if t - runs[-1][1] <= 1.0:
+            runs[-1][1] = t
+        else:
+            runs.append([t, t])
+    text = ", ".join(f"{a:.2f}" if a == b else f"{a:.2f}-{b:.2f}" for a, b in runs[:8])
+    return text + (" ..." if len(runs) > 8 else "") + " s"
 
 
 def _chunk_count(files: list[Path]) -> int:
@@ -338,6 +444,8 @@ def run_soak(
         context=ctx, domain_id=domain, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO
     )
     load = None
+    udp_drops0 = udp_drops1 = None
+    sent: dict[str, list[tuple[float, float]]] = {}
     samples: list[tuple[float, float]] = []
     exit_code: int | None = None
     try:
@@ -345,8 +453,9 @@ def run_soak(
         deadline = time.monotonic() + startup_timeout_s
         while True:
             with load.lock:
-                if load.received.get("/wob", 0) >= 20 and load.start_inputs is not None:
-                    break
+                started = load.received.get("/wob", 0) >= 20 and load.start_inputs is not None
+            if started and load.inputs_matched():
+                break
             if proc.poll() is not None or time.monotonic() > deadline:
                 log.flush()
                 raise SoakError(
@@ -354,6 +463,7 @@ def run_soak(
                     + log_path.read_text(errors="replace")[-2000:]
                 )
             time.sleep(0.05)
+        udp_drops0 = udp_receive_buffer_errors()
         t0 = time.monotonic()
         next_pub = t0
         next_sample = t0
@@ -389,6 +499,8 @@ def run_soak(
         with load.lock:
             published, received = dict(load.published), dict(load.received)
             rtf, overruns, lag_max = list(load.rtf), load.overruns_total, load.lag_max_s
+            sent = {t: list(v) for t, v in load.sent.items()}
+        udp_drops1 = udp_receive_buffer_errors()
     finally:
         if load is not None:
             load.close()
@@ -415,6 +527,9 @@ def run_soak(
         lag_max_s=lag_max,
         published=published,
         received=received,
+        udp_rcvbuf_drops=None
+        if udp_drops0 is None or udp_drops1 is None
+        else udp_drops1 - udp_drops0,
     )
     folders = sorted(p for p in set(bag_dir.iterdir()) - before if p.is_dir())
     if len(folders) != 1:
@@ -425,6 +540,7 @@ def run_soak(
             info = bag_info(folders[0])
             report.in_bag = {t.name: t.message_count for t in info.topics}
             report.bag_chunks = _chunk_count(info.files)
+            _locate(report, folders[0], sent)
         except BagError as exc:
             report.bag_error = str(exc)
     (work / "soak.json").write_text(json.dumps(asdict(report), indent=1) + "\n")
