@@ -38,6 +38,7 @@ from drillstring_sim.node.params import (
     ParamError,
     declare_params,
 )
+from drillstring_sim.node.qos_check import PublisherQosWatch
 from drillstring_sim.node.state import (
     PROFILE_TOPIC,
     STATE_MSG_TYPE,
@@ -97,6 +98,9 @@ CLOCK_IDLE_PERIOD_S = 0.5
 # At the stop, the input messages still waiting in the DDS readers are taken and recorded
 # within this wall time (SimNode.drain_inputs).
 DRAIN_TIMEOUT_S = 2.0
+# How often the graph is read for subscriptions that cannot match the node's publishers
+# (qos_check.PublisherQosWatch; in the executor, never the stepping thread).
+QOS_CHECK_PERIOD_S = 1.0
 
 
 class StartupError(RuntimeError):
@@ -414,14 +418,13 @@ class SimNode:
         self.resolved: dict[str, str] = {
             t.name: node.resolve_topic_name(t.name) for t in (*self.outputs, *self.inputs)
         }
+        # Publishers without rclpy's per-publisher QoS event handlers (each one a waitable in
+        # every wait set of the executor): PublisherQosWatch reads incompatible subscriptions
+        # from the graph instead (qos_check.py, issue 11).
+        self._no_events = PublisherEventCallbacks(use_default_callbacks=False)
         self.pubs: dict[str, Any] = {
             t.name: node.create_publisher(
-                t.msg_class,
-                t.name,
-                t.qos.to_rclpy(),
-                event_callbacks=PublisherEventCallbacks(
-                    incompatible_qos=self._qos_callback(self.resolved[t.name], "subscriber")
-                ),
+                t.msg_class, t.name, t.qos.to_rclpy(), event_callbacks=self._no_events
             )
             for t in self.outputs
         }
@@ -435,12 +438,18 @@ class SimNode:
         diag_spec = tp.topic("/diagnostics")
         self.diag_topic = node.resolve_topic_name(diag_spec.name)
         self.diag_pub = node.create_publisher(
-            diag_spec.msg_class, diag_spec.name, diag_spec.qos.to_rclpy()
+            diag_spec.msg_class,
+            diag_spec.name,
+            diag_spec.qos.to_rclpy(),
+            event_callbacks=self._no_events,
         )
         self._bag_topics.append((self.diag_topic, diag_spec.msg_type, diag_spec.qos.rosbag2_yaml()))
         clock_spec = tp.topic("/clock")
         self.clock_pub = node.create_publisher(
-            clock_spec.msg_class, clock_spec.name, clock_spec.qos.to_rclpy()
+            clock_spec.msg_class,
+            clock_spec.name,
+            clock_spec.qos.to_rclpy(),
+            event_callbacks=self._no_events,
         )
         self.config_topic = node.resolve_topic_name(CONFIG_TOPIC.lstrip("/"))
         self.step_inputs_topic = node.resolve_topic_name(STEP_INPUTS_TOPIC.lstrip("/"))
@@ -457,8 +466,23 @@ class SimNode:
         if params.record:
             self._open_bag()
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.config_pub = node.create_publisher(String, CONFIG_TOPIC.lstrip("/"), latched)
-        self.events_pub = node.create_publisher(String, EVENTS_TOPIC.lstrip("/"), 10)
+        self.config_pub = node.create_publisher(
+            String, CONFIG_TOPIC.lstrip("/"), latched, event_callbacks=self._no_events
+        )
+        self.events_pub = node.create_publisher(
+            String, EVENTS_TOPIC.lstrip("/"), 10, event_callbacks=self._no_events
+        )
+        self._qos_watch = PublisherQosWatch(
+            node,
+            {
+                **{self.resolved[t.name]: t.qos.to_rclpy() for t in self.outputs},
+                self.diag_topic: diag_spec.qos.to_rclpy(),
+                node.resolve_topic_name(clock_spec.name): clock_spec.qos.to_rclpy(),
+                self.config_topic: latched,
+                self.events_topic: QoSProfile(depth=10),
+            },
+        )
+        self._qos_timer = node.create_timer(QOS_CHECK_PERIOD_S, self._check_qos)
         self.config_yaml = ""
         self.subs = [
             node.create_subscription(
@@ -537,7 +561,10 @@ class SimNode:
         cls = get_message_class(msg_type)
         resolved = self.node.resolve_topic_name(name)
         self.resolved[name] = resolved
-        self.pubs[name] = self.node.create_publisher(cls, name, qos.to_rclpy())
+        self.pubs[name] = self.node.create_publisher(
+            cls, name, qos.to_rclpy(), event_callbacks=self._no_events
+        )
+        self._qos_watch.add(resolved, qos.to_rclpy())
         if self.recorder is not None:
             self.recorder.add_topic(resolved, msg_type, qos.rosbag2_yaml())
         return resolved
@@ -636,6 +663,19 @@ class SimNode:
             )
 
         return _callback
+
+    def _check_qos(self) -> None:
+        """Timer (executor): incompatible subscriptions on the node's topics, from the graph."""
+        self._qos_watch.run(self._report_incompatible_subscription)
+
+    def _report_incompatible_subscription(self, topic: str, policy: str, who: str) -> None:
+        with self._qos_lock:
+            n = self.qos_incompatible.get(topic, 0) + 1
+            self.qos_incompatible[topic] = n
+        self.log.warning(
+            f"incompatible QoS on {topic}: a subscriber ({who}) cannot match this node's "
+            f"profile ({policy} policy; {n} so far); the profiles are in docs/ros_interface.md"
+        )
 
     # services ---------------------------------------------------------------------------------
 
