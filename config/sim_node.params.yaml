@@ -42,6 +42,12 @@
     # one period before their stamp, more jitter). Allowed: one of deadline, computed.
     publish_at: deadline
 
+    # Real-time priority (SCHED_FIFO, 1-99) of the stepping thread, as ros2_control's
+    # thread_priority; 0 = the normal scheduler. Needs CAP_SYS_NICE or an rtprio limit (else a
+    # warning and the normal scheduler). Steadier publish times on a busy machine
+    # (docs/ros_interface.md, High rates). Allowed: an integer in [0, 99].
+    thread_priority: 0
+
     # real_time: paced to the wall clock (times time_scale), sim epoch = wall time at start;
     # lockstep: advances only on ~/step or, with lockstep_wait_for, when every listed input has
     # delivered; fast: as fast as possible. /clock is published in every mode. Allowed: one of

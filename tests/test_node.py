@@ -8,6 +8,7 @@ in the test process publishes inputs and collects outputs against bounded deadli
 from __future__ import annotations
 
 import math
+import os
 import signal
 import threading
 import time
@@ -125,6 +126,31 @@ def test_params_validation_messages() -> None:
     p = validate_params({"lockstep_wait_for": ["/rig1/rotary_speed_cmd", "platform/heave"]})
     assert p.lockstep_wait_for == ("rotary_speed_cmd", "platform/heave")
     assert validate_params({"status_period_s": 0}).status_period_s == 0.0
+    assert validate_params({"thread_priority": 50}).thread_priority == 50
+    with pytest.raises(ParamError, match=r"'thread_priority'.*100.*integer in \[0, 99\]"):
+        validate_params({"thread_priority": 100})
+
+
+def test_thread_priority_is_the_calling_threads_or_a_one_line_refusal() -> None:
+    from drillstring_sim.node.pacing import set_thread_priority
+
+    assert set_thread_priority(0) is None  # nothing asked
+    seen: dict[str, object] = {}
+
+    def _in_thread() -> None:
+        seen["refused"] = set_thread_priority(1)
+        seen["policy"] = os.sched_getscheduler(0)
+
+    t = threading.Thread(target=_in_thread)
+    t.start()
+    t.join(5.0)
+    if seen["refused"] is None:
+        assert seen["policy"] == os.SCHED_FIFO
+    else:  # no CAP_SYS_NICE / rtprio limit here: one line naming the priority and the need
+        text = str(seen["refused"])
+        assert "thread_priority 1" in text and "CAP_SYS_NICE" in text and "\n" not in text
+        assert seen["policy"] == os.SCHED_OTHER
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the test's own thread untouched
 
 
 def test_deprecated_real_time_alias() -> None:

@@ -10,10 +10,33 @@ silently. Nothing here knows about ROS.
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+
+
+def set_thread_priority(priority: int) -> str | None:
+    """Put the calling thread under SCHED_FIFO at ``priority`` (1-99; 0 leaves it alone).
+
+    Returns None when done (or nothing asked), else why not (one line): the policy needs
+    CAP_SYS_NICE or an rtprio limit (``ulimit -r``), and Linux. A thread at real-time priority
+    is woken at its deadline ahead of every normal thread, so that the others' time slices no
+    longer delay it; the kernel's real-time throttling (``sched_rt_runtime_us``, 95 % by
+    default) still leaves the rest of a core to the others when it runs back to back.
+    """
+    if priority <= 0:
+        return None
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
+        return (
+            f"thread_priority {priority}: SCHED_FIFO refused ({reason}); needs CAP_SYS_NICE or "
+            "an rtprio limit (ulimit -r), stepping under the normal scheduler"
+        )
+    return None
 
 
 @dataclass

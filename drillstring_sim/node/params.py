@@ -148,6 +148,17 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
         choices=("deadline", "computed"),
     ),
     ParamSpec(
+        "thread_priority",
+        0,
+        "int",
+        "Real-time priority (SCHED_FIFO, 1-99) of the stepping thread, as ros2_control's "
+        "thread_priority; 0 = the normal scheduler. Needs CAP_SYS_NICE or an rtprio limit "
+        "(else a warning and the normal scheduler). Steadier publish times on a busy machine "
+        "(docs/ros_interface.md, High rates).",
+        0,
+        99,
+    ),
+    ParamSpec(
         "clock_mode",
         "real_time",
         "choice",
@@ -299,6 +310,7 @@ class NodeParams:
     topics_rate_hz: float = 0.0
     markers_rate_hz: float = 0.0
     publish_at: str = "deadline"
+    thread_priority: int = 0
     clock_mode: str = "real_time"
     time_scale: float = 1.0
     lockstep_periods: int = 1
@@ -365,6 +377,7 @@ class NodeParams:
             "markers_rate_hz": self.markers_rate_hz,
             "markers_every": self.markers_every,
             "publish_at": self.publish_at,
+            "thread_priority": self.thread_priority,
             "clock_mode": self.clock_mode,
             "time_scale": self.time_scale,
             "lockstep_periods": self.lockstep_periods,

@@ -30,7 +30,7 @@ import yaml
 
 from drillstring_sim.node import diagnostics as diag
 from drillstring_sim.node.clock import ClockMode, SteppingClock
-from drillstring_sim.node.pacing import LatencyTracker
+from drillstring_sim.node.pacing import LatencyTracker, set_thread_priority
 from drillstring_sim.node.params import (
     PARAM_SPECS,
     SPECS_BY_NAME,
@@ -871,6 +871,11 @@ class SimNode:
     def _loop(self) -> None:
         from drillstring_sim.model import SolverError, StepInputs
 
+        refused = set_thread_priority(self.params.thread_priority)  # this thread only
+        if refused:
+            self.log.warning(refused)
+        elif self.params.thread_priority:
+            self.log.info(f"stepping thread at SCHED_FIFO priority {self.params.thread_priority}")
         last_diag = time.monotonic()
         self._status = _StatusWindow(last_diag)
         # Real time: the period computed after deadline k is held and published at deadline

@@ -37,6 +37,7 @@ import sys
 import tempfile
 import threading
 import time
+from array import array
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -240,7 +241,8 @@ class _Load:
         self.lock = threading.Lock()
         self.received: dict[str, int] = {}
         self.published: dict[str, int] = {}
-        self.sent: dict[str, list[tuple[float, float]]] = {}  # (t s, identifying value)
+        # per input: publication times (s) and identifying values, 16 bytes a message
+        self.sent: dict[str, tuple[array, array]] = {}
         self.rtf: list[float] = []
         self.overruns_total = 0
         self.lag_max_s = 0.0
@@ -317,9 +319,9 @@ class _Load:
             pub.publish(msg)
             with self.lock:
                 self.published[name] = self.published.get(name, 0) + 1
-                self.sent.setdefault(name, []).append(
-                    (t_s, float(getattr(msg, KEY_FIELDS.get(name, "data"))))
-                )
+                times, keys = self.sent.setdefault(name, (array("d"), array("d")))
+                times.append(t_s)
+                keys.append(float(getattr(msg, KEY_FIELDS.get(name, "data"))))
 
     def inputs_matched(self) -> bool:
         """Every input publisher has matched a subscription (the node's)."""
@@ -332,14 +334,14 @@ class _Load:
         self.node.destroy_node()
 
 
-def _locate(report: SoakReport, folder: Path, sent: dict[str, list[tuple[float, float]]]) -> None:
+def _locate(report: SoakReport, folder: Path, sent: dict[str, tuple[array, array]]) -> None:
     """Match the published inputs with the bag's (``locate_losses``) into the report."""
     from drillstring_sim.bag import read_bag
 
     series = read_bag(folder, [t for t in sent if report.in_bag.get(t)])
-    for topic, values in sent.items():
+    for topic, (times, keys) in sent.items():
         recorded = series[topic].values(KEY_FIELDS.get(topic, "data")) if topic in series else []
-        lost, before = locate_losses(values, recorded)
+        lost, before = locate_losses(list(zip(times, keys, strict=True)), recorded)
         report.inputs_lost_matched[topic] = len(lost)
         report.inputs_lost_at_s[topic] = lost[:LOST_TIMES_KEPT]
         report.inputs_before_match[topic] = before
@@ -445,7 +447,7 @@ def run_soak(
     )
     load = None
     udp_drops0 = udp_drops1 = None
-    sent: dict[str, list[tuple[float, float]]] = {}
+    sent: dict[str, tuple[array, array]] = {}
     samples: list[tuple[float, float]] = []
     exit_code: int | None = None
     try:
@@ -499,7 +501,7 @@ def run_soak(
         with load.lock:
             published, received = dict(load.published), dict(load.received)
             rtf, overruns, lag_max = list(load.rtf), load.overruns_total, load.lag_max_s
-            sent = {t: list(v) for t, v in load.sent.items()}
+            sent = dict(load.sent)
         udp_drops1 = udp_receive_buffer_errors()
     finally:
         if load is not None:
