@@ -134,7 +134,9 @@ def test_params_validation_messages() -> None:
 def test_thread_priority_is_the_calling_threads_or_a_one_line_refusal() -> None:
     from drillstring_sim.node.pacing import set_thread_priority
 
+    before = os.sched_getscheduler(0)
     assert set_thread_priority(0) is None  # nothing asked
+    assert os.sched_getscheduler(0) == before
     seen: dict[str, object] = {}
 
     def _in_thread() -> None:
@@ -149,8 +151,8 @@ def test_thread_priority_is_the_calling_threads_or_a_one_line_refusal() -> None:
     else:  # no CAP_SYS_NICE / rtprio limit here: one line naming the priority and the need
         text = str(seen["refused"])
         assert "thread_priority 1" in text and "CAP_SYS_NICE" in text and "\n" not in text
-        assert seen["policy"] == os.SCHED_OTHER
-    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the test's own thread untouched
+        assert seen["policy"] == before
+    assert os.sched_getscheduler(0) == before  # the test's own thread untouched
 
 
 def test_deprecated_real_time_alias() -> None:
