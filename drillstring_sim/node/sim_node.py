@@ -492,7 +492,7 @@ class SimNode:
                 t.qos.to_rclpy(),
                 raw=True,
                 event_callbacks=SubscriptionEventCallbacks(
-                    incompatible_qos=self._qos_callback(self.resolved[t.name], "publisher")
+                    incompatible_qos=self._qos_callback(self.resolved[t.name])
                 ),
             )
             for t in self.inputs
@@ -646,7 +646,9 @@ class SimNode:
 
         return _callback
 
-    def _qos_callback(self, resolved: str, peer: str) -> Any:
+    def _qos_callback(self, resolved: str) -> Any:
+        """An input subscription's incompatible-QoS event: count and log it (the publishers'
+        side is PublisherQosWatch's)."""
         from rclpy.qos import QoSPolicyKind
 
         def _callback(info: Any) -> None:
@@ -657,7 +659,7 @@ class SimNode:
             with self._qos_lock:
                 self.qos_incompatible[resolved] = int(info.total_count)
             self.log.warning(
-                f"incompatible QoS on {resolved}: a {peer} cannot match this node's profile "
+                f"incompatible QoS on {resolved}: a publisher cannot match this node's profile "
                 f"({policy} policy; {info.total_count} so far); the profiles are in "
                 "docs/ros_interface.md"
             )
