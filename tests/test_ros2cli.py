@@ -120,6 +120,23 @@ def test_ros2_service_list(cli: Ros2, running: Any) -> None:
         assert f"/sim_node/{name}" in out.split(), out
 
 
+def test_ros2_topic_echo_with_an_incompatible_qos_is_reported_by_the_node(
+    cli: Ros2, running: Any
+) -> None:
+    """A stock subscriber asking transient-local durability of the volatile /wob: the node's
+    graph watch (qos_check.py) logs it with the policy, within a few of its 1 s polls."""
+    args = (
+        "topic", "echo", "--no-daemon", "--qos-durability", "transient_local",
+        "/wob", "std_msgs/msg/Float64",
+    )  # fmt: skip
+    log = cli.cwd / "sim_node.log"
+    end = time.monotonic() + 60.0
+    while "incompatible QoS on /wob" not in log.read_text() and time.monotonic() < end:
+        cli.run(*args, timeout=8.0)  # receives nothing: killed after 8 s
+    text = log.read_text()
+    assert "incompatible QoS on /wob" in text and "durability policy" in text, cli.logs()
+
+
 def test_ros2_run_sigint_finalises_the_bag(cli: Ros2, running: Any) -> None:
     assert cli.interrupt(running) == 0, cli.logs()
     bag = sorted(p for p in (cli.cwd / "bags").iterdir() if p.is_dir())[-1]  # this test's
