@@ -569,10 +569,17 @@ def test_closed_loop_lockstep_is_deterministic_and_equals_resim(
         assert a[name].t_ns.tolist() == b[name].t_ns.tolist(), name
         compared += len(a[name])
     assert compared > 15 * LOOP_PERIODS
-    for name in ("/rotary_speed_cmd", "/sim/step_inputs"):
-        assert [message_bits(m) for m in a[name].messages] == [
-            message_bits(m) for m in b[name].messages
-        ], name
+    assert [message_bits(m) for m in a["/sim/step_inputs"].messages] == [
+        message_bits(m) for m in b["/sim/step_inputs"].messages
+    ]
+    # the commands: the first one and the answers to periods 1 .. N-1 were applied and are in
+    # both bags, equal. The answer to the last period is never applied: it is in a bag only if
+    # it reached the node before the bag closed (the stop does not wait for it), a race.
+    cmds = [[message_bits(m) for m in x["/rotary_speed_cmd"].messages] for x in (a, b)]
+    for run in cmds:
+        assert len(run) in (LOOP_PERIODS, LOOP_PERIODS + 1), len(run)
+    assert cmds[0][:LOOP_PERIODS] == cmds[1][:LOOP_PERIODS]
+    assert cmds[0][LOOP_PERIODS:] == cmds[1][LOOP_PERIODS:] or min(map(len, cmds)) == LOOP_PERIODS
     # the commands really closed the loop: one per period, applied, not all equal
     rows = np.asarray([m.data for m in a["/sim/step_inputs"].messages])
     assert len(rows) == LOOP_PERIODS and not np.isnan(rows[:, 4]).any()
