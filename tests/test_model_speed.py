@@ -32,7 +32,12 @@ def test_band_solve_11_matches_generic_and_dense(n: int) -> None:
     fast, generic = np.empty(n), np.empty(n)
     banded.band_solve(lb, b, fast)  # n > 24: the register-window kernel
     banded._band_solve_any(lb, b, generic)
-    np.testing.assert_allclose(fast, generic, rtol=1e-13, atol=1e-14)
+    # the same operations in the same order: the same bits (the backward sweep's unsigned
+    # indices change only the code, not the arithmetic)
+    np.testing.assert_array_equal(fast, generic)
+    interpreted = np.empty(n)
+    getattr(banded._band_solve_11, "py_func", banded._band_solve_11)(lb, b, interpreted)
+    np.testing.assert_array_equal(interpreted, fast)
     np.testing.assert_allclose(a @ fast, b, rtol=1e-10, atol=1e-10)
     inplace = b.copy()
     banded.band_solve(lb, inplace, inplace)  # x may alias b
@@ -189,3 +194,33 @@ def test_stale_kernel_caches_are_purged_once(tmp_path: Path) -> None:
     empty = tmp_path / "fresh"  # a cache folder that does not exist yet gets the digest
     assert _jit.purge_stale_cache(empty) == 0
     assert (empty / _jit.DIGEST_FILENAME).is_file()
+
+
+@pytest.mark.parametrize("mode", ["two_way", "i1", "linear"])
+def test_internal_force_3_point_kernel_gives_the_generic_bits(mode: str) -> None:
+    """The unrolled 3-point kernel (issue 11) performs the generic loop's operations in its
+    order: the same bits, on a mesh with several section lengths (the shape-derivative cache
+    is refreshed at each change) and a vector that already holds values (it adds)."""
+    from drillstring_sim.model import element as el
+
+    rng = np.random.default_rng(7)
+    lengths = np.array([10.0] * 5 + [7.5] * 3 + [12.0] * 4 + [9.0, 10.0])
+    n_el = lengths.size
+    props = rng.uniform(0.5, 2.0, (4, n_el)) * np.array([[7e8], [1.2e6], [9e5], [3e5]])
+    elem = el.element_properties(lengths, *props)
+    d = np.zeros(6 * (n_el + 1))
+    z = np.concatenate([[0.0], np.cumsum(lengths)])
+    for c, scale in enumerate((0.1, 0.01, 0.1, 0.01)):
+        d[c::6] = scale * rng.standard_normal(n_el + 1)
+    d[4::6] = 1e-3 * z * (1.0 + 0.3 * rng.standard_normal(n_el + 1))
+    d[5::6] = 0.02 * z * (1.0 + 0.3 * rng.standard_normal(n_el + 1))
+    flags = el.coupling_flags(mode)
+    start = rng.standard_normal(d.size)
+    fast, generic = start.copy(), start.copy()
+    el.internal_force(d, elem, flags, el.GAUSS_S, el.GAUSS_W, fast)  # 3 points: unrolled
+    el._internal_force_any(d, elem, flags, el.GAUSS_S, el.GAUSS_W, generic)
+    np.testing.assert_array_equal(fast, generic)
+    interpreted = start.copy()
+    kernel = getattr(el._internal_force_3, "py_func", el._internal_force_3)
+    kernel(d, elem, flags, el.GAUSS_S, el.GAUSS_W, interpreted)
+    np.testing.assert_array_equal(interpreted, fast)

@@ -21,6 +21,9 @@ HALF_BANDWIDTH = 11
 MASS_OFFSETS = (0, 1, 5, 6, 7)
 N_MASS_DIAGONALS = len(MASS_OFFSETS)
 MASS_OFFSETS_ARRAY = np.array(MASS_OFFSETS, dtype=np.int64)
+# Unsigned array indices carry no negative-index wraparound in numba's code (see
+# ``_band_solve_11``); the interpreted fallback indexes with them just as well.
+_U = np.uint64
 
 
 def new_band(n_dofs: int, kd: int = HALF_BANDWIDTH) -> np.ndarray:
@@ -322,8 +325,10 @@ def _band_solve_11(lb, b, x):
     operations in the same order as the generic loops (forward sweep) and the column-oriented
     backward sweep. Needs n > 24.
 
-    (The solve is latency bound: ~2x faster than the generic loops, 15 vs 30 us at 1596
-    DOF, issue 11.)"""
+    (~2x faster than the generic loops at 1596 DOF, issue 11. The backward sweep indexes with
+    unsigned integers: with signed ones numba's negative-index wraparound, which LLVM cannot
+    rule out for j - k, cost two instructions and a multiply per load and tripled that sweep's
+    time, 8.9 -> 3.5 ns per column; the whole solve 24 -> 13 us at 1596 DOF, same bits.)"""
     n = lb.shape[1]
     # forward L y = b: w0..w10 hold y[j..j+10], partially reduced
     w0 = b[0]
@@ -386,20 +391,23 @@ def _band_solve_11(lb, b, x):
     w9 = x[j0 - 8]
     w10 = x[j0 - 9]
     w11 = x[j0 - 10]
-    for j in range(j0, 10, -1):
+    # the indices as unsigned integers: numba adds a negative-index wraparound to every signed
+    # index that LLVM cannot prove non-negative (j - k here), which tripled this loop's time
+    for jj in range(j0 - 10):
+        j = _U(j0 - jj)  # j0 down to 11
         xj = w1 * lb[0, j]
         x[j] = xj
-        w1 = w2 - lb[1, j - 1] * xj
-        w2 = w3 - lb[2, j - 2] * xj
-        w3 = w4 - lb[3, j - 3] * xj
-        w4 = w5 - lb[4, j - 4] * xj
-        w5 = w6 - lb[5, j - 5] * xj
-        w6 = w7 - lb[6, j - 6] * xj
-        w7 = w8 - lb[7, j - 7] * xj
-        w8 = w9 - lb[8, j - 8] * xj
-        w9 = w10 - lb[9, j - 9] * xj
-        w10 = w11 - lb[10, j - 10] * xj
-        w11 = x[j - 11] - lb[11, j - 11] * xj
+        w1 = w2 - lb[1, j - _U(1)] * xj
+        w2 = w3 - lb[2, j - _U(2)] * xj
+        w3 = w4 - lb[3, j - _U(3)] * xj
+        w4 = w5 - lb[4, j - _U(4)] * xj
+        w5 = w6 - lb[5, j - _U(5)] * xj
+        w6 = w7 - lb[6, j - _U(6)] * xj
+        w7 = w8 - lb[7, j - _U(7)] * xj
+        w8 = w9 - lb[8, j - _U(8)] * xj
+        w9 = w10 - lb[9, j - _U(9)] * xj
+        w10 = w11 - lb[10, j - _U(10)] * xj
+        w11 = x[j - _U(11)] - lb[11, j - _U(11)] * xj
     x[11 - 1] = w1
     x[11 - 2] = w2
     x[11 - 3] = w3

@@ -251,7 +251,17 @@ def internal_force(d, elem, flags, gauss_s, gauss_w, f):
 
     The shape-function derivatives are recomputed only where the element length changes (a
     section boundary), and each element's forces are summed over its Gauss points before
-    they are added to ``f`` (issue 11: 16 -> ~9 us at 265 elements)."""
+    they are added to ``f`` (issue 11: 16 -> ~9 us at 265 elements). With the model's 3-point
+    rule the Gauss loop is unrolled (``_internal_force_3``, the same bits)."""
+    if gauss_s.shape[0] == 3:
+        _internal_force_3(d, elem, flags, gauss_s, gauss_w, f)
+    else:
+        _internal_force_any(d, elem, flags, gauss_s, gauss_w, f)
+
+
+@njit
+def _internal_force_any(d, elem, flags, gauss_s, gauss_w, f):
+    """``internal_force`` for any Gauss rule."""
     n_el = elem.shape[0]
     ng = gauss_s.shape[0]
     xi = flags[0]
@@ -313,6 +323,143 @@ def internal_force(d, elem, flags, gauss_s, gauss_w, f):
             f3 += cv0 * dn[k, 1] + cv1 * ddn[k, 1]
             f8 += cv0 * dn[k, 2] + cv1 * ddn[k, 2]
             f9 += cv0 * dn[k, 3] + cv1 * ddn[k, 3]
+        f[b] += f0
+        f[b + 1] += f1
+        f[b + 2] += f2
+        f[b + 3] += f3
+        f[b + 4] -= fa * inv_l
+        f[b + 5] -= ft * inv_l
+        f[b + 6] += f6
+        f[b + 7] += f7
+        f[b + 8] += f8
+        f[b + 9] += f9
+        f[b + 10] += fa * inv_l
+        f[b + 11] += ft * inv_l
+
+
+@njit
+def _internal_force_3(d, elem, flags, gauss_s, gauss_w, f):
+    """``internal_force`` for a 3-point Gauss rule with its loop over the points unrolled by
+    hand: the 24 shape-function derivatives stay in registers across elements and the points'
+    slopes and sums are locals instead of small arrays. The same operations in the same order
+    as the generic loop, so the same bits (tests/test_model_speed.py); faster (issue 11)."""
+    n_el = elem.shape[0]
+    xi = flags[0]
+    c_ax = flags[1]
+    c_lt = flags[2]
+    w0 = gauss_w[0]
+    w1 = gauss_w[1]
+    w2 = gauss_w[2]
+    dn = np.empty((3, 4))
+    ddn = np.empty((3, 4))
+    # dn[k, i] as aki, ddn[k, i] as bki
+    a00 = a01 = a02 = a03 = a10 = a11 = a12 = a13 = a20 = a21 = a22 = a23 = 0.0
+    b00 = b01 = b02 = b03 = b10 = b11 = b12 = b13 = b20 = b21 = b22 = b23 = 0.0
+    last_length = -1.0
+    for e in range(n_el):
+        b = 6 * e
+        length = elem[e, 0]
+        ea = elem[e, 1]
+        ei = elem[e, 2]
+        gj = elem[e, 3]
+        egi = elem[e, 4]
+        if length != last_length:
+            for k in range(3):
+                _shape(gauss_s[k], length, dn[k], ddn[k])
+            a00, a01, a02, a03 = dn[0, 0], dn[0, 1], dn[0, 2], dn[0, 3]
+            a10, a11, a12, a13 = dn[1, 0], dn[1, 1], dn[1, 2], dn[1, 3]
+            a20, a21, a22, a23 = dn[2, 0], dn[2, 1], dn[2, 2], dn[2, 3]
+            b00, b01, b02, b03 = ddn[0, 0], ddn[0, 1], ddn[0, 2], ddn[0, 3]
+            b10, b11, b12, b13 = ddn[1, 0], ddn[1, 1], ddn[1, 2], ddn[1, 3]
+            b20, b21, b22, b23 = ddn[2, 0], ddn[2, 1], ddn[2, 2], ddn[2, 3]
+            last_length = length
+        inv_l = 1.0 / length
+        a = (d[b + 10] - d[b + 4]) * inv_l
+        t = (d[b + 11] - d[b + 5]) * inv_l
+        u0 = d[b]
+        u1 = d[b + 1]
+        u2 = d[b + 6]
+        u3 = d[b + 7]
+        v0 = d[b + 2]
+        v1 = d[b + 3]
+        v2 = d[b + 8]
+        v3 = d[b + 9]
+        sp0 = a00 * u0 + a01 * u1 + a02 * u2 + a03 * u3
+        sq0 = a00 * v0 + a01 * v1 + a02 * v2 + a03 * v3
+        sp1 = a10 * u0 + a11 * u1 + a12 * u2 + a13 * u3
+        sq1 = a10 * v0 + a11 * v1 + a12 * v2 + a13 * v3
+        sp2 = a20 * u0 + a21 * u1 + a22 * u2 + a23 * u3
+        sq2 = a20 * v0 + a21 * v1 + a22 * v2 + a23 * v3
+        m = 0.0  # element mean of u'^2 + v'^2 (membrane term)
+        m += w0 * (sp0 * sp0 + sq0 * sq0)
+        m += w1 * (sp1 * sp1 + sq1 * sq1)
+        m += w2 * (sp2 * sp2 + sq2 * sq2)
+        fa = 0.0
+        ft = 0.0
+        f0 = f1 = f2 = f3 = f6 = f7 = f8 = f9 = 0.0
+        # Gauss point 0
+        wl = w0 * length
+        pp = b00 * u0 + b01 * u1 + b02 * u2 + b03 * u3
+        qq = b00 * v0 + b01 * v1 + b02 * v2 + b03 * v3
+        g0, g1, g2, g3, g4, g5 = _gradient(
+            a, sp0, sq0, pp, qq, t, ea, ei, gj, egi, xi, c_ax, c_lt, m
+        )
+        fa += wl * g0
+        ft += wl * g5
+        cu0 = wl * g1
+        cu1 = wl * g3
+        cv0 = wl * g2
+        cv1 = wl * g4
+        f0 += cu0 * a00 + cu1 * b00
+        f1 += cu0 * a01 + cu1 * b01
+        f6 += cu0 * a02 + cu1 * b02
+        f7 += cu0 * a03 + cu1 * b03
+        f2 += cv0 * a00 + cv1 * b00
+        f3 += cv0 * a01 + cv1 * b01
+        f8 += cv0 * a02 + cv1 * b02
+        f9 += cv0 * a03 + cv1 * b03
+        # Gauss point 1
+        wl = w1 * length
+        pp = b10 * u0 + b11 * u1 + b12 * u2 + b13 * u3
+        qq = b10 * v0 + b11 * v1 + b12 * v2 + b13 * v3
+        g0, g1, g2, g3, g4, g5 = _gradient(
+            a, sp1, sq1, pp, qq, t, ea, ei, gj, egi, xi, c_ax, c_lt, m
+        )
+        fa += wl * g0
+        ft += wl * g5
+        cu0 = wl * g1
+        cu1 = wl * g3
+        cv0 = wl * g2
+        cv1 = wl * g4
+        f0 += cu0 * a10 + cu1 * b10
+        f1 += cu0 * a11 + cu1 * b11
+        f6 += cu0 * a12 + cu1 * b12
+        f7 += cu0 * a13 + cu1 * b13
+        f2 += cv0 * a10 + cv1 * b10
+        f3 += cv0 * a11 + cv1 * b11
+        f8 += cv0 * a12 + cv1 * b12
+        f9 += cv0 * a13 + cv1 * b13
+        # Gauss point 2
+        wl = w2 * length
+        pp = b20 * u0 + b21 * u1 + b22 * u2 + b23 * u3
+        qq = b20 * v0 + b21 * v1 + b22 * v2 + b23 * v3
+        g0, g1, g2, g3, g4, g5 = _gradient(
+            a, sp2, sq2, pp, qq, t, ea, ei, gj, egi, xi, c_ax, c_lt, m
+        )
+        fa += wl * g0
+        ft += wl * g5
+        cu0 = wl * g1
+        cu1 = wl * g3
+        cv0 = wl * g2
+        cv1 = wl * g4
+        f0 += cu0 * a20 + cu1 * b20
+        f1 += cu0 * a21 + cu1 * b21
+        f6 += cu0 * a22 + cu1 * b22
+        f7 += cu0 * a23 + cu1 * b23
+        f2 += cv0 * a20 + cv1 * b20
+        f3 += cv0 * a21 + cv1 * b21
+        f8 += cv0 * a22 + cv1 * b22
+        f9 += cv0 * a23 + cv1 * b23
         f[b] += f0
         f[b + 1] += f1
         f[b + 2] += f2
