@@ -230,6 +230,22 @@ def _run(args: argparse.Namespace) -> int:
         res = run_startup_benchmark(which_prefix(args.prefix), keep_cache=args.keep_cache)
         print(json.dumps(res, indent=2) if args.json else _format_node(res))
         return 0
+    if args.compare:  # this model against another checkout's, interleaved (bench_compare.py)
+        from .bench_compare import format_compare, run_compare
+
+        try:
+            res = run_compare(
+                args.compare,
+                args.element_length[0],
+                args.dt,
+                args.duration,
+                overrides=tuple(args.set),
+            )
+        except ValueError as e:
+            print(f"drillstring-sim bench: {e}", file=sys.stderr)
+            return 2
+        print(json.dumps(res, indent=2) if args.json else format_compare(res))
+        return 0
     if args.node:
         from .node.bench_node import run_node_benchmark
 
@@ -344,6 +360,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--keep-cache",
         action="store_true",
         help="with --startup: keep the kernel cache (the first start is then a cached one)",
+    )
+    p.add_argument(
+        "--compare",
+        metavar="TREE",
+        help="time this model against the one of another source checkout TREE (e.g. a git "
+        "worktree of an older commit), both in this process, in alternating slices: the "
+        "speed ratio measured in one run, and whether the outputs are identical",
     )
     p.add_argument(
         "--set",
