@@ -157,7 +157,7 @@ def run_compare(
         "outputs_only_this": [k for k in outs["this"][0] if k not in outs["other"][0]],
         "outputs_identical": bool(np.array_equal(a, b, equal_nan=True)),
         "outputs_max_deviation_of_range": float(np.max(diff)) if diff.size else 0.0,
-        "outputs_max_deviation_name": names[worst] if names else "",
+        "outputs_max_deviation_name": names[worst] if names and np.max(diff) > 0 else "",
     }
 
 
@@ -176,8 +176,12 @@ def format_compare(res: dict[str, Any]) -> str:
             f"{res['speed_ratio_slices_q25']:.3f}-{res['speed_ratio_slices_q75']:.3f})",
             f"outputs identical: {res['outputs_identical']} ({res['outputs_compared']} "
             f"scalars per period compared; largest deviation "
-            f"{res['outputs_max_deviation_of_range']:.3g} of its range, "
-            f"{res['outputs_max_deviation_name']})",
+            f"{res['outputs_max_deviation_of_range']:.3g} of its range"
+            + (
+                f", {res['outputs_max_deviation_name']})"
+                if res["outputs_max_deviation_name"]
+                else ")"
+            ),
         ]
         + (
             [f"only in this version: {', '.join(res['outputs_only_this'])}"]
