@@ -32,6 +32,13 @@
     # Allowed: a number in [0, 1000].
     topics_rate_hz: 0.0
 
+    # With topics_rate_hz below publish_rate_hz: spread the per-quantity topics over the periods
+    # between two of their samples (topic i of n in the periods k with k mod N = floor(i N / n), N =
+    # publish_rate_hz / topics_rate_hz) instead of publishing all of them in one period; each topic
+    # keeps its rate, each message the stamp and values of its own period. At 1 kHz with the topics
+    # at 100 Hz the 17 publications no longer overrun one period. Allowed: true or false.
+    topics_spread: false
+
     # Rate in Hz of string/markers and /tf (the 3-D view; building the markers costs milliseconds);
     # 0 = profile_rate_hz; at most publish_rate_hz. Allowed: a number in [0, 1000].
     markers_rate_hz: 0.0

@@ -534,21 +534,43 @@ def wrench_message(frame: str, force_z_n: float, torque_z_nm: float, t: Time) ->
     return msg
 
 
+# the per-quantity topics that are not a single Float64 / Bool
+_RECORD_OUTPUTS = ("sim/applied_inputs", "joint_states", "bit/wrench", "top/wrench")
+
+
+def per_quantity_topics() -> tuple[str, ...]:
+    """The topics :func:`outputs_to_messages` makes every period it is asked (all but the
+    lateral profile), in table order: what the node's ``topics_rate_hz`` schedules."""
+    return tuple(
+        t.name
+        for t in OUTPUT_TOPICS
+        if t.name in _FLOAT_OUTPUTS or t.name in _BOOL_OUTPUTS or t.name in _RECORD_OUTPUTS
+    )
+
+
 def outputs_to_messages(
-    out: Any, *, include_profile: bool, stamp_ns: int | None = None
+    out: Any,
+    *,
+    include_profile: bool,
+    stamp_ns: int | None = None,
+    only: frozenset[str] | None = None,
 ) -> list[tuple[str, Any]]:
     """One output period as ``[(topic name, message), ...]`` in table order.
 
     ``out`` is a ``StepOutputs``. Scalars become std_msgs Float64 / Bool (REP-103 signs), plus
     ``sim/applied_inputs``, ``joint_states`` and the wrenches; ``include_profile`` adds
     ``seawater/lateral_profile`` (publish it at :data:`PROFILE_RATE_HZ`). Stamps and the time of
-    ``sim/applied_inputs`` are ``stamp_ns`` (default: the model time ``out.t_s``).
-    ``/diagnostics`` and ``/clock`` have their own functions.
+    ``sim/applied_inputs`` are ``stamp_ns`` (default: the model time ``out.t_s``). ``only``:
+    just these topics (and the profile if ``include_profile``), e.g. a spread schedule's share
+    of a period (node/state.py, CardSchedule). ``/diagnostics`` and ``/clock`` have their own
+    functions.
     """
     t = stamp(out.t_s) if stamp_ns is None else stamp_from_ns(stamp_ns)
     result: list[tuple[str, Any]] = []
     for spec in OUTPUT_TOPICS:
         name = spec.name
+        if only is not None and name not in only and name != "seawater/lateral_profile":
+            continue
         if name in _FLOAT_OUTPUTS:
             attr, sign = _FLOAT_OUTPUTS[name]
             result.append((name, Float64(data=sign * float(getattr(out, attr)))))

@@ -137,9 +137,60 @@ def test_card_schedule_and_rate_parameters() -> None:
         validate_params({"publish_at": "soon"})
     with pytest.raises(ParamError, match="'compact_state'"):
         validate_params({"compact_state": "yes"})
+    with pytest.raises(ParamError, match="'topics_spread'"):
+        validate_params({"topics_spread": "yes"})
+    spread = validate_params(
+        {"publish_rate_hz": 1000.0, "topics_rate_hz": 100.0, "topics_spread": True}
+    )
+    assert spread.topics_spread and spread.as_dict()["topics_spread"] is True
+    assert validate_params({}).as_dict()["topics_spread"] is False
 
 
 # -- a 1 kHz session ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("every", [1, 2, 10, 17, 100])
+def test_spread_card_schedule_publishes_each_topic_once_per_topics_period(
+    every: int, outputs: list[Any]
+) -> None:
+    """topics_spread: every per-quantity topic once in each run of ``every`` periods, at a
+    fixed phase, at most ceil(n / every) of them in one period; together: all in period 0."""
+    from drillstring_sim.node.state import CardSchedule, card_messages, card_topic_names
+
+    names = card_topic_names()
+    assert len(names) == 17 and "seawater/lateral_profile" not in names
+    spread = CardSchedule(every, 100, spread=True)
+    together = CardSchedule(every, 100, spread=False)
+    seen: dict[str, list[int]] = {n: [] for n in names}
+    for k in range(3 * every):
+        due, group, profile = spread.due(k)
+        assert profile == (k % 100 == 0)
+        if every == 1:
+            assert group is None and due  # nothing to spread: as together
+            group = frozenset(names)
+        for n in group or ():
+            seen[n].append(k)
+        assert len(group or ()) <= math.ceil(len(names) / every)
+        t_due, t_group, _ = together.due(k)
+        assert t_group is None and t_due == (k % every == 0)
+    for n, ks in seen.items():
+        assert ks == [spread.phase(n) + every * j for j in range(3)], n
+    phases = [spread.phase(n) for n in names]
+    assert phases == sorted(phases)  # table order
+    if every >= len(names):
+        assert len(set(phases)) == len(names)  # one topic per period at most
+    # the messages follow the schedule, in table order
+    from drillstring_sim import topics as tp
+
+    table = [t.name for t in tp.OUTPUT_TOPICS]
+    out = outputs[-1]
+    for k in range(every):
+        got = [n for n, _ in card_messages(out, k, every, 100, 5, spread=True)]
+        want = [n for n in names if every == 1 or spread.phase(n) == k]
+        if k == 0:
+            want.append("seawater/lateral_profile")
+        assert sorted(got) == sorted(want)
+        assert got == [n for n in table if n in got]  # table order
 
 
 class _Counter:
@@ -280,6 +331,80 @@ def test_khz_bag_resims_and_loads(khz_session: tuple[Path, list[tuple[float, Any
         assert r.ok, r
     record = load_record(bag)
     assert len(record.wob_n) == periods // 10
+
+
+SPREAD_DURATION_S = 1.0
+
+
+@pytest.fixture(scope="module")
+def khz_spread_bag(tmp_path_factory: pytest.TempPathFactory, ros_env: dict[str, str]) -> Path:
+    """A real-time 1 kHz session with compact_state and the topics at 100 Hz, spread."""
+    work = tmp_path_factory.mktemp("khz_spread")
+    node = NodeProcess(
+        [
+            "--ros-args",
+            "-p",
+            "publish_rate_hz:=1000.0",
+            "-p",
+            "compact_state:=true",
+            "-p",
+            "topics_rate_hz:=100.0",
+            "-p",
+            "topics_spread:=true",
+            "-p",
+            f"duration_s:={SPREAD_DURATION_S}",
+            "-p",
+            f"bag_dir:={work / 'bags'}",
+            "-p",
+            "status_period_s:=0.0",
+            "-p",
+            COARSE,
+        ],
+        ros_env,
+        work,
+    )
+    try:
+        rc = node.proc.wait(90)
+        assert rc == 0, node.output()
+    finally:
+        if node.proc.poll() is None:
+            node.stop()
+    bags = [p for p in (work / "bags").iterdir() if p.is_dir()]
+    assert len(bags) == 1
+    return bags[0]
+
+
+def test_spread_topics_keep_their_rate_at_their_phase_and_resim(khz_spread_bag: Path) -> None:
+    """topics_spread: each per-quantity topic every 10 periods (10 ms of log time apart), at the
+    phase of the schedule, with the values of sim/state at its stamp; resim repeats it."""
+    from drillstring_sim.bag import read_bag
+    from drillstring_sim.node.resim import resimulate
+    from drillstring_sim.node.state import STATE_FIELDS, CardSchedule, card_topic_names
+
+    series = read_bag(khz_spread_bag)
+    periods = round(SPREAD_DURATION_S * 1000)
+    state = series["/sim/state"]
+    assert len(state) == periods
+    t0 = int(state.t_ns[0])
+    schedule = CardSchedule(10, 100, spread=True)
+    phases = set()
+    for name in card_topic_names():
+        t = np.asarray(series["/" + name].t_ns, dtype=np.int64)
+        assert len(t) == periods // 10, name
+        assert np.all(np.diff(t) == 10_000_000), name
+        assert (t[0] - t0) // 1_000_000 == schedule.phase(name), name
+        phases.add(schedule.phase(name))
+    assert phases == set(range(10))
+    by_t = dict(zip(state.t_ns, state.messages, strict=True))
+    for name, field in (("wob", "wob_n"), ("compensator/stroke", "stroke_m")):
+        i = STATE_FIELDS.index(field)
+        for t, msg in zip(series["/" + name].t_ns, series["/" + name].messages, strict=True):
+            assert by_t[t].data[i] == msg.data, name
+    results, done, failure = resimulate(khz_spread_bag)
+    assert failure is None and done == periods
+    for r in results:
+        assert r.ok, r
+    assert {r.topic: r.compared for r in results}["top/wrench"] == periods // 10
 
 
 # -- bench --node --json --------------------------------------------------------------------------

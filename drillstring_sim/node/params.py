@@ -128,6 +128,17 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
         MAX_PUBLISH_RATE_HZ,
     ),
     ParamSpec(
+        "topics_spread",
+        False,
+        "bool",
+        "With topics_rate_hz below publish_rate_hz: spread the per-quantity topics over the "
+        "periods between two of their samples (topic i of n in the periods k with k mod N = "
+        "floor(i N / n), N = publish_rate_hz / topics_rate_hz) instead of publishing all of "
+        "them in one period; each topic keeps its rate, each message the stamp and values of "
+        "its own period. At 1 kHz with the topics at 100 Hz the 17 publications no longer "
+        "overrun one period.",
+    ),
+    ParamSpec(
         "markers_rate_hz",
         0.0,
         "float",
@@ -308,6 +319,7 @@ class NodeParams:
     profile_rate_hz: float = 10.0
     compact_state: bool = False
     topics_rate_hz: float = 0.0
+    topics_spread: bool = False
     markers_rate_hz: float = 0.0
     publish_at: str = "deadline"
     thread_priority: int = 0
@@ -374,6 +386,7 @@ class NodeParams:
             "compact_state": self.compact_state,
             "topics_rate_hz": self.topics_rate_hz,
             "topics_every": self.topics_every,
+            "topics_spread": self.topics_spread,
             "markers_rate_hz": self.markers_rate_hz,
             "markers_every": self.markers_every,
             "publish_at": self.publish_at,

@@ -252,6 +252,7 @@ def resimulate(
     cfg = build_config(recorded, config_file, overrides or [])
     profile_every = int(recorded["node"].get("profile_every", 1))
     topics_every = int(recorded["node"].get("topics_every", 1))
+    topics_spread = bool(recorded["node"].get("topics_spread", False))
     compact = bool(recorded["node"].get("compact_state", False))
     sim = Simulator(cfg)
     initial = sim.save_state()
@@ -303,7 +304,7 @@ def resimulate(
             break
         done += 1
         stamp_ns = time_base_ns + round(out.t_s * 1e9)
-        produced = card_messages(out, k, topics_every, profile_every, stamp_ns)
+        produced = card_messages(out, k, topics_every, profile_every, stamp_ns, topics_spread)
         if compact:
             produced.append((STATE_TOPIC, state_message(out, stamp_ns)))
         for topic, msg in produced:

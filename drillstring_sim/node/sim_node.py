@@ -44,10 +44,10 @@ from drillstring_sim.node.state import (
     STATE_MSG_TYPE,
     STATE_TOPIC,
     ArrayEncoder,
+    CardSchedule,
     ClockEncoder,
     PathEncoder,
     StateEncoder,
-    card_due,
 )
 
 NODE_NAME = "sim_node"
@@ -292,13 +292,18 @@ def output_topics() -> list[Any]:
 
 
 def output_messages(
-    out: Any, include_profile: bool, stamp_ns: int | None = None
+    out: Any,
+    include_profile: bool,
+    stamp_ns: int | None = None,
+    only: frozenset[str] | None = None,
 ) -> list[tuple[str, Any]]:
     """One period's output messages by table name (topics.py's conversion), stamped
-    ``stamp_ns`` (default: the model time)."""
+    ``stamp_ns`` (default: the model time); ``only``: just these topics (None: all)."""
     from drillstring_sim import topics as tp
 
-    return tp.outputs_to_messages(out, include_profile=include_profile, stamp_ns=stamp_ns)
+    return tp.outputs_to_messages(
+        out, include_profile=include_profile, stamp_ns=stamp_ns, only=only
+    )
 
 
 def new_bag_folder(bag_dir: Path) -> Path:
@@ -372,6 +377,8 @@ class SimNode:
 
         self.node = node
         self.params = params
+        # the design-card topics' schedule (read-only parameters: fixed for the run)
+        self._card = CardSchedule(params.topics_every, params.profile_every, params.topics_spread)
         self.cfg = cfg
         self.sim = sim
         self.log = node.get_logger()
@@ -994,14 +1001,13 @@ class SimNode:
         (same stamp, same path) and /clock."""
         k = self._periods - 1  # index of the period these outputs end
         t_ns = self.stamp_ns(out.t_s)
-        p = self.params
         if self._state_encoder is not None:  # first: the every-period topic at its deadline
             data = self._state_encoder.encode_state(out, t_ns)
             self.pubs[STATE_TOPIC].publish(data)
             self._record(self.state_topic, t_ns, data)
-        topics_due, profile_due = card_due(k, p.topics_every, p.profile_every)
+        topics_due, topic_names, profile_due = self._card.due(k)
         if topics_due:
-            for name, msg in output_messages(out, False, t_ns):
+            for name, msg in output_messages(out, False, t_ns, topic_names):
                 self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
         if profile_due:
             if self._profile_encoder.n != len(out.lateral_u_m):

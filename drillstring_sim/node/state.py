@@ -244,15 +244,70 @@ def card_due(k: int, topics_every: int, profile_every: int) -> tuple[bool, bool]
     return k % topics_every == 0, k % profile_every == 0
 
 
-def card_messages(
-    out: Any, k: int, topics_every: int, profile_every: int, stamp_ns: int | None
-) -> list[tuple[str, Any]]:
-    """The table's output messages due in period ``k`` (:func:`card_due`), in table order."""
+def card_topic_names() -> tuple[str, ...]:
+    """The per-quantity output topics (``topics.per_quantity_topics``), in table order: what
+    ``topics_rate_hz`` schedules."""
     from drillstring_sim import topics as tp
 
-    topics, profile = card_due(k, topics_every, profile_every)
+    return tp.per_quantity_topics()
+
+
+class CardSchedule:
+    """Which design-card topics period ``k`` publishes (:meth:`due`), the one schedule of the
+    live node and of ``resim``.
+
+    The per-quantity topics come every ``topics_every`` periods. Together (``spread`` false),
+    all of them in periods 0, N, 2N, ... (N = ``topics_every``). Spread (``topics_spread``),
+    topic i of the n in table order in the periods k with k mod N = floor(i N / n): each topic
+    still every N periods, at most ceil(n / N) of them in one period, so that at 1 kHz with the
+    topics at 100 Hz the 17 publications (about 1 ms of Python and DDS) no longer fall into one
+    1 ms period and overrun it. Each message carries the values and the stamp of the period it
+    is published in. The lateral profile comes every ``profile_every`` periods."""
+
+    def __init__(self, topics_every: int, profile_every: int, spread: bool = False) -> None:
+        self.topics_every = max(1, int(topics_every))
+        self.profile_every = max(1, int(profile_every))
+        self.spread = bool(spread) and self.topics_every > 1
+        names = card_topic_names()
+        n = self.topics_every if self.spread else 1
+        groups: list[list[str]] = [[] for _ in range(n)]
+        for i, name in enumerate(names):
+            groups[(i * n) // len(names)].append(name)
+        # None: every per-quantity topic (the fast path of outputs_to_messages)
+        self._groups: list[frozenset[str] | None] = (
+            [frozenset(g) for g in groups] if self.spread else [None]
+        )
+
+    def phase(self, name: str) -> int:
+        """The period (mod ``topics_every``) in which topic ``name`` is published."""
+        if not self.spread:
+            return 0
+        return next(i for i, g in enumerate(self._groups) if g is not None and name in g)
+
+    def due(self, k: int) -> tuple[bool, frozenset[str] | None, bool]:
+        """(per-quantity topics due in period ``k``, which of them: None = all, profile due)."""
+        profile = k % self.profile_every == 0
+        if self.spread:
+            group = self._groups[k % self.topics_every]
+            return bool(group), group, profile
+        return k % self.topics_every == 0, None, profile
+
+
+def card_messages(
+    out: Any,
+    k: int,
+    topics_every: int,
+    profile_every: int,
+    stamp_ns: int | None,
+    spread: bool = False,
+) -> list[tuple[str, Any]]:
+    """The table's output messages due in period ``k`` (:class:`CardSchedule`), in table
+    order."""
+    from drillstring_sim import topics as tp
+
+    topics, names, profile = CardSchedule(topics_every, profile_every, spread).due(k)
     if topics:
-        return tp.outputs_to_messages(out, include_profile=profile, stamp_ns=stamp_ns)
+        return tp.outputs_to_messages(out, include_profile=profile, stamp_ns=stamp_ns, only=names)
     if profile:
         return [(PROFILE_TOPIC, tp.lateral_profile_message(out, stamp_ns))]
     return []
