@@ -535,7 +535,7 @@ def wrench_message(frame: str, force_z_n: float, torque_z_nm: float, t: Time) ->
 
 
 # the per-quantity topics that are not a single Float64 / Bool
-_RECORD_OUTPUTS = ("sim/applied_inputs", "joint_states", "bit/wrench", "top/wrench")
+_MESSAGE_OUTPUTS = ("sim/applied_inputs", "joint_states", "bit/wrench", "top/wrench")
 
 
 def per_quantity_topics() -> tuple[str, ...]:
@@ -544,7 +544,7 @@ def per_quantity_topics() -> tuple[str, ...]:
     return tuple(
         t.name
         for t in OUTPUT_TOPICS
-        if t.name in _FLOAT_OUTPUTS or t.name in _BOOL_OUTPUTS or t.name in _RECORD_OUTPUTS
+        if t.name in _FLOAT_OUTPUTS or t.name in _BOOL_OUTPUTS or t.name in _MESSAGE_OUTPUTS
     )
 
 

@@ -10,9 +10,9 @@ named doubles (``sensor_msgs/JointState`` is taken by ``joint_states`` and would
 ``diagnostic_msgs/KeyValue`` carries strings). The layout is the one of ``sim/applied_inputs``.
 
 The design-card topics (``wob``, ..., ``joint_states``, the wrenches, ``sim/applied_inputs``)
-follow at ``topics_rate_hz`` (every ``topics_every`` periods) and the lateral profile at
-``profile_rate_hz``: :func:`card_messages` is the one schedule, used by the live node and by
-``resim``.
+follow at ``topics_rate_hz`` (every ``topics_every`` periods; with ``topics_spread`` in turns
+over those periods) and the lateral profile at ``profile_rate_hz``: :class:`CardSchedule` is
+the one schedule, used by the live node and (through :func:`card_messages`) by ``resim``.
 
 Speed: at 1 kHz the node spends its period budget on the model, so what it publishes every
 period is serialised without building a message: :class:`ArrayEncoder` serialises the
