@@ -35,9 +35,15 @@ SLICE_S = 0.25
 
 
 def _tree_digest(package_dir: Path) -> str:
+    """Digest of what the copy holds: the package's sources, the tree's config/ and
+    package.xml (an edited tree is never compared through a stale copy)."""
+    tree = package_dir.parent
+    files = [*package_dir.rglob("*.py"), tree / "package.xml"]
+    if (tree / "config").is_dir():
+        files += [f for f in (tree / "config").rglob("*") if f.is_file()]
     h = hashlib.sha256()
-    for path in sorted(package_dir.rglob("*.py")):
-        h.update(str(path.relative_to(package_dir)).encode())
+    for path in sorted(f for f in files if f.is_file()):
+        h.update(str(path.relative_to(tree)).encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
@@ -72,7 +78,7 @@ def import_other(tree: str | Path, cache_root: Path | None = None) -> Any:
         if loaded != dst.resolve():
             raise ValueError(f"{OTHER_PACKAGE} is already imported from {loaded}")
     if str(root) not in sys.path:
-        sys.path.insert(0, str(root))
+        sys.path.append(str(root))  # last: the copy's folder shadows nothing
     return importlib.import_module(OTHER_PACKAGE)
 
 

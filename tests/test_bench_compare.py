@@ -32,7 +32,8 @@ def test_a_folder_without_the_package_is_refused(tmp_path: Path) -> None:
 
 
 def test_the_copy_is_keyed_by_the_sources(tmp_path: Path) -> None:
-    """A changed source gives another copy (an edited tree is never compared stale)."""
+    """A changed source or configuration gives another copy (an edited tree is never
+    compared stale)."""
     tree = tmp_path / "tree"
     (tree / "drillstring_sim" / "model").mkdir(parents=True)
     (tree / "drillstring_sim" / "__init__.py").write_text("")
@@ -40,7 +41,11 @@ def test_the_copy_is_keyed_by_the_sources(tmp_path: Path) -> None:
     (tree / "drillstring_sim" / "model" / "x.py").write_text("a = 1\n")
     d2 = bench_compare._tree_digest(tree / "drillstring_sim")
     (tree / "drillstring_sim" / "model" / "x.py").write_text("a = 2\n")
-    assert len({d1, d2, bench_compare._tree_digest(tree / "drillstring_sim")}) == 3
+    d3 = bench_compare._tree_digest(tree / "drillstring_sim")
+    (tree / "config").mkdir()
+    (tree / "config" / "default.yaml").write_text("numerics: {}\n")
+    d4 = bench_compare._tree_digest(tree / "drillstring_sim")
+    assert len({d1, d2, d3, d4}) == 4
 
 
 @pytest.mark.slow
