@@ -459,4 +459,9 @@ def test_bench_node_json_at_1khz(capsys: pytest.CaptureFixture[str]) -> None:
     assert 0.0 < res["command_latency_rx_median_ms"] <= res["command_latency_median_ms"]
     assert res["wob_messages"] > 1000  # sim/state arrivals in the 3 s window
     assert res["command_latency_n"] > 0
+    # commands are timed only from a steady applied speed (the node's input shaping reaches a
+    # sample within inputs.hold_max_s, which the benchmark shortens)
+    assert "inputs.hold_max_s=0.02" in res["overrides"]
+    assert res["command_latency_n"] >= 10
+    assert res["command_unsettled"] <= res["command_steps"] // 10
     assert 0.0 <= res["jitter_median_ms"] <= res["jitter_p99_ms"] <= res["jitter_max_ms"]

@@ -9,9 +9,11 @@ this process:
   (median and p99 of ``|dt - T|``), and the arrival rate;
 - CPU use of the node process: (utime + stime) from /proc/<pid>/stat over the window, as a
   fraction of one core;
-- command latency: the probe toggles ``rotary_speed_cmd`` and times the arrival of the first
-  ``sim/applied_inputs`` whose rotary speed differs from the previous one (the first output
-  computed with the new command);
+- command latency: once the applied rotary speed is steady, the probe steps
+  ``rotary_speed_cmd`` by 0.01 rad/s and times the arrival of the first ``sim/applied_inputs``
+  (``sim/state`` with ``compact_state``) whose rotary speed differs from the one before the
+  send: the first output computed with the new command (:func:`run_node_benchmark` says why
+  it waits);
 - both at the probe's callback (what a Python controller sees: it includes the probe's own
   executor, 0.2-0.6 ms a message here) and, ``*_rx_*``, at the DDS reception of the message
   (rclpy's message info ``received_timestamp``: the node and the transport only);
@@ -35,6 +37,12 @@ from typing import Any
 import numpy as np
 
 ROTARY_INDEX = 4  # sim/applied_inputs layout [t, heave, dx, dy, rotary speed, force]
+# The command latency (run_node_benchmark): the node reaches a new input sample within this
+# (config inputs.hold_max_s), and a command is sent once this many applied speeds in a row
+# are equal, waiting at most SETTLE_TIMEOUT_S.
+PROBE_HOLD_MAX_S = 0.02
+SETTLED_OUTPUTS = 3
+SETTLE_TIMEOUT_S = 1.0
 NODE_PERIOD_S = 0.01  # sim_node's default output period (publish_rate_hz 100)
 
 
@@ -165,8 +173,8 @@ def run_node_benchmark(
     overrides: tuple[str, ...] = (),
     publish_rate_hz: float = 100.0,
     startup_timeout_s: float = 120.0,
-    command_period_s: float = 0.2,
-    rotary_speeds_rad_s: tuple[float, float] = (5.0, 6.0),
+    command_period_s: float = 0.05,
+    rotary_speeds_rad_s: tuple[float, float] = (5.0, 5.01),
     *,
     compact_state: bool = False,
     topics_rate_hz: float = 0.0,
@@ -180,6 +188,17 @@ def run_node_benchmark(
     (/diagnostics, pacing). ``compact_state``, ``topics_rate_hz``, ``publish_at``: the node's
     parameters; with ``compact_state`` the jitter and the latency are measured on sim/state.
     ``node_params``: further ``name:=value`` node parameters (e.g. ``markers_rate_hz:=1.0``).
+
+    The command latency needs an applied rotary speed that is steady when a command is sent:
+    the node shapes its inputs (model/inputs.py: a new sample is reached over the time since
+    the previous one, at most ``inputs.hold_max_s``, under a top-drive acceleration limit), so
+    with commands that keep changing every output differs from the one before and "the first
+    output that differs" would be the next output, whatever the command did. The probe
+    therefore sends small steps (``rotary_speeds_rad_s``, 0.01 rad/s apart), the node runs with
+    ``inputs.hold_max_s`` = :data:`PROBE_HOLD_MAX_S` (unless ``overrides`` sets it; it shapes
+    the input path only, not the cost of a step), and each command waits until the last
+    :data:`SETTLED_OUTPUTS` applied speeds are equal; a command sent before that (after
+    :data:`SETTLE_TIMEOUT_S`) is not timed (``command_unsettled``).
     """
     if not duration_s > 0:
         raise ValueError(f"duration_s must be > 0, got {duration_s!r}")
@@ -196,6 +215,8 @@ def run_node_benchmark(
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     repo = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = os.pathsep.join(p for p in (repo, env.get("PYTHONPATH", "")) if p)
+    if not any(o.split("=", 1)[0].strip() == "inputs.hold_max_s" for o in overrides):
+        overrides = (*overrides, f"inputs.hold_max_s={PROBE_HOLD_MAX_S}")
     overrides_arg = "[" + ", ".join(f"'{o}'" for o in overrides) + "]"
     with tempfile.TemporaryDirectory(prefix="drillstring_bench_") as tmp:
         args = [
@@ -252,13 +273,26 @@ def run_node_benchmark(
             latencies: list[float] = []
             latencies_rx: list[float] = []
             k = 0
+            unsettled = 0
             end = wall0 + duration_s
             while time.monotonic() < end - command_period_s:
                 target = rotary_speeds_rad_s[k % 2]
                 k += 1
+                settle_end = time.monotonic() + SETTLE_TIMEOUT_S
+                while True:  # the applied speed steady: the effect is then the command's
+                    with probe.lock:
+                        recent = [a[1] for a in probe.applied[-SETTLED_OUTPUTS:]]
+                    settled = len(recent) == SETTLED_OUTPUTS and len(set(recent)) == 1
+                    if settled or time.monotonic() > settle_end:
+                        break
+                    time.sleep(0.001)
                 with probe.lock:
                     seen = len(probe.applied)
                 sent, sent_ns = probe.send(target)
+                if not settled:
+                    unsettled += 1
+                    time.sleep(command_period_s)
+                    continue
                 wait_until = sent + command_period_s
                 while time.monotonic() < wait_until:
                     time.sleep(0.001)
@@ -331,6 +365,9 @@ def run_node_benchmark(
         "jitter_rx_max_ms": 1e3 * jitter_rx["max"],
         "cpu_fraction": (cpu1 - cpu0) / (wall1 - wall0),
         "command_steps": k,
+        "command_unsettled": unsettled,
+        "command_rotary_speeds_rad_s": list(rotary_speeds_rad_s),
+        "overrides": list(overrides),
         "command_latency_n": lat["n"],
         "command_latency_median_ms": 1e3 * lat["median"],
         "command_latency_p99_ms": 1e3 * lat["p99"],
