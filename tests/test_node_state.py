@@ -464,4 +464,5 @@ def test_bench_node_json_at_1khz(capsys: pytest.CaptureFixture[str]) -> None:
     assert "inputs.hold_max_s=0.02" in res["overrides"]
     assert res["command_latency_n"] >= 10
     assert res["command_unsettled"] <= res["command_steps"] // 10
+    assert res["command_no_effect"] <= res["command_steps"] // 10
     assert 0.0 <= res["jitter_median_ms"] <= res["jitter_p99_ms"] <= res["jitter_max_ms"]

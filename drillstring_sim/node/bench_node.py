@@ -43,6 +43,7 @@ ROTARY_INDEX = 4  # sim/applied_inputs layout [t, heave, dx, dy, rotary speed, f
 PROBE_HOLD_MAX_S = 0.02
 SETTLED_OUTPUTS = 3
 SETTLE_TIMEOUT_S = 1.0
+EFFECT_TIMEOUT_S = 1.0  # a command whose effect has not arrived by then: command_no_effect
 NODE_PERIOD_S = 0.01  # sim_node's default output period (publish_rate_hz 100)
 
 
@@ -198,7 +199,9 @@ def run_node_benchmark(
     ``inputs.hold_max_s`` = :data:`PROBE_HOLD_MAX_S` (unless ``overrides`` sets it; it shapes
     the input path only, not the cost of a step), and each command waits until the last
     :data:`SETTLED_OUTPUTS` applied speeds are equal; a command sent before that (after
-    :data:`SETTLE_TIMEOUT_S`) is not timed (``command_unsettled``).
+    :data:`SETTLE_TIMEOUT_S`) is not timed (``command_unsettled``), nor one whose effect has
+    not arrived within :data:`EFFECT_TIMEOUT_S` (``command_no_effect``: a late effect inside
+    that window is timed, so a slow node shows in the p99 instead of dropping out).
     """
     if not duration_s > 0:
         raise ValueError(f"duration_s must be > 0, got {duration_s!r}")
@@ -274,6 +277,7 @@ def run_node_benchmark(
             latencies_rx: list[float] = []
             k = 0
             unsettled = 0
+            missed = 0
             end = wall0 + duration_s
             while time.monotonic() < end - command_period_s:
                 target = rotary_speeds_rad_s[k % 2]
@@ -293,7 +297,10 @@ def run_node_benchmark(
                     unsettled += 1
                     time.sleep(command_period_s)
                     continue
-                wait_until = sent + command_period_s
+                # wait for the effect up to EFFECT_TIMEOUT_S (a late one still counts), then
+                # keep at least command_period_s between two commands
+                wait_until = sent + max(command_period_s, EFFECT_TIMEOUT_S)
+                hit = None
                 while time.monotonic() < wait_until:
                     time.sleep(0.001)
                     with probe.lock:
@@ -314,7 +321,9 @@ def run_node_benchmark(
                         latencies.append(hit[0] - sent)
                         latencies_rx.append(1e-9 * (hit[2] - sent_ns))
                         break
-                time.sleep(max(0.0, wait_until - time.monotonic()))
+                if hit is None:
+                    missed += 1
+                time.sleep(max(0.0, sent + command_period_s - time.monotonic()))
             wall1 = time.monotonic()
             cpu1 = _cpu_seconds(proc.pid)
             with probe.lock:
@@ -366,6 +375,7 @@ def run_node_benchmark(
         "cpu_fraction": (cpu1 - cpu0) / (wall1 - wall0),
         "command_steps": k,
         "command_unsettled": unsettled,
+        "command_no_effect": missed,
         "command_rotary_speeds_rad_s": list(rotary_speeds_rad_s),
         "overrides": list(overrides),
         "command_latency_n": lat["n"],
