@@ -280,7 +280,6 @@ def run_node_benchmark(
             missed = 0
             end = wall0 + duration_s
             while time.monotonic() < end - command_period_s:
-                target = rotary_speeds_rad_s[k % 2]
                 k += 1
                 settle_end = time.monotonic() + SETTLE_TIMEOUT_S
                 while True:  # the applied speed steady: the effect is then the command's
@@ -290,6 +289,10 @@ def run_node_benchmark(
                     if settled or time.monotonic() > settle_end:
                         break
                     time.sleep(0.001)
+                # the one of the two speeds that is not applied now (a command equal to the
+                # applied speed would have no effect to time)
+                lo, hi = rotary_speeds_rad_s
+                target = hi if recent and abs(recent[-1] - lo) < 1e-9 else lo
                 with probe.lock:
                     seen = len(probe.applied)
                 sent, sent_ns = probe.send(target)
