@@ -232,6 +232,22 @@ class _Counter:
 RT_DURATION_S = 2.0
 
 
+def _khz_node(work: Path, ros_env: dict[str, str], duration_s: float, *params: str) -> Any:
+    """sim_node at 1 kHz with compact_state and the topics at 100 Hz, recording into
+    ``work/bags`` for ``duration_s``, plus ``params`` (``name:=value``)."""
+    args = [
+        "publish_rate_hz:=1000.0",
+        "compact_state:=true",
+        "topics_rate_hz:=100.0",
+        *params,
+        f"duration_s:={duration_s}",
+        f"bag_dir:={work / 'bags'}",
+        "status_period_s:=0.0",
+        COARSE,
+    ]
+    return NodeProcess(["--ros-args", *(x for a in args for x in ("-p", a))], ros_env, work)
+
+
 @pytest.fixture(scope="module")
 def khz_session(
     tmp_path_factory: pytest.TempPathFactory, ros_env: dict[str, str], rclpy_context: Any
@@ -239,27 +255,7 @@ def khz_session(
     """A real-time 1 kHz session with compact_state, topics at 100 Hz, recorded."""
     work = tmp_path_factory.mktemp("khz")
     counter = _Counter(rclpy_context)
-    node = NodeProcess(
-        [
-            "--ros-args",
-            "-p",
-            "publish_rate_hz:=1000.0",
-            "-p",
-            "compact_state:=true",
-            "-p",
-            "topics_rate_hz:=100.0",
-            "-p",
-            f"duration_s:={RT_DURATION_S}",
-            "-p",
-            f"bag_dir:={work / 'bags'}",
-            "-p",
-            "status_period_s:=0.0",
-            "-p",
-            COARSE,
-        ],
-        ros_env,
-        work,
-    )
+    node = _khz_node(work, ros_env, RT_DURATION_S)
     try:
         rc = node.proc.wait(90)
         assert rc == 0, node.output()
@@ -340,29 +336,7 @@ SPREAD_DURATION_S = 1.0
 def khz_spread_bag(tmp_path_factory: pytest.TempPathFactory, ros_env: dict[str, str]) -> Path:
     """A real-time 1 kHz session with compact_state and the topics at 100 Hz, spread."""
     work = tmp_path_factory.mktemp("khz_spread")
-    node = NodeProcess(
-        [
-            "--ros-args",
-            "-p",
-            "publish_rate_hz:=1000.0",
-            "-p",
-            "compact_state:=true",
-            "-p",
-            "topics_rate_hz:=100.0",
-            "-p",
-            "topics_spread:=true",
-            "-p",
-            f"duration_s:={SPREAD_DURATION_S}",
-            "-p",
-            f"bag_dir:={work / 'bags'}",
-            "-p",
-            "status_period_s:=0.0",
-            "-p",
-            COARSE,
-        ],
-        ros_env,
-        work,
-    )
+    node = _khz_node(work, ros_env, SPREAD_DURATION_S, "topics_spread:=true")
     try:
         rc = node.proc.wait(90)
         assert rc == 0, node.output()

@@ -240,8 +240,10 @@ class PathEncoder:
 
 def card_due(k: int, topics_every: int, profile_every: int) -> tuple[bool, bool]:
     """Whether period ``k`` (0-based) publishes the per-quantity topics (every
-    ``topics_every`` periods) and ``seawater/lateral_profile`` (every ``profile_every``)."""
-    return k % topics_every == 0, k % profile_every == 0
+    ``topics_every`` periods) and ``seawater/lateral_profile`` (every ``profile_every``):
+    :class:`CardSchedule` without spreading."""
+    topics, _, profile = CardSchedule(topics_every, profile_every).due(k)
+    return topics, profile
 
 
 def card_topic_names() -> tuple[str, ...]:
