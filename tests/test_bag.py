@@ -11,6 +11,7 @@ import textwrap
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -571,6 +572,96 @@ def test_deferred_chunk_waits_for_write_pending(tmp_path: Path) -> None:
     t, x = read_float64(tmp_path / "bag", ["/x"])["/x"]
     assert x.tolist() == [float(i) for i in range(400)]
     assert np.all(np.diff(t) > 0)
+
+
+def test_message_index_bytes_match_mcap(tmp_path: Path) -> None:
+    """The writer's MessageIndex records (one tobytes per channel) are the bytes mcap's own
+    MessageIndex.write produces, for every channel of a chunk."""
+    from array import array
+
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import MessageIndex
+
+    from drillstring_sim.bag.mcapfile import message_index_bytes
+
+    rng = np.random.default_rng(3)
+    for n in (0, 1, 7, 1000):
+        pairs = [(int(t), int(o)) for t, o in rng.integers(0, 2**63, size=(n, 2))]
+        flat = array("Q", [v for pair in pairs for v in pair])
+        builder = RecordBuilder()
+        MessageIndex(channel_id=n % 65536, records=pairs).write(builder)
+        assert message_index_bytes(n % 65536, flat) == builder.end()
+
+
+def test_write_pending_in_a_thread_while_writing(tmp_path: Path) -> None:
+    """The node's recorder compresses chunks in a thread of its own: write_pending() there,
+    concurrent with write() and the chunk closes it meets, loses and repeats nothing, and the
+    chunks stay in log-time order."""
+    n = 6000
+    data = [serialize_message(Float64(data=float(i))) for i in range(n)]
+    w = BagWriter(tmp_path / "bag", chunk_duration_s=0.05, defer_chunk_writes=True)
+    w.add_topic("/x", "std_msgs/msg/Float64")
+    done = threading.Event()
+    written: list[bool] = []
+
+    def background() -> None:
+        while not done.is_set():
+            written.append(w.write_pending())
+
+    thread = threading.Thread(target=background)
+    thread.start()
+    try:
+        for i in range(n):
+            w.write("/x", i * 1_000_000, data[i])
+    finally:
+        done.set()
+        thread.join(timeout=30)
+    w.close()
+    assert any(written)  # the thread wrote chunks (the rest: the next close wrote them)
+    t, x = read_float64(tmp_path / "bag", ["/x"])["/x"]
+    assert x.tolist() == [float(i) for i in range(n)]
+    assert np.all(np.diff(t) > 0)
+    with (tmp_path / "bag" / "bag_0.mcap").open("rb") as stream:
+        starts = [c.message_start_time for c in make_reader(stream).get_summary().chunk_indexes]
+    assert starts == sorted(starts) and len(starts) == n // 50
+
+
+def test_write_pending_drops_a_chunk_written_meanwhile(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """write_pending() compresses outside the lock: when flush() (or the next close, close,
+    abort) writes the waiting chunk meanwhile, the thread's work is dropped (False), and the
+    chunk is in the file once."""
+    from drillstring_sim.bag import writer as writer_mod
+
+    real = writer_mod.chunk_and_indexes
+    entered, release = threading.Event(), threading.Event()
+
+    def slow(chunk: Any, compression: str) -> Any:
+        if threading.current_thread().name == "compress":
+            entered.set()
+            assert release.wait(10)
+        return real(chunk, compression)
+
+    monkeypatch.setattr(writer_mod, "chunk_and_indexes", slow)
+    w = BagWriter(tmp_path / "bag", chunk_duration_s=1.0, defer_chunk_writes=True)
+    w.add_topic("/x", "std_msgs/msg/Float64")
+    for i in range(150):
+        w.write("/x", i * PERIOD_NS, serialize_message(Float64(data=float(i))))
+    assert w.chunk_waiting
+    result: list[bool] = []
+    thread = threading.Thread(target=lambda: result.append(w.write_pending()), name="compress")
+    thread.start()
+    assert entered.wait(10)
+    w.write("/x", 150 * PERIOD_NS, serialize_message(Float64(data=150.0)))  # write() goes on
+    w.flush()  # writes the waiting chunk (and the open one) itself
+    release.set()
+    thread.join(timeout=10)
+    assert result == [False] and _chunks_on_disk(w.mcap_path) == 2
+    w.close()
+    assert not w.write_pending()  # after close: nothing, no error (a late background call)
+    _, x = read_float64(tmp_path / "bag", ["/x"])["/x"]
+    assert x.tolist() == [float(i) for i in range(151)]
 
 
 def test_abort_hands_over_a_waiting_chunk(tmp_path: Path) -> None:

@@ -13,6 +13,7 @@ import random
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -156,6 +157,85 @@ def test_disk_full_write_error_finalises_what_was_written(
     before = rec.dropped  # messages after the failure are counted, never raise
     rec.write("/x", 10**12, serialize_message(Float64(data=1.0)))
     assert rec.dropped == before + 1
+
+
+class _FailingStream:
+    """The bag's file stream, failing every write after ``ok_writes`` (an I/O error)."""
+
+    def __init__(self, real: Any, ok_writes: int) -> None:
+        self.real = real
+        self.ok_writes = ok_writes
+        self.failed_in: list[str] = []
+
+    def write(self, blob: bytes) -> int:
+        if self.ok_writes <= 0:
+            self.failed_in.append(threading.current_thread().name)
+            raise OSError(errno.EIO, "injected I/O error")
+        self.ok_writes -= 1
+        return self.real.write(blob)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.real, name)
+
+
+def test_chunk_writer_thread_write_error_finalises_what_was_written(tmp_path: Path) -> None:
+    """Chunks are compressed and written by the recorder's thread (bag_chunks), not by the
+    write() that closed them: a write error there stops the recorder as one in write() does
+    (one error line, the bag finished in place with every message handed over, later
+    messages counted as dropped), and write() never waited for a compression."""
+    log = _Log()
+    stopped: list[bool] = []
+    rec = _open(
+        tmp_path / "bag",
+        log,
+        min_free_bytes=0,
+        chunk_duration_s=0.01,
+        on_stop=lambda: stopped.append(True),
+    )
+    bag = rec._bag
+    stream = _FailingStream(bag._stream, ok_writes=5)
+    bag._stream = stream
+    deadline = time.monotonic() + 20.0
+    i = 0
+    while rec.active and time.monotonic() < deadline:
+        rec.write("/x", i * 1_000_000, serialize_message(Float64(data=float(i))))
+        i += 1
+        while bag.chunk_waiting and time.monotonic() < deadline:  # as at 1 s chunks: the
+            time.sleep(0.0005)  # thread writes each chunk before the next one closes
+    assert rec._chunk_thread is not None
+    rec._chunk_thread.join(timeout=10)  # it reports the error, then ends
+    assert not rec._chunk_thread.is_alive()
+    assert not rec.active and stopped == [True]
+    assert stream.failed_in and stream.failed_in[0] == "bag_chunks"
+    assert rec.failure and "injected I/O error" in rec.failure
+    assert len(log.error) == 1 and "finalised" in log.error[0], log.error
+    report = check_bag(tmp_path / "bag")
+    assert report.ok, report.format()
+    _, x = read_float64(tmp_path / "bag", ["/x"])["/x"]
+    assert report.message_count == rec.message_count and rec.message_count > 50
+    assert x.tolist() == [float(k) for k in range(len(x))]
+    assert rec.dropped == i - rec.message_count
+    rec.close()  # after a failure: nothing
+
+
+def test_recorder_close_writes_every_chunk_and_ends_its_thread(tmp_path: Path) -> None:
+    """close() while chunks wait and are being compressed: the bag holds every message, the
+    chunk writer thread ends, and a write after close is only counted."""
+    log = _Log()
+    rec = _open(tmp_path / "bag", log, min_free_bytes=0, chunk_duration_s=0.005)
+    n = 3000
+    for i in range(n):
+        rec.write("/x", i * 1_000_000, serialize_message(Float64(data=float(i))))
+    rec.write_pending()
+    rec.close()
+    assert rec._chunk_thread is not None and not rec._chunk_thread.is_alive()
+    assert not log.error and len(log.info) == 1
+    report = check_bag(tmp_path / "bag")
+    assert report.ok and report.message_count == n
+    _, x = read_float64(tmp_path / "bag", ["/x"])["/x"]
+    assert x.tolist() == [float(i) for i in range(n)]
+    rec.write("/x", n * 1_000_000, serialize_message(Float64(data=0.0)))
+    assert rec.dropped == 1
 
 
 def test_repair_on_a_full_disk_finishes_in_place(small_disk: Path, tmp_path: Path) -> None:

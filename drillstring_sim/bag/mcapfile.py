@@ -11,6 +11,7 @@ object per chunk, about 2 kB with two dozen channels: 8 MiB per hour of 1 s chun
 from __future__ import annotations
 
 import struct
+import sys
 import zlib
 from array import array
 from collections.abc import Iterable
@@ -26,7 +27,6 @@ from mcap.records import (
     DataEnd,
     Footer,
     Message,
-    MessageIndex,
     Metadata,
     MetadataIndex,
     Schema,
@@ -44,6 +44,7 @@ except ImportError:  # pragma: no cover
     lz4_frame = None
 
 MAGIC = b"\x89MCAP0\r\n"
+_LITTLE_ENDIAN = sys.byteorder == "little"
 _PREFIX = 9
 
 
@@ -57,29 +58,65 @@ def record_bytes(*records: Any) -> bytes:
 
 @dataclass
 class OpenChunk:
-    """Messages of the chunk being built, with their per-channel message index."""
+    """Messages of the chunk being built, with their per-channel message index.
+
+    Once closed (no more :meth:`add`), :meth:`data` hands out its records; it may then be
+    compressed by :func:`chunk_and_indexes` in any thread (nothing in it changes any more).
+    """
 
     builder: RecordBuilder = field(default_factory=RecordBuilder)
     start_ns: int = 0
     end_ns: int = 0
     count: int = 0
-    index: dict[int, list[tuple[int, int]]] = field(default_factory=dict)
+    # per channel: (log time, offset in the chunk) pairs, flat, as the MessageIndex record
+    # stores them (an array of unsigned 64-bit integers is written with one tobytes())
+    index: dict[int, array] = field(default_factory=dict)
+    _data: bytes | None = None
 
     def add(self, message: Message) -> None:
         """Append one message."""
+        if self._data is not None:
+            raise RuntimeError("OpenChunk.add after data(): the chunk is closed")
         if self.count == 0:
             self.start_ns = self.end_ns = message.log_time
         else:
             self.start_ns = min(self.start_ns, message.log_time)
             self.end_ns = max(self.end_ns, message.log_time)
-        self.index.setdefault(message.channel_id, []).append((message.log_time, self.builder.count))
+        entries = self.index.get(message.channel_id)
+        if entries is None:
+            entries = self.index[message.channel_id] = array("Q")
+        entries.append(message.log_time)
+        entries.append(self.builder.count)
         message.write(self.builder)
         self.count += 1
 
     @property
     def size(self) -> int:
         """Uncompressed bytes so far."""
-        return self.builder.count
+        return self.builder.count if self._data is None else len(self._data)
+
+    def data(self) -> bytes:
+        """The chunk's records (uncompressed); closes the chunk (the first call)."""
+        if self._data is None:
+            self._data = self.builder.end()
+        return self._data
+
+
+def message_index_bytes(channel_id: int, entries: array) -> bytes:
+    """One MessageIndex record (the same bytes as ``mcap.records.MessageIndex.write``) from a
+    flat array of (log time, offset) pairs: one ``tobytes`` instead of 16 bytes per message
+    packed in Python (a 1 kHz chunk of 1 s holds thousands)."""
+    flat = entries if _LITTLE_ENDIAN else _byteswapped(entries)
+    body = flat.tobytes()
+    return (
+        struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + len(body), channel_id, len(body)) + body
+    )
+
+
+def _byteswapped(entries: array) -> array:  # pragma: no cover - big-endian hosts only
+    out = array("Q", entries)
+    out.byteswap()
+    return out
 
 
 def compress(data: bytes, compression: str) -> bytes:
@@ -97,8 +134,9 @@ def compress(data: bytes, compression: str) -> bytes:
 
 def chunk_and_indexes(chunk: OpenChunk, compression: str) -> tuple[bytes, int, int, int]:
     """(chunk record + its message index records, chunk record length, compressed size,
-    uncompressed size)."""
-    data = chunk.builder.end()
+    uncompressed size). Safe outside the writer's lock once ``chunk.data()`` was called under
+    it (zstd and lz4 release the GIL while they compress)."""
+    data = chunk.data()
     packed = compress(data, compression)
     record = record_bytes(
         Chunk(
@@ -110,11 +148,8 @@ def chunk_and_indexes(chunk: OpenChunk, compression: str) -> tuple[bytes, int, i
             uncompressed_size=len(data),
         )
     )
-    indexes = record_bytes(
-        *(
-            MessageIndex(channel_id=cid, records=entries)
-            for cid, entries in sorted(chunk.index.items())
-        )
+    indexes = b"".join(
+        message_index_bytes(cid, entries) for cid, entries in sorted(chunk.index.items())
     )
     return record + indexes, len(record), len(packed), len(data)
 

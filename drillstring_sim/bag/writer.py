@@ -243,6 +243,7 @@ class BagWriter:
         self._chunk_table = ChunkTable(self._compression)
         self._largest_chunk = 0
         self._unwritten = b""
+        self._write_error: str | None = None  # a chunk write failed: later ones are refused
         self._closed = False
         self._start_ns: int | None = None
         self._end_ns: int | None = None
@@ -402,15 +403,25 @@ class BagWriter:
 
     def write_pending(self) -> bool:
         """Compress and write the chunk that closed and waits (``defer_chunk_writes``), and hand
-        it to the operating system; False when none waits. A real-time caller calls this where
-        it has time to spare (``sim_node``: right after publishing a period), so that the
-        chunk's compression (milliseconds, once per chunk) does not delay the message whose
-        log time closed the chunk, nor the messages published after it."""
+        it to the operating system; False when none waits (or the bag is closed: a background
+        writer may come after :meth:`close` or :meth:`abort`).
+
+        The compression runs outside the writer's lock: :meth:`write` goes on meanwhile (the
+        node's recorder calls this from a thread of its own, so that compressing a chunk,
+        milliseconds once per chunk, never holds up the stepping thread). When the chunk was
+        written by someone else meanwhile (the next chunk's close, :meth:`flush`,
+        :meth:`close`, :meth:`abort`), the work is dropped and this returns False."""
         with self._lock:
-            self._check_open()
-            if self._closed_chunk is None:
+            chunk = self._closed_chunk
+            if self._closed or chunk is None:
                 return False
-            self._write_closed_locked()
+            chunk.data()  # closes its builder here, under the lock (data() is not thread-safe)
+        packed = chunk_and_indexes(chunk, self._compression)
+        with self._lock:
+            if self._closed or self._closed_chunk is not chunk:
+                return False
+            self._closed_chunk = None
+            self._write_chunk_locked(chunk, packed)
             self._stream.flush()
             return True
 
@@ -439,13 +450,30 @@ class BagWriter:
             self._closed_chunk = None
             self._write_chunk_locked(chunk)
 
-    def _write_chunk_locked(self, chunk: OpenChunk) -> None:
+    def _write_chunk_locked(
+        self, chunk: OpenChunk, packed: tuple[bytes, int, int, int] | None = None
+    ) -> None:
+        """Write ``chunk`` (compressed now, or ``packed``: what chunk_and_indexes returned)."""
         if not chunk.count:
             return
         offset = self._stream.tell()
-        blob, length, compressed, uncompressed = chunk_and_indexes(chunk, self._compression)
+        if packed is None:
+            packed = chunk_and_indexes(chunk, self._compression)
+        blob, length, compressed, uncompressed = packed
+        if self._write_error is not None:
+            # an earlier chunk's write failed (perhaps in another thread: write_pending): the
+            # file ends in a torn chunk; this one joins the records abort() hands over
+            self._unwritten += blob
+            raise BagWriteError(
+                f"bag {str(self.mcap_path)!r}: an earlier chunk write failed "
+                f"({self._write_error}); abort() and finish the bag in place"
+            )
         self._unwritten = blob  # kept until written: abort() hands it over
-        self._stream.write(blob)
+        try:
+            self._stream.write(blob)
+        except OSError as exc:
+            self._write_error = str(exc) or type(exc).__name__
+            raise
         self._unwritten = b""
         self._largest_chunk = max(self._largest_chunk, len(blob))
         self._chunk_table.add(

@@ -19,6 +19,12 @@ that never lets a write error crash the node or lose what was already written.
   ``on_record_error`` decides: ``stop`` (the node stops, exit code 3) or ``continue`` (the
   simulation goes on unrecorded; the node still exits with code 3 at the end so that scripts
   notice the incomplete record).
+- **Chunk writes off the stepping thread**: a chunk that closes (one per second of log time) is
+  compressed and written by a thread of the recorder (``bag_chunks``), not by the write that
+  closed it: compressing and writing one chunk takes milliseconds (up to 13 ms measured at
+  1 kHz), more than a 1 kHz period (issue 11, jitter and latency). A write error there is
+  handled as one in :meth:`Recorder.write`. ``background_chunks=False`` writes it in
+  :meth:`Recorder.write_pending` instead (the caller's spare time).
 
 Nothing here imports rclpy: the node passes its logger's methods.
 """
@@ -49,6 +55,7 @@ RESERVE_STEP_BYTES = 256 * 1024
 # stop (the reserve cannot grow) writes the open chunk; with room for them nothing recorded is
 # lost (at 1 kHz a 1 s chunk is about 0.5 MB).
 RESERVE_CHUNKS = 2
+CHUNK_WRITER_JOIN_S = 10.0  # close() waits this long at most for a chunk being written
 
 Topic = tuple[str, str, str | None]  # (resolved name, pkg/msg/Type, offered QoS YAML)
 
@@ -92,6 +99,7 @@ class Recorder:
         log_info: Callable[[str], None],
         log_error: Callable[[str], None],
         on_stop: Callable[[], None],
+        background_chunks: bool = True,
     ) -> None:
         self._bag = writer
         self.folder = writer.folder
@@ -109,6 +117,14 @@ class Recorder:
         self._unchecked_bytes = 0  # recorded since the last space check (uncompressed)
         self._reserve_path = self.folder / RESERVE_FILENAME
         self._reserve_size = 0
+        # the chunk writer thread (background_chunks): woken by write() when a chunk waits
+        self._chunk_wake = threading.Event()
+        self._chunk_thread: threading.Thread | None = None
+        if background_chunks:
+            self._chunk_thread = threading.Thread(
+                target=self._chunk_loop, name="bag_chunks", daemon=True
+            )
+            self._chunk_thread.start()
 
     @classmethod
     def open(
@@ -123,6 +139,7 @@ class Recorder:
         on_stop: Callable[[], None] = lambda: None,
         cancelled: threading.Event | None = None,
         chunk_duration_s: float = 1.0,
+        background_chunks: bool = True,
     ) -> Recorder:
         """Check the free space, create the bag in ``folder`` with its topics and the reserve.
 
@@ -146,6 +163,7 @@ class Recorder:
             )
         existed = folder.exists()
         writer: BagWriter | None = None
+        rec: Recorder | None = None
         try:
             writer = BagWriter(folder, chunk_duration_s=chunk_duration_s, defer_chunk_writes=True)
             for name, msg_type, qos in topics:
@@ -157,10 +175,13 @@ class Recorder:
                 log_info=log_info,
                 log_error=log_error,
                 on_stop=on_stop,
+                background_chunks=background_chunks,
             )
             rec._grow_reserve(RESERVE_BASE_BYTES)
             writer.flush()
         except (BagError, OSError) as exc:
+            if rec is not None:
+                rec._stop_chunk_writer()
             if writer is not None:
                 writer.abort()
             if not existed:
@@ -218,13 +239,20 @@ class Recorder:
                     self._check_space()
             except (OSError, BagError) as exc:
                 self._fail(exc)
+                return
+        if self._chunk_thread is not None and self._bag.chunk_waiting:
+            self._chunk_wake.set()
 
     def write_pending(self) -> None:
-        """Compress and write a chunk that closed (BagWriter.write_pending): the caller's spare
-        time (``sim_node`` after publishing a period); a write error stops recording as in
+        """Have a chunk that closed compressed and written (BagWriter.write_pending): by the
+        chunk writer thread (it is woken; it normally is already), or here, in the caller's
+        spare time, without ``background_chunks``; a write error stops recording as in
         :meth:`write`."""
         if not self._bag.chunk_waiting:  # the common case, without locks (a chunk set aside
             return  # just now waits until the next call)
+        if self._chunk_thread is not None:
+            self._chunk_wake.set()
+            return
         with self._lock:
             if not self._active:
                 return
@@ -232,6 +260,33 @@ class Recorder:
                 self._bag.write_pending()
             except (OSError, BagError) as exc:
                 self._fail(exc)
+
+    def _chunk_loop(self) -> None:
+        """The chunk writer thread: compress and write each chunk that closes. It holds the
+        recorder's lock only to report an error (so write() never waits for a compression);
+        the writer's own lock orders it with the writes, the next close and close()."""
+        while True:
+            self._chunk_wake.wait()
+            self._chunk_wake.clear()
+            if not self._active:
+                return
+            try:
+                self._bag.write_pending()
+            except (OSError, BagError) as exc:
+                with self._lock:
+                    if self._active:
+                        self._fail(exc)
+                return
+
+    def _stop_chunk_writer(self) -> None:
+        """End the chunk writer thread (after ``_active`` went False); wait for it unless this
+        is that thread (an error it reports stops the recorder from within)."""
+        thread = self._chunk_thread
+        if thread is None:
+            return
+        self._chunk_wake.set()
+        if thread is not threading.current_thread():
+            thread.join(timeout=CHUNK_WRITER_JOIN_S)
 
     def _check_space(self) -> None:
         """Grow the reserve with the bag; stop cleanly when the disk runs low."""
@@ -277,6 +332,7 @@ class Recorder:
 
     def _stop_cleanly(self, reason: str) -> None:
         self._active = False
+        self._chunk_wake.set()  # the chunk writer ends (close() writes a waiting chunk)
         self.failure = reason
         self._release_reserve()
         try:
@@ -290,6 +346,7 @@ class Recorder:
 
     def _fail(self, exc: BaseException) -> None:
         self._active = False
+        self._chunk_wake.set()  # the chunk writer ends (a compression under way is dropped)
         self.failure = _one_line(exc)
         pending = self._bag.abort()
         self._release_reserve()
@@ -322,6 +379,10 @@ class Recorder:
             if not self._active:
                 return
             self._active = False
+        # a chunk being written is finished first; outside the lock, which the writer thread
+        # may be waiting for (an error it met is then the bag's: close() below reports it)
+        self._stop_chunk_writer()
+        with self._lock:
             self._release_reserve()
             try:
                 self._bag.close()
@@ -336,6 +397,8 @@ class Recorder:
         """Close and delete the bag (a session stopped before its first period)."""
         with self._lock:
             self._active = False
+        self._stop_chunk_writer()
+        with self._lock:
             self._release_reserve()
             self._bag.abort()
             shutil.rmtree(self.folder, ignore_errors=True)
