@@ -171,6 +171,38 @@ def test_benchmark_breakdown_leaves_the_run_unchanged() -> None:
     assert residuals >= corrections and residuals >= calls > 0
 
 
+@pytest.mark.parametrize("period_s", [0.001, 0.005])
+def test_refresh_ahead_gives_the_same_bits(period_s: float) -> None:
+    """Simulator.refresh_ahead (sim_node calls it after each period, in its spare time) does
+    the refresh the next advance() would do first, at the same state: every output, the state
+    and the number of refreshes are the same to the bit as without it, through rotary-speed
+    steps (stick-slip, slow steps) and a change of the compensator force."""
+    from drillstring_sim.config import load_config
+    from drillstring_sim.model import Simulator
+    from drillstring_sim.model.simulator import StepInputs
+
+    cfg = load_config(
+        None, ["numerics.element_length_m=50", f"numerics.output_period_s={period_s}"]
+    )
+    ahead, plain = Simulator(cfg), Simulator(cfg)
+    n = round(2.0 / period_s)
+    refreshed = 0
+    for k in range(n):
+        speed = 2.0 if k < n // 3 else (9.0 if k < 2 * n // 3 else 0.5)
+        inputs = StepInputs(rotary_speed_rad_s=speed)
+        a, b = ahead.advance(inputs), plain.advance(inputs)
+        for name, value in vars(a).items():
+            np.testing.assert_array_equal(value, getattr(b, name), err_msg=f"{name} at {k}")
+        refreshed += ahead.refresh_ahead()
+    np.testing.assert_array_equal(ahead._st.d, plain._st.d)
+    np.testing.assert_array_equal(ahead._st.v, plain._st.v)
+    assert ahead._st.refreshes == plain._st.refreshes
+    # with one step a period every timed refresh is done ahead; with several, those due at a
+    # period's first step
+    assert refreshed >= (0.8 if period_s == 0.001 else 0.1) * ahead._st.refreshes > 0
+    assert not ahead.refresh_ahead()  # just refreshed: nothing due
+
+
 def test_stale_kernel_caches_are_purged_once(tmp_path: Path) -> None:
     """numba keys a cache by its own file only: after a change of any model source the model's
     cache files go (once), other files stay."""

@@ -193,6 +193,66 @@ def test_contact_nodes_are_magenta_and_get_spheres(sim: Simulator) -> None:
     assert spheres.points[0] == by_id[visual.ID_STRING].points[-4]
 
 
+@pytest.mark.parametrize("contacts", ["model", "none", "all", "random"])
+def test_marker_encoder_writes_what_rclpy_serialises(sim: Simulator, contacts: str) -> None:
+    """MarkerEncoder's bytes: the length of rclpy's serialisation and, read back, the same
+    message (the padding bytes differ: rclpy leaves them as its buffer had them), for the
+    model's contacts, none (the spheres are deleted, an empty sequence), all, and random ones,
+    with random displacements and forces (non-finite forces included)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    rng = np.random.default_rng(["model", "none", "all", "random"].index(contacts))
+    out = sim.advance(None)
+    p = dict(sim.string_profile())
+    n = len(p["u_m"])
+    if contacts != "model":
+        p["u_m"] = p["u_m"] + rng.normal(0.0, 0.3, n)
+        p["v_m"] = p["v_m"] + rng.normal(0.0, 0.3, n)
+        forces = rng.normal(0.0, 2e6, n - 1)
+        forces[[5, n // 2, n - 3]] = [np.nan, np.inf, -np.inf]
+        p["axial_force_n"] = forces
+        p["contact"] = {
+            "none": np.zeros(n, bool),
+            "all": np.ones(n, bool),
+            "random": rng.random(n) < 0.3,
+        }[contacts]
+    scene = visual.Scene.from_model(sim.cfg, p, sim.info.hook_load_static_n)
+    t_ns = int(rng.integers(0, 2**31)) * 1_000_000_000 + int(rng.integers(0, 10**9))
+    got = visual.MarkerEncoder().encode(p, out, scene, t_ns)
+    ref = serialize_message(visual.string_markers(p, out, scene, tp.stamp_from_ns(t_ns)))
+    assert len(got) == len(ref)
+    back = deserialize_message(got, MarkerArray)
+    assert back == deserialize_message(ref, MarkerArray)
+    spheres = back.markers[visual.ID_CONTACTS]
+    assert len(spheres.points) == int(np.sum(p["contact"]))
+    assert spheres.action == (Marker.ADD if np.any(p["contact"]) else Marker.DELETE)
+    assert back.markers[0].header.stamp.sec * 10**9 + back.markers[0].header.stamp.nanosec == t_ns
+    visual.MarkerEncoder().check(p, out, scene, t_ns)  # what the view runs on first use
+
+
+def test_view3d_serialized_markers_fall_back_to_rclpy(
+    sim: Simulator, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An encoder that does not match rclpy is found on the first call; the view then
+    serialises with rclpy and says why."""
+    from rclpy.serialization import deserialize_message
+    from visualization_msgs.msg import MarkerArray
+
+    out = sim.advance(None)
+    stamp = tp.stamp_from_ns(3_000_000_007)
+    view = visual.View3D(sim.cfg, sim.info.hook_load_static_n)
+    good = dict(view.messages(sim.string_profile(), out, stamp, serialized=True))
+    assert isinstance(good["string/markers"], bytes) and view.encoder_problem == ""
+    monkeypatch.setattr(visual.MarkerEncoder, "encode", lambda *a: b"\x00\x01\x00\x00")
+    bad = visual.View3D(sim.cfg, sim.info.hook_load_static_n)
+    data = dict(bad.messages(sim.string_profile(), out, stamp, serialized=True))["string/markers"]
+    assert "EncoderError" in bad.encoder_problem
+    assert deserialize_message(data, MarkerArray) == deserialize_message(
+        good["string/markers"], MarkerArray
+    )
+
+
 def test_force_colour_scale() -> None:
     red, green, blue = (visual.force_color(f, 100.0) for f in (500.0, 0.0, -100.0))
     assert (red.r, red.g, red.b) == (1.0, 0.0, 0.0)

@@ -913,6 +913,26 @@ class Simulator:
                 f"+/-{lim:g} m stroke allows (inputs.plausible_stroke_m)",
             )
 
+    def refresh_ahead(self) -> bool:
+        """Do now the Newton-matrix refresh that the next :meth:`advance` would do before its
+        first step (every ``numerics.refresh_interval_s``, or after a slow step): at the same
+        state, so the results are the same to the bit (tests/test_model_speed.py). A real-time
+        caller calls this in its spare time (``sim_node``: right after a period is computed),
+        so that the refresh (0.5-0.7 ms at 10 m elements, 20 a second) is not on the path
+        from an input to its first output (issue 11, latency). True if it refreshed."""
+        st = self._st
+        if not self._refresh_due():
+            return False
+        self._refresh(st.d, st.v)  # not positive definite: advance() refreshes again
+        st.slow_steps = 0
+        return True
+
+    def _refresh_due(self) -> bool:
+        st = self._st
+        return st.t_s - st.last_refresh_t_s >= self.cfg.numerics.refresh_interval_s or (
+            st.slow_steps > 0
+        )
+
     def advance(self, inputs: StepInputs | None = None) -> StepOutputs:
         """Advance one output period with ``inputs`` (None fields: embedded config values).
 
@@ -935,9 +955,7 @@ class Simulator:
             top_angle = st.top_angle_rad + 0.5 * dt * (om0 + om1)
             self._fill_step_values(self._work["s"], t1, kin)
             good = True
-            if st.t_s - st.last_refresh_t_s >= self.cfg.numerics.refresh_interval_s or (
-                st.slow_steps > 0
-            ):
+            if self._refresh_due():
                 good = self._refresh(st.d, st.v)
                 st.slow_steps = 0
             n_it = -1

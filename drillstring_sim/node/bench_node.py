@@ -95,7 +95,8 @@ class _Probe:
         self.loads: list[float] = []
         self.rtfs: list[float] = []
         self.overruns: list[int] = []
-        self.node_latency_ms: list[float] = []
+        self.node_latency_ms: list[float] = []  # /diagnostics windows' median
+        self.node_latency_p99_ms: list[float] = []  # and p99
         if compact:
             self._rotary = STATE_INDEX["rotary_speed_cmd_rad_s"]
             self.node.create_subscription(Float64MultiArray, STATE_TOPIC, self._on_state, 200)
@@ -153,6 +154,7 @@ class _Probe:
                         self.overruns.append(int(values["overruns"]))
                     if int(values.get("latency_samples", "0")) > 0:
                         self.node_latency_ms.append(float(values["latency_median_ms"]))
+                        self.node_latency_p99_ms.append(float(values["latency_p99_ms"]))
                 except (KeyError, ValueError):
                     pass
 
@@ -272,6 +274,7 @@ def run_node_benchmark(
                 probe.rtfs.clear()
                 probe.overruns.clear()
                 probe.node_latency_ms.clear()
+                probe.node_latency_p99_ms.clear()
             cpu0, wall0 = _cpu_seconds(proc.pid), time.monotonic()
             latencies: list[float] = []
             latencies_rx: list[float] = []
@@ -336,6 +339,7 @@ def run_node_benchmark(
                 rtfs = list(probe.rtfs)
                 overruns = list(probe.overruns)
                 node_lat = list(probe.node_latency_ms)
+                node_lat_p99 = list(probe.node_latency_p99_ms)
         finally:
             if probe is not None:
                 probe.close()
@@ -392,6 +396,9 @@ def run_node_benchmark(
         "command_latency_rx_median_periods": lat_rx["median"] / period,
         "command_latency_rx_p99_periods": lat_rx["p99"] / period,
         "node_input_latency_median_ms": float(np.median(node_lat)) if node_lat else math.nan,
+        # the largest of the 1 s windows' p99 (the node's own part: arrival in its callback to
+        # the publish of the first output computed with the input)
+        "node_input_latency_p99_ms": max(node_lat_p99) if node_lat_p99 else math.nan,
         "real_time_factor": float(np.mean(rtfs)) if rtfs else math.nan,
         "real_time_factor_min": float(np.min(rtfs)) if rtfs else math.nan,
         "overruns": int(np.sum(overruns)) if overruns else 0,

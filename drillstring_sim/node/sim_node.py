@@ -518,6 +518,7 @@ class SimNode:
         self._thread = threading.Thread(target=self._loop, name="sim_stepping", daemon=True)
         # 3-D view (node/visual.py): string/markers and /tf at markers_rate_hz, /tf_static once
         self.view = visual.View3D(cfg, sim.info.hook_load_static_n)
+        self._view_encoder_reported = False
         for name, msg_type, qos in self.view.topics():
             self.register_output(name, msg_type, qos)
         self.add_producer(self._view_messages)
@@ -580,7 +581,14 @@ class SimNode:
         """The 3-D view's messages of period k (every markers_every periods)."""
         if k % self.params.markers_every:
             return []
-        return self.view.messages(self.sim.string_profile(), out, self._tp.stamp_from_ns(t_ns))
+        stamp = self._tp.stamp_from_ns(t_ns)
+        msgs = self.view.messages(self.sim.string_profile(), out, stamp, serialized=True)
+        if self.view.encoder_problem and not self._view_encoder_reported:
+            self._view_encoder_reported = True
+            self.log.warning(
+                f"string/markers serialised by rclpy (slower): {self.view.encoder_problem}"
+            )
+        return msgs
 
     def add_producer(self, producer: Any) -> None:
         """``producer(out, t_ns, k) -> [(name, msg), ...]``: extra messages of period k, each
@@ -937,6 +945,9 @@ class SimNode:
                         pending = (out, newest)
                     else:
                         self._publish_pending((out, newest))
+                    # the refresh the next period would start with, now, in this period's
+                    # spare time (the same bits): not between the next input and its output
+                    self.sim.refresh_ahead()
                     self.clock.period_done(grant)
                 if now - last_diag >= DIAGNOSTICS_PERIOD_S:
                     last_diag = now

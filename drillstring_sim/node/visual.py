@@ -30,7 +30,6 @@ published and recorded with the period's stamp like every other output.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,6 +40,7 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from drillstring_sim import topics as tp
+from drillstring_sim.node.cdr import CdrWriter
 
 WORLD_FRAME = "world"
 SEA_FRAME = tp.PROFILE_FRAME  # "sea_level"
@@ -102,13 +102,24 @@ def _color(rgba: tuple[float, float, float, float]) -> ColorRGBA:
     return ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
 
 
+def force_colors(force_n: np.ndarray, scale_n: float) -> np.ndarray:
+    """(n, 4) RGBA of axial forces: blue (compression) - green (zero) - red (tension),
+    saturated at ``scale_n``; a non-finite force is drawn as zero."""
+    f = np.asarray(force_n, dtype=float)
+    x = np.where(np.isfinite(f), np.clip(f / scale_n, -1.0, 1.0), 0.0)
+    rgba = np.empty((x.size, 4))
+    pos = x >= 0.0
+    rgba[:, 0] = np.where(pos, x, 0.0)
+    rgba[:, 1] = np.where(pos, 1.0 - x, 1.0 + x)
+    rgba[:, 2] = np.where(pos, 0.0, -x)
+    rgba[:, 3] = 1.0
+    return rgba
+
+
 def force_color(force_n: float, scale_n: float) -> ColorRGBA:
-    """Colour of an axial force: blue (compression) - green (zero) - red (tension), saturated
-    at ``scale_n``."""
-    x = max(-1.0, min(1.0, force_n / scale_n)) if math.isfinite(force_n) else 0.0
-    if x >= 0.0:
-        return ColorRGBA(r=x, g=1.0 - x, b=0.0, a=1.0)
-    return ColorRGBA(r=0.0, g=1.0 + x, b=-x, a=1.0)
+    """Colour of one axial force (:func:`force_colors`)."""
+    r, g, b, a = force_colors(np.array([force_n]), scale_n)[0]
+    return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
 
 
 def node_forces(axial_force_n: np.ndarray) -> np.ndarray:
@@ -128,76 +139,157 @@ def string_points(profile: dict[str, Any]) -> np.ndarray:
     )
 
 
-def _marker(mid: int, mtype: int, stamp: Time, frame: str) -> Marker:
+@dataclass
+class MarkerSpec:
+    """What one marker of the array draws (frame ``sea_level``, namespace ``drillstring_sim``,
+    identity orientation, lifetime 0): built once per period by :func:`marker_specs`, turned
+    into a message by :func:`string_markers` or into CDR bytes by :class:`MarkerEncoder`."""
+
+    mid: int
+    mtype: int
+    color: tuple[float, float, float, float]
+    scale: tuple[float, float, float]
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    action: int = 0  # Marker.ADD
+    points: np.ndarray | None = None  # (n, 3)
+    colors: np.ndarray | None = None  # (n, 4)
+
+
+def marker_specs(profile: dict[str, Any], out: Any, scene: Scene) -> list[MarkerSpec]:
+    """The six markers of one profile period (see the module docstring)."""
+    pts = string_points(profile)
+    if not np.all(np.isfinite(pts)):
+        raise ValueError("string profile holds non-finite positions")
+    contact = np.asarray(profile["contact"], dtype=bool)
+    colors = force_colors(node_forces(profile["axial_force_n"]), scene.force_scale_n)
+    colors[contact] = CONTACT_RGBA
+    hole_len = max(scene.bit_depth_m - scene.water_depth_m, 0.0)
+    x, y, z = rig_floor_offset(out)
+    surface = (SURFACE_SIZE_M, SURFACE_SIZE_M, SURFACE_THICKNESS_M)
+    return [
+        MarkerSpec(
+            ID_STRING,
+            Marker.LINE_STRIP,
+            (1.0, 1.0, 1.0, 1.0),
+            (LINE_WIDTH_M, 0.0, 0.0),
+            points=pts,
+            colors=colors,
+        ),
+        MarkerSpec(
+            ID_CONTACTS,
+            Marker.SPHERE_LIST,
+            CONTACT_RGBA,
+            (CONTACT_SPHERE_M,) * 3,
+            # nothing touches the wall: remove the last spheres
+            action=Marker.ADD if contact.any() else Marker.DELETE,
+            points=pts[contact],
+        ),
+        MarkerSpec(
+            ID_HOLE,
+            Marker.CYLINDER,
+            HOLE_RGBA,
+            (scene.hole_diameter_m, scene.hole_diameter_m, hole_len),
+            position=(0.0, 0.0, -(scene.water_depth_m + 0.5 * hole_len)),
+        ),
+        MarkerSpec(ID_SEA, Marker.CUBE, SEA_RGBA, surface),
+        MarkerSpec(
+            ID_SEABED, Marker.CUBE, SEABED_RGBA, surface, position=(0.0, 0.0, -scene.water_depth_m)
+        ),
+        MarkerSpec(
+            ID_PLATFORM,
+            Marker.CUBE,
+            PLATFORM_RGBA,
+            PLATFORM_SIZE_M,
+            position=(x, y, z + 0.5 * PLATFORM_SIZE_M[2]),
+        ),
+    ]
+
+
+def _marker(spec: MarkerSpec, stamp: Time) -> Marker:
     m = Marker()
     m.header.stamp = stamp
-    m.header.frame_id = frame
+    m.header.frame_id = SEA_FRAME
     m.ns = MARKER_NS
-    m.id = mid
-    m.type = mtype
-    m.action = Marker.ADD
+    m.id = spec.mid
+    m.type = spec.mtype
+    m.action = spec.action
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in spec.position)
     m.pose.orientation.w = 1.0
+    m.scale.x, m.scale.y, m.scale.z = (float(v) for v in spec.scale)
+    m.color = _color(spec.color)
     m.lifetime = Duration(sec=0, nanosec=0)  # until replaced
-    return m
-
-
-def _box(
-    mid: int, stamp: Time, center: tuple[float, float, float], size: tuple[float, float, float]
-) -> Marker:
-    m = _marker(mid, Marker.CUBE, stamp, SEA_FRAME)
-    m.pose.position.x, m.pose.position.y, m.pose.position.z = center
-    m.scale.x, m.scale.y, m.scale.z = size
+    if spec.points is not None:
+        m.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in spec.points]
+    if spec.colors is not None:
+        m.colors = [_color(tuple(float(v) for v in c)) for c in spec.colors]
     return m
 
 
 def string_markers(profile: dict[str, Any], out: Any, scene: Scene, stamp: Time) -> MarkerArray:
-    """The MarkerArray of one profile period (see the module docstring)."""
-    pts = string_points(profile)
-    if not np.all(np.isfinite(pts)):
-        raise ValueError("string profile holds non-finite positions")
-    forces = node_forces(profile["axial_force_n"])
-    contact = np.asarray(profile["contact"], dtype=bool)
-    points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in pts]
+    """The MarkerArray of one profile period (see the module docstring). The node publishes
+    the same bytes through :class:`MarkerEncoder`, without building this message."""
+    return MarkerArray(markers=[_marker(s, stamp) for s in marker_specs(profile, out, scene)])
 
-    line = _marker(ID_STRING, Marker.LINE_STRIP, stamp, SEA_FRAME)
-    line.scale.x = LINE_WIDTH_M
-    line.color = _color((1.0, 1.0, 1.0, 1.0))
-    line.points = points
-    contact_color = _color(CONTACT_RGBA)
-    line.colors = [
-        contact_color if c else force_color(float(f), scene.force_scale_n)
-        for f, c in zip(forces, contact, strict=True)
-    ]
 
-    spheres = _marker(ID_CONTACTS, Marker.SPHERE_LIST, stamp, SEA_FRAME)
-    spheres.scale.x = spheres.scale.y = spheres.scale.z = CONTACT_SPHERE_M
-    spheres.color = contact_color
-    spheres.points = [p for p, c in zip(points, contact, strict=True) if c]
-    if not spheres.points:
-        spheres.action = Marker.DELETE  # nothing touches the wall: remove the last spheres
+class MarkerEncoder:
+    """Serialised ``string/markers`` of a period, written from :func:`marker_specs` with
+    :class:`~drillstring_sim.node.cdr.CdrWriter`: byte for byte what
+    ``serialize_message(string_markers(...))`` gives (checked by :meth:`check` when the view
+    starts, and in tests/test_visual.py), in tens of microseconds instead of 1.5-6 ms (the
+    node's stepping thread builds it every ``markers_every`` periods; issue 11, latency)."""
 
-    hole_len = max(scene.bit_depth_m - scene.water_depth_m, 0.0)
-    hole = _marker(ID_HOLE, Marker.CYLINDER, stamp, SEA_FRAME)
-    hole.pose.position.z = -(scene.water_depth_m + 0.5 * hole_len)
-    hole.scale.x = hole.scale.y = scene.hole_diameter_m
-    hole.scale.z = hole_len
-    hole.color = _color(HOLE_RGBA)
+    def encode(self, profile: dict[str, Any], out: Any, scene: Scene, t_ns: int) -> bytes:
+        """The serialised MarkerArray of one profile period stamped ``t_ns``."""
+        specs = marker_specs(profile, out, scene)
+        sec, nanosec = divmod(int(t_ns), 1_000_000_000)
+        w = CdrWriter()
+        w.uint32(len(specs))
+        for spec in specs:
+            w.stamp(sec, nanosec)  # header
+            w.string(SEA_FRAME)
+            w.string(MARKER_NS)
+            w.int32(spec.mid)
+            w.int32(spec.mtype)
+            w.int32(spec.action)
+            w.float64s((*spec.position, 0.0, 0.0, 0.0, 1.0))  # pose: position, orientation
+            w.float64s(spec.scale)
+            w.float32s(spec.color)
+            w.stamp(0, 0)  # lifetime
+            w.boolean(False)  # frame_locked
+            for items, align in ((spec.points, 8), (spec.colors, 4)):
+                if items is None:
+                    w.empty_sequence()
+                else:
+                    w.sequence(items.astype("<f8" if align == 8 else "<f4"), align)
+            w.string("")  # texture_resource
+            w.stamp(0, 0)  # texture: header stamp, frame_id, format, data
+            w.string("")
+            w.string("")
+            w.empty_sequence()
+            w.empty_sequence()  # uv_coordinates
+            w.string("")  # text
+            w.string("")  # mesh_resource
+            w.string("")  # mesh_file: filename, data
+            w.empty_sequence()
+            w.boolean(False)  # mesh_use_embedded_materials
+        return w.getvalue()
 
-    sea = _box(
-        ID_SEA, stamp, (0.0, 0.0, 0.0), (SURFACE_SIZE_M, SURFACE_SIZE_M, SURFACE_THICKNESS_M)
-    )
-    sea.color = _color(SEA_RGBA)
-    seabed = _box(
-        ID_SEABED,
-        stamp,
-        (0.0, 0.0, -scene.water_depth_m),
-        (SURFACE_SIZE_M, SURFACE_SIZE_M, SURFACE_THICKNESS_M),
-    )
-    seabed.color = _color(SEABED_RGBA)
-    x, y, z = rig_floor_offset(out)
-    platform = _box(ID_PLATFORM, stamp, (x, y, z + 0.5 * PLATFORM_SIZE_M[2]), PLATFORM_SIZE_M)
-    platform.color = _color(PLATFORM_RGBA)
-    return MarkerArray(markers=[line, spheres, hole, sea, seabed, platform])
+    def check(self, profile: dict[str, Any], out: Any, scene: Scene, t_ns: int) -> None:
+        """Raise EncoderError unless :meth:`encode` is rclpy's serialisation here: of the same
+        length, read back as the same message. (Not compared byte for byte: rclpy leaves the
+        alignment padding as it finds it in its buffer; this writer writes zeros.)"""
+        from rclpy.serialization import deserialize_message, serialize_message
+
+        from drillstring_sim.node.state import EncoderError
+
+        ref = serialize_message(string_markers(profile, out, scene, tp.stamp_from_ns(t_ns)))
+        got = self.encode(profile, out, scene, t_ns)
+        if len(got) != len(ref) or deserialize_message(got, MarkerArray) != deserialize_message(
+            ref, MarkerArray
+        ):
+            raise EncoderError(
+                "rclpy serialises visualization_msgs/MarkerArray differently than expected"
+            )
 
 
 def rig_floor_offset(out: Any) -> tuple[float, float, float]:
@@ -247,6 +339,10 @@ class View3D:
         self.hook_load_n = hook_load_n
         self.tf_class = tf_message_class()
         self._scene: Scene | None = None
+        # serialized messages (messages(serialized=True)): checked against rclpy on first use
+        self._encoder: MarkerEncoder | None = MarkerEncoder()
+        self._encoder_checked = False
+        self.encoder_problem = ""  # why the markers are serialised by rclpy (empty: they are not)
 
     @property
     def has_tf(self) -> bool:
@@ -269,9 +365,14 @@ class View3D:
             return []
         return [(TF_STATIC_TOPIC, self.tf_class(transforms=static_transforms(stamp)))]
 
-    def messages(self, profile: dict[str, Any], out: Any, stamp: Time) -> list[tuple[str, Any]]:
+    def messages(
+        self, profile: dict[str, Any], out: Any, stamp: Time, serialized: bool = False
+    ) -> list[tuple[str, Any]]:
         """(name, message): the markers (and /tf) of one profile period; ``profile``
-        (``Simulator.string_profile()``) must be of ``out``'s time."""
+        (``Simulator.string_profile()``) must be of ``out``'s time. ``serialized``: the markers
+        as their CDR bytes (:class:`MarkerEncoder`; the first call checks it against rclpy and,
+        should they differ, serialises with rclpy from then on, saying why in
+        :attr:`encoder_problem`)."""
         if abs(float(profile["t_s"]) - float(out.t_s)) > 1e-9:
             raise ValueError(
                 f"string profile at t = {profile['t_s']!r} s does not belong to the outputs "
@@ -279,7 +380,25 @@ class View3D:
             )
         if self._scene is None:
             self._scene = Scene.from_model(self.cfg, profile, self.hook_load_n)
-        result = [(MARKERS_TOPIC, string_markers(profile, out, self._scene, stamp))]
+        markers: Any = None
+        if serialized and self._encoder is not None:
+            t_ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+            if not self._encoder_checked:
+                self._encoder_checked = True
+                try:
+                    self._encoder.check(profile, out, self._scene, t_ns)
+                except Exception as exc:  # EncoderError, or a message package that differs
+                    self._encoder = None
+                    self.encoder_problem = f"{type(exc).__name__}: {exc}"
+            if self._encoder is not None:
+                markers = self._encoder.encode(profile, out, self._scene, t_ns)
+        if markers is None:
+            markers = string_markers(profile, out, self._scene, stamp)
+            if serialized:
+                from rclpy.serialization import serialize_message
+
+                markers = serialize_message(markers)
+        result = [(MARKERS_TOPIC, markers)]
         if self.tf_class is not None:
             result.append((TF_TOPIC, self.tf_class(transforms=moving_transforms(out, stamp))))
         return result
