@@ -257,6 +257,7 @@ def _run(args: argparse.Namespace) -> int:
             topics_rate_hz=args.topics_rate,
             publish_at=args.publish_at,
             node_params=tuple(args.node_param),
+            input_stream_hz=args.input_stream,
         )
         print(json.dumps(res, indent=2) if args.json else _format_node(res))
         return 0
@@ -336,6 +337,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=[],
         metavar="NAME:=VALUE",
         help="with --node: a further node parameter, e.g. markers_rate_hz:=1.0 (repeatable)",
+    )
+    p.add_argument(
+        "--input-stream",
+        type=float,
+        default=0.0,
+        metavar="HZ",
+        help="with --node: another process publishes platform/heave at HZ through the "
+        "measurement, as a controller closing its loop every period (default 0: none)",
     )
     p.add_argument(
         "--lockstep",

@@ -117,3 +117,64 @@ def test_callback_exceptions_reach_the_spinning_thread(rclpy_context: Any) -> No
         timer.cancel()
         executor.shutdown(timeout_sec=2.0)
         node.destroy_node()
+
+
+def test_spin_thread_waits_long_wakes_at_once_and_hands_over_errors(rclpy_context: Any) -> None:
+    """SpinThread (sim_node's main thread no longer spins): with nothing to do it rebuilds the
+    wait set once per wait_s, not 20 times a second; a message is served at once; stop() ends
+    it at once though it waits 5 s a round; a callback's exception ends the spinning, is kept in
+    ``error`` and calls on_error."""
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+
+    from drillstring_sim.node.executor import NodeExecutor, SpinThread
+
+    node = _node(rclpy_context, "spin_thread")
+    received: list[float] = []
+    node.create_subscription(Float64, "spin_thread_in", lambda _m: received.append(1.0), 10)
+    source = Node(f"spin_thread_source_{time.monotonic_ns()}", context=rclpy_context)
+    pub = source.create_publisher(Float64, "spin_thread_in", 10)
+    executor = NodeExecutor(num_threads=2, context=rclpy_context)
+    executor.add_node(node)
+    rounds = 0
+    real_spin_once = executor.spin_once_until
+
+    def counting_spin_once(*args: Any, **kwargs: Any) -> None:
+        nonlocal rounds
+        rounds += 1
+        real_spin_once(*args, **kwargs)
+
+    executor.spin_once_until = counting_spin_once  # type: ignore[method-assign]
+    errors: list[bool] = []
+    spinner = SpinThread(executor, wait_s=5.0, on_error=lambda: errors.append(True))
+    spinner.start()
+    try:
+        deadline = time.monotonic() + 10.0
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.5)
+        idle_rounds = rounds
+        assert idle_rounds <= 3  # 0.5 s idle: one round waiting (20 Hz spinning: 10)
+        sent = time.monotonic()
+        pub.publish(Float64(data=1.0))
+        while not received and time.monotonic() < deadline:
+            time.sleep(0.001)
+        assert received and time.monotonic() - sent < 1.0  # served at once, not after wait_s
+        t0 = time.monotonic()
+        spinner.stop()
+        assert time.monotonic() - t0 < 2.0 and spinner.error is None and not errors
+        # a callback that raises ends a spinner and reaches error / on_error
+        node.create_timer(0.01, lambda: (_ for _ in ()).throw(RuntimeError("callback failed")))
+        failing = SpinThread(executor, wait_s=5.0, on_error=lambda: errors.append(True))
+        failing.start()
+        deadline = time.monotonic() + 5.0
+        while not errors and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert errors == [True]
+        assert isinstance(failing.error, RuntimeError) and "callback failed" in str(failing.error)
+        failing.stop()
+    finally:
+        spinner.stop()
+        executor.shutdown(timeout_sec=2.0)
+        node.destroy_node()
+        source.destroy_node()

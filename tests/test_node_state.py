@@ -405,6 +405,8 @@ def test_bench_node_json_at_1khz(capsys: pytest.CaptureFixture[str]) -> None:
             "100",
             "--publish-at",
             "computed",
+            "--input-stream",
+            "500",
             "--set",
             "numerics.element_length_m=50",
             "--json",
@@ -412,6 +414,8 @@ def test_bench_node_json_at_1khz(capsys: pytest.CaptureFixture[str]) -> None:
     )
     assert args.func(args) == 0
     res = json.loads(capsys.readouterr().out)
+    # a controller's stream of platform/heave from a third process through the window
+    assert res["input_stream_hz"] == 500.0 and res["input_stream_sent"] > 300
     for key in (
         "jitter_median_ms",
         "jitter_p99_ms",

@@ -18,6 +18,11 @@ this process:
   executor, 0.2-0.6 ms a message here) and, ``*_rx_*``, at the DDS reception of the message
   (rclpy's message info ``received_timestamp``: the node and the transport only);
 - real-time headroom and the node's own input-to-output latency, from /diagnostics.
+
+With ``input_stream_hz`` a second process (:func:`stream_inputs`) publishes ``platform/heave``
+at that rate through the measurement, as a controller closing its loop every period would (an
+active heave compensator's motion reference): the node then takes one input message per
+period (or more) besides the probe's commands.
 """
 
 from __future__ import annotations
@@ -183,6 +188,7 @@ def run_node_benchmark(
     topics_rate_hz: float = 0.0,
     publish_at: str = "deadline",
     node_params: tuple[str, ...] = (),
+    input_stream_hz: float = 0.0,
 ) -> dict[str, Any]:
     """Run ``sim_node`` for ``duration_s`` wall seconds of measurement; return the numbers.
 
@@ -191,6 +197,8 @@ def run_node_benchmark(
     (/diagnostics, pacing). ``compact_state``, ``topics_rate_hz``, ``publish_at``: the node's
     parameters; with ``compact_state`` the jitter and the latency are measured on sim/state.
     ``node_params``: further ``name:=value`` node parameters (e.g. ``markers_rate_hz:=1.0``).
+    ``input_stream_hz``: a stream of ``platform/heave`` at that rate during the measurement
+    (0: none; module docstring).
 
     The command latency needs an applied rotary speed that is steady when a command is sent:
     the node shapes its inputs (model/inputs.py: a new sample is reached over the time since
@@ -209,6 +217,8 @@ def run_node_benchmark(
         raise ValueError(f"duration_s must be > 0, got {duration_s!r}")
     if not 0.1 <= publish_rate_hz <= 1000.0:
         raise ValueError(f"publish_rate_hz must be in [0.1, 1000], got {publish_rate_hz!r}")
+    if not (input_stream_hz == 0.0 or 1.0 <= input_stream_hz <= 10000.0):
+        raise ValueError(f"input_stream_hz must be 0 or in [1, 10000], got {input_stream_hz!r}")
     if publish_at not in ("deadline", "computed"):
         raise ValueError(f"publish_at must be 'deadline' or 'computed', got {publish_at!r}")
     import rclpy
@@ -253,6 +263,7 @@ def run_node_benchmark(
             signal_handler_options=rclpy.signals.SignalHandlerOptions.NO,
         )
         probe = None
+        stream: subprocess.Popen[bytes] | None = None
         try:
             probe = _Probe(ctx, compact=compact_state)
             deadline = time.monotonic() + startup_timeout_s
@@ -275,6 +286,8 @@ def run_node_benchmark(
                 probe.overruns.clear()
                 probe.node_latency_ms.clear()
                 probe.node_latency_p99_ms.clear()
+            if input_stream_hz:
+                stream = _start_stream(env, tmp, input_stream_hz, duration_s + 2.0)
             cpu0, wall0 = _cpu_seconds(proc.pid), time.monotonic()
             latencies: list[float] = []
             latencies_rx: list[float] = []
@@ -341,6 +354,7 @@ def run_node_benchmark(
                 node_lat = list(probe.node_latency_ms)
                 node_lat_p99 = list(probe.node_latency_p99_ms)
         finally:
+            stream_sent = _stop_stream(stream)
             if probe is not None:
                 probe.close()
             rclpy.try_shutdown(context=ctx)
@@ -368,6 +382,8 @@ def run_node_benchmark(
         "topics_rate_hz": topics_rate_hz,
         "publish_at": publish_at,
         "node_params": list(node_params),
+        "input_stream_hz": input_stream_hz,
+        "input_stream_sent": stream_sent,
         "measured_topic": "sim/state" if compact_state else "wob",
         "wob_messages": len(arrivals),
         "wob_rate_hz": (len(arrivals) - 1) / (arrivals[-1] - arrivals[0])
@@ -405,6 +421,64 @@ def run_node_benchmark(
         "step_load": mean_load,
         "realtime_headroom": 1.0 - mean_load if loads else math.nan,
     }
+
+
+def stream_inputs(topic: str, rate_hz: float, duration_s: float) -> int:
+    """Publish ``topic`` (std_msgs/Float64, 0.0) at ``rate_hz`` for ``duration_s`` on the
+    domain of the environment; print and return the number sent. Run in a process of its own
+    (``python -m drillstring_sim.node.bench_node --stream TOPIC HZ S``) so that it takes no
+    GIL from the probe."""
+    import rclpy
+    from rclpy.qos import qos_profile_sensor_data
+    from std_msgs.msg import Float64
+
+    rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node = rclpy.create_node(f"bench_stream_{os.getpid()}")
+    pub = node.create_publisher(Float64, topic, qos_profile_sensor_data)
+    msg = Float64(data=0.0)
+    sent = 0
+    t0 = time.monotonic()
+    period = 1.0 / rate_hz
+    try:
+        while True:
+            now = time.monotonic()
+            if now - t0 >= duration_s:
+                break
+            pub.publish(msg)
+            sent += 1
+            time.sleep(max(0.0, t0 + sent * period - time.monotonic()))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        print(sent, flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return sent
+
+
+def _start_stream(
+    env: dict[str, str], tmp: str, rate_hz: float, duration_s: float
+) -> subprocess.Popen[bytes]:
+    args = [sys.executable, "-m", "drillstring_sim.node.bench_node", "--stream"]
+    args += ["platform/heave", repr(float(rate_hz)), repr(float(duration_s))]
+    return subprocess.Popen(args, env=env, cwd=tmp, stdout=subprocess.PIPE)
+
+
+def _stop_stream(stream: subprocess.Popen[bytes] | None) -> int:
+    """Stop the stream process; the messages it sent (0: none, or unknown)."""
+    if stream is None:
+        return 0
+    if stream.poll() is None:
+        stream.send_signal(signal.SIGINT)
+    try:
+        out, _ = stream.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        stream.kill()
+        out, _ = stream.communicate()
+    try:
+        return int(out.split()[-1])
+    except (ValueError, IndexError):
+        return 0
 
 
 # -- lockstep ----------------------------------------------------------------------------------
@@ -538,3 +612,10 @@ def run_lockstep_benchmark(
         "round_trip_median_ms": 1e3 * rt["median"],
         "round_trip_p99_ms": 1e3 * rt["p99"],
     }
+
+
+if __name__ == "__main__":  # the input stream of run_node_benchmark(input_stream_hz=...)
+    if len(sys.argv) == 5 and sys.argv[1] == "--stream":
+        stream_inputs(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))
+    else:
+        sys.exit("usage: python -m drillstring_sim.node.bench_node --stream TOPIC HZ S")

@@ -124,6 +124,10 @@ class SteppingClock:
         """The current clock mode."""
         return self._mode
 
+    def waits_for_inputs(self) -> bool:
+        """Synchronous lockstep: periods are granted when inputs arrive (``wait_for``)."""
+        return self._mode is ClockMode.LOCKSTEP and bool(self._wait_for)
+
     @property
     def paused(self) -> bool:
         """Whether the clock grants only explicit step requests."""

@@ -29,7 +29,7 @@ from rclpy.executors import (
 )
 from rclpy.task import Task
 
-__all__ = ["NodeExecutor"]
+__all__ = ["NodeExecutor", "SpinThread"]
 
 
 class NodeExecutor(MultiThreadedExecutor):
@@ -55,6 +55,11 @@ class NodeExecutor(MultiThreadedExecutor):
             with self._lock:
                 self._in_pool.pop(task, None)
                 self._returned.append(task)
+
+    def spin_once_until(self, timeout_sec: float | None, condition: Callable[[], bool]) -> None:
+        """One round as :meth:`spin_once`, also ended by ``condition()`` becoming true once the
+        executor is woken (:meth:`wake`): rclpy's own wake only rebuilds the wait set."""
+        self._spin_once_impl(timeout_sec, condition)
 
     def _spin_once_impl(
         self,
@@ -82,3 +87,50 @@ class NodeExecutor(MultiThreadedExecutor):
         for done in returned:
             if done.done():
                 done.result()  # raise any exception of the callback here, as upstream does
+
+
+class SpinThread:
+    """Spin ``executor`` in a thread of its own until :meth:`stop`, waiting up to ``wait_s``
+    per round (the executor is woken at once by any event, and by :meth:`stop`).
+
+    ``sim_node``'s main thread used to spin with a 50 ms timeout so as to notice a signal or the
+    end of the run: each round rebuilt rclpy's wait set, about 0.7 ms of GIL-holding Python, 20
+    times a second; a stepping thread woken at its deadline meanwhile waited for the GIL (up to
+    the switch interval), which at 1 kHz is 2 % of the periods (issue 11). In a thread the
+    wait can be long; the main thread waits on an event instead, where signals are handled at
+    once. An exception of a callback (re-raised by the executor) ends the spinning: it is kept
+    in :attr:`error` and ``on_error`` is called (sim_node: stop the node).
+    """
+
+    def __init__(
+        self,
+        executor: NodeExecutor,
+        *,
+        wait_s: float = 0.5,
+        on_error: Callable[[], None] = lambda: None,
+    ) -> None:
+        self._executor = executor
+        self._wait_s = float(wait_s)
+        self._on_error = on_error
+        self._stopping = threading.Event()
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._spin, name="executor_spin", daemon=True)
+
+    def start(self) -> None:
+        """Start spinning."""
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            while not self._stopping.is_set() and self._executor.context.ok():
+                self._executor.spin_once_until(self._wait_s, self._stopping.is_set)
+        except BaseException as exc:  # a callback's exception, re-raised by the executor
+            self.error = exc
+            self._on_error()
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Stop spinning (the round under way is woken) and wait for the thread."""
+        self._stopping.set()
+        if self._thread.is_alive():
+            self._executor.wake()
+            self._thread.join(timeout=timeout_s)

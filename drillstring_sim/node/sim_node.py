@@ -81,6 +81,9 @@ CONFIG_QOS_YAML = """\
 # model time, new time base), so that resim replays them at the same period.
 EVENTS_TOPIC = "/sim/events"
 WARN_THROTTLE_S = 1.0
+EXECUTOR_WAIT_S = 0.5  # longest wait of one executor round (executor.SpinThread)
+MAIN_WAIT_S = 0.05  # the main thread looks at the stop request this often (also woken by it)
+POLL_WAIT_S = 0.01  # ... while the stepping thread takes the inputs (input_poll.py)
 LOOP_WAIT_S = 0.1  # longest sleep of the stepping loop between two housekeeping passes
 STEP_TIMEOUT_S = 30.0  # ~/step answers failure when its periods are not done in time
 STEP_TIMEOUT_PER_PERIOD_S = 0.5
@@ -374,6 +377,7 @@ class SimNode:
 
         from drillstring_sim import topics as tp
         from drillstring_sim.node import visual
+        from drillstring_sim.node.input_poll import InputGroup, InputPoller
 
         self.node = node
         self.params = params
@@ -491,6 +495,11 @@ class SimNode:
         )
         self._qos_timer = node.create_timer(QOS_CHECK_PERIOD_S, self._check_qos)
         self.config_yaml = ""
+        # Inputs: taken by the stepping thread as each period starts, by the executor only in
+        # synchronous lockstep (input_poll.py: an executor round per message costs 0.4-0.7 ms
+        # of GIL, too much for a controller at 1 kHz)
+        executor_takes = self.clock.waits_for_inputs
+        self._input_group = InputGroup(executor_takes)
         self.subs = [
             node.create_subscription(
                 t.msg_class,
@@ -498,12 +507,20 @@ class SimNode:
                 self._make_callback(t),
                 t.qos.to_rclpy(),
                 raw=True,
+                callback_group=self._input_group,
                 event_callbacks=SubscriptionEventCallbacks(
                     incompatible_qos=self._qos_callback(self.resolved[t.name])
                 ),
             )
             for t in self.inputs
         ]
+        self._input_poller = InputPoller(
+            self.subs,
+            self._input_group,
+            executor_takes,
+            lambda sub, data, arrival: sub.callback(data, arrival),
+            on_error=lambda text: self.log.warning(f"inputs no longer taken: {text}"),
+        )
         # Services in their own callback group: a blocking ~/step (waiting for its periods)
         # never holds up the input callbacks that a synchronous lockstep waits for.
         services = MutuallyExclusiveCallbackGroup()
@@ -643,8 +660,10 @@ class SimNode:
         parse_input = self._tp.parse_input
         limits = self.sim.input_limits.range_abs  # the configuration's physical ranges
 
-        def _callback(data: bytes) -> None:
-            arrival = time.monotonic()
+        def _callback(data: bytes, arrival: float | None = None) -> None:
+            """One input message (``arrival``: its reception, monotonic s; default now)."""
+            if arrival is None:
+                arrival = time.monotonic()
             self._record(resolved, self._now_ns, data)
             try:
                 msg = deserialize_message(data, topic.msg_class)
@@ -814,6 +833,7 @@ class SimNode:
             return SetParametersResult(successful=False, reason=str(exc))
         self.params = new
         self.store.stale_timeout_s = new.stale_timeout_s
+        executor_took = self.clock.waits_for_inputs()
         self.clock.configure(
             mode=new.clock_mode,
             time_scale=new.time_scale,
@@ -821,6 +841,9 @@ class SimNode:
             wait_for=new.lockstep_wait_for,
             timeout_s=new.lockstep_timeout_s,
         )
+        executor = self.node.executor
+        if executor is not None and self.clock.waits_for_inputs() != executor_took:
+            executor.wake()  # its wait set takes the inputs in, or leaves them out, now
         self.log.info("parameters set: " + ", ".join(f"{k} = {getattr(new, k)!r}" for k in changed))
         return SetParametersResult(successful=True)
 
@@ -910,9 +933,12 @@ class SimNode:
                 p = self.params
                 if p.duration_s > 0 and self._periods >= round(p.duration_s / p.output_period_s):
                     break
-                grant = self.clock.next_period(LOOP_WAIT_S)
+                grant = self.clock.next_period(
+                    POLL_WAIT_S if self._input_poller.active else LOOP_WAIT_S
+                )
                 now = time.monotonic()
                 if grant is None:
+                    self._input_poller.poll()  # recorded (and held) while no period runs
                     if pending is not None and (
                         self.clock.paused or self.clock.mode is not ClockMode.REAL_TIME
                     ):
@@ -986,6 +1012,7 @@ class SimNode:
 
     def _step(self, step_inputs_cls: Any, solver_error: Any) -> tuple[Any, float | None]:
         """Simulate one period with the latest inputs; record what advance() was given."""
+        self._input_poller.poll()  # every input that arrived before this period started
         fields, newest = self.store.take()
         t_start = self.sim.t_s
         if self.recorder is not None:
@@ -1252,7 +1279,7 @@ def main(args: list[str] | None = None) -> int:
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.signals import SignalHandlerOptions
 
-    from drillstring_sim.node.executor import NodeExecutor
+    from drillstring_sim.node.executor import NodeExecutor, SpinThread
     from drillstring_sim.node.launch import install_stop_handlers
     from drillstring_sim.node.lifecycle import SimLifecycleNode
     from drillstring_sim.node.recorder import EXIT_RECORD_ERROR
@@ -1313,18 +1340,23 @@ def main(args: list[str] | None = None) -> int:
             sim_node.clock.set_paused(True)
             sim_node.start()
             node.get_logger().info("inactive (autostart false): paused until activate")
+        spinner = SpinThread(executor, wait_s=EXECUTOR_WAIT_S, on_error=stop.set)
+        spinner.start()
         try:
             while not stop.is_set() and not requested.is_set():
-                executor.spin_once(timeout_sec=0.05)
+                stop.wait(MAIN_WAIT_S)  # a signal is handled here at once
         finally:
             sim_node.stop()
             sim_node.join(timeout=10.0)
+            spinner.stop()
             executor.shutdown(timeout_sec=2.0)
             drained = sim_node.drain_inputs()
             if drained:
                 node.get_logger().info(
                     f"recorded {drained} input messages that were waiting at the stop"
                 )
+        if spinner.error is not None:  # a callback raised: as from spin_once before
+            raise spinner.error
         sim_node.close_bag()
         if sim_node.failure:
             print(f"{NODE_NAME}: error: {sim_node.failure}", file=sys.stderr)
