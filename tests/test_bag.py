@@ -593,6 +593,30 @@ def test_message_index_bytes_match_mcap(tmp_path: Path) -> None:
         assert message_index_bytes(n % 65536, flat) == builder.end()
 
 
+def test_open_chunk_writes_the_message_records_mcap_writes() -> None:
+    """OpenChunk.add_message (one header pack) gives the bytes of mcap's Message.write, and
+    the per-channel index of each message's offset; log times in any order."""
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import Message
+
+    from drillstring_sim.bag.mcapfile import OpenChunk
+
+    rng = np.random.default_rng(5)
+    chunk, builder = OpenChunk(), RecordBuilder()
+    expected_index: dict[int, list[int]] = {}
+    for _ in range(300):
+        cid = int(rng.integers(1, 5))
+        log, pub = (int(x) for x in rng.integers(0, 2**62, size=2))
+        data = rng.bytes(int(rng.integers(0, 400)))
+        expected_index.setdefault(cid, []).extend((log, builder.count))
+        Message(channel_id=cid, log_time=log, data=data, publish_time=pub, sequence=0).write(
+            builder
+        )
+        chunk.add_message(cid, log, pub, bytearray(data) if cid == 2 else data)
+    assert chunk.data() == builder.end()
+    assert {c: list(e) for c, e in chunk.index.items()} == expected_index
+
+
 def test_write_pending_in_a_thread_while_writing(tmp_path: Path) -> None:
     """The node's recorder compresses chunks in a thread of its own: write_pending() there,
     concurrent with write() and the chunk closes it meets, loses and repeats nothing, and the

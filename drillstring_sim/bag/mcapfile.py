@@ -45,6 +45,9 @@ except ImportError:  # pragma: no cover
 
 MAGIC = b"\x89MCAP0\r\n"
 _LITTLE_ENDIAN = sys.byteorder == "little"
+# Message record: opcode, record length, then channel id, sequence, log time, publish time
+_MESSAGE_HEADER = struct.Struct("<BQHIQQ")
+_MESSAGE_FIELDS = 2 + 4 + 8 + 8
 _PREFIX = 9
 
 
@@ -75,19 +78,32 @@ class OpenChunk:
 
     def add(self, message: Message) -> None:
         """Append one message."""
+        self.add_message(message.channel_id, message.log_time, message.publish_time, message.data)
+
+    def add_message(self, channel_id: int, log_time: int, publish_time: int, data: bytes) -> None:
+        """Append one message (sequence 0): the bytes of ``mcap.records.Message.write`` with one
+        header ``pack``, about a fifth of its cost (the recorder writes every message of every
+        period in the stepping thread)."""
         if self._data is not None:
             raise RuntimeError("OpenChunk.add after data(): the chunk is closed")
         if self.count == 0:
-            self.start_ns = self.end_ns = message.log_time
-        else:
-            self.start_ns = min(self.start_ns, message.log_time)
-            self.end_ns = max(self.end_ns, message.log_time)
-        entries = self.index.get(message.channel_id)
+            self.start_ns = self.end_ns = log_time
+        elif log_time < self.start_ns:
+            self.start_ns = log_time
+        elif log_time > self.end_ns:
+            self.end_ns = log_time
+        entries = self.index.get(channel_id)
         if entries is None:
-            entries = self.index[message.channel_id] = array("Q")
-        entries.append(message.log_time)
-        entries.append(self.builder.count)
-        message.write(self.builder)
+            entries = self.index[channel_id] = array("Q")
+        builder = self.builder
+        entries.append(log_time)
+        entries.append(builder.count)
+        builder.write(
+            _MESSAGE_HEADER.pack(
+                Opcode.MESSAGE, _MESSAGE_FIELDS + len(data), channel_id, 0, log_time, publish_time
+            )
+        )
+        builder.write(data)
         self.count += 1
 
     @property

@@ -31,7 +31,7 @@ from types import TracebackType
 from typing import IO, Any, Self
 
 import yaml
-from mcap.records import Channel, Header, Message, Schema, Statistics
+from mcap.records import Channel, Header, Schema, Statistics
 
 from drillstring_sim import __version__
 
@@ -377,15 +377,7 @@ class BagWriter:
             if self._chunk_first_ns is None:
                 self._chunk_first_ns = t
                 self._chunk_wall_start = time.monotonic()
-            self._chunk.add(
-                Message(
-                    channel_id=info.channel_id,
-                    log_time=t,
-                    data=bytes(data),
-                    publish_time=pub,
-                    sequence=0,
-                )
-            )
+            self._chunk.add_message(info.channel_id, t, pub, data)
             if self._chunk.size > self._chunk_size:
                 self._end_chunk_locked()
             self._channel_counts[info.channel_id] += 1

@@ -47,6 +47,7 @@ RECORD_ERROR_POLICIES = ("stop", "continue")
 EXIT_RECORD_ERROR = 3  # sim_node exit code when recording stopped on an error
 RUNNING_MARGIN_FRACTION = 0.25  # stop cleanly below this fraction of the start margin
 CHECK_PERIOD_S = 0.5  # how often free space and the reserve are looked at
+MIN_CHECK_EVERY_BYTES = 64 * 1024  # ... and at least every this many bytes written (or more)
 RESERVE_BASE_BYTES = 256 * 1024  # summary + metadata.yaml of a short bag, generously
 RESERVE_PER_BYTE = 1 / 32  # the summary grows with the chunks (~0.5 kB per 1 s chunk)
 RESERVE_STEP_BYTES = 256 * 1024
@@ -113,7 +114,8 @@ class Recorder:
         self.failure: str | None = None
         self.dropped = 0  # messages not recorded after the recorder stopped
         self._next_check = 0.0
-        self._check_every_bytes = max(1, self._min_running // 8)
+        # (with a margin of 0, record_min_free_mb:=0, not at every message: a statvfs each)
+        self._check_every_bytes = max(MIN_CHECK_EVERY_BYTES, self._min_running // 8)
         self._unchecked_bytes = 0  # recorded since the last space check (uncompressed)
         self._reserve_path = self.folder / RESERVE_FILENAME
         self._reserve_size = 0
