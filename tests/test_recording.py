@@ -218,6 +218,24 @@ def test_chunk_writer_thread_write_error_finalises_what_was_written(tmp_path: Pa
     rec.close()  # after a failure: nothing
 
 
+def test_open_failing_after_the_chunk_writer_started_leaves_no_thread(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Recorder.open fails after the recorder (and its chunk writer thread) exists, e.g. the
+    space reserve cannot be made: RecorderError at once, the thread ended, nothing left."""
+
+    def no_reserve(self: Recorder, size: int) -> None:
+        raise OSError(errno.ENOSPC, "no space for the reserve")
+
+    monkeypatch.setattr(Recorder, "_grow_reserve", no_reserve)
+    t0 = time.monotonic()
+    with pytest.raises(RecorderError, match="no space for the reserve"):
+        _open(tmp_path / "bag", _Log(), min_free_bytes=0)
+    assert time.monotonic() - t0 < 5.0
+    assert not any(t.name == "bag_chunks" and t.is_alive() for t in threading.enumerate())
+    assert not (tmp_path / "bag").exists()
+
+
 def test_recorder_close_writes_every_chunk_and_ends_its_thread(tmp_path: Path) -> None:
     """close() while chunks wait and are being compressed: the bag holds every message, the
     chunk writer thread ends, and a write after close is only counted."""

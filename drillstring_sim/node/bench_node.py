@@ -19,7 +19,7 @@ this process:
   (rclpy's message info ``received_timestamp``: the node and the transport only);
 - real-time headroom and the node's own input-to-output latency, from /diagnostics.
 
-With ``input_stream_hz`` a second process (:func:`stream_inputs`) publishes ``platform/heave``
+With ``input_stream_hz`` another process (:func:`stream_inputs`) publishes ``platform/heave``
 at that rate through the measurement, as a controller closing its loop every period would (an
 active heave compensator's motion reference): the node then takes one input message per
 period (or more) besides the probe's commands.
@@ -412,8 +412,8 @@ def run_node_benchmark(
         "command_latency_rx_median_periods": lat_rx["median"] / period,
         "command_latency_rx_p99_periods": lat_rx["p99"] / period,
         "node_input_latency_median_ms": float(np.median(node_lat)) if node_lat else math.nan,
-        # the largest of the 1 s windows' p99 (the node's own part: arrival in its callback to
-        # the publish of the first output computed with the input)
+        # the largest of the 1 s windows' p99 (the node's own part: the input's DDS reception
+        # to the publish of the first output computed with it)
         "node_input_latency_p99_ms": max(node_lat_p99) if node_lat_p99 else math.nan,
         "real_time_factor": float(np.mean(rtfs)) if rtfs else math.nan,
         "real_time_factor_min": float(np.min(rtfs)) if rtfs else math.nan,

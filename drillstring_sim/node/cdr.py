@@ -3,8 +3,9 @@
 rclpy serialises a Python message field by field, converting every element of a sequence of
 structs (``geometry_msgs/Point``, ``std_msgs/ColorRGBA``) from a Python object: for the string's
 markers (two sequences of hundreds of elements) building the message and serialising it took
-1.5-6 ms, several 1 kHz periods. :class:`CdrWriter` writes the same bytes from numpy arrays in
-tens of microseconds. It follows the rules rclpy's serialiser (Fast CDR, plain CDR as ROS 2
+1.5-6 ms, several 1 kHz periods. :class:`CdrWriter` writes the same message from numpy arrays
+(the marker array in about 0.2 ms; the padding bytes are zeros, where rclpy leaves whatever its
+buffer held). It follows the rules rclpy's serialiser (Fast CDR, plain CDR as ROS 2
 uses it) applies:
 
 - the stream starts with the 4-byte encapsulation header ``00 01 00 00`` (CDR, little-endian);
@@ -15,8 +16,8 @@ uses it) applies:
   when there is one (an empty sequence of doubles is not padded to 8).
 
 Whoever builds a message with it checks it against ``rclpy.serialization.serialize_message``
-(node/visual.py's :class:`~drillstring_sim.node.visual.MarkerEncoder` does at construction, and
-tests/test_visual.py on random content).
+(node/visual.py's :class:`~drillstring_sim.node.visual.MarkerEncoder` does at its first use,
+and tests/test_visual.py on random content).
 """
 
 from __future__ import annotations

@@ -183,6 +183,7 @@ class Recorder:
             writer.flush()
         except (BagError, OSError) as exc:
             if rec is not None:
+                rec._active = False
                 rec._stop_chunk_writer()
             if writer is not None:
                 writer.abort()
@@ -274,7 +275,7 @@ class Recorder:
                 return
             try:
                 self._bag.write_pending()
-            except (OSError, BagError) as exc:
+            except Exception as exc:  # I/O, BagError, a compressor's error: recording fails
                 with self._lock:
                     if self._active:
                         self._fail(exc)

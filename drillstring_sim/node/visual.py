@@ -233,10 +233,12 @@ def string_markers(profile: dict[str, Any], out: Any, scene: Scene, stamp: Time)
 
 class MarkerEncoder:
     """Serialised ``string/markers`` of a period, written from :func:`marker_specs` with
-    :class:`~drillstring_sim.node.cdr.CdrWriter`: byte for byte what
-    ``serialize_message(string_markers(...))`` gives (checked by :meth:`check` when the view
-    starts, and in tests/test_visual.py), in tens of microseconds instead of 1.5-6 ms (the
-    node's stepping thread builds it every ``markers_every`` periods; issue 11, latency)."""
+    :class:`~drillstring_sim.node.cdr.CdrWriter`: the message that
+    ``serialize_message(string_markers(...))`` gives, of the same length and read back equal
+    (the padding bytes are zeros here, whatever rclpy's buffer held; checked by :meth:`check`
+    at the view's first serialised period, and in tests/test_visual.py), in about 0.2 ms
+    instead of about 4 ms (the node's stepping thread builds it every ``markers_every``
+    periods; issue 11, latency)."""
 
     def encode(self, profile: dict[str, Any], out: Any, scene: Scene, t_ns: int) -> bytes:
         """The serialised MarkerArray of one profile period stamped ``t_ns``."""
