@@ -189,7 +189,8 @@ def test_refresh_ahead_gives_the_same_bits(period_s: float) -> None:
     refreshed = 0
     for k in range(n):
         speed = 2.0 if k < n // 3 else (9.0 if k < 2 * n // 3 else 0.5)
-        inputs = StepInputs(rotary_speed_rad_s=speed)
+        force = 0.0 if k < n // 2 else 2.0e4  # the active compensator force steps at mid-run
+        inputs = StepInputs(rotary_speed_rad_s=speed, compensator_force_n=force)
         a, b = ahead.advance(inputs), plain.advance(inputs)
         for name, value in vars(a).items():
             np.testing.assert_array_equal(value, getattr(b, name), err_msg=f"{name} at {k}")
