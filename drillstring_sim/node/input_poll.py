@@ -4,9 +4,10 @@ An rclpy executor serves a message by rebuilding its wait set over every entity 
 (about 30 services of the lifecycle node, parameters and ``~/step`` ..., the timers, the
 subscriptions), then handing the callback to a thread: 0.4-0.7 ms of GIL-holding Python per
 message on this project's machines. A controller closing its loop at 1 kHz sends a command
-every period: with the executor serving it the node spent more than a core on that and fell to
-a real-time factor of 0.56 (``drillstring-sim soak --publish-rate 1000 --input-rate 250``: four
-topics, 1000 messages a second; issue 11). Taking a message straight from the subscription
+every period: with the executor serving such a stream the 1 kHz node took 0.8-0.95 cores and
+overran 400-3400 periods in 15 s, against 0.4-0.5 cores and 70-300 overruns with the inputs
+taken here (``drillstring-sim bench --node --rate 1000 --compact --topics-rate 100
+--input-stream 1000``; issue 11). Taking a message straight from the subscription
 (``take_message``, what the executor does underneath) costs about 1 us when none waits.
 
 So the input subscriptions are in an :class:`InputGroup`: the executor waits on them and
