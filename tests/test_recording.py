@@ -244,7 +244,6 @@ def test_recorder_close_writes_every_chunk_and_ends_its_thread(tmp_path: Path) -
     n = 3000
     for i in range(n):
         rec.write("/x", i * 1_000_000, serialize_message(Float64(data=float(i))))
-    rec.write_pending()
     rec.close()
     assert rec._chunk_thread is not None and not rec._chunk_thread.is_alive()
     assert not log.error and len(log.info) == 1

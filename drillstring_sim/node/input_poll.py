@@ -32,7 +32,7 @@ from typing import Any
 
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 
-__all__ = ["InputGroup", "InputPoller", "arrival_from_info"]
+__all__ = ["InputGroup", "InputPoller", "arrival_from_info", "take_waiting"]
 
 # a burst larger than the reader history cannot be waiting: a bound against a publisher that
 # outpaces the take (the rest waits for the next period)
@@ -61,6 +61,31 @@ def arrival_from_info(info: dict[str, Any], now_mono: float, now_ns: int) -> flo
     return now_mono - max(0, now_ns - rx_ns) * 1e-9
 
 
+def take_waiting(
+    sub: Any,
+    handle_message: Callable[[bytes, float], None],
+    *,
+    max_takes: int | None = None,
+    deadline_s: float | None = None,
+) -> int:
+    """Take the messages waiting on one ``raw`` rclpy subscription, oldest first, and call
+    ``handle_message(data, arrival_s)`` for each (arrival: the DDS reception, monotonic s);
+    returns how many. At most ``max_takes``, and none after the monotonic ``deadline_s``.
+    Raises what ``take_message`` raises (a destroyed subscription or context)."""
+    n = 0
+    while (max_takes is None or n < max_takes) and (
+        deadline_s is None or time.monotonic() < deadline_s
+    ):
+        with sub.handle:  # as rclpy's executor takes a message
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        if taken is None:
+            break
+        data, info = taken
+        handle_message(data, arrival_from_info(info, time.monotonic(), time.time_ns()))
+        n += 1
+    return n
+
+
 class InputPoller:
     """Takes the messages waiting on ``subscriptions`` (rclpy Subscriptions created ``raw``
     in ``group``) and calls ``callback(subscription, data, arrival_s)`` for each, in order."""
@@ -80,7 +105,6 @@ class InputPoller:
         self._callback = callback
         self._on_error = on_error
         self.failed = False  # a take raised (subscription or context destroyed): no more polls
-        self.taken = 0
 
     @property
     def active(self) -> bool:
@@ -97,21 +121,15 @@ class InputPoller:
             if not self._group.beginning_execution(sub):
                 continue
             try:
-                for _ in range(MAX_TAKES_PER_TOPIC):
-                    try:
-                        with sub.handle:  # as rclpy's executor takes a message
-                            taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                    except Exception as exc:  # a destroyed subscription or context
-                        self.failed = True
-                        self._on_error(f"{type(exc).__name__}: {exc}")
-                        return n
-                    if taken is None:
-                        break
-                    data, info = taken
-                    arrival = arrival_from_info(info, time.monotonic(), time.time_ns())
-                    self._callback(sub, data, arrival)
-                    n += 1
+                n += take_waiting(
+                    sub,
+                    lambda data, arrival, sub=sub: self._callback(sub, data, arrival),
+                    max_takes=MAX_TAKES_PER_TOPIC,
+                )
+            except Exception as exc:  # a destroyed subscription or context
+                self.failed = True
+                self._on_error(f"{type(exc).__name__}: {exc}")
+                return n
             finally:
                 self._group.ending_execution(sub)
-        self.taken += n
         return n

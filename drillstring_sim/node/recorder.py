@@ -23,8 +23,7 @@ that never lets a write error crash the node or lose what was already written.
   compressed and written by a thread of the recorder (``bag_chunks``), not by the write that
   closed it: compressing and writing one chunk takes milliseconds (up to 13 ms measured at
   1 kHz), more than a 1 kHz period (issue 11, jitter and latency). A write error there is
-  handled as one in :meth:`Recorder.write`. ``background_chunks=False`` writes it in
-  :meth:`Recorder.write_pending` instead (the caller's spare time).
+  handled as one in :meth:`Recorder.write`.
 
 Nothing here imports rclpy: the node passes its logger's methods.
 """
@@ -100,7 +99,6 @@ class Recorder:
         log_info: Callable[[str], None],
         log_error: Callable[[str], None],
         on_stop: Callable[[], None],
-        background_chunks: bool = True,
     ) -> None:
         self._bag = writer
         self.folder = writer.folder
@@ -119,14 +117,12 @@ class Recorder:
         self._unchecked_bytes = 0  # recorded since the last space check (uncompressed)
         self._reserve_path = self.folder / RESERVE_FILENAME
         self._reserve_size = 0
-        # the chunk writer thread (background_chunks): woken by write() when a chunk waits
+        # the chunk writer thread: woken by write() when a chunk waits
         self._chunk_wake = threading.Event()
-        self._chunk_thread: threading.Thread | None = None
-        if background_chunks:
-            self._chunk_thread = threading.Thread(
-                target=self._chunk_loop, name="bag_chunks", daemon=True
-            )
-            self._chunk_thread.start()
+        self._chunk_thread = threading.Thread(
+            target=self._chunk_loop, name="bag_chunks", daemon=True
+        )
+        self._chunk_thread.start()
 
     @classmethod
     def open(
@@ -141,7 +137,6 @@ class Recorder:
         on_stop: Callable[[], None] = lambda: None,
         cancelled: threading.Event | None = None,
         chunk_duration_s: float = 1.0,
-        background_chunks: bool = True,
     ) -> Recorder:
         """Check the free space, create the bag in ``folder`` with its topics and the reserve.
 
@@ -177,7 +172,6 @@ class Recorder:
                 log_info=log_info,
                 log_error=log_error,
                 on_stop=on_stop,
-                background_chunks=background_chunks,
             )
             rec._grow_reserve(RESERVE_BASE_BYTES)
             writer.flush()
@@ -243,26 +237,8 @@ class Recorder:
             except (OSError, BagError) as exc:
                 self._fail(exc)
                 return
-        if self._chunk_thread is not None and self._bag.chunk_waiting:
+        if self._bag.chunk_waiting:  # the write closed a chunk: the chunk writer takes it
             self._chunk_wake.set()
-
-    def write_pending(self) -> None:
-        """Have a chunk that closed compressed and written (BagWriter.write_pending): by the
-        chunk writer thread (it is woken; it normally is already), or here, in the caller's
-        spare time, without ``background_chunks``; a write error stops recording as in
-        :meth:`write`."""
-        if not self._bag.chunk_waiting:  # the common case, without locks (a chunk set aside
-            return  # just now waits until the next call)
-        if self._chunk_thread is not None:
-            self._chunk_wake.set()
-            return
-        with self._lock:
-            if not self._active:
-                return
-            try:
-                self._bag.write_pending()
-            except (OSError, BagError) as exc:
-                self._fail(exc)
 
     def _chunk_loop(self) -> None:
         """The chunk writer thread: compress and write each chunk that closes. It holds the
@@ -284,12 +260,9 @@ class Recorder:
     def _stop_chunk_writer(self) -> None:
         """End the chunk writer thread (after ``_active`` went False); wait for it unless this
         is that thread (an error it reports stops the recorder from within)."""
-        thread = self._chunk_thread
-        if thread is None:
-            return
         self._chunk_wake.set()
-        if thread is not threading.current_thread():
-            thread.join(timeout=CHUNK_WRITER_JOIN_S)
+        if self._chunk_thread is not threading.current_thread():
+            self._chunk_thread.join(timeout=CHUNK_WRITER_JOIN_S)
 
     def _check_space(self) -> None:
         """Grow the reserve with the bag; stop cleanly when the disk runs low."""

@@ -892,20 +892,16 @@ class SimNode:
         callback as any other (recorded at the last sim time, validated, counted); nothing is
         simulated with them. Bounded by ``timeout_s`` against a publisher that never stops.
         """
+        from drillstring_sim.node.input_poll import take_waiting
+
         n = 0
         deadline = time.monotonic() + timeout_s
         for sub in self.subs:
-            while time.monotonic() < deadline:
-                try:
-                    with sub.handle:  # as rclpy's executor takes a message
-                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                except Exception as exc:  # a destroyed subscription or context: nothing to take
-                    self.log.warning(f"inputs not drained at the stop: {_one_line(exc)}")
-                    return n
-                if taken is None:
-                    break
-                sub.callback(taken[0])
-                n += 1
+            try:
+                n += take_waiting(sub, sub.callback, deadline_s=deadline)
+            except Exception as exc:  # a destroyed subscription or context: nothing to take
+                self.log.warning(f"inputs not drained at the stop: {_one_line(exc)}")
+                return n
         return n
 
     def _loop(self) -> None:
@@ -946,7 +942,6 @@ class SimNode:
                         pending = None
                     if now - self._clock_published_mono >= CLOCK_IDLE_PERIOD_S:
                         self._publish_clock(self._now_ns)  # idle: the same sim time again
-                    self._write_pending_chunk()  # inputs recorded while idle reach the disk
                 else:
                     if pending is not None:
                         self._publish_pending(pending)
@@ -1060,14 +1055,6 @@ class SimNode:
         self._publish_clock(t_ns)
         self._last_out = out
         self._status.add(out)
-        self._write_pending_chunk()
-
-    def _write_pending_chunk(self) -> None:
-        """Write the bag chunk that closed during this period's publishing, now that every
-        message of the period is out (BagWriter.write_pending): its compression no longer
-        delays the messages published after the one that closed it (issue 11, jitter)."""
-        if self.recorder is not None:
-            self.recorder.write_pending()
 
     def _log_status(self, now: float) -> None:
         """The one-line status: sim time, mode, real-time factor, main outputs, stick %."""
