@@ -381,3 +381,35 @@ def test_bench_startup_times_ros2_run(cli: Ros2) -> None:
     assert res["command"] == "ros2 run drillstring_sim sim_node"
     assert 0.0 < res["first_start_s"] < 120.0 and 0.0 < res["cached_start_s"] < 120.0
     assert res["cache_files_removed"] == 0
+
+
+def _applied(cli: Ros2) -> list[float]:
+    """The values of one ``sim/applied_inputs`` [t, heave, dx, dy, rotary speed, force]."""
+    out = cli.echo_once("/sim/applied_inputs", "std_msgs/msg/Float64MultiArray")
+    return [float(v) for v in re.findall(r"^- (\S+)$", out.split("data:", 1)[1], re.M)]
+
+
+def test_ros2_topic_pub_drives_the_node(cli: Ros2) -> None:
+    """`ros2 topic pub` is the client of the input path (issue 11: in real time the stepping
+    thread takes the input messages itself, out of the executor): the commanded rotary speed
+    is applied, and the stream keeps the input fresh (no stale warning)."""
+    proc = _start_node(cli, log_name="pub_node")
+    pub = None
+    try:
+        cli.echo_once("/wob", "std_msgs/msg/Float64", deadline_s=_start_wait_s(cli.venv))
+        pub = cli.start(
+            "topic", "pub", "-r", "20", "/rotary_speed_cmd", "std_msgs/msg/Float64",
+            "{data: 6.5}", log_name="pub_rotary",
+        )  # fmt: skip
+        deadline = time.monotonic() + 60.0
+        while abs(_applied(cli)[4] - 6.5) > 1e-6:
+            assert time.monotonic() < deadline, "rotary speed 6.5 never applied" + cli.logs()
+            time.sleep(0.5)
+        time.sleep(3.0)  # more than stale_timeout_s (1 s) of the stream
+        assert _applied(cli)[4] == pytest.approx(6.5)
+        log = (cli.cwd / "pub_node.log").read_text(errors="replace")
+        assert "stale input" not in log, log[-3000:]
+    finally:
+        if pub is not None:
+            cli.interrupt(pub)
+        assert cli.interrupt(proc) == 0, cli.logs()
