@@ -9,7 +9,6 @@ second) and where the time of one step goes.
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import sys
 import time
@@ -22,10 +21,11 @@ import numpy as np
 def _kernel_profile(sim) -> dict[str, float]:
     """Median CPU cost (us) of the pieces of one time step at the current state: the residual
     (internal force part named), one Newton correction (banded solve + Newmark update), one
-    matrix refresh, and the Python stepping overhead: a step with the step attempt (predictor
-    and Newton iteration, newton.attempt) and the refresh replaced by no-ops (kinematics,
-    stick/slip logic, acceptance, outputs; per step), plus the cost of entering the compiled
-    attempt (argument checks and the predictor). The state is restored afterwards."""
+    matrix refresh, and the stepping overhead: the Python of a period with the compiled
+    stepping loop replaced by a no-op (plan, input path, outputs; per step), the cost of
+    entering that loop (stepping.run_steps: arguments in and out), and per step attempt what
+    the loop does besides the residual and the corrections (input kinematics, step values,
+    the predictor; an attempt bounded to no iteration). The state is restored afterwards."""
     from .model import integrator as it
     from .model import newton as nw
     from .model.banded import band_solve
@@ -79,20 +79,26 @@ def _kernel_profile(sim) -> dict[str, float]:
         "correction_us": med(correction, 300),
         "refresh_us": med(lambda: sim._refresh(st.d, st.v), 10),
     }
-    # the cost of entering the compiled step attempt (argument checks and the predictor;
-    # max_it = -1 returns before the first residual)
-    at_args = list(sim._attempt_args(False, False))
-    at_params = inspect.signature(getattr(nw.attempt, "py_func", nw.attempt)).parameters
-    at_args[list(at_params).index("max_it")] = -1
-    out["newton_call_us"] = med(lambda: nw.attempt(*at_args), 300)
     sim.restore_state(saved)
-    sim._attempt = lambda stick, exact_end, extrapolate=True: 1  # shadows the method
-    sim._refresh = lambda d, v: True
+    n_sub = sim.steps_per_output
+    # entering the compiled loop past its last step: arguments in and out only
+    out["loop_call_us"] = med(lambda: sim._run_steps(n_sub), 300)
+
+    # one step's attempt bounded to no iteration (max_it = -1: the loop hands the step back
+    # right after the predictor), refresh not due; minus the entry
+    def bounded_step() -> None:
+        now = sim._st  # restore_state replaces it
+        now.last_refresh_t_s, now.slow_steps = now.t_s, 0
+        sim._run_steps(0, max_it=-1)
+
+    out["newton_call_us"] = max(0.0, med(bounded_step, 300) - out["loop_call_us"])
+    sim.restore_state(saved)
+    sim._run_steps = lambda k0, max_it=None: n_sub  # shadows the method: no steps
     try:
         n_periods = 20
-        out["python_step_us"] = med(sim.advance, n_periods) / sim.steps_per_output
+        out["python_step_us"] = med(sim.advance, n_periods) / n_sub
     finally:
-        del sim._attempt, sim._refresh
+        del sim._run_steps
         sim.restore_state(saved)
         sim.newton_counts[:] = counts
     return out
@@ -106,7 +112,9 @@ def _breakdown(res: dict[str, Any], dt_s: float) -> dict[str, float]:
         "residual": res["residual_us"] * res["residuals_per_step"],
         "correction": res["correction_us"] * res["newton_corrections_per_step"],
         "refresh": res["refresh_us"] * res["refreshes_per_s"] * dt_s,
-        "python": res["python_step_us"] + res["newton_call_us"] * res["newton_calls_per_step"],
+        "python": res["python_step_us"]
+        + res["loop_call_us"] * res["loop_calls_per_step"]
+        + res["newton_call_us"] * res["newton_calls_per_step"],
     }
     out = {f"breakdown_{k}_us": v for k, v in parts.items()}
     out["breakdown_accounted_fraction"] = sum(parts.values()) / res["step_cpu_us"]
@@ -155,7 +163,7 @@ def run_model_benchmark(
     cpu = time.process_time() - cpu0
     steps = n_out * sim.steps_per_output
     sim_s = n_out * sim.output_period_s
-    calls, residuals, _ = (sim.newton_counts - counts0).tolist()
+    calls, residuals, _, loops = (sim.newton_counts - counts0).tolist()
     res = {
         "dofs": sim.info.dofs,
         "elements": sim.info.n_elements,
@@ -173,6 +181,7 @@ def run_model_benchmark(
         "newton_corrections_per_step": iters / steps,
         "residuals_per_step": residuals / steps,
         "newton_calls_per_step": calls / steps,
+        "loop_calls_per_step": loops / steps,
         "refreshes_per_s": (sim._st.refreshes - refreshes0) / sim_s,
         "stick_fraction": stick_steps / n_out,
         "backend": sim.info.backend,

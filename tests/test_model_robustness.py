@@ -16,7 +16,6 @@ import pytest
 from drillstring_sim.config import ConfigError, load_config
 from drillstring_sim.model import Simulator, StepInputs, StepOutputs
 from drillstring_sim.model import inputs as ip
-from drillstring_sim.model import simulator as simmod
 from drillstring_sim.model.bitrock import slip_torque
 
 pytestmark = pytest.mark.timeout(300)
@@ -274,15 +273,28 @@ def test_slip_torque_is_one_sided_and_c1() -> None:
     assert slip_torque(-0.1, 1.0, *args)[0] > t0
 
 
-def test_stick_flag_matches_the_state_when_switching_is_exhausted(monkeypatch) -> None:
-    """A bit forced to chatter (break away at any torque, stick at any speed) exhausts the four
-    stick/slip attempts: the flag must be the one the accepted state was solved with (a stuck
-    bit has speed exactly zero)."""
-    monkeypatch.setattr(simmod, "static_torque_limit", lambda *a: -1.0)
-    sim = Simulator(load_config(None, [*COARSE, *QUIET, "bit_rock.stick_velocity_rad_s=1"]))
+@pytest.mark.parametrize("compiled", [True, False])
+def test_stick_flag_matches_the_state_when_switching_is_exhausted(compiled: bool) -> None:
+    """A bit forced to chatter (no friction: it breaks away at any torque; stick velocity 1
+    rad/s: it sticks at any speed) exhausts the four stick/slip attempts of every step: the
+    flag must be the one the accepted state was solved with (a stuck bit has speed exactly
+    zero), in the compiled stepping loop and in the Python path."""
+    cfg = load_config(
+        None,
+        [
+            *COARSE,
+            *QUIET,
+            "bit_rock.stick_velocity_rad_s=1",
+            "bit_rock.static_friction=0",
+            "bit_rock.coulomb_friction=0",
+        ],
+    )
+    sim = Simulator(cfg)
+    sim.compiled_steps = compiled
     for _ in range(5):
         out = sim.advance()
         assert (not out.stick) or out.bit_speed_rad_s == 0.0
+    assert sim.newton_counts[0] == 4 * sim._st.step  # four attempts in every step
 
 
 def test_subdivision_rescues_a_step_and_restores_the_state(monkeypatch) -> None:
@@ -291,6 +303,7 @@ def test_subdivision_rescues_a_step_and_restores_the_state(monkeypatch) -> None:
     cfg = load_config(None, [*COARSE, *QUIET])
     ref = Simulator(cfg)
     sim = Simulator(cfg)
+    sim.compiled_steps = False  # every step through _solve_step, where the failure is made
     calls = {"n": 0}
     original = Simulator._solve_step
 

@@ -122,7 +122,7 @@ def test_attempt_is_predict_then_iterate(stick: bool) -> None:
         sim.advance()
     st = sim._st
     t1 = st.t_s + sim.dt_s
-    kin = sim._kin_at(t1, None)
+    kin = sim._kin_at(t1)
     sim._fill_step_values(sim._work["s"], t1, kin)
     sim._prescribed_top(kin, st.top_angle_rad, 1.0, 0.0)
     saved = sim.save_state()
@@ -167,8 +167,54 @@ def test_benchmark_breakdown_leaves_the_run_unchanged() -> None:
         a, b = probed.advance(), plain.advance()
     assert a.wob_n == b.wob_n and a.bit_speed_rad_s == b.bit_speed_rad_s
     np.testing.assert_array_equal(probed._st.d, plain._st.d)
-    calls, residuals, corrections = plain.newton_counts
+    calls, residuals, corrections, loops = plain.newton_counts
+    assert loops > 0  # the steps ran in the compiled loop
     assert residuals >= corrections and residuals >= calls > 0
+
+
+# the compiled stepping loop against the Python path, over what a step can meet: stick-slip
+# through rotary-speed steps and a compensator force step (controller inputs on the planned
+# path), the embedded heave and drift, one step per period, the PI top drive, a top without a
+# compensator, and Newton bounded to one iteration (the loop hands failed steps back: the
+# refresh at the state, the re-solve and the subdivision of the Python path)
+_LOOP_CASES = {
+    "inputs": [],
+    "one_step_periods": ["numerics.output_period_s=0.001"],
+    "pi_top_drive": ["top_drive.mode=pi"],
+    "no_compensator": ["compensator.enabled=false"],
+    "fallbacks": ["numerics.max_newton_iterations=1"],
+}
+
+
+@pytest.mark.parametrize("case", list(_LOOP_CASES))
+def test_compiled_stepping_loop_gives_the_python_bits(case: str) -> None:
+    """stepping.run_steps (the steps of a period in one compiled call) gives every output,
+    the state, the Newton counts and the refreshes of the Python path (compiled_steps False)
+    to the bit."""
+    from drillstring_sim.config import load_config
+    from drillstring_sim.model import Simulator
+    from drillstring_sim.model.simulator import StepInputs
+
+    cfg = load_config(None, ["numerics.element_length_m=50", *_LOOP_CASES[case]])
+    loop, python = Simulator(cfg), Simulator(cfg)
+    python.compiled_steps = False
+    n = round(1.5 / loop.output_period_s)
+    for k in range(n):
+        speed = 2.0 if k < n // 3 else (9.0 if k < 2 * n // 3 else 0.5)
+        force = 0.0 if k < n // 2 else 2.0e4
+        inputs = (
+            None if k < n // 10 else StepInputs(rotary_speed_rad_s=speed, compensator_force_n=force)
+        )
+        a, b = loop.advance(inputs), python.advance(inputs)
+        for name, value in vars(a).items():
+            np.testing.assert_array_equal(value, getattr(b, name), err_msg=f"{name} at {k}")
+    for name in ("d", "v", "a", "increment"):
+        np.testing.assert_array_equal(getattr(loop._st, name), getattr(python._st, name))
+    assert loop._st.refreshes == python._st.refreshes
+    np.testing.assert_array_equal(loop.newton_counts[:3], python.newton_counts[:3])
+    assert loop.newton_counts[3] >= n and python.newton_counts[3] == 0
+    if case == "fallbacks":  # the hand-back path was taken
+        assert loop._st.subdivisions > 0 and loop.newton_counts[3] > n
 
 
 @pytest.mark.parametrize("period_s", [0.001, 0.005])

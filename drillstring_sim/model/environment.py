@@ -40,6 +40,12 @@ def heave_motion(
     )
 
 
+# The same functions compiled, for the input path of the compiled stepping loop
+# (stepping.input_kinematics, which Simulator._kin_at uses too).
+drift_offset_jit = njit(drift_offset)
+heave_motion_jit = njit(heave_motion)
+
+
 def current_speed(
     z_m: np.ndarray,
     water_depth_m: float,

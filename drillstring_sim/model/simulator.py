@@ -31,6 +31,7 @@ import numpy as np
 from . import inputs as ip
 from . import integrator as it
 from . import newton as nw
+from . import stepping as stp
 from ._jit import HAVE_NUMBA, njit
 from .banded import (
     band_cholesky,
@@ -266,9 +267,9 @@ class Simulator:
         self._a1 = np.zeros(n)
         self._react = np.zeros(3)
         self._rho = np.ones(1)  # measured contraction rate of modified Newton (newton.iterate)
-        # Newton iterations (calls), residual evaluations and corrections so far (read by
-        # `drillstring-sim bench`)
-        self.newton_counts = np.zeros(3, dtype=np.int64)
+        # Newton iterations (calls), residual evaluations, corrections and calls of the
+        # compiled stepping loop so far (read by `drillstring-sim bench`)
+        self.newton_counts = np.zeros(4, dtype=np.int64)
         # prescribed top DOFs and their (value, rate, acceleration) of the step (newton.predict)
         self._top_dofs = np.array([*sys_.top_lateral, sys_.top_th, sys_.top_w], dtype=np.int64)
         self._top_mask = np.array(
@@ -276,6 +277,17 @@ class Simulator:
         )
         self._top = np.zeros((3, nw.N_TOP))
         self._fixed = np.asarray(sys_.lateral_fixed, dtype=np.int64)
+        # The period's input path (stepping.input_kinematics, set by _set_kinematics) and the
+        # state the compiled stepping loop reads and writes (stepping.run_steps, _run_steps).
+        # ``compiled_steps`` False runs every step through the Python path instead (the same
+        # bits, tests/test_model_speed.py; for tests and debugging).
+        self._kin_mode = np.full(stp.N_IN, stp.KIN_ZERO, dtype=np.int64)
+        self._kin_par = np.zeros((stp.N_IN, stp.N_KIN_PAR))
+        self._kin = np.zeros((stp.N_IN, 3))
+        self._fs = np.zeros(stp.N_F)
+        self._ns = np.zeros(stp.N_N, dtype=np.int64)
+        self.compiled_steps = True
+        self._set_kinematics(None)
 
         # The paper's start: twist zero, bit stuck, the rotary starting at t = 0 (§2.7).
         d0 = self.static.d.copy()
@@ -399,19 +411,6 @@ class Simulator:
             return td.rotary_speed_rad_s * t_s / td.ramp_time_s
         return td.rotary_speed_rad_s
 
-    def _embedded_kinematics(self, t_s: float) -> dict[str, tuple[float, float, float]]:
-        """(value, rate, second rate) of each embedded motion at t (analytic)."""
-        pf = self.cfg.platform
-        dr = pf.drift
-        s, ds, dds = drift_offset(t_s, dr.mean_m, dr.amplitude_m, dr.period_s, dr.phase_rad)
-        c, sn = math.cos(dr.direction_rad), math.sin(dr.direction_rad)
-        h = heave_motion(t_s, pf.heave.amplitude_m, pf.heave.period_s, pf.heave.phase_rad)
-        return {
-            "heave_m": h,
-            "drift_x_m": (s * c, ds * c, dds * c),
-            "drift_y_m": (s * sn, ds * sn, dds * sn),
-        }
-
     def _prescribed_values(self, dofs: np.ndarray, inp: StepInputs, top_angle: float) -> np.ndarray:
         """Values of prescribed DOFs for the static solve (model frame: y_model = -y_ros)."""
         vals = np.zeros(dofs.size)
@@ -431,7 +430,7 @@ class Simulator:
         """a0 from M a0 = -R(d0, v0, 0) on the free DOFs (consistent start)."""
         st = self._st
         w = self._work
-        self._fill_step_values(w["s"], 0.0, self._kin_at(0.0, None))
+        self._fill_step_values(w["s"], 0.0, self._kin_at(0.0))
         it.residual(
             st.d,
             st.v,
@@ -613,54 +612,47 @@ class Simulator:
         return self._refresh(st.d, st.v)
 
     # ------------------------------------------------------------------ stepping
-    def _kin_at(self, t_s: float, plan: ip.PeriodPlan | None):
-        """Kinematics (value, rate, accel) of every input field at time ``t_s``: the planned
-        linear path of the controller inputs (model/inputs.py), else the embedded motion."""
-        emb = self._embedded_kinematics(t_s)
-        out = {}
-        for name in INPUT_FIELDS:
+    def _set_kinematics(self, plan: ip.PeriodPlan | None) -> None:
+        """The input path of the coming period (stepping.input_kinematics): a controller input
+        with a plan follows its line (inputs.py); otherwise the heave and drift follow the
+        embedded motion (eqs 40-41), the rotary speed the configured ramp, and the compensator
+        force is zero."""
+        pf = self.cfg.platform
+        dr, hv = pf.drift, pf.heave
+        td = self.cfg.top_drive
+        drift = (dr.mean_m, dr.amplitude_m, dr.period_s, dr.phase_rad)
+        embedded = (
+            (stp.KIN_HEAVE, (hv.amplitude_m, hv.period_s, hv.phase_rad)),
+            (stp.KIN_DRIFT, (*drift, math.cos(dr.direction_rad))),
+            (stp.KIN_DRIFT, (*drift, math.sin(dr.direction_rad))),
+            (stp.KIN_RAMP, (td.rotary_speed_rad_s, td.ramp_time_s)),
+            (stp.KIN_ZERO, ()),
+        )
+        mode, par = self._kin_mode, self._kin_par
+        for f, name in enumerate(INPUT_FIELDS):
             if plan is not None and name in plan.rate:
-                rate = plan.rate[name]
-                out[name] = (plan.start[name] + rate * (t_s - plan.t0_s), rate, 0.0)
-            elif name in emb:
-                out[name] = emb[name]
-            elif name == "rotary_speed_rad_s":
-                out[name] = (self._embedded_rotary(t_s), 0.0, 0.0)
+                m, values = stp.KIN_PLAN, (plan.start[name], plan.rate[name], plan.t0_s)
             else:
-                out[name] = (0.0, 0.0, 0.0)
-        return out
+                m, values = embedded[f]
+            mode[f] = m
+            par[f, : len(values)] = values
 
-    def _fill_step_values(self, s: np.ndarray, t1: float, kin) -> None:
+    def _kin_at(self, t_s: float) -> np.ndarray:
+        """(value, rate, acceleration) of every input (rows in the order of INPUT_FIELDS) at
+        ``t_s`` on the period's path (``_set_kinematics``)."""
+        kin = np.empty((stp.N_IN, 3))
+        stp.input_kinematics(t_s, self._kin_mode, self._kin_par, kin)
+        return kin
+
+    def _fill_step_values(self, s: np.ndarray, t1: float, kin: np.ndarray) -> None:
         st = self._st
-        s[it.S_T] = t1
-        s[it.S_OMEGA_CMD] = kin["rotary_speed_rad_s"][0]
-        s[it.S_WPLAT] = -kin["heave_m"][0]
-        s[it.S_WPLAT_DOT] = -kin["heave_m"][1]
-        s[it.S_FACTIVE] = kin["compensator_force_n"][0]
-        s[it.S_PI_INT] = st.pi_integral
-        s[it.S_BIT_STICK] = 1.0 if st.stick else 0.0
-        s[it.S_BIT_DIR] = st.bit_dir
+        stp.step_values(s, t1, kin, st.pi_integral, st.stick, st.bit_dir)
 
-    def _prescribed_top(self, kin, top_angle: float, top_speed: float, top_acc: float) -> None:
-        """The prescribed top motion of the step into ``self._top`` (rows value, rate,
-        acceleration; model frame y_model = -y_ros): platform drift, and the rotary and the
-        heave where they are prescribed (newton.predict applies the masked ones)."""
-        tf = self._top.reshape(-1)  # a view, row by row (1-D indexing: a third of the cost)
-        x, y, h = kin["drift_x_m"], kin["drift_y_m"], kin["heave_m"]
-        u, vv, w, th = nw.TOP_U, nw.TOP_V, nw.TOP_W, nw.TOP_TH
-        n = nw.N_TOP
-        tf[u] = x[0]
-        tf[n + u] = x[1]
-        tf[2 * n + u] = x[2]
-        tf[vv] = -y[0]
-        tf[n + vv] = -y[1]
-        tf[2 * n + vv] = -y[2]
-        tf[w] = -h[0]
-        tf[n + w] = -h[1]
-        tf[2 * n + w] = -h[2]
-        tf[th] = top_angle
-        tf[n + th] = top_speed
-        tf[2 * n + th] = top_acc
+    def _prescribed_top(
+        self, kin: np.ndarray, top_angle: float, top_speed: float, top_acc: float
+    ) -> None:
+        """The prescribed top motion of the step into ``self._top`` (stepping.prescribed_top)."""
+        stp.prescribed_top(kin, top_angle, top_speed, top_acc, self._top)
 
     def _attempt(self, stick: bool, exact_end: bool, extrapolate: bool = True) -> int:
         """One attempt at the step (newton.attempt: predict, iterate to convergence, the
@@ -773,7 +765,7 @@ class Simulator:
         _, self._c1, self._c2 = newmark_coefficients(dt_s, self.cfg.numerics.newmark_gamma)
         self._p[it.P_DT] = dt_s
 
-    def _subdivided_step(self, t1: float, plan, om0: float) -> tuple[int, float]:
+    def _subdivided_step(self, t1: float, om0: float) -> tuple[int, float]:
         """Re-solve the step from the current state to ``t1`` in 2, 4, ... substeps, up to
         2**numerics.max_step_subdivision_levels, restoring the step's start state exactly
         before each level. Leaves the result in the trial arrays (as ``_solve_step`` does) and
@@ -806,8 +798,8 @@ class Simulator:
             angle = st.top_angle_rad
             for j in range(m if ok else 0):
                 tj = t1 if j == m - 1 else t_start + (j + 1) * h
-                kin = self._kin_at(tj, plan)
-                om1 = kin["rotary_speed_rad_s"][0]
+                kin = self._kin_at(tj)
+                om1 = float(kin[stp.IN_ROTARY, 0])
                 angle_j = angle + 0.5 * h * (om_prev + om1)
                 self._fill_step_values(w["s"], tj, kin)
                 n_it = self._solve_step(tj, kin, angle_j, om1, (om1 - om_prev) / h, True)
@@ -938,61 +930,137 @@ class Simulator:
 
         Controller inputs are reconstructed between calls (model/inputs.py). A time step that
         does not converge is re-solved subdivided (``_subdivided_step``); only when that fails
-        too does SolverError escape, naming the state."""
+        too does SolverError escape, naming the state. The steps run in the compiled loop
+        (stepping.run_steps) up to one that needs the Python path (a matrix refresh, a
+        fallback), which ``_python_step`` does; then the loop goes on."""
         st = self._st
-        dt = self.dt_s
         n_sub = self.steps_per_output
         plan = self._plan(inputs)
-        iters_max = 0
-        iters_sum = 0
-        hit = False
+        self._set_kinematics(plan)
+        ns = self._ns
+        ns[stp.N_IT_MAX] = 0
+        ns[stp.N_IT_SUM] = 0
+        ns[stp.N_HIT] = 0
         subdivided = 0
-        for k in range(n_sub):
-            t1 = st.t_s + dt
-            kin = self._kin_at(t1, plan)
-            om0 = self._last_om
-            om1 = kin["rotary_speed_rad_s"][0]
-            top_angle = st.top_angle_rad + 0.5 * dt * (om0 + om1)
-            self._fill_step_values(self._work["s"], t1, kin)
-            good = True
-            if self._refresh_due():
-                good = self._refresh(st.d, st.v)
-                st.slow_steps = 0
-            n_it = -1
-            if good:
-                n_it = self._solve_step(
-                    t1, kin, top_angle, om1, (om1 - om0) / dt, exact_end=k == n_sub - 1
-                )
-                if n_it >= 0 and self._status[0] == 0.0:  # top or bit not finite
-                    n_it = -1
-            split = n_it < 0
-            if split:
-                n_it, top_angle = self._subdivided_step(t1, plan, om0)
-                subdivided += 1
-            elif n_it > 6:
-                st.slow_steps += 1
-            iters_max = max(iters_max, n_it)
-            iters_sum += n_it
-            # accept (after a subdivided step the increment stays zero: _subdivided_step)
-            if not split:  # the accepted attempt's correction (newton.attempt)
-                st.increment, self._increment1 = self._increment1, st.increment
+        k = 0
+        while k < n_sub:
+            if self.compiled_steps:
+                k = self._run_steps(k)
+                if k == n_sub:
+                    break
+            subdivided += self._python_step(k, n_sub)
+            k += 1
+        kin = self._kin_at(st.t_s)  # the last step's (t_s is its end)
+        sh = st.shaper
+        for f, name in enumerate(INPUT_FIELDS):
+            if plan is None or name not in plan.rate:  # embedded: follow it
+                sh.value[name] = float(kin[f, 0])
+                sh.rate[name] = float(kin[f, 1])
+        limited = 0 if plan is None else plan.limited
+        iters_mean = int(ns[stp.N_IT_SUM]) / n_sub
+        return self._outputs(
+            kin, int(ns[stp.N_IT_MAX]), iters_mean, bool(ns[stp.N_HIT]), limited, subdivided
+        )
+
+    def _python_step(self, k: int, n_sub: int) -> int:
+        """Time step ``k`` of the period in Python: the matrix refresh when it is due, the
+        stick/slip solve (``_solve_step``: the refresh at the accepted state and the re-solve
+        when an attempt fails), the subdivision when that fails too, the acceptance. Returns
+        1 if the step was subdivided, else 0. stepping.run_steps does the same steps that need
+        no refresh and no fallback, to the bit."""
+        st = self._st
+        dt = self.dt_s
+        ns = self._ns
+        t1 = st.t_s + dt
+        kin = self._kin_at(t1)
+        om0 = self._last_om
+        om1 = float(kin[stp.IN_ROTARY, 0])
+        top_angle = st.top_angle_rad + 0.5 * dt * (om0 + om1)
+        self._fill_step_values(self._work["s"], t1, kin)
+        good = True
+        if self._refresh_due():
+            good = self._refresh(st.d, st.v)
+            st.slow_steps = 0
+        n_it = -1
+        if good:
+            n_it = self._solve_step(
+                t1, kin, top_angle, om1, (om1 - om0) / dt, exact_end=k == n_sub - 1
+            )
+            if n_it >= 0 and self._status[0] == 0.0:  # top or bit not finite
+                n_it = -1
+        split = n_it < 0
+        if split:
+            n_it, top_angle = self._subdivided_step(t1, om0)
+        elif n_it > stp.SLOW_STEP_CORRECTIONS:
+            st.slow_steps += 1
+        ns[stp.N_IT_MAX] = max(int(ns[stp.N_IT_MAX]), n_it)
+        ns[stp.N_IT_SUM] += n_it
+        # accept (after a subdivided step the increment stays zero: _subdivided_step)
+        if not split:  # the accepted attempt's correction (newton.attempt)
+            st.increment, self._increment1 = self._increment1, st.increment
+        st.d, self._d1 = self._d1, st.d
+        st.v, self._v1 = self._v1, st.v
+        st.a, self._a1 = self._a1, st.a
+        st.t_s = t1
+        st.step += 1
+        st.top_angle_rad = top_angle
+        self._last_om = om1
+        if self._pi_mode:
+            st.pi_integral = float(self._work["diag"][it.D_PI_INT])
+        if self._work["diag"][it.D_HIT] != 0.0:
+            ns[stp.N_HIT] = 1
+        return int(split)
+
+    def _run_steps(self, k0: int, max_it: int | None = None) -> int:
+        """Steps ``k0`` .. of the period in the compiled loop (stepping.run_steps); returns
+        the index of the first step it left to ``_python_step`` (``steps_per_output``: none).
+        ``max_it``: the Newton iteration bound (default numerics.max_newton_iterations)."""
+        st = self._st
+        sys_ = self.system
+        w = self._work
+        br = self.cfg.bit_rock
+        fs, ns = self._fs, self._ns
+        fs[stp.F_T] = st.t_s
+        fs[stp.F_ANGLE] = st.top_angle_rad
+        fs[stp.F_OM] = self._last_om
+        fs[stp.F_DIR] = st.bit_dir
+        fs[stp.F_PI] = st.pi_integral
+        fs[stp.F_LAST_REFRESH] = st.last_refresh_t_s
+        fs[stp.F_DT] = self.dt_s
+        fs[stp.F_REFRESH_INTERVAL] = self.cfg.numerics.refresh_interval_s
+        fs[stp.F_STICK_VEL] = br.stick_velocity_rad_s
+        fs[stp.F_BIT_RADIUS] = br.bit_radius_m
+        fs[stp.F_MU_STATIC] = br.static_friction
+        ns[stp.N_STICK] = 1 if st.stick else 0
+        ns[stp.N_SLOW] = st.slow_steps
+        ns[stp.N_STEP] = st.step
+        ns[stp.N_SWAPS] = 0
+        ns[stp.N_PI_MODE] = 1 if self._pi_mode else 0
+        k = stp.run_steps(
+            k0, self.steps_per_output, self._kin_mode, self._kin_par, self._kin, fs, ns,
+            st.d, st.v, st.a, self._d1, self._v1, self._a1, st.increment, self._increment1,
+            self._fixed, self._top_dofs, self._top_mask, self._top, self._mass_m,
+            st.damp_band, self._c_rigid, sys_.elem, sys_.flags, GAUSS_S, GAUSS_W,
+            sys_.gravity_load_n, sys_.node, self._p, self._idx, w["s"], w["r"], w["diag"],
+            w["knode"], st.factor, w["delta"], st.stick_column, st.slip_sigma, self._free,
+            self._free_stick, self._c1, self._c2, self._tol_force,
+            self.cfg.numerics.max_newton_iterations if max_it is None else max_it,
+            self._rho, self._react, self.newton_counts, self._status,
+        )  # fmt: skip
+        if ns[stp.N_SWAPS] % 2:  # the loop swapped state and trial arrays an odd number of times
             st.d, self._d1 = self._d1, st.d
             st.v, self._v1 = self._v1, st.v
             st.a, self._a1 = self._a1, st.a
-            st.t_s = t1
-            st.step += 1
-            st.top_angle_rad = top_angle
-            self._last_om = om1
-            if self._pi_mode:
-                st.pi_integral = float(self._work["diag"][it.D_PI_INT])
-            hit = hit or bool(self._work["diag"][it.D_HIT])
-        sh = st.shaper
-        for name in INPUT_FIELDS:
-            if plan is None or name not in plan.rate:  # embedded: follow it
-                sh.value[name] = kin[name][0]
-                sh.rate[name] = kin[name][1]
-        limited = 0 if plan is None else plan.limited
-        return self._outputs(kin, iters_max, iters_sum / n_sub, hit, limited, subdivided)
+            st.increment, self._increment1 = self._increment1, st.increment
+        st.t_s = float(fs[stp.F_T])
+        st.top_angle_rad = float(fs[stp.F_ANGLE])
+        self._last_om = float(fs[stp.F_OM])
+        st.bit_dir = float(fs[stp.F_DIR])
+        st.pi_integral = float(fs[stp.F_PI])
+        st.stick = bool(ns[stp.N_STICK])
+        st.slow_steps = int(ns[stp.N_SLOW])
+        st.step = int(ns[stp.N_STEP])
+        return int(k)
 
     def _outputs(
         self, kin, iters_max: int, iters_mean: float, hit: bool, limited: int, subdivided: int
@@ -1010,7 +1078,7 @@ class Simulator:
         top_torque = float(diag[it.D_TMOTOR]) if self._pi_mode else float(self._react[1])
         mid = sys_.mid_seawater_node
         mon = sys_.monitor_node
-        w_plat = -kin["heave_m"][0]
+        w_plat = -float(kin[stp.IN_HEAVE, 0])
         finite, r_max, j = _scan_state(d, self._hole_u)
         if not finite:
             raise SolverError(
@@ -1048,11 +1116,11 @@ class Simulator:
             top_torque_nm=top_torque,
             top_displacement_m=float(d[tw] - self.static.d[tw]),
             stroke_m=stroke,
-            heave_m=kin["heave_m"][0],
-            drift_x_m=kin["drift_x_m"][0],
-            drift_y_m=kin["drift_y_m"][0],
-            rotary_speed_cmd_rad_s=kin["rotary_speed_rad_s"][0],
-            compensator_force_cmd_n=kin["compensator_force_n"][0],
+            heave_m=float(kin[stp.IN_HEAVE, 0]),
+            drift_x_m=float(kin[stp.IN_DRIFT_X, 0]),
+            drift_y_m=float(kin[stp.IN_DRIFT_Y, 0]),
+            rotary_speed_cmd_rad_s=float(kin[stp.IN_ROTARY, 0]),
+            compensator_force_cmd_n=float(kin[stp.IN_FORCE, 0]),
             rotary_speed_rad_s=float(v[tth]),
             lateral_z_m=self._sea_z.copy(),
             lateral_u_m=d[self._sea_u],  # fancy indexing: a copy
