@@ -477,7 +477,9 @@ def _internal_force_3(d, elem, flags, gauss_s, gauss_w, f):
 @njit
 def tangent_band(d, elem, flags, gauss_s, gauss_w, k_band):
     """Add the element tangents d2V/dd2 to ``k_band`` (symmetric lower band storage,
-    ab[i - j, j] = A[i, j])."""
+    ab[i - j, j] = A[i, j]). Only the lower triangle of each element tangent is formed (the
+    entries the band holds, each summed in the same order as the full product: the same bits,
+    in about 0.85 of the time; issue 11)."""
     n_el = elem.shape[0]
     ng = gauss_s.shape[0]
     xi = flags[0]
@@ -531,11 +533,13 @@ def tangent_band(d, elem, flags, gauss_s, gauss_w, k_band):
                         vm = wl * val[k, r, mm]
                         for n in range(nnz[c]):
                             jn = idx[k, c, n]
+                            if jn > im:
+                                break  # (idx rows ascend) the band holds the lower triangle
                             vv = vm * val[k, c, n]
                             ke[im, jn] += hrc * vv
         kr = xi * ea * length
         for i in range(12):
-            for j in range(12):
+            for j in range(i + 1):
                 ke[i, j] += kr * gv[i] * gv[j]
         for i in range(12):
             for j in range(i + 1):
