@@ -161,8 +161,11 @@ def test_benchmark_breakdown_leaves_the_run_unchanged() -> None:
     calls = probed.newton_counts.copy()
     prof = _kernel_profile(probed)
     assert np.array_equal(probed.newton_counts, calls)
-    for key in ("residual_us", "correction_us", "refresh_us", "python_step_us", "newton_call_us"):
+    for key in ("residual_us", "correction_us", "refresh_us", "python_step_us", "loop_call_us"):
         assert prof[key] > 0.0, key
+    # a difference of two timings (the bounded attempt less the loop's entry): at 50 m
+    # elements the predictor is within the noise of the entry
+    assert prof["newton_call_us"] >= 0.0
     for _ in range(20):
         a, b = probed.advance(), plain.advance()
     assert a.wob_n == b.wob_n and a.bit_speed_rad_s == b.bit_speed_rad_s
@@ -212,9 +215,10 @@ def test_compiled_stepping_loop_gives_the_python_bits(case: str) -> None:
         np.testing.assert_array_equal(getattr(loop._st, name), getattr(python._st, name))
     assert loop._st.refreshes == python._st.refreshes
     np.testing.assert_array_equal(loop.newton_counts[:3], python.newton_counts[:3])
-    assert loop.newton_counts[3] >= n and python.newton_counts[3] == 0
-    if case == "fallbacks":  # the hand-back path was taken
-        assert loop._st.subdivisions > 0 and loop.newton_counts[3] > n
+    # every period enters the loop unless a refresh is due at its first step
+    assert loop.newton_counts[3] >= n - loop._st.refreshes and python.newton_counts[3] == 0
+    if case == "fallbacks":  # failed steps handed back, and subdivided by the Python path
+        assert loop._st.subdivisions > 0 and loop.newton_counts[3] > 0
 
 
 @pytest.mark.parametrize("period_s", [0.001, 0.005])

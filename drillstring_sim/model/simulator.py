@@ -281,13 +281,30 @@ class Simulator:
         # state the compiled stepping loop reads and writes (stepping.run_steps, _run_steps).
         # ``compiled_steps`` False runs every step through the Python path instead (the same
         # bits, tests/test_model_speed.py; for tests and debugging).
-        self._kin_mode = np.full(stp.N_IN, stp.KIN_ZERO, dtype=np.int64)
-        self._kin_par = np.zeros((stp.N_IN, stp.N_KIN_PAR))
+        self._kin_mode_embedded, self._kin_par_embedded = self._embedded_path()
+        self._kin_mode = self._kin_mode_embedded.copy()
+        self._kin_par = self._kin_par_embedded.copy()
         self._kin = np.zeros((stp.N_IN, 3))
+        br = cfg.bit_rock
         self._fs = np.zeros(stp.N_F)
+        self._fs[stp.F_DT] = self.dt_s
+        self._fs[stp.F_REFRESH_INTERVAL] = num.refresh_interval_s
+        self._fs[stp.F_STICK_VEL] = br.stick_velocity_rad_s
+        self._fs[stp.F_BIT_RADIUS] = br.bit_radius_m
+        self._fs[stp.F_MU_STATIC] = br.static_friction
         self._ns = np.zeros(stp.N_N, dtype=np.int64)
+        self._ns[stp.N_PI_MODE] = 1 if self._pi_mode else 0
         self.compiled_steps = True
-        self._set_kinematics(None)
+        w = self._work
+        # stepping.run_steps's arguments that are the same arrays for the simulator's life
+        self._loop_args = (
+            self._kin_mode, self._kin_par, self._kin, self._fs, self._ns, self._fixed,
+            self._top_dofs, self._top_mask, self._top, self._mass_m, self._c_rigid,
+            sys_.elem, sys_.flags, GAUSS_S, GAUSS_W, sys_.gravity_load_n, sys_.node, self._p,
+            self._idx, w["s"], w["r"], w["diag"], w["knode"], w["delta"], self._free,
+            self._free_stick, self._tol_force, self._rho, self._react, self.newton_counts,
+            self._status,
+        )  # fmt: skip
 
         # The paper's start: twist zero, bit stuck, the rotary starting at t = 0 (§2.7).
         d0 = self.static.d.copy()
@@ -612,35 +629,48 @@ class Simulator:
         return self._refresh(st.d, st.v)
 
     # ------------------------------------------------------------------ stepping
-    def _set_kinematics(self, plan: ip.PeriodPlan | None) -> None:
-        """The input path of the coming period (stepping.input_kinematics): a controller input
-        with a plan follows its line (inputs.py); otherwise the heave and drift follow the
-        embedded motion (eqs 40-41), the rotary speed the configured ramp, and the compensator
-        force is zero."""
+    def _embedded_path(self) -> tuple[np.ndarray, np.ndarray]:
+        """The inputs' path without a controller (stepping.input_kinematics modes and
+        parameters): the heave and drift of the embedded motion (eqs 40-41), the rotary speed
+        of the configured ramp, no compensator force."""
         pf = self.cfg.platform
         dr, hv = pf.drift, pf.heave
         td = self.cfg.top_drive
         drift = (dr.mean_m, dr.amplitude_m, dr.period_s, dr.phase_rad)
-        embedded = (
+        rows = (
             (stp.KIN_HEAVE, (hv.amplitude_m, hv.period_s, hv.phase_rad)),
             (stp.KIN_DRIFT, (*drift, math.cos(dr.direction_rad))),
             (stp.KIN_DRIFT, (*drift, math.sin(dr.direction_rad))),
             (stp.KIN_RAMP, (td.rotary_speed_rad_s, td.ramp_time_s)),
             (stp.KIN_ZERO, ()),
         )
-        mode, par = self._kin_mode, self._kin_par
-        for f, name in enumerate(INPUT_FIELDS):
-            if plan is not None and name in plan.rate:
-                m, values = stp.KIN_PLAN, (plan.start[name], plan.rate[name], plan.t0_s)
-            else:
-                m, values = embedded[f]
+        mode = np.empty(stp.N_IN, dtype=np.int64)
+        par = np.zeros((stp.N_IN, stp.N_KIN_PAR))
+        for f, (m, values) in enumerate(rows):
             mode[f] = m
             par[f, : len(values)] = values
+        return mode, par
 
-    def _kin_at(self, t_s: float) -> np.ndarray:
+    def _set_kinematics(self, plan: ip.PeriodPlan | None) -> None:
+        """The input path of the coming period (stepping.input_kinematics): a controller input
+        with a plan follows its line (inputs.py), the others their embedded path."""
+        mode, par = self._kin_mode, self._kin_par
+        mode[:] = self._kin_mode_embedded
+        par[:] = self._kin_par_embedded
+        if plan is None:
+            return
+        for f, name in enumerate(INPUT_FIELDS):
+            rate = plan.rate.get(name)
+            if rate is not None:
+                mode[f] = stp.KIN_PLAN
+                par[f, 0] = plan.start[name]
+                par[f, 1] = rate
+                par[f, 2] = plan.t0_s
+
+    def _kin_at(self, t_s: float, out: np.ndarray | None = None) -> np.ndarray:
         """(value, rate, acceleration) of every input (rows in the order of INPUT_FIELDS) at
-        ``t_s`` on the period's path (``_set_kinematics``)."""
-        kin = np.empty((stp.N_IN, 3))
+        ``t_s`` on the period's path (``_set_kinematics``), into ``out`` or a new array."""
+        kin = np.empty((stp.N_IN, 3)) if out is None else out
         stp.input_kinematics(t_s, self._kin_mode, self._kin_par, kin)
         return kin
 
@@ -762,6 +792,7 @@ class Simulator:
 
     def _set_dt(self, dt_s: float) -> None:
         self.dt_s = dt_s
+        self._fs[stp.F_DT] = dt_s
         _, self._c1, self._c2 = newmark_coefficients(dt_s, self.cfg.numerics.newmark_gamma)
         self._p[it.P_DT] = dt_s
 
@@ -944,13 +975,13 @@ class Simulator:
         subdivided = 0
         k = 0
         while k < n_sub:
-            if self.compiled_steps:
+            if self.compiled_steps and not self._refresh_due():
                 k = self._run_steps(k)
                 if k == n_sub:
                     break
             subdivided += self._python_step(k, n_sub)
             k += 1
-        kin = self._kin_at(st.t_s)  # the last step's (t_s is its end)
+        kin = self._kin  # the last step's (either path leaves it there)
         sh = st.shaper
         for f, name in enumerate(INPUT_FIELDS):
             if plan is None or name not in plan.rate:  # embedded: follow it
@@ -972,7 +1003,7 @@ class Simulator:
         dt = self.dt_s
         ns = self._ns
         t1 = st.t_s + dt
-        kin = self._kin_at(t1)
+        kin = self._kin_at(t1, self._kin)  # where run_steps leaves it too
         om0 = self._last_om
         om1 = float(kin[stp.IN_ROTARY, 0])
         top_angle = st.top_angle_rad + 0.5 * dt * (om0 + om1)
@@ -1016,51 +1047,32 @@ class Simulator:
         the index of the first step it left to ``_python_step`` (``steps_per_output``: none).
         ``max_it``: the Newton iteration bound (default numerics.max_newton_iterations)."""
         st = self._st
-        sys_ = self.system
-        w = self._work
-        br = self.cfg.bit_rock
         fs, ns = self._fs, self._ns
-        fs[stp.F_T] = st.t_s
-        fs[stp.F_ANGLE] = st.top_angle_rad
-        fs[stp.F_OM] = self._last_om
-        fs[stp.F_DIR] = st.bit_dir
-        fs[stp.F_PI] = st.pi_integral
-        fs[stp.F_LAST_REFRESH] = st.last_refresh_t_s
-        fs[stp.F_DT] = self.dt_s
-        fs[stp.F_REFRESH_INTERVAL] = self.cfg.numerics.refresh_interval_s
-        fs[stp.F_STICK_VEL] = br.stick_velocity_rad_s
-        fs[stp.F_BIT_RADIUS] = br.bit_radius_m
-        fs[stp.F_MU_STATIC] = br.static_friction
-        ns[stp.N_STICK] = 1 if st.stick else 0
-        ns[stp.N_SLOW] = st.slow_steps
-        ns[stp.N_STEP] = st.step
-        ns[stp.N_SWAPS] = 0
-        ns[stp.N_PI_MODE] = 1 if self._pi_mode else 0
+        # F_T .. F_LAST_REFRESH and N_STICK .. N_SWAPS, in their order
+        fs[: stp.F_LAST_REFRESH + 1] = (
+            st.t_s, st.top_angle_rad, self._last_om, st.bit_dir, st.pi_integral,
+            st.last_refresh_t_s,
+        )  # fmt: skip
+        ns[: stp.N_SWAPS + 1] = (1 if st.stick else 0, st.slow_steps, st.step, 0)
         k = stp.run_steps(
-            k0, self.steps_per_output, self._kin_mode, self._kin_par, self._kin, fs, ns,
-            st.d, st.v, st.a, self._d1, self._v1, self._a1, st.increment, self._increment1,
-            self._fixed, self._top_dofs, self._top_mask, self._top, self._mass_m,
-            st.damp_band, self._c_rigid, sys_.elem, sys_.flags, GAUSS_S, GAUSS_W,
-            sys_.gravity_load_n, sys_.node, self._p, self._idx, w["s"], w["r"], w["diag"],
-            w["knode"], st.factor, w["delta"], st.stick_column, st.slip_sigma, self._free,
-            self._free_stick, self._c1, self._c2, self._tol_force,
+            k0, self.steps_per_output, st.d, st.v, st.a, self._d1, self._v1, self._a1,
+            st.increment, self._increment1, st.damp_band, st.factor, st.stick_column,
+            st.slip_sigma, self._c1, self._c2,
             self.cfg.numerics.max_newton_iterations if max_it is None else max_it,
-            self._rho, self._react, self.newton_counts, self._status,
+            *self._loop_args,
         )  # fmt: skip
         if ns[stp.N_SWAPS] % 2:  # the loop swapped state and trial arrays an odd number of times
             st.d, self._d1 = self._d1, st.d
             st.v, self._v1 = self._v1, st.v
             st.a, self._a1 = self._a1, st.a
             st.increment, self._increment1 = self._increment1, st.increment
-        st.t_s = float(fs[stp.F_T])
-        st.top_angle_rad = float(fs[stp.F_ANGLE])
-        self._last_om = float(fs[stp.F_OM])
-        st.bit_dir = float(fs[stp.F_DIR])
-        st.pi_integral = float(fs[stp.F_PI])
-        st.stick = bool(ns[stp.N_STICK])
-        st.slow_steps = int(ns[stp.N_SLOW])
-        st.step = int(ns[stp.N_STEP])
-        return int(k)
+        t, angle, om, bit_dir, pi_int = fs[: stp.F_LAST_REFRESH].tolist()
+        st.t_s, st.top_angle_rad, self._last_om, st.bit_dir, st.pi_integral = (
+            t, angle, om, bit_dir, pi_int,
+        )  # fmt: skip
+        stick, slow, step = ns[: stp.N_SWAPS].tolist()
+        st.stick, st.slow_steps, st.step = stick != 0, slow, step
+        return k
 
     def _outputs(
         self, kin, iters_max: int, iters_mean: float, hit: bool, limited: int, subdivided: int
@@ -1227,9 +1239,11 @@ class Simulator:
 def _scan_state(d, hole_u):
     """(every entry of ``d`` finite, the largest radial displacement hypot(u, v) over the nodes
     whose u DOF is ``hole_u[k]``, its index k; -1 when there is none or ``d`` is not finite)."""
+    zero = 0.0  # stays 0 unless an entry is inf or nan (a sum the compiler vectorises)
     for i in range(d.shape[0]):
-        if not math.isfinite(d[i]):
-            return False, 0.0, -1
+        zero += d[i] * 0.0
+    if zero != 0.0 or not math.isfinite(zero):
+        return False, 0.0, -1
     r_max = 0.0
     k_max = -1
     for k in range(hole_u.shape[0]):

@@ -118,11 +118,6 @@ def step_values(s, t1, kin, pi_integral, stick, bit_dir):
 def run_steps(
     k0,
     n_sub,
-    kin_mode,
-    kin_par,
-    kin,
-    fs,
-    ns,
     d,
     v,
     a,
@@ -131,12 +126,23 @@ def run_steps(
     a1,
     increment,
     increment1,
+    damp_band,
+    factor,
+    stick_column,
+    slip_sigma,
+    c1,
+    c2,
+    max_it,
+    kin_mode,
+    kin_par,
+    kin,
+    fs,
+    ns,
     fixed,
     top_dofs,
     top_mask,
     top,
     mass_band,
-    damp_band,
     c_rigid,
     elem,
     flags,
@@ -150,16 +156,10 @@ def run_steps(
     r,
     diag,
     knode,
-    factor,
     delta,
-    stick_column,
-    slip_sigma,
     free,
     free_stick,
-    c1,
-    c2,
     tol,
-    max_it,
     rho,
     react,
     counts,
@@ -171,7 +171,9 @@ def run_steps(
 
     The state is (d, v, a, increment) with ``fs``/``ns``; each accepted step swaps them with
     the trial arrays (d1, v1, a1, increment1) as the Python loop swaps its references, and
-    counts the swaps in ``ns[N_SWAPS]`` (the caller swaps its references when it is odd)."""
+    counts the swaps in ``ns[N_SWAPS]`` (the caller swaps its references when it is odd).
+    The arguments from ``kin_mode`` on are the same arrays for a simulator's life
+    (``Simulator._loop_args``)."""
     dt = fs[F_DT]
     bth = idx[it.I_BIT_TH]
     counts[3] += 1
