@@ -353,3 +353,19 @@ def test_steady_rotation_at_zero_speed_is_not_pre_twisted() -> None:
     assert out.stick
     assert abs(out.bit_twist_rad) < 1e-9
     assert abs(out.wob_n - 80e3) < 1.0
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_state_scan_finds_a_non_finite_entry_anywhere(bad: float) -> None:
+    # simulator._scan_state checks finiteness as a sum (d * 0 is 0 unless d is inf or nan):
+    # one bad entry at the start, the middle or the end of the state is found, compiled or not
+    from drillstring_sim.model.simulator import _scan_state
+
+    hole_u = np.array([0, 6], dtype=np.int64)
+    d = np.zeros(1001)
+    d[6], d[8] = 3.0, 4.0
+    assert _scan_state(d, hole_u) == (True, 5.0, 1)
+    for i in (0, 500, 1000):
+        e = d.copy()
+        e[i] = bad
+        assert _scan_state(e, hole_u) == (False, 0.0, -1)
