@@ -25,7 +25,11 @@ def _kernel_profile(sim) -> dict[str, float]:
     stepping loop replaced by a no-op (plan, input path, outputs; per step), the cost of
     entering that loop (stepping.run_steps: arguments in and out), and per step attempt what
     the loop does besides the residual and the corrections (input kinematics, step values,
-    the predictor; an attempt bounded to no iteration). The state is restored afterwards."""
+    the predictor; an attempt bounded to no iteration). Each piece is timed alone, in a loop
+    that keeps its data in cache; ``newton_pair_us`` times a residual and a correction in turns,
+    as a step runs them, which costs more than the two alone once their arrays no longer fit
+    in the core's cache together (``breakdown_interplay_us``). The state is restored
+    afterwards."""
     from .model import integrator as it
     from .model import newton as nw
     from .model.banded import band_solve
@@ -70,6 +74,11 @@ def _kernel_profile(sim) -> dict[str, float]:
 
     saved = sim.save_state()
     counts = sim.newton_counts.copy()
+
+    def newton_pair() -> None:
+        it.residual(*args)
+        correction()
+
     out = {
         "residual_us": med(lambda: it.residual(*args), 300),
         "internal_force_us": med(
@@ -79,6 +88,17 @@ def _kernel_profile(sim) -> dict[str, float]:
         "correction_us": med(correction, 300),
         "refresh_us": med(lambda: sim._refresh(st.d, st.v), 10),
     }
+    # the pair less its two pieces, timed in turns (a difference of timings: drift cancels)
+    pair, extra = [], []
+    for _ in range(9):
+        t_res, t_cor, t_pair = (
+            timeit.timeit(fn, number=100, timer=time.process_time) / 100
+            for fn in (lambda: it.residual(*args), correction, newton_pair)
+        )
+        pair.append(t_pair)
+        extra.append(t_pair - t_res - t_cor)
+    out["newton_pair_us"] = 1e6 * float(np.median(pair))
+    out["newton_pair_extra_us"] = 1e6 * float(np.median(extra))
     sim.restore_state(saved)
     n_sub = sim.steps_per_output
     # entering the compiled loop past its last step: arguments in and out only
@@ -107,7 +127,8 @@ def _kernel_profile(sim) -> dict[str, float]:
 def _breakdown(res: dict[str, Any], dt_s: float) -> dict[str, float]:
     """Where the measured step time goes: each piece's cost times how often a step runs it, as
     a fraction of the step's CPU time (``breakdown_accounted_fraction``; the pieces are timed in
-    CPU time) and of its wall time (the same on a quiet machine)."""
+    CPU time) and of its wall time (the same on a quiet machine). ``interplay``: what the
+    residual and the correction cost more in turns than alone (cache), per correction."""
     parts = {
         "residual": res["residual_us"] * res["residuals_per_step"],
         "correction": res["correction_us"] * res["newton_corrections_per_step"],
@@ -115,6 +136,7 @@ def _breakdown(res: dict[str, Any], dt_s: float) -> dict[str, float]:
         "python": res["python_step_us"]
         + res["loop_call_us"] * res["loop_calls_per_step"]
         + res["newton_call_us"] * res["newton_calls_per_step"],
+        "interplay": max(0.0, res["newton_pair_extra_us"]) * res["newton_corrections_per_step"],
     }
     out = {f"breakdown_{k}_us": v for k, v in parts.items()}
     out["breakdown_accounted_fraction"] = sum(parts.values()) / res["step_cpu_us"]
@@ -208,6 +230,7 @@ def _print_table(rows: list[dict[str, Any]]) -> None:
         ("refresh_us", "refresh us", "{:.0f}"),
         ("refreshes_per_s", "refresh/s", "{:.1f}"),
         ("python_step_us", "python us", "{:.1f}"),
+        ("breakdown_interplay_us", "cache us", "{:.1f}"),
         ("breakdown_accounted_fraction", "accounted", "{:.2f}"),
     ]
     print("  ".join(h for _, h, _ in cols))

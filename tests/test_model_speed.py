@@ -161,11 +161,13 @@ def test_benchmark_breakdown_leaves_the_run_unchanged() -> None:
     calls = probed.newton_counts.copy()
     prof = _kernel_profile(probed)
     assert np.array_equal(probed.newton_counts, calls)
-    for key in ("residual_us", "correction_us", "refresh_us", "python_step_us", "loop_call_us"):
+    keys = ("residual_us", "correction_us", "newton_pair_us", "refresh_us", "python_step_us")
+    for key in (*keys, "loop_call_us"):
         assert prof[key] > 0.0, key
     # a difference of two timings (the bounded attempt less the loop's entry): at 50 m
     # elements the predictor is within the noise of the entry
     assert prof["newton_call_us"] >= 0.0
+    assert np.isfinite(prof["newton_pair_extra_us"])  # a difference too: either sign
     for _ in range(20):
         a, b = probed.advance(), plain.advance()
     assert a.wob_n == b.wob_n and a.bit_speed_rad_s == b.bit_speed_rad_s
