@@ -21,6 +21,7 @@ from drillstring_sim.model import element as el
 from drillstring_sim.model.banded import band_matvec
 from drillstring_sim.model.bitrock import (
     friction_coefficient,
+    karnopp_switch,
     slip_torque,
     static_torque_limit,
     weight_on_bit,
@@ -372,6 +373,18 @@ def test_weight_on_bit_law_with_bounce() -> None:
     assert tb == pytest.approx(6261.5, rel=1e-4)
     assert static_torque_limit(80e3, 0.1555, 0.8) == pytest.approx(9952.0, rel=1e-4)
     assert slip_torque(-5.0, -1.0, 80e3, 0.1555, 0.8, 0.5, 0.9)[0] == pytest.approx(-tb)
+
+
+def test_karnopp_switch_eq45() -> None:
+    # (stick, direction, bit speed, holding torque, WOB, R_b, mu_s, stick velocity): T_0 = 9952
+    args = (80e3, 0.1555, 0.8, 0.1)
+    assert karnopp_switch(False, 1.0, 2.0, 0.0, *args) == (True, False, 1.0)  # slips on
+    assert karnopp_switch(False, 1.0, 0.05, 0.0, *args) == (False, True, 1.0)  # speed reached 0
+    assert karnopp_switch(False, -1.0, 0.5, 0.0, *args) == (False, True, -1.0)  # reversed: held
+    assert karnopp_switch(True, 1.0, 0.0, 9000.0, *args) == (True, True, 1.0)  # held within T_0
+    # beyond T_0 the bit breaks away against the holding torque
+    assert karnopp_switch(True, 1.0, 0.0, 11000.0, *args) == (False, False, -1.0)
+    assert karnopp_switch(True, 1.0, 0.0, -11000.0, *args) == (False, False, 1.0)
 
 
 def test_current_profile_a27() -> None:

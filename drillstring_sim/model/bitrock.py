@@ -63,6 +63,26 @@ def slip_torque(speed_rad_s, direction, wob_n, radius_m, mu_static, mu_coulomb, 
     return direction * mu * radius_m * wob_n, dmu * radius_m * wob_n
 
 
+@njit
 def static_torque_limit(wob_n: float, radius_m: float, mu_static: float) -> float:
     """Eq 45: T_0 = mu_s R_b W_b, the largest torque the rock holds in stick."""
     return mu_static * radius_m * wob_n
+
+
+@njit
+def karnopp_switch(
+    stick, bit_dir, bit_speed, hold_torque, wob_n, radius_m, mu_static, stick_velocity
+):
+    """Eq 45's switching after a step solved with the bit in ``stick`` (slipping in ``bit_dir``
+    otherwise): (keep, stick, bit_dir). ``keep``: the solved step stands; else it is solved
+    again with the returned flags: a slipping bit whose speed reached zero within the step
+    (``bit_speed * bit_dir <= stick_velocity``) is held, a held bit whose holding torque
+    exceeds T_0 breaks away against it. Simulator._solve_step and stepping.run_steps decide
+    with this, so the Python path and the compiled one switch alike."""
+    if not stick:
+        if bit_speed * bit_dir <= stick_velocity:
+            return False, True, bit_dir
+        return True, False, bit_dir
+    if abs(hold_torque) > static_torque_limit(wob_n, radius_m, mu_static):
+        return False, False, (-1.0 if hold_torque > 0.0 else 1.0)
+    return True, True, bit_dir

@@ -41,7 +41,7 @@ from .banded import (
     new_band,
     new_band_rows,
 )
-from .bitrock import slip_torque, static_torque_limit
+from .bitrock import karnopp_switch, slip_torque
 from .damping import DampingModel, build_damping
 from .element import GAUSS_S, GAUSS_W, tangent_band
 from .environment import drift_offset, heave_motion
@@ -771,18 +771,13 @@ class Simulator:
                     return -1
             total += n_it
             solved = (stick, bit_dir)
-            if not stick:
-                if self._v1[bth] * bit_dir <= br.stick_velocity_rad_s:
-                    stick = True  # speed reached zero within the step: hold the bit
-                    continue
+            # react[2]: the torque the rock must supply to hold the bit
+            keep, stick, bit_dir = karnopp_switch(
+                stick, bit_dir, self._v1[bth], self._react[2], w["diag"][it.D_WOB],
+                br.bit_radius_m, br.static_friction, br.stick_velocity_rad_s,
+            )  # fmt: skip
+            if keep:
                 break
-            t_hold = self._react[2]  # torque the rock must supply to hold the bit
-            t0 = static_torque_limit(w["diag"][it.D_WOB], br.bit_radius_m, br.static_friction)
-            if abs(t_hold) > t0:
-                stick = False
-                bit_dir = -1.0 if t_hold > 0.0 else 1.0
-                continue
-            break
         else:
             # Stick and slip both rejected four times (a bit at the edge of breakaway): keep
             # the state solved last with the flags it was solved with; the next step decides.

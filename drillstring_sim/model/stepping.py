@@ -24,6 +24,7 @@ from __future__ import annotations
 from . import integrator as it
 from . import newton as nw
 from ._jit import njit
+from .bitrock import karnopp_switch
 from .environment import drift_offset_jit, heave_motion_jit
 
 # Inputs, in the order of inputs.INPUT_FIELDS (rows of ``kin``/``kin_mode``/``kin_par``).
@@ -214,21 +215,13 @@ def run_steps(
                 break
             total += n_it
             solved_stick, solved_dir = stick, bit_dir
-            if not stick:
-                if v1[bth] * bit_dir <= fs[F_STICK_VEL]:
-                    stick = True  # speed reached zero within the step: hold the bit
-                    continue
-                decided = True
+            # react[2]: the torque the rock must supply to hold the bit
+            decided, stick, bit_dir = karnopp_switch(
+                stick, bit_dir, v1[bth], react[2], diag[it.D_WOB], fs[F_BIT_RADIUS],
+                fs[F_MU_STATIC], fs[F_STICK_VEL],
+            )  # fmt: skip
+            if decided:
                 break
-            t_hold = react[2]  # torque the rock must supply to hold the bit
-            # bitrock.static_torque_limit: T_0 = mu_s R_b W_b (eq 45)
-            t0 = fs[F_MU_STATIC] * fs[F_BIT_RADIUS] * diag[it.D_WOB]
-            if abs(t_hold) > t0:
-                stick = False
-                bit_dir = -1.0 if t_hold > 0.0 else 1.0
-                continue
-            decided = True
-            break
         if failed or status[0] == 0.0:
             # the Python path refreshes at the state, re-solves, subdivides: it repeats the
             # step from what it read before this one (the trial arrays are scratch)
