@@ -44,7 +44,6 @@ from .banded import (
 from .bitrock import karnopp_switch, slip_torque
 from .damping import DampingModel, build_damping
 from .element import GAUSS_S, GAUSS_W, tangent_band
-from .environment import drift_offset, heave_motion
 from .integrator import newmark_coefficients
 from .mesh import DOF_PER_NODE, TH
 from .statics import solve_static
@@ -244,6 +243,7 @@ class Simulator:
         )
 
         # Static state (eq 46). Top: platform offset S(0), no heave, no twist.
+        self._kin_mode_embedded, self._kin_par_embedded = self._embedded_path()
         emb = self.embedded_inputs(0.0)
         static_presc = np.array(sorted(set(self._presc) | {sys_.top_w, sys_.top_th}))
         values = self._prescribed_values(static_presc, emb, 0.0)
@@ -281,7 +281,6 @@ class Simulator:
         # state the compiled stepping loop reads and writes (stepping.run_steps, _run_steps).
         # ``compiled_steps`` False runs every step through the Python path instead (the same
         # bits, tests/test_model_speed.py; for tests and debugging).
-        self._kin_mode_embedded, self._kin_par_embedded = self._embedded_path()
         self._kin_mode = self._kin_mode_embedded.copy()
         self._kin_par = self._kin_par_embedded.copy()
         self._kin = np.zeros((stp.N_IN, 3))
@@ -409,24 +408,11 @@ class Simulator:
         return self._st.t_s
 
     def embedded_inputs(self, t_s: float) -> StepInputs:
-        """The config's platform motion (eqs 40-41) and rotary speed at ``t_s``."""
-        pf = self.cfg.platform
-        dr = pf.drift
-        s_off, _, _ = drift_offset(t_s, dr.mean_m, dr.amplitude_m, dr.period_s, dr.phase_rad)
-        h, _, _ = heave_motion(t_s, pf.heave.amplitude_m, pf.heave.period_s, pf.heave.phase_rad)
-        return StepInputs(
-            heave_m=h,
-            drift_x_m=s_off * math.cos(dr.direction_rad),
-            drift_y_m=s_off * math.sin(dr.direction_rad),
-            rotary_speed_rad_s=self._embedded_rotary(t_s),
-            compensator_force_n=0.0,
-        )
-
-    def _embedded_rotary(self, t_s: float) -> float:
-        td = self.cfg.top_drive
-        if td.ramp_time_s > 0.0 and t_s < td.ramp_time_s:
-            return td.rotary_speed_rad_s * t_s / td.ramp_time_s
-        return td.rotary_speed_rad_s
+        """The config's platform motion (eqs 40-41) and rotary speed at ``t_s`` (the embedded
+        path the steps follow without a controller: ``_embedded_path``)."""
+        kin = np.empty((stp.N_IN, 3))
+        stp.input_kinematics(t_s, self._kin_mode_embedded, self._kin_par_embedded, kin)
+        return StepInputs(**dict(zip(INPUT_FIELDS, kin[:, 0].tolist(), strict=True)))
 
     def _prescribed_values(self, dofs: np.ndarray, inp: StepInputs, top_angle: float) -> np.ndarray:
         """Values of prescribed DOFs for the static solve (model frame: y_model = -y_ros)."""
