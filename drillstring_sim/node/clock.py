@@ -20,6 +20,11 @@ Modes (``clock_mode``):
   is counted (:attr:`ClockStatus.timeouts`) and the missing topics are named - the node never
   hangs on a controller that died.
 
+The stepping loop may sleep elsewhere than in :meth:`next_period` (synchronous lockstep: in
+rcl's wait on the input subscriptions, node/input_poll.py): it then asks :meth:`try_period`
+after each wake-up, sleeps at most :meth:`wait_time`, and the clock calls its waker
+(:meth:`set_waker`) whenever another thread gives the loop something to do.
+
 ``paused`` stops the grants of every mode except explicit step requests (a paused node can be
 stepped, in any mode). Changing the mode, the time scale or resuming re-anchors the real-time
 deadlines, so the node never races to "catch up" the time it was paused.
@@ -116,6 +121,19 @@ class SteppingClock:
         self._granted = 0
         self._done = 0
         self._anchor = True  # (re)start the real-time deadlines at the next grant
+        self._waker: Callable[[], None] | None = None
+
+    def set_waker(self, waker: Callable[[], None] | None) -> None:
+        """``waker()`` is called (from the calling thread) whenever a request, a pause, a new
+        setting, :meth:`wake` or :meth:`close` may let the loop go on: it wakes a loop that
+        sleeps outside :meth:`next_period`."""
+        self._waker = waker
+
+    def _notify(self) -> None:
+        """Wake every waiter (call with the lock held)."""
+        self._cond.notify_all()
+        if self._waker is not None:
+            self._waker()
 
     # -- configuration (live) -------------------------------------------------------------------
 
@@ -160,7 +178,7 @@ class SteppingClock:
                 self._reset_sync()
             if timeout_s is not None:
                 self._timeout_s = float(timeout_s)
-            self._cond.notify_all()
+            self._notify()
 
     def set_paused(self, paused: bool) -> None:
         """Pause (only step requests are granted) or resume."""
@@ -169,18 +187,18 @@ class SteppingClock:
                 self._paused = paused
                 self._anchor = True
                 self._reset_sync()
-            self._cond.notify_all()
+            self._notify()
 
     def close(self) -> None:
         """Stop: every wait returns at once and no further period is granted."""
         with self._cond:
             self._closed = True
-            self._cond.notify_all()
+            self._notify()
 
     def wake(self) -> None:
         """Make a waiting :meth:`next_period` return (the loop has something else to do)."""
         with self._cond:
-            self._cond.notify_all()
+            self._notify()
 
     def _reset_sync(self) -> None:
         self._sync_budget = 0
@@ -213,7 +231,7 @@ class SteppingClock:
                 raise ValueError(f"periods must be >= 1, got {n}")
             self._requested += n
             target = self._granted + self._requested
-            self._cond.notify_all()
+            self._notify()
             return target
 
     def wait_done(self, target: int, timeout_s: float) -> bool:
@@ -248,6 +266,19 @@ class SteppingClock:
             if self._closed:
                 return None
             return self._try_grant()
+
+    def try_period(self) -> Grant | None:
+        """A Grant when one period may be simulated now, else None (never blocks)."""
+        with self._cond:
+            if self._closed:
+                return None
+            return self._try_grant()
+
+    def wait_time(self, max_wait_s: float = 0.1) -> float:
+        """How long the loop may sleep (at most ``max_wait_s``) before a grant can come due on
+        its own (a real-time deadline, a synchronous wait's timeout)."""
+        with self._cond:
+            return 0.0 if self._closed else self._wait_time(max_wait_s)
 
     def period_done(self, grant: Grant) -> None:
         """The granted period is simulated and its outputs are published (or held)."""

@@ -20,12 +20,22 @@ Thin adapters over :mod:`drillstring_sim.control` (docs/controllers.md):
 
 Subscriptions use the sensor-data QoS (best effort, keep last 5), as do the command publishers
 (sim_node subscribes its inputs best effort).
+
+The samples (and, with ``use_sim_time``, /clock) are taken by the node's main thread itself
+(:meth:`ControllerNode.spin`): it sleeps in rcl's wait on those subscriptions only, takes the
+message and publishes the command, while rclpy's executor serves the rest (the configuration,
+the parameters, the initial command's timer) in a thread of its own. An executor round per
+message rebuilds its wait set over every entity of the node (the parameter services, the
+timers, the subscriptions) and costs 0.3-0.5 ms of Python here; a synchronous lockstep pays it
+for every sample and every /clock, on the critical path of each period (issue 22,
+``drillstring-sim bench --lockstep``).
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 from collections.abc import Callable
 from typing import Any, ClassVar
@@ -33,6 +43,12 @@ from typing import Any, ClassVar
 import yaml
 
 from drillstring_sim.control import ActiveHeaveCompensation, SampledController, SoftTorque
+from drillstring_sim.node.input_poll import InputGroup, InputWaiter, take_waiting
+
+try:  # rclpy's error for a destroyed handle
+    from rclpy._rclpy_pybind11 import InvalidHandle
+except ImportError:  # pragma: no cover - another rclpy layout
+    InvalidHandle = RuntimeError
 
 __all__ = ["AhcNode", "ControllerNode", "SoftTorqueNode", "ahc_main", "softtorque_main"]
 
@@ -40,6 +56,7 @@ CONFIG_TOPIC = "/sim/config"
 JOINT_STATES_TOPIC = "joint_states"
 MOTION_TOPIC = "platform/motion"  # node/motion.py
 LOG_THROTTLE_S = 5.0
+SPIN_WAIT_S = 0.1  # longest sleep of the sample loop (it looks at the context this often)
 
 
 def _float_descriptor(description: str, low: float, high: float) -> Any:
@@ -107,6 +124,12 @@ class ControllerNode:
             ).value
         )
         self.law: SampledController | None = None
+        # the sample subscriptions (and /clock): taken by spin(), never by the executor
+        self.sample_group = InputGroup()
+        self.sample_subs: list[Any] = []
+        # the law and the command between the sample loop and the executor's thread (config,
+        # initial command): one command per sample, never an initial one in between
+        self._lock = threading.Lock()
         self.samples = 0
         self.commands = 0
         self.rejected = 0
@@ -129,10 +152,12 @@ class ControllerNode:
         try:
             session = yaml.safe_load(msg.data)
             config = session["config"]
-            self.law = self.build_law(config)
+            law = self.build_law(config)
         except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
             self.log.error(f"cannot tune from {CONFIG_TOPIC}: {exc}")
             return
+        with self._lock:
+            self.law = law
         self.log.info(f"tuned from {CONFIG_TOPIC}: {self.describe_gains()}")
 
     def build_law(self, config: dict) -> SampledController:
@@ -153,7 +178,10 @@ class ControllerNode:
     # sampling --------------------------------------------------------------------------------
 
     def _offer_initial(self) -> None:
-        if self.law is None or self.samples > 0 or self.pub.get_subscription_count() == 0:
+        if self.samples > 0:  # the loop runs: no more offers, no more wake-ups for them
+            self._initial_timer.cancel()
+            return
+        if self.law is None or self.pub.get_subscription_count() == 0:
             return
         now = time.monotonic()
         if (
@@ -161,9 +189,12 @@ class ControllerNode:
             and now - self._offered_at < self.params["initial_command_period_s"]
         ):
             return
-        self._offered_at = now
-        command = self.law.initial_command()
-        self._publish(command[self.COMMAND_KEY])
+        with self._lock:
+            if self.samples > 0:
+                return
+            self._offered_at = now
+            command = self.law.initial_command()
+            self._publish(command[self.COMMAND_KEY])
 
     def _throttled(self, key: str, text: str) -> None:
         now = time.monotonic()
@@ -173,6 +204,10 @@ class ControllerNode:
 
     def sample(self, stamp_ns: int, measurements: dict[str, float]) -> None:
         """One sample of the plant: check its age, run the law, publish the command."""
+        with self._lock:
+            self._sample(stamp_ns, measurements)
+
+    def _sample(self, stamp_ns: int, measurements: dict[str, float]) -> None:
         if self.law is None:
             self._throttled("config", f"sample ignored: no {CONFIG_TOPIC} received yet")
             return
@@ -198,6 +233,80 @@ class ControllerNode:
     def _publish(self, value: float) -> None:
         self.pub.publish(self._Float64(data=float(value)))
         self.commands += 1
+
+    # spinning --------------------------------------------------------------------------------
+
+    def sample_subscription(self, msg_type: Any, topic: str, callback: Any) -> Any:
+        """A subscription to a sample topic (sensor-data QoS), taken by :meth:`spin`."""
+        sub = self.node.create_subscription(
+            msg_type, topic, callback, self.sensor_qos, callback_group=self.sample_group
+        )
+        self.sample_subs.append(sub)
+        return sub
+
+    def _clock_subscription(self) -> Any:
+        """rclpy's /clock subscription of the node (``use_sim_time``), moved out of the
+        executor's reach so that :meth:`spin` takes it; None when there is none (wall time) or
+        rclpy keeps it elsewhere (then the executor serves it, as before)."""
+        sub = getattr(getattr(self.node, "_time_source", None), "_clock_sub", None)
+        if sub is None or sub not in self.node.subscriptions:
+            return None
+        sub.callback_group = self.sample_group
+        return sub
+
+    def _take_samples(self, going_on: Callable[[], bool]) -> None:
+        """Wait for and take the samples (and /clock) while ``going_on()``; returns early when
+        a subscription can no longer be waited on or taken."""
+        clock_sub = self._clock_subscription()
+        # /clock first: a sample's age is judged on the newest simulation time
+        subs = ([clock_sub] if clock_sub is not None else []) + self.sample_subs
+        handlers = [(sub, lambda msg, _arrival, sub=sub: sub.callback(msg)) for sub in subs]
+        waiter = InputWaiter(subs, self.node.context)
+        try:
+            while going_on() and not waiter.failed:
+                waiter.wait(SPIN_WAIT_S)
+                for sub, handler in handlers:
+                    take_waiting(sub, handler)
+        except InvalidHandle:  # a destroyed subscription (or context): wait anew
+            pass
+        finally:
+            waiter.close()
+
+    def spin(self) -> None:
+        """Serve the node until its context shuts down (as ``rclpy.spin``): the samples and
+        /clock in this thread, straight from rcl's wait (see the module docstring), the rest
+        in an executor thread. A callback's exception ends the spin and is raised here."""
+        from rclpy.executors import (
+            ExternalShutdownException,
+            ShutdownException,
+            SingleThreadedExecutor,
+        )
+
+        node = self.node
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+        errors: list[BaseException] = []
+
+        def serve_the_rest() -> None:
+            try:
+                executor.spin()
+            except (ExternalShutdownException, ShutdownException):
+                pass
+            except BaseException as exc:  # a callback's: ends the spin in the main thread
+                errors.append(exc)
+
+        rest = threading.Thread(target=serve_the_rest, name="controller_executor", daemon=True)
+        rest.start()
+        try:
+            while node.context.ok() and not errors:
+                # (again when a subscription went away: use_sim_time changed live)
+                self._take_samples(lambda: node.context.ok() and not errors)
+                time.sleep(0.01)
+        finally:
+            executor.shutdown(timeout_sec=1.0)
+            rest.join(timeout=2.0)
+        if errors:
+            raise errors[0]
 
 
 class SoftTorqueNode(ControllerNode):
@@ -243,9 +352,7 @@ class SoftTorqueNode(ControllerNode):
         from sensor_msgs.msg import JointState
 
         super().__init__(node)
-        self.sub = node.create_subscription(
-            JointState, JOINT_STATES_TOPIC, self._on_joints, self.sensor_qos
-        )
+        self.sub = self.sample_subscription(JointState, JOINT_STATES_TOPIC, self._on_joints)
 
     def build_law(self, config: dict) -> SoftTorque:
         p = self.params
@@ -309,10 +416,8 @@ class AhcNode(ControllerNode):
         self._joints: dict[int, dict[str, float]] = {}
         self._motion: dict[int, dict[str, float]] = {}
         self.subs = [
-            node.create_subscription(
-                JointState, JOINT_STATES_TOPIC, self._on_joints, self.sensor_qos
-            ),
-            node.create_subscription(Odometry, MOTION_TOPIC, self._on_motion, self.sensor_qos),
+            self.sample_subscription(JointState, JOINT_STATES_TOPIC, self._on_joints),
+            self.sample_subscription(Odometry, MOTION_TOPIC, self._on_motion),
         ]
 
     def build_law(self, config: dict) -> ActiveHeaveCompensation:
@@ -390,7 +495,7 @@ def _main(cls: type[ControllerNode], args: list[str] | None) -> int:
         node.get_logger().info(
             f"waiting for {CONFIG_TOPIC}; publishing {node.resolve_topic_name(cls.COMMAND_TOPIC)}"
         )
-        rclpy.spin(node)
+        adapter.spin()  # as rclpy.spin(node), the samples taken straight from rcl's wait
         del adapter
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

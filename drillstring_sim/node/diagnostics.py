@@ -89,8 +89,10 @@ def pacing_status(
     wall_period_s: float,
     real_time: bool,
     latency: tuple[int, float, float, float],
+    stages: dict[str, tuple[int, float, float, float]] | None = None,
 ) -> DiagnosticStatus:
-    """Status of the stepping loop over the last window."""
+    """Status of the stepping loop over the last window; ``stages``: where the periods' time
+    went (pacing.PeriodStages: ``stage_<name>_median_ms`` and ``_p99_ms``)."""
     n_lat, lat_med, lat_p99, lat_max = latency
     behind = stats.lag_s / wall_period_s
     worst = max(stats.lag_s, stats.lag_max_s)
@@ -114,6 +116,12 @@ def pacing_status(
         _kv("latency_p99_ms", 1e3 * lat_p99),
         _kv("latency_max_ms", 1e3 * lat_max),
     ]
+    for name, (n, median, p99, _max) in (stages or {}).items():
+        if n:
+            values += [
+                _kv(f"stage_{name}_median_ms", 1e3 * median),
+                _kv(f"stage_{name}_p99_ms", 1e3 * p99),
+            ]
     if real_time and behind_max > LAG_WARN_PERIODS:
         return _status(
             "drillstring_sim: pacing",
@@ -464,6 +472,7 @@ class NodeHealth:
         last_out: Any,
         model_t_s: float,
         error: str | None = None,
+        stages: dict[str, tuple[int, float, float, float]] | None = None,
     ) -> list[DiagnosticStatus]:
         """The statuses of one report: pacing (``clock``'s statistics window and the
         ``latency`` tracker's), inputs (``store``), clock, QoS, and the model's own status from
@@ -475,7 +484,7 @@ class NodeHealth:
             qos_counts = dict(self.qos_incompatible)
         qos_total = sum(qos_counts.values())
         statuses = [
-            pacing_status(stats, clock.pacer.wall_period_s, real_time, latency.take()),
+            pacing_status(stats, clock.pacer.wall_period_s, real_time, latency.take(), stages),
             inputs_status(store.summary(now), resolved),
             clock_status(clock.status(), now_ns, resolved),
             qos_status(qos_counts, qos_total - self._qos_reported),

@@ -135,5 +135,5 @@ def attach(sim_node: Any) -> str:
     def _produce(out: Any, t_ns: int, k: int) -> list[tuple[str, Any]]:
         return [(MOTION_TOPIC, mru.encode(out, t_ns))]  # serialised: SimNode._emit sends bytes
 
-    sim_node.add_producer(_produce)
+    sim_node.add_producer(_produce, loop=True)  # an AHC closes its loop on it
     return resolved

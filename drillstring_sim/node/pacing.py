@@ -187,3 +187,33 @@ class LatencyTracker:
         median = samples[n // 2] if n % 2 else 0.5 * (samples[n // 2 - 1] + samples[n // 2])
         p99 = samples[min(n - 1, math.ceil(0.99 * n) - 1)]
         return n, median, p99, samples[-1]
+
+
+class PeriodStages:
+    """Where the periods' time goes, per stage, between two /diagnostics reports (medians and
+    p99 in the pacing status; ``drillstring-sim bench --lockstep`` prints them):
+
+    - ``input_transport``: an input message's DDS transport (its publication to its reception,
+      both on this machine's system clock);
+    - ``input_wait``: the newest applied input's reception to the start of the period that
+      applies it (in synchronous lockstep: the node's wake-up on a controller's command);
+    - ``advance``: the model's period (``Simulator.advance``);
+    - ``loop_outputs``: from the outputs' start to the loop's outputs published (synchronous
+      lockstep: joint_states and platform/motion, published first);
+    - ``outputs``: every output of the period published (and recorded), /clock included;
+    - ``refresh``: the Newton-matrix refresh done ahead in the period's spare time.
+    """
+
+    NAMES = ("input_transport", "input_wait", "advance", "loop_outputs", "outputs", "refresh")
+
+    def __init__(self) -> None:
+        self._trackers = {name: LatencyTracker() for name in self.NAMES}
+
+    def add(self, name: str, seconds: float | None) -> None:
+        """One sample of stage ``name`` (s); None is ignored."""
+        if seconds is not None:
+            self._trackers[name].add(seconds)
+
+    def take(self) -> dict[str, tuple[int, float, float, float]]:
+        """Per stage (count, median, p99, max) in seconds since the last call."""
+        return {name: tracker.take() for name, tracker in self._trackers.items()}

@@ -35,7 +35,7 @@ from drillstring_sim.node.commands import CommandQueue
 from drillstring_sim.node.diagnostics import NodeHealth, ns_text
 from drillstring_sim.node.errors import SolverFailure, StartupError, non_finite_fields, one_line
 from drillstring_sim.node.input_store import InputStore
-from drillstring_sim.node.pacing import LatencyTracker, set_thread_priority
+from drillstring_sim.node.pacing import LatencyTracker, PeriodStages, set_thread_priority
 from drillstring_sim.node.params import SPECS_BY_NAME, NodeParams, ParamError
 from drillstring_sim.node.qos_check import PublisherQosWatch
 from drillstring_sim.node.session import (
@@ -79,6 +79,9 @@ DRAIN_TIMEOUT_S = 2.0
 # How often the graph is read for subscriptions that cannot match the node's publishers
 # (qos_check.PublisherQosWatch; in the executor, never the stepping thread).
 QOS_CHECK_PERIOD_S = 1.0
+# The outputs a controller closes its loop on (joint_states; the MRU's platform/motion is an
+# extra producer added with loop=True): published first in synchronous lockstep.
+LOOP_OUTPUTS = ("joint_states",)
 
 
 class SimNode:
@@ -107,7 +110,12 @@ class SimNode:
         from std_srvs.srv import SetBool, Trigger
 
         from drillstring_sim import topics as tp
-        from drillstring_sim.node.input_poll import InputGroup, InputPoller
+        from drillstring_sim.node.input_poll import (
+            InputGroup,
+            InputPoller,
+            InputWaiter,
+            transport_s,
+        )
 
         self.node = node
         self.params = params
@@ -173,6 +181,7 @@ class SimNode:
         # producers (out, t_ns, k) -> [(name, msg)] published and recorded by _publish_outputs
         # through _emit, and start producers (t_ns) -> [(name, msg)] once by start()
         self._extra_producers: list[Any] = []
+        self._loop_producers: list[bool] = []
         self._start_producers: list[Any] = []
         diag_spec = tp.topic("/diagnostics")
         self.diag_topic = node.resolve_topic_name(diag_spec.name)
@@ -223,11 +232,10 @@ class SimNode:
         )
         self._qos_timer = node.create_timer(QOS_CHECK_PERIOD_S, self._check_qos)
         self.config_yaml = ""
-        # Inputs: taken by the stepping thread as each period starts, by the executor only in
-        # synchronous lockstep (input_poll.py: an executor round per message costs 0.4-0.7 ms
-        # of GIL, too much for a controller at 1 kHz)
-        executor_takes = self.clock.waits_for_inputs
-        self._input_group = InputGroup(executor_takes)
+        # Inputs: taken by the stepping thread, never by the executor (input_poll.py: an
+        # executor round per message costs 0.4-0.7 ms of GIL, too much for a controller at
+        # 1 kHz; in synchronous lockstep the stepping thread waits on them itself)
+        self._input_group = InputGroup()
         self.subs = [
             node.create_subscription(
                 t.msg_class,
@@ -242,13 +250,26 @@ class SimNode:
             )
             for t in self.inputs
         ]
+        # where a period's time goes (the pacing status on /diagnostics; bench --lockstep)
+        self.stages = PeriodStages()
         self._input_poller = InputPoller(
             self.subs,
             self._input_group,
-            executor_takes,
+            lambda: False,
             lambda sub, data, arrival: sub.callback(data, arrival),
             on_error=lambda text: self.log.warning(f"inputs no longer taken: {text}"),
+            on_info=lambda info: self.stages.add("input_transport", transport_s(info)),
         )
+        # synchronous lockstep: the stepping thread sleeps in rcl's wait on the inputs, woken by
+        # a message or by the clock (a step request, a pause, a parameter, the stop)
+        self._input_waiter = InputWaiter(self.subs, node.context)
+        self.clock.set_waker(self._input_waiter.wake)
+        # outputs a controller closes its loop on: in synchronous lockstep published first
+        # (then the rest of the period, recorded in the usual order), so that the controller
+        # computes its command while the node publishes and records the rest
+        self._loop_topics = frozenset(LOOP_OUTPUTS)
+        self._card_index = {t.name: i for i, t in enumerate(tp.OUTPUT_TOPICS)}
+        self._table_names = frozenset(self._card_index)
         # Services in their own callback group: a blocking ~/step (waiting for its periods)
         # never holds up the input callbacks that a synchronous lockstep waits for.
         services = MutuallyExclusiveCallbackGroup()
@@ -310,11 +331,14 @@ class SimNode:
             self.recorder.add_topic(resolved, msg_type, qos.rosbag2_yaml())
         return resolved
 
-    def add_producer(self, producer: Any) -> None:
+    def add_producer(self, producer: Any, *, loop: bool = False) -> None:
         """``producer(out, t_ns, k) -> [(name, msg), ...]``: extra messages of period k, each
         on a name given to :meth:`register_output`; published and recorded like the others.
-        ``msg`` is a message, or its serialised CDR bytes (an encoder's, as node/motion.py)."""
+        ``msg`` is a message, or its serialised CDR bytes (an encoder's, as node/motion.py).
+        ``loop``: a controller closes its loop on these (as on joint_states): in synchronous
+        lockstep they are published first."""
         self._extra_producers.append(producer)
+        self._loop_producers.append(loop)
 
     def add_start_producer(self, producer: Any) -> None:
         """``producer(t_ns) -> [(name, msg), ...]``: extra messages published and recorded once
@@ -486,7 +510,6 @@ class SimNode:
             return SetParametersResult(successful=False, reason=str(exc))
         self.params = new
         self.store.stale_timeout_s = new.stale_timeout_s
-        executor_took = self.clock.waits_for_inputs()
         self.clock.configure(
             mode=new.clock_mode,
             time_scale=new.time_scale,
@@ -494,9 +517,6 @@ class SimNode:
             wait_for=new.lockstep_wait_for,
             timeout_s=new.lockstep_timeout_s,
         )
-        executor = self.node.executor
-        if executor is not None and self.clock.waits_for_inputs() != executor_took:
-            executor.wake()  # its wait set takes the inputs in, or leaves them out, now
         self.log.info("parameters set: " + ", ".join(f"{k} = {getattr(new, k)!r}" for k in changed))
         return SetParametersResult(successful=True)
 
@@ -584,9 +604,7 @@ class SimNode:
                 p = self.params
                 if p.duration_s > 0 and self._periods >= round(p.duration_s / p.output_period_s):
                     break
-                grant = self.clock.next_period(
-                    POLL_WAIT_S if self._input_poller.active else LOOP_WAIT_S
-                )
+                grant = self._next_grant()
                 now = time.monotonic()
                 if grant is None:
                     self._input_poller.poll()  # recorded (and held) while no period runs
@@ -623,7 +641,9 @@ class SimNode:
                         self._publish_pending((out, newest))
                     # the refresh the next period would start with, now, in this period's
                     # spare time (the same bits): not between the next input and its output
+                    t_refresh = time.monotonic()
                     self.sim.refresh_ahead()
+                    self.stages.add("refresh", time.monotonic() - t_refresh)
                     self.clock.period_done(grant)
                 if now - last_diag >= DIAGNOSTICS_PERIOD_S:
                     last_diag = now
@@ -642,7 +662,25 @@ class SimNode:
             self._publish_diagnostics(error=self.failure)
         finally:
             self.stop_event.set()
+            self.clock.set_waker(None)
             self.clock.close()
+            self._input_waiter.close()
+
+    def _next_grant(self) -> Any:
+        """The next period's Grant, or None after at most one bounded wait (the loop then does
+        its housekeeping and asks again)."""
+        poller = self._input_poller
+        if self.clock.waits_for_inputs() and poller.active and not self._input_waiter.failed:
+            # synchronous lockstep: take what has arrived and ask; else sleep in rcl's wait on
+            # the inputs (ended by a message or by the clock's waker), take, ask again
+            poller.poll()
+            grant = self.clock.try_period()
+            if grant is None:
+                self._input_waiter.wait(self.clock.wait_time(LOOP_WAIT_S))
+                poller.poll()
+                grant = self.clock.try_period()
+            return grant
+        return self.clock.next_period(POLL_WAIT_S if poller.active else LOOP_WAIT_S)
 
     def _pause_after_failure(self, text: str) -> None:
         """on_solver_error = pause: report, restore the last snapshot (or the initial state),
@@ -664,6 +702,9 @@ class SimNode:
         """Simulate one period with the latest inputs; record what advance() was given."""
         self._input_poller.poll()  # every input that arrived before this period started
         fields, newest = self.store.take()
+        began = time.monotonic()
+        if newest is not None:  # the newest applied input's reception to this period's start
+            self.stages.add("input_wait", began - newest)
         t_start = self.sim.t_s
         if self.recorder is not None:
             row = self._step_inputs_encoder.encode(step_inputs_row(t_start, fields))
@@ -672,6 +713,7 @@ class SimNode:
             out = self.sim.advance(step_inputs_cls(**fields))
         except solver_error as exc:
             raise SolverFailure(f"solver failed at t = {self.sim.t_s:.3f} s: {exc}") from exc
+        self.stages.add("advance", time.monotonic() - began)
         bad = non_finite_fields(out)
         if bad:
             raise SolverFailure(f"non-finite outputs at t = {out.t_s:.3f} s: {', '.join(bad)}")
@@ -687,29 +729,90 @@ class SimNode:
     def _publish_outputs(self, out: Any) -> None:
         """Publish and record one period: the table's outputs, the extra producers' messages
         (same stamp, same path) and /clock."""
+        began = time.monotonic()
         k = self._periods - 1  # index of the period these outputs end
         t_ns = self.stamp_ns(out.t_s)
-        if self._state_encoder is not None:  # first: the every-period topic at its deadline
-            data = self._state_encoder.encode_state(out, t_ns)
-            self.pubs[STATE_TOPIC].publish(data)
-            self._record(self.state_topic, t_ns, data)
-        topics_due, topic_names, profile_due = self._card.due(k)
-        if topics_due:
-            for name, msg in output_messages(out, False, t_ns, topic_names):
-                self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
-        if profile_due:
-            if self._profile_encoder.n != len(out.lateral_u_m):
-                self._profile_encoder = PathEncoder(len(out.lateral_u_m))
-            data = self._profile_encoder.encode(out, t_ns)
-            self.pubs[PROFILE_TOPIC].publish(data)
-            self._record(self.resolved[PROFILE_TOPIC], t_ns, data)
-        for producer in self._extra_producers:
-            for name, msg in producer(out, t_ns, k):
-                self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
+        if self.clock.waits_for_inputs():
+            self._publish_loop_first(out, t_ns, k, began)
+        else:
+            if self._state_encoder is not None:  # first: the every-period topic at its deadline
+                data = self._state_encoder.encode_state(out, t_ns)
+                self.pubs[STATE_TOPIC].publish(data)
+                self._record(self.state_topic, t_ns, data)
+            topics_due, topic_names, profile_due = self._card.due(k)
+            if topics_due:
+                for name, msg in output_messages(out, False, t_ns, topic_names):
+                    self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
+            if profile_due:
+                self._publish_profile(out, t_ns, record=True)
+            for producer in self._extra_producers:
+                for name, msg in producer(out, t_ns, k):
+                    self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
         self._now_ns = t_ns
         self._publish_clock(t_ns)
         self._last_out = out
         self.health.window.add(out)
+        self.stages.add("outputs", time.monotonic() - began)
+
+    def _publish_profile(self, out: Any, t_ns: int, *, record: bool) -> bytes:
+        if self._profile_encoder.n != len(out.lateral_u_m):
+            self._profile_encoder = PathEncoder(len(out.lateral_u_m))
+        data = self._profile_encoder.encode(out, t_ns)
+        self.pubs[PROFILE_TOPIC].publish(data)
+        if record:
+            self._record(self.resolved[PROFILE_TOPIC], t_ns, data)
+        return data
+
+    def _publish_loop_first(self, out: Any, t_ns: int, k: int, began: float) -> None:
+        """Synchronous lockstep: the same messages as the other modes, the loop's outputs
+        (:data:`LOOP_OUTPUTS`, the ``loop`` producers) published first, then the rest; the
+        bag gets them all afterwards in the usual order (the same bag)."""
+        serialize = self._serialize
+        recorded: list[tuple[tuple[int, ...], str, bytes]] = []  # (order, topic, data)
+        topics_due, topic_names, profile_due = self._card.due(k)
+        if topic_names is None:  # all of them
+            topic_names = self._table_names
+        loop_names = self._loop_topics & topic_names if topics_due else frozenset()
+        table_index = self._card_index
+        # 1. the loop's outputs
+        if loop_names:
+            for name, msg in output_messages(out, False, t_ns, loop_names):
+                data = serialize(msg)
+                self.pubs[name].publish(data)
+                recorded.append(((1, table_index[name]), self.resolved[name], data))
+        late_producers = []
+        for i, producer in enumerate(self._extra_producers):
+            if not self._loop_producers[i]:
+                late_producers.append(i)
+                continue
+            for j, (name, msg) in enumerate(producer(out, t_ns, k)):
+                data = msg if isinstance(msg, bytes) else serialize(msg)
+                self.pubs[name].publish(data)
+                recorded.append(((3, i, j), self.resolved[name], data))
+        self.stages.add("loop_outputs", time.monotonic() - began)
+        # 2. the rest of the period
+        if self._state_encoder is not None:
+            data = self._state_encoder.encode_state(out, t_ns)
+            self.pubs[STATE_TOPIC].publish(data)
+            recorded.append(((0,), self.state_topic, data))
+        if topics_due:
+            for name, msg in output_messages(out, False, t_ns, topic_names - loop_names):
+                data = serialize(msg)
+                self.pubs[name].publish(data)
+                recorded.append(((1, table_index[name]), self.resolved[name], data))
+        if profile_due:
+            data = self._publish_profile(out, t_ns, record=False)
+            recorded.append(((2,), self.resolved[PROFILE_TOPIC], data))
+        for i in late_producers:
+            for j, (name, msg) in enumerate(self._extra_producers[i](out, t_ns, k)):
+                data = msg if isinstance(msg, bytes) else serialize(msg)
+                self.pubs[name].publish(data)
+                recorded.append(((3, i, j), self.resolved[name], data))
+        # 3. the bag, in the order of the other modes
+        if self.recorder is not None:
+            recorded.sort(key=lambda r: r[0])
+            for _, topic, data in recorded:
+                self.recorder.write(topic, t_ns, data)
 
     def _log_status(self, now: float) -> None:
         """The one-line status: sim time, mode, real-time factor, main outputs, stick %."""
@@ -731,6 +834,7 @@ class SimNode:
             self._last_out,
             self.sim.t_s,
             error,
+            stages=self.stages.take(),
         )
         arr = diag.diagnostic_array(statuses, self._tp.stamp_from_ns(self._now_ns))
         self._emit(self.diag_topic, self.diag_pub, arr)
