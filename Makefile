@@ -40,12 +40,16 @@ $(VPY):
 	         "(run: make PYTHON=/path/to/python3.11 ...)" >&2; exit 1; }
 	$(PYTHON) -m venv $(VENV)
 
-# (Re)install the package with its dev and sweep (Dask) extras whenever the packaging files change.
+# (Re)install the package with its dev and sweep (Dask) extras whenever the packaging files change,
+# and compile the model's kernels into the cache.
 $(STAMP): setup.py setup.cfg package.xml | $(VPY)
 	@$(VPY) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' || { \
 	    echo "error: $(VENV) uses Python < 3.11; remove it (rm -rf $(VENV)) and re-run" >&2; \
 	    exit 1; }
 	$(VPY) -m pip install -e '.[dev,sweep]'
+	@# the model's numba kernels, compiled once here (with a progress line) so that the first
+	@# `make run` starts from the cache instead of compiling for half a minute
+	$(VENV)/bin/drillstring-sim compile
 	@touch $@
 
 venv: $(STAMP)

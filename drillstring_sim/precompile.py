@@ -10,22 +10,28 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
+from typing import TextIO
 
 # A coarse mesh builds quickly; the kernels' signatures do not depend on the mesh size.
 WARM_UP_OVERRIDES = ("numerics.element_length_m=100",)
 WARM_UP_PERIODS = 3
 
 
-def compile_kernels() -> dict[str, object]:
-    """Build a small model and step it (compiling what is not cached); what was done."""
+def compile_kernels(
+    report: Callable[[int, int, float], None] | None = None, every_s: float = 2.0
+) -> dict[str, object]:
+    """Build a small model and step it (compiling what is not cached); what was done.
+    ``report(done, total, seconds)``: progress, at most every ``every_s`` seconds."""
     from drillstring_sim import config
     from drillstring_sim.model import Simulator, _jit
 
     t0 = time.monotonic()
     cold = _jit.uncached_kernels()
-    sim = Simulator(config.load_config(None, list(WARM_UP_OVERRIDES)))
-    for _ in range(WARM_UP_PERIODS):
-        sim.advance(None)
+    with _jit.CompileProgress(report or (lambda *_: None), every_s):
+        sim = Simulator(config.load_config(None, list(WARM_UP_OVERRIDES)))
+        for _ in range(WARM_UP_PERIODS):
+            sim.advance(None)
     return {
         "numba": _jit.HAVE_NUMBA,
         "compiled": len(cold),
@@ -36,8 +42,32 @@ def compile_kernels() -> dict[str, object]:
     }
 
 
+def _progress_printer(stream: TextIO) -> Callable[[int, int, float], None]:
+    """One progress line: redrawn in place on a terminal, a line per report elsewhere (make)."""
+    tty = stream.isatty()
+
+    def report(done: int, total: int, seconds: float) -> None:
+        text = f"compiling the model's kernels: {done} of {total} ({seconds:.0f} s)"
+        stream.write(("\r" + text) if tty else text + "\n")
+        stream.flush()
+
+    return report
+
+
 def _run(args: argparse.Namespace) -> int:
-    res = compile_kernels()
+    from drillstring_sim.model import _jit
+
+    cold = len(_jit.uncached_kernels())
+    if cold:
+        low, high = _jit.COLD_COMPILE_CPU_S
+        print(
+            f"compiling {cold} model kernels with numba, once ({low}-{high} s on an idle "
+            "2-core machine; the node and offline runs then start from the cache)",
+            flush=True,
+        )
+    res = compile_kernels(_progress_printer(sys.stdout))
+    if cold and sys.stdout.isatty():
+        print()
     if not res["numba"]:
         print("numba is not available (or DRILLSTRING_SIM_NO_NUMBA is set): nothing to compile")
         return 0

@@ -30,12 +30,10 @@ def _run(args: argparse.Namespace) -> int:
 
         return scaling_main(args)
     if getattr(args, "lockstep", 0):
-        from drillstring_sim.bench.node import run_lockstep_benchmark
+        from drillstring_sim.bench.node import format_lockstep, run_lockstep_runs
 
-        res = [
-            run_lockstep_benchmark(args.lockstep, m, tuple(args.set)) for m in ("service", "sync")
-        ]
-        print(json.dumps(res, indent=2) if args.json else "\n\n".join(map(_format_node, res)))
+        res = run_lockstep_runs(args.lockstep, args.lockstep_runs, tuple(args.set))
+        print(json.dumps(res, indent=2) if args.json else format_lockstep(res))
         if not args.node:
             return 0
     if args.startup:  # start-up time of the node (startup.py)
@@ -166,7 +164,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=0,
         metavar="N",
         help="benchmark lockstep stepping of the node: N periods through ~/step, then N in "
-        "synchronous mode (lockstep_wait_for)",
+        "synchronous mode (lockstep_wait_for), --lockstep-runs times, with where a period's "
+        "time goes (node, DDS, client)",
+    )
+    p.add_argument(
+        "--lockstep-runs",
+        type=int,
+        default=3,
+        metavar="R",
+        help="with --lockstep: synchronous runs (default 3; their median is reported)",
     )
     p.add_argument(
         "--startup",

@@ -514,6 +514,15 @@ def _stop_node(proc: subprocess.Popen[bytes], log: Any) -> None:
     log.close()
 
 
+# the pacing status's stage times (node/pacing.py PeriodStages) that the breakdown prints
+NODE_STAGES = ("input_transport", "input_wait", "advance", "loop_outputs", "outputs", "refresh")
+SYNC_WAIT_S = 0.01  # longest sleep of the synchronous client between two looks at the clock
+
+
+def _median(values: list[float]) -> float:
+    return float(np.median(values)) if values else math.nan
+
+
 def run_lockstep_benchmark(
     periods: int = 500,
     mode: str = "service",
@@ -526,6 +535,21 @@ def run_lockstep_benchmark(
     call waiting for the answer; ``mode="sync"``: ``lockstep_wait_for`` rotary_speed_cmd, the
     client answers every ``joint_states`` with a command. Returns periods per wall second and
     the round-trip time per period (ms): request (or command) to answer (or next output).
+
+    In ``sync`` mode the client is a controller as the shipped ones are
+    (node/controllers.py): it sleeps in rcl's wait on ``joint_states``, takes each sample with
+    its DDS message info and publishes its command at once. Where a period's time goes (medians
+    per period, ms), from the client's clocks and the node's /diagnostics (pacing stages):
+
+    - ``node_*``: the command's DDS transport to the node (``input_transport``), the node's
+      wake-up on it (``input_wait``: reception to the period's start), the model
+      (``advance``), the loop's outputs published (``loop_outputs``: joint_states, first), all
+      outputs (``outputs``), the refresh done ahead (``refresh``);
+    - ``dds_out_ms``: joint_states from its publication at the node to its reception here;
+    - ``client_wake_ms`` (reception to the take) and ``client_work_ms`` (take to the command
+      published: deserialisation, the law, the publish);
+    - ``node_cpu_ms`` and ``client_cpu_ms``: CPU time per period of the node's process and of
+      this one (its DDS threads included): what a loaded machine has to find for a period.
     """
     if mode not in ("service", "sync"):
         raise ValueError(f"mode must be 'service' or 'sync', got {mode!r}")
@@ -542,6 +566,7 @@ def run_lockstep_benchmark(
     params = ["clock_mode:=lockstep"]
     if mode == "sync":
         params += ["lockstep_wait_for:=['rotary_speed_cmd']", "lockstep_timeout_s:=10.0"]
+    breakdown: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="drillstring_bench_") as tmp:
         proc, log, domain = _start_node(params, overrides, tmp)
         ctx = Context()
@@ -558,10 +583,16 @@ def run_lockstep_benchmark(
 
         def on_joint_states(msg: Any) -> None:
             outputs.append(time.monotonic())
-            if mode == "sync" and len(outputs) < periods:
-                cmd_pub.publish(Float64(data=5.0 + 0.1 * math.tanh(msg.velocity[1])))
 
-        node.create_subscription(JointState, "joint_states", on_joint_states, 100)
+        if mode == "sync":
+            from drillstring_sim.node.input_poll import InputGroup
+
+            polled = InputGroup()  # taken by the client loop below, never by the executor
+            js_sub = node.create_subscription(
+                JointState, "joint_states", on_joint_states, 100, callback_group=polled
+            )
+        else:
+            node.create_subscription(JointState, "joint_states", on_joint_states, 100)
         step = node.create_client(Trigger, "/sim_node/step")
         round_trips: list[float] = []
         try:
@@ -590,13 +621,13 @@ def run_lockstep_benchmark(
                         raise NodeBenchmarkError("a ~/step call failed or timed out")
                     round_trips.append(time.monotonic() - sent)
             else:
-                cmd_pub.publish(Float64(data=5.0))
-                while len(outputs) < periods and time.monotonic() < limit:
-                    executor.spin_once(timeout_sec=0.01)
+                t0, breakdown = _sync_client(
+                    node, executor, js_sub, cmd_pub, proc.pid, periods, limit, outputs
+                )
                 if len(outputs) < periods:
                     raise NodeBenchmarkError(f"only {len(outputs)} of {periods} periods arrived")
                 round_trips = list(np.diff(np.asarray([t0, *outputs[:periods]])))
-            wall = time.monotonic() - t0
+            wall = outputs[periods - 1] - t0 if mode == "sync" else time.monotonic() - t0
         finally:
             executor.shutdown()
             node.destroy_node()
@@ -611,7 +642,148 @@ def run_lockstep_benchmark(
         "sim_real_time_factor": periods * NODE_PERIOD_S / wall,
         "round_trip_median_ms": 1e3 * rt["median"],
         "round_trip_p99_ms": 1e3 * rt["p99"],
+        **breakdown,
     }
+
+
+def _sync_client(
+    node: Any,
+    executor: Any,
+    js_sub: Any,
+    cmd_pub: Any,
+    node_pid: int,
+    periods: int,
+    limit: float,
+    outputs: list[float],
+) -> tuple[float, dict[str, Any]]:
+    """The synchronous lockstep's controller (see :func:`run_lockstep_benchmark`): starts the
+    loop with a command, answers ``periods - 1`` samples; (start, breakdown)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_msgs.msg import Float64
+
+    from drillstring_sim.node.input_poll import InputGroup, InputWaiter, take_waiting
+
+    stage_reports: dict[str, list[float]] = {name: [] for name in NODE_STAGES}
+
+    def on_diagnostics(msg: Any) -> None:
+        for status in msg.status:
+            if status.name.endswith(": pacing"):
+                values = {kv.key: kv.value for kv in status.values}
+                for name in NODE_STAGES:
+                    text = values.get(f"stage_{name}_median_ms")
+                    if text is not None:
+                        stage_reports[name].append(float(text))
+
+    diag_sub = node.create_subscription(
+        DiagnosticArray, "/diagnostics", on_diagnostics, 10, callback_group=InputGroup()
+    )
+    waiter = InputWaiter([js_sub, diag_sub], node.context)
+    dds_out: list[float] = []
+    wake: list[float] = []
+    work: list[float] = []
+    command = Float64(data=5.0)
+
+    def on_sample(msg: Any, arrival: float) -> None:
+        taken = time.monotonic()
+        outputs.append(taken)
+        wake.append(taken - arrival)
+        if len(outputs) < periods:
+            command.data = 5.0 + 0.1 * math.tanh(msg.velocity[1])
+            cmd_pub.publish(command)
+            work.append(time.monotonic() - taken)
+
+    def on_info(info: dict[str, Any]) -> None:
+        rx, tx = int(info.get("received_timestamp", 0)), int(info.get("source_timestamp", 0))
+        if rx > 0 and tx > 0:
+            dds_out.append(max(0, rx - tx) * 1e-9)
+
+    try:
+        cpu_node0, cpu0 = _cpu_seconds(node_pid), time.process_time()
+        t0 = time.monotonic()
+        cmd_pub.publish(command)
+        while len(outputs) < periods and time.monotonic() < limit:
+            waiter.wait(SYNC_WAIT_S)
+            take_waiting(js_sub, on_sample, on_info=on_info)
+            take_waiting(diag_sub, lambda msg, _arrival: on_diagnostics(msg))
+        cpu_node1, cpu1 = _cpu_seconds(node_pid), time.process_time()
+        # the node's last report (about 1 s of periods)
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            waiter.wait(0.1)
+            take_waiting(diag_sub, lambda msg, _arrival: on_diagnostics(msg))
+    finally:
+        waiter.close()
+    n = max(1, len(outputs))
+    breakdown: dict[str, Any] = {
+        f"node_{name}_ms": _median(stage_reports[name]) for name in NODE_STAGES
+    }
+    breakdown |= {
+        "dds_out_ms": 1e3 * _median(dds_out),
+        "client_wake_ms": 1e3 * _median(wake),
+        "client_work_ms": 1e3 * _median(work),
+        "node_cpu_ms": 1e3 * (cpu_node1 - cpu_node0) / n,
+        "client_cpu_ms": 1e3 * (cpu1 - cpu0) / n,
+        "node_reports": len(stage_reports["advance"]),
+    }
+    return t0, breakdown
+
+
+BREAKDOWN_ROWS = (
+    ("node", "node_input_transport_ms", "command's DDS transport to the node"),
+    ("node", "node_input_wait_ms", "wake-up on it (reception to the period's start)"),
+    ("node", "node_advance_ms", "the model's period (advance)"),
+    ("node", "node_loop_outputs_ms", "joint_states published (first)"),
+    ("node", "node_outputs_ms", "every output published and recorded, /clock"),
+    ("node", "node_refresh_ms", "Newton-matrix refresh ahead"),
+    ("dds", "dds_out_ms", "joint_states' DDS transport to the client"),
+    ("client", "client_wake_ms", "wake-up on it (reception to the take)"),
+    ("client", "client_work_ms", "sample to command published"),
+    ("cpu", "node_cpu_ms", "node process CPU per period"),
+    ("cpu", "client_cpu_ms", "client process CPU per period"),
+)
+
+
+def run_lockstep_runs(
+    periods: int, runs: int = 3, overrides: tuple[str, ...] = ()
+) -> dict[str, Any]:
+    """``~/step`` once and the synchronous lockstep ``runs`` times; the runs and their medians
+    (periods per second, the breakdown), with the machine's load average before and after."""
+    if runs < 1:
+        raise ValueError(f"runs must be >= 1, got {runs!r}")
+    load0 = os.getloadavg()[0]
+    service = run_lockstep_benchmark(periods, "service", overrides)
+    sync = [run_lockstep_benchmark(periods, "sync", overrides) for _ in range(runs)]
+    keys = ["periods_per_s", "round_trip_median_ms", "round_trip_p99_ms"]
+    keys += [key for _, key, _ in BREAKDOWN_ROWS]
+    return {
+        "periods": periods,
+        "runs": runs,
+        "load_before": load0,
+        "load_after": os.getloadavg()[0],
+        "service": service,
+        "sync_runs": sync,
+        "sync_median": {k: _median([r[k] for r in sync if k in r]) for k in keys},
+    }
+
+
+def format_lockstep(res: dict[str, Any]) -> str:
+    """What ``drillstring-sim bench --lockstep N`` prints."""
+    s, med = res["service"], res["sync_median"]
+    lines = [
+        f"lockstep, default config unless --set, {res['periods']} periods per run; load "
+        f"average {res['load_before']:.1f} before, {res['load_after']:.1f} after (2 cores: "
+        "figures move with it)",
+        f"~/step: {s['periods_per_s']:.0f} periods/s, round trip median "
+        f"{s['round_trip_median_ms']:.2f} ms, p99 {s['round_trip_p99_ms']:.2f} ms",
+        "synchronous (lockstep_wait_for): "
+        + ", ".join(f"{r['periods_per_s']:.0f}" for r in res["sync_runs"])
+        + f" periods/s, median {med['periods_per_s']:.0f}; round trip median "
+        f"{med['round_trip_median_ms']:.2f} ms, p99 {med['round_trip_p99_ms']:.2f} ms",
+        "where a synchronous period goes (ms, median per period, median of the runs):",
+    ]
+    for side, key, text in BREAKDOWN_ROWS:
+        lines.append(f"  {side:<6} {text:<50} {med.get(key, math.nan):7.3f}")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":  # the input stream of run_node_benchmark(input_stream_hz=...)

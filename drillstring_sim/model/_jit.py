@@ -152,13 +152,78 @@ def uncached_kernels() -> list[str]:
     return names
 
 
+# What a cold compile of the default case costs, for the notice: CPU seconds measured on the
+# project's 2-core machine (issue 22: 47 s before the kernels' array layouts were unified, ...
+# after); wall time is that or more on a busy machine.
+COLD_COMPILE_CPU_S = (25, 40)
+
+
 def compile_notice() -> str | None:
     """A log line announcing compilation when kernels are not cached yet, else None."""
     cold = uncached_kernels()
     if not cold:
         return None
+    low, high = COLD_COMPILE_CPU_S
     return (
-        f"compiling {len(cold)} model kernels with numba (first start after an install or an "
-        f"upgrade; several seconds, once): cache in {cache_dir()}; "
-        "`drillstring-sim compile` does this at install time"
+        f"compiling {len(cold)} model kernels with numba: the first start after an install or "
+        f"an upgrade, once, {low}-{high} s on an idle 2-core machine (longer on a busy one; "
+        f"progress below); cache in {cache_dir()}. `drillstring-sim compile` (run by `make "
+        "venv`) does this at install time"
     )
+
+
+class CompileProgress:
+    """While in use (``with CompileProgress(report): ...``), counts the model's kernels as numba
+    compiles them and calls ``report(done, total, seconds)`` at most every ``every_s`` seconds
+    (and once at the end when anything was compiled). ``total``: the kernels not cached when
+    it started (a kernel compiled for several array layouts counts once)."""
+
+    def __init__(self, report: Callable[[int, int, float], None], every_s: float = 5.0) -> None:
+        import time
+
+        self._report = report
+        self._every_s = float(every_s)
+        self._clock = time.monotonic
+        self._ours = {id(k) for k in KERNELS}
+        self.total = len(uncached_kernels())
+        self.done: set[int] = set()
+        self._t0 = self._last = 0.0
+        self._listener: Any = None
+
+    def __enter__(self) -> CompileProgress:
+        self._t0 = self._last = self._clock()
+        if not HAVE_NUMBA or self.total == 0:
+            return self
+        from numba.core import event
+
+        progress = self
+
+        class _Listener(event.Listener):
+            def on_start(self, ev: Any) -> None:
+                pass
+
+            def on_end(self, ev: Any) -> None:
+                progress._compiled(ev.data.get("dispatcher"))
+
+        self._listener = _Listener()
+        event.register("numba:compile", self._listener)
+        return self
+
+    def _compiled(self, dispatcher: Any) -> None:
+        if id(dispatcher) not in self._ours:
+            return
+        self.done.add(id(dispatcher))
+        now = self._clock()
+        if now - self._last >= self._every_s:
+            self._last = now
+            self._report(len(self.done), max(self.total, len(self.done)), now - self._t0)
+
+    def __exit__(self, *exc: object) -> None:
+        if self._listener is not None:
+            from numba.core import event
+
+            event.unregister("numba:compile", self._listener)
+            self._listener = None
+            if self.done:
+                n = len(self.done)
+                self._report(n, max(self.total, n), self._clock() - self._t0)

@@ -318,7 +318,8 @@ class Simulator:
             w["knode"],
         )
         it.free_norm(w["r"], self._free_stick if st.stick else self._free)
-        mb = self.system.mass_band.copy()
+        # column-major as the Newton matrix (new_band): band_cholesky is compiled once
+        mb = self.system.mass_band.copy(order="F")
         constrain_band(mb, self._presc)
         if st.stick:
             constrain_band(mb, np.array([self.system.bit_th]))

@@ -15,7 +15,7 @@ import numpy as np
 import scipy.linalg
 
 from . import integrator as it
-from .banded import constrain_band, new_band
+from .banded import N_MASS_DIAGONALS, constrain_band, new_band, new_band_rows
 from .element import GAUSS_S, GAUSS_W, tangent_band
 from .mesh import DOF_PER_NODE, DU, DV, U, V
 from .system import N_CLEAR, N_CUR, N_HOLE, N_KH, StringSystem
@@ -63,7 +63,11 @@ def solve_static(
     ps[it.P_COMP_ON] = 0.0
     ps[it.P_TD_PI] = 0.0
     ps[it.P_REL_TORSION] = 0.0
-    zeros_band = new_band(n)
+    # no mass, no damping: zero matrices in the layouts of the dynamic residual (the compact
+    # mass diagonals, the row-major damping band), so that numba compiles the residual once for
+    # both (a start-up's compile time, issue 22); zeros in any layout add exactly +0.0
+    zero_mass = np.zeros((N_MASS_DIAGONALS, n))
+    zero_damping = new_band_rows(n)
     zero = np.zeros(n)
     s = np.zeros(it.N_S)
     s[it.S_BIT_STICK] = 1.0  # no slip torque from the kernel; a given one is added below
@@ -110,8 +114,8 @@ def solve_static(
             x,
             zero,
             zero,
-            zeros_band,
-            zeros_band,
+            zero_mass,
+            zero_damping,
             zero,
             system.elem,
             system.flags,

@@ -44,6 +44,7 @@ MAIN_WAIT_S = 0.05  # the main thread looks at the stop request this often (also
 # at 100 Hz and five at 1 kHz; 0.5 ms keeps the publish jitter and the input latency well
 # inside one period (bench --node measures both).
 GIL_SWITCH_INTERVAL_S = 0.0005
+COMPILE_PROGRESS_PERIOD_S = 5.0  # a first start logs its kernel compilation this often
 
 
 def create(node: Any, argv: list[str] | None = None) -> SimNode:
@@ -76,23 +77,29 @@ def create(node: Any, argv: list[str] | None = None) -> SimNode:
         cfg = config_mod.load_config(path, params.model_overrides())
     except config_mod.ConfigError as exc:
         raise StartupError(f"config error: {exc}") from exc
-    from drillstring_sim.model._jit import compile_notice
+    from drillstring_sim.model._jit import CompileProgress, compile_notice
 
+    log = node.get_logger()
     if notice := compile_notice():  # first start after an install: say why it takes seconds
-        node.get_logger().info(notice)
+        log.info(notice)
     t0 = time.monotonic()
-    try:
-        sim = Simulator(cfg)
-    except (SolverError, StaticSolveError) as exc:
-        raise SolverFailure(f"the model could not be built: {exc}") from exc
-    try:
-        # One period forward and back: compiled kernels are built (numba) before the pacing
-        # starts, and restore_state puts the model back bit-exactly at t = 0.
-        state = sim.save_state()
-        sim.advance(None)
-        sim.restore_state(state)
-    except SolverError as exc:
-        raise SolverFailure(f"the model failed in its first period: {exc}") from exc
+
+    def progress(done: int, total: int, seconds: float) -> None:
+        log.info(f"compiling the model's kernels: {done} of {total} ({seconds:.0f} s)")
+
+    with CompileProgress(progress, COMPILE_PROGRESS_PERIOD_S):
+        try:
+            sim = Simulator(cfg)
+        except (SolverError, StaticSolveError) as exc:
+            raise SolverFailure(f"the model could not be built: {exc}") from exc
+        try:
+            # One period forward and back: compiled kernels are built (numba) before the
+            # pacing starts, and restore_state puts the model back bit-exactly at t = 0.
+            state = sim.save_state()
+            sim.advance(None)
+            sim.restore_state(state)
+        except SolverError as exc:
+            raise SolverFailure(f"the model failed in its first period: {exc}") from exc
     if params.clock_mode == "real_time":
         pace = "real time" + (f" x{params.time_scale:g}" if params.time_scale != 1.0 else "")
     elif params.clock_mode == "fast":
@@ -101,7 +108,7 @@ def create(node: Any, argv: list[str] | None = None) -> SimNode:
         pace = "lockstep, synchronous on " + ", ".join(params.lockstep_wait_for)
     else:
         pace = "lockstep (~/step)"
-    node.get_logger().info(
+    log.info(
         f"model ready in {time.monotonic() - t0:.2f} s: {sim.info.n_elements} elements, "
         f"{sim.info.dofs} DOF, dt {sim.info.dt_s * 1e3:g} ms, output every "
         f"{params.output_period_s * 1e3:g} ms, {pace}; /clock published"
