@@ -59,6 +59,7 @@ from drillstring_sim.node.state import (
     CardSchedule,
     ClockEncoder,
     PathEncoder,
+    ScalarEncoder,
     StateEncoder,
 )
 from drillstring_sim.node.stop_signals import install_stop_handlers
@@ -270,6 +271,7 @@ class SimNode:
         self._loop_topics = frozenset(LOOP_OUTPUTS)
         self._card_index = {t.name: i for i, t in enumerate(tp.OUTPUT_TOPICS)}
         self._table_names = frozenset(self._card_index)
+        self._scalar_encoder = ScalarEncoder()
         # Services in their own callback group: a blocking ~/step (waiting for its periods)
         # never holds up the input callbacks that a synchronous lockstep waits for.
         services = MutuallyExclusiveCallbackGroup()
@@ -741,7 +743,7 @@ class SimNode:
                 self._record(self.state_topic, t_ns, data)
             topics_due, topic_names, profile_due = self._card.due(k)
             if topics_due:
-                for name, msg in output_messages(out, False, t_ns, topic_names):
+                for name, msg in self._table_messages(out, t_ns, topic_names):
                     self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
             if profile_due:
                 self._publish_profile(out, t_ns, record=True)
@@ -753,6 +755,23 @@ class SimNode:
         self._last_out = out
         self.health.window.add(out)
         self.stages.add("outputs", time.monotonic() - began)
+
+    def _table_messages(
+        self, out: Any, t_ns: int, names: frozenset[str] | None
+    ) -> list[tuple[str, Any]]:
+        """The table's messages of ``names`` (None: all) in table order: the Float64 and Bool
+        topics serialised by :class:`~drillstring_sim.node.state.ScalarEncoder`, the others
+        built by topics.py (``output_messages``)."""
+        scalars = self._scalar_encoder.names
+        if names is None:
+            names = self._table_names
+        others = names - scalars
+        messages = output_messages(out, False, t_ns, others) if others else []
+        encode = self._scalar_encoder.encode
+        messages += [(name, encode(out, name)) for name in names & scalars]
+        index = self._card_index
+        messages.sort(key=lambda m: index[m[0]])
+        return messages
 
     def _publish_profile(self, out: Any, t_ns: int, *, record: bool) -> bytes:
         if self._profile_encoder.n != len(out.lateral_u_m):
@@ -776,8 +795,8 @@ class SimNode:
         table_index = self._card_index
         # 1. the loop's outputs
         if loop_names:
-            for name, msg in output_messages(out, False, t_ns, loop_names):
-                data = serialize(msg)
+            for name, msg in self._table_messages(out, t_ns, loop_names):
+                data = msg if isinstance(msg, bytes) else serialize(msg)
                 self.pubs[name].publish(data)
                 recorded.append(((1, table_index[name]), self.resolved[name], data))
         late_producers = []
@@ -796,8 +815,8 @@ class SimNode:
             self.pubs[STATE_TOPIC].publish(data)
             recorded.append(((0,), self.state_topic, data))
         if topics_due:
-            for name, msg in output_messages(out, False, t_ns, topic_names - loop_names):
-                data = serialize(msg)
+            for name, msg in self._table_messages(out, t_ns, topic_names - loop_names):
+                data = msg if isinstance(msg, bytes) else serialize(msg)
                 self.pubs[name].publish(data)
                 recorded.append(((1, table_index[name]), self.resolved[name], data))
         if profile_due:

@@ -23,6 +23,7 @@ rclpy's serialiser when built and refuse to work on one they do not recognise.
 
 from __future__ import annotations
 
+import math
 import struct
 from collections.abc import Sequence
 from typing import Any
@@ -96,6 +97,12 @@ def state_message(out: Any, stamp_ns: int) -> Any:
     return float64_array_message(state_values(out, stamp_ns), ",".join(STATE_FIELDS))
 
 
+_CDR_LE = b"\x00\x01\x00\x00"  # the encapsulation header: plain CDR, little-endian
+_F64 = struct.Struct("<d")
+_BOOL_TRUE = _CDR_LE + b"\x01\x00\x00\x00"
+_BOOL_FALSE = _CDR_LE + b"\x00\x00\x00\x00"
+
+
 class EncoderError(RuntimeError):
     """rclpy's serialisation of a message is not laid out as the encoder expects."""
 
@@ -158,6 +165,47 @@ class ClockEncoder:
     def encode(self, t_ns: int) -> bytes:
         """The serialised /clock of ``t_ns`` (>= 0)."""
         return self._head + struct.pack("<iI", t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+
+
+class ScalarEncoder:
+    """Serialised std_msgs ``Float64`` and ``Bool`` outputs of the topic table, without building
+    the messages: the same values as ``topics.outputs_to_messages`` (``sign * float(attr)``,
+    ``bool(attr)``), 10-15 us less per topic and period than building and serialising each (14 of
+    the table's topics). Checked against rclpy's serialisation at construction: the Float64 bytes
+    are rclpy's; a Bool's three padding bytes are zeros (rclpy leaves them uninitialised)."""
+
+    def __init__(self) -> None:
+        from rclpy.serialization import serialize_message
+        from std_msgs.msg import Bool, Float64
+
+        from drillstring_sim import topics as tp
+
+        self.floats: dict[str, tuple[str, float]] = dict(tp._FLOAT_OUTPUTS)
+        self.bools: dict[str, str] = dict(tp._BOOL_OUTPUTS)
+        self.names = frozenset(self.floats) | frozenset(self.bools)
+        for value in (-1.5, 0.0, -0.0, 123456.789, math.inf):
+            if serialize_message(Float64(data=value)) != self._float(value):
+                raise EncoderError("rclpy serialises std_msgs/Float64 differently than expected")
+        for flag in (True, False):
+            data = serialize_message(Bool(data=flag))
+            if data[:5] != self._bool(flag)[:5] or len(data) != len(self._bool(flag)):
+                raise EncoderError("rclpy serialises std_msgs/Bool differently than expected")
+
+    @staticmethod
+    def _float(value: float) -> bytes:
+        return _CDR_LE + _F64.pack(value)
+
+    @staticmethod
+    def _bool(flag: bool) -> bytes:
+        return _BOOL_TRUE if flag else _BOOL_FALSE
+
+    def encode(self, out: Any, name: str) -> bytes:
+        """The serialised message of table topic ``name`` (one of :attr:`names`) for ``out``."""
+        spec = self.floats.get(name)
+        if spec is not None:
+            attr, sign = spec
+            return _CDR_LE + _F64.pack(sign * float(getattr(out, attr)))
+        return _BOOL_TRUE if bool(getattr(out, self.bools[name])) else _BOOL_FALSE
 
 
 class PathEncoder:
