@@ -104,6 +104,18 @@ bit_rock:                            # eq 45, A29-A30 corrected (MODEL_NOTES 9)
   coulomb_friction: 0.5              # -, mu_c (Table 6)
   decay_s_rad: 0.9                   # s/rad, gamma (Table 6)
   stick_velocity_rad_s: 1.0e-6       # rad/s, V_d (Table 6, printed as m/s)
+  penetration:                       # rock surface under the bit (docs/model.md "Drilling ahead")
+    model: none                      # none (the paper: fixed rock) | detournay
+    drilling_strength_pa: 5.0e+7     # Pa, S = zeta epsilon
+    contact_wob_n: 0.0               # N, W_f (wear flats; 0: a sharp bit)
+
+drawworks:                           # the block as a speed-controlled drive (model/drawworks.py)
+  enabled: false                     # false: the paper's fixed top
+  block_velocity_m_s: 0.0            # m/s, embedded command, up positive
+  speed_limit_m_s: 1.0               # m/s
+  acceleration_limit_m_s2: 0.5       # m/s^2
+  travel_range_m: [0.0, 30.0]        # m, a stand; the ends stop the block
+  initial_position_m: 28.0           # m, block height at the static state
 
 damping:                             # Rayleigh per direction (eqs 34-37, MODEL_NOTES 4)
   ratio: 0.03                        # -, xi0 (eq 35)

@@ -44,11 +44,13 @@ __all__ = [
     "Current",
     "DampingConfig",
     "DragZone",
+    "DrawworksConfig",
     "Drift",
     "FluidsConfig",
     "Heave",
     "Material",
     "NumericsConfig",
+    "PenetrationConfig",
     "PlatformConfig",
     "SeaConfig",
     "Segment",
@@ -458,6 +460,31 @@ class TopDriveConfig:
 
 
 @dataclass(frozen=True)
+class PenetrationConfig:
+    """How the rock surface under the bit moves (issue 19, docs/model.md "Drilling ahead")."""
+
+    model: str = key(
+        "none",
+        doc="none: the rock surface stays (the paper, A30); detournay: the rate-independent "
+        "cutting law ROP = omega (W_b - W_f)+ / (2 pi a S) (Detournay & Defourny 1992)",
+        choices=("none", "detournay"),
+    )
+    drilling_strength_pa: float = key(
+        5.0e7,
+        unit="Pa",
+        doc="drilling strength S = zeta epsilon, axial cutting force per cut area (DrillPyze "
+        "default; docs/model.md)",
+        range_=_pos(1e10),
+    )
+    contact_wob_n: float = key(
+        0.0,
+        unit="N",
+        doc="contact (wear-flat) force W_f the bit carries without cutting; 0: a sharp bit",
+        range_=_nonneg(1e7),
+    )
+
+
+@dataclass(frozen=True)
 class BitRockConfig:
     """Bit-rock interaction (eq 45, A29-A30 corrected, MODEL_NOTES 9)."""
 
@@ -480,6 +507,45 @@ class BitRockConfig:
     )
     stick_velocity_rad_s: float = key(
         1.0e-6, unit="rad/s", doc="stick band V_d (Table 6, printed as m/s)", range_=_pos(1.0)
+    )
+    penetration: PenetrationConfig = key(
+        doc="rock surface under the bit: fixed or drilled", factory=PenetrationConfig
+    )
+
+
+@dataclass(frozen=True)
+class DrawworksConfig:
+    """The drawworks: the block as a speed-controlled drive (issue 19, model/drawworks.py)."""
+
+    enabled: bool = key(
+        False, doc="true: the top hangs from a moving block; false: the paper's fixed top"
+    )
+    block_velocity_m_s: float = key(
+        0.0,
+        unit="m/s",
+        doc="embedded block velocity command, up positive (until a controller commands)",
+        range_=_r(-10.0, 10.0),
+        note="within speed_limit_m_s",
+    )
+    speed_limit_m_s: float = key(
+        1.0, unit="m/s", doc="block speed limit of the drive", range_=_pos(10.0)
+    )
+    acceleration_limit_m_s2: float = key(
+        0.5, unit="m/s^2", doc="block acceleration limit of the drive", range_=_pos(100.0)
+    )
+    travel_range_m: tuple[float, float] = key(
+        (0.0, 30.0),
+        unit="m",
+        doc="block travel [lowest, highest]: a stand; its ends stop the block",
+        range_=_r(-100.0, 100.0),
+        note="lowest < highest",
+    )
+    initial_position_m: float = key(
+        28.0,
+        unit="m",
+        doc="block height at the static state (room above it to pick up off bottom)",
+        range_=_r(-100.0, 100.0),
+        note="within travel_range_m",
     )
 
 
@@ -677,6 +743,7 @@ class SimConfig:
     compensator: CompensatorConfig = key(doc="heave compensator", factory=CompensatorConfig)
     top_drive: TopDriveConfig = key(doc="rotary / top drive", factory=TopDriveConfig)
     bit_rock: BitRockConfig = key(doc="bit-rock interaction", factory=BitRockConfig)
+    drawworks: DrawworksConfig = key(doc="drawworks and block", factory=DrawworksConfig)
     damping: DampingConfig = key(doc="structural damping", factory=DampingConfig)
     numerics: NumericsConfig = key(doc="time stepping and solver", factory=NumericsConfig)
     inputs: InputsConfig = key(
@@ -942,6 +1009,23 @@ def _cross_checks(cfg: SimConfig) -> list[str]:
         errors.append(
             f"bit_rock.coulomb_friction: {br.coulomb_friction!r} must be <= "
             f"static_friction = {br.static_friction!r}"
+        )
+    dw = cfg.drawworks
+    lo, hi = dw.travel_range_m
+    if not lo < hi:
+        errors.append(
+            f"drawworks.travel_range_m: {list(dw.travel_range_m)!r} must satisfy lowest < highest"
+        )
+    elif not lo <= dw.initial_position_m <= hi:
+        errors.append(
+            f"drawworks.initial_position_m: {dw.initial_position_m!r} is outside "
+            f"drawworks.travel_range_m; allowed [{lo!r}, {hi!r}]"
+        )
+    if abs(dw.block_velocity_m_s) > dw.speed_limit_m_s:
+        errors.append(
+            f"drawworks.block_velocity_m_s: {dw.block_velocity_m_s!r} is beyond "
+            f"drawworks.speed_limit_m_s = {dw.speed_limit_m_s!r}; allowed "
+            f"[{-dw.speed_limit_m_s!r}, {dw.speed_limit_m_s!r}]"
         )
     d = cfg.damping
     if not d.mode_j > d.mode_i:

@@ -182,12 +182,22 @@ def test_benchmark_breakdown_leaves_the_run_unchanged() -> None:
 # path), the embedded heave and drift, one step per period, the PI top drive, a top without a
 # compensator, and Newton bounded to one iteration (the loop hands failed steps back: the
 # refresh at the state, the re-solve and the subdivision of the Python path)
+_DRILLING = [
+    "bit_rock.penetration.model=detournay",
+    "bit_rock.penetration.contact_wob_n=5000",
+    "drawworks.enabled=true",
+    "drawworks.block_velocity_m_s=-0.2",
+]
 _LOOP_CASES = {
     "inputs": [],
     "one_step_periods": ["numerics.output_period_s=0.001"],
     "pi_top_drive": ["top_drive.mode=pi"],
     "no_compensator": ["compensator.enabled=false"],
     "fallbacks": ["numerics.max_newton_iterations=1"],
+    # drilling (issue 19): the block feeding the string from the drawworks, the rock cut by
+    # the penetration law; and so through the fallbacks (the block in the substeps)
+    "drilling": _DRILLING,
+    "drilling_fallbacks": [*_DRILLING, "numerics.max_newton_iterations=1"],
 }
 
 

@@ -69,9 +69,20 @@ N_P = 34
 # Integer DOF indices I.
 I_TOP_W, I_TOP_TH, I_BIT_W, I_BIT_TH = range(4)
 
-# Per-step values S.
-S_T, S_OMEGA_CMD, S_WPLAT, S_WPLAT_DOT, S_FACTIVE, S_PI_INT, S_BIT_STICK, S_BIT_DIR = range(8)
-N_S = 8
+# Per-step values S (S_WPLAT: the compensator frame, platform plus block travel, z down;
+# S_DRILLED: the hole drilled since the start, which moves the rock surface of A30).
+(
+    S_T,
+    S_OMEGA_CMD,
+    S_WPLAT,
+    S_WPLAT_DOT,
+    S_FACTIVE,
+    S_PI_INT,
+    S_BIT_STICK,
+    S_BIT_DIR,
+    S_DRILLED,
+) = range(9)
+N_S = 9
 
 # Diagnostics D written by the residual.
 (
@@ -208,9 +219,10 @@ def residual(
     diag[D_TWALL] = t_wall
 
     # Bit: WOB (A30 corrected) pushes the string up (-z); slip torque (eq 45) resists rotation.
+    # The rock surface moves with the hole drilled (bitrock.py; + 0.0 when it does not).
     bw = idx[I_BIT_W]
     bth = idx[I_BIT_TH]
-    wob, dwob = weight_on_bit(d[bw], p[P_WB0], p[P_W0], p[P_KC])
+    wob, dwob = weight_on_bit(d[bw], p[P_WB0] + s[S_DRILLED], p[P_W0], p[P_KC])
     r[bw] += wob
     diag[D_WOB] = wob
     diag[D_DWOB] = dwob
@@ -223,7 +235,8 @@ def residual(
         diag[D_TBIT] = 0.0
         diag[D_DTBIT] = 0.0
 
-    # Top: heave compensator (A25 corrected) holds the string up.
+    # Top: heave compensator (A25 corrected) holds the string up; its frame moves with the
+    # platform and the block.
     tw = idx[I_TOP_W]
     if p[P_COMP_ON] != 0.0:
         stroke = d[tw] - s[S_WPLAT]

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import drawworks as dwk
 from . import inputs as ip
 from . import integrator as it
 from . import newton as nw
@@ -41,7 +42,7 @@ from .banded import (
     new_band,
     new_band_rows,
 )
-from .bitrock import karnopp_switch, slip_torque
+from .bitrock import karnopp_switch, mechanical_specific_energy, rop_gain, slip_torque
 from .damping import DampingModel, build_damping
 from .element import GAUSS_S, GAUSS_W, tangent_band
 from .integrator import newmark_coefficients
@@ -68,6 +69,7 @@ class StepInputs:
     drift_y_m: float | None = None
     rotary_speed_rad_s: float | None = None
     compensator_force_n: float | None = None
+    block_velocity_m_s: float | None = None  # drawworks command, up positive (drawworks.py)
 
 
 INPUT_FIELDS = ip.INPUT_FIELDS
@@ -106,6 +108,15 @@ class StepOutputs:
     wall_torque_nm: float
     hole_lateral_max_m: float  # largest radial displacement below the mudline
     hole_lateral_max_depth_m: float  # where it is
+    # drilling (issue 19): period means of the cut, depths from the rig floor (z = 0)
+    rop_m_s: float  # rate of penetration: hole deepened over the period / period
+    depth_of_cut_m: float  # per bit revolution over the period (0: the bit did not turn)
+    mse_pa: float  # Teale's mechanical specific energy at the bit (0: nothing was cut)
+    bit_depth_m: float
+    hole_depth_m: float  # the rock surface under the bit
+    block_position_m: float  # block height in its travel range (0 = lowest)
+    block_velocity_m_s: float  # up positive
+    block_end_stop: bool  # an end of the travel held the block against its command
     stick: bool
     bounce: bool
     reverse: bool
@@ -168,6 +179,12 @@ class _State:
     increment: np.ndarray | None = None
     subdivisions: int = 0
     extras: dict = field(default_factory=dict)
+    # drilling (issue 19): the hole deepened since the start (moves the rock surface of A30),
+    # the block's height, velocity and the velocity command of the period (drawworks.py)
+    drilled_m: float = 0.0
+    block_position_m: float = 0.0
+    block_velocity_m_s: float = 0.0
+    block_command_m_s: float = 0.0
 
 
 def _build_parameters(system: StringSystem) -> tuple[np.ndarray, np.ndarray]:
@@ -225,6 +242,7 @@ class Simulator:
         self.output_period_s = self.steps_per_output * self.dt_s
         _, self._c1, self._c2 = newmark_coefficients(self.dt_s, num.newmark_gamma)
         self.system = sys_ = build_system(cfg)
+        self._drawworks = dwk.DrawworksLimits.from_config(cfg)
         self._p, self._idx = _build_parameters(sys_)
         n = sys_.n_dofs
         self._pi_mode = cfg.top_drive.mode == "pi"
@@ -291,6 +309,21 @@ class Simulator:
         self._fs[stp.F_STICK_VEL] = br.stick_velocity_rad_s
         self._fs[stp.F_BIT_RADIUS] = br.bit_radius_m
         self._fs[stp.F_MU_STATIC] = br.static_friction
+        pen = br.penetration
+        self._pen_on = pen.model == "detournay"
+        self._fs[stp.F_PEN_ON] = 1.0 if self._pen_on else 0.0
+        self._fs[stp.F_ROP_GAIN] = rop_gain(br.bit_radius_m, pen.drilling_strength_pa)
+        self._fs[stp.F_CONTACT_WOB] = pen.contact_wob_n
+        dw = self._drawworks
+        self._dw_on = dw.enabled
+        self._fs[stp.F_DW_ON] = 1.0 if dw.enabled else 0.0
+        self._fs[stp.F_BLK_VMAX] = dw.speed_limit_m_s
+        self._fs[stp.F_BLK_AMAX] = dw.acceleration_limit_m_s2
+        self._fs[stp.F_BLK_LO] = dw.lower_m
+        self._fs[stp.F_BLK_HI] = dw.upper_m
+        self._fs[stp.F_BLK_X0] = dw.initial_position_m
+        self._blk_step = (0.0, 0.0, 0.0, 0.0, 0.0, 0)  # the step's x0, v0, acc, x1, v1, hit
+        self._bit_z_m = float(sys_.mesh.node_z_m[sys_.bit_w // DOF_PER_NODE])
         self._ns = np.zeros(stp.N_N, dtype=np.int64)
         self._ns[stp.N_PI_MODE] = 1 if self._pi_mode else 0
         self.compiled_steps = True
@@ -362,6 +395,8 @@ class Simulator:
             slow_steps=0,
             refreshes=0,
             increment=np.zeros(n),
+            block_position_m=self._drawworks.initial_position_m,
+            block_command_m_s=self._drawworks.block_velocity_m_s,
         )
         self._last_om = rotary0
         self._bad_matrix_dof = -1
@@ -412,7 +447,11 @@ class Simulator:
         path the steps follow without a controller: ``_embedded_path``)."""
         kin = np.empty((stp.N_IN, 3))
         stp.input_kinematics(t_s, self._kin_mode_embedded, self._kin_par_embedded, kin)
-        return StepInputs(**dict(zip(INPUT_FIELDS, kin[:, 0].tolist(), strict=True)))
+        values = kin[: len(INPUT_FIELDS), 0].tolist()
+        return StepInputs(
+            **dict(zip(INPUT_FIELDS, values, strict=True)),
+            block_velocity_m_s=self._drawworks.block_velocity_m_s,
+        )
 
     def _prescribed_values(self, dofs: np.ndarray, inp: StepInputs, top_angle: float) -> np.ndarray:
         """Values of prescribed DOFs for the static solve (model frame: y_model = -y_ros)."""
@@ -629,6 +668,7 @@ class Simulator:
             (stp.KIN_DRIFT, (*drift, math.sin(dr.direction_rad))),
             (stp.KIN_RAMP, (td.rotary_speed_rad_s, td.ramp_time_s)),
             (stp.KIN_ZERO, ()),
+            (stp.KIN_ZERO, ()),  # the block travel: stepping.block_kinematics writes it
         )
         mode = np.empty(stp.N_IN, dtype=np.int64)
         par = np.zeros((stp.N_IN, stp.N_KIN_PAR))
@@ -662,7 +702,28 @@ class Simulator:
 
     def _fill_step_values(self, s: np.ndarray, t1: float, kin: np.ndarray) -> None:
         st = self._st
-        stp.step_values(s, t1, kin, st.pi_integral, st.stick, st.bit_dir)
+        stp.step_values(s, t1, kin, st.pi_integral, st.stick, st.bit_dir, st.drilled_m)
+
+    def _block_kinematics(self, kin: np.ndarray) -> None:
+        """The block's time step from the accepted state into ``kin``'s block row
+        (stepping.block_kinematics, as run_steps does); kept in ``_blk_step`` until the step
+        is accepted (``_python_step``) and for the substeps of a subdivided step."""
+        st, fs = self._st, self._fs
+        fs[stp.F_BLK_X] = st.block_position_m
+        fs[stp.F_BLK_V] = st.block_velocity_m_s
+        fs[stp.F_BLK_CMD] = st.block_command_m_s
+        x1, v1, hit = stp.block_kinematics(fs, kin)
+        acc = float(kin[stp.IN_BLOCK, 2])
+        self._blk_step = (st.block_position_m, st.block_velocity_m_s, acc, x1, v1, hit)
+
+    def _block_row_at(self, kin: np.ndarray, tau_s: float, last: bool) -> None:
+        """The block row of a substep ``tau_s`` into the step (the step's end values on the
+        last substep), on the path of ``_blk_step``."""
+        x0, v0, acc, x1, v1, _ = self._blk_step
+        x, v = (x1, v1) if last else dwk.block_at(x0, v0, acc, tau_s)
+        kin[stp.IN_BLOCK, 0] = x - self._drawworks.initial_position_m
+        kin[stp.IN_BLOCK, 1] = v
+        kin[stp.IN_BLOCK, 2] = acc
 
     def _prescribed_top(
         self, kin: np.ndarray, top_angle: float, top_speed: float, top_acc: float
@@ -811,6 +872,8 @@ class Simulator:
             for j in range(m if ok else 0):
                 tj = t1 if j == m - 1 else t_start + (j + 1) * h
                 kin = self._kin_at(tj)
+                if self._dw_on:
+                    self._block_row_at(kin, tj - t_start, j == m - 1)
                 om1 = float(kin[stp.IN_ROTARY, 0])
                 angle_j = angle + 0.5 * h * (om_prev + om1)
                 self._fill_step_values(w["s"], tj, kin)
@@ -892,6 +955,52 @@ class Simulator:
             self._check_force(force)
         return ip.plan_period(sh, self._limits, self._st.t_s, self.output_period_s, samples)
 
+    def _block_command(self, inputs: StepInputs | None) -> int:
+        """The block velocity command of the coming period into the state (the embedded
+        ``drawworks.block_velocity_m_s`` when ``inputs`` gives none), held over the period
+        (drawworks.py). A command that is not a finite number is refused (warned once; the
+        block keeps the last command), one beyond the drive's speed limit is warned once and
+        driven at the limit (the period counts as input-limited: returns 1, else 0); with the
+        drawworks disabled a command is warned about once and ignored."""
+        st = self._st
+        sh = st.shaper
+        dw = self._drawworks
+        value = None if inputs is None else inputs.block_velocity_m_s
+        if value is None:
+            cmd = dw.block_velocity_m_s
+        else:
+            try:
+                cmd = float(value)
+            except (TypeError, ValueError):
+                cmd = math.nan
+            if not math.isfinite(cmd):
+                ip.warn_once(
+                    sh,
+                    "block:not_finite",
+                    f"block velocity command {value!r} is not a finite number: refused, the "
+                    f"block keeps its command of {st.block_command_m_s:g} m/s",
+                )
+                return 0
+            if not dw.enabled:
+                if cmd != 0.0:
+                    ip.warn_once(
+                        sh,
+                        "block:disabled",
+                        "block velocity command ignored: drawworks.enabled is false (the "
+                        "paper's fixed top)",
+                    )
+                return 0
+        st.block_command_m_s = cmd
+        if abs(cmd) > dw.speed_limit_m_s:
+            ip.warn_once(
+                sh,
+                "block:speed",
+                f"block velocity command {cmd:g} m/s is beyond the drive's speed limit "
+                f"(drawworks.speed_limit_m_s = {dw.speed_limit_m_s:g} m/s): driven at the limit",
+            )
+            return 1
+        return 0
+
     def _check_force(self, force_n: float) -> None:
         sh = self._st.shaper
         if not self.cfg.compensator.enabled:
@@ -953,6 +1062,9 @@ class Simulator:
         ns[stp.N_IT_MAX] = 0
         ns[stp.N_IT_SUM] = 0
         ns[stp.N_HIT] = 0
+        ns[stp.N_BLK_HIT] = 0
+        self._fs[stp.F_CUT : stp.F_WOB_INT + 1] = 0.0
+        limited_block = self._block_command(inputs)
         subdivided = 0
         k = 0
         while k < n_sub:
@@ -968,7 +1080,20 @@ class Simulator:
             if plan is None or name not in plan.rate:  # embedded: follow it
                 sh.value[name] = float(kin[f, 0])
                 sh.rate[name] = float(kin[f, 1])
-        limited = 0 if plan is None else plan.limited
+        limited = (0 if plan is None else plan.limited) + limited_block
+        if limited_block:
+            sh.limited_total += limited_block
+        if ns[stp.N_BLK_HIT] != 0:
+            end = dwk.end_name(int(ns[stp.N_BLK_HIT]))
+            lo, hi = self._drawworks.lower_m, self._drawworks.upper_m
+            ip.warn_once(
+                sh,
+                f"drawworks:{end}_end",
+                f"block at the {end} end of its travel ({hi if end == 'upper' else lo:g} m of "
+                f"drawworks.travel_range_m [{lo:g}, {hi:g}]) at t = {st.t_s:.3f} s with the "
+                f"command {st.block_command_m_s:g} m/s pushing on: the drawworks holds it there "
+                "(as a crown / floor saver does)",
+            )
         iters_mean = int(ns[stp.N_IT_SUM]) / n_sub
         return self._outputs(
             kin, int(ns[stp.N_IT_MAX]), iters_mean, bool(ns[stp.N_HIT]), limited, subdivided
@@ -985,6 +1110,8 @@ class Simulator:
         ns = self._ns
         t1 = st.t_s + dt
         kin = self._kin_at(t1, self._kin)  # where run_steps leaves it too
+        if self._dw_on:
+            self._block_kinematics(kin)
         om0 = self._last_om
         om1 = float(kin[stp.IN_ROTARY, 0])
         top_angle = st.top_angle_rad + 0.5 * dt * (om0 + om1)
@@ -1021,6 +1148,15 @@ class Simulator:
             st.pi_integral = float(self._work["diag"][it.D_PI_INT])
         if self._work["diag"][it.D_HIT] != 0.0:
             ns[stp.N_HIT] = 1
+        if self._dw_on:  # the block's step, as run_steps keeps it
+            _, _, _, st.block_position_m, st.block_velocity_m_s, hit = self._blk_step
+            if hit != dwk.AT_NO_END:
+                ns[stp.N_BLK_HIT] = hit
+        if self._pen_on:  # the cut of the accepted step (stepping.advance_rock)
+            fs = self._fs
+            fs[stp.F_DRILLED] = st.drilled_m
+            stp.advance_rock(fs, st.d, st.v, self._idx, self._p, st.stick, st.bit_dir)
+            st.drilled_m = float(fs[stp.F_DRILLED])
         return int(split)
 
     def _run_steps(self, k0: int, max_it: int | None = None) -> int:
@@ -1035,6 +1171,9 @@ class Simulator:
             st.last_refresh_t_s,
         )  # fmt: skip
         ns[: stp.N_SWAPS + 1] = (1 if st.stick else 0, st.slow_steps, st.step, 0)
+        fs[stp.F_DRILLED : stp.F_BLK_CMD + 1] = (
+            st.drilled_m, st.block_position_m, st.block_velocity_m_s, st.block_command_m_s,
+        )  # fmt: skip
         k = stp.run_steps(
             k0, self.steps_per_output, st.d, st.v, st.a, self._d1, self._v1, self._a1,
             st.increment, self._increment1, st.damp_band, st.factor, st.stick_column,
@@ -1053,6 +1192,9 @@ class Simulator:
         )  # fmt: skip
         stick, slow, step = ns[: stp.N_SWAPS].tolist()
         st.stick, st.slow_steps, st.step = stick != 0, slow, step
+        st.drilled_m, st.block_position_m, st.block_velocity_m_s = fs[
+            stp.F_DRILLED : stp.F_BLK_V + 1
+        ].tolist()
         return k
 
     def _outputs(
@@ -1071,7 +1213,8 @@ class Simulator:
         top_torque = float(diag[it.D_TMOTOR]) if self._pi_mode else float(self._react[1])
         mid = sys_.mid_seawater_node
         mon = sys_.monitor_node
-        w_plat = -float(kin[stp.IN_HEAVE, 0])
+        # the compensator frame: platform heave and block travel (z down)
+        w_plat = -float(kin[stp.IN_HEAVE, 0]) - float(kin[stp.IN_BLOCK, 0])
         finite, r_max, j = _scan_state(d, self._hole_u)
         if not finite:
             raise SolverError(
@@ -1098,6 +1241,18 @@ class Simulator:
                 "string down, which a hook cannot do; the string buckles in the sea, outside "
                 "the validity of the model (moderate rotations, no riser)",
             )
+        fs = self._fs
+        period = self.output_period_s
+        cut = float(fs[stp.F_CUT])
+        angle = float(fs[stp.F_CUT_ANGLE])
+        br = self.cfg.bit_rock
+        mse = 0.0
+        if cut > 0.0:
+            mse = mechanical_specific_energy(
+                float(fs[stp.F_WOB_INT]) / period, float(fs[stp.F_BIT_WORK]), cut, br.bit_radius_m
+            )
+        # the rock surface z_r = w_b0 - W_b0 / k_c + drilled (A30, bitrock.py), from the floor
+        rock = float(self._p[it.P_WB0]) + st.drilled_m - br.wob_static_n / br.rock_stiffness_n_m
         return StepOutputs(
             t_s=st.t_s,
             wob_n=wob,
@@ -1128,6 +1283,14 @@ class Simulator:
             wall_torque_nm=float(diag[it.D_TWALL]),
             hole_lateral_max_m=r_max,
             hole_lateral_max_depth_m=z_max,
+            rop_m_s=cut / period,
+            depth_of_cut_m=2.0 * math.pi * cut / angle if angle > 0.0 else 0.0,
+            mse_pa=mse,
+            bit_depth_m=self._bit_z_m + float(d[sys_.bit_w]),
+            hole_depth_m=self._bit_z_m + rock,
+            block_position_m=float(st.block_position_m),
+            block_velocity_m_s=float(st.block_velocity_m_s),
+            block_end_stop=bool(self._ns[stp.N_BLK_HIT] != 0),
             stick=bool(st.stick),
             bounce=wob <= 0.0,
             reverse=(not st.stick) and speed < -self.cfg.bit_rock.stick_velocity_rad_s,

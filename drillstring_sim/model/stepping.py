@@ -17,6 +17,13 @@ after it.
 :func:`input_kinematics` is the input path that both use (``Simulator._kin_at``): the planned
 linear path of the controller inputs (inputs.py), else the embedded platform motion (eqs 40-41)
 and rotary ramp.
+
+Drilling (issue 19): the drawworks moves the block one time step at a time
+(drawworks.block_step, when ``F_DW_ON``), into the input row ``IN_BLOCK`` (the block travel
+from its static height, up positive, which the top and the compensator frame follow); after
+each accepted step the rock surface advances by the cutting law (bitrock.cut_step, when
+``F_PEN_ON``) and the period's cut, rotation, work and WOB integral are summed in ``fs``. Both
+are skipped when off, so that the paper's fixed top and fixed rock keep their bits.
 """
 
 from __future__ import annotations
@@ -24,12 +31,14 @@ from __future__ import annotations
 from . import integrator as it
 from . import newton as nw
 from ._jit import njit
-from .bitrock import karnopp_switch
+from .bitrock import cut_step, karnopp_switch
+from .drawworks import AT_NO_END, block_step
 from .environment import drift_offset_jit, heave_motion_jit
 
-# Inputs, in the order of inputs.INPUT_FIELDS (rows of ``kin``/``kin_mode``/``kin_par``).
-IN_HEAVE, IN_DRIFT_X, IN_DRIFT_Y, IN_ROTARY, IN_FORCE = range(5)
-N_IN = 5
+# Inputs, in the order of inputs.INPUT_FIELDS (rows of ``kin``/``kin_mode``/``kin_par``), then
+# the block travel of the drawworks (``block_kinematics``; its mode stays KIN_ZERO).
+IN_HEAVE, IN_DRIFT_X, IN_DRIFT_Y, IN_ROTARY, IN_FORCE, IN_BLOCK = range(6)
+N_IN = 6
 # How an input moves over the period (``kin_mode``) and its parameters (``kin_par`` row):
 KIN_PLAN = 0  # start + rate (t - t0): (start, rate, t0), inputs.PeriodPlan
 KIN_HEAVE = 1  # eq 41: (amplitude, period, phase)
@@ -42,12 +51,31 @@ N_KIN_PAR = 5
 F_T, F_ANGLE, F_OM, F_DIR, F_PI, F_LAST_REFRESH = range(6)
 # parameters (read only)
 F_DT, F_REFRESH_INTERVAL, F_STICK_VEL, F_BIT_RADIUS, F_MU_STATIC = range(6, 11)
-N_F = 11
+# Drilling state in and out (the hole drilled since the start, block height, velocity and the
+# period's velocity command), the period's sums (written by both paths, reset by the caller:
+# depth cut, forward bit rotation, rotary work, integral of the WOB over time), and parameters
+# (penetration and drawworks on, 1 / (2 pi a S), W_f, the drive's limits, the travel range, the
+# block's static height).
+F_DRILLED, F_BLK_X, F_BLK_V, F_BLK_CMD = range(11, 15)
+F_CUT, F_CUT_ANGLE, F_BIT_WORK, F_WOB_INT = range(15, 19)
+(
+    F_PEN_ON,
+    F_ROP_GAIN,
+    F_CONTACT_WOB,
+    F_DW_ON,
+    F_BLK_VMAX,
+    F_BLK_AMAX,
+    F_BLK_LO,
+    F_BLK_HI,
+    F_BLK_X0,
+) = range(19, 28)
+N_F = 28
 # Integer state in and out (``ns``): the stick flag, slow steps (refresh before the next),
 # time steps taken, swaps of the trial and accepted arrays in this call, and the period's
 # accumulators (largest and summed Newton corrections per step, compensator end stop hit)
-N_STICK, N_SLOW, N_STEP, N_SWAPS, N_IT_MAX, N_IT_SUM, N_HIT, N_PI_MODE = range(8)
-N_N = 8
+# and the period's block end stop (drawworks.AT_* of the last step that met one)
+N_STICK, N_SLOW, N_STEP, N_SWAPS, N_IT_MAX, N_IT_SUM, N_HIT, N_PI_MODE, N_BLK_HIT = range(9)
+N_N = 9
 
 # A step with more corrections than this refreshes the matrix before the next one.
 SLOW_STEP_CORRECTIONS = 6
@@ -91,28 +119,66 @@ def input_kinematics(t_s, kin_mode, kin_par, kin):
 @njit
 def prescribed_top(kin, top_angle, top_speed, top_acc, top):
     """The step's prescribed top motion into ``top`` (rows value, rate, acceleration; model
-    frame y_model = -y_ros): platform drift, heave and rotary (newton.predict applies those of
-    ``top_mask``)."""
+    frame y_model = -y_ros): platform drift, heave plus block travel (a top without a
+    compensator) and rotary (newton.predict applies those of ``top_mask``)."""
     for r in range(3):
         top[r, nw.TOP_U] = kin[IN_DRIFT_X, r]
         top[r, nw.TOP_V] = -kin[IN_DRIFT_Y, r]
-        top[r, nw.TOP_W] = -kin[IN_HEAVE, r]
+        # the top hangs from the block: heave and block travel, both up positive (the block
+        # row is +0.0 without a drawworks, and x - 0.0 is x to the bit)
+        top[r, nw.TOP_W] = -kin[IN_HEAVE, r] - kin[IN_BLOCK, r]
     top[0, nw.TOP_TH] = top_angle
     top[1, nw.TOP_TH] = top_speed
     top[2, nw.TOP_TH] = top_acc
 
 
 @njit
-def step_values(s, t1, kin, pi_integral, stick, bit_dir):
-    """The per-step values S of the residual (integrator.py) at the step end ``t1``."""
+def step_values(s, t1, kin, pi_integral, stick, bit_dir, drilled):
+    """The per-step values S of the residual (integrator.py) at the step end ``t1``: the
+    compensator frame (platform plus block travel, z down) and the rock surface of the step
+    (``drilled``: the hole deepened since the start)."""
     s[it.S_T] = t1
     s[it.S_OMEGA_CMD] = kin[IN_ROTARY, 0]
-    s[it.S_WPLAT] = -kin[IN_HEAVE, 0]
-    s[it.S_WPLAT_DOT] = -kin[IN_HEAVE, 1]
+    s[it.S_WPLAT] = -kin[IN_HEAVE, 0] - kin[IN_BLOCK, 0]
+    s[it.S_WPLAT_DOT] = -kin[IN_HEAVE, 1] - kin[IN_BLOCK, 1]
     s[it.S_FACTIVE] = kin[IN_FORCE, 0]
     s[it.S_PI_INT] = pi_integral
     s[it.S_BIT_STICK] = 1.0 if stick else 0.0
     s[it.S_BIT_DIR] = bit_dir
+    s[it.S_DRILLED] = drilled
+
+
+@njit
+def block_kinematics(fs, kin):
+    """The block's time step (drawworks.block_step from ``fs``'s height, velocity and
+    command) into the input row IN_BLOCK (travel from the static height, its rate and
+    acceleration); returns (x1, v1, hit) for the caller to keep when it accepts the step."""
+    x1, v1, acc, hit = block_step(
+        fs[F_BLK_X], fs[F_BLK_V], fs[F_BLK_CMD], fs[F_DT], fs[F_BLK_VMAX], fs[F_BLK_AMAX],
+        fs[F_BLK_LO], fs[F_BLK_HI],
+    )  # fmt: skip
+    kin[IN_BLOCK, 0] = x1 - fs[F_BLK_X0]
+    kin[IN_BLOCK, 1] = v1
+    kin[IN_BLOCK, 2] = acc
+    return x1, v1, hit
+
+
+@njit
+def advance_rock(fs, d, v, idx, p, stick, bit_dir):
+    """After an accepted step: the cut of bitrock.cut_step from the accepted state (bit
+    position and speed, the step's rock surface) advances the hole (``fs[F_DRILLED]``) and is
+    added to the period's sums."""
+    dt = fs[F_DT]
+    cut, forward, work, wob = cut_step(
+        d[idx[it.I_BIT_W]], v[idx[it.I_BIT_TH]], stick, bit_dir,
+        p[it.P_WB0] + fs[F_DRILLED], p[it.P_W0], p[it.P_KC], p[it.P_RB], p[it.P_MUS],
+        p[it.P_MUC], p[it.P_GAM], fs[F_ROP_GAIN], fs[F_CONTACT_WOB], dt,
+    )  # fmt: skip
+    fs[F_DRILLED] += cut
+    fs[F_CUT] += cut
+    fs[F_CUT_ANGLE] += forward
+    fs[F_BIT_WORK] += work
+    fs[F_WOB_INT] += wob * dt
 
 
 @njit
@@ -184,12 +250,15 @@ def run_steps(
             return k
         t1 = fs[F_T] + dt
         input_kinematics(t1, kin_mode, kin_par, kin)
+        blk_x, blk_v, blk_hit = fs[F_BLK_X], fs[F_BLK_V], AT_NO_END
+        if fs[F_DW_ON] != 0.0:
+            blk_x, blk_v, blk_hit = block_kinematics(fs, kin)
         om0 = fs[F_OM]
         om1 = kin[IN_ROTARY, 0]
         top_angle = fs[F_ANGLE] + 0.5 * dt * (om0 + om1)
         stick = ns[N_STICK] != 0
         bit_dir = fs[F_DIR]
-        step_values(s, t1, kin, fs[F_PI], stick, bit_dir)
+        step_values(s, t1, kin, fs[F_PI], stick, bit_dir, fs[F_DRILLED])
         prescribed_top(kin, top_angle, om1, (om1 - om0) / dt, top)
         exact_end = k == n_sub - 1
         # Simulator._solve_step: Karnopp stick/slip switching of eq 45
@@ -252,4 +321,10 @@ def run_steps(
             fs[F_PI] = diag[it.D_PI_INT]
         if diag[it.D_HIT] != 0.0:
             ns[N_HIT] = 1
+        fs[F_BLK_X] = blk_x
+        fs[F_BLK_V] = blk_v
+        if blk_hit != AT_NO_END:
+            ns[N_BLK_HIT] = blk_hit
+        if fs[F_PEN_ON] != 0.0:
+            advance_rock(fs, d, v, idx, p, stick, bit_dir)
     return n_sub
