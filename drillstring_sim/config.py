@@ -1499,6 +1499,9 @@ _DOC_CONSTRAINTS = """
   `well.water_depth_m`;
 - `compensator.stroke_limits_m` is null or `[min, max]` with min < 0 < max;
 - `bit_rock.coulomb_friction` <= `bit_rock.static_friction`;
+- `drawworks.travel_range_m` is `[lowest, highest]` with lowest < highest, and
+  `drawworks.initial_position_m` lies in it; |`drawworks.block_velocity_m_s`| <=
+  `drawworks.speed_limit_m_s`;
 - `damping.mode_j` > `damping.mode_i`;
 - `numerics.output_period_s` is a whole multiple of `numerics.dt_s` (within 1e-9 relative);
 - `numerics.record_length_s` >= `numerics.output_period_s`;
