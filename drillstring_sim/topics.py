@@ -18,10 +18,17 @@ downward string axis); the wrenches are REP-103 (z up): the rock pushes the bit 
 string up (``force.z = hook load``) and drives it clockwise from above (``torque.z = - surface
 torque``).
 
-Inputs (``platform/heave``, ``platform/drift``, ``rotary_speed_cmd``, ``compensator/force_cmd``)
-already carry the ROS-side meaning of ``StepInputs`` (heave up positive, drift in REP-103 x/y,
-force upward positive): :func:`parse_input` only checks them and maps them onto ``StepInputs``
-field names; :class:`InputRejected` says why a message was refused.
+Drilling (issue 19): ``drilling/rop``, ``drilling/bit_depth``, ``drilling/hole_depth`` and
+``drilling/mse`` are the period's cut (StepOutputs ``rop_m_s``, ``bit_depth_m``,
+``hole_depth_m``, ``mse_pa``; depths measured down from the rig floor, as a driller reads them);
+``joint_states`` has a ``block`` joint (position: block height in its travel range, 0 = lowest;
+velocity up positive; effort: hook load).
+
+Inputs (``platform/heave``, ``platform/drift``, ``rotary_speed_cmd``, ``compensator/force_cmd``,
+``drawworks/block_velocity_cmd``) already carry the ROS-side meaning of ``StepInputs`` (heave
+up positive, drift in REP-103 x/y, force upward positive, block velocity up positive):
+:func:`parse_input` only checks them and maps them onto ``StepInputs`` field names;
+:class:`InputRejected` says why a message was refused.
 """
 
 from __future__ import annotations
@@ -46,19 +53,21 @@ HEAVE_LIMIT_M = 3.0  # |platform heave| (inputs.heave_limit_m)
 DRIFT_LIMIT_M = 120.0  # |drift x|, |drift y|: 0.1 x the 1200 m water depth
 ROTARY_SPEED_LIMIT_RAD_S = 25.0  # rotary speed command in [-limit, limit] (239 rpm)
 COMPENSATOR_FORCE_LIMIT_N = 5.0e5  # |active compensator force|
+BLOCK_VELOCITY_LIMIT_M_S = 1.0  # |block velocity command| (drawworks.speed_limit_m_s)
 _DEFAULT_LIMITS = {
     "heave_m": HEAVE_LIMIT_M,
     "drift_x_m": DRIFT_LIMIT_M,
     "drift_y_m": DRIFT_LIMIT_M,
     "rotary_speed_rad_s": ROTARY_SPEED_LIMIT_RAD_S,
     "compensator_force_n": COMPENSATOR_FORCE_LIMIT_N,
+    "block_velocity_m_s": BLOCK_VELOCITY_LIMIT_M_S,
 }
 
 PROFILE_FRAME = "sea_level"
 BIT_FRAME = "bit"  # at the bit, REP-103 axes (z up)
 TOP_FRAME = "rig_floor"  # at the hook on the rig floor, REP-103 axes (z up)
 # joint_states: names in message order
-JOINT_NAMES: tuple[str, ...] = ("top_drive", "bit", "compensator", "monitor_point")
+JOINT_NAMES: tuple[str, ...] = ("top_drive", "bit", "compensator", "monitor_point", "block")
 PROFILE_RATE_HZ = 10.0
 DIAGNOSTICS_RATE_HZ = 1.0
 DIAGNOSTICS_NAME = "drillstring_sim: simulator"
@@ -72,6 +81,7 @@ APPLIED_INPUTS_FIELDS: tuple[str, ...] = (
     "drift_y_m",
     "rotary_speed_rad_s",
     "compensator_force_n",
+    "block_velocity_m_s",  # the drawworks command (issue 19; bags before it hold 6 values)
 )
 
 
@@ -285,7 +295,7 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(
         "sim/applied_inputs",
         "std_msgs/msg/Float64MultiArray",
-        "[s, m, m, m, rad/s, N]",
+        "[s, m, m, m, rad/s, N, m/s]",
         "",
         "out",
         None,
@@ -295,7 +305,7 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(
         "joint_states",
         "sensor_msgs/msg/JointState",
-        "rad, rad/s, N m; compensator m, N",
+        "rad, rad/s, N m; compensator, block m, m/s, N",
         "",
         "out",
         None,
@@ -321,6 +331,46 @@ TOPICS: tuple[TopicSpec, ...] = (
         None,
         QOS_STREAM,
         "wrench of the rig on the string: force.z = hook load, torque.z = -surface torque",
+    ),
+    TopicSpec(
+        "drilling/rop",
+        _F64,
+        "m/s",
+        "",
+        "out",
+        None,
+        QOS_STREAM,
+        "rate of penetration: hole deepened over the period / period",
+    ),
+    TopicSpec(
+        "drilling/bit_depth",
+        _F64,
+        "m, down from the rig floor",
+        "",
+        "out",
+        None,
+        QOS_STREAM,
+        "bit depth (measured depth from the rig floor)",
+    ),
+    TopicSpec(
+        "drilling/hole_depth",
+        _F64,
+        "m, down from the rig floor",
+        "",
+        "out",
+        None,
+        QOS_STREAM,
+        "hole depth: the rock surface under the bit",
+    ),
+    TopicSpec(
+        "drilling/mse",
+        _F64,
+        "Pa",
+        "",
+        "out",
+        None,
+        QOS_STREAM,
+        "Teale's mechanical specific energy at the bit over the period (0: nothing cut)",
     ),
     TopicSpec(
         "platform/heave", _F64, "m, up positive", "", "in", None, QOS_INPUT, "platform heave"
@@ -354,6 +404,16 @@ TOPICS: tuple[TopicSpec, ...] = (
         None,
         QOS_INPUT,
         "active force added to the passive compensator",
+    ),
+    TopicSpec(
+        "drawworks/block_velocity_cmd",
+        _F64,
+        "m/s, up positive",
+        "",
+        "in",
+        None,
+        QOS_INPUT,
+        "block velocity command to the drawworks (drawworks.enabled)",
     ),
     TopicSpec(
         "/diagnostics",
@@ -393,6 +453,10 @@ _FLOAT_OUTPUTS: dict[str, tuple[str, float]] = {
     "compensator/stroke": ("stroke_m", 1.0),
     "string/monitor_speed": ("monitor_speed_rad_s", 1.0),
     "string/monitor_twist": ("monitor_twist_rad", 1.0),
+    "drilling/rop": ("rop_m_s", 1.0),
+    "drilling/bit_depth": ("bit_depth_m", 1.0),
+    "drilling/hole_depth": ("hole_depth_m", 1.0),
+    "drilling/mse": ("mse_pa", 1.0),
 }
 _BOOL_OUTPUTS: dict[str, str] = {
     "bit/stick": "stick",
@@ -407,6 +471,7 @@ _APPLIED_OUTPUT_ATTRS: tuple[str, ...] = (
     "drift_y_m",
     "rotary_speed_cmd_rad_s",
     "compensator_force_cmd_n",
+    "block_velocity_cmd_m_s",
 )
 
 
@@ -473,7 +538,8 @@ def lateral_profile_message(out: Any, stamp_ns: int | None = None) -> Path:
 
 
 def applied_inputs_message(out: Any, stamp_ns: int | None = None) -> Float64MultiArray:
-    """``sim/applied_inputs``: [t, heave, drift x, drift y, rotary speed cmd, force cmd].
+    """``sim/applied_inputs``: [t, heave, drift x, drift y, rotary speed cmd, force cmd, block
+    velocity cmd].
 
     ``t`` is the stamp time in seconds (``stamp_ns``; default the model time).
     """
@@ -491,13 +557,15 @@ def applied_inputs_message(out: Any, stamp_ns: int | None = None) -> Float64Mult
 
 
 def joint_state_message(out: Any, stamp_ns: int | None = None) -> JointState:
-    """``joint_states``: the top drive, the bit, the compensator and the monitor point.
+    """``joint_states``: the top drive, the bit, the compensator, the monitor point and the
+    block.
 
     Angles (rad) and speeds (rad/s) in the drilling convention (positive clockwise seen from
     above); efforts: surface torque, torque on bit (N m, positive resisting), compensator force
     = hook load (N). The compensator position is the stroke (m, z-down as
-    ``compensator/stroke``). NaN where the model has no such value (compensator velocity,
-    monitor-point torque).
+    ``compensator/stroke``). The block: its height in the travel range (m, 0 = lowest), its
+    velocity (m/s, up positive) and the hook load (N) it carries. NaN where the model has no
+    such value (compensator velocity, monitor-point torque).
     """
     top_angle = float(out.bit_angle_rad) - float(out.bit_twist_rad)
     msg = JointState()
@@ -508,18 +576,21 @@ def joint_state_message(out: Any, stamp_ns: int | None = None) -> JointState:
         float(out.bit_angle_rad),
         float(out.stroke_m),
         top_angle + float(out.monitor_twist_rad),
+        float(out.block_position_m),
     ]
     msg.velocity = [
         float(out.rotary_speed_rad_s),
         float(out.bit_speed_rad_s),
         math.nan,
         float(out.monitor_speed_rad_s),
+        float(out.block_velocity_m_s),
     ]
     msg.effort = [
         float(out.top_torque_nm),
         float(out.bit_torque_nm),
         float(out.top_tension_n),
         math.nan,
+        float(out.top_tension_n),
     ]
     return msg
 
@@ -616,6 +687,8 @@ def diagnostics_message(
         warnings.append("compensator stroke limit hit")
     if bool(out.reverse):
         warnings.append("bit rotating backwards")
+    if bool(out.block_end_stop):
+        warnings.append("block held at an end of its travel")
     model_warnings = tuple(out.warnings)
     warnings.extend(model_warnings)
     status = DiagnosticStatus()
@@ -635,6 +708,7 @@ def diagnostics_message(
         ("bounce", str(bool(out.bounce)).lower()),
         ("reverse", str(bool(out.reverse)).lower()),
         ("stroke_limit_hit", str(bool(out.stroke_limit_hit)).lower()),
+        ("block_end_stop", str(bool(out.block_end_stop)).lower()),
         ("inputs_slew_limited", str(int(out.inputs_limited))),
         ("inputs_slew_limited_total", str(int(out.inputs_limited_total))),
         ("step_subdivisions", str(int(out.step_subdivisions))),
@@ -711,6 +785,13 @@ def parse_input(
                 topic_name, "rotary speed", msg.data, lim["rotary_speed_rad_s"], "rad/s"
             )
         }
+    if name == "drawworks/block_velocity_cmd":
+        _expect(topic_name, msg, Float64)
+        return {
+            "block_velocity_m_s": _checked(
+                topic_name, "block velocity", msg.data, lim["block_velocity_m_s"], "m/s"
+            )
+        }
     # compensator/force_cmd (the only input left after _table_input_name)
     _expect(topic_name, msg, Float64)
     return {
@@ -741,6 +822,7 @@ def validate_inputs(fields: Mapping[str, float | None]) -> dict[str, float]:
         "drift_y_m": (DRIFT_LIMIT_M, "m"),
         "rotary_speed_rad_s": (ROTARY_SPEED_LIMIT_RAD_S, "rad/s"),
         "compensator_force_n": (COMPENSATOR_FORCE_LIMIT_N, "N"),
+        "block_velocity_m_s": (BLOCK_VELOCITY_LIMIT_M_S, "m/s"),
     }
     result: dict[str, float] = {}
     for key, value in fields.items():
@@ -776,6 +858,9 @@ def inputs_to_messages(inputs: Any) -> list[tuple[str, Any]]:
     force = getattr(inputs, "compensator_force_n", None)
     if force is not None:
         result.append(("compensator/force_cmd", Float64(data=float(force))))
+    block = getattr(inputs, "block_velocity_m_s", None)
+    if block is not None:
+        result.append(("drawworks/block_velocity_cmd", Float64(data=float(block))))
     return result
 
 
@@ -786,6 +871,7 @@ class _AppliedInputs:
     drift_y_m: float
     rotary_speed_rad_s: float
     compensator_force_n: float
+    block_velocity_m_s: float
 
 
 def applied_inputs(out: Any) -> _AppliedInputs:
@@ -796,6 +882,7 @@ def applied_inputs(out: Any) -> _AppliedInputs:
         drift_y_m=float(out.drift_y_m),
         rotary_speed_rad_s=float(out.rotary_speed_cmd_rad_s),
         compensator_force_n=float(out.compensator_force_cmd_n),
+        block_velocity_m_s=float(out.block_velocity_cmd_m_s),
     )
 
 
@@ -805,11 +892,12 @@ def applied_inputs_to_messages(out: Any) -> list[tuple[str, Any]]:
 
 
 def parse_applied_inputs(msg: Float64MultiArray) -> dict[str, float]:
-    """``sim/applied_inputs`` -> ``{"t_s": ..., "heave_m": ..., ...}``."""
+    """``sim/applied_inputs`` -> ``{"t_s": ..., "heave_m": ..., ...}``. A bag recorded before
+    the drawworks (issue 19) holds the first six values; the block velocity is then absent."""
     values = list(msg.data)
-    if len(values) != len(APPLIED_INPUTS_FIELDS):
+    if len(values) not in (len(APPLIED_INPUTS_FIELDS) - 1, len(APPLIED_INPUTS_FIELDS)):
         raise ValueError(
             f"sim/applied_inputs holds {len(values)} values, expected "
             f"{len(APPLIED_INPUTS_FIELDS)} ({', '.join(APPLIED_INPUTS_FIELDS)})"
         )
-    return dict(zip(APPLIED_INPUTS_FIELDS, map(float, values), strict=True))
+    return dict(zip(APPLIED_INPUTS_FIELDS, map(float, values), strict=False))

@@ -63,6 +63,10 @@ def test_state_encoder_matches_the_per_quantity_messages(outputs: list[Any]) -> 
         "compensator/stroke": "stroke_m",
         "string/monitor_speed": "monitor_speed_rad_s",
         "string/monitor_twist": "monitor_twist_rad",
+        "drilling/rop": "rop_m_s",
+        "drilling/bit_depth": "bit_depth_m",
+        "drilling/hole_depth": "hole_depth_m",
+        "drilling/mse": "mse_pa",
     }
     for topic, field in pairs.items():
         assert v[field] == cards[topic].data, topic
@@ -72,9 +76,12 @@ def test_state_encoder_matches_the_per_quantity_messages(outputs: list[Any]) -> 
     for i, field in enumerate(tp.APPLIED_INPUTS_FIELDS[1:], start=1):
         name = {"rotary_speed_rad_s": "rotary_speed_cmd_rad_s"}.get(field, field)
         name = {"compensator_force_n": "compensator_force_cmd_n"}.get(name, name)
+        name = {"block_velocity_m_s": "block_velocity_cmd_m_s"}.get(name, name)
         assert v[name] == applied[i], field
     assert v["top_speed_rad_s"] == cards["joint_states"].velocity[0]
     assert v["bit_angle_rad"] == cards["joint_states"].position[1]
+    assert v["block_position_m"] == cards["joint_states"].position[4]
+    assert v["block_velocity_m_s"] == cards["joint_states"].velocity[4]
     assert 0.0 < v["rotary_speed_cmd_rad_s"] <= 6.0  # the command, slew limited
     assert msg.data[STATE_INDEX["model_t_s"]] == out.t_s
 
@@ -158,7 +165,7 @@ def test_spread_card_schedule_publishes_each_topic_once_per_topics_period(
     from drillstring_sim.node.state import CardSchedule, card_messages, card_topic_names
 
     names = card_topic_names()
-    assert len(names) == 17 and "seawater/lateral_profile" not in names
+    assert len(names) == 21 and "seawater/lateral_profile" not in names
     spread = CardSchedule(every, 100, spread=True)
     together = CardSchedule(every, 100, spread=False)
     seen: dict[str, list[int]] = {n: [] for n in names}

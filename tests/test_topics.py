@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
@@ -62,6 +63,15 @@ class FakeOutputs:
     warnings: tuple[str, ...] = ()
     hole_lateral_max_m: float = 0.09
     hole_lateral_max_depth_m: float = 2400.0
+    rop_m_s: float = 0.0081
+    depth_of_cut_m: float = 0.0103
+    mse_pa: float = 5.1e7
+    bit_depth_m: float = 2651.81
+    hole_depth_m: float = 2651.806
+    block_position_m: float = 27.5
+    block_velocity_m_s: float = -0.0081
+    block_velocity_cmd_m_s: float = -0.008
+    block_end_stop: bool = False
 
 
 def test_table_matches_architecture() -> None:
@@ -80,6 +90,10 @@ def test_table_matches_architecture() -> None:
         "seawater/lateral_profile": "nav_msgs/msg/Path",
         "string/monitor_speed": "std_msgs/msg/Float64",
         "string/monitor_twist": "std_msgs/msg/Float64",
+        "drilling/rop": "std_msgs/msg/Float64",
+        "drilling/bit_depth": "std_msgs/msg/Float64",
+        "drilling/hole_depth": "std_msgs/msg/Float64",
+        "drilling/mse": "std_msgs/msg/Float64",
         "sim/applied_inputs": "std_msgs/msg/Float64MultiArray",
         "joint_states": "sensor_msgs/msg/JointState",
         "bit/wrench": "geometry_msgs/msg/WrenchStamped",
@@ -88,6 +102,7 @@ def test_table_matches_architecture() -> None:
         "platform/drift": "geometry_msgs/msg/Vector3",
         "rotary_speed_cmd": "std_msgs/msg/Float64",
         "compensator/force_cmd": "std_msgs/msg/Float64",
+        "drawworks/block_velocity_cmd": "std_msgs/msg/Float64",
         "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
         "/clock": "rosgraph_msgs/msg/Clock",
     }
@@ -97,6 +112,7 @@ def test_table_matches_architecture() -> None:
         "platform/drift",
         "rotary_speed_cmd",
         "compensator/force_cmd",
+        "drawworks/block_velocity_cmd",
     }
     assert topics.topic("seawater/lateral_profile").rate_hz == 10.0
     assert topics.topic("seawater/lateral_profile").frame == "sea_level"
@@ -150,6 +166,11 @@ def test_outputs_to_messages_values_and_signs() -> None:
     assert msgs["top/displacement"].data == -0.3
     assert msgs["compensator/stroke"].data == out.stroke_m
     assert msgs["string/monitor_speed"].data == out.monitor_speed_rad_s
+    # drilling: as the model gives them (depths down from the rig floor, as drillers read them)
+    assert msgs["drilling/rop"].data == out.rop_m_s
+    assert msgs["drilling/bit_depth"].data == out.bit_depth_m
+    assert msgs["drilling/hole_depth"].data == out.hole_depth_m
+    assert msgs["drilling/mse"].data == out.mse_pa
     assert isinstance(msgs["bit/stick"], Bool) and msgs["bit/stick"].data is True
     assert msgs["bit/bounce"].data is False
     applied = topics.parse_applied_inputs(msgs["sim/applied_inputs"])
@@ -160,8 +181,13 @@ def test_outputs_to_messages_values_and_signs() -> None:
         "drift_y_m": -3.5,
         "rotary_speed_rad_s": 5.0,
         "compensator_force_n": 1000.0,
+        "block_velocity_m_s": -0.008,
     }
-    assert msgs["sim/applied_inputs"].layout.dim[0].size == 6
+    assert msgs["sim/applied_inputs"].layout.dim[0].size == 7
+    # a bag recorded before the drawworks: six values
+    old = msgs["sim/applied_inputs"]
+    old.data = list(old.data)[:6]
+    assert "block_velocity_m_s" not in topics.parse_applied_inputs(old)
     without = _by_name(topics.outputs_to_messages(out, include_profile=False))
     assert "seawater/lateral_profile" not in without
     assert set(msgs) - set(without) == {"seawater/lateral_profile"}
@@ -197,7 +223,10 @@ def test_stamped_outputs_one_sample_frames_and_signs() -> None:
         assert (st.sec, st.nanosec) == (1_700_000_000, 123_456_789), name
     assert msgs["sim/applied_inputs"].data[0] == stamp_ns * 1e-9
     js = msgs["joint_states"]
-    assert list(js.name) == ["top_drive", "bit", "compensator", "monitor_point"]
+    assert list(js.name) == ["top_drive", "bit", "compensator", "monitor_point", "block"]
+    # the block: height in its travel range, velocity up positive, the hook load it carries
+    assert (js.position[4], js.velocity[4]) == (out.block_position_m, out.block_velocity_m_s)
+    assert js.effort[4] == out.top_tension_n
     top_angle = out.bit_angle_rad - out.bit_twist_rad
     assert list(js.position)[:3] == [top_angle, out.bit_angle_rad, out.stroke_m]
     assert js.position[3] == top_angle + out.monitor_twist_rad
@@ -234,6 +263,7 @@ def test_inputs_to_messages_roundtrip_through_parse() -> None:
         drift_y_m=-4.0,
         rotary_speed_rad_s=6.0,
         compensator_force_n=-2000.0,
+        block_velocity_m_s=-0.25,
     )
     msgs = _by_name(topics.inputs_to_messages(inputs))
     assert set(msgs) == {t.name for t in topics.INPUT_TOPICS}
@@ -247,6 +277,7 @@ def test_inputs_to_messages_roundtrip_through_parse() -> None:
         "drift_y_m": -4.0,
         "rotary_speed_rad_s": 6.0,
         "compensator_force_n": -2000.0,
+        "block_velocity_m_s": -0.25,
     }
     partial = SimpleNamespace(
         heave_m=None,
@@ -266,6 +297,7 @@ def test_applied_inputs_to_messages() -> None:
     assert (msgs["platform/drift"].x, msgs["platform/drift"].y) == (21.0, -3.5)
     assert msgs["rotary_speed_cmd"].data == 5.0
     assert msgs["compensator/force_cmd"].data == 1000.0
+    assert msgs["drawworks/block_velocity_cmd"].data == -0.008
 
 
 @pytest.mark.parametrize(
@@ -279,11 +311,16 @@ def test_applied_inputs_to_messages() -> None:
         ("rotary_speed_cmd", Float64(data=-50.01), "rotary speed"),
         ("compensator/force_cmd", Float64(data=5.1e6), "compensator force"),
         ("rotary_speed_cmd", Vector3(), "expected std_msgs/Float64"),
+        ("drawworks/block_velocity_cmd", Float64(data=math.nan), "not finite"),
+        ("drawworks/block_velocity_cmd", Float64(data=-1e9), "block velocity -1e+09 m/s"),
+        ("drawworks/block_velocity_cmd", Float64(data=1.01), "outside [-1, 1] m/s"),
+        ("drawworks/block_velocity_cmd", Bool(data=True), "expected std_msgs/Float64"),
+        ("drawworks/block_velocity_cmd", Vector3(x=0.1), "expected std_msgs/Float64"),
         ("bit/speed", Float64(data=1.0), "not an input topic"),
     ],
 )
 def test_parse_input_rejects(name: str, msg: object, reason: str) -> None:
-    with pytest.raises(topics.InputRejected, match=reason) as info:
+    with pytest.raises(topics.InputRejected, match=re.escape(reason)) as info:
         topics.parse_input(name, msg)
     assert reason in info.value.reason
     assert info.value.topic == name
@@ -304,6 +341,10 @@ def test_parse_input_accepts_limits_and_namespaces() -> None:
     assert topics.DRIFT_LIMIT_M == 120.0  # 0.1 x 1200 m water depth
     assert topics.ROTARY_SPEED_LIMIT_RAD_S == 25.0
     assert topics.COMPENSATOR_FORCE_LIMIT_N == 5.0e5
+    assert topics.BLOCK_VELOCITY_LIMIT_M_S == 1.0  # drawworks.speed_limit_m_s
+    assert topics.parse_input("/rig1/drawworks/block_velocity_cmd", Float64(data=-1.0)) == {
+        "block_velocity_m_s": -1.0
+    }
 
 
 def test_parse_input_physical_ranges_from_the_model() -> None:
@@ -329,6 +370,9 @@ def test_validate_inputs() -> None:
         topics.validate_inputs({"compensator_force_n": -6e6})
     with pytest.raises(topics.InputRejected, match="unknown StepInputs field"):
         topics.validate_inputs({"heave": 1.0})
+    assert topics.validate_inputs({"block_velocity_m_s": -0.5}) == {"block_velocity_m_s": -0.5}
+    with pytest.raises(topics.InputRejected, match="block_velocity_m_s"):
+        topics.validate_inputs({"block_velocity_m_s": math.nan})
 
 
 def test_diagnostics_and_clock() -> None:

@@ -65,6 +65,9 @@ class InputLimits:
                 "drift_y_m": drift,
                 "rotary_speed_rad_s": ip.rotary_speed_limit_rad_s,
                 "compensator_force_n": ip.compensator_force_limit_n,
+                # the drawworks command (drawworks.py: not reconstructed here; the ROS
+                # boundary refuses commands beyond the drive's speed limit)
+                "block_velocity_m_s": cfg.drawworks.speed_limit_m_s,
             },
             rate_max={
                 "heave_m": ip.heave_speed_limit_m_s,

@@ -116,6 +116,7 @@ class StepOutputs:
     hole_depth_m: float  # the rock surface under the bit
     block_position_m: float  # block height in its travel range (0 = lowest)
     block_velocity_m_s: float  # up positive
+    block_velocity_cmd_m_s: float  # the command that drove the period (an applied input)
     block_end_stop: bool  # an end of the travel held the block against its command
     stick: bool
     bounce: bool
@@ -1290,6 +1291,7 @@ class Simulator:
             hole_depth_m=self._bit_z_m + rock,
             block_position_m=float(st.block_position_m),
             block_velocity_m_s=float(st.block_velocity_m_s),
+            block_velocity_cmd_m_s=float(st.block_command_m_s),
             block_end_stop=bool(self._ns[stp.N_BLK_HIT] != 0),
             stick=bool(st.stick),
             bounce=wob <= 0.0,

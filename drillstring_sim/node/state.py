@@ -66,6 +66,16 @@ _STATE_ATTRS: tuple[tuple[str, str, float], ...] = (
     ("newton_iterations_max", "newton_iterations_max", 1.0),
     ("step_subdivisions", "step_subdivisions", 1.0),
     ("inputs_slew_limited", "inputs_limited", 1.0),
+    # drilling (issue 19), as on drilling/* and the block joint of joint_states
+    ("rop_m_s", "rop_m_s", 1.0),
+    ("depth_of_cut_m", "depth_of_cut_m", 1.0),
+    ("mse_pa", "mse_pa", 1.0),
+    ("bit_depth_m", "bit_depth_m", 1.0),
+    ("hole_depth_m", "hole_depth_m", 1.0),
+    ("block_position_m", "block_position_m", 1.0),
+    ("block_velocity_m_s", "block_velocity_m_s", 1.0),
+    ("block_velocity_cmd_m_s", "block_velocity_cmd_m_s", 1.0),
+    ("block_end_stop", "block_end_stop", 1.0),
 )
 STATE_FIELDS: tuple[str, ...] = ("stamp_sec", "stamp_nanosec", *(a[0] for a in _STATE_ATTRS))
 STATE_INDEX: dict[str, int] = {name: i for i, name in enumerate(STATE_FIELDS)}
