@@ -334,8 +334,8 @@ TOPICS: tuple[TopicSpec, ...] = (
     ),
     # drilling (issue 19): depths down from the rig floor, as a driller reads them
     TopicSpec("drilling/rop", _F64, "m/s", "", "out", None, QOS_STREAM, "rate of penetration"),
-    TopicSpec("drilling/bit_depth", _F64, "m", "", "out", None, QOS_STREAM, "below the floor"),
-    TopicSpec("drilling/hole_depth", _F64, "m", "", "out", None, QOS_STREAM, "below the floor"),
+    TopicSpec("drilling/bit_depth", _F64, "m, down", "", "out", None, QOS_STREAM, "bit depth"),
+    TopicSpec("drilling/hole_depth", _F64, "m, down", "", "out", None, QOS_STREAM, "hole depth"),
     TopicSpec("drilling/mse", _F64, "Pa", "", "out", None, QOS_STREAM, "Teale's MSE at the bit"),
     TopicSpec(
         "platform/heave", _F64, "m, up positive", "", "in", None, QOS_INPUT, "platform heave"
