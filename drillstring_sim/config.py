@@ -1021,6 +1021,12 @@ def _cross_checks(cfg: SimConfig) -> list[str]:
             f"drawworks.initial_position_m: {dw.initial_position_m!r} is outside "
             f"drawworks.travel_range_m; allowed [{lo!r}, {hi!r}]"
         )
+    if dw.block_velocity_m_s != 0.0 and not dw.enabled:
+        errors.append(
+            f"drawworks.block_velocity_m_s: {dw.block_velocity_m_s!r} has no effect: "
+            "drawworks.enabled is false (the paper's fixed top); enable the drawworks or "
+            "remove the velocity"
+        )
     if abs(dw.block_velocity_m_s) > dw.speed_limit_m_s:
         errors.append(
             f"drawworks.block_velocity_m_s: {dw.block_velocity_m_s!r} is beyond "
@@ -1501,7 +1507,7 @@ _DOC_CONSTRAINTS = """
 - `bit_rock.coulomb_friction` <= `bit_rock.static_friction`;
 - `drawworks.travel_range_m` is `[lowest, highest]` with lowest < highest, and
   `drawworks.initial_position_m` lies in it; |`drawworks.block_velocity_m_s`| <=
-  `drawworks.speed_limit_m_s`;
+  `drawworks.speed_limit_m_s`, and a velocity other than 0 needs `drawworks.enabled`;
 - `damping.mode_j` > `damping.mode_i`;
 - `numerics.output_period_s` is a whole multiple of `numerics.dt_s` (within 1e-9 relative);
 - `numerics.record_length_s` >= `numerics.output_period_s`;

@@ -327,6 +327,8 @@ def test_the_config_checks_the_drawworks() -> None:
     with pytest.raises(ConfigError, match="travel_range_m"):
         load_config(None, ["drawworks.travel_range_m=[5, 2]"])
     with pytest.raises(ConfigError, match="speed_limit_m_s"):
-        load_config(None, ["drawworks.block_velocity_m_s=2.0"])
+        load_config(None, ["drawworks.enabled=true", "drawworks.block_velocity_m_s=2.0"])
+    with pytest.raises(ConfigError, match=r"has no effect: drawworks\.enabled is false"):
+        load_config(None, ["drawworks.block_velocity_m_s=-0.01"])
     with pytest.raises(ConfigError, match=r"penetration\.model"):
         load_config(None, ["bit_rock.penetration.model=regenerative"])

@@ -397,7 +397,7 @@ class Simulator:
             refreshes=0,
             increment=np.zeros(n),
             block_position_m=self._drawworks.initial_position_m,
-            block_command_m_s=self._drawworks.block_velocity_m_s,
+            block_command_m_s=self._drawworks.block_velocity_m_s if self._dw_on else 0.0,
         )
         self._last_om = rotary0
         self._bad_matrix_dof = -1
@@ -968,6 +968,8 @@ class Simulator:
         dw = self._drawworks
         value = None if inputs is None else inputs.block_velocity_m_s
         if value is None:
+            if not dw.enabled:
+                return 0
             cmd = dw.block_velocity_m_s
         else:
             try:
