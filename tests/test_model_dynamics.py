@@ -282,4 +282,6 @@ def test_drift_inputs() -> None:
     assert out.drift_x_m == pytest.approx(2.0) and out.drift_y_m == pytest.approx(1.0)
     assert out.lateral_u_m[0] == pytest.approx(2.0)
     assert out.lateral_v_m[0] == pytest.approx(-1.0)  # model y = -y (REP-103 at the boundary)
-    assert set(INPUT_FIELDS) == {f.name for f in dataclasses.fields(StepInputs)}
+    # the reconstructed inputs, and the drawworks command (its own drive, model/drawworks.py)
+    fields = {f.name for f in dataclasses.fields(StepInputs)}
+    assert set(INPUT_FIELDS) | {"block_velocity_m_s"} == fields
