@@ -111,6 +111,27 @@ def block_at(x0: float, v0: float, acceleration: float, tau_s: float) -> tuple[f
     return x0 + v0 * tau_s + 0.5 * acceleration * tau_s * tau_s, v0 + acceleration * tau_s
 
 
+def substep_row(step: tuple, tau_s: float, last: bool) -> tuple[float, float, float]:
+    """(height, velocity, acceleration) of the block ``tau_s`` into a time step ``step`` =
+    (x0, v0, acceleration, x1, v1, hit) of :func:`block_step`: on its constant-acceleration
+    path, and the step's end values exactly on the ``last`` substep (a subdivided step)."""
+    x0, v0, acc, x1, v1, _ = step
+    x, v = (x1, v1) if last else block_at(x0, v0, acc, tau_s)
+    return x, v, acc
+
+
 def end_name(hit: int) -> str:
     """'upper' or 'lower' for a block_step ``hit``."""
     return "upper" if hit == AT_UPPER_END else "lower"
+
+
+def end_warning(limits: DrawworksLimits, hit: int, t_s: float, command_m_s: float) -> str:
+    """The warning (issued once per end and run) when an end holds the block."""
+    end = end_name(hit)
+    at = limits.upper_m if hit == AT_UPPER_END else limits.lower_m
+    return (
+        f"block at the {end} end of its travel ({at:g} m of drawworks.travel_range_m "
+        f"[{limits.lower_m:g}, {limits.upper_m:g}]) at t = {t_s:.3f} s with the command "
+        f"{command_m_s:g} m/s pushing on: the drawworks holds it there (as a crown / floor "
+        "saver does)"
+    )

@@ -163,6 +163,17 @@ def block_kinematics(fs, kin):
     return x1, v1, hit
 
 
+def python_block_step(fs, kin, x0: float, v0: float, command: float) -> tuple:
+    """:func:`block_kinematics` from the Python path's state (Simulator._python_step):
+    (x0, v0, acceleration, x1, v1, hit), the step that path keeps until it accepts it and
+    whose constant-acceleration path the substeps of a subdivided step follow."""
+    fs[F_BLK_X] = x0
+    fs[F_BLK_V] = v0
+    fs[F_BLK_CMD] = command
+    x1, v1, hit = block_kinematics(fs, kin)
+    return x0, v0, float(kin[IN_BLOCK, 2]), x1, v1, hit
+
+
 @njit
 def advance_rock(fs, d, v, idx, p, stick, bit_dir):
     """After an accepted step: the cut of bitrock.cut_step from the accepted state (bit
