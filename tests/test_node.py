@@ -221,6 +221,15 @@ def test_step_inputs_row_round_trip() -> None:
     row = step_inputs_row(1.25, {"heave_m": 0.5, "rotary_speed_rad_s": 4.0})
     assert row[0] == 1.25 and math.isnan(row[2])
     assert fields_from_row(row) == {"heave_m": 0.5, "rotary_speed_rad_s": 4.0}
+    # the drawworks command (issue 19) is the last field; a row recorded before it has 6
+    row = step_inputs_row(2.0, {"block_velocity_m_s": -0.01})
+    assert len(row) == 7 and fields_from_row(row) == {"block_velocity_m_s": -0.01}
+    assert fields_from_row([2.0, 0.5, math.nan, math.nan, 4.0, math.nan]) == {
+        "heave_m": 0.5,
+        "rotary_speed_rad_s": 4.0,
+    }
+    with pytest.raises(ValueError, match="row of 3 values"):
+        fields_from_row([2.0, 0.5, 1.0])
 
 
 # -- the node process --------------------------------------------------------------------------
@@ -467,6 +476,59 @@ def test_inputs_drive_the_model_and_bad_inputs_are_rejected(
     assert probe.wait(stale_warned, 4.0)
     assert abs(probe.since("sim/applied_inputs", 0.0)[-1].data[1] - 2.0) < 1e-9
     assert node.stop(signal.SIGTERM) == 0
+
+
+def test_a_drilling_session_follows_the_block_and_resim_reproduces_it_exactly(
+    start_node: Any, probe: Probe, tmp_path: Path
+) -> None:
+    """Issue 19 through the node: the drawworks input moves the block (joint_states' block
+    joint), the bit drills (drilling/* topics, the hole deepens), bad block commands (NaN,
+    huge) are refused and counted without ending the session, and ``resim --exact`` of the
+    drilling bag reproduces every output bit for bit."""
+    from std_msgs.msg import Float64
+
+    from drillstring_sim.node.resim import resimulate
+
+    overrides = (
+        "overrides:=['numerics.element_length_m=50', 'bit_rock.penetration.model=detournay', "
+        "'drawworks.enabled=true', 'top_drive.rotary_speed_rad_s=12']"
+    )
+    node = start_node("-p", overrides, "-p", f"bag_dir:={tmp_path / 'bags'}")
+    _wait_running(node, probe)
+    t0 = time.monotonic()
+    for k in range(40):  # feed off, then pick up
+        probe.pubs["drawworks/block_velocity_cmd"].publish(Float64(data=-0.05 if k < 25 else 0.2))
+        time.sleep(0.05)
+    t_bad = time.monotonic()
+    for bad in (math.nan, -1e9, math.inf) * 2:
+        probe.pubs["drawworks/block_velocity_cmd"].publish(Float64(data=bad))
+        time.sleep(0.05)
+
+    def rejected_counted() -> bool:
+        for arr in probe.since("/diagnostics", t_bad):
+            v = _values(_status(arr, "drillstring_sim: inputs"))
+            if int(v["/drawworks/block_velocity_cmd/rejected"]) >= 3:
+                return True
+        return False
+
+    assert probe.wait(rejected_counted, 4.0)
+    assert node.proc.poll() is None
+    joints = probe.since("joint_states", t0)
+    assert all(list(j.name)[4] == "block" for j in joints)
+    heights = [j.position[4] for j in joints]
+    assert min(heights) < 28.0 - 0.01 and heights[-1] > min(heights)  # down, then up
+    assert all(math.isfinite(j.velocity[4]) for j in joints)
+    holes = [m.data for m in probe.since("drilling/hole_depth", t0)]
+    assert holes[-1] > holes[0] and max(m.data for m in probe.since("drilling/rop", t0)) > 0.0
+    applied = [m.data[6] for m in probe.since("sim/applied_inputs", t_bad)]
+    assert applied and all(a == pytest.approx(0.2) for a in applied)  # the bad never applied
+    assert node.stop(signal.SIGINT) == 0
+    results, periods, failure = resimulate(_only_bag(tmp_path / "bags"))
+    assert failure is None and periods > 0
+    names = {r.topic for r in results}
+    assert {"drilling/rop", "drilling/hole_depth", "joint_states", "sim/applied_inputs"} <= names
+    inexact = [r.topic for r in results if not r.exact]
+    assert not inexact, inexact
 
 
 def test_sigkill_bag_is_repaired(start_node: Any, probe: Probe, tmp_path: Path) -> None:

@@ -49,7 +49,9 @@ __all__ = [
 
 # Recorded only (not published): what the stepping loop handed to Simulator.advance in each
 # period, NaN where the field was None (the config's embedded motion drove the model).
-# Layout: [t_start_s, heave_m, drift_x_m, drift_y_m, rotary_speed_rad_s, compensator_force_n].
+# Layout: [t_start_s, heave_m, drift_x_m, drift_y_m, rotary_speed_rad_s, compensator_force_n,
+# block_velocity_m_s] (the drawworks command of issue 19; a bag recorded before it holds the
+# first six values).
 STEP_INPUTS_TOPIC = "/sim/step_inputs"
 STEP_INPUT_FIELDS = (
     "heave_m",
@@ -57,6 +59,7 @@ STEP_INPUT_FIELDS = (
     "drift_y_m",
     "rotary_speed_rad_s",
     "compensator_force_n",
+    "block_velocity_m_s",
 )
 # Latched (transient local), published once and recorded: the resolved config and the node
 # parameters as YAML, so that resim can rebuild the model of a bag.
@@ -83,8 +86,14 @@ def step_inputs_row(t_start_s: float, fields: dict[str, float]) -> list[float]:
 
 
 def fields_from_row(row: list[float] | np.ndarray) -> dict[str, float]:
-    """Inverse of :func:`step_inputs_row` (without the time): NaN entries are left out."""
-    values = zip(STEP_INPUT_FIELDS, row[1:], strict=True)
+    """Inverse of :func:`step_inputs_row` (without the time): NaN entries are left out; a row
+    of a bag recorded before the drawworks (one value fewer) has no block velocity."""
+    if len(row) - 1 not in (len(STEP_INPUT_FIELDS) - 1, len(STEP_INPUT_FIELDS)):
+        raise ValueError(
+            f"/sim/step_inputs row of {len(row)} values, expected {1 + len(STEP_INPUT_FIELDS)} "
+            f"(t_start_s, {', '.join(STEP_INPUT_FIELDS)})"
+        )
+    values = zip(STEP_INPUT_FIELDS, row[1:], strict=False)
     return {k: float(v) for k, v in values if not math.isnan(v)}
 
 
