@@ -100,8 +100,8 @@ class InputPath:
         whether the period counts as input-limited (1, else 0): a controller's command, else
         the embedded ``drawworks.block_velocity_m_s``. A command that is not a finite number is
         refused (warned once; the block keeps ``current_m_s``), one beyond the drive's speed
-        limit is warned once and driven at the limit (counted as limited); with the drawworks
-        disabled a command is warned about once and ignored."""
+        limit is warned once and driven at the limit (counted as limited, in ``shaper``'s run
+        total too); with the drawworks disabled a command is warned about once and ignored."""
         dw = self.drawworks
         value = None if inputs is None else inputs.block_velocity_m_s
         if value is None:
@@ -137,6 +137,7 @@ class InputPath:
                 f"block velocity command {cmd:g} m/s is beyond the drive's speed limit "
                 f"(drawworks.speed_limit_m_s = {dw.speed_limit_m_s:g} m/s): driven at the limit",
             )
+            shaper.limited_total += 1
             return cmd, 1
         return cmd, 0
 

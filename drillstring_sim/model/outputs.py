@@ -70,6 +70,8 @@ class OutputCollector:
         self._bit_radius_m = br.bit_radius_m
         self._rock_offset_m = br.wob_static_n / br.rock_stiffness_n_m  # W_b0 / k_c (A30)
         self._bit_z_m = float(system.mesh.node_z_m[system.bit_w // DOF_PER_NODE])
+        self._hole0_m: float | None = None  # at the first period (w_b0 is known by then)
+        self._pen_on = br.penetration.model == "detournay"
 
     def state_text(self, st) -> str:
         """The state ``st`` (the simulator's) in words: bit, WOB, top, stroke, applied inputs."""
@@ -146,19 +148,15 @@ class OutputCollector:
                 "string down, which a hook cannot do; the string buckles in the sea, outside "
                 "the validity of the model (moderate rotations, no riser)",
             )
-        fs = self._fs
-        cut = float(fs[stp.F_CUT])
-        angle = float(fs[stp.F_CUT_ANGLE])
-        mse = 0.0
-        if cut > 0.0:
-            mse = mechanical_specific_energy(
-                float(fs[stp.F_WOB_INT]) / self._period_s,
-                float(fs[stp.F_BIT_WORK]),
-                cut,
-                self._bit_radius_m,
-            )
-        # the rock surface z_r = w_b0 - W_b0 / k_c + drilled (A30, bitrock.py)
-        rock = float(self._p[it.P_WB0]) + st.drilled_m - self._rock_offset_m
+        cut = angle = mse = 0.0
+        if self._pen_on:  # the period's sums of stepping.advance_rock
+            cut, angle, work, wob_int = self._fs[stp.F_CUT : stp.F_WOB_INT + 1].tolist()
+            if cut > 0.0:
+                mse = mechanical_specific_energy(
+                    wob_int / self._period_s, work, cut, self._bit_radius_m
+                )
+        if self._hole0_m is None:  # the rock surface z_r = w_b0 - W_b0 / k_c (A30, bitrock.py)
+            self._hole0_m = self._bit_z_m + float(self._p[it.P_WB0]) - self._rock_offset_m
         return StepOutputs(
             t_s=st.t_s,
             wob_n=wob,
@@ -193,7 +191,7 @@ class OutputCollector:
             depth_of_cut_m=2.0 * math.pi * cut / angle if angle > 0.0 else 0.0,
             mse_pa=mse,
             bit_depth_m=self._bit_z_m + float(d[sys_.bit_w]),
-            hole_depth_m=self._bit_z_m + rock,
+            hole_depth_m=self._hole0_m + st.drilled_m,
             block_position_m=float(st.block_position_m),
             block_velocity_m_s=float(st.block_velocity_m_s),
             block_velocity_cmd_m_s=float(st.block_command_m_s),

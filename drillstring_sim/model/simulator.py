@@ -99,8 +99,7 @@ class _State:
     increment: np.ndarray | None = None
     subdivisions: int = 0
     extras: dict = field(default_factory=dict)
-    # drilling (issue 19): the hole deepened since the start (moves the rock surface of A30),
-    # the block's height, velocity and the velocity command of the period (drawworks.py)
+    # drilling (issue 19): the hole drilled since the start, the block (drawworks.py)
     drilled_m: float = 0.0
     block_position_m: float = 0.0
     block_velocity_m_s: float = 0.0
@@ -177,6 +176,7 @@ class Simulator:
         self._drawworks = dw = path.drawworks
         self._dw_on = dw.enabled
         self._blk_step = (0.0, 0.0, 0.0, 0.0, 0.0, 0)  # the step's x0, v0, acc, x1, v1, hit
+        self._drilling = self._pen_on or self._dw_on  # drilling state to carry in the loop
         self.compiled_steps = True
         w = self._work
         # stepping.run_steps's arguments that are the same arrays for the simulator's life
@@ -743,10 +743,13 @@ class Simulator:
         ns[stp.N_IT_SUM] = 0
         ns[stp.N_HIT] = 0
         ns[stp.N_BLK_HIT] = 0
-        self._fs[stp.F_CUT : stp.F_WOB_INT + 1] = 0.0  # the period's cut (stepping.advance_rock)
-        st.block_command_m_s, limited_block = path.block_command(
-            inputs, st.shaper, st.block_command_m_s
-        )
+        if self._pen_on:
+            self._fs[stp.F_CUT : stp.F_WOB_INT + 1] = 0.0  # the period's cut (advance_rock)
+        limited_block = 0
+        if self._dw_on or (inputs is not None and inputs.block_velocity_m_s is not None):
+            st.block_command_m_s, limited_block = path.block_command(
+                inputs, st.shaper, st.block_command_m_s
+            )
         subdivided = 0
         k = 0
         while k < n_sub:
@@ -759,7 +762,6 @@ class Simulator:
         kin = self._kin  # the last step's (either path leaves it there)
         path.end_period(st.shaper, kin, plan)
         limited = (0 if plan is None else plan.limited) + limited_block
-        st.shaper.limited_total += limited_block
         iters_mean = int(ns[stp.N_IT_SUM]) / n_sub
         return self._out.collect(
             st, kin, int(ns[stp.N_IT_MAX]), iters_mean, bool(ns[stp.N_HIT]), limited, subdivided
@@ -838,9 +840,10 @@ class Simulator:
             st.last_refresh_t_s,
         )  # fmt: skip
         ns[: stp.N_SWAPS + 1] = (1 if st.stick else 0, st.slow_steps, st.step, 0)
-        fs[stp.F_DRILLED : stp.F_BLK_CMD + 1] = (
-            st.drilled_m, st.block_position_m, st.block_velocity_m_s, st.block_command_m_s,
-        )  # fmt: skip
+        if self._drilling:
+            fs[stp.F_DRILLED : stp.F_BLK_CMD + 1] = (
+                st.drilled_m, st.block_position_m, st.block_velocity_m_s, st.block_command_m_s,
+            )  # fmt: skip
         k = stp.run_steps(
             k0, self.steps_per_output, st.d, st.v, st.a, self._d1, self._v1, self._a1,
             st.increment, self._increment1, st.damp_band, st.factor, st.stick_column,
@@ -859,9 +862,10 @@ class Simulator:
         )  # fmt: skip
         stick, slow, step = ns[: stp.N_SWAPS].tolist()
         st.stick, st.slow_steps, st.step = stick != 0, slow, step
-        st.drilled_m, st.block_position_m, st.block_velocity_m_s = fs[
-            stp.F_DRILLED : stp.F_BLK_V + 1
-        ].tolist()
+        if self._drilling:
+            st.drilled_m, st.block_position_m, st.block_velocity_m_s = fs[
+                stp.F_DRILLED : stp.F_BLK_V + 1
+            ].tolist()
         return k
 
     # ------------------------------------------------------------------ state
