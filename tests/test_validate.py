@@ -1,4 +1,4 @@
-"""Tests of drillstring_sim.analysis.validate: claims-table logic, and a short real run."""
+"""Tests of drillstring_sim.validation: claims-table logic, and a short real run."""
 
 from __future__ import annotations
 
@@ -9,7 +9,10 @@ from typing import Any
 
 import pytest
 
-from drillstring_sim.analysis import validate as v
+from drillstring_sim.validation import claims as v
+from drillstring_sim.validation.cases import CaseRun
+from drillstring_sim.validation.cli import validate_main
+from drillstring_sim.validation.report import claims_table, discussion_section, write_report
 
 
 def _peak(f: float, a: float, true_f: float | None = None) -> dict[str, float]:
@@ -129,7 +132,7 @@ def test_compensator_claim_and_table() -> None:
     cases["s3_1_with_compensator"]["events"]["bounce_entries"] = 1
     res = _by_id(v.evaluate_claims(cases))
     assert res["s3_1_compensator"].status == "fail"
-    table = v.claims_table(list(res.values()))
+    table = claims_table(list(res.values()))
     lines = table.splitlines()
     assert lines[0].startswith("| claim |") and len(lines) == 2 + len(v.CLAIMS)
     assert any("s3_1_compensator" in ln and "**FAIL**" in ln for ln in lines)
@@ -189,11 +192,11 @@ def test_write_report_on_synthetic_records(tmp_path: Path) -> None:
             profile_v_m=np.zeros((n // 100, 7)),
         )
         metrics = to_json(compute_metrics(rec, heave_period_s=11.2, drift_period_s=80.0))
-        runs[case] = v.CaseRun(case, f"{case}.yaml", metrics, rec, 1.0, 60.0)
-    runs["s3_1_with_compensator"] = v.CaseRun(
+        runs[case] = CaseRun(case, f"{case}.yaml", metrics, rec, 1.0, 60.0)
+    runs["s3_1_with_compensator"] = CaseRun(
         "s3_1_with_compensator", "x.yaml", error="SolverError: diverged at t = 3 s"
     )
-    results = v.write_report(
+    results = write_report(
         runs, tmp_path / "validation.md", tmp_path / "validation", duration_s=60.0
     )
     md = (tmp_path / "validation.md").read_text()
@@ -211,7 +214,7 @@ def test_write_report_on_synthetic_records(tmp_path: Path) -> None:
 @pytest.mark.timeout(3000)
 def test_validate_short_section_3_3(tmp_path: Path) -> None:
     """A shortened §3.3 case through `validate` (coarse mesh, 20 s): machinery end to end."""
-    code = v.validate_main(
+    code = validate_main(
         ["s3_3_sl10"],
         tmp_path,
         jobs=1,
@@ -234,8 +237,8 @@ def test_validate_short_section_3_3(tmp_path: Path) -> None:
 
 
 def test_every_sensitivity_variant_builds_a_valid_config() -> None:
-    from drillstring_sim.analysis import sensitivity as s
     from drillstring_sim.config import cases_dir, load_config
+    from drillstring_sim.validation import sensitivity as s
 
     assert set(s.DEFAULT_BASES) == {"s3_3_sl15", "s2_8_kyllingstad"}
     for base, variants in s.SENSITIVITY_VARIANTS.items():
@@ -279,7 +282,7 @@ def _sens_rows(values: dict[str, dict[str, float]], errors: dict[str, str] | Non
 
 
 def test_sensitivity_table_and_spread_on_synthetic_metrics(tmp_path: Path) -> None:
-    from drillstring_sim.analysis import sensitivity as s
+    from drillstring_sim.validation import sensitivity as s
 
     nan = float("nan")
     base_vals = s.variant_values(_metrics(heave_bin_n=8e3, max_over_rotary=3.0), wall_s=100.0)
@@ -355,7 +358,7 @@ def test_sensitivity_table_and_spread_on_synthetic_metrics(tmp_path: Path) -> No
 def test_band_component_finds_the_monitor_line() -> None:
     import numpy as np
 
-    from drillstring_sim.analysis import sensitivity as s
+    from drillstring_sim.validation import sensitivity as s
 
     t = np.arange(24000) * 0.01
     x = 5.0 + 2.0 * np.sin(2 * np.pi * 0.125 * t) + 0.3 * np.sin(2 * np.pi * 0.663 * t)
@@ -371,7 +374,7 @@ def test_band_component_finds_the_monitor_line() -> None:
 @pytest.mark.timeout(3000)
 def test_validate_sensitivity_two_variants(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Two variants of s3_3_sl15 through `validate --cases none --sensitivity`, 4 s, 50 m mesh."""
-    from drillstring_sim.analysis import sensitivity as s
+    from drillstring_sim.validation import sensitivity as s
 
     variants = (
         s.COMMON_VARIANTS[0],
@@ -379,7 +382,7 @@ def test_validate_sensitivity_two_variants(tmp_path: Path, monkeypatch: pytest.M
     )
     monkeypatch.setitem(s.SENSITIVITY_VARIANTS, "s3_3_sl15", variants)
     (tmp_path / "validation.md").write_text("# Validation\n\nclaims stay\n")
-    code = v.validate_main(
+    code = validate_main(
         ["none"],
         tmp_path,
         jobs=1,
@@ -410,8 +413,6 @@ def test_validate_sensitivity_two_variants(tmp_path: Path, monkeypatch: pytest.M
 
 def test_every_failed_claim_is_explained_in_the_report() -> None:
     """A failed claim shows its explanation; one without an explanation is flagged."""
-    from drillstring_sim.analysis import validate as v
-
     by_id = {c.id: c for c in v.CLAIMS}
     assert set(v.DISCUSSION) <= set(by_id)
     results = [
@@ -419,9 +420,9 @@ def test_every_failed_claim_is_explained_in_the_report() -> None:
         v.ClaimResult(by_id["s3_3_wob_heave_bin"], "x", "fail"),
         v.ClaimResult(by_id["s3_1_compensator"], "x", "pass"),
     ]
-    text = v.discussion_section(results)
+    text = discussion_section(results)
     assert "## Where we differ" in text
     assert v.DISCUSSION["s2_8_kyllingstad"] in text
     assert "s3_3_wob_heave_bin" in text and "not yet explained" in text
     assert "s3_1_compensator" not in text
-    assert v.discussion_section(results[2:]) == ""
+    assert discussion_section(results[2:]) == ""
