@@ -67,3 +67,26 @@ def test_this_tree_against_itself_is_identical(tmp_path: Path) -> None:
     assert res["this_step_us"] > 0 and res["other_step_us"] > 0
     text = bench_compare.format_compare(res)
     assert "outputs identical: True" in text and "speed ratio this/other" in text
+
+
+@pytest.mark.slow
+def test_an_option_of_this_side_only(tmp_path: Path) -> None:
+    """``--set-this``: the override reaches this side's model only (here drilling, issue 19),
+    so that ``--compare .`` measures an option's cost in one run; the outputs then differ."""
+    drilling = (
+        "bit_rock.penetration.model=detournay",
+        "drawworks.enabled=true",
+        "drawworks.block_velocity_m_s=-0.02",
+    )
+    res = bench_compare.run_compare(
+        TREE,
+        element_length_m=50.0,
+        duration_s=1.0,
+        warmup_s=0.2,
+        overrides=("top_drive.rotary_speed_rad_s=15", "numerics.initial_state=steady_rotation"),
+        cache_root=tmp_path / "cache",
+        this_overrides=drilling,
+    )
+    assert not res["outputs_identical"] and res["this_overrides"] == list(drilling)
+    assert math.isfinite(res["speed_ratio"]) and 0.5 < res["speed_ratio"] < 2.0
+    assert f"with {' '.join(drilling)}" in bench_compare.format_compare(res)

@@ -54,6 +54,7 @@ def _run(args: argparse.Namespace) -> int:
                 args.dt,
                 args.duration,
                 overrides=tuple(args.set),
+                this_overrides=tuple(args.set_this),
             )
         except ValueError as e:
             print(f"drillstring-sim bench: {e}", file=sys.stderr)
@@ -197,6 +198,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=[],
         metavar="KEY=VALUE",
         help="config override (repeatable)",
+    )
+    p.add_argument(
+        "--set-this",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="with --compare: a config override of this tree's model only (repeatable); "
+        "with --compare . the cost of an option in one run",
     )
     from drillstring_sim.bench.accuracy import add_arguments as add_accuracy_arguments
 

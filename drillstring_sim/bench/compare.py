@@ -14,6 +14,10 @@ as the largest deviation relative to each output's range.
 ``package.xml``, under a per-user cache folder keyed by the digest of its sources and imported
 as ``drillstring_sim_other``: its relative imports resolve within the copy and its configuration
 is its own. Its numba kernels compile on the first comparison and are cached with the copy.
+
+``--set-this KEY=VALUE`` applies an override to this side only: against a copy of the same tree
+(``--compare .``) that is the cost of an option measured in one run, e.g.
+``--set-this bit_rock.penetration.model=detournay`` (the outputs then differ, as they should).
 """
 
 from __future__ import annotations
@@ -100,9 +104,11 @@ def run_compare(
     warmup_s: float = 1.0,
     overrides: tuple[str, ...] = (),
     cache_root: Path | None = None,
+    this_overrides: tuple[str, ...] = (),
 ) -> dict[str, Any]:
     """Step this package's model and ``other_tree``'s in alternating slices of ``SLICE_S``
-    simulated seconds until each has stepped ``duration_s``; returns the figures."""
+    simulated seconds until each has stepped ``duration_s``; returns the figures.
+    ``overrides`` go to both models, ``this_overrides`` to this one only."""
     import drillstring_sim
 
     import_other(other_tree, cache_root)
@@ -112,7 +118,10 @@ def run_compare(
         f"numerics.output_period_s={max(dt_s, round(0.01 / dt_s) * dt_s)}",
         *overrides,
     ]
-    sims = {"this": _build("drillstring_sim", opts), "other": _build(OTHER_PACKAGE, opts)}
+    sims = {
+        "this": _build("drillstring_sim", [*opts, *this_overrides]),
+        "other": _build(OTHER_PACKAGE, opts),
+    }
     period_s = sims["this"].output_period_s
     if sims["other"].output_period_s != period_s or sims["other"].dt_s != sims["this"].dt_s:
         raise ValueError("the two models do not step the same periods")
@@ -146,6 +155,7 @@ def run_compare(
     return {
         "this": str(Path(drillstring_sim.__file__).resolve().parent.parent),
         "other": str(Path(other_tree).resolve()),
+        "this_overrides": list(this_overrides),
         "dofs": sims["this"].info.dofs,
         "element_length_m": element_length_m,
         "dt_s": sims["this"].dt_s,
@@ -171,7 +181,8 @@ def format_compare(res: dict[str, Any]) -> str:
     """The figures of :func:`run_compare` as lines of text."""
     return "\n".join(
         [
-            f"this:  {res['this']}",
+            f"this:  {res['this']}"
+            + (f" with {' '.join(res['this_overrides'])}" if res.get("this_overrides") else ""),
             f"other: {res['other']}",
             f"{res['dofs']} DOFs, {res['element_length_m']:g} m elements, dt {res['dt_s']:g} s, "
             f"{res['simulated_s_each']:g} s simulated each in {res['slices']} alternating slices",
