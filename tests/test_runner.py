@@ -169,6 +169,31 @@ def test_no_profile(tmp_path: Path) -> None:
     assert json.loads((out / "summary.json").read_text())["include_profile"] is False
 
 
+def test_an_offline_run_drills_on_its_embedded_block_velocity(tmp_path: Path) -> None:
+    """Issue 19: the embedded input path has a block velocity, so an offline run drills; the
+    bag holds the drilling topics and the block joint."""
+    from drillstring_sim.bag import read_bag
+
+    out = tmp_path / "drill"
+    drilling = [
+        "--set",
+        "bit_rock.penetration.model=detournay",
+        "--set",
+        "drawworks.enabled=true",
+        "--set",
+        "drawworks.block_velocity_m_s=-0.02",
+        "--set",
+        "top_drive.rotary_speed_rad_s=12",
+    ]
+    args = [CONFIG, "--duration", "3", "--out", str(out), "--no-progress", *COARSE, *drilling]
+    assert _run(args) == 0
+    bag = read_bag(out / "bag", ["/drilling/hole_depth", "/drilling/rop", "/joint_states"])
+    hole = bag["/drilling/hole_depth"].values()
+    assert hole[-1] > hole[0] and max(bag["/drilling/rop"].values()) > 0.0
+    joints = bag["/joint_states"].messages
+    assert joints[-1].name[4] == "block" and joints[-1].position[4] < joints[0].position[4]
+
+
 def test_progress_bar_on_stderr(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert _run([CONFIG, "--duration", "0.3", "--out", str(tmp_path / "pb"), *COARSE]) == 0
     err = capsys.readouterr().err
