@@ -145,7 +145,13 @@ def run_compare(
     names = [k for k in outs["this"][0] if k in outs["other"][0]]
     a = np.array([[row[k] for k in names] for row in outs["this"]])
     b = np.array([[row[k] for k in names] for row in outs["other"]])
-    span = np.ptp(np.where(np.isfinite(b), b, 0.0), axis=0)
+    # the range of each output over the run, the larger of the two sides' (an output that
+    # stays constant on one side only, e.g. the ROP against --set-this penetration, is measured
+    # against the range it has on the other)
+    span = np.maximum(
+        np.ptp(np.where(np.isfinite(b), b, 0.0), axis=0),
+        np.ptp(np.where(np.isfinite(a), a, 0.0), axis=0),
+    )
     span[span == 0.0] = 1.0
     diff = np.abs(a - b) / span
     diff[np.isnan(a) & np.isnan(b)] = 0.0
