@@ -9,9 +9,10 @@ zero-order-hold discretisation (``alpha = 1 - exp(-dt/tau)``), stable for every 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
-__all__ = ["PI", "LowPass", "RateLimiter", "clamp"]
+__all__ = ["PI", "LowPass", "MovingAverage", "RateLimiter", "clamp"]
 
 
 def clamp(value: float, low: float, high: float) -> float:
@@ -44,6 +45,69 @@ class LowPass:
         else:
             alpha = 1.0 - math.exp(-dt_s / self.tau_s)
             self.value += alpha * (u - self.value)
+        return self.value
+
+
+class MovingAverage:
+    """Time-weighted moving average over the last ``window_s`` (a boxcar over time).
+
+    Each sample holds its value over the interval that led to it (zero-order hold), so the
+    average is exact for any sample interval; until a whole window has passed it averages what
+    it has. Over exactly one period of a periodic signal it removes the periodic part entirely
+    (zeros at ``1 / window_s`` and its multiples): the heave-averaged WOB of a floater.
+    """
+
+    _REFRESH = 4096  # samples between exact re-summations (bounds the running sum's round-off)
+
+    def __init__(self, window_s: float) -> None:
+        self.window_s = _check_positive("window_s", window_s)
+        self.reset()
+
+    def reset(self, value: float | None = None) -> None:
+        """Forget the history (or start from ``value``, as if held for a whole window)."""
+        self._items: deque[tuple[float, float]] = deque()
+        self._weight = 0.0
+        self._sum = 0.0
+        self._count = 0
+        self.value: float | None = None
+        if value is not None:
+            self._push(self.window_s, float(value))
+            self.value = float(value)
+
+    @property
+    def filled(self) -> bool:
+        """True once the history spans a whole window."""
+        return self._weight >= self.window_s * (1.0 - 1e-9)
+
+    def _push(self, dt_s: float, value: float) -> None:
+        self._items.append((dt_s, value))
+        self._weight += dt_s
+        self._sum += dt_s * value
+
+    def update(self, u: float, dt_s: float) -> float:
+        """Add ``u`` held over ``dt_s``; return the average over the last window."""
+        u = float(u)
+        if self.value is None or dt_s <= 0.0:
+            if self.value is None:
+                self._push(0.0, u)
+                self.value = u
+            return self.value
+        self._push(float(dt_s), u)
+        # drop whole samples that lie outside the window, trim the oldest one partly
+        while self._items and self._weight - self._items[0][0] >= self.window_s:
+            old_dt, old_u = self._items.popleft()
+            self._weight -= old_dt
+            self._sum -= old_dt * old_u
+        excess = self._weight - self.window_s
+        total, weight = self._sum, self._weight
+        if excess > 0.0 and self._items:
+            total -= excess * self._items[0][1]
+            weight -= excess
+        self._count += 1
+        if self._count % self._REFRESH == 0:
+            self._weight = math.fsum(d for d, _ in self._items)
+            self._sum = math.fsum(d * v for d, v in self._items)
+        self.value = total / weight if weight > 0.0 else u
         return self.value
 
 

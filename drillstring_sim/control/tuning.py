@@ -19,6 +19,21 @@ Torsion of a pipe of polar moment ``J = pi (D_o^4 - D_i^4) / 32``:
   below: the stick phase lengthens the cycle).
 
 The compensator's gas-spring stiffness is eq A25's ``k_T = A_c^2 P0 a / V0``.
+
+Axially (the auto-driller), for segments of area ``A_i = pi (D_o^2 - D_i^2) / 4``:
+
+- static stiffness of the string ``k_s = 1 / sum(L_i / (E A_i))``: hook-load change per metre
+  of block travel with the bit on bottom and a stiff hoisting line;
+- with the passive compensator in line, its gas spring in series:
+  ``k_h = 1 / (1 / k_s + 1 / k_T)`` (the hoisting stiffness; ORACLES.md's 19 878 N/m for the
+  Table 4 string includes the rock spring as well, which the tuning leaves out: it is a rock
+  parameter, and 70 times stiffer than the string);
+- the first axial mode, quarter-wave estimate of a string held at the bit and soft at the top:
+  ``T_ax = 4 sum(L_i / c_i)``, ``c = sqrt(E / rho)`` (1.92 s against the FE model's
+  1 / 0.5221 Hz = 1.915 s for Table 4 with the compensator, ORACLES.md).
+
+The drawworks' nameplate (speed and acceleration limits, block travel range) comes from the
+configuration's ``drawworks`` section.
 """
 
 from __future__ import annotations
@@ -29,9 +44,14 @@ from dataclasses import dataclass
 from typing import Any
 
 __all__ = [
+    "AxialProperties",
     "CompensatorProperties",
+    "DrawworksProperties",
     "TorsionalProperties",
+    "axial_properties",
     "compensator_properties",
+    "drawworks_properties",
+    "heave_period_s",
     "torsional_properties",
 ]
 
@@ -134,3 +154,91 @@ def compensator_properties(config: Mapping[str, Any]) -> CompensatorProperties:
         )
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise ValueError(f"configuration has no complete compensator section ({exc})") from exc
+
+
+@dataclass(frozen=True)
+class AxialProperties:
+    """What the auto-driller is tuned from (SI units)."""
+
+    string_stiffness_n_m: float  # k_s, whole string, static
+    compensator_stiffness_n_m: float | None  # k_T in series, None: no compensator in line
+    first_mode_period_s: float  # quarter-wave estimate
+    length_m: float
+
+    @property
+    def hoisting_stiffness_n_m(self) -> float:
+        """``k_h``: string and gas spring in series (the string alone without a compensator)."""
+        if self.compensator_stiffness_n_m is None:
+            return self.string_stiffness_n_m
+        return 1.0 / (1.0 / self.string_stiffness_n_m + 1.0 / self.compensator_stiffness_n_m)
+
+
+@dataclass(frozen=True)
+class DrawworksProperties:
+    """The drawworks' nameplate: what the block can do (SI units, block velocity up positive)."""
+
+    enabled: bool
+    speed_max_m_s: float
+    acceleration_max_m_s2: float
+    travel_range_m: tuple[float, float]  # block height, 0 = lowest
+
+
+def axial_properties(config: Mapping[str, Any]) -> AxialProperties:
+    """Axial properties of the string (and compensator) of a resolved configuration mapping."""
+    try:
+        segments = list(config["string"]["segments"])
+        materials = config["string"]["materials"]
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"configuration has no string.segments/materials ({exc})") from exc
+    if not segments:
+        raise ValueError("configuration has an empty string.segments")
+    compliance = 0.0
+    travel_time = 0.0
+    for i, seg in enumerate(segments):
+        try:
+            mat = materials[seg["material"]]
+            e = float(mat["youngs_modulus_pa"])
+            rho = float(mat["density_kg_m3"])
+            area = math.pi * (float(seg["od_m"]) ** 2 - float(seg["id_m"]) ** 2) / 4.0
+            length = float(seg["length_m"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(
+                f"string.segments.{i}: incomplete segment or material ({exc})"
+            ) from exc
+        compliance += length / (e * area)
+        travel_time += length / math.sqrt(e / rho)
+    comp = compensator_properties(config)
+    return AxialProperties(
+        string_stiffness_n_m=1.0 / compliance,
+        compensator_stiffness_n_m=comp.gas_stiffness_n_m if comp.enabled else None,
+        first_mode_period_s=4.0 * travel_time,
+        length_m=sum(float(s["length_m"]) for s in segments),
+    )
+
+
+def drawworks_properties(config: Mapping[str, Any]) -> DrawworksProperties:
+    """The drawworks section of a resolved configuration mapping."""
+    try:
+        dw = config["drawworks"]
+        low, high = (float(x) for x in dw["travel_range_m"])
+        props = DrawworksProperties(
+            enabled=bool(dw["enabled"]),
+            speed_max_m_s=float(dw["speed_max_m_s"]),
+            acceleration_max_m_s2=float(dw["acceleration_max_m_s2"]),
+            travel_range_m=(low, high),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"configuration has no complete drawworks section ({exc})") from exc
+    if not (props.speed_max_m_s > 0.0 and props.acceleration_max_m_s2 > 0.0 and low < high):
+        raise ValueError(f"drawworks section out of range: {props}")
+    return props
+
+
+def heave_period_s(config: Mapping[str, Any]) -> float | None:
+    """The sea state's heave period (the MRU's), None when the platform does not heave."""
+    try:
+        heave = config["platform"]["heave"]
+        amplitude, period = float(heave["amplitude_m"]), float(heave["period_s"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"configuration has no platform.heave ({exc})") from exc
+    return period if amplitude > 0.0 and period > 0.0 else None

@@ -42,12 +42,12 @@ MOTION_TOPIC = "platform/motion"  # node/motion.py
 LOG_THROTTLE_S = 5.0
 
 
-def _float_descriptor(description: str, low: float, high: float) -> Any:
+def _float_descriptor(description: str, low: float, high: float, read_only: bool = True) -> Any:
     from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 
     return ParameterDescriptor(
         description=description,
-        read_only=True,
+        read_only=read_only,
         floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)],
     )
 
@@ -71,6 +71,8 @@ class ControllerNode:
     COMMAND_TOPIC = ""
     COMMAND_KEY = ""
     PARAMETERS: ClassVar[dict[str, tuple[float, float, float, str]]] = {}
+    #: parameters that may be set while the node runs (the others are read-only)
+    WRITABLE: ClassVar[frozenset[str]] = frozenset()
 
     def __init__(self, node: Any) -> None:
         from rclpy.clock import Clock, ClockType
@@ -83,7 +85,9 @@ class ControllerNode:
         self.params: dict[str, float] = {}
         for name, (default, low, high, text) in self.PARAMETERS.items():
             value = node.declare_parameter(
-                name, float(default), _float_descriptor(text, low, high)
+                name,
+                float(default),
+                _float_descriptor(text, low, high, read_only=name not in self.WRITABLE),
             ).value
             self.params[name] = float(value)
         self.params["max_sample_age_s"] = float(
