@@ -8,28 +8,45 @@ scenario runner and the unit tests drive the same objects.
   (Kyllingstad & Nessjoen 2009; Dwars 2015).
 - :class:`ActiveHeaveCompensation`: feed-forward from the motion reference unit plus hook-load
   feedback, on top of the passive compensator.
-- :mod:`.tuning`: the string's torsional and the compensator's properties from a resolved
-  configuration (``sim/config``), for automatic tuning.
+- :class:`AutoDriller`: WOB / ROP / torque modes on the drawworks' block velocity, the
+  smallest feed applied, with the rig's tare procedure (pick up, tare, set down).
+- :mod:`.tuning`: the string's torsional and axial, the compensator's and the drawworks'
+  properties from a resolved configuration (``sim/config``), for automatic tuning.
 """
 
 from .ahc import ActiveHeaveCompensation, AhcGains
+from .autodriller import AutoDriller, AutoDrillerGains, Procedure, Setpoints
 from .base import SampledController
 from .softtorque import SoftTorque, SoftTorqueGains
 from .tuning import (
+    AxialProperties,
     CompensatorProperties,
+    DrawworksProperties,
     TorsionalProperties,
+    axial_properties,
     compensator_properties,
+    drawworks_properties,
+    heave_period_s,
     torsional_properties,
 )
 
 __all__ = [
     "ActiveHeaveCompensation",
     "AhcGains",
+    "AutoDriller",
+    "AutoDrillerGains",
+    "AxialProperties",
     "CompensatorProperties",
+    "DrawworksProperties",
+    "Procedure",
     "SampledController",
+    "Setpoints",
     "SoftTorque",
     "SoftTorqueGains",
     "TorsionalProperties",
+    "axial_properties",
     "compensator_properties",
+    "drawworks_properties",
+    "heave_period_s",
     "torsional_properties",
 ]

@@ -399,8 +399,7 @@ class AutoDriller(SampledController):
     def _reset_law(self) -> None:
         g, p = self.gains, self.procedure
         self._avg = {
-            name: MovingAverage(g.averaging_window_s)
-            for name in ("hook", "torque", "feed", "speed")
+            name: MovingAverage(g.averaging_window_s) for name in ("hook", "torque", "feed")
         }
         self._hook_fast = MovingAverage(g.tag_window_s)
         self._rate = RateLimiter(g.acceleration_max_m_s2)
@@ -447,7 +446,6 @@ class AutoDriller(SampledController):
         hook_fast = self._hook_fast.update(m["hook_load_n"], dt_s)
         torque = self._avg["torque"].update(m["surface_torque_nm"], dt_s)
         feed_rate = self._avg["feed"].update(-m["block_velocity_m_s"], dt_s)
-        self._avg["speed"].update(m["top_drive_speed_rad_s"], dt_s)
         block = m["block_position_m"]
         self._history.append((t, hook, block))
         while self._history and t - self._history[0][0] > g.averaging_window_s:
