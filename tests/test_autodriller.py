@@ -30,8 +30,8 @@ def _config(*, compensator: bool = True, heave_m: float = 0.0) -> dict:
     cfg["drawworks"] = {
         **cfg.get("drawworks", {}),
         "enabled": True,
-        "speed_max_m_s": 1.0,
-        "acceleration_max_m_s2": 0.5,
+        "speed_limit_m_s": 1.0,
+        "acceleration_limit_m_s2": 0.5,
         "travel_range_m": [0.0, 30.0],
     }
     cfg["compensator"]["enabled"] = compensator

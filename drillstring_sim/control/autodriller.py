@@ -176,7 +176,8 @@ class AutoDrillerGains:
         """Gains from the configuration's string, compensator, sea state and drawworks.
 
         ``T_avg`` = the heave period when the platform heaves, else the longer of the first
-        torsional (stick-slip) and axial periods; ``w_n = 2 pi / (bandwidth_periods T_avg)``;
+        torsional (stick-slip) and axial periods; bottom is tagged on the first axial period's
+        average (the heave period's when heaving); ``w_n = 2 pi / (bandwidth_periods T_avg)``;
         WOB PI ``k_p = 2 zeta w_n / k_h``, ``k_i = w_n^2 / k_h``; torque PI the same over the
         bit radius; ROP PI ``k_p = 0.5``, ``k_i = w_n``. The acceleration limit is the smaller of
         ``acceleration_max_m_s2`` and the drawworks'. ``compensator_stiffness_factor`` scales
@@ -202,7 +203,8 @@ class AutoDrillerGains:
         return cls(
             hoisting_stiffness_n_m=k_h,
             averaging_window_s=window,
-            tag_window_s=axial.first_mode_period_s,
+            # bottom is found on a shorter average, but one that still removes the heave
+            tag_window_s=window if heave_period_s is not None else axial.first_mode_period_s,
             natural_frequency_rad_s=w_n,
             wob_kp=kp,
             wob_ki=ki,
@@ -423,6 +425,8 @@ class AutoDriller(SampledController):
         self._target_block_m: float | None = None
         self._tare_sum = [0.0, 0.0, 0.0]  # hook*dt, torque*dt, dt
         self._initialised = False
+        self._steady_velocity = 0.0
+        self._steady_since = 0.0
         self.trace = _Trace(phase=self.phase)
 
     def _initial_command(self) -> dict[str, float]:
@@ -456,6 +460,14 @@ class AutoDriller(SampledController):
             math.nan if self.tare_hook_load_n is None else self.tare_hook_load_n - hook_fast
         )
 
+        # The string's inertia shows in the hook load while the block accelerates (110 t at
+        # 0.05 m/s^2 is 5.5 kN): bottom is looked for only once the block has moved steadily
+        # for a whole tag window.
+        if abs(m["block_velocity_m_s"] - self._steady_velocity) > 1e-3:
+            self._steady_velocity = m["block_velocity_m_s"]
+            self._steady_since = t
+        if t - self._steady_since < g.tag_window_s:
+            surface_wob_fast = math.nan
         target = self._procedure_target(t, dt_s, m, hook, torque, surface_wob_fast)
         in_charge = self.phase in DRILLING
         if in_charge:

@@ -223,8 +223,8 @@ def drawworks_properties(config: Mapping[str, Any]) -> DrawworksProperties:
         low, high = (float(x) for x in dw["travel_range_m"])
         props = DrawworksProperties(
             enabled=bool(dw["enabled"]),
-            speed_max_m_s=float(dw["speed_max_m_s"]),
-            acceleration_max_m_s2=float(dw["acceleration_max_m_s2"]),
+            speed_max_m_s=float(dw["speed_limit_m_s"]),
+            acceleration_max_m_s2=float(dw["acceleration_limit_m_s2"]),
             travel_range_m=(low, high),
         )
     except (KeyError, TypeError, ValueError) as exc:
