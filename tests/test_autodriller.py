@@ -27,13 +27,9 @@ DT = 0.01  # s, the node's output period
 
 def _config(*, compensator: bool = True, heave_m: float = 0.0) -> dict:
     cfg = config_mod.to_dict(config_mod.load_config(None))
-    cfg["drawworks"] = {
-        **cfg.get("drawworks", {}),
-        "enabled": True,
-        "speed_limit_m_s": 1.0,
-        "acceleration_limit_m_s2": 0.5,
-        "travel_range_m": [0.0, 30.0],
-    }
+    cfg["drawworks"].update(
+        enabled=True, speed_limit_m_s=1.0, acceleration_limit_m_s2=0.5, travel_range_m=[0.0, 30.0]
+    )
     cfg["compensator"]["enabled"] = compensator
     cfg["platform"]["heave"]["amplitude_m"] = heave_m
     return cfg
