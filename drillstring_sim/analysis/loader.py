@@ -35,6 +35,15 @@ SCALAR_TOPICS: dict[str, str] = {
     "string/monitor_twist": "monitor_twist_rad",
 }
 BOOL_TOPICS: dict[str, str] = {"bit/stick": "stick", "bit/bounce": "bounce"}
+# Drilling ahead (issue 19): optional, None in bags written before it.
+DRILLING_TOPICS: dict[str, str] = {
+    "drilling/rop": "rop_m_s",
+    "drilling/bit_depth": "bit_depth_m",
+    "drilling/hole_depth": "hole_depth_m",
+    "drilling/mse": "mse_pa",
+}
+JOINT_STATES_TOPIC = "joint_states"
+BLOCK_JOINT = "block"
 PROFILE_TOPIC = "seawater/lateral_profile"
 INPUTS_TOPIC = "sim/applied_inputs"
 TIME_BASE_TOPIC = "wob"
@@ -80,6 +89,15 @@ class Record:
     contact_force_max_n: np.ndarray | None = None
     wall_torque_nm: np.ndarray | None = None
     hole_lateral_max_m: np.ndarray | None = None
+    # drilling ahead (issue 19; None when the source has none): the period's cut, depths from
+    # the rig floor, the block (height in its travel, up positive) and its velocity command
+    rop_m_s: np.ndarray | None = None
+    bit_depth_m: np.ndarray | None = None
+    hole_depth_m: np.ndarray | None = None
+    mse_pa: np.ndarray | None = None
+    block_position_m: np.ndarray | None = None
+    block_velocity_m_s: np.ndarray | None = None
+    block_velocity_cmd_m_s: np.ndarray | None = None
 
     @property
     def dt_s(self) -> float:
@@ -196,7 +214,26 @@ def record_from_topics(topics: Mapping[str, Any], source: str = "") -> Record:
         y = np.array([bool(m.data) for m in series.messages], dtype=float)
         values[attr] = _resample(_t_s(series), y, t) > 0.5
 
-    # Applied inputs: Float64MultiArray [t, heave, dx, dy, rot, force].
+    for name, attr in DRILLING_TOPICS.items():
+        k = _topic_key(name, topics)
+        if k is None:
+            values[attr] = None
+            continue
+        series = topics[k]
+        y = np.array([_series_value(m) for m in series.messages], dtype=float)
+        values[attr] = _resample(_t_s(series), y, t)
+    values["block_position_m"] = values["block_velocity_m_s"] = None
+    k = _topic_key(JOINT_STATES_TOPIC, topics)
+    if k is not None and topics[k].messages and BLOCK_JOINT in topics[k].messages[0].name:
+        series = topics[k]
+        i = list(series.messages[0].name).index(BLOCK_JOINT)
+        ts = _t_s(series)
+        pos = np.array([m.position[i] for m in series.messages], dtype=float)
+        vel = np.array([m.velocity[i] for m in series.messages], dtype=float)
+        values["block_position_m"] = _resample(ts, pos, t)
+        values["block_velocity_m_s"] = _resample(ts, vel, t)
+
+    # Applied inputs: Float64MultiArray [t, heave, dx, dy, rot, force(, block velocity)].
     k = _topic_key(INPUTS_TOPIC, topics)
     input_names = (
         "heave_m",
@@ -205,12 +242,16 @@ def record_from_topics(topics: Mapping[str, Any], source: str = "") -> Record:
         "rotary_speed_cmd_rad_s",
         "compensator_force_cmd_n",
     )
+    values["block_velocity_cmd_m_s"] = None
     if k is None:
         missing.append(INPUTS_TOPIC)
         for attr in input_names:
             values[attr] = np.full(t.shape, np.nan)
     else:
         series = topics[k]
+        if series.messages and len(series.messages[0].data) >= 7:
+            block = np.array([m.data[6] for m in series.messages], dtype=float)
+            values["block_velocity_cmd_m_s"] = _resample(_t_s(series), block, t)
         rows = np.array([list(m.data)[:6] for m in series.messages], dtype=float)
         if rows.ndim != 2 or rows.shape[1] < 6:
             raise RecordError(
@@ -291,6 +332,15 @@ _OUTPUT_SCALARS: tuple[str, ...] = (
 
 
 _HOLE_SERIES = ("contact_nodes", "contact_force_max_n", "wall_torque_nm", "hole_lateral_max_m")
+# StepOutputs field -> Record field (drilling ahead, issue 19)
+_DRILLING_SERIES = {
+    "rop_m_s": "rop_m_s",
+    "bit_depth_m": "bit_depth_m",
+    "hole_depth_m": "hole_depth_m",
+    "mse_pa": "mse_pa",
+    "block_position_m": "block_position_m",
+    "block_velocity_m_s": "block_velocity_m_s",
+}
 
 
 class OutputCollector:
@@ -311,6 +361,7 @@ class OutputCollector:
         self._pv: list[np.ndarray] = []
         self._pz: np.ndarray | None = None
         self._hole: dict[str, list[float]] = {name: [] for name in _HOLE_SERIES}
+        self._drilling: dict[str, list[float]] = {name: [] for name in _DRILLING_SERIES}
 
     def add(self, out: Any) -> None:
         """Append one ``StepOutputs``."""
@@ -324,6 +375,9 @@ class OutputCollector:
         for name in _HOLE_SERIES:
             value = getattr(out, name, None)
             self._hole[name].append(float("nan") if value is None else float(value))
+        for name in _DRILLING_SERIES:
+            value = getattr(out, name, None)
+            self._drilling[name].append(float("nan") if value is None else float(value))
         if n % self.profile_every == 0:
             if self._pz is None:
                 self._pz = np.asarray(out.lateral_z_m, dtype=float).copy()
@@ -351,6 +405,9 @@ class OutputCollector:
         )
         for name, series in self._hole.items():
             values[name] = np.asarray(series, dtype=float)
+        for name, series in self._drilling.items():
+            x = np.asarray(series, dtype=float)
+            values[_DRILLING_SERIES[name]] = None if np.all(np.isnan(x)) else x
         return Record(**values)
 
 

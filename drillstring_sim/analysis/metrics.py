@@ -250,7 +250,7 @@ def compute_metrics(
                 "spread": poincare_spread(pts, np.column_stack((x, y))),
             }
 
-    return {
+    result: dict[str, Any] = {
         "record": {
             "t_start_s": float(t[0]),
             "t_end_s": float(t[-1]),
@@ -277,6 +277,44 @@ def compute_metrics(
         "mid_seawater_u_speed": _stats(rec.mid_seawater_u_speed_m_s),
         "poincare": poincare,
     }
+    if rec.rop_m_s is not None:
+        result["drilling"] = drilling_metrics(rec)
+    return result
+
+
+def drilling_metrics(rec: Record) -> dict[str, Any]:
+    """Drilling ahead over a record (issue 19): ROP, depth drilled, MSE, block travel.
+
+    ``rop_mean_m_s``: time mean of the ROP (stick and lift-off included: what a driller's
+    footage over the time gives); ``depth_drilled_m``: hole depth at the end minus at the start;
+    ``mse_mean_pa``: mean of Teale's MSE over the samples that cut (the model reports 0 when
+    nothing was cut); ``block_travel_m``: block height at the start minus at the end (positive:
+    lowered), with its range.
+    """
+    nan = float("nan")
+    rop = np.asarray(rec.rop_m_s, dtype=float)
+    out: dict[str, Any] = {
+        "rop_mean_m_s": float(np.nanmean(rop)) if np.any(np.isfinite(rop)) else nan,
+        "rop_max_m_s": float(np.nanmax(rop)) if np.any(np.isfinite(rop)) else nan,
+        "cutting_fraction": float(np.mean(rop > 0.0)),
+    }
+    hole = rec.hole_depth_m
+    out["depth_drilled_m"] = (
+        float(hole[-1] - hole[0]) if hole is not None and np.isfinite(hole[[0, -1]]).all() else nan
+    )
+    mse = rec.mse_pa
+    cutting = rop > 0.0
+    out["mse_mean_pa"] = (
+        float(np.mean(mse[cutting])) if mse is not None and np.any(cutting) else nan
+    )
+    block = rec.block_position_m
+    if block is not None and np.isfinite(block[[0, -1]]).all():
+        out["block_travel_m"] = float(block[0] - block[-1])
+        out["block_min_m"] = float(np.nanmin(block))
+        out["block_max_m"] = float(np.nanmax(block))
+    else:
+        out["block_travel_m"] = out["block_min_m"] = out["block_max_m"] = nan
+    return out
 
 
 def to_json(value: Any) -> Any:

@@ -62,12 +62,20 @@ from .tuning import (
 )
 
 __all__ = [
+    "ARRAY_PARAMETERS",
+    "BOOL_PARAMETERS",
     "MODES",
+    "PARAMETERS",
     "PHASES",
+    "WRITABLE_PARAMETERS",
     "AutoDriller",
     "AutoDrillerGains",
     "Procedure",
     "Setpoints",
+    "from_parameters",
+    "parameter_values",
+    "schedule_from_lists",
+    "setpoints_from_parameters",
 ]
 
 MODES = ("wob", "rop", "torque")
@@ -702,3 +710,154 @@ def schedule_from_lists(
     if not times_s:
         return ((0.0, float(default_n)),)
     return tuple((float(t), float(v)) for t, v in zip(times_s, values_n, strict=True))
+
+
+# The auto-driller's parameters (what autodriller_node declares and a scenario may set):
+# name -> (default, low, high, description). Set-points first (a driller's knobs, writable while
+# the node runs), then the tuning, the tare procedure and the drill-off test.
+PARAMETERS: dict[str, tuple[float, float, float, str]] = {
+    # set-points (writable)
+    "wob_setpoint_n": (
+        -1.0,
+        -1.0,
+        1.0e7,
+        "WOB set-point (N); < 0: the config's bit_rock.wob_static_n (ignored with a schedule)",
+    ),
+    "rop_max_m_s": (0.0, 0.0, 1.0, "ROP mode ceiling (m/s, block feed rate); 0: off"),
+    "torque_max_nm": (0.0, 0.0, 1.0e6, "torque mode ceiling (surface, N m); 0: off"),
+    # tuning
+    "bandwidth_periods": (
+        10.0,
+        2.0,
+        1000.0,
+        "WOB loop natural period in averaging windows (w_n = 2 pi / (n T_avg))",
+    ),
+    "damping_ratio": (1.0, 0.3, 5.0, "WOB loop damping ratio zeta"),
+    "setpoint_weight": (0.5, 0.0, 1.0, "set-point weight b of the proportional terms"),
+    "compensator_stiffness_factor": (
+        1.0,
+        0.1,
+        100.0,
+        "compensator stiffness the loop sees over the gas spring k_T (AHC on: 1 + its "
+        "position_stiffness_factor)",
+    ),
+    "feed_velocity_max_m_s": (0.1, 1e-4, 10.0, "feed-velocity ceiling (m/s, down)"),
+    "hoist_velocity_max_m_s": (
+        0.1,
+        0.0,
+        10.0,
+        "the most a mode may hoist while drilling (m/s, up)",
+    ),
+    "acceleration_max_m_s2": (0.05, 1e-4, 10.0, "block velocity command rate limit"),
+    "end_margin_m": (0.25, 0.0, 10.0, "the block stops this far inside its travel range"),
+    # tare procedure and drill-off test
+    "pickup_velocity_m_s": (0.1, 1e-3, 10.0, "hoisting off bottom (and approach) speed"),
+    "pickup_clearance_m": (0.5, 0.0, 10.0, "further hoist once off bottom (m)"),
+    "offbottom_slope_fraction": (
+        0.1,
+        0.01,
+        0.9,
+        "off bottom: hook-load rise per metre below this fraction of k_h",
+    ),
+    "settle_s": (0.0, 0.0, 3600.0, "hold before the tare (s); 0: one averaging window"),
+    "tare_s": (0.0, 0.0, 3600.0, "tare averaging time (s); 0: two averaging windows"),
+    "tag_velocity_m_s": (0.02, 1e-4, 1.0, "set-down speed for the last of the way (m/s)"),
+    "tag_clearance_m": (1.0, 0.0, 30.0, "slow down this far above the lift-off point (m)"),
+    "tag_wob_n": (5000.0, 1.0, 1.0e6, "bottom found: surface WOB above this (N)"),
+    "drilloff_start_s": (
+        -1.0,
+        -1.0,
+        1.0e7,
+        "drill-off test: lock the block at (sim s); < 0 off",
+    ),
+    "drilloff_duration_s": (0.0, 0.0, 1.0e6, "drill-off test: how long the block is locked"),
+}
+ARRAY_PARAMETERS: dict[str, str] = {
+    "wob_schedule_t_s": "WOB schedule: sim times (s) of the set-points; empty: none",
+    "wob_schedule_n": "WOB schedule: the set-points (N), paired with wob_schedule_t_s",
+}
+BOOL_PARAMETERS: dict[str, tuple[bool, str]] = {
+    "skip_tare": (False, "start drilling at once with the first hook load as the tare"),
+}
+WRITABLE_PARAMETERS = frozenset({"wob_setpoint_n", "rop_max_m_s", "torque_max_nm"})
+_TUNING = (
+    "bandwidth_periods",
+    "damping_ratio",
+    "setpoint_weight",
+    "compensator_stiffness_factor",
+    "feed_velocity_max_m_s",
+    "hoist_velocity_max_m_s",
+    "acceleration_max_m_s2",
+    "end_margin_m",
+)
+
+
+def parameter_values(given: Mapping[str, Any]) -> dict[str, Any]:
+    """Every parameter's value: ``given`` over the defaults, each checked against its range
+    and type. Raises ``ValueError`` naming an unknown parameter or a bad value."""
+    known = {*PARAMETERS, *ARRAY_PARAMETERS, *BOOL_PARAMETERS}
+    unknown = sorted(set(given) - known)
+    if unknown:
+        raise ValueError(
+            f"unknown auto-driller parameter(s) {', '.join(unknown)}; known: "
+            f"{', '.join(sorted(known))}"
+        )
+    values: dict[str, Any] = {}
+    for name, (default, low, high, _) in PARAMETERS.items():
+        value = given.get(name, default)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{name} = {value!r} is not a number")
+        if not (math.isfinite(value) and low <= value <= high):
+            raise ValueError(f"{name} = {value!r} is out of range; allowed [{low:g}, {high:g}]")
+        values[name] = float(value)
+    for name in ARRAY_PARAMETERS:
+        value = given.get(name, [])
+        if not isinstance(value, (list, tuple)) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
+        ):
+            raise ValueError(f"{name} = {value!r} is not a list of numbers")
+        values[name] = [float(v) for v in value]
+    for name, (default, _) in BOOL_PARAMETERS.items():
+        value = given.get(name, default)
+        if not isinstance(value, bool):
+            raise ValueError(f"{name} = {value!r} is not true or false")
+        values[name] = value
+    return values
+
+
+def setpoints_from_parameters(config: Mapping[str, Any], values: Mapping[str, Any]) -> Setpoints:
+    """The set-points of a parameter set (:func:`parameter_values`)."""
+    default = float(values["wob_setpoint_n"])
+    if default < 0.0:
+        default = float(config["bit_rock"]["wob_static_n"])
+    schedule = schedule_from_lists(values["wob_schedule_t_s"], values["wob_schedule_n"], default)
+    return Setpoints(
+        schedule,
+        rop_max_m_s=values["rop_max_m_s"] or None,
+        torque_max_nm=values["torque_max_nm"] or None,
+    )
+
+
+def from_parameters(config: Mapping[str, Any], given: Mapping[str, Any]) -> AutoDriller:
+    """The auto-driller a parameter set gives, tuned from ``config`` (``sim/config``): what
+    autodriller_node builds, and what a replay of its bag rebuilds."""
+    v = parameter_values(given)
+    procedure = Procedure(
+        pickup_velocity_m_s=v["pickup_velocity_m_s"],
+        pickup_clearance_m=v["pickup_clearance_m"],
+        offbottom_slope_fraction=v["offbottom_slope_fraction"],
+        settle_s=v["settle_s"],
+        tare_s=v["tare_s"],
+        tag_velocity_m_s=v["tag_velocity_m_s"],
+        tag_clearance_m=v["tag_clearance_m"],
+        tag_wob_n=v["tag_wob_n"],
+        skip_tare=v["skip_tare"],
+        drilloff_start_s=None if v["drilloff_start_s"] < 0.0 else v["drilloff_start_s"],
+        drilloff_duration_s=v["drilloff_duration_s"],
+    )
+    return AutoDriller.from_config(
+        config,
+        setpoints_from_parameters(config, v),
+        procedure,
+        **{name: v[name] for name in _TUNING},
+    )

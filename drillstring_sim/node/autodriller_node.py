@@ -22,10 +22,14 @@ import sys
 from typing import Any, ClassVar
 
 from drillstring_sim.control.autodriller import (
+    ARRAY_PARAMETERS,
+    BOOL_PARAMETERS,
+    PARAMETERS,
+    WRITABLE_PARAMETERS,
     AutoDriller,
-    Procedure,
     Setpoints,
-    schedule_from_lists,
+    from_parameters,
+    setpoints_from_parameters,
 )
 from drillstring_sim.node.controllers import (
     CONFIG_TOPIC,
@@ -46,73 +50,10 @@ class AutoDrillerNode(ControllerNode):
     NODE_NAME = NODE_NAME
     COMMAND_TOPIC = "drawworks/block_velocity_cmd"
     COMMAND_KEY = "block_velocity_cmd_m_s"
-    WRITABLE: ClassVar[frozenset[str]] = frozenset(
-        {"wob_setpoint_n", "rop_max_m_s", "torque_max_nm"}
-    )
-    PARAMETERS: ClassVar[dict[str, tuple[float, float, float, str]]] = {
-        # set-points (writable)
-        "wob_setpoint_n": (
-            -1.0,
-            -1.0,
-            1.0e7,
-            "WOB set-point (N); < 0: the config's bit_rock.wob_static_n (ignored with a schedule)",
-        ),
-        "rop_max_m_s": (0.0, 0.0, 1.0, "ROP mode ceiling (m/s, block feed rate); 0: off"),
-        "torque_max_nm": (0.0, 0.0, 1.0e6, "torque mode ceiling (surface, N m); 0: off"),
-        # tuning
-        "bandwidth_periods": (
-            10.0,
-            2.0,
-            1000.0,
-            "WOB loop natural period in averaging windows (w_n = 2 pi / (n T_avg))",
-        ),
-        "damping_ratio": (1.0, 0.3, 5.0, "WOB loop damping ratio zeta"),
-        "setpoint_weight": (0.5, 0.0, 1.0, "set-point weight b of the proportional terms"),
-        "compensator_stiffness_factor": (
-            1.0,
-            0.1,
-            100.0,
-            "compensator stiffness the loop sees over the gas spring k_T (AHC on: 1 + its "
-            "position_stiffness_factor)",
-        ),
-        "feed_velocity_max_m_s": (0.1, 1e-4, 10.0, "feed-velocity ceiling (m/s, down)"),
-        "hoist_velocity_max_m_s": (
-            0.1,
-            0.0,
-            10.0,
-            "the most a mode may hoist while drilling (m/s, up)",
-        ),
-        "acceleration_max_m_s2": (0.05, 1e-4, 10.0, "block velocity command rate limit"),
-        "end_margin_m": (0.25, 0.0, 10.0, "the block stops this far inside its travel range"),
-        # tare procedure and drill-off test
-        "pickup_velocity_m_s": (0.1, 1e-3, 10.0, "hoisting off bottom (and approach) speed"),
-        "pickup_clearance_m": (0.5, 0.0, 10.0, "further hoist once off bottom (m)"),
-        "offbottom_slope_fraction": (
-            0.1,
-            0.01,
-            0.9,
-            "off bottom: hook-load rise per metre below this fraction of k_h",
-        ),
-        "settle_s": (0.0, 0.0, 3600.0, "hold before the tare (s); 0: one averaging window"),
-        "tare_s": (0.0, 0.0, 3600.0, "tare averaging time (s); 0: two averaging windows"),
-        "tag_velocity_m_s": (0.02, 1e-4, 1.0, "set-down speed for the last of the way (m/s)"),
-        "tag_clearance_m": (1.0, 0.0, 30.0, "slow down this far above the lift-off point (m)"),
-        "tag_wob_n": (5000.0, 1.0, 1.0e6, "bottom found: surface WOB above this (N)"),
-        "drilloff_start_s": (
-            -1.0,
-            -1.0,
-            1.0e7,
-            "drill-off test: lock the block at (sim s); < 0 off",
-        ),
-        "drilloff_duration_s": (0.0, 0.0, 1.0e6, "drill-off test: how long the block is locked"),
-    }
-    ARRAYS: ClassVar[dict[str, str]] = {
-        "wob_schedule_t_s": "WOB schedule: sim times (s) of the set-points; empty: none",
-        "wob_schedule_n": "WOB schedule: the set-points (N), paired with wob_schedule_t_s",
-    }
-    BOOLS: ClassVar[dict[str, tuple[bool, str]]] = {
-        "skip_tare": (False, "start drilling at once with the first hook load as the tare"),
-    }
+    WRITABLE: ClassVar[frozenset[str]] = WRITABLE_PARAMETERS
+    PARAMETERS: ClassVar[dict[str, tuple[float, float, float, str]]] = PARAMETERS
+    ARRAYS: ClassVar[dict[str, str]] = ARRAY_PARAMETERS
+    BOOLS: ClassVar[dict[str, tuple[bool, str]]] = BOOL_PARAMETERS
 
     def __init__(self, node: Any) -> None:
         from rcl_interfaces.msg import ParameterDescriptor, ParameterType
@@ -149,58 +90,31 @@ class AutoDrillerNode(ControllerNode):
 
     # the law from the configuration ----------------------------------------------------------
 
-    def _setpoints(self, config: dict, values: dict[str, float]) -> Setpoints:
-        default = values["wob_setpoint_n"]
-        if default < 0.0:
-            default = float(config["bit_rock"]["wob_static_n"])
-        schedule = schedule_from_lists(
-            self.arrays["wob_schedule_t_s"], self.arrays["wob_schedule_n"], default
-        )
-        return Setpoints(
-            schedule,
-            rop_max_m_s=values["rop_max_m_s"] or None,
-            torque_max_nm=values["torque_max_nm"] or None,
-        )
+    def _values(self) -> dict[str, Any]:
+        return {**self.params, **self.arrays, **self.bools}
+
+    def _setpoints(self, config: dict, values: dict[str, Any]) -> Setpoints:
+        return setpoints_from_parameters(config, values)
 
     def build_law(self, config: dict) -> AutoDriller:
-        p = self.params
-        procedure = Procedure(
-            pickup_velocity_m_s=p["pickup_velocity_m_s"],
-            pickup_clearance_m=p["pickup_clearance_m"],
-            offbottom_slope_fraction=p["offbottom_slope_fraction"],
-            settle_s=p["settle_s"],
-            tare_s=p["tare_s"],
-            tag_velocity_m_s=p["tag_velocity_m_s"],
-            tag_clearance_m=p["tag_clearance_m"],
-            tag_wob_n=p["tag_wob_n"],
-            skip_tare=self.bools["skip_tare"],
-            drilloff_start_s=None if p["drilloff_start_s"] < 0.0 else p["drilloff_start_s"],
-            drilloff_duration_s=p["drilloff_duration_s"],
-        )
         self._config = config
+        values = {k: v for k, v in self._values().items() if k in self.known_names()}
         try:
-            return AutoDriller.from_config(
-                config,
-                self._setpoints(config, p),
-                procedure,
-                bandwidth_periods=p["bandwidth_periods"],
-                damping_ratio=p["damping_ratio"],
-                setpoint_weight=p["setpoint_weight"],
-                compensator_stiffness_factor=p["compensator_stiffness_factor"],
-                feed_velocity_max_m_s=p["feed_velocity_max_m_s"],
-                hoist_velocity_max_m_s=p["hoist_velocity_max_m_s"],
-                acceleration_max_m_s2=p["acceleration_max_m_s2"],
-                end_margin_m=p["end_margin_m"],
-            )
+            return from_parameters(config, values)
         except ValueError as exc:
             # parameters the plant cannot follow: say so once and end the node (exit 2)
             self.fatal = f"parameters do not fit the plant in {CONFIG_TOPIC}: {exc}"
             raise
 
+    @classmethod
+    def known_names(cls) -> set[str]:
+        """The law's parameters (not the node's own: sample age, initial command period)."""
+        return {*cls.PARAMETERS, *cls.ARRAYS, *cls.BOOLS}
+
     def _on_set_parameters(self, params: list[Any]) -> Any:
         from rcl_interfaces.msg import SetParametersResult
 
-        changed = dict(self.params)
+        changed = self._values()
         for param in params:
             if param.name not in self.WRITABLE:
                 continue
