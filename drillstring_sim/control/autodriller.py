@@ -240,7 +240,7 @@ class Procedure:
     settle_s: float = 0.0  # hold before the tare; 0: one averaging window
     tare_s: float = 0.0  # tare average; 0: two averaging windows
     tag_velocity_m_s: float = 0.02  # the last metre to bottom
-    tag_clearance_m: float = 1.0  # the approach stops this far above the lift-off point
+    tag_clearance_m: float = 0.3  # the approach stops this far above the lift-off point
     tag_wob_n: float = 5000.0  # bottom found: surface WOB (short average) above this
     skip_tare: bool = False  # start drilling at once, tare = the first hook load (on bottom!)
     drilloff_start_s: float | None = None  # sim time at which the block is locked
@@ -762,7 +762,7 @@ PARAMETERS: dict[str, tuple[float, float, float, str]] = {
     "settle_s": (0.0, 0.0, 3600.0, "hold before the tare (s); 0: one averaging window"),
     "tare_s": (0.0, 0.0, 3600.0, "tare averaging time (s); 0: two averaging windows"),
     "tag_velocity_m_s": (0.02, 1e-4, 1.0, "set-down speed for the last of the way (m/s)"),
-    "tag_clearance_m": (1.0, 0.0, 30.0, "slow down this far above the lift-off point (m)"),
+    "tag_clearance_m": (0.3, 0.0, 30.0, "slow down this far above the lift-off point (m)"),
     "tag_wob_n": (5000.0, 1.0, 1.0e6, "bottom found: surface WOB above this (N)"),
     "drilloff_start_s": (
         -1.0,

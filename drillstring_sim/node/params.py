@@ -40,6 +40,7 @@ INPUT_TOPIC_NAMES: tuple[str, ...] = (
     "platform/drift",
     "rotary_speed_cmd",
     "compensator/force_cmd",
+    "drawworks/block_velocity_cmd",
 )
 
 
