@@ -82,7 +82,9 @@ def stick_slip_cycles(
 
     Returns ``cycles`` (complete cycles), per-cycle means ``stick_time_s``, ``slip_time_s``,
     ``period_s`` and ``frequency_hz`` (NaN without a complete cycle), ``stick_fraction`` over the
-    whole record, and the per-cycle lists ``stick_times_s``, ``slip_times_s``.
+    whole record and the times stuck and turning over it (``stick_total_s``, ``slip_total_s``:
+    samples times the sample interval, the initial wind-up included), and the per-cycle lists
+    ``stick_times_s``, ``slip_times_s``.
 
     ``min_slip_s`` > 0: two stick intervals separated by a slip shorter than this are one stick
     (a bit speed that crosses the threshold for a sample or two inside a stick does not count
@@ -119,6 +121,9 @@ def stick_slip_cycles(
         "period_s": period,
         "frequency_hz": 1.0 / period if period > 0 else float("nan"),
         "stick_fraction": float(np.count_nonzero(stick) / n) if n else float("nan"),
+        # over the whole record, the initial wind-up included: stuck and turning, in seconds
+        "stick_total_s": float(np.count_nonzero(stick) * dt) if n > 1 else float("nan"),
+        "slip_total_s": float((n - np.count_nonzero(stick)) * dt) if n > 1 else float("nan"),
         "stick_times_s": stick_times,
         "slip_times_s": slip_times,
     }

@@ -52,7 +52,7 @@ def moving_average(t_s: np.ndarray, x: np.ndarray, window_s: float) -> np.ndarra
     if x.size < 2:
         return x.copy()
     dt = float(np.median(np.diff(t_s)))
-    n = max(1, int(round(window_s / dt)))
+    n = max(1, round(window_s / dt))
     c = np.concatenate(([0.0], np.cumsum(x)))
     idx = np.arange(x.size)
     lo = np.maximum(0, idx - n + 1)

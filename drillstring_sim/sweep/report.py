@@ -3,8 +3,10 @@
 For each chosen metric (``--metrics``, else the sweep file's ``report.metrics``, else
 :data:`DEFAULT_METRICS` that the table has) and each axis: the metric against the axis (one line
 per combination of the other axes' values; points for random axes), and for every pair of grid
-or zip axes a heat map of the metric (mean over the other axes). Only cases with status ``ok``
-are plotted; the others are listed with their errors. Output: ``DIR/report/*.png`` and
+or zip axes a heat map of the metric (mean over the other axes). With the sweep file's
+``report.scatter`` (``{x: column, y: [column, ...]}``): each ``y`` against ``x`` over all cases
+in one figure, with Spearman's rank correlation in a table. Only cases with status ``ok`` are
+plotted; the others are listed with their errors. Output: ``DIR/report/*.png`` and
 ``DIR/report.md``.
 """
 
@@ -170,6 +172,79 @@ def plot_heat_map(
     return path
 
 
+def rank_correlation(rows: Sequence[Mapping[str, Any]], x: str, y: str) -> dict[str, float | int]:
+    """Spearman's rank correlation of columns ``y`` and ``x`` over the rows where both are
+    finite: ``rho``, its two-sided ``p`` (no correlation as the null hypothesis) and ``n``.
+    A constant column has no rank correlation (NaN)."""
+    import numpy as np
+    from scipy.stats import spearmanr
+
+    pairs = [(_number(r.get(x)), _number(r.get(y))) for r in rows]
+    pairs = [(a, b) for a, b in pairs if math.isfinite(a) and math.isfinite(b)]
+    n = len(pairs)
+    if n < 3:
+        return {"rho": math.nan, "p": math.nan, "n": n}
+    xs, ys = np.array(pairs).T
+    if np.ptp(xs) == 0.0 or np.ptp(ys) == 0.0:
+        return {"rho": math.nan, "p": math.nan, "n": n}
+    result = spearmanr(xs, ys)
+    return {"rho": float(result.statistic), "p": float(result.pvalue), "n": n}
+
+
+def plot_scatter(
+    rows: Sequence[Mapping[str, Any]],
+    x: str,
+    ys: Sequence[str],
+    path: Path,
+    colour_by: str | None = None,
+    title: str = "",
+) -> Path:
+    """One PNG: a panel per ``ys`` column against ``x``, every case a point (coloured by the
+    values of ``colour_by``), Spearman's rho in each panel's title."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(ys)
+    cols = min(n, 2)
+    nrows = math.ceil(n / cols)
+    fig, axs = plt.subplots(nrows, cols, figsize=(5.2 * cols, 3.8 * nrows), dpi=100, squeeze=False)
+    groups: dict[Any, list[Mapping[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault(r.get(colour_by) if colour_by else None, []).append(r)
+    for ax, y in zip(axs.flat, ys, strict=False):
+        for key in sorted(groups, key=lambda k: _sort_key((k,))):
+            members = groups[key]
+            label = None if colour_by is None else f"{colour_by.rsplit('.', 1)[-1]} = {key}"
+            ax.plot(
+                [_number(r.get(x)) for r in members],
+                [_number(r.get(y)) for r in members],
+                "o",
+                ms=4,
+                label=label,
+            )
+        c = rank_correlation(rows, x, y)
+        ax.set_title(
+            f"{y.rsplit('.', 1)[-1]}: Spearman rho = {_fmt(c['rho'])} (p = {_fmt(c['p'])}, "
+            f"n = {c['n']})",
+            fontsize=8,
+        )
+        ax.set_xlabel(x.replace("metrics.", "").replace("summary.", ""), fontsize=8)
+        ax.set_ylabel(y.replace("metrics.", "").replace("summary.", ""), fontsize=8)
+        ax.grid(True, alpha=0.3)
+        if colour_by is not None:
+            ax.legend(fontsize=6)
+    for ax in list(axs.flat)[n:]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def _fmt(x: Any) -> str:
     if isinstance(x, float):
         return f"{x:.4g}" if math.isfinite(x) else "n/a"
@@ -205,6 +280,15 @@ def write_report(out_dir: Path, metrics: Sequence[str] = ()) -> Path:
                 plot_heat_map(ok, metric, x_axis, y_axis, p)
                 figures.append((f"{metric} over {x_axis} x {y_axis}", p))
 
+    scatter = manifest.get("report_scatter")
+    correlations: list[tuple[str, dict[str, float | int]]] = []
+    if ok and scatter:
+        colour = next((a for a in axes if kinds.get(a) == "zip"), axes[0] if axes else None)
+        p = fig_dir / f"{_safe(scatter['x'])}__scatter.png"
+        plot_scatter(ok, scatter["x"], scatter["y"], p, colour_by=colour)
+        figures.insert(0, (f"{', '.join(scatter['y'])} against {scatter['x']}", p))
+        correlations = [(y, rank_correlation(ok, scatter["x"], y)) for y in scatter["y"]]
+
     counts: dict[str, int] = {}
     for r in rows:
         counts[str(r.get("status"))] = counts.get(str(r.get("status")), 0) + 1
@@ -236,6 +320,19 @@ def write_report(out_dir: Path, metrics: Sequence[str] = ()) -> Path:
         lines.append("| " + " | ".join(_fmt(c) for c in cells) + " |")
     if len(rows) > MAX_TABLE_ROWS:
         lines.append(f"\n({len(rows) - MAX_TABLE_ROWS} more rows in {res.TABLE_CSV})")
+    if correlations:
+        lines += [
+            "",
+            f"## Rank correlations with `{scatter['x']}`",
+            "",
+            "Spearman's rho over the cases that completed (p: two-sided, no correlation as the "
+            "null hypothesis).",
+            "",
+            "| column | rho | p | n |",
+            "|---|---:|---:|---:|",
+        ]
+        for y, c in correlations:
+            lines.append(f"| `{y}` | {_fmt(c['rho'])} | {_fmt(c['p'])} | {c['n']} |")
     bad = [r for r in rows if r.get("status") != "ok"]
     if bad:
         lines += ["", "## Cases that did not complete", ""]

@@ -20,6 +20,9 @@ A sweep file has these keys (``base`` and at least one of ``grid``, ``zip``, ``r
         top_drive.rotary_speed_rad_s: {low: 2.0, high: 10.0, log: true}
     report:                         # optional: the metrics sweep-report plots
       metrics: [metrics.stick_slip.severity, summary.stick_fraction]
+      scatter:                      # optional: y against x over all cases, rank correlations
+        x: metrics.drilling.rop_mean_m_s
+        y: [metrics.stick_slip.stick_total_s]
 
 The blocks combine as a product: every grid point x every zip row x every random sample (a
 missing block counts as one empty row). A key may appear in one block only. Every case is the
@@ -92,6 +95,7 @@ class Sweep:
     cases: list[Case]
     report_metrics: list[str]
     source: dict[str, Any]  # the sweep file as read
+    report_scatter: dict[str, Any] | None = None  # {x: column, y: [column, ...]}
 
     def manifest(self) -> dict[str, Any]:
         """JSON-ready description written to ``DIR/sweep.json``."""
@@ -103,6 +107,7 @@ class Sweep:
             "axis_kinds": dict(self.kinds),
             "overrides": list(self.common),
             "report_metrics": list(self.report_metrics),
+            "report_scatter": self.report_scatter,
             "cases": [
                 {"index": c.index, "case_id": c.case_id, "values": c.values} for c in self.cases
             ],
@@ -348,11 +353,29 @@ def load_sweep(
     _resolve(p, base_raw, common, f"base {base.name} with set/--set")
 
     report = data.get("report") or {}
-    if not isinstance(report, dict) or set(report) - {"metrics"}:
-        raise SweepError(f"{_where(p, 'report')}: expected {{metrics: [column, ...]}}")
+    if not isinstance(report, dict) or set(report) - {"metrics", "scatter"}:
+        raise SweepError(
+            f"{_where(p, 'report')}: expected {{metrics: [column, ...], scatter: {{x: column, "
+            "y: [column, ...]}}}}"
+        )
     metrics = report.get("metrics", [])
     if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
         raise SweepError(f"{_where(p, 'report.metrics')}: expected a list of column names")
+    scatter = report.get("scatter")
+    if scatter is not None:
+        ys = scatter.get("y") if isinstance(scatter, dict) else None
+        if (
+            not isinstance(scatter, dict)
+            or set(scatter) != {"x", "y"}
+            or not isinstance(scatter["x"], str)
+            or not isinstance(ys, list)
+            or not ys
+            or not all(isinstance(y, str) for y in ys)
+        ):
+            raise SweepError(
+                f"{_where(p, 'report.scatter')}: expected {{x: column, y: [column, ...]}}"
+            )
+        scatter = {"x": scatter["x"], "y": list(ys)}
 
     cases: list[Case] = []
     seen: dict[str, int] = {}
@@ -382,4 +405,5 @@ def load_sweep(
         cases=cases,
         report_metrics=list(metrics),
         source=json.loads(json.dumps(data, default=str)),
+        report_scatter=scatter,
     )
