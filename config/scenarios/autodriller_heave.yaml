@@ -14,15 +14,18 @@ overrides:
   - bit_rock.penetration.model=detournay
   - drawworks.enabled=true
   - drawworks.initial_position_m=24.0
-duration_s: 700.0
-analysis_start_s: 400.0
+duration_s: 720.0
+analysis_start_s: 400.0                      # four drift periods (TL = 80 s)
 controllers:
   - node: ahc_node
   - node: autodriller_node
     parameters:
       wob_setpoint_n: 80000.0
       compensator_stiffness_factor: 2.0      # the AHC's position loop k_p = k_T adds to k_T
+      bandwidth_periods: 5.0                 # w_n = 2 pi / (5 x 11.2 s): follows the drift
 gains: >
   automatic from /sim/config: AHC as in ahc_heave1_5; auto-driller as in
-  autodriller_wob_steps with T_avg = the heave period (11.2 s) and the compensator stiffness
-  seen by the WOB loop 2 k_T (gas spring + the AHC's position stiffness k_p = k_T).
+  autodriller_wob_steps with T_avg = the heave period (11.2 s, the heave-averaged WOB), the
+  compensator stiffness seen by the WOB loop 2 k_T (gas spring + the AHC's position stiffness
+  k_p = k_T) and a natural period of 5 averaging windows (56 s, against 64 s without heave):
+  fast enough to follow the 80 s drift's WOB swing, which 10 windows (112 s) amplified.

@@ -23,4 +23,5 @@ controllers:
     parameters:
       wob_setpoint_n: 100000.0
       compensator_stiffness_factor: 2.0
+      bandwidth_periods: 5.0
 gains: automatic from /sim/config, as softtorque_s3_3 and autodriller_heave
