@@ -110,7 +110,7 @@ class Run:
 def _run(law: AutoDriller, plant: SpringPlant, duration_s: float) -> Run:
     rows = []
     command = law.initial_command()["block_velocity_cmd_m_s"]
-    for _ in range(int(round(duration_s / DT))):
+    for _ in range(round(duration_s / DT)):
         plant.step(command, DT)
         command = law.update(plant.t_s, plant.measurements())["block_velocity_cmd_m_s"]
         tr = law.trace

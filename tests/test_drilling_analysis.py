@@ -183,5 +183,5 @@ def test_ld_wells_sweep_covers_table_3_and_a_bad_scatter_is_refused(tmp_path: Pa
         "base: default\ngrid:\n  platform.heave.amplitude_m: [0.5, 1.0]\n"
         "report:\n  scatter: {x: a}\n"
     )
-    with pytest.raises(SweepError, match="report.scatter"):
+    with pytest.raises(SweepError, match=r"report\.scatter"):
         load_sweep(bad)
