@@ -108,6 +108,7 @@ def test_console_scripts(egg_info: Path) -> None:
         "sim_node": f"{PKG}.node.launch:main",
         "softtorque_node": f"{PKG}.node.controllers:softtorque_main",
         "ahc_node": f"{PKG}.node.controllers:ahc_main",
+        "autodriller_node": f"{PKG}.node.autodriller_node:main",
         "example_controller": f"{PKG}.node.example_controller:main",
     }
     # Each target module exists and defines main() (parsed, not imported: no rclpy here).
@@ -186,7 +187,13 @@ def test_data_files_layout_for_ros2_run(data_root: Path) -> None:
     assert sweeps == {p.name for p in (REPO / "config" / "sweeps").glob("*.yaml")} and sweeps
     scenarios = {p.name for p in (share / "config" / "scenarios").glob("*.yaml")}
     assert scenarios == {p.name for p in (REPO / "config" / "scenarios").glob("*.yaml")}
-    for name in ("sim_node", "softtorque_node", "ahc_node", "example_controller"):
+    for name in (
+        "sim_node",
+        "softtorque_node",
+        "ahc_node",
+        "autodriller_node",
+        "example_controller",
+    ):
         launcher = data_root / "lib" / PKG / name
         assert launcher.is_file() and launcher.stat().st_mode & stat.S_IXUSR
 
