@@ -219,6 +219,42 @@ def test_ros2_launch_with_a_params_file_and_a_config(cli: Ros2, tmp_path: Path) 
     assert [p for p in (tmp_path / "bags").iterdir() if p.is_dir()]  # record: the default
 
 
+def test_ros2_launch_hil_autodriller_with_ahc_in_lockstep(cli: Ros2, tmp_path: Path) -> None:
+    """``hil.launch.py controller:=autodriller+ahc``: both controllers and sim_node up, the
+    simulator stepping in lockstep on both command topics (the block moves: the pick-up)."""
+    share = cli.venv.path / "share" / "drillstring_sim" / "config" / "default.yaml"
+    cfg = yaml.safe_load(share.read_text())
+    cfg.setdefault("numerics", {})["element_length_m"] = 50.0
+    cfg.setdefault("drawworks", {}).update(enabled=True, initial_position_m=24.0)
+    cfg.setdefault("bit_rock", {}).setdefault("penetration", {})["model"] = "detournay"
+    config_file = tmp_path / "drilling.yaml"
+    config_file.write_text(yaml.safe_dump(cfg))
+    r = cli.run("launch", "drillstring_sim", "hil.launch.py", "--show-args", timeout=60)
+    assert r.returncode == 0 and "autodriller" in r.stdout, r.stdout + r.stderr
+    proc = cli.start(
+        "launch", "drillstring_sim", "hil.launch.py", "controller:=autodriller+ahc",
+        f"config_file:={config_file}", f"bag_dir:={tmp_path / 'bags'}", log_name="launch",
+    )  # fmt: skip
+    try:
+        for node in ("/autodriller_node", "/ahc_node", "/sim_node"):
+            cli.wait_for(
+                ("node", "list", "--no-daemon", *SPIN_TIME),
+                rf"^{re.escape(node)}$",
+                _start_wait_s(cli.venv),
+            )
+        # lockstep on both command topics: the simulation advances, the block is hoisted
+        assert "data:" in cli.echo_once("/drawworks/block_velocity_cmd", "std_msgs/msg/Float64")
+        end = time.monotonic() + 120.0
+        text = ""
+        while "pickup: hoisting off bottom" not in text and time.monotonic() < end:
+            time.sleep(1.0)
+            text = (cli.cwd / "launch.log").read_text()
+        assert "pickup: hoisting off bottom" in text, text[-3000:]
+    finally:
+        rc = cli.interrupt(proc, group=False)
+    assert rc == 0, (cli.cwd / "launch.log").read_text()[-3000:]
+
+
 # -- features of issue 7 items 1-6: skipped until the node has them ------------------------------
 
 
