@@ -32,3 +32,4 @@ report:
     x: metrics.drilling.rop_mean_m_s
     y: [metrics.stick_slip.stick_total_s, metrics.stick_slip.slip_total_s,
         metrics.stick_slip.stick_time_s, metrics.stick_slip.slip_time_s]
+    colour: bit_rock.wob_static_n

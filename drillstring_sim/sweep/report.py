@@ -272,7 +272,13 @@ def write_report(out_dir: Path, metrics: Sequence[str] = ()) -> Path:
                 p = fig_dir / f"{_safe(metric)}__vs__{_safe(axis)}.png"
                 plot_metric_vs_axis(ok, metric, axis, axes, p)
                 figures.append((f"{metric} against {axis}", p))
-            paired = [a for a in plottable if kinds.get(a) in ("grid", "zip")]
+            # zipped axes move together: the first one stands for its block in the maps
+            first_zip = next((a for a in plottable if kinds.get(a) == "zip"), None)
+            paired = [
+                a
+                for a in plottable
+                if kinds.get(a) == "grid" or (kinds.get(a) == "zip" and a == first_zip)
+            ]
             for x_axis, y_axis in itertools.combinations(paired, 2):
                 if kinds.get(x_axis) == kinds.get(y_axis) == "zip":
                     continue  # zipped axes move together: no grid to map
@@ -283,7 +289,9 @@ def write_report(out_dir: Path, metrics: Sequence[str] = ()) -> Path:
     scatter = manifest.get("report_scatter")
     correlations: list[tuple[str, dict[str, float | int]]] = []
     if ok and scatter:
-        colour = next((a for a in axes if kinds.get(a) == "zip"), axes[0] if axes else None)
+        colour = scatter.get("colour") or next(
+            (a for a in axes if kinds.get(a) == "zip"), axes[0] if axes else None
+        )
         p = fig_dir / f"{_safe(scatter['x'])}__scatter.png"
         plot_scatter(ok, scatter["x"], scatter["y"], p, colour_by=colour)
         figures.insert(0, (f"{', '.join(scatter['y'])} against {scatter['x']}", p))

@@ -23,6 +23,7 @@ A sweep file has these keys (``base`` and at least one of ``grid``, ``zip``, ``r
       scatter:                      # optional: y against x over all cases, rank correlations
         x: metrics.drilling.rop_mean_m_s
         y: [metrics.stick_slip.stick_total_s]
+        colour: bit_rock.wob_static_n   # optional: the axis that colours the points
 
 The blocks combine as a product: every grid point x every zip row x every random sample (a
 missing block counts as one empty row). A key may appear in one block only. Every case is the
@@ -366,16 +367,18 @@ def load_sweep(
         ys = scatter.get("y") if isinstance(scatter, dict) else None
         if (
             not isinstance(scatter, dict)
-            or set(scatter) != {"x", "y"}
+            or not {"x", "y"} <= set(scatter) <= {"x", "y", "colour"}
             or not isinstance(scatter["x"], str)
             or not isinstance(ys, list)
             or not ys
             or not all(isinstance(y, str) for y in ys)
+            or not isinstance(scatter.get("colour", ""), str)
         ):
             raise SweepError(
-                f"{_where(p, 'report.scatter')}: expected {{x: column, y: [column, ...]}}"
+                f"{_where(p, 'report.scatter')}: expected {{x: column, y: [column, ...], "
+                "colour: axis (optional)}}"
             )
-        scatter = {"x": scatter["x"], "y": list(ys)}
+        scatter = {"x": scatter["x"], "y": list(ys), "colour": scatter.get("colour")}
 
     cases: list[Case] = []
     seen: dict[str, int] = {}
