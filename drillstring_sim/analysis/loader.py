@@ -141,6 +141,15 @@ def _series_value(msg: Any) -> float:
     return float(msg.data)
 
 
+def _scalar_values(series: Any) -> np.ndarray:
+    """A scalar topic's values: decoded ``data`` (read_bag's ``float64_arrays``) or from its
+    messages."""
+    data = getattr(series, "data", None)
+    if isinstance(data, np.ndarray):
+        return np.asarray(data, dtype=float)
+    return np.array([_series_value(m) for m in series.messages], dtype=float)
+
+
 def _topic_key(name: str, topics: Iterable[str]) -> str | None:
     """The stored topic whose name is ``name`` or ends with ``/name`` (any namespace)."""
     name = name.strip("/")
@@ -201,7 +210,7 @@ def record_from_topics(topics: Mapping[str, Any], source: str = "") -> Record:
                 missing.append(name)
             continue
         series = topics[k]
-        y = np.array([_series_value(m) for m in series.messages], dtype=float)
+        y = _scalar_values(series)
         if name in _Z_UP_TOPICS:
             y = -y
         values[attr] = _resample(_t_s(series), y, t)
@@ -220,8 +229,7 @@ def record_from_topics(topics: Mapping[str, Any], source: str = "") -> Record:
             values[attr] = None
             continue
         series = topics[k]
-        y = np.array([_series_value(m) for m in series.messages], dtype=float)
-        values[attr] = _resample(_t_s(series), y, t)
+        values[attr] = _resample(_t_s(series), _scalar_values(series), t)
     values["block_position_m"] = values["block_velocity_m_s"] = None
     k = _topic_key(JOINT_STATES_TOPIC, topics)
     if k is not None and topics[k].messages and BLOCK_JOINT in topics[k].messages[0].name:
@@ -301,13 +309,27 @@ def record_from_topics(topics: Mapping[str, Any], source: str = "") -> Record:
 
 
 def load_record(path: str | Path) -> Record:
-    """Load a bag folder or a ``.mcap`` file written by the project into a :class:`Record`."""
+    """Load a bag folder or a ``.mcap`` file written by the project into a :class:`Record`.
+
+    Only the topics a Record holds are read, in one pass over the bag; the Float64 ones are
+    decoded straight from their CDR bytes (``read_bag``'s ``float64_arrays``), the others go
+    through rclpy: a long live session's bag (millions of messages) loads without its markers,
+    wrenches and diagnostics in memory.
+    """
     from drillstring_sim.bag import read_bag
+    from drillstring_sim.bag.reader import topic_names
 
     path = Path(path)
     if not path.exists():
         raise RecordError(f"bag {path} does not exist")
-    return record_from_topics(read_bag(path), source=str(path))
+    names = list(topic_names(path))
+    wanted = (
+        *SCALAR_TOPICS, *BOOL_TOPICS, INPUTS_TOPIC, PROFILE_TOPIC, *DRILLING_TOPICS,
+        JOINT_STATES_TOPIC,
+    )  # fmt: skip
+    keys = sorted({k for rel in wanted if (k := _topic_key(rel, names)) is not None})
+    topics = read_bag(path, keys, float64_arrays=True) if keys else {}
+    return record_from_topics(topics, source=str(path))
 
 
 _OUTPUT_SCALARS: tuple[str, ...] = (

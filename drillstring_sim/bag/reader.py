@@ -39,6 +39,8 @@ class TopicSeries:
     msg_type: str
     t_ns: np.ndarray
     messages: list[Any] = field(default_factory=list)
+    #: a std_msgs/Float64 topic read with ``float64_arrays``: its values, no message objects
+    data: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.t_ns.size)
@@ -219,16 +221,41 @@ def _collect(
     return raw
 
 
-def read_bag(path: Path | str, topics: Collection[str] | None = None) -> dict[str, TopicSeries]:
+def topic_names(path: Path | str) -> dict[str, str]:
+    """Topic name -> message type of a bag, from the MCAP summaries only (no pass over the
+    messages: cheap, but no CRC check; :func:`bag_info` does that)."""
+    files, _ = bag_files(path)
+    names: dict[str, str] = {}
+    for mcap_path in files:
+        summary = read_summary(mcap_path)
+        for channel in summary.channels.values():
+            schema = summary.schemas.get(channel.schema_id)
+            names.setdefault(channel.topic, schema.name if schema else "")
+    return names
+
+
+def read_bag(
+    path: Path | str, topics: Collection[str] | None = None, *, float64_arrays: bool = False
+) -> dict[str, TopicSeries]:
     """Read a bag (folder with metadata.yaml, or a bare .mcap) into per-topic series.
 
     Messages are deserialised with rclpy into the installed message classes. ``topics`` limits
-    the result (an unknown name raises :class:`BagReadError`).
+    the result (an unknown name raises :class:`BagReadError`). ``float64_arrays``: the
+    std_msgs/Float64 topics come back decoded straight from their CDR bytes as ``data`` (see
+    :func:`read_float64`), without message objects, in the same pass over the bag.
     """
     from rclpy.serialization import deserialize_message
 
     result: dict[str, TopicSeries] = {}
     for topic, (msg_type, times, payloads) in _collect(path, topics).items():
+        if float64_arrays and msg_type and msgdefs.normalize_type_name(msg_type) == FLOAT64_TYPE:
+            result[topic] = TopicSeries(
+                topic=topic,
+                msg_type=FLOAT64_TYPE,
+                t_ns=np.asarray(times, dtype=np.int64),
+                data=decode_float64(payloads, topic),
+            )
+            continue
         try:
             cls = msgdefs.get_message_class(msg_type)
         except msgdefs.MessageTypeError as exc:

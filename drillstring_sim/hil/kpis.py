@@ -15,8 +15,19 @@ the same analysis window):
 ``top_tension_range_n``            hook-load max - min
 ``stroke_range_m``                 compensator stroke max - min
 ``surface_torque_max_nm``          surface torque maximum
+``wob_tracking_rms_n``             RMS of WOB - set-point while drilling (auto-driller)
+``wob_overshoot_n``                the worst WOB step's overshoot (per step: ``wob_steps``)
+``wob_settling_s``                 the worst WOB step's settling time to +/-5 %
+``rop_mean_m_s``                   mean rate of penetration
+``depth_drilled_m``                hole depth at the end minus at the start
+``mse_mean_pa``                    Teale's mechanical specific energy, mean while cutting
+``block_travel_m``                 block height at the start minus at the end (lowered)
 ``duration_s``                     analysed duration
 ================================  ==========================================================
+
+The drilling KPIs (:mod:`.drilling`) are NaN for a run that does not drill, the WOB set-point
+ones for a scenario without the auto-driller; ``pacing`` (:mod:`.pacing`) says whether a
+``--real-time`` run kept real time.
 """
 
 from __future__ import annotations
@@ -42,6 +53,13 @@ KPI_KEYS: tuple[str, ...] = (
     "top_tension_range_n",
     "stroke_range_m",
     "surface_torque_max_nm",
+    "wob_tracking_rms_n",
+    "wob_overshoot_n",
+    "wob_settling_s",
+    "rop_mean_m_s",
+    "depth_drilled_m",
+    "mse_mean_pa",
+    "block_travel_m",
     "duration_s",
     "wall_s",
 )
@@ -88,14 +106,33 @@ def kpis_from_record(
     }
 
 
-def kpis_from_bag(bag: Path, scenario: Any) -> dict[str, Any]:
-    """KPIs of a run's bag for a :class:`~.scenario.Scenario`."""
-    cfg = config_mod.load_config(
+def scenario_config(scenario: Any) -> Any:
+    """The scenario's resolved configuration (what sim_node runs and publishes)."""
+    return config_mod.load_config(
         None if scenario.case is None else str(scenario.case), list(scenario.overrides)
     )
+
+
+def kpis_from_bag(
+    bag: Path,
+    scenario: Any,
+    replay: Any | None = None,
+    steps_from: Any | None = None,
+    record: Any | None = None,
+) -> dict[str, Any]:
+    """KPIs of a run's bag for a :class:`~.scenario.Scenario`: the standard ones, the drilling
+    ones (``replay``: the auto-driller replayed on this run; ``steps_from``: the replay whose
+    set-points judge it, default ``replay``) and the pacing."""
+    from drillstring_sim.hil.drilling import drilling_kpis
+    from drillstring_sim.hil.pacing import pacing_kpis
+
+    cfg = scenario_config(scenario)
     heave = cfg.platform.heave
     period = heave.period_s if heave.amplitude_m > 0 and heave.period_s > 0 else None
     comp = cfg.compensator
     limits = comp.stroke_limits_m if comp.enabled else None
-    record = load_record(bag)
-    return kpis_from_record(record, scenario.analysis_start_s, period, limits)
+    record = load_record(bag) if record is None else record
+    kpis = kpis_from_record(record, scenario.analysis_start_s, period, limits)
+    kpis.update(drilling_kpis(record, replay, scenario.analysis_start_s, steps_from))
+    kpis["pacing"] = pacing_kpis(bag)
+    return kpis

@@ -30,6 +30,7 @@ NODE_MODULES: dict[str, list[str]] = {
     "sim_node": ["-m", "drillstring_sim.node.launch"],  # the production entry point
     "softtorque_node": ["-m", "drillstring_sim.node.controllers", "softtorque_node"],
     "ahc_node": ["-m", "drillstring_sim.node.controllers", "ahc_node"],
+    "autodriller_node": ["-m", "drillstring_sim.node.autodriller_node"],
     "example_controller": ["-m", "drillstring_sim.node.example_controller"],
 }
 

@@ -9,6 +9,11 @@ domain (:mod:`.processes`):
   (``lockstep_wait_for`` = the controllers' command topics): the simulator steps one output
   period per command set, so the run does not depend on the machine's load.
 
+With the auto-driller in the scenario, its state is replayed on the controlled run's samples
+(:mod:`.autodriller_replay`): its set-points judge both runs' WOB (:mod:`.drilling`), and a
+drill-off test in its parameters (``drilloff_start_s``) is fitted (``kpis.json`` "drilloff":
+the drilling strength S and the contact force W_f recovered, beside the configured ones).
+
 ``--real-time`` runs both paced (``clock_mode`` real_time), as a hardware loop would. Each run
 records one bag (``DIR/baseline/<bag>``, ``DIR/controlled/<bag>``); ``DIR/kpis.json`` holds
 the KPIs of both (:mod:`.kpis`, from :mod:`drillstring_sim.analysis`) and ``DIR/report.md``
@@ -24,6 +29,8 @@ import sys
 import time
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from drillstring_sim.hil.kpis import KPI_KEYS, kpis_from_bag
 from drillstring_sim.hil.processes import NodeProcess, private_ros_env
@@ -67,7 +74,8 @@ def _bag_folder(run_dir: Path) -> Path:
 def run_once(
     scn: Scenario, run: str, out_dir: Path, *, real_time: bool, timeout_s: float
 ) -> dict[str, Any]:
-    """One run (``baseline`` or ``controlled``); returns its KPIs."""
+    """One run (``baseline`` or ``controlled``); returns how it ran (the KPIs come after both:
+    :func:`add_kpis`)."""
     run_dir = out_dir / run
     if run_dir.exists() and any(run_dir.iterdir()):
         raise HilError(f"{run_dir} is not empty: choose a new --out")
@@ -123,7 +131,7 @@ def run_once(
             c.stop()
         if sim is not None and sim.running():
             sim.stop()
-    kpis = kpis_from_bag(_bag_folder(run_dir), scn)
+    kpis: dict[str, Any] = {}
     kpis["wall_s"] = wall_s
     kpis["clock_mode"] = clock_mode
     kpis["lockstep_wait_for"] = wait_for
@@ -141,6 +149,7 @@ def run_scenario(
 
     out_dir.mkdir(parents=True, exist_ok=True)
     result: dict[str, Any] = {
+        "generated": _provenance(scn, out_dir, real_time),
         "scenario": scn.name,
         "scenario_file": str(scn.path),
         "case": None if scn.case is None else str(scn.case),
@@ -152,14 +161,100 @@ def run_scenario(
     for run in RUNS:
         print(f"hil {scn.name}: {run} run ...", flush=True)
         result[run] = run_once(scn, run, out_dir, real_time=real_time, timeout_s=timeout_s)
-        print(
-            f"hil {scn.name}: {run} done in {result[run]['wall_s']:.1f} s wall "
-            f"({result[run]['duration_s']:.1f} s analysed)",
-            flush=True,
-        )
+        print(f"hil {scn.name}: {run} done in {result[run]['wall_s']:.1f} s wall", flush=True)
+    add_kpis(scn, out_dir, result)
     (out_dir / "kpis.json").write_text(json.dumps(result, indent=2, allow_nan=True) + "\n")
     write_report(result, scn, out_dir)
     return result
+
+
+RUN_INFO_KEYS = ("wall_s", "clock_mode", "lockstep_wait_for", "lockstep_timeouts", "bag",
+                 "controllers")  # fmt: skip
+
+
+def reanalyse(scn: Scenario, out_dir: Path) -> dict[str, Any]:
+    """KPIs and report again from the bags of an earlier run in ``out_dir`` (its kpis.json
+    gives how each run went): for a changed analysis, without running the scenario again."""
+    from drillstring_sim.hil.report import write_report
+
+    path = out_dir / "kpis.json"
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise HilError(f"{path}: cannot read the earlier run ({exc})") from None
+    if old.get("scenario") != scn.name:
+        raise HilError(f"{path} is of scenario {old.get('scenario')!r}, not {scn.name!r}")
+    result = {k: v for k, v in old.items() if k not in (*RUNS, "drilloff")}
+    for run in RUNS:
+        result[run] = {k: old[run][k] for k in RUN_INFO_KEYS if k in old[run]}
+    result.setdefault("generated", {})["reanalysed"] = _provenance(scn, out_dir, False)
+    add_kpis(scn, out_dir, result)
+    path.write_text(json.dumps(result, indent=2, allow_nan=True) + "\n")
+    write_report(result, scn, out_dir)
+    return result
+
+
+def _provenance(scn: Scenario, out_dir: Path, real_time: bool) -> dict[str, Any]:
+    """What produced the results: the command, the package's commit, the date and the load."""
+    import datetime
+    import os
+    import subprocess
+
+    try:
+        git = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
+        commit = git.stdout.strip() if git.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    load = os.getloadavg() if hasattr(os, "getloadavg") else None
+    return {
+        "command": f"drillstring-sim hil {scn.path} --out {out_dir}"
+        + (" --real-time" if real_time else ""),
+        "commit": commit,
+        "date_utc": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "load": None if load is None else ", ".join(f"{x:.2f}" for x in load),
+    }
+
+
+def add_kpis(scn: Scenario, out_dir: Path, result: dict[str, Any]) -> None:
+    """The KPIs of both runs into ``result`` (and the drill-off fit), from their bags."""
+    from drillstring_sim import config as config_mod
+    from drillstring_sim.analysis.loader import load_record
+    from drillstring_sim.hil.autodriller_replay import replay_autodriller
+    from drillstring_sim.hil.drilling import drilloff_fit
+    from drillstring_sim.hil.kpis import scenario_config
+
+    bags = {run: out_dir / result[run]["bag"] for run in RUNS}
+    records = {run: load_record(bags[run]) for run in RUNS}
+    replay = None
+    spec = scn.controller("autodriller_node")
+    config = config_mod.to_dict(scenario_config(scn))
+    if spec is not None:
+        replay = replay_autodriller(bags["controlled"], config, spec.parameters)
+        if not replay.commands_match:
+            print(
+                f"hil {scn.name}: the replayed auto-driller differs from the recorded commands "
+                f"by up to {replay.command_max_difference_m_s:.3g} m/s (real time: samples can "
+                "be dropped); its state in the KPIs is the replay's",
+                flush=True,
+            )
+    for run in RUNS:
+        kpis = kpis_from_bag(
+            bags[run],
+            scn,
+            replay=replay if run == "controlled" else None,
+            steps_from=replay,
+            record=records[run],
+        )
+        result[run] = {**kpis, **result[run]}
+        print(f"hil {scn.name}: {run}: {result[run]['duration_s']:.1f} s analysed", flush=True)
+    if replay is not None and np.any(replay.mask("drilloff")):
+        result["drilloff"] = drilloff_fit(records["controlled"], replay, config)
 
 
 def _cmd(args: argparse.Namespace) -> int:
@@ -169,9 +264,12 @@ def _cmd(args: argparse.Namespace) -> int:
         print(f"drillstring-sim hil: error: {exc}", file=sys.stderr)
         return 2
     try:
-        result = run_scenario(
-            scn, Path(args.out), real_time=args.real_time, timeout_s=args.timeout_s
-        )
+        if args.reanalyse:
+            result = reanalyse(scn, Path(args.out))
+        else:
+            result = run_scenario(
+                scn, Path(args.out), real_time=args.real_time, timeout_s=args.timeout_s
+            )
     except (HilError, OSError, ValueError) as exc:
         print(f"drillstring-sim hil: error: {exc}", file=sys.stderr)
         return 1
@@ -179,9 +277,22 @@ def _cmd(args: argparse.Namespace) -> int:
     print(f"{'KPI':<{width}}  {'baseline':>14}  {'controlled':>14}")
     for key in KPI_KEYS:
         b, c = result["baseline"][key], result["controlled"][key]
-        print(f"{key:<{width}}  {b:>14.5g}  {c:>14.5g}")
+        print(f"{key:<{width}}  {_num(b):>14.5g}  {_num(c):>14.5g}")
+    fit = result.get("drilloff", {}).get("surface")
+    if fit:
+        conf = result["drilloff"]["configured"]
+        print(
+            f"drill-off: S = {fit['drilling_strength_pa'] / 1e6:.4g} MPa (configured "
+            f"{conf['drilling_strength_pa'] / 1e6:.4g}, {fit['strength_error_pct']:+.1f} %), "
+            f"W_f = {fit['contact_wob_n'] / 1e3:.4g} kN (configured "
+            f"{conf['contact_wob_n'] / 1e3:.4g})"
+        )
     print(f"wrote {Path(args.out) / 'kpis.json'} and {Path(args.out) / 'report.md'}")
     return 0
+
+
+def _num(x: Any) -> float:
+    return float("nan") if x is None else float(x)
 
 
 def register(subparsers: Any) -> None:
@@ -197,6 +308,11 @@ def register(subparsers: Any) -> None:
         "--real-time",
         action="store_true",
         help="pace both runs in real time (default: lockstep, deterministic)",
+    )
+    p.add_argument(
+        "--reanalyse",
+        action="store_true",
+        help="KPIs and report again from the bags already in --out (no new runs)",
     )
     p.add_argument(
         "--timeout-s",

@@ -9,7 +9,8 @@ A scenario names a simulation case and the controller node(s) that close the loo
     duration_s: 120.0                      # simulated time of each run
     analysis_start_s: 60.0                 # KPIs over [analysis_start_s, duration_s]
     controllers:
-      - node: softtorque_node              # softtorque_node | ahc_node | example_controller
+      - node: softtorque_node              # softtorque_node | ahc_node | autodriller_node |
+                                           # example_controller
         parameters: {accel_max_rad_s2: 50.0}   # ROS parameters of the node, optional
     gains: text saying where the gains come from (e.g. "automatic, from /sim/config")
 
@@ -31,6 +32,7 @@ __all__ = ["COMMAND_TOPICS", "ControllerSpec", "Scenario", "ScenarioError", "loa
 COMMAND_TOPICS: dict[str, str] = {
     "softtorque_node": "rotary_speed_cmd",
     "ahc_node": "compensator/force_cmd",
+    "autodriller_node": "drawworks/block_velocity_cmd",
     "example_controller": "rotary_speed_cmd",
 }
 _KEYS = {
@@ -70,6 +72,10 @@ class Scenario:
     controllers: tuple[ControllerSpec, ...]
     gains: str
     path: Path
+
+    def controller(self, node: str) -> ControllerSpec | None:
+        """The scenario's controller ``node`` (None: not in the scenario)."""
+        return next((c for c in self.controllers if c.node == node), None)
 
     @property
     def command_topics(self) -> list[str]:
@@ -138,6 +144,15 @@ def load_scenario(path: str | Path) -> Scenario:
         params = entry.get("parameters") or {}
         if not isinstance(params, dict):
             raise ScenarioError(f"{where}: controllers.{i}.parameters = {params!r} not a mapping")
+        if entry["node"] == "autodriller_node":
+            # the auto-driller's parameters are checked here (names, types, ranges): the bench
+            # replays its law from them (hil/autodriller_replay.py)
+            from drillstring_sim.control.autodriller import parameter_values
+
+            try:
+                parameter_values(params)
+            except ValueError as exc:
+                raise ScenarioError(f"{where}: controllers.{i}.parameters: {exc}") from None
         controllers.append(ControllerSpec(entry["node"], dict(params)))
     topics = [c.command_topic for c in controllers]
     if len(set(topics)) != len(topics):

@@ -164,7 +164,7 @@ class AutoDrillerNode(ControllerNode):
 def unknown_parameters(node: Any, argv: list[str]) -> list[str]:
     """Parameters given to this node by name (``-p``, its params-file section) that it does
     not declare; those of wildcard sections are ignored, as sim_node does."""
-    from drillstring_sim.node.sim_node import addressed_parameter_names
+    from drillstring_sim.node.startup import addressed_parameter_names
 
     overrides = list(getattr(node, "_parameter_overrides", {}))
     unknown = sorted(n for n in overrides if not node.has_parameter(n))
