@@ -53,6 +53,8 @@ class SpringPlant:
     torque_off_bottom_nm: float = 1500.0
     torque_per_wob_m: float = 0.08  # mu R_b
     lag_s: float = 1.0
+    ring_period_s: float = 0.0  # > 0: the hook load rings (second order, 3 % damping)
+    mass_kg: float = 1.34e5  # the string's, for the inertial hook load of block accelerations
     speed_max_m_s: float = 1.0
     accel_max_m_s2: float = 0.5
     travel_m: tuple[float, float] = (0.0, 30.0)
@@ -62,6 +64,7 @@ class SpringPlant:
         self.rock_m = -self.wob_n / self.k_n_m  # x_rock relative to x_top at the start
         self.velocity_m_s = 0.0
         self.hook_n = self.weight_n - self.wob_n
+        self.hook_rate = 0.0
         self.t_s = 0.0
         self.drilled_m = 0.0
         self.commands: list[float] = []
@@ -70,6 +73,7 @@ class SpringPlant:
         self.commands.append(command_m_s)
         step = self.accel_max_m_s2 * dt_s
         dv = min(step, max(-step, command_m_s - self.velocity_m_s))
+        accel = dv / dt_s
         v = self.velocity_m_s + dv
         self.velocity_m_s = min(self.speed_max_m_s, max(-self.speed_max_m_s, v))
         x = self.block_m + self.velocity_m_s * dt_s
@@ -80,7 +84,15 @@ class SpringPlant:
         self.rock_m += rop * dt_s
         self.drilled_m += rop * dt_s
         target = self.weight_n - self.wob_n
-        self.hook_n += (target - self.hook_n) * (1.0 - math.exp(-dt_s / self.lag_s))
+        if self.ring_period_s > 0.0:
+            # an axial mode of the hanging string: the block's acceleration (up positive)
+            # loads the hook by M a, and the hook load rings at the mode's period
+            w = 2.0 * math.pi / self.ring_period_s
+            acc = w * w * (target + self.mass_kg * accel - self.hook_n) - 0.06 * w * self.hook_rate
+            self.hook_rate += acc * dt_s
+            self.hook_n += self.hook_rate * dt_s
+        else:
+            self.hook_n += (target - self.hook_n) * (1.0 - math.exp(-dt_s / self.lag_s))
         self.t_s += dt_s
 
     def measurements(self) -> dict[str, float]:
@@ -269,6 +281,27 @@ def test_tare_procedure_picks_up_tares_and_sets_down() -> None:
     # no hard tag: the WOB when drilling starts is near the tag threshold
     on = np.flatnonzero(np.array(run.phase) == "drill")[0]
     assert run.wob[on] < 3.0 * law.procedure.tag_wob_n
+
+
+@pytest.mark.parametrize("compensator", [True, False])
+def test_a_ringing_hook_load_is_not_taken_for_bottom(compensator: bool) -> None:
+    """Off bottom the hook load rings at the hanging string's axial period after each change
+    of the block's speed (on the gas spring: 15.7 s; the BHA on the pipe: 3.2 s), with the
+    string's inertia M a on top: bottom is tagged where it is, not where the ringing says."""
+    cfg = _config(compensator=compensator)
+    law = AutoDriller.from_config(cfg, Setpoints(((0.0, 6e4),)))
+    props = axial_properties(cfg)
+    assert law.gains.tag_window_s == pytest.approx(props.hanging_period_s)
+    plant = _plant_for(
+        law, block_m=24.0, ring_period_s=props.hanging_period_s, mass_kg=props.mass_kg
+    )
+    run = _run(law, plant, 300.0)
+    on = [t for t, text in law.events if text.startswith("drill: on bottom")]
+    assert on, law.events
+    i = int(np.searchsorted(run.t, on[0]))
+    # the bit carries the WOB that tagged it: within a few tag thresholds, never 0
+    assert 0.0 < run.wob[i] < 4.0 * law.procedure.tag_wob_n, (run.wob[i], law.events)
+    assert law.tare_hook_load_n == pytest.approx(plant.weight_n, rel=2e-3)
 
 
 def test_no_room_to_pick_up_is_a_fault_that_holds_the_block() -> None:

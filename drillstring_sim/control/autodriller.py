@@ -110,7 +110,7 @@ class AutoDrillerGains:
 
     hoisting_stiffness_n_m: float  # k_h: the WOB loop's plant gain
     averaging_window_s: float  # T_avg of every measured signal
-    tag_window_s: float  # the shorter average that finds bottom (first axial period)
+    tag_window_s: float  # the average that finds bottom (the hanging string's axial period)
     natural_frequency_rad_s: float  # w_n of the WOB loop
     wob_kp: float  # m/s per N
     wob_ki: float  # m/s^2 per N
@@ -184,8 +184,9 @@ class AutoDrillerGains:
         """Gains from the configuration's string, compensator, sea state and drawworks.
 
         ``T_avg`` = the heave period when the platform heaves, else the longer of the first
-        torsional (stick-slip) and axial periods; bottom is tagged on the first axial period's
-        average (the heave period's when heaving); ``w_n = 2 pi / (bandwidth_periods T_avg)``;
+        torsional (stick-slip) and axial periods; bottom is tagged on the average over the
+        hanging string's slowest axial period (or the heave period, the longer);
+        ``w_n = 2 pi / (bandwidth_periods T_avg)``;
         WOB PI ``k_p = 2 zeta w_n / k_h``, ``k_i = w_n^2 / k_h``; torque PI the same over the
         bit radius; ROP PI ``k_p = 0.5``, ``k_i = w_n``. The acceleration limit is the smaller of
         ``acceleration_max_m_s2`` and the drawworks'. ``compensator_stiffness_factor`` scales
@@ -211,8 +212,9 @@ class AutoDrillerGains:
         return cls(
             hoisting_stiffness_n_m=k_h,
             averaging_window_s=window,
-            # bottom is found on a shorter average, but one that still removes the heave
-            tag_window_s=window if heave_period_s is not None else axial.first_mode_period_s,
+            # bottom is found on the average that removes the ringing of the hanging string
+            # (and the heave)
+            tag_window_s=max(axial.hanging_period_s, heave_period_s or 0.0),
             natural_frequency_rad_s=w_n,
             wob_kp=kp,
             wob_ki=ki,
@@ -237,8 +239,8 @@ class Procedure:
     pickup_velocity_m_s: float = 0.1  # hoisting off bottom (also the approach speed)
     pickup_clearance_m: float = 0.5  # further hoist once off bottom
     offbottom_slope_fraction: float = 0.1  # off bottom: hook-load rise < this x k_h x v_pickup
-    settle_s: float = 0.0  # hold before the tare; 0: one averaging window
-    tare_s: float = 0.0  # tare average; 0: two averaging windows
+    settle_s: float = 0.0  # hold before the tare; 0: one window (off bottom: see _tare_time)
+    tare_s: float = 0.0  # tare average; 0: two windows
     tag_velocity_m_s: float = 0.02  # the last metre to bottom
     tag_clearance_m: float = 0.3  # the approach stops this far above the lift-off point
     tag_wob_n: float = 5000.0  # bottom found: surface WOB (short average) above this
@@ -440,6 +442,16 @@ class AutoDriller(SampledController):
     def _initial_command(self) -> dict[str, float]:
         return {"block_velocity_cmd_m_s": 0.0}
 
+    @property
+    def _off_bottom_window(self) -> float:
+        """Off bottom the hook load rings at the hanging string's period (and heaves): the
+        settle waits one of the longer of that and the averaging window."""
+        return max(self.gains.averaging_window_s, self.gains.tag_window_s)
+
+    @property
+    def _tare_time(self) -> float:
+        return self.procedure.tare_s or 2.0 * self._off_bottom_window
+
     def _enter(self, t_s: float, phase: str, why: str) -> None:
         self.phase = phase
         self._phase_t0 = t_s
@@ -614,19 +626,19 @@ class AutoDriller(SampledController):
                     p.pickup_velocity_m_s,
                     math.sqrt(2.0 * 0.5 * g.acceleration_max_m_s2 * (target - block)),
                 )
-            settle = p.settle_s or g.averaging_window_s
+            settle = p.settle_s or self._off_bottom_window
             if self._target_block_m is not None:
                 self._target_block_m = None
                 self._phase_t0 = t
             if t - self._phase_t0 >= settle:
                 self._tare_sum = [0.0, 0.0, 0.0]
-                self._enter(t, "tare", f"averaging over {p.tare_s or 2 * g.averaging_window_s:g} s")
+                self._enter(t, "tare", f"averaging over {self._tare_time:g} s")
             return 0.0
         if self.phase == "tare":
             self._tare_sum[0] += m["hook_load_n"] * dt_s
             self._tare_sum[1] += m["surface_torque_nm"] * dt_s
             self._tare_sum[2] += dt_s
-            if self._tare_sum[2] >= (p.tare_s or 2.0 * g.averaging_window_s):
+            if self._tare_sum[2] >= self._tare_time:
                 self.tare_hook_load_n = self._tare_sum[0] / self._tare_sum[2]
                 self.tare_torque_nm = self._tare_sum[1] / self._tare_sum[2]
                 self._enter(
@@ -759,8 +771,14 @@ PARAMETERS: dict[str, tuple[float, float, float, str]] = {
         0.9,
         "off bottom: hook-load rise per metre below this fraction of k_h",
     ),
-    "settle_s": (0.0, 0.0, 3600.0, "hold before the tare (s); 0: one averaging window"),
-    "tare_s": (0.0, 0.0, 3600.0, "tare averaging time (s); 0: two averaging windows"),
+    "settle_s": (
+        0.0,
+        0.0,
+        3600.0,
+        "hold before the tare (s); 0: one window (the longer of the averaging window and the "
+        "hanging string's axial period)",
+    ),
+    "tare_s": (0.0, 0.0, 3600.0, "tare averaging time (s); 0: two such windows"),
     "tag_velocity_m_s": (0.02, 1e-4, 1.0, "set-down speed for the last of the way (m/s)"),
     "tag_clearance_m": (0.3, 0.0, 30.0, "slow down this far above the lift-off point (m)"),
     "tag_wob_n": (5000.0, 1.0, 1.0e6, "bottom found: surface WOB above this (N)"),

@@ -29,8 +29,14 @@ Axially (the auto-driller), for segments of area ``A_i = pi (D_o^2 - D_i^2) / 4`
   Table 4 string includes the rock spring as well, which the tuning leaves out: it is a rock
   parameter, and 70 times stiffer than the string);
 - the first axial mode, quarter-wave estimate of a string held at the bit and soft at the top:
-  ``T_ax = 4 sum(L_i / c_i)``, ``c = sqrt(E / rho)`` (1.92 s against the FE model's
-  1 / 0.5221 Hz = 1.915 s for Table 4 with the compensator, ORACLES.md).
+  ``T_ax = 4 sum(L_i / c_i)``, ``c = sqrt(E / rho)`` (2.05 s against the FE model's
+  1 / 0.5221 Hz = 1.915 s for Table 4 with the compensator, ORACLES.md);
+- the string hanging off bottom, its slowest axial mode: on the gas spring the whole string
+  bounces, ``T_hang = 2 pi sqrt(M / k_T)`` (M the steel and the mud inside it: 15.7 s for
+  Table 4); held by the block, the pendulum estimate of the BHA on the pipe spring,
+  ``T_hang = 2 pi sqrt((m_BHA + m_pipe / 3) / k_s)`` (3.0 s for Table 4 against the FE
+  model's 1 / 0.32902 Hz = 3.04 s, top fixed and bit free, ORACLES.md). The hook load rings at
+  that period after every change of the block's speed.
 
 The drawworks' nameplate (speed and acceleration limits, block travel range) comes from the
 configuration's ``drawworks`` section.
@@ -164,6 +170,8 @@ class AxialProperties:
     compensator_stiffness_n_m: float | None  # k_T in series, None: no compensator in line
     first_mode_period_s: float  # quarter-wave estimate
     length_m: float
+    mass_kg: float = 0.0  # steel and the mud inside it
+    hanging_period_s: float = 0.0  # off bottom: on the gas spring, or the BHA on the pipe
 
     @property
     def hoisting_stiffness_n_m(self) -> float:
@@ -192,14 +200,21 @@ def axial_properties(config: Mapping[str, Any]) -> AxialProperties:
         raise ValueError(f"configuration has no string.segments/materials ({exc})") from exc
     if not segments:
         raise ValueError("configuration has an empty string.segments")
+    try:
+        mud = float(config["fluids"]["internal_density_kg_m3"])
+        top_mass = float(config["string"].get("top_mass_kg", 0.0))
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise ValueError(f"configuration has no fluids.internal_density_kg_m3 ({exc})") from exc
     compliance = 0.0
     travel_time = 0.0
+    masses = []
     for i, seg in enumerate(segments):
         try:
             mat = materials[seg["material"]]
             e = float(mat["youngs_modulus_pa"])
             rho = float(mat["density_kg_m3"])
-            area = math.pi * (float(seg["od_m"]) ** 2 - float(seg["id_m"]) ** 2) / 4.0
+            od, id_ = float(seg["od_m"]), float(seg["id_m"])
+            area = math.pi * (od**2 - id_**2) / 4.0
             length = float(seg["length_m"])
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(
@@ -207,12 +222,23 @@ def axial_properties(config: Mapping[str, Any]) -> AxialProperties:
             ) from exc
         compliance += length / (e * area)
         travel_time += length / math.sqrt(e / rho)
+        masses.append((rho * area + mud * math.pi * id_**2 / 4.0) * length)
     comp = compensator_properties(config)
+    k_s = 1.0 / compliance
+    mass = sum(masses) + top_mass
+    if comp.enabled:
+        hanging = 2.0 * math.pi * math.sqrt(mass / comp.gas_stiffness_n_m)
+    else:
+        bottom = masses[-1] if len(masses) > 1 else 0.0
+        pipe = sum(masses[:-1]) if len(masses) > 1 else masses[0]
+        hanging = 2.0 * math.pi * math.sqrt((bottom + pipe / 3.0) / k_s)
     return AxialProperties(
-        string_stiffness_n_m=1.0 / compliance,
+        string_stiffness_n_m=k_s,
         compensator_stiffness_n_m=comp.gas_stiffness_n_m if comp.enabled else None,
         first_mode_period_s=4.0 * travel_time,
         length_m=sum(float(s["length_m"]) for s in segments),
+        mass_kg=mass,
+        hanging_period_s=hanging,
     )
 
 
