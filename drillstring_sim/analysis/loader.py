@@ -322,14 +322,23 @@ def load_record(path: str | Path) -> Record:
     path = Path(path)
     if not path.exists():
         raise RecordError(f"bag {path} does not exist")
-    names = list(topic_names(path))
-    wanted = (
-        *SCALAR_TOPICS, *BOOL_TOPICS, INPUTS_TOPIC, PROFILE_TOPIC, *DRILLING_TOPICS,
-        JOINT_STATES_TOPIC,
-    )  # fmt: skip
-    keys = sorted({k for rel in wanted if (k := _topic_key(rel, names)) is not None})
+    keys = record_topic_keys(topic_names(path))
     topics = read_bag(path, keys, float64_arrays=True) if keys else {}
     return record_from_topics(topics, source=str(path))
+
+
+RECORD_TOPICS: tuple[str, ...] = (
+    *SCALAR_TOPICS, *BOOL_TOPICS, INPUTS_TOPIC, PROFILE_TOPIC, *DRILLING_TOPICS,
+    JOINT_STATES_TOPIC,
+)  # fmt: skip
+
+
+def record_topic_keys(names: Iterable[str], extra: Iterable[str] = ()) -> list[str]:
+    """The stored topic names (any namespace) a :class:`Record` is built from, and those of
+    ``extra`` (relative names): what to read of a bag with ``names`` for it."""
+    names = list(names)
+    wanted = (*RECORD_TOPICS, *extra)
+    return sorted({k for rel in wanted if (k := _topic_key(rel, names)) is not None})
 
 
 _OUTPUT_SCALARS: tuple[str, ...] = (

@@ -22,7 +22,7 @@ import numpy as np
 
 from drillstring_sim.control.autodriller import AutoDriller, from_parameters
 
-__all__ = ["Replay", "replay_autodriller"]
+__all__ = ["COMMAND_TOPIC", "JOINT_STATES", "Replay", "replay_autodriller", "replay_from_topics"]
 
 JOINT_STATES = "joint_states"
 COMMAND_TOPIC = "drawworks/block_velocity_cmd"
@@ -78,8 +78,25 @@ def replay_autodriller(
     ``parameters`` the node's (a scenario's ``controllers[].parameters``).
     """
     from drillstring_sim.bag import read_bag
+    from drillstring_sim.bag.reader import topic_names
 
-    topics = read_bag(Path(bag), topics=None)
+    names = [
+        n for n in topic_names(Path(bag)) if _topic({n: None}, JOINT_STATES) is not None or
+        _topic({n: None}, COMMAND_TOPIC) is not None
+    ]  # fmt: skip
+    topics = read_bag(Path(bag), topics=names, float64_arrays=True)
+    return replay_from_topics(topics, config, parameters, source=str(bag))
+
+
+def replay_from_topics(
+    topics: Mapping[str, Any],
+    config: Mapping[str, Any],
+    parameters: Mapping[str, Any],
+    source: str = "bag",
+) -> Replay:
+    """:func:`replay_autodriller` on topics already read (``read_bag``; the command topic may
+    come as ``float64_arrays``)."""
+    bag = source
     joints = _topic(topics, JOINT_STATES)
     if joints is None or not joints.messages:
         raise ValueError(f"{bag}: no joint_states messages to replay")
@@ -130,8 +147,12 @@ def replay_autodriller(
         events=list(law.events),
     )
     sent = _topic(topics, COMMAND_TOPIC)
-    if sent is not None and sent.messages:
+    recorded = None
+    if sent is not None and getattr(sent, "data", None) is not None:
+        recorded = np.asarray(sent.data, dtype=float)
+    elif sent is not None and sent.messages:
         recorded = np.array([float(m.data) for m in sent.messages])
+    if recorded is not None and recorded.size:
         replay.recorded_commands = int(recorded.size)
         replay.command_max_difference_m_s = _command_difference(command, recorded)
         replay.commands_match = replay.command_max_difference_m_s == 0.0

@@ -119,6 +119,7 @@ def kpis_from_bag(
     replay: Any | None = None,
     steps_from: Any | None = None,
     record: Any | None = None,
+    pacing: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """KPIs of a run's bag for a :class:`~.scenario.Scenario`: the standard ones, the drilling
     ones (``replay``: the auto-driller replayed on this run; ``steps_from``: the replay whose
@@ -134,5 +135,5 @@ def kpis_from_bag(
     record = load_record(bag) if record is None else record
     kpis = kpis_from_record(record, scenario.analysis_start_s, period, limits)
     kpis.update(drilling_kpis(record, replay, scenario.analysis_start_s, steps_from))
-    kpis["pacing"] = pacing_kpis(bag)
+    kpis["pacing"] = pacing_kpis(bag) if pacing is None else pacing
     return kpis

@@ -31,12 +31,21 @@ def _values(status: Any) -> dict[str, float]:
     return out
 
 
+DIAGNOSTICS_TOPIC = "diagnostics"
+
+
 def pacing_kpis(bag: Path | str) -> dict[str, Any]:
     """The pacing of a run from the ``diagnostics`` of its bag (NaN where there are none)."""
     from drillstring_sim.bag import read_bag
+    from drillstring_sim.bag.reader import topic_names
 
-    topics = read_bag(Path(bag), topics=["/diagnostics"])
-    series = next(iter(topics.values()), None)
+    names = [n for n in topic_names(Path(bag)) if n.strip("/").endswith(DIAGNOSTICS_TOPIC)]
+    topics = read_bag(Path(bag), topics=names) if names else {}
+    return pacing_from_series(min(topics.items(), default=(None, None))[1])
+
+
+def pacing_from_series(series: Any) -> dict[str, Any]:
+    """:func:`pacing_kpis` of the ``diagnostics`` series already read (None: none)."""
     windows = []
     if series is not None:
         for msg in series.messages:

@@ -224,18 +224,33 @@ def _provenance(scn: Scenario, out_dir: Path, real_time: bool) -> dict[str, Any]
 def add_kpis(scn: Scenario, out_dir: Path, result: dict[str, Any]) -> None:
     """The KPIs of both runs into ``result`` (and the drill-off fit), from their bags."""
     from drillstring_sim import config as config_mod
-    from drillstring_sim.analysis.loader import load_record
-    from drillstring_sim.hil.autodriller_replay import replay_autodriller
+    from drillstring_sim.analysis.loader import record_from_topics, record_topic_keys
+    from drillstring_sim.bag import read_bag
+    from drillstring_sim.bag.reader import topic_names
+    from drillstring_sim.hil import autodriller_replay as adr
     from drillstring_sim.hil.drilling import drilloff_fit
     from drillstring_sim.hil.kpis import scenario_config
+    from drillstring_sim.hil.pacing import DIAGNOSTICS_TOPIC, pacing_from_series
 
     bags = {run: out_dir / result[run]["bag"] for run in RUNS}
-    records = {run: load_record(bags[run]) for run in RUNS}
+    records: dict[str, Any] = {}
+    pacing: dict[str, Any] = {}
     replay = None
     spec = scn.controller("autodriller_node")
     config = config_mod.to_dict(scenario_config(scn))
-    if spec is not None:
-        replay = replay_autodriller(bags["controlled"], config, spec.parameters)
+    for run in RUNS:
+        # one pass over each bag: the record's topics, the command and the diagnostics
+        extra = (adr.COMMAND_TOPIC, DIAGNOSTICS_TOPIC)
+        topics = read_bag(
+            bags[run], record_topic_keys(topic_names(bags[run]), extra), float64_arrays=True
+        )
+        records[run] = record_from_topics(topics, source=str(bags[run]))
+        diag = [v for k, v in topics.items() if k.strip("/").endswith(DIAGNOSTICS_TOPIC)]
+        pacing[run] = pacing_from_series(diag[0] if diag else None)
+        if run == "controlled" and spec is not None:
+            replay = adr.replay_from_topics(topics, config, spec.parameters, str(bags[run]))
+        del topics
+    if replay is not None:
         if not replay.commands_match:
             print(
                 f"hil {scn.name}: the replayed auto-driller differs from the recorded commands "
@@ -250,6 +265,7 @@ def add_kpis(scn: Scenario, out_dir: Path, result: dict[str, Any]) -> None:
             replay=replay if run == "controlled" else None,
             steps_from=replay,
             record=records[run],
+            pacing=pacing[run],
         )
         result[run] = {**kpis, **result[run]}
         print(f"hil {scn.name}: {run}: {result[run]['duration_s']:.1f} s analysed", flush=True)
