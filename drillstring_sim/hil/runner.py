@@ -14,7 +14,8 @@ With the auto-driller in the scenario, its state is replayed on the controlled r
 drill-off test in its parameters (``drilloff_start_s``) is fitted (``kpis.json`` "drilloff":
 the drilling strength S and the contact force W_f recovered, beside the configured ones).
 
-``--real-time`` runs both paced (``clock_mode`` real_time), as a hardware loop would. Each run
+``--real-time`` runs both paced (``clock_mode`` real_time), as a hardware loop would
+(``--fast-baseline``: only the controlled one; the baseline as fast as it goes). Each run
 records one bag (``DIR/baseline/<bag>``, ``DIR/controlled/<bag>``); ``DIR/kpis.json`` holds
 the KPIs of both (:mod:`.kpis`, from :mod:`drillstring_sim.analysis`) and ``DIR/report.md``
 shows them side by side with figures (``DIR/figures/``).
@@ -72,7 +73,13 @@ def _bag_folder(run_dir: Path) -> Path:
 
 
 def run_once(
-    scn: Scenario, run: str, out_dir: Path, *, real_time: bool, timeout_s: float
+    scn: Scenario,
+    run: str,
+    out_dir: Path,
+    *,
+    real_time: bool,
+    timeout_s: float,
+    fast_baseline: bool = False,
 ) -> dict[str, Any]:
     """One run (``baseline`` or ``controlled``); returns how it ran (the KPIs come after both:
     :func:`add_kpis`)."""
@@ -83,6 +90,8 @@ def run_once(
     env = private_ros_env(random.SystemRandom().randint(1, 101))
     controllers: list[NodeProcess] = []
     controlled = run == "controlled"
+    if fast_baseline and not controlled:
+        real_time = False
     wait_for = scn.command_topics if controlled and not real_time else []
     clock_mode = "real_time" if real_time else ("lockstep" if controlled else "fast")
     t0 = time.monotonic()
@@ -142,14 +151,19 @@ def run_once(
 
 
 def run_scenario(
-    scn: Scenario, out_dir: Path, *, real_time: bool = False, timeout_s: float = 3600.0
+    scn: Scenario,
+    out_dir: Path,
+    *,
+    real_time: bool = False,
+    timeout_s: float = 3600.0,
+    fast_baseline: bool = False,
 ) -> dict[str, Any]:
     """Both runs, ``kpis.json`` and ``report.md``; returns the kpis mapping."""
     from drillstring_sim.hil.report import write_report
 
     out_dir.mkdir(parents=True, exist_ok=True)
     result: dict[str, Any] = {
-        "generated": _provenance(scn, out_dir, real_time),
+        "generated": _provenance(scn, out_dir, real_time, fast_baseline),
         "scenario": scn.name,
         "scenario_file": str(scn.path),
         "case": None if scn.case is None else str(scn.case),
@@ -160,7 +174,14 @@ def run_scenario(
     }
     for run in RUNS:
         print(f"hil {scn.name}: {run} run ...", flush=True)
-        result[run] = run_once(scn, run, out_dir, real_time=real_time, timeout_s=timeout_s)
+        result[run] = run_once(
+            scn,
+            run,
+            out_dir,
+            real_time=real_time,
+            timeout_s=timeout_s,
+            fast_baseline=fast_baseline,
+        )
         print(f"hil {scn.name}: {run} done in {result[run]['wall_s']:.1f} s wall", flush=True)
     add_kpis(scn, out_dir, result)
     (out_dir / "kpis.json").write_text(json.dumps(result, indent=2, allow_nan=True) + "\n")
@@ -194,7 +215,9 @@ def reanalyse(scn: Scenario, out_dir: Path) -> dict[str, Any]:
     return result
 
 
-def _provenance(scn: Scenario, out_dir: Path, real_time: bool) -> dict[str, Any]:
+def _provenance(
+    scn: Scenario, out_dir: Path, real_time: bool, fast_baseline: bool = False
+) -> dict[str, Any]:
     """What produced the results: the command, the package's commit, the date and the load."""
     import datetime
     import os
@@ -214,7 +237,8 @@ def _provenance(scn: Scenario, out_dir: Path, real_time: bool) -> dict[str, Any]
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
     return {
         "command": f"drillstring-sim hil {scn.path} --out {out_dir}"
-        + (" --real-time" if real_time else ""),
+        + (" --real-time" if real_time else "")
+        + (" --fast-baseline" if fast_baseline else ""),
         "commit": commit,
         "date_utc": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
         "load": None if load is None else ", ".join(f"{x:.2f}" for x in load),
@@ -284,7 +308,11 @@ def _cmd(args: argparse.Namespace) -> int:
             result = reanalyse(scn, Path(args.out))
         else:
             result = run_scenario(
-                scn, Path(args.out), real_time=args.real_time, timeout_s=args.timeout_s
+                scn,
+                Path(args.out),
+                real_time=args.real_time,
+                timeout_s=args.timeout_s,
+                fast_baseline=args.fast_baseline,
             )
     except (HilError, OSError, ValueError) as exc:
         print(f"drillstring-sim hil: error: {exc}", file=sys.stderr)
@@ -324,6 +352,11 @@ def register(subparsers: Any) -> None:
         "--real-time",
         action="store_true",
         help="pace both runs in real time (default: lockstep, deterministic)",
+    )
+    p.add_argument(
+        "--fast-baseline",
+        action="store_true",
+        help="with --real-time: pace only the controlled run (the baseline as fast as it goes)",
     )
     p.add_argument(
         "--reanalyse",
