@@ -12,6 +12,10 @@ scenario runner and the unit tests drive the same objects.
   smallest feed applied, with the rig's tare procedure (pick up, tare, set down).
 - :mod:`.tuning`: the string's torsional and axial, the compensator's and the drawworks'
   properties from a resolved configuration (``sim/config``), for automatic tuning.
+
+What the room may import: the standard library and numpy, nothing else of drillstring_sim
+(neither ROS nor the model: a law sees only what a rig measures and its nameplates, handed in
+as dictionaries), so the same law runs in a unit test, a ROS node and an in-process loop.
 """
 
 from .ahc import ActiveHeaveCompensation, AhcGains

@@ -1,9 +1,9 @@
 """Benchmark of the live node (``drillstring-sim bench --node`` prints what this returns), and
 of lockstep stepping (``drillstring-sim bench --lockstep N``: :func:`run_lockstep_benchmark`).
 
-:func:`run_node_benchmark` starts ``sim_node`` as a subprocess (real time, default config unless
-overridden), on a private DDS domain restricted to localhost, and measures with a probe node in
-this process:
+:func:`run_node_benchmark` starts ``sim_node`` as a subprocess through its production entry point
+(``python -m drillstring_sim.node.launch``; real time, default config unless overridden), on a
+private DDS domain restricted to localhost, and measures with a probe node in this process:
 
 - publish-period jitter of ``wob``: deviation of each inter-arrival time from the nominal period
   (median and p99 of ``|dt - T|``), and the arrival rate;
@@ -189,6 +189,7 @@ def run_node_benchmark(
     publish_at: str = "deadline",
     node_params: tuple[str, ...] = (),
     input_stream_hz: float = 0.0,
+    attach: Any = None,
 ) -> dict[str, Any]:
     """Run ``sim_node`` for ``duration_s`` wall seconds of measurement; return the numbers.
 
@@ -198,7 +199,9 @@ def run_node_benchmark(
     parameters; with ``compact_state`` the jitter and the latency are measured on sim/state.
     ``node_params``: further ``name:=value`` node parameters (e.g. ``markers_rate_hz:=1.0``).
     ``input_stream_hz``: a stream of ``platform/heave`` at that rate during the measurement
-    (0: none; module docstring).
+    (0: none; module docstring). ``attach``: another client of the node run through the
+    measurement (``start(env, cwd)``, ``begin()``, ``end() -> dict`` merged into the result,
+    ``stop()``), e.g. the dashboard (view/bench_attach.py).
 
     The command latency needs an applied rotary speed that is steady when a command is sent:
     the node shapes its inputs (model/inputs.py: a new sample is reached over the time since
@@ -237,7 +240,7 @@ def run_node_benchmark(
         args = [
             sys.executable,
             "-m",
-            "drillstring_sim.node.sim_node",
+            "drillstring_sim.node.launch",
             "--ros-args",
             "-p",
             "record:=false",
@@ -286,8 +289,13 @@ def run_node_benchmark(
                 probe.overruns.clear()
                 probe.node_latency_ms.clear()
                 probe.node_latency_p99_ms.clear()
+            if attach is not None:
+                attach.start(env, tmp)
+                time.sleep(1.0)
             if input_stream_hz:
                 stream = _start_stream(env, tmp, input_stream_hz, duration_s + 2.0)
+            if attach is not None:
+                attach.begin()
             cpu0, wall0 = _cpu_seconds(proc.pid), time.monotonic()
             latencies: list[float] = []
             latencies_rx: list[float] = []
@@ -345,6 +353,7 @@ def run_node_benchmark(
                 time.sleep(max(0.0, sent + command_period_s - time.monotonic()))
             wall1 = time.monotonic()
             cpu1 = _cpu_seconds(proc.pid)
+            attached = attach.end() if attach is not None else {}
             with probe.lock:
                 arrivals = list(probe.wob_arrivals)
                 rx_ns = list(probe.wob_rx_ns)
@@ -354,6 +363,8 @@ def run_node_benchmark(
                 node_lat = list(probe.node_latency_ms)
                 node_lat_p99 = list(probe.node_latency_p99_ms)
         finally:
+            if attach is not None:
+                attach.stop()
             stream_sent = _stop_stream(stream)
             if probe is not None:
                 probe.close()
@@ -420,13 +431,14 @@ def run_node_benchmark(
         "overruns": int(np.sum(overruns)) if overruns else 0,
         "step_load": mean_load,
         "realtime_headroom": 1.0 - mean_load if loads else math.nan,
+        **attached,
     }
 
 
 def stream_inputs(topic: str, rate_hz: float, duration_s: float) -> int:
     """Publish ``topic`` (std_msgs/Float64, 0.0) at ``rate_hz`` for ``duration_s`` on the
     domain of the environment; print and return the number sent. Run in a process of its own
-    (``python -m drillstring_sim.node.bench_node --stream TOPIC HZ S``) so that it takes no
+    (``python -m drillstring_sim.bench.node --stream TOPIC HZ S``) so that it takes no
     GIL from the probe."""
     import rclpy
     from rclpy.qos import qos_profile_sensor_data
@@ -459,7 +471,7 @@ def stream_inputs(topic: str, rate_hz: float, duration_s: float) -> int:
 def _start_stream(
     env: dict[str, str], tmp: str, rate_hz: float, duration_s: float
 ) -> subprocess.Popen[bytes]:
-    args = [sys.executable, "-m", "drillstring_sim.node.bench_node", "--stream"]
+    args = [sys.executable, "-m", "drillstring_sim.bench.node", "--stream"]
     args += ["platform/heave", repr(float(rate_hz)), repr(float(duration_s))]
     return subprocess.Popen(args, env=env, cwd=tmp, stdout=subprocess.PIPE)
 
@@ -492,7 +504,7 @@ def _start_node(
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     repo = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = os.pathsep.join(p for p in (repo, env.get("PYTHONPATH", "")) if p)
-    args = [sys.executable, "-m", "drillstring_sim.node.sim_node", "--ros-args"]
+    args = [sys.executable, "-m", "drillstring_sim.node.launch", "--ros-args"]
     args += ["-p", "record:=false", "-p", "status_period_s:=0.0"]
     for p in extra_params:
         args += ["-p", p]
@@ -618,4 +630,4 @@ if __name__ == "__main__":  # the input stream of run_node_benchmark(input_strea
     if len(sys.argv) == 5 and sys.argv[1] == "--stream":
         stream_inputs(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))
     else:
-        sys.exit("usage: python -m drillstring_sim.node.bench_node --stream TOPIC HZ S")
+        sys.exit("usage: python -m drillstring_sim.bench.node --stream TOPIC HZ S")
