@@ -145,9 +145,11 @@ def test_broken_metrics_give_error_not_crash() -> None:
 
 
 def test_every_claim_names_existing_case_files() -> None:
+    """A claim's cases are case files, or the cases of the Ledong sweep (ld_trend)."""
     from drillstring_sim.config import cases_dir
+    from drillstring_sim.validation import ld_trend
 
-    stems = {p.stem for p in cases_dir().glob("*.yaml")}
+    stems = {p.stem for p in cases_dir().glob("*.yaml")} | set(ld_trend.case_names())
     for claim in v.CLAIMS:
         assert set(claim.cases) <= stems, (claim.id, set(claim.cases) - stems)
         assert claim.figure.startswith("Fig.")
@@ -426,3 +428,74 @@ def test_every_failed_claim_is_explained_in_the_report() -> None:
     assert "s3_3_wob_heave_bin" in text and "not yet explained" in text
     assert "s3_1_compensator" not in text
     assert discussion_section(results[2:]) == ""
+
+
+# ---------------------------------------------------------------------------------------------
+# Section 2.8 (2): the Ledong wells' trend (claim s2_8_ld_trend)
+
+
+def _ld_metrics(sign: float) -> dict[str, dict[str, Any]]:
+    """Synthetic metrics of the 48 Ledong cases: the stick time falls (sign -1) or rises with
+    the ROP; the ROP grows with the WOB and the rotary speed as the cutting law's would."""
+    from drillstring_sim.validation import ld_trend
+
+    out = {}
+    values = ld_trend.case_values()
+    for name in ld_trend.case_names():
+        v_ = values[name]
+        rop = v_["top_drive.rotary_speed_rad_s"] * v_["bit_rock.wob_static_n"] * 1e-8
+        stick = 20.0 + sign * 1e3 * rop
+        out[name] = {
+            "drilling": {"rop_mean_m_s": rop},
+            "wob": {"mean": v_["bit_rock.wob_static_n"]},
+            "stick_slip": {
+                "stick_total_s": stick,
+                "slip_total_s": 40.0 - stick,
+                "stick_time_s": None,
+                "slip_time_s": None,
+            },
+        }
+    return out
+
+
+def test_ld_trend_claim_is_the_sign_of_the_rank_correlations(tmp_path: Path) -> None:
+    from drillstring_sim.validation import ld_trend
+
+    assert len(ld_trend.case_names()) == len(ld_trend.case_tasks()) == 48
+    tasks = ld_trend.case_tasks(["numerics.element_length_m=50"], 2.0)
+    assert tasks[0].overrides[-1] == "numerics.element_length_m=50"
+    assert tasks[0].duration_s == 2.0 and tasks[0].path.endswith("s2_8_ld_wells.yaml")
+    good = _by_id(v.evaluate_claims(_ld_metrics(-1.0)))["s2_8_ld_trend"]
+    assert good.status == "pass" and "stick time -1.00" in good.ours, good.ours
+    bad = _by_id(v.evaluate_claims(_ld_metrics(+1.0)))["s2_8_ld_trend"]
+    assert bad.status == "fail" and "slip time -1.00" in bad.ours
+    # one case short: not run, and the table says so in a few words
+    partial = _ld_metrics(-1.0)
+    partial.pop("ld_wells_07")
+    short = _by_id(v.evaluate_claims(partial))["s2_8_ld_trend"]
+    assert short.status == "not run" and short.ours == "missing ld_wells_07"
+    # the explanation is computed from the run's own metrics
+    text = discussion_section([bad], _ld_metrics(+1.0))
+    assert "s2_8_ld_trend" in text and "rho +1.00" in text and "at 30 kN" in text
+    path = ld_trend.plot_trend(_ld_metrics(+1.0), tmp_path / "fig8.png")
+    assert path is not None and path.stat().st_size > 5000
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(3000)
+def test_validate_runs_the_ld_wells_sweep(tmp_path: Path) -> None:
+    """`validate --cases ld_wells`: the 48 Ledong cases as validate tasks (coarse, 3 s)."""
+    code = validate_main(
+        ["ld_wells"],
+        tmp_path,
+        jobs=2,
+        duration_s=3.0,
+        overrides=["numerics.element_length_m=200"],
+        log=print,
+    )
+    assert code == 0
+    md = (tmp_path / "validation.md").read_text()
+    assert "| s2_8_ld_trend |" in md and "ld_wells_00..47 (48 cases" in md
+    assert (tmp_path / "validation" / "fig8_ld_wells_trend.png").is_file()
+    assert (tmp_path / "validation" / "metrics_ld_wells.json").is_file()
+    assert not list((tmp_path / "validation").glob("metrics_ld_wells_*.json"))

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from drillstring_sim.analysis.metrics import metric_value
+from drillstring_sim.validation import ld_trend
 
 Metrics = Mapping[str, Any]
 CaseMetrics = Mapping[str, Metrics]
@@ -550,12 +551,26 @@ CLAIMS: tuple[Claim, ...] = (
         S2_8,
         _eval_kyllingstad,
     ),
+    Claim(
+        "s2_8_ld_trend",
+        "2.8 (2)",
+        "Fig. 8",
+        "Ledong wells (Table 3): stick time negatively correlated with ROP, slip time "
+        "positively (config/sweeps/ld_wells.yaml: 4 wells x WOB 30-180 kN x 5.23-13.39 rad/s, "
+        "40 s each, detournay law)",
+        "stick time: negative; slip time: positive (no numbers)",
+        "the sign of Spearman's rho over all the cases",
+        ld_trend.case_names(),
+        ld_trend.evaluate,
+    ),
 )
 
 
 # Why we differ from the paper where a claim fails (rendered under "Where we differ"). Each entry
 # was investigated as the issue asks: the physics of the model, and the sensitivity study below.
-DISCUSSION: dict[str, str] = {
+# An entry may be a function of the case metrics: its numbers are then this run's.
+DISCUSSION: dict[str, str | Callable[[CaseMetrics], str]] = {
+    "s2_8_ld_trend": ld_trend.explain,
     "s3_6_wob_heave_period": (
         "Our heave component of WOB grows as the heave period shortens, the opposite of the "
         "paper's sentence. With the compensator the heave reaches the bit through the gas "
@@ -594,7 +609,8 @@ def evaluate_claims(
     for claim in claims:
         if not all(c in case_metrics for c in claim.cases):
             missing = [c for c in claim.cases if c not in case_metrics]
-            results.append(ClaimResult(claim, f"missing {', '.join(missing)}", "not run"))
+            shown = ", ".join(missing[:3]) + (f" and {len(missing) - 3} more" * (len(missing) > 3))
+            results.append(ClaimResult(claim, f"missing {shown}", "not run"))
             continue
         try:
             ours, ok = claim.evaluate(case_metrics)

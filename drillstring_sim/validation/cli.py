@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from drillstring_sim.analysis.cli import positive_float
+from drillstring_sim.validation import ld_trend
 from drillstring_sim.validation import sensitivity as sens
 from drillstring_sim.validation.cases import CaseTask, find_cases, run_tasks
 from drillstring_sim.validation.claims import ClaimResult
@@ -52,7 +53,9 @@ def validate_main(
     The runs are Dask tasks: on a LocalCluster of ``jobs`` workers, or on the running cluster
     at ``scheduler``.
 
-    ``cases`` ``["none"]``: no claim cases. ``sensitivity``: also run the variants of
+    ``cases`` ``["none"]``: no claim cases; None: every case file and the Ledong sweep of
+    claim ``s2_8_ld_trend`` (:mod:`.ld_trend`), which ``"ld_wells"`` among ``cases`` names.
+    ``sensitivity``: also run the variants of
     :data:`.sensitivity.SENSITIVITY_VARIANTS` for ``sensitivity_cases`` (default: all bases) at
     ``sensitivity_duration_s`` (default: each base case's record length) in the same worker
     pool, save them to ``validation/sensitivity.json`` and report them in the "Sensitivity"
@@ -61,8 +64,13 @@ def validate_main(
     """
     from drillstring_sim.config import cases_dir
 
+    # the Ledong sweep (claim s2_8_ld_trend) runs with every case, or when named
+    ld_requested = cases is not None and ld_trend.NAME in cases
+    if ld_requested:
+        cases = [c for c in cases if c != ld_trend.NAME] or ["none"]
+    run_ld = ld_requested or cases is None
     no_cases = cases is not None and [c.lower() for c in cases] == ["none"]
-    if no_cases and not sensitivity:
+    if no_cases and not sensitivity and not run_ld:
         raise FileNotFoundError("--cases none runs nothing without --sensitivity")
     paths = [] if no_cases else find_cases(cases, cases_dir())
     bases = list(sensitivity_cases or sens.DEFAULT_BASES) if sensitivity else []
@@ -70,6 +78,9 @@ def validate_main(
     out_md = docs / "validation.md"
     fig_dir = docs / "validation"
     tasks = [CaseTask(p.stem, str(p), tuple(overrides), duration_s) for p in paths]
+    if run_ld:
+        tasks += ld_trend.case_tasks(overrides, duration_s)
+        no_cases = False
     sens_tasks = sens.base_tasks(bases, cases_dir(), overrides, sensitivity_duration_s)
     # A baseline variant identical to a claim run (same file, overrides and duration) reuses it.
     reused = {
@@ -89,6 +100,9 @@ def validate_main(
         f"{duration_s if duration_s is not None else 'from case files'} s -> {out_md}"
     )
     runs = run_tasks(tasks, jobs, log, scheduler)
+    for name, run in runs.items():
+        if ld_trend.is_ld_case(name):
+            run.record = None  # the trend needs the metrics only: free the memory
     for name, path in reused.items():
         runs[name] = runs[Path(path).stem]
     case_runs = {n: r for n, r in runs.items() if "@" not in n}
@@ -164,9 +178,10 @@ def register(subparsers: Any) -> None:
         nargs="*",
         default=None,
         metavar="CASE",
-        help="case names (file stems, prefixes) or YAML paths; default: all; 'none': no "
-        "claim cases (with --sensitivity: only the Sensitivity section of an existing "
-        "validation.md is replaced)",
+        help="case names (file stems, prefixes) or YAML paths; default: all, and the "
+        "Ledong sweep of claim s2_8_ld_trend (name it 'ld_wells' to run it with others); "
+        "'none': no claim cases (with --sensitivity: only the Sensitivity section of an "
+        "existing validation.md is replaced)",
     )
     v.add_argument(
         "--out",

@@ -12,20 +12,27 @@ import json
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from drillstring_sim.analysis.figures import paper_figures
+from drillstring_sim.validation import ld_trend
 from drillstring_sim.validation.cases import CaseRun
 from drillstring_sim.validation.claims import DISCUSSION, ClaimResult, evaluate_claims
 
 
-def discussion_section(results: Sequence[ClaimResult]) -> str:
-    """The "Where we differ" section: every failed claim with its explanation."""
+def discussion_section(
+    results: Sequence[ClaimResult], case_metrics: Mapping[str, Any] | None = None
+) -> str:
+    """The "Where we differ" section: every failed claim with its explanation (an explanation
+    that is a function of the case metrics is given them)."""
     failed = [r for r in results if r.status == "fail"]
     if not failed:
         return ""
     lines = ["## Where we differ", ""]
     for r in failed:
         text = DISCUSSION.get(r.claim.id, "not yet explained: investigate before trusting it.")
+        if callable(text):
+            text = text(case_metrics or {})
         lines.append(f"- **{r.claim.id}** ({r.claim.section}, {r.claim.figure}): {text}")
     return "\n".join(lines) + "\n"
 
@@ -61,10 +68,17 @@ def write_report(
     fig_dir.mkdir(parents=True, exist_ok=True)
     metrics = {n: r.metrics for n, r in runs.items() if r.metrics is not None}
     results = evaluate_claims(metrics)
+    ld_metrics = {n: m for n, m in metrics.items() if ld_trend.is_ld_case(n)}
     for name, m in metrics.items():
-        (fig_dir / f"metrics_{name}.json").write_text(json.dumps(m, indent=1) + "\n")
-    records = {n: r.record for n, r in runs.items() if r.record is not None}
+        if name not in ld_metrics:
+            (fig_dir / f"metrics_{name}.json").write_text(json.dumps(m, indent=1) + "\n")
+    if ld_metrics:  # the sweep's cases in one file
+        (fig_dir / f"metrics_{ld_trend.NAME}.json").write_text(
+            json.dumps(ld_metrics, indent=1) + "\n"
+        )
+    records = {n: r.record for n, r in runs.items() if r.record is not None and n not in ld_metrics}
     figures = paper_figures(records, fig_dir)
+    ld_figure = ld_trend.plot_trend(metrics, fig_dir / "fig8_ld_wells_trend.png")
 
     n_pass = sum(r.status == "pass" for r in results)
     n_fail = sum(r.status == "fail" for r in results)
@@ -109,13 +123,28 @@ def write_report(
         "",
         claims_table(results),
         "",
-        discussion_section(results),
+        discussion_section(results, metrics),
         "## Cases",
         "",
         "| case | simulated (s) | wall (s) | elements | status |",
         "|---|---|---|---|---|",
     ]
-    for name in sorted(runs):
+    ld_runs = [r for n, r in runs.items() if ld_trend.is_ld_case(n)]
+    if ld_runs:
+        bad = [r for r in ld_runs if r.error is not None]
+        elements = sorted({r.info.get("n_elements") for r in ld_runs if r.info})
+        lines.append(
+            f"| {ld_trend.NAME}_00..{len(ld_runs) - 1:02d} ({len(ld_runs)} cases of "
+            f"config/sweeps/{ld_trend.SWEEP_FILE}) | "
+            f"{sum(r.simulated_s for r in ld_runs):.1f} in all | "
+            f"{sum(r.elapsed_s for r in ld_runs):.1f} in all | "
+            f"{elements[0] if elements else ''}-{elements[-1] if elements else ''} | "
+            + (
+                f"{len(bad)} error(s): {bad[0].error.strip().splitlines()[0]}" if bad else "ok"
+            ).replace("|", "/")
+            + " |"
+        )
+    for name in sorted(n for n in runs if not ld_trend.is_ld_case(n)):
         r = runs[name]
         status = "ok" if r.error is None else "error: " + r.error.strip().splitlines()[0]
         lines.append(
@@ -128,6 +157,13 @@ def write_report(
     lines += ["## Figures", ""]
     for fig in figures:
         lines += [f"![{fig.caption}]({rel}/{fig.path.name})", "", f"*{fig.caption}*", ""]
+    if ld_figure is not None:
+        caption = (
+            "Fig. 8 (Section 2.8): the Ledong wells of Table 3, stick and slip time in the 40 s "
+            "against the mean ROP, and the ROP over the cutting law's value at the mean WOB "
+            "and rotary speed against the stick time (claim s2_8_ld_trend)"
+        )
+        lines += [f"![{caption}]({rel}/{ld_figure.name})", "", f"*{caption}*", ""]
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text("\n".join(lines) + "\n")
     return results
