@@ -480,9 +480,9 @@ class AutoDriller(SampledController):
             math.nan if self.tare_hook_load_n is None else self.tare_hook_load_n - hook_fast
         )
 
-        # The string's inertia shows in the hook load while the block accelerates (110 t at
-        # 0.05 m/s^2 is 5.5 kN): bottom is looked for only once the block has moved steadily
-        # for a whole tag window.
+        # The string's inertia shows in the hook load while the block accelerates (134 t at
+        # 0.05 m/s^2 is 6.7 kN), and the hanging string rings after it: bottom is looked for
+        # only once the block has moved steadily for a whole tag window.
         if abs(m["block_velocity_m_s"] - self._steady_velocity) > 1e-3:
             self._steady_velocity = m["block_velocity_m_s"]
             self._steady_since = t
@@ -649,7 +649,8 @@ class AutoDriller(SampledController):
                 )
             return 0.0
         if self.phase == "approach":
-            stop_at = (self.liftoff_block_m or block) + p.tag_clearance_m
+            liftoff = block if self.liftoff_block_m is None else self.liftoff_block_m
+            stop_at = liftoff + p.tag_clearance_m
             if block <= stop_at or wob_fast >= p.tag_wob_n:
                 self._enter(t, "tag", f"block {block:.3f} m: slow to tag bottom")
                 return p.tag_velocity_m_s
