@@ -25,7 +25,8 @@ ALLOWED: dict[str, set[str]] = {
     "runner": {"config", "model", "analysis", "topics", "bag"},
     "sweep": {"config", "model", "runner", "analysis"},
     "node": {"config", "model", "control", "topics", "bag"},
-    "hil": {"config", "analysis", "bag"},
+    # control: the auto-driller replayed on a run's samples (hil/autodriller_replay.py)
+    "hil": {"config", "analysis", "bag", "control"},
     "testing": {"hil", "analysis", "config"},
     "validation": {"config", "runner", "analysis", "sweep"},
     "bench": {

@@ -108,6 +108,7 @@ def test_console_scripts(egg_info: Path) -> None:
         "sim_node": f"{PKG}.node.launch:main",
         "softtorque_node": f"{PKG}.node.controllers:softtorque_main",
         "ahc_node": f"{PKG}.node.controllers:ahc_main",
+        "autodriller_node": f"{PKG}.node.autodriller_node:main",
         "example_controller": f"{PKG}.node.example_controller:main",
     }
     # Each target module exists and defines main() (parsed, not imported: no rclpy here).
@@ -189,7 +190,13 @@ def test_data_files_layout_for_ros2_run(data_root: Path) -> None:
     # the Foxglove layout and the RViz config (docs: README "Watching it live")
     assert (share / "config" / "foxglove" / "drillstring_sim.json").is_file()
     assert (share / "config" / "rviz" / "drillstring_sim.rviz").is_file()
-    for name in ("sim_node", "softtorque_node", "ahc_node", "example_controller"):
+    for name in (
+        "sim_node",
+        "softtorque_node",
+        "ahc_node",
+        "autodriller_node",
+        "example_controller",
+    ):
         launcher = data_root / "lib" / PKG / name
         assert launcher.is_file() and launcher.stat().st_mode & stat.S_IXUSR
 
