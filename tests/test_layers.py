@@ -25,7 +25,8 @@ ALLOWED: dict[str, set[str]] = {
     "runner": {"config", "model", "analysis", "topics", "bag"},
     "sweep": {"config", "model", "runner", "analysis"},
     "node": {"config", "model", "control", "topics", "bag"},
-    "hil": {"config", "analysis", "bag"},
+    # control: the auto-driller replayed on a run's samples (hil/autodriller_replay.py)
+    "hil": {"config", "analysis", "bag", "control"},
     "testing": {"hil", "analysis", "config"},
     "validation": {"config", "runner", "analysis", "sweep"},
     "bench": {
@@ -38,8 +39,11 @@ ALLOWED: dict[str, set[str]] = {
         "sweep",
         "validation",
         "node",
+        "view",  # bench --node --dashboard: the dashboard attached (view/bench_attach.py)
         "cli",
     },
+    # a client of the node: its topics, the bag reader, node/input_poll's take (no node code)
+    "view": {"topics", "bag", "node"},
     "cli": {"*"},
 }
 

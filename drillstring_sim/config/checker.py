@@ -252,6 +252,29 @@ def _cross_checks(cfg: SimConfig) -> list[str]:
             f"bit_rock.coulomb_friction: {br.coulomb_friction!r} must be <= "
             f"static_friction = {br.static_friction!r}"
         )
+    dw = cfg.drawworks
+    lo, hi = dw.travel_range_m
+    if not lo < hi:
+        errors.append(
+            f"drawworks.travel_range_m: {list(dw.travel_range_m)!r} must satisfy lowest < highest"
+        )
+    elif not lo <= dw.initial_position_m <= hi:
+        errors.append(
+            f"drawworks.initial_position_m: {dw.initial_position_m!r} is outside "
+            f"drawworks.travel_range_m; allowed [{lo!r}, {hi!r}]"
+        )
+    if dw.block_velocity_m_s != 0.0 and not dw.enabled:
+        errors.append(
+            f"drawworks.block_velocity_m_s: {dw.block_velocity_m_s!r} has no effect: "
+            "drawworks.enabled is false (the paper's fixed top); enable the drawworks or "
+            "remove the velocity"
+        )
+    if abs(dw.block_velocity_m_s) > dw.speed_limit_m_s:
+        errors.append(
+            f"drawworks.block_velocity_m_s: {dw.block_velocity_m_s!r} is beyond "
+            f"drawworks.speed_limit_m_s = {dw.speed_limit_m_s!r}; allowed "
+            f"[{-dw.speed_limit_m_s!r}, {dw.speed_limit_m_s!r}]"
+        )
     d = cfg.damping
     if not d.mode_j > d.mode_i:
         errors.append(f"damping.mode_j: {d.mode_j!r} must exceed mode_i = {d.mode_i!r}")

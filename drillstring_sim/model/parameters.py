@@ -18,6 +18,7 @@ import numpy as np
 
 from . import integrator as it
 from . import stepping as stp
+from .bitrock import rop_gain
 from .system import StringSystem
 
 
@@ -113,7 +114,9 @@ def top_dofs(system: StringSystem) -> tuple[np.ndarray, np.ndarray]:
 def loop_parameters(system: StringSystem, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """The float and integer parameter arrays of stepping.run_steps with their constant
     entries set (the time step, the refresh interval, the bit's stick velocity, radius and
-    static friction, the PI mode); the simulator writes the state entries before each call."""
+    static friction, the PI mode; the penetration law, issue 19: on, 1 / (2 pi a S), W_f; the
+    drawworks: on, the drive's limits, the travel range, the block's static height); the
+    simulator writes the state entries before each call."""
     cfg = system.cfg
     br = cfg.bit_rock
     fs = np.zeros(stp.N_F)
@@ -122,6 +125,16 @@ def loop_parameters(system: StringSystem, dt_s: float) -> tuple[np.ndarray, np.n
     fs[stp.F_STICK_VEL] = br.stick_velocity_rad_s
     fs[stp.F_BIT_RADIUS] = br.bit_radius_m
     fs[stp.F_MU_STATIC] = br.static_friction
+    pen = br.penetration
+    fs[stp.F_PEN_ON] = 1.0 if pen.model == "detournay" else 0.0
+    fs[stp.F_ROP_GAIN] = rop_gain(br.bit_radius_m, pen.drilling_strength_pa)
+    fs[stp.F_CONTACT_WOB] = pen.contact_wob_n
+    dw = cfg.drawworks
+    fs[stp.F_DW_ON] = 1.0 if dw.enabled else 0.0
+    fs[stp.F_BLK_VMAX] = dw.speed_limit_m_s
+    fs[stp.F_BLK_AMAX] = dw.acceleration_limit_m_s2
+    fs[stp.F_BLK_LO], fs[stp.F_BLK_HI] = dw.travel_range_m
+    fs[stp.F_BLK_X0] = dw.initial_position_m
     ns = np.zeros(stp.N_N, dtype=np.int64)
     ns[stp.N_PI_MODE] = 1 if cfg.top_drive.mode == "pi" else 0
     return fs, ns
