@@ -34,6 +34,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-threadpoolctl</exec_depend>
   <!-- mcap (the MCAP writer/reader) has no rosdep key: install it with pip
        (`pip install mcap`), as README.md says. -->
 

@@ -65,6 +65,9 @@ setup(
         "mcap>=1.1",
         "matplotlib>=3.8",
         "tqdm>=4.66",
+        # the model's set-up on one BLAS thread (model/blas.py): faster starts, the same bits
+        # on every machine
+        "threadpoolctl>=3.1",
         *ROS_WHEELS,
     ],
     extras_require={

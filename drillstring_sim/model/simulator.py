@@ -52,6 +52,7 @@ from .banded import (
     new_band_rows,
 )
 from .bitrock import karnopp_switch, slip_torque
+from .blas import one_blas_thread
 from .damping import DampingModel, build_damping
 from .element import GAUSS_S, GAUSS_W, tangent_band
 from .input_path import InputPath
@@ -110,6 +111,12 @@ class Simulator:
     """Coupled ALT finite-element drill-string, advanced one output period at a time."""
 
     def __init__(self, cfg) -> None:
+        # the set-up's linear algebra on one BLAS thread: faster, and the same bits on every
+        # machine (blas.py)
+        with one_blas_thread():
+            self._build(cfg)
+
+    def _build(self, cfg) -> None:
         self.cfg = cfg
         num = cfg.numerics
         self.dt_s = float(num.dt_s)
