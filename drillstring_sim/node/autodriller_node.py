@@ -84,9 +84,8 @@ class AutoDrillerNode(ControllerNode):
         self._config: dict | None = None
         self._logged = 0
         node.add_on_set_parameters_callback(self._on_set_parameters)
-        self.sub = node.create_subscription(
-            JointState, JOINT_STATES_TOPIC, self._on_joints, self.sensor_qos
-        )
+        # taken by ControllerNode.spin from rcl's wait (a synchronous lockstep's round trip)
+        self.sub = self.sample_subscription(JointState, JOINT_STATES_TOPIC, self._on_joints)
 
     # the law from the configuration ----------------------------------------------------------
 
@@ -130,7 +129,8 @@ class AutoDrillerNode(ControllerNode):
             except ValueError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
             assert isinstance(self.law, AutoDriller)
-            self.law.set_setpoints(setpoints)
+            with self._lock:  # the samples are taken in another thread (ControllerNode.spin)
+                self.law.set_setpoints(setpoints)
             self.log.info(f"set-points: {setpoints}")
         self.params.update({k: changed[k] for k in self.WRITABLE})
         return SetParametersResult(successful=True)
@@ -181,7 +181,7 @@ def main(args: list[str] | None = None) -> int:
         InvalidParameterValueException,
         ParameterException,
     )
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
@@ -228,10 +228,8 @@ def main(args: list[str] | None = None) -> int:
             f"waiting for {CONFIG_TOPIC}; publishing "
             f"{node.resolve_topic_name(adapter.COMMAND_TOPIC)}"
         )
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and adapter.fatal is None:
-            executor.spin_once(timeout_sec=0.1)
+        # the samples from rcl's wait, the rest in an executor thread; ends on a fatal error
+        adapter.spin(until=lambda: adapter.fatal is not None)
         if adapter.fatal is not None:
             print(f"{NODE_NAME}: error: {adapter.fatal}", file=sys.stderr)
             return EXIT_BAD_PARAMETERS

@@ -276,10 +276,11 @@ class ControllerNode:
         finally:
             waiter.close()
 
-    def spin(self) -> None:
-        """Serve the node until its context shuts down (as ``rclpy.spin``): the samples and
-        /clock in this thread, straight from rcl's wait (see the module docstring), the rest
-        in an executor thread. A callback's exception ends the spin and is raised here."""
+    def spin(self, until: Callable[[], bool] | None = None) -> None:
+        """Serve the node until its context shuts down (as ``rclpy.spin``) or ``until()`` is
+        true (looked at every :data:`SPIN_WAIT_S` at least): the samples and /clock in this
+        thread, straight from rcl's wait (see the module docstring), the rest in an executor
+        thread. A callback's exception ends the spin and is raised here."""
         from rclpy.executors import (
             ExternalShutdownException,
             ShutdownException,
@@ -301,11 +302,16 @@ class ControllerNode:
 
         rest = threading.Thread(target=serve_the_rest, name="controller_executor", daemon=True)
         rest.start()
+
+        def going_on() -> bool:
+            return node.context.ok() and not errors and not (until is not None and until())
+
         try:
-            while node.context.ok() and not errors:
+            while going_on():
                 # (again when a subscription went away: use_sim_time changed live)
-                self._take_samples(lambda: node.context.ok() and not errors)
-                time.sleep(0.01)
+                self._take_samples(going_on)
+                if going_on():
+                    time.sleep(0.01)
         finally:
             executor.shutdown(timeout_sec=1.0)
             rest.join(timeout=2.0)
