@@ -532,32 +532,40 @@ def joint_state_message(out: Any, stamp_ns: int | None = None) -> JointState:
     velocity (m/s, up positive) and the hook load (N) it carries. NaN where the model has no
     such value (compensator velocity, monitor-point torque).
     """
-    top_angle = float(out.bit_angle_rad) - float(out.bit_twist_rad)
+    n = len(JOINT_NAMES)
+    values = joint_state_values(out)
     msg = JointState()
     msg.header.stamp = stamp(out.t_s) if stamp_ns is None else stamp_from_ns(stamp_ns)
     msg.name = list(JOINT_NAMES)
-    msg.position = [
+    msg.position = list(values[:n])
+    msg.velocity = list(values[n : 2 * n])
+    msg.effort = list(values[2 * n :])
+    return msg
+
+
+def joint_state_values(out: Any) -> tuple[float, ...]:
+    """The ``joint_states`` values of ``out``: the positions, then the velocities, then the
+    efforts, each in :data:`JOINT_NAMES` order (see :func:`joint_state_message`; node/state.py
+    JointStateEncoder serialises them without building the message)."""
+    top_angle = float(out.bit_angle_rad) - float(out.bit_twist_rad)
+    tension = float(out.top_tension_n)
+    return (
         top_angle,
         float(out.bit_angle_rad),
         float(out.stroke_m),
         top_angle + float(out.monitor_twist_rad),
         float(out.block_position_m),
-    ]
-    msg.velocity = [
         float(out.rotary_speed_rad_s),
         float(out.bit_speed_rad_s),
         math.nan,
         float(out.monitor_speed_rad_s),
         float(out.block_velocity_m_s),
-    ]
-    msg.effort = [
         float(out.top_torque_nm),
         float(out.bit_torque_nm),
-        float(out.top_tension_n),
+        tension,
         math.nan,
-        float(out.top_tension_n),
-    ]
-    return msg
+        tension,
+    )
 
 
 def wrench_message(frame: str, force_z_n: float, torque_z_nm: float, t: Time) -> WrenchStamped:

@@ -58,6 +58,7 @@ from drillstring_sim.node.state import (
     ArrayEncoder,
     CardSchedule,
     ClockEncoder,
+    JointStateEncoder,
     PathEncoder,
     ScalarEncoder,
     StateEncoder,
@@ -82,7 +83,8 @@ DRAIN_TIMEOUT_S = 2.0
 QOS_CHECK_PERIOD_S = 1.0
 # The outputs a controller closes its loop on (joint_states; the MRU's platform/motion is an
 # extra producer added with loop=True): published first in synchronous lockstep.
-LOOP_OUTPUTS = ("joint_states",)
+JOINT_STATES = "joint_states"
+LOOP_OUTPUTS = (JOINT_STATES,)
 
 
 class SimNode:
@@ -272,6 +274,7 @@ class SimNode:
         self._card_index = {t.name: i for i, t in enumerate(tp.OUTPUT_TOPICS)}
         self._table_names = frozenset(self._card_index)
         self._scalar_encoder = ScalarEncoder()
+        self._joint_encoder = JointStateEncoder()
         # Services in their own callback group: a blocking ~/step (waiting for its periods)
         # never holds up the input callbacks that a synchronous lockstep waits for.
         services = MutuallyExclusiveCallbackGroup()
@@ -760,15 +763,18 @@ class SimNode:
         self, out: Any, t_ns: int, names: frozenset[str] | None
     ) -> list[tuple[str, Any]]:
         """The table's messages of ``names`` (None: all) in table order: the Float64 and Bool
-        topics serialised by :class:`~drillstring_sim.node.state.ScalarEncoder`, the others
-        built by topics.py (``output_messages``)."""
+        topics serialised by :class:`~drillstring_sim.node.state.ScalarEncoder`, joint_states
+        by :class:`~drillstring_sim.node.state.JointStateEncoder`, the others built by
+        topics.py (``output_messages``)."""
         scalars = self._scalar_encoder.names
         if names is None:
             names = self._table_names
-        others = names - scalars
+        others = names - scalars - {JOINT_STATES}
         messages = output_messages(out, False, t_ns, others) if others else []
         encode = self._scalar_encoder.encode
         messages += [(name, encode(out, name)) for name in names & scalars]
+        if JOINT_STATES in names:
+            messages.append((JOINT_STATES, self._joint_encoder.encode(out, t_ns)))
         index = self._card_index
         messages.sort(key=lambda m: index[m[0]])
         return messages

@@ -218,6 +218,117 @@ class ScalarEncoder:
         return _BOOL_TRUE if bool(getattr(out, self.bools[name])) else _BOOL_FALSE
 
 
+class _CdrLayout:
+    """A little-endian CDR body (after the 4-byte encapsulation header) laid out piece by
+    piece: constant bytes, alignment padding (zeros) and the ``struct`` codes of the variable
+    fields, for one ``struct.Struct`` that packs a whole message."""
+
+    def __init__(self) -> None:
+        self.padding: list[bool] = []  # per byte of the body: alignment padding?
+        self.codes: list[str] = []
+        self.constants: list[bytes] = []
+        self._pending = bytearray()
+
+    def align(self, n: int) -> None:
+        pad = -len(self.padding) % n
+        self._pending += bytes(pad)
+        self.padding += [True] * pad
+
+    def constant(self, data: bytes) -> None:
+        self._pending += data
+        self.padding += [False] * len(data)
+
+    def u32(self, value: int) -> None:
+        self.align(4)
+        self.constant(struct.pack("<I", value))
+
+    def string(self, text: str) -> None:
+        raw = text.encode() + b"\x00"
+        self.u32(len(raw))
+        self.constant(raw)
+
+    def field(self, code: str, size: int, align: int) -> None:
+        """A variable field (``struct`` code ``code``, ``size`` bytes) that encode packs."""
+        self.align(align)
+        if self._pending:
+            self.codes.append(f"{len(self._pending)}s")
+            self.constants.append(bytes(self._pending))
+            self._pending = bytearray()
+        self.codes.append(code)
+        self.padding += [False] * size
+
+    def struct(self) -> struct.Struct:
+        """The whole message: the encapsulation header, then the body's pieces."""
+        if self._pending:
+            raise ValueError("a CDR layout must end with a variable field")
+        return struct.Struct("<4s" + "".join(self.codes))
+
+
+class JointStateEncoder:
+    """Serialised ``joint_states`` (sensor_msgs/JointState) of a period, without building the
+    message: the stamp and ``topics.joint_state_values`` packed between the constant parts
+    (the names, the sequence lengths, the alignment padding: zeros) by one ``struct``; about
+    0.1 ms less per period than building and serialising the message, on the synchronous
+    lockstep's critical path (issue 22). Checked against rclpy's serialisation at
+    construction: the same length, and the same bytes wherever rclpy's are not alignment
+    padding (which rclpy leaves uninitialised)."""
+
+    def __init__(self) -> None:
+        from rclpy.serialization import serialize_message
+        from sensor_msgs.msg import JointState
+
+        from drillstring_sim import topics as tp
+
+        self._values = tp.joint_state_values
+        self.n = n = len(tp.JOINT_NAMES)
+        layout = _CdrLayout()
+        layout.field("iI", 8, 4)  # header.stamp: sec, nanosec
+        layout.string("")  # header.frame_id
+        layout.u32(n)  # name[]
+        for name in tp.JOINT_NAMES:
+            layout.string(name)
+        for _array in ("position", "velocity", "effort"):
+            layout.u32(n)
+            layout.field(f"{n}d", 8 * n, 8)
+        self._struct = layout.struct()
+        self._constants = layout.constants
+        # the check: distinct values (a NaN, an inf, a signed zero among them)
+        t_ns = 1_234_567_890_987_654_321
+        probe = tuple(0.25 + 1.5 * k for k in range(3 * n))
+        probe = (math.nan, -0.0, math.inf, *probe[3:])
+        msg = JointState()
+        msg.header.stamp = tp.stamp_from_ns(t_ns)
+        msg.name = list(tp.JOINT_NAMES)
+        msg.position = list(probe[:n])
+        msg.velocity = list(probe[n : 2 * n])
+        msg.effort = list(probe[2 * n :])
+        expected, data = serialize_message(msg), self.encode_values(probe, t_ns)
+        same = len(data) == len(expected) and data[:4] == expected[:4]
+        pairs = zip(layout.padding, data[4:], expected[4:], strict=same)
+        if not same or any(not pad and a != b for pad, a, b in pairs):
+            raise EncoderError("rclpy serialises sensor_msgs/JointState differently than expected")
+
+    def encode_values(self, values: Sequence[float], t_ns: int) -> bytes:
+        """The serialised message of ``values`` (``topics.joint_state_values``' order) stamped
+        ``t_ns`` (>= 0)."""
+        n, c = self.n, self._constants
+        return self._struct.pack(
+            _CDR_LE,
+            t_ns // 1_000_000_000,
+            t_ns % 1_000_000_000,
+            c[0],
+            *values[:n],
+            c[1],
+            *values[n : 2 * n],
+            c[2],
+            *values[2 * n :],
+        )
+
+    def encode(self, out: Any, t_ns: int) -> bytes:
+        """The serialised ``joint_states`` of ``out`` stamped ``t_ns`` (>= 0)."""
+        return self.encode_values(self._values(out), t_ns)
+
+
 class PathEncoder:
     """Serialised ``seawater/lateral_profile`` (nav_msgs/Path) of ``n`` poses, built fast.
 
