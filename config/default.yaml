@@ -141,3 +141,9 @@ inputs:                              # controller inputs (model/inputs.py, docs/
   compensator_force_limit_n: 5.0e+5  # N, physical range of |active compensator force|
   compensator_force_rate_limit_n_s: 1.0e+6  # N/s, active force rate (slew limit)
   plausible_stroke_m: 3.8            # m, half stroke of a real compensator (25 ft total)
+
+sensors:                             # the rig's sensors as the controllers see them (measurements.py)
+  mru_noise_m: 0.0                   # m, white noise on the MRU heave (standard deviation)
+  mru_delay_s: 0.0                   # s, MRU latency
+  mru_bias_m_per_h: 0.0              # m/h, growth rate of the MRU heave bias
+  mru_seed: 0                        # -, seed of the MRU noise

@@ -39,6 +39,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, Float64MultiArray, MultiArrayDimension
 
+from drillstring_sim.measurements import JOINT_FIELDS
+from drillstring_sim.measurements import surface as surface_measurements
+
 # -- validation ranges of incoming inputs (ROS side, SI units) ---------------------------------
 # The physical ranges of the default configuration (config ``inputs``, model/inputs.py): a
 # node built on another configuration passes ``limits=sim.input_limits.range_abs``.
@@ -59,6 +62,7 @@ BIT_FRAME = "bit"  # at the bit, REP-103 axes (z up)
 TOP_FRAME = "rig_floor"  # at the hook on the rig floor, REP-103 axes (z up)
 # joint_states: names in message order
 JOINT_NAMES: tuple[str, ...] = ("top_drive", "bit", "compensator", "monitor_point")
+_JOINT_INDEX = {name: i for i, name in enumerate(JOINT_NAMES)}
 PROFILE_RATE_HZ = 10.0
 DIAGNOSTICS_RATE_HZ = 1.0
 DIAGNOSTICS_NAME = "drillstring_sim: simulator"
@@ -497,30 +501,33 @@ def joint_state_message(out: Any, stamp_ns: int | None = None) -> JointState:
     above); efforts: surface torque, torque on bit (N m, positive resisting), compensator force
     = hook load (N). The compensator position is the stroke (m, z-down as
     ``compensator/stroke``). NaN where the model has no such value (compensator velocity,
-    monitor-point torque).
+    monitor-point torque). The rig's surface measurements (top-drive speed, surface torque,
+    stroke, hook load) are those of :func:`drillstring_sim.measurements.surface`, where
+    :data:`~drillstring_sim.measurements.JOINT_FIELDS` says which joint and field carries each.
     """
     top_angle = float(out.bit_angle_rad) - float(out.bit_twist_rad)
     msg = JointState()
     msg.header.stamp = stamp(out.t_s) if stamp_ns is None else stamp_from_ns(stamp_ns)
     msg.name = list(JOINT_NAMES)
-    msg.position = [
-        top_angle,
-        float(out.bit_angle_rad),
-        float(out.stroke_m),
-        top_angle + float(out.monitor_twist_rad),
-    ]
-    msg.velocity = [
-        float(out.rotary_speed_rad_s),
-        float(out.bit_speed_rad_s),
-        math.nan,
-        float(out.monitor_speed_rad_s),
-    ]
-    msg.effort = [
-        float(out.top_torque_nm),
-        float(out.bit_torque_nm),
-        float(out.top_tension_n),
-        math.nan,
-    ]
+    # the downhole values (simulation outputs a rig does not measure) and the monitor point;
+    # NaN in the places of the surface measurements, filled in below
+    nan = math.nan
+    fields = {
+        "position": [
+            top_angle,
+            float(out.bit_angle_rad),
+            nan,
+            top_angle + float(out.monitor_twist_rad),
+        ],
+        "velocity": [nan, float(out.bit_speed_rad_s), nan, float(out.monitor_speed_rad_s)],
+        "effort": [nan, float(out.bit_torque_nm), nan, nan],
+    }
+    for name, value in surface_measurements(out).items():
+        joint, field = JOINT_FIELDS[name]
+        fields[field][_JOINT_INDEX[joint]] = value
+    msg.position = fields["position"]
+    msg.velocity = fields["velocity"]
+    msg.effort = fields["effort"]
     return msg
 
 

@@ -605,6 +605,39 @@ class InputsConfig:
 
 
 @dataclass(frozen=True)
+class SensorsConfig:
+    """The rig's sensors as the controllers see them (drillstring_sim/measurements.py): the
+    motion reference unit's errors. All zero: the ideal MRU, which reports exactly the applied
+    platform motion. The model does not read this section."""
+
+    mru_noise_m: float = key(
+        0.0,
+        unit="m",
+        doc="standard deviation of the white noise on the MRU heave (one draw per output "
+        "period; not on the heave rate, which an MRU takes from its accelerometers)",
+        range_=_nonneg(1.0),
+    )
+    mru_delay_s: float = key(
+        0.0,
+        unit="s",
+        doc="MRU latency: the sample of time t reports the motion at t - delay",
+        range_=_nonneg(5.0),
+    )
+    mru_bias_m_per_h: float = key(
+        0.0,
+        unit="m/h",
+        doc="growth rate of the MRU heave bias (b = rate * t / 3600 from the start)",
+        range_=_r(-10.0, 10.0),
+    )
+    mru_seed: int = key(
+        0,
+        doc="seed of the MRU noise (the draw of a period depends on it and the period index "
+        "only: runs, restores and resim repeat it)",
+        range_=_r(0, 2**31 - 1),
+    )
+
+
+@dataclass(frozen=True)
 class SimConfig:
     """A complete simulation configuration."""
 
@@ -620,6 +653,9 @@ class SimConfig:
     numerics: NumericsConfig = key(doc="time stepping and solver", factory=NumericsConfig)
     inputs: InputsConfig = key(
         doc="controller inputs: reconstruction, slew limits, ranges", factory=InputsConfig
+    )
+    sensors: SensorsConfig = key(
+        doc="the rig's sensors as the controllers see them (MRU errors)", factory=SensorsConfig
     )
 
 

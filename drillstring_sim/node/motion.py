@@ -2,15 +2,18 @@
 
 An active heave compensator is fed by an MRU on the rig: heave and heave rate (and the vessel's
 horizontal offset). ``sim_node`` publishes them, stamped with the output period they belong to,
-as ``nav_msgs/Odometry`` of frame ``rig_floor`` in frame ``sea_level`` (REP-103, z up):
+as ``nav_msgs/Odometry`` of frame ``rig_floor`` in frame ``sea_level`` (REP-103, z up). The
+values are those of :class:`drillstring_sim.measurements.Mru`, the one MRU of every closed loop
+(its sensor model: config ``sensors``, noise, delay and bias drift, all zero by default):
 
-- ``pose.pose.position``: ``x``, ``y`` = applied drift (m), ``z`` = applied heave (m, up
-  positive), exactly the values ``sim/applied_inputs`` records for the period;
-- ``twist.twist.linear.z``: heave rate (m/s), the backward difference of the applied heave over
-  the output period (what an MRU's own differentiation gives; it lags the true rate by half a
-  period, 5 ms at 100 Hz, a 0.2 degree phase lag at an 8 s heave period); ``linear.x``/``y``
-  the drift rates alike. The first period after a start, a reset or a restore has no previous
-  sample and reports a zero rate;
+- ``pose.pose.position``: ``x``, ``y`` = drift (m), ``z`` = heave (m, up positive); with the
+  ideal MRU (the default) exactly the values ``sim/applied_inputs`` records for the period;
+- ``twist.twist.linear``: their rates (m/s), the backward difference over the output period
+  (what an MRU's own differentiation gives; it lags the true rate by half a period, 5 ms at
+  100 Hz, a 0.2 degree phase lag at an 8 s heave period; without the white noise, see
+  measurements.py). The first period after a start or a reset has no previous sample and
+  reports a zero rate; a restore brings back the MRU's state of the snapshot (its delay line
+  and last sample, through ``SimNode.add_state_hook``), so the samples repeat bit for bit;
 - orientation identity (the model has no roll or pitch), covariances zero.
 
 The output is added to a :class:`~drillstring_sim.node.sim_node.SimNode` through its
@@ -26,6 +29,7 @@ import struct
 from typing import Any
 
 from drillstring_sim import topics as tp
+from drillstring_sim.measurements import Mru, MruSpec
 from drillstring_sim.node.state import EncoderError
 
 __all__ = ["MOTION_TOPIC", "MOTION_TYPE", "MotionReference", "OdometryEncoder", "attach"]
@@ -35,26 +39,20 @@ MOTION_TYPE = "nav_msgs/msg/Odometry"
 
 
 class MotionReference:
-    """Builds the ``platform/motion`` message of each period from the model outputs."""
+    """Builds the ``platform/motion`` message of each period from the model outputs, through
+    the session's :class:`~drillstring_sim.measurements.Mru` (one call per period, in order)."""
 
-    def __init__(self, period_s: float) -> None:
+    def __init__(self, period_s: float, spec: MruSpec | None = None) -> None:
         from nav_msgs.msg import Odometry
 
         self._Odometry = Odometry
         self.period_s = float(period_s)
-        self._last: tuple[float, float, float, float] | None = None  # t, x, y, heave
+        self.mru = Mru(self.period_s, spec)
         self._encoder: OdometryEncoder | None = None
 
     def _values(self, out: Any) -> tuple[float, float, float, float, float, float]:
-        """(x, y, z, rate x, rate y, rate z) of the period; advances the backward difference."""
-        now = (float(out.t_s), float(out.drift_x_m), float(out.drift_y_m), float(out.heave_m))
-        rates = (0.0, 0.0, 0.0)
-        last = self._last
-        if last is not None and now[0] > last[0]:
-            dt = now[0] - last[0]
-            rates = ((now[1] - last[1]) / dt, (now[2] - last[2]) / dt, (now[3] - last[3]) / dt)
-        self._last = now
-        return now[1], now[2], now[3], rates[0], rates[1], rates[2]
+        """(x, y, z, rate x, rate y, rate z) of the period; advances the MRU."""
+        return self.mru.sample(out)
 
     def message(self, out: Any, t_ns: int) -> Any:
         """The Odometry of one period (``out``: the model's StepOutputs)."""
@@ -129,11 +127,12 @@ class OdometryEncoder:
 
 def attach(sim_node: Any) -> str:
     """Add ``platform/motion`` to a SimNode (before it starts); returns the resolved name."""
-    mru = MotionReference(sim_node.params.output_period_s)
+    mru = MotionReference(sim_node.params.output_period_s, MruSpec.from_config(sim_node.cfg))
     resolved = sim_node.register_output(MOTION_TOPIC, MOTION_TYPE, tp.QOS_STREAM)
 
     def _produce(out: Any, t_ns: int, k: int) -> list[tuple[str, Any]]:
         return [(MOTION_TOPIC, mru.encode(out, t_ns))]  # serialised: SimNode._emit sends bytes
 
     sim_node.add_producer(_produce)
+    sim_node.add_state_hook(mru.mru.save_state, mru.mru.restore_state)
     return resolved

@@ -174,6 +174,10 @@ class SimNode:
         # through _emit, and start producers (t_ns) -> [(name, msg)] once by start()
         self._extra_producers: list[Any] = []
         self._start_producers: list[Any] = []
+        # state of the extra outputs that goes with the model's (the MRU's delay line):
+        # (save() -> state, restore(state | None)) pairs, see add_state_hook
+        self._state_hooks: list[tuple[Any, Any]] = []
+        self._hook_snapshot: list[Any] | None = None
         diag_spec = tp.topic("/diagnostics")
         self.diag_topic = node.resolve_topic_name(diag_spec.name)
         self.diag_pub = node.create_publisher(
@@ -316,6 +320,12 @@ class SimNode:
         ``msg`` is a message, or its serialised CDR bytes (an encoder's, as node/motion.py)."""
         self._extra_producers.append(producer)
 
+    def add_state_hook(self, save: Any, restore: Any) -> None:
+        """State an extra output keeps across periods (e.g. the MRU's delay line, motion.py):
+        ``save() -> state`` is called with each ~/snapshot, ``restore(state)`` with a restore
+        and ``restore(None)`` with a reset, so that a restored session repeats its messages."""
+        self._state_hooks.append((save, restore))
+
     def add_start_producer(self, producer: Any) -> None:
         """``producer(t_ns) -> [(name, msg), ...]``: extra messages published and recorded once
         by :meth:`start` (after sim/config, before the first /clock), stamped ``t_ns`` (the
@@ -450,12 +460,16 @@ class SimNode:
     def _command(self, name: str) -> tuple[bool, str]:
         if name == "snapshot":
             self._snapshot = self.sim.save_state()
+            self._hook_snapshot = [save() for save, _ in self._state_hooks]
             self._event("snapshot")
             return True, f"snapshot at model time {self.sim.t_s:.6f} s"
         if name == "restore" and self._snapshot is None:
             return False, "restore: no snapshot taken (call ~/snapshot first)"
         state = self._initial_state if name == "reset" else self._snapshot
         self.sim.restore_state(state)
+        saved = self._hook_snapshot if name == "restore" else None
+        for i, (_, restore) in enumerate(self._state_hooks):
+            restore(None if saved is None else saved[i])
         # the model time moves back, the time base forward: stamps never run backwards
         self.time_base_ns = self._now_ns - round(self.sim.t_s * 1e9)
         self.store.take()  # inputs already applied stay applied (held), not counted as new

@@ -26,9 +26,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from drillstring_sim.node.errors import SolverFailure, StartupError, one_line
+from drillstring_sim.node.param_args import addressed_parameter_names, unknown_parameters
 from drillstring_sim.node.params import PARAM_SPECS, ParamError, declare_params
 from drillstring_sim.node.sim_node import SimNode
 from drillstring_sim.node.stop_signals import install_stop_handlers
@@ -56,18 +55,14 @@ def create(node: Any, argv: list[str] | None = None) -> SimNode:
     from drillstring_sim.model import Simulator, SolverError, StaticSolveError
 
     params = declare_params(node)
-    unknown = sorted(n for n in _parameter_overrides(node) if not node.has_parameter(n))
-    if unknown:
-        addressed = addressed_parameter_names(
-            sys.argv if argv is None else argv, node.get_name(), node.get_fully_qualified_name()
-        )
-        named = [n for n in unknown if n in addressed]
-        if named:
-            known = ", ".join(s.name for s in PARAM_SPECS)
-            raise ParamError(f"unknown parameter(s) {', '.join(named)}; known: {known}")
+    named, wildcard = unknown_parameters(node, sys.argv if argv is None else argv)
+    if named:
+        known = ", ".join(s.name for s in PARAM_SPECS)
+        raise ParamError(f"unknown parameter(s) {', '.join(named)}; known: {known}")
+    if wildcard:
         node.get_logger().info(
             "ignored parameter(s) of a wildcard params-file section that this node does not "
-            f"have: {', '.join(unknown)}"
+            f"have: {', '.join(wildcard)}"
         )
     path = params.config_file or None
     if path is not None and not Path(path).is_file():
@@ -112,56 +107,6 @@ def create(node: Any, argv: list[str] | None = None) -> SimNode:
     visual.attach(sim_node)  # string/markers, /tf and /tf_static: the 3-D view
     motion.attach(sim_node)  # platform/motion, the MRU of an active heave compensator
     return sim_node
-
-
-def _parameter_overrides(node: Any) -> list[str]:
-    """Names given with -p or a params file (rclpy keeps them, undeclared, on the node)."""
-    return list(getattr(node, "_parameter_overrides", {}))
-
-
-def _ros_arg_pairs(argv: list[str]) -> list[tuple[str, str]]:
-    """(flag, value) pairs of ``-p``/``--param`` and ``--params-file`` inside ``--ros-args``."""
-    pairs = []
-    in_ros_args = False
-    for i, arg in enumerate(argv):
-        if arg == "--ros-args":
-            in_ros_args = True
-        elif arg == "--":
-            in_ros_args = False
-        elif in_ros_args and arg in ("-p", "--param", "--params-file") and i + 1 < len(argv):
-            pairs.append(("--params-file" if arg == "--params-file" else "-p", argv[i + 1]))
-    return pairs
-
-
-def _flatten(prefix: str, value: Any, names: set[str]) -> None:
-    if isinstance(value, dict):
-        for key, item in value.items():
-            _flatten(f"{prefix}.{key}" if prefix else str(key), item, names)
-    else:
-        names.add(prefix)
-
-
-def addressed_parameter_names(argv: list[str], node_name: str, fq_name: str) -> set[str]:
-    """Parameter names given to this node by name: ``-p name:=value``, and params-file
-    sections keyed by the node's name or fully qualified name (not ``/**`` or other
-    wildcards, whose parameters a node that does not know them ignores)."""
-    names: set[str] = set()
-    keys = {node_name, fq_name, fq_name.lstrip("/")}
-    for flag, value in _ros_arg_pairs(argv):
-        if flag == "-p":
-            names.add(value.split(":=", 1)[0])
-            continue
-        try:
-            doc = yaml.safe_load(Path(value).read_text())
-        except (OSError, yaml.YAMLError):
-            continue
-        if not isinstance(doc, dict):
-            continue
-        for key, section in doc.items():
-            if "*" in str(key) or str(key) not in keys or not isinstance(section, dict):
-                continue
-            _flatten("", section.get("ros__parameters", {}), names)
-    return names
 
 
 def _missing_params_files(argv: list[str]) -> str | None:
