@@ -10,7 +10,6 @@ by nodes the tests kill with SIGKILL - are removed at the end.
 from __future__ import annotations
 
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -24,8 +23,13 @@ import pytest
 # the lockstep_sim fixture of the package (drillstring_sim/testing.py), used by test_hil.py
 pytest_plugins = ["drillstring_sim.testing"]
 
-# Domain IDs 0..101 are the portable range (port arithmetic); 0 is everyone's default.
-os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 101))
+# Domain IDs 0..101 are the portable range (port arithmetic); 0 is everyone's default. The
+# session's domain is leased (a lock file held until the session ends), so that no bench of
+# the lockstep_sim fixture or the hil runner, here or in another session, takes it meanwhile.
+from drillstring_sim.hil.processes import lease_domain  # noqa: E402 (no ROS import)
+
+_SESSION_DOMAIN = lease_domain()
+os.environ["ROS_DOMAIN_ID"] = str(_SESSION_DOMAIN.domain_id)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_STATIC_PEERS", None)
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")

@@ -14,10 +14,13 @@ from drillstring_sim.control import (
     AhcGains,
     SoftTorque,
     SoftTorqueGains,
+    actuator_limits,
     compensator_properties,
     torsional_properties,
+    with_nameplate_factors,
 )
 from drillstring_sim.control.discrete import PI, LowPass, RateLimiter
+from drillstring_sim.control.parameters import NODE_PARAMETERS
 
 
 @pytest.fixture(scope="module")
@@ -100,24 +103,85 @@ def _softtorque(default_cfg: dict, **tuning: float) -> SoftTorque:
     return SoftTorque.from_config(default_cfg, **tuning)
 
 
+def _with_limits(cfg: dict, **inputs: float) -> dict:
+    """A copy of ``cfg`` whose plant has other actuator limits (config ``inputs``)."""
+    return {**cfg, "inputs": {**cfg["inputs"], **inputs}}
+
+
+def _engage(ctl: SoftTorque, speed: float, torque: float, t: float = 0.0) -> float:
+    """Samples at constant speed and torque until the law engages (a string that does not
+    stick: one first-mode period at the set-point); returns the time of the last sample."""
+    while not ctl.engaged:
+        ctl.update(t, {"top_drive_speed_rad_s": speed, "surface_torque_nm": torque})
+        t += 0.01
+        assert t < 100.0
+    return t - 0.01
+
+
 def test_softtorque_yields_to_a_torque_step_by_one_over_z_then_recovers(
     default_cfg: dict,
 ) -> None:
-    ctl = _softtorque(default_cfg, accel_max_rad_s2=1e6)
+    cfg = _with_limits(default_cfg, rotary_acceleration_limit_rad_s2=1000.0)
+    ctl = _softtorque(cfg, filter_factor=0.0)
     g = ctl.gains
-    ctl.update(0.0, {"top_drive_speed_rad_s": 5.0, "surface_torque_nm": 10000.0})
-    cmd = ctl.update(0.01, {"top_drive_speed_rad_s": 5.0, "surface_torque_nm": 10500.0})
+    assert g.accel_max_rad_s2 == 1000.0  # the plant's limit by default
+    t = _engage(ctl, 5.0, 10000.0)
+    assert ctl.engaged_at_s == pytest.approx(g.engage_after_s, abs=0.011)
+    t += 0.01
+    cmd = ctl.update(t, {"top_drive_speed_rad_s": 5.0, "surface_torque_nm": 10500.0})
     drop = 500.0 * (1.0 - (1.0 - math.exp(-0.01 / g.torque_mean_tau_s)))
     assert cmd["rotary_speed_cmd_rad_s"] == pytest.approx(5.0 - drop / g.impedance_nm_s_rad, 1e-3)
-    t = 0.01
     for _ in range(int(10 * g.torque_mean_tau_s / 0.01)):
         t += 0.01
         cmd = ctl.update(t, {"top_drive_speed_rad_s": 5.0, "surface_torque_nm": 10500.0})
     assert cmd["rotary_speed_cmd_rad_s"] == pytest.approx(5.0, abs=0.01)
 
 
-def test_softtorque_respects_speed_and_acceleration_limits(default_cfg: dict) -> None:
-    ctl = _softtorque(default_cfg, speed_max_rad_s=8.0, accel_max_rad_s2=5.0)
+def test_softtorque_filters_the_fed_back_torque(default_cfg: dict) -> None:
+    """The torque filter: a corner filter_factor times the first-mode frequency, so a
+    one-sample torque spike moves the command by a small fraction of spike / Z."""
+    cfg = _with_limits(default_cfg, rotary_acceleration_limit_rad_s2=1000.0)
+    ctl = _softtorque(cfg)
+    props = torsional_properties(cfg)
+    tau_f = props.first_mode_period_s / (2 * math.pi * 10.0)
+    assert ctl.gains.torque_filter_tau_s == pytest.approx(tau_f)
+    t = _engage(ctl, 5.0, 10000.0) + 0.01
+    cmd = ctl.update(t, {"top_drive_speed_rad_s": 5.0, "surface_torque_nm": 11000.0})
+    unfiltered = 1000.0 / ctl.gains.impedance_nm_s_rad
+    assert 5.0 - cmd["rotary_speed_cmd_rad_s"] < 0.1 * unfiltered
+
+
+def test_softtorque_starts_stiff_and_engages_after_the_breakaway(default_cfg: dict) -> None:
+    """From rest: the command ramps to the set-point at the plant's slew limit and holds it
+    (no soft start) while the string winds up; the law engages at the first trough after the
+    torque has fallen from its peak (the bit broke loose), the torque mean at the middle of the
+    swing."""
+    ctl = _softtorque(default_cfg)
+    limits = actuator_limits(default_cfg)
+    assert ctl.gains.accel_max_rad_s2 == limits.rotary_accel_max_rad_s2 == 3.0
+    speed, t, last = 0.0, 0.0, None
+    torques = [19500.0, 20000.0, 17000.0, 14000.0, 12500.0, 13000.0, 14000.0]
+    cmds = []
+    for k in range(400):  # 4 s: the ramp (5 rad/s at 3 rad/s^2) and a wind-up
+        torque = min(50.0 * k, 19000.0)
+        cmd = ctl.update(t, {"top_drive_speed_rad_s": speed, "surface_torque_nm": torque})
+        cmds.append(cmd["rotary_speed_cmd_rad_s"])
+        if last is not None:
+            assert cmd["rotary_speed_cmd_rad_s"] - last <= 3.0 * 0.01 + 1e-12
+        last = cmd["rotary_speed_cmd_rad_s"]
+        speed = last
+        t += 0.01
+    assert cmds[-1] == pytest.approx(5.0) and not ctl.engaged  # at speed, still winding up
+    assert ctl.integral_rad_s == 0.0
+    for torque in torques:  # the peak (20 kN m), the fall (breakaway) and the trough (12.5)
+        ctl.update(t, {"top_drive_speed_rad_s": 5.0, "surface_torque_nm": torque})
+        t += 0.01
+    assert ctl.engaged and ctl.engaged_at_s == pytest.approx(t - 0.01)
+    assert ctl._mean.value == pytest.approx(0.5 * (20000.0 + 12500.0))
+
+
+def test_softtorque_respects_the_plant_limits(default_cfg: dict) -> None:
+    ctl = _softtorque(default_cfg, speed_max_rad_s=8.0, accel_max_rad_s2=2.0)
     rng = np.random.default_rng(1)
     t, last = 0.0, None
     for _ in range(3000):
@@ -131,8 +195,14 @@ def test_softtorque_respects_speed_and_acceleration_limits(default_cfg: dict) ->
         )["rotary_speed_cmd_rad_s"]
         assert 0.0 <= cmd <= 8.0
         if last is not None:
-            assert abs(cmd - last) <= 5.0 * 0.01 + 1e-12
+            assert abs(cmd - last) <= 2.0 * 0.01 + 1e-12
         last = cmd
+    assert ctl.engaged  # the random torque broke loose
+    # the plant's limits are the ceiling: a controller never commands past them
+    with pytest.raises(ValueError, match=r"accel_max_rad_s2 = 50 exceeds .* 3 \(inputs\."):
+        _softtorque(default_cfg, accel_max_rad_s2=50.0)
+    with pytest.raises(ValueError, match=r"speed_max_rad_s = 30 .*rotary_speed_limit_rad_s"):
+        _softtorque(default_cfg, speed_max_rad_s=30.0)
 
 
 def test_controllers_hold_their_command_on_bad_samples(default_cfg: dict) -> None:
@@ -205,11 +275,8 @@ def _heave_run(
     comp = compensator_properties(default_cfg)
     period = default_cfg["platform"]["heave"]["period_s"]
     k_t, k_s, mass = comp.gas_stiffness_n_m, 2.8e5, 2.0e5  # string: ORACLES series stiffness
-    b, alpha, vreg = (
-        comp.damping_coefficient,
-        comp.damping_exponent,
-        comp.velocity_regularisation_m_s,
-    )
+    b, alpha = comp.damping_coefficient, comp.damping_exponent
+    vreg = default_cfg["compensator"]["velocity_regularisation_m_s"]  # the plant's (the model's)
     dt, ctl_every = 1e-3, 10
     x = v = force = 0.0
     n = int(6 * period / dt)
@@ -295,3 +362,60 @@ def test_ahc_output_is_limited_and_rejects_bad_gains(default_cfg: dict) -> None:
         )
     with pytest.raises(ValueError, match="impedance"):
         SoftTorqueGains(0.0, 1.0, 0.0, 0.0, 1.0, 1.0)
+
+
+def test_ahc_takes_the_plant_limits_and_the_nameplate_law(default_cfg: dict) -> None:
+    ctl = ActiveHeaveCompensation.from_config(default_cfg)
+    limits = actuator_limits(default_cfg)
+    assert ctl.gains.force_max_n == limits.force_max_n == 5.0e5
+    assert ctl.gains.force_rate_max_n_s == limits.force_rate_max_n_s == 1.0e6
+    with pytest.raises(ValueError, match=r"force_max_n = 1e\+06 exceeds"):
+        ActiveHeaveCompensation.from_config(default_cfg, force_max_n=1.0e6)
+    lower = ActiveHeaveCompensation.from_config(default_cfg, force_rate_max_n_s=2.0e5)
+    assert lower.gains.force_rate_max_n_s == 2.0e5
+    # the feed-forward is the nameplate's damper law, not the model's regularised one
+    g = ctl.gains
+    for v in (-0.8, -1e-5, 0.0, 1e-5, 0.3):
+        expected = g.gas_stiffness_n_m * 0.2 + math.copysign(
+            g.damping_coefficient * abs(v) ** g.damping_exponent, v
+        )
+        assert ctl._passive_heave_force_n(0.2, v) == expected
+
+
+def test_nameplate_factors_scale_what_the_controller_tunes_from(default_cfg: dict) -> None:
+    scaled = with_nameplate_factors(
+        default_cfg,
+        {"compensator.initial_pressure_pa": 1.2, "compensator.damping_coefficient": 0.7},
+    )
+    assert default_cfg["compensator"]["initial_pressure_pa"] == 3.25e6  # the plant's: unchanged
+    k0 = compensator_properties(default_cfg).gas_stiffness_n_m
+    k1 = compensator_properties(scaled).gas_stiffness_n_m
+    assert k1 == pytest.approx(1.2 * k0)
+    assert ActiveHeaveCompensation.from_config(scaled).gains.damping_coefficient == pytest.approx(
+        0.7 * 2860.0
+    )
+    with pytest.raises(ValueError, match=r"compensator\.pressure"):
+        with_nameplate_factors(default_cfg, {"compensator.pressure": 1.2})
+    with pytest.raises(ValueError, match="must be > 0"):
+        with_nameplate_factors(default_cfg, {"compensator.gas_volume_m3": -1.0})
+
+
+def test_node_parameter_tables_are_the_tuning_arguments() -> None:
+    """Every parameter of a controller node (control/parameters.py) is a keyword of its
+    law's tuning, or the node's own plumbing: a renamed tuning argument fails here."""
+    import inspect
+
+    plumbing = {"max_sample_age_s", "initial_command_period_s", "nameplate_factors"}
+    for node, tuned, extra in (
+        ("softtorque_node", SoftTorqueGains.tuned, {"speed_setpoint_rad_s"}),
+        ("ahc_node", AhcGains.tuned, set()),
+    ):
+        kwargs = {
+            n
+            for n, p in inspect.signature(tuned).parameters.items()
+            if p.kind is inspect.Parameter.KEYWORD_ONLY
+        }
+        names = {p.name for p in NODE_PARAMETERS[node]}
+        assert names - plumbing - extra == kwargs, node
+        for p in NODE_PARAMETERS[node]:
+            assert p.check(p.default) == "", p

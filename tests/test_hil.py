@@ -1,22 +1,28 @@
 """Controller nodes against sim_node in lockstep (drillstring_sim.testing), the HIL runner.
 
 Coarse meshes (100 m elements) and a few seconds of simulated time: these prove the wiring
-(signals, stamps, one command per period, determinism, KPI files), not the control quality,
-which the runner measures on the shipped scenarios (docs/controllers.md).
+(signals, stamps, one command per period, determinism, the plant's limits, refusals, KPI
+files, the matched-speed baseline), not the control quality, which the slow test
+tests/test_hil_targets.py asserts on the shipped scenarios (docs/controllers.md).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from drillstring_sim.bag.reader import bag_info, read_bag, read_float64
-from drillstring_sim.hil.kpis import KPI_KEYS
+from drillstring_sim.hil.kpis import KPI_KEYS, run_config
 from drillstring_sim.hil.scenario import ScenarioError, load_scenario
+from drillstring_sim.measurements import Mru, MruSpec
+from drillstring_sim.testing import LockstepSim
 
 REPO = Path(__file__).resolve().parents[1]
 CASES = REPO / "config" / "cases"
@@ -35,9 +41,8 @@ def test_softtorque_node_closes_the_loop_in_lockstep(lockstep_sim) -> None:
         wait_for=["rotary_speed_cmd"],
         duration_s=2.0,
     )
-    sim.start_node("softtorque_node", {"accel_max_rad_s2": 50.0})
-    assert sim.run(timeout_s=180) == 0, sim.sim.output()[-2000:]
-    assert sim.lockstep_timeouts == 0
+    sim.start_node("softtorque_node")
+    sim.run(timeout_s=180)
     bag = sim.bag()
     periods = _count(bag, "/sim/applied_inputs")
     assert periods == 200
@@ -46,23 +51,38 @@ def test_softtorque_node_closes_the_loop_in_lockstep(lockstep_sim) -> None:
     _, cmd = read_float64(bag, ["/rotary_speed_cmd"])["/rotary_speed_cmd"]
     assert np.all(np.isfinite(cmd)) and np.all((cmd >= 0.0) & (cmd <= 25.0))
     rec = sim.record()
-    # the applied rotary speed is the controller's (slew-limited by the model), not the case's
-    # constant 9.42 rad/s step: it yields to the wind-up torque
-    assert np.ptp(rec.rotary_speed_cmd_rad_s) > 0.1
-    assert "tuned from /sim/config" in sim.nodes[0].output()
+    # the stiff start: from rest (the static state) to the set-point at the plant's slew limit
+    # (inputs.rotary_acceleration_limit_rad_s2 = 3 rad/s^2, read from /sim/config), never
+    # faster: the raw commands the node sent step by at most 3 rad/s^2 x 10 ms
+    raw = rec.rotary_speed_cmd_raw_rad_s
+    assert np.all(np.isfinite(raw)) and raw[0] == 0.0
+    assert np.max(np.diff(raw)) <= 3.0 * 0.01 + 1e-9
+    # (the initial command and the first sample's answer hold the measured 0; then 198 steps)
+    assert np.max(raw) == pytest.approx(3.0 * 0.01 * 198, abs=1e-9)
+    # the applied command follows the raw one through the plant's first-order hold (a step
+    # behind at most); the measured top speed (joint_states) is what the prescribed top drive
+    # turns at
+    assert np.max(np.abs(rec.rotary_speed_cmd_rad_s - raw)) <= 3.0 * 0.01 + 1e-9
+    assert np.allclose(rec.top_drive_speed_rad_s, rec.rotary_speed_cmd_rad_s, rtol=0, atol=1e-9)
+    log = sim.nodes[0].output()
+    assert "tuned from /sim/config" in log and "accel_max_rad_s2 = 3" in log
 
 
-def _ahc_run(lockstep_sim, duration_s: float):
+def _ahc_run(lockstep_sim, duration_s: float, overrides: list[str] = ()) -> LockstepSim:
     sim = lockstep_sim(
         config_file=str(CASES / "s3_5_heave1_5.yaml"),
-        overrides=COARSE,
+        overrides=[*COARSE, *overrides],
         wait_for=["compensator/force_cmd"],
         duration_s=duration_s,
     )
     sim.start_node("ahc_node")
-    assert sim.run(timeout_s=180) == 0, sim.sim.output()[-2000:]
-    assert sim.lockstep_timeouts == 0
+    sim.run(timeout_s=180)
     return sim
+
+
+def _motion(bag: Path) -> np.ndarray:
+    msgs = read_bag(bag, ["/platform/motion"])["/platform/motion"].messages
+    return np.array([[m.pose.pose.position.z, m.twist.twist.linear.z] for m in msgs])
 
 
 def test_ahc_node_closes_the_loop_deterministically(lockstep_sim) -> None:
@@ -75,18 +95,35 @@ def test_ahc_node_closes_the_loop_deterministically(lockstep_sim) -> None:
     assert np.max(np.abs(force)) > 1e3
     late = rec.t_s > 0.5
     assert np.all(np.sign(force[late]) == -np.sign(heave[late]))
-    # the MRU output: heave as applied, rate = its backward difference, same stamps
-    motion = read_bag(bag, ["/platform/motion"])["/platform/motion"]
-    z = np.array([m.pose.pose.position.z for m in motion.messages])
-    dz = np.array([m.twist.twist.linear.z for m in motion.messages])
-    assert np.allclose(z, heave, atol=1e-12)
+    # the ideal MRU: heave as applied, rate = its backward difference, same stamps
+    z, dz = _motion(bag).T
+    assert np.array_equal(z, heave)
     omega = 2 * math.pi / 11.2
     expected = 1.5 * omega * np.cos(omega * rec.t_s)  # the case's heave 1.5 sin(omega t)
     assert np.allclose(dz[1:], expected[1:], atol=1.5 * omega * omega * 0.01)
-    # lockstep: a second run is the same to the bit
-    second = _ahc_run(lockstep_sim, 1.5)
-    assert np.array_equal(second.record().wob_n, rec.wob_n)
-    assert np.array_equal(second.record().compensator_force_cmd_n, force)
+    # an MRU with noise, delay and bias drift (config sensors): what measurements.Mru makes of
+    # the applied heave, and a lockstep run again the same to the bit
+    sensors = ["sensors.mru_noise_m=0.01", "sensors.mru_delay_s=0.05", "sensors.mru_seed=4"]
+    sensors.append("sensors.mru_bias_m_per_h=3.6")
+    noisy = [_ahc_run(lockstep_sim, 1.5, sensors) for _ in range(2)]
+    config = run_config(noisy[0].bag())
+    assert config["sensors"]["mru_noise_m"] == 0.01  # recorded in the bag
+    mru = Mru(0.01, MruSpec.from_mapping(config))
+    rec_n = noisy[0].record()
+    outs = [
+        type("Out", (), {"t_s": t, "heave_m": h, "drift_x_m": x, "drift_y_m": y})
+        for t, h, x, y in zip(
+            rec_n.t_s, rec_n.heave_m, rec_n.drift_x_m, rec_n.drift_y_m, strict=True
+        )
+    ]
+    model = np.array([mru.sample(o)[2::3] for o in outs])
+    measured = _motion(noisy[0].bag())
+    # (the record's times are the stamps, the MRU's the model times: equal to a few ulp)
+    assert np.allclose(measured, model, rtol=0, atol=1e-9)
+    assert 0.005 < np.std(measured[:, 0] - rec_n.heave_m) < 0.02
+    assert np.array_equal(measured, _motion(noisy[1].bag()))
+    assert np.array_equal(noisy[1].record().compensator_force_cmd_n, rec_n.compensator_force_cmd_n)
+    assert not np.array_equal(rec_n.compensator_force_cmd_n, force)  # the errors act
 
 
 def test_example_controller_with_the_fixture(lockstep_sim) -> None:
@@ -97,23 +134,138 @@ def test_example_controller_with_the_fixture(lockstep_sim) -> None:
         duration_s=1.0,
     )
     sim.start_node("example_controller", {"speed_rad_s": 4.0})
-    assert sim.run(timeout_s=180) == 0
-    assert sim.lockstep_timeouts == 0
+    sim.run(timeout_s=180)
     _, cmd = read_float64(sim.bag(), ["/rotary_speed_cmd"])["/rotary_speed_cmd"]
     assert cmd.size in (100, 101) and cmd[0] == pytest.approx(4.0)
+
+
+@pytest.mark.parametrize(
+    ("node", "args", "message"),
+    [
+        ("softtorque_node", ["-p", "impedance_factr:=2.0"], "unknown parameter(s) impedance_factr"),
+        ("ahc_node", ["-p", "force_max_n:=-5.0"], "force_max_n"),
+        ("ahc_node", ["-p", "nameplate_factors:=['compensator.initial_pressure_pa']"], "entry"),
+        ("example_controller", ["-p", "gian:=1.0"], "unknown parameter(s) gian"),
+    ],
+)
+def test_controller_nodes_refuse_bad_parameters(
+    node: str, args: list[str], message: str, ros_env: dict[str, str]
+) -> None:
+    from drillstring_sim.hil.processes import NODE_MODULES
+
+    proc = subprocess.run(
+        [sys.executable, *NODE_MODULES[node], "--ros-args", *args],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    err = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(err) == 1 and message in err[0] and f"{node}: error:" in err[0], proc.stderr
+    assert "Traceback" not in proc.stdout + proc.stderr
+
+
+def test_a_limit_above_the_plants_ends_the_controller_with_its_reason(lockstep_sim) -> None:
+    """The plant's top-drive slew is 3 rad/s^2 (/sim/config): a controller told 50 refuses
+    to run (exit 2), and the fixture fails the test with the node's own error line."""
+    sim = lockstep_sim(
+        config_file=str(CASES / "s2_8_kyllingstad.yaml"),
+        overrides=COARSE,
+        wait_for=["rotary_speed_cmd"],
+        duration_s=1.0,
+        params={"lockstep_timeout_s": 60.0},
+    )
+    sim.start_node("softtorque_node", {"accel_max_rad_s2": 50.0})
+    with pytest.raises(pytest.fail.Exception) as info:
+        sim.run(timeout_s=180)
+    text = str(info.value)
+    assert "softtorque_node exited with code 2" in text
+    assert "accel_max_rad_s2 = 50 exceeds the plant's limit 3" in text.splitlines()[0]
+
+
+def test_the_fixture_resolves_from_the_caller_and_fails_with_the_reason(
+    lockstep_sim, tmp_path: Path
+) -> None:
+    (tmp_path / "ctl.py").write_text("print('hello')\n")
+    sim = LockstepSim(tmp_path / "w", base_dir=tmp_path, config_file="nope.yaml", duration_s=1)
+    try:
+        assert sim.command(["python3", "ctl.py", "--x"]) == [
+            sys.executable,
+            str(tmp_path / "ctl.py"),
+            "--x",
+        ]
+        assert sim.sim_params["config_file"] == "nope.yaml"  # not there: left as given
+        # a bench's domain is its own: not the session's, not another bench's
+        other = lockstep_sim(duration_s=1.0)
+        assert len({sim.domain_id, other.domain_id, int(os.environ["ROS_DOMAIN_ID"])}) == 3
+    finally:
+        sim.stop()
+    # sim_node refuses the missing file: the test fails with its own line, not `2 == 0`
+    bad = lockstep_sim(config_file="no_such_case.yaml", duration_s=1.0)
+    with pytest.raises(pytest.fail.Exception) as info:
+        bad.run(timeout_s=120)
+    first = str(info.value).splitlines()[0]
+    assert "sim_node exited with code 2" in first and "no_such_case.yaml" in first
+    assert bad.run(timeout_s=120, check=False) == 2
+
+
+def test_the_fixture_fails_on_a_lockstep_timeout(lockstep_sim, tmp_path: Path) -> None:
+    """A controller that answers only the first sample: the fixture fails at the first
+    lockstep timeout instead of letting the run go on without the controller."""
+    script = tmp_path / "mute.py"
+    script.write_text(
+        "import sys, rclpy\n"
+        "from rclpy.node import Node\n"
+        "from rclpy.qos import qos_profile_sensor_data\n"
+        "from sensor_msgs.msg import JointState\n"
+        "from std_msgs.msg import Float64\n"
+        "rclpy.init(args=sys.argv)\n"
+        "node = Node('mute')\n"
+        "pub = node.create_publisher(Float64, 'rotary_speed_cmd', qos_profile_sensor_data)\n"
+        "state = {'answered': 0}\n"
+        "def on(msg):\n"
+        "    if state['answered'] < 1:\n"
+        "        state['answered'] += 1\n"
+        "        pub.publish(Float64(data=1.0))\n"
+        "node.create_subscription(JointState, 'joint_states', on, qos_profile_sensor_data)\n"
+        "def first():\n"
+        "    if state['answered'] == 0 and pub.get_subscription_count():\n"
+        "        pub.publish(Float64(data=1.0))\n"
+        "node.create_timer(0.5, first)\n"
+        "rclpy.spin(node)\n"
+    )
+    sim = lockstep_sim(
+        config_file=str(CASES / "s2_8_kyllingstad.yaml"),
+        overrides=COARSE,
+        wait_for=["rotary_speed_cmd"],
+        duration_s=2.0,
+        params={"lockstep_timeout_s": 2.0},
+        base_dir=tmp_path,
+    )
+    sim.start_node(["python3", "mute.py"])
+    with pytest.raises(pytest.fail.Exception, match="lockstep timeout"):
+        sim.run(timeout_s=180)
+
+
+def _short_scenario(tmp_path: Path, text: str, name: str = "short") -> Path:
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(text)
+    return path
 
 
 def test_hil_runner_writes_kpis_and_report(tmp_path: Path) -> None:
     from drillstring_sim.cli import main
 
-    scenario = tmp_path / "short.yaml"
-    scenario.write_text(
+    scenario = _short_scenario(
+        tmp_path,
         "name: short\n"
         f"case: {CASES / 's3_5_heave1_5.yaml'}\n"
         f"overrides: {COARSE}\n"
         "duration_s: 3.0\nanalysis_start_s: 1.0\n"
         "controllers:\n  - node: ahc_node\n"
         "gains: automatic\n"
+        "targets: {bounce_events_max: 0, stable: true}\n",
     )
     out = tmp_path / "out"
     assert main(["hil", str(scenario), "--out", str(out), "--timeout-s", "300"]) == 0
@@ -122,23 +274,84 @@ def test_hil_runner_writes_kpis_and_report(tmp_path: Path) -> None:
         assert set(KPI_KEYS) <= set(kpis[run])
         assert kpis[run]["duration_s"] == pytest.approx(2.0, abs=0.02)
         assert (out / kpis[run]["bag"] / "metadata.yaml").is_file()
-    assert kpis["controlled"]["lockstep_wait_for"] == ["compensator/force_cmd"]
-    assert kpis["controlled"]["lockstep_timeouts"] == 0
+        assert kpis[run]["setpoint_rad_s"] == 5.0
+        assert kpis[run]["commands_past_limits"] == 0
+    c = kpis["controlled"]
+    assert c["lockstep_wait_for"] == ["compensator/force_cmd"] and c["lockstep_timeouts"] == 0
     assert kpis["baseline"]["clock_mode"] == "fast"
     # the AHC acts: the WOB heave component is not the baseline's
-    assert kpis["controlled"]["wob_heave_amplitude_n"] != kpis["baseline"]["wob_heave_amplitude_n"]
+    assert c["wob_heave_amplitude_n"] != kpis["baseline"]["wob_heave_amplitude_n"]
+    # the AHC does not touch the top drive: the same speed, no matched baseline
+    assert c["comparison"]["baseline"]["same_speed"] and kpis["matched_baselines"] == {}
+    assert set(c["targets"]) == {"bounce_events_max", "stable"}
+    assert kpis["targets_met"] == all(t["met"] for t in c["targets"].values())
+    assert kpis["measured"]["commit"] and kpis["command"].startswith("drillstring-sim hil ")
     report = (out / "report.md").read_text()
-    assert "| stick_fraction |" in report
+    assert "| stick_fraction |" in report and "the comparison is at the same speed" in report
+    assert "## KPI definitions" in report and "(max - min) / (2 set-point)" in report
     for fig in ("bit_speed", "wob", "surface_torque", "stroke", "wob_spectrum"):
         assert (out / "figures" / f"{fig}.png").is_file()
     # a second run into the same folder is refused, with a one-line error
     assert main(["hil", str(scenario), "--out", str(out)]) == 1
 
 
-@pytest.mark.parametrize("name", ["softtorque_kn", "softtorque_s3_3", "ahc_heave1_5"])
-def test_shipped_scenarios_load(name: str) -> None:
-    scn = load_scenario(SCENARIOS / f"{name}.yaml")
-    assert scn.controllers and scn.gains and scn.analysis_start_s < scn.duration_s
+def test_hil_runner_adds_a_baseline_at_the_controlled_speed(tmp_path: Path) -> None:
+    """A controller that turns at 4 rad/s on the 9.42 rad/s case: not the baseline's speed,
+    so the runner adds a baseline at the controlled run's mean speed and reports both."""
+    from drillstring_sim.hil.runner import run_scenario
+
+    scenario = _short_scenario(
+        tmp_path,
+        "name: slow\n"
+        f"case: {CASES / 's2_8_kyllingstad.yaml'}\n"
+        f"overrides: {COARSE}\n"
+        "duration_s: 3.0\nanalysis_start_s: 2.0\n"
+        "controllers:\n  - node: example_controller\n    parameters: {speed_rad_s: 4.0}\n"
+        "gains: fixed\n",
+        "slow",
+    )
+    scn = load_scenario(scenario)
+    result = run_scenario(scn, tmp_path / "out", timeout_s=300, progress=lambda _: None)
+    c, m = result["controlled"], result["matched_baselines"]["controlled"]
+    assert c["comparison"]["baseline"]["same_speed"] is False
+    assert m["label"] == "baseline_matched"
+    assert m["setpoint_rad_s"] == pytest.approx(c["top_drive_speed_mean_rad_s"])
+    assert m["top_drive_speed_mean_rad_s"] == pytest.approx(m["setpoint_rad_s"], rel=1e-9)
+    assert c["comparison"]["baseline_matched"]["same_speed"] is True
+    # ratios over each run's own set-point: the matched baseline's is the matched speed
+    assert m["bit_speed_max_over_setpoint"] == pytest.approx(
+        m["bit_speed_max_rad_s"] / m["setpoint_rad_s"]
+    )
+    assert c["bit_speed_max_over_setpoint"] == pytest.approx(c["bit_speed_max_rad_s"] / 9.42)
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "a baseline at the controlled run's mean speed" in report
+    assert "| KPI | baseline | baseline_matched | controlled |" in report
+
+
+def test_every_shipped_scenario_loads() -> None:
+    """Every scenario file and sweep that ships is valid: its case, overrides, controller
+    parameters (against each node's own table), nameplate keys and targets."""
+    paths = sorted(SCENARIOS.glob("*.yaml")) + sorted(SCENARIOS.glob("sweeps/*.yaml"))
+    assert len(paths) >= 7
+    for path in paths:
+        scn = load_scenario(path)
+        assert scn.controllers and scn.gains and scn.analysis_start_s < scn.duration_s, path
+        assert scn.targets, f"{path}: no targets"
+    mismatch = load_scenario(SCENARIOS / "ahc_heave1_5_mismatch.yaml")
+    assert len(mismatch.runs) == 5
+    specs = mismatch.controllers_of(mismatch.runs[1])
+    assert specs[0].parameters["nameplate_factors"] == [
+        "compensator.initial_pressure_pa=1.2",
+        "compensator.damping_coefficient=1.3",
+    ]
+    sweep = load_scenario(SCENARIOS / "sweeps" / "softtorque_only_s3_3_impedance.yaml")
+    assert len(sweep.runs) == 15
+    assert sweep.runs[0].parameters == {
+        "softtorque_node": {"impedance_factor": 0.7, "mean_periods": 0.5}
+    }
+
+
+_OK = "duration_s: 5\ncontrollers: [{node: ahc_node}]\n"
 
 
 @pytest.mark.parametrize(
@@ -150,11 +363,109 @@ def test_shipped_scenarios_load(name: str) -> None:
         ("duration_s: 5\ncase: missing.yaml\ncontrollers: [{node: ahc_node}]\n", "no such file"),
         ("duration_s: 5\nspeed: 3\ncontrollers: [{node: ahc_node}]\n", "unknown key(s) speed"),
         ("[1, 2", "not valid YAML"),
+        (
+            "duration_s: 5\ncontrollers: [{node: softtorque_node, parameters: "
+            "{accel_max_rad_s: 3}}]\n",
+            "unknown parameter(s) accel_max_rad_s of softtorque_node; known:",
+        ),
+        (
+            "duration_s: 5\ncontrollers: [{node: ahc_node, parameters: {guard_factor: -1}}]\n",
+            "guard_factor = -1 outside",
+        ),
+        ("duration_s: 5\ncontrollers: [{node: ahc_node, param: {}}]\n", "unknown key(s) param"),
+        (_OK + "overrides: [numerics.dt=1]\n", "the case with its overrides"),
+        (_OK + "nameplate: {compensator.pressure: 1.1}\n", "compensator.pressure"),
+        (_OK + "variants: [{name: a, overrides: [platform.heave.amplitude_m=1]}]\n", "sensors"),
+        (_OK + "variants: [{name: a}, {name: a}]\n", "variant names repeat"),
+        (_OK + "variants: [{name: a, parameters: {softtorque_node: {}}}]\n", "map controller"),
+        (_OK + "targets: {wob_heave_max: 1}\n", "targets: unknown wob_heave_max"),
+        (_OK + "targets: {stable: false}\n", "must be true"),
+        (_OK + "grid: {ahc_node.feedforward_gain: [0.5, 5.0]}\n", "feedforward_gain = 5.0"),
+        (_OK + "grid: {a: [1]}\nvariants: [{name: b}]\n", "not both"),
+        (
+            "duration_s: 5\ncontrollers: [{node: softtorque_node, parameters: "
+            "{speed_setpoint_rad_s: 6.0}}]\n",
+            "differs from the case's top_drive.rotary_speed_rad_s",
+        ),
     ],
 )
 def test_bad_scenarios_are_refused(tmp_path: Path, text: str, message: str) -> None:
     path = tmp_path / "bad.yaml"
     path.write_text(text)
-    with pytest.raises(ScenarioError, match=None) as info:
+    with pytest.raises(ScenarioError) as info:
         load_scenario(path)
     assert message in str(info.value)
+
+
+def test_docs_hold_a_generated_block_for_every_shipped_scenario() -> None:
+    """docs/controllers.md: each shipped scenario's results are a block that `hil
+    --write-docs` wrote (its command, commit and date first), none copied by hand."""
+    text = (REPO / "docs" / "controllers.md").read_text()
+    paths = sorted(SCENARIOS.glob("*.yaml")) + sorted(SCENARIOS.glob("sweeps/*.yaml"))
+    for path in paths:
+        name = load_scenario(path).name
+        begin, end = f"<!-- hil:{name}:begin -->", f"<!-- hil:{name}:end -->"
+        assert begin in text and end in text, name
+        block = text.split(begin, 1)[1].split(end, 1)[0].strip()
+        assert block.startswith("Generated by `drillstring-sim hil "), (name, block[:80])
+        assert " at commit " in block.splitlines()[0], name
+
+
+def test_write_docs_replaces_the_block(tmp_path: Path) -> None:
+    from drillstring_sim.hil.report import docs_block, write_docs
+
+    docs = tmp_path / "c.md"
+    docs.write_text("head\n<!-- hil:x:begin -->\nold\n<!-- hil:x:end -->\ntail\n")
+    base = {
+        "stick_fraction": 0.4,
+        "stick_slip_severity": 1.0,
+        "bit_speed_max_over_setpoint": 2.0,
+        "top_drive_speed_mean_rad_s": 5.0,
+        "bit_speed_mean_rad_s": 5.0,
+        "wob_std_n": 1.0,
+        "wob_heave_amplitude_n": 1e4,
+        "bounce_events": 0,
+        "top_tension_range_n": 1.0,
+        "stroke_range_m": 1.0,
+        "active_force_range_n": 0.0,
+        "surface_torque_max_nm": 1.0,
+        "duration_s": 10.0,
+        "wall_s": 3.0,
+        "clock_mode": "fast",
+        "lockstep_wait_for": [],
+        "lockstep_timeouts": 0,
+        "controllers": [],
+        "commands_past_limits": 0,
+    }
+    ctl = {
+        **base,
+        "stick_fraction": 0.0,
+        "clock_mode": "lockstep",
+        "controllers": [{"node": "ahc_node"}],
+        "lockstep_wait_for": ["compensator/force_cmd"],
+        "comparison": {"baseline": {"speed_mismatch": 0.0, "same_speed": True}},
+        "targets": {"stick_fraction_max": {"value": 0.0, "bound": 0.02, "met": True}},
+        "targets_met": True,
+    }
+    result = {
+        "scenario": "x",
+        "scenario_file": "x.yaml",
+        "case": None,
+        "overrides": [],
+        "analysis_window_s": [1.0, 11.0],
+        "gains": "g",
+        "targets": {"stick_fraction_max": 0.02},
+        "command": "drillstring-sim hil --all --out o --write-docs",
+        "measured": {"commit": "abc123", "date_utc": "d", "load_average": [1.0], "host_cpus": 2},
+        "setpoint_rad_s": 5.0,
+        "baseline": base,
+        "controlled": ctl,
+        "matched_baselines": {},
+    }
+    write_docs(docs, [result])
+    text = docs.read_text()
+    assert "old" not in text and text.startswith("head\n") and text.endswith("tail\n")
+    assert docs_block(result) in text and "at commit abc123" in text
+    assert "| stick_fraction | 0.4 | 0 | -100.0 % |" in text
+    with pytest.raises(ValueError, match="hil:y"):
+        write_docs(docs, [{**result, "scenario": "y"}])

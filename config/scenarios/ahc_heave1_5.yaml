@@ -16,4 +16,11 @@ gains: >
   automatic from the latched /sim/config (control/tuning.py, control/ahc.py): feed-forward from
   the compensator's nameplate (k_T = A^2 P0 a / V0, damper B |v|^alpha, eq A25) with gain 1;
   earth-frame position PI k_p = k_T, integral time 5 heave periods; stroke guard 3 k_T within
-  0.25 m of the stroke limits; force limit 500 kN, rate 500 kN/s.
+  0.25 m of the stroke limits; force and force-rate limits the plant's (inputs: 500 kN,
+  1 MN/s). The ideal MRU and the plant's own nameplate: the best case (ahc_heave1_5_mismatch
+  is the robustness test).
+targets:
+  wob_heave_reduction_min: 0.60
+  bounce_events_max: 0
+  stroke_within_limits: true
+  stable: true

@@ -10,5 +10,7 @@ duration_s: 120.0
 analysis_start_s: 60.0
 controllers:
   - node: softtorque_node
-    parameters: {accel_max_rad_s2: 50.0}
 gains: automatic from /sim/config, as softtorque_kn
+targets:                                     # diagnostic: only what SoftTorque must always do
+  speed_tracking_max: 0.02
+  stable: true

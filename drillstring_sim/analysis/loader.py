@@ -37,6 +37,8 @@ SCALAR_TOPICS: dict[str, str] = {
 BOOL_TOPICS: dict[str, str] = {"bit/stick": "stick", "bit/bounce": "bounce"}
 PROFILE_TOPIC = "seawater/lateral_profile"
 INPUTS_TOPIC = "sim/applied_inputs"
+JOINT_STATES_TOPIC = "joint_states"
+STEP_INPUTS_TOPIC = "sim/step_inputs"  # node/session.py: what each period was given
 TIME_BASE_TOPIC = "wob"
 # Topics published up positive (REP-103) whose Record field is z-down.
 _Z_UP_TOPICS = frozenset({"top/displacement"})
@@ -48,7 +50,48 @@ class RecordError(ValueError):
 
 @dataclass
 class Record:
-    """Time series of one simulation on a common time base ``t_s`` (model frame, SI units)."""
+    """Time series of one simulation on a common time base ``t_s`` (model frame, SI units).
+
+    Every array has the length of ``t_s`` (the stamps of the ``wob`` topic, or the outputs'
+    model times), except the profiles. From a bag, topics with other stamps are interpolated
+    onto ``t_s``; a missing topic gives NaN (named in ``meta["missing_topics"]``).
+
+    ======================================  =====================================================
+    ``t_s``                                  time of each output period's end (s): the stamps
+    ``wob_n``                                weight on bit (N, >= 0)
+    ``bit_speed_rad_s``                      bit speed (rad/s, + drilling direction)
+    ``bit_torque_nm``                        torque on bit (N m, + resisting)
+    ``bit_twist_rad``                        bit angle minus top angle (rad)
+    ``top_displacement_m``                   top axial displacement from the static state (m,
+                                             z down: + downward)
+    ``stroke_m``                             compensator stroke (m, z-down extension)
+    ``mid_seawater_u_m``, ``..._speed_m_s``  lateral displacement and speed at the middle of the
+                                             seawater section (from the 10 Hz profile)
+    ``monitor_speed_rad_s``, ``..._twist``   speed and twist at numerics.monitor_depth_m
+    ``top_tension_n``                        hook load (N)
+    ``top_torque_nm``                        surface torque (N m, + driving forward)
+    ``heave_m``, ``drift_x_m``, ``drift_y_m`` applied platform motion (m; heave up positive)
+    ``rotary_speed_cmd_rad_s``               rotary speed command *applied* over the period (the
+                                             plant's slew-limited input path; rad/s)
+    ``compensator_force_cmd_n``              active compensator force applied (N, up positive)
+    ``profile_t_s``, ``profile_z_m``,        lateral profile of the seawater section: times,
+    ``profile_u_m``, ``profile_v_m``         depths, x and y displacement (rows: times)
+    ``stick``, ``bounce``                    bit stuck / WOB = 0 flags (None: not recorded)
+    ``meta``                                 source, missing topics
+    ``contact_nodes``, ...                   hole section (model outputs only; None from a bag)
+    ``top_drive_speed_rad_s``                the top drive's actual speed (rad/s): joint_states
+                                             top_drive velocity (what the rig measures and the
+                                             controllers read); None: not recorded
+    ``rotary_speed_cmd_raw_rad_s``           the rotary speed command as sent (the controller's
+                                             raw command, before the plant's slew limit), beside
+                                             the applied one; NaN where no command was given (the
+                                             configuration's embedded input drove the period)
+    ``compensator_force_cmd_raw_n``          the active force command as sent, likewise
+    ======================================  =====================================================
+
+    The raw commands come from a node's ``/sim/step_inputs`` (what each period was given, the
+    row of the period that ends at ``t_s``); the offline runner gives none (NaN).
+    """
 
     t_s: np.ndarray
     wob_n: np.ndarray
@@ -80,6 +123,10 @@ class Record:
     contact_force_max_n: np.ndarray | None = None
     wall_torque_nm: np.ndarray | None = None
     hole_lateral_max_m: np.ndarray | None = None
+    # the top drive as measured, and the raw commands beside the applied ones
+    top_drive_speed_rad_s: np.ndarray | None = None
+    rotary_speed_cmd_raw_rad_s: np.ndarray | None = None
+    compensator_force_cmd_raw_n: np.ndarray | None = None
 
     @property
     def dt_s(self) -> float:
@@ -143,6 +190,31 @@ def _resample(t_src: np.ndarray, y: np.ndarray, t_dst: np.ndarray) -> np.ndarray
         return np.full(t_dst.shape, np.nan)
     order = np.argsort(t_src, kind="stable")
     return np.interp(t_dst, t_src[order], y[order], left=np.nan, right=np.nan)
+
+
+def _resample_nearest(t_src: np.ndarray, y: np.ndarray, t_dst: np.ndarray) -> np.ndarray:
+    """``y`` at the sample of ``t_src`` nearest each ``t_dst`` (within half a spacing, else
+    NaN): for held values such as commands, which must not be interpolated across a NaN."""
+    out = np.full(t_dst.shape, np.nan)
+    if t_src.size == 0:
+        return out
+    order = np.argsort(t_src, kind="stable")
+    ts, ys = t_src[order], y[order]
+    idx = np.clip(np.searchsorted(ts, t_dst), 1, max(1, ts.size - 1))
+    left = np.clip(idx - 1, 0, ts.size - 1)
+    right = np.clip(idx, 0, ts.size - 1)
+    pick = np.where(np.abs(ts[left] - t_dst) <= np.abs(ts[right] - t_dst), left, right)
+    spacing = float(np.median(np.diff(ts))) if ts.size >= 2 else np.inf
+    close = np.abs(ts[pick] - t_dst) <= 0.5 * spacing + 1e-9
+    out[close] = ys[pick][close]
+    return out
+
+
+def _joint_value(msg: Any, joint: str, field_name: str) -> float:
+    try:
+        return float(getattr(msg, field_name)[list(msg.name).index(joint)])
+    except (ValueError, IndexError):
+        return float("nan")
 
 
 def _mid_seawater(z_m: np.ndarray, profile_u_m: np.ndarray) -> np.ndarray:
@@ -248,6 +320,30 @@ def record_from_topics(topics: Mapping[str, Any], source: str = "") -> Record:
         values["mid_seawater_u_m"] = _resample(pt, u_mid, t)
         values["mid_seawater_u_speed_m_s"] = _resample(pt, du, t)
 
+    # The top drive as measured: joint_states, top_drive velocity (measurements.JOINT_FIELDS).
+    k = _topic_key(JOINT_STATES_TOPIC, topics)
+    values["top_drive_speed_rad_s"] = None
+    if k is not None and len(topics[k].messages):
+        series = topics[k]
+        speed = np.array(
+            [_joint_value(m, "top_drive", "velocity") for m in series.messages], dtype=float
+        )
+        values["top_drive_speed_rad_s"] = _resample(_t_s(series), speed, t)
+    # The raw commands: /sim/step_inputs rows, stamped at the start of their period.
+    k = _topic_key(STEP_INPUTS_TOPIC, topics)
+    for attr in ("rotary_speed_cmd_raw_rad_s", "compensator_force_cmd_raw_n"):
+        values[attr] = np.full(t.shape, np.nan)
+    if k is not None and len(topics[k].messages):
+        series = topics[k]
+        rows = np.array([list(m.data)[:6] for m in series.messages], dtype=float)
+        if rows.ndim == 2 and rows.shape[1] >= 6 and t.size >= 2:
+            t_end = _t_s(series) + float(np.median(np.diff(t)))
+            for col, attr in (
+                (4, "rotary_speed_cmd_raw_rad_s"),
+                (5, "compensator_force_cmd_raw_n"),
+            ):
+                values[attr] = _resample_nearest(t_end, rows[:, col], t)
+
     if np.all(np.isnan(values["monitor_twist_rad"])):
         rel = values["monitor_speed_rad_s"] - values["rotary_speed_cmd_rad_s"]
         if np.all(np.isfinite(rel)):
@@ -311,6 +407,7 @@ class OutputCollector:
         self._pv: list[np.ndarray] = []
         self._pz: np.ndarray | None = None
         self._hole: dict[str, list[float]] = {name: [] for name in _HOLE_SERIES}
+        self._top_speed: list[float] = []
 
     def add(self, out: Any) -> None:
         """Append one ``StepOutputs``."""
@@ -321,6 +418,7 @@ class OutputCollector:
             self._scalars[name].append(float("nan") if value is None else float(value))
         self._stick.append(bool(out.stick))
         self._bounce.append(bool(out.bounce))
+        self._top_speed.append(float(getattr(out, "rotary_speed_rad_s", float("nan"))))
         for name in _HOLE_SERIES:
             value = getattr(out, name, None)
             self._hole[name].append(float("nan") if value is None else float(value))
@@ -351,6 +449,10 @@ class OutputCollector:
         )
         for name, series in self._hole.items():
             values[name] = np.asarray(series, dtype=float)
+        values["top_drive_speed_rad_s"] = np.asarray(self._top_speed, dtype=float)
+        # the offline runner sends no commands: the embedded inputs drove every period
+        values["rotary_speed_cmd_raw_rad_s"] = np.full(len(self._t), np.nan)
+        values["compensator_force_cmd_raw_n"] = np.full(len(self._t), np.nan)
         return Record(**values)
 
 

@@ -6,24 +6,17 @@ from __future__ import annotations
 
 import os
 import platform
-import subprocess
 import time
 from pathlib import Path
 from typing import Any
 
+from drillstring_sim.provenance import git_commit, replace_block
+
+__all__ = ["machine", "replace_block", "write_block"]
+
 
 def _git_commit() -> str | None:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"],
-            cwd=Path(__file__).resolve().parent,
-            capture_output=True,
-            text=True,
-            timeout=5,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out.stdout.strip() or None if out.returncode == 0 else None
+    return git_commit()
 
 
 def machine() -> dict[str, Any]:
@@ -40,17 +33,6 @@ def machine() -> dict[str, Any]:
         "python": platform.python_version(),
         "load_average": load,
     }
-
-
-def replace_block(text: str, name: str, block: str) -> str:
-    """``text`` with the lines between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``
-    replaced by ``block`` (ValueError when the markers are missing)."""
-    begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
-    if begin not in text or end not in text or text.index(begin) > text.index(end):
-        raise ValueError(f"no {begin} ... {end} block to write the tables into")
-    head, rest = text.split(begin, 1)
-    _, tail = rest.split(end, 1)
-    return f"{head}{begin}\n{block.strip()}\n{end}{tail}"
 
 
 def write_block(path: str, name: str, block: str) -> None:

@@ -6,10 +6,13 @@ scenario runner and the unit tests drive the same objects.
 
 - :class:`SoftTorque`: stick-slip mitigation by torsional impedance control of the top drive
   (Kyllingstad & Nessjoen 2009; Dwars 2015).
-- :class:`ActiveHeaveCompensation`: feed-forward from the motion reference unit plus hook-load
-  feedback, on top of the passive compensator.
-- :mod:`.tuning`: the string's torsional and the compensator's properties from a resolved
-  configuration (``sim/config``), for automatic tuning.
+- :class:`ActiveHeaveCompensation`: feed-forward from the motion reference unit, an
+  earth-frame position PI, a stroke guard and a hook-load limiter, on top of the passive
+  compensator.
+- :mod:`.tuning`: the string's torsional and the compensator's properties and the plant's
+  actuator limits from a resolved configuration (``sim/config``), for automatic tuning.
+- :mod:`.parameters`: the parameters of the reference controller nodes, as data (the nodes
+  declare them, scenario files are checked against them).
 
 What the room may import: the standard library and numpy, nothing else of drillstring_sim
 (neither ROS nor the model: a law sees only what a rig measures and its nameplates, handed in
@@ -20,20 +23,26 @@ from .ahc import ActiveHeaveCompensation, AhcGains
 from .base import SampledController
 from .softtorque import SoftTorque, SoftTorqueGains
 from .tuning import (
+    ActuatorLimits,
     CompensatorProperties,
     TorsionalProperties,
+    actuator_limits,
     compensator_properties,
     torsional_properties,
+    with_nameplate_factors,
 )
 
 __all__ = [
     "ActiveHeaveCompensation",
+    "ActuatorLimits",
     "AhcGains",
     "CompensatorProperties",
     "SampledController",
     "SoftTorque",
     "SoftTorqueGains",
     "TorsionalProperties",
+    "actuator_limits",
     "compensator_properties",
     "torsional_properties",
+    "with_nameplate_factors",
 ]

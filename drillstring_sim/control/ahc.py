@@ -21,9 +21,17 @@ oscillation. The active force is
   pushes the stroke back (an upward force shortens it): the stroke limits win over the WOB
   when the heave is larger than the stroke allows;
 - the command is limited in magnitude and rate (a cylinder's force rating and its valve
-  bandwidth), and the total hook load (passive + active, what the hook-load cell reads) is kept
-  below ``hook_load_max_n`` (overload protection). The hook load is not fed back otherwise:
-  with a force actuator it is an algebraic function of the command itself.
+  bandwidth: the plant's own limits from config ``inputs`` unless lower ones are given, never
+  higher, tuning.within_limit), and the total hook load (passive + active, what the hook-load
+  cell reads) is kept below ``hook_load_max_n``: a **hook-load limiter** (overload
+  protection), not a feedback loop. The hook load is not fed back otherwise: with a force
+  actuator it is an algebraic function of the command itself.
+
+The feed-forward uses the nameplate's damper law ``B |h'|^alpha sgn(h')`` as the data sheet
+gives it; the model's regularisation of the sign near zero speed (a numerical device of the
+plant, ``compensator.velocity_regularisation_m_s``) is not something a rig knows and is not
+copied. What the controller believes of the compensator is its nameplate in ``/sim/config``; a
+scenario may hand it a perturbed one (docs/controllers.md, "Robustness").
 
 Measurements: ``heave_m`` (up positive), ``heave_velocity_m_s`` (MRU), ``hook_load_n``,
 ``stroke_m`` (z-down extension, as ``compensator/stroke`` publishes it). Command:
@@ -37,7 +45,13 @@ from dataclasses import dataclass
 
 from .base import SampledController
 from .discrete import PI, RateLimiter, clamp
-from .tuning import CompensatorProperties, compensator_properties
+from .tuning import (
+    ActuatorLimits,
+    CompensatorProperties,
+    actuator_limits,
+    compensator_properties,
+    within_limit,
+)
 
 __all__ = ["ActiveHeaveCompensation", "AhcGains"]
 
@@ -49,7 +63,6 @@ class AhcGains:
     gas_stiffness_n_m: float  # k_T of the passive spring (feed-forward)
     damping_coefficient: float  # B (feed-forward of the damper)
     damping_exponent: float  # alpha
-    velocity_regularisation_m_s: float
     feedforward_gain: float  # g_ff, 1 = cancel the heave-induced passive force
     position_kp_n_m: float  # PI on the earth-frame top position x = s - h
     position_ki_n_m_s: float
@@ -58,7 +71,7 @@ class AhcGains:
     stroke_limits_m: tuple[float, float] | None
     stroke_margin_m: float
     guard_stiffness_n_m: float
-    hook_load_max_n: float | None
+    hook_load_max_n: float | None  # the hook-load limiter (None: none)
 
     def __post_init__(self) -> None:
         for name in ("gas_stiffness_n_m", "force_max_n", "force_rate_max_n_s"):
@@ -86,12 +99,13 @@ class AhcGains:
         cls,
         comp: CompensatorProperties,
         heave_period_s: float,
+        limits: ActuatorLimits | None = None,
         *,
         feedforward_gain: float = 1.0,
         position_stiffness_factor: float = 1.0,
         integral_periods: float = 5.0,
-        force_max_n: float = 5.0e5,
-        force_rate_max_n_s: float = 5.0e5,
+        force_max_n: float | None = None,
+        force_rate_max_n_s: float | None = None,
         stroke_margin_m: float = 0.25,
         guard_factor: float = 3.0,
         hook_load_max_n: float | None = None,
@@ -100,16 +114,26 @@ class AhcGains:
 
         The position stiffness is ``position_stiffness_factor`` times the gas spring, its
         integral time ``integral_periods`` heave periods (well below the heave band, so it only
-        removes offsets); the guard spring is ``guard_factor`` times the gas spring.
+        removes offsets); the guard spring is ``guard_factor`` times the gas spring. The force
+        and force-rate limits are the plant's (``limits``; None or 0: theirs) unless lower
+        ones are given; without ``limits`` the given ones are used as they are (500 kN and
+        500 kN/s when None).
         """
         if not heave_period_s > 0.0:
             raise ValueError(f"heave_period_s must be > 0, got {heave_period_s!r}")
+        if limits is not None:
+            force_max_n = within_limit("force_max_n", force_max_n, limits, "force_max_n")
+            force_rate_max_n_s = within_limit(
+                "force_rate_max_n_s", force_rate_max_n_s, limits, "force_rate_max_n_s"
+            )
+        else:
+            force_max_n = force_max_n or 5.0e5
+            force_rate_max_n_s = force_rate_max_n_s or 5.0e5
         kp = position_stiffness_factor * comp.gas_stiffness_n_m
         return cls(
             gas_stiffness_n_m=comp.gas_stiffness_n_m,
             damping_coefficient=comp.damping_coefficient,
             damping_exponent=comp.damping_exponent,
-            velocity_regularisation_m_s=comp.velocity_regularisation_m_s,
             feedforward_gain=feedforward_gain,
             position_kp_n_m=kp,
             position_ki_n_m_s=kp / (integral_periods * heave_period_s),
@@ -123,7 +147,8 @@ class AhcGains:
 
 
 class ActiveHeaveCompensation(SampledController):
-    """Feed-forward + hook-load feedback active heave compensation (module docstring)."""
+    """Feed-forward from the MRU, earth-frame position PI, stroke guard, hook-load limiter
+    (module docstring)."""
 
     MEASUREMENTS = ("heave_m", "heave_velocity_m_s", "hook_load_n", "stroke_m")
     COMMANDS = ("compensator_force_cmd_n",)
@@ -144,12 +169,17 @@ class ActiveHeaveCompensation(SampledController):
     @classmethod
     def from_config(cls, config: dict, **tuning: float) -> ActiveHeaveCompensation:
         """Tuned from a resolved configuration mapping (``sim/config``): the compensator's
-        nameplate and ``platform.heave.period_s``. ``tuning``: see :meth:`AhcGains.tuned`."""
+        nameplate, ``platform.heave.period_s`` and the plant's force limits (``inputs``).
+        ``tuning``: see :meth:`AhcGains.tuned`."""
         try:
             period = float(config["platform"]["heave"]["period_s"])
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"configuration has no platform.heave.period_s ({exc})") from exc
-        return cls(AhcGains.tuned(compensator_properties(config), period, **tuning))
+        return cls(
+            AhcGains.tuned(
+                compensator_properties(config), period, actuator_limits(config), **tuning
+            )
+        )
 
     def _reset_law(self) -> None:
         self._rate.reset()
@@ -163,16 +193,10 @@ class ActiveHeaveCompensation(SampledController):
     def _passive_heave_force_n(self, heave_m: float, heave_velocity_m_s: float) -> float:
         """What the passive spring and damper add when the platform heaves under a still top."""
         g = self.gains
-        speed = abs(heave_velocity_m_s)
-        if speed >= g.velocity_regularisation_m_s:
-            damper = math.copysign(
-                g.damping_coefficient * speed**g.damping_exponent, heave_velocity_m_s
-            )
-        else:  # the model's linearisation below v_reg (compensator.damper_force)
-            slope = g.damping_coefficient * g.velocity_regularisation_m_s ** (
-                g.damping_exponent - 1
-            )
-            damper = slope * heave_velocity_m_s
+        damper = math.copysign(
+            g.damping_coefficient * abs(heave_velocity_m_s) ** g.damping_exponent,
+            heave_velocity_m_s,
+        )
         return g.gas_stiffness_n_m * heave_m + damper
 
     def _guard_force_n(self, stroke_m: float) -> float:
@@ -203,8 +227,8 @@ class ActiveHeaveCompensation(SampledController):
             self._pi.integral = held
         force = unsat
         if g.hook_load_max_n is not None:
-            # the hook-load cell reads passive + current active force: keep the total below
-            # the limit with the next command
+            # the hook-load limiter: the cell reads passive + current active force; keep the
+            # total below the limit with the next command
             passive = m["hook_load_n"] - (self._rate.value or 0.0)
             force = min(force, g.hook_load_max_n - passive)
         force = clamp(force, -g.force_max_n, g.force_max_n)

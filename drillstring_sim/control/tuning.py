@@ -18,7 +18,16 @@ Torsion of a pipe of polar moment ``J = pi (D_o^4 - D_i^4) / 32``:
   ``f_1 = sqrt(k / (I_BHA + I_pipe / 3)) / (2 pi)``; stick-slip occurs near it (slightly
   below: the stick phase lengthens the cycle).
 
-The compensator's gas-spring stiffness is eq A25's ``k_T = A_c^2 P0 a / V0``.
+The compensator's gas-spring stiffness is eq A25's ``k_T = A_c^2 P0 a / V0``; its damper is
+``B |v|^alpha sgn(v)`` (the nameplate's coefficient and exponent; the model's regularisation of
+the sign near zero speed is a numerical device, not nameplate data, and is not read here).
+
+The actuators' limits (:func:`actuator_limits`) are the plant's own, as a rig knows its top
+drive and its cylinder: the section ``inputs`` of the configuration (the limits the model
+enforces on every command, model/inputs.py). A controller never commands past them
+(:func:`within_limit`). :func:`with_nameplate_factors` gives a scenario's perturbed nameplate:
+the configuration a controller tunes from with some of its values scaled (docs/controllers.md,
+"Robustness").
 """
 
 from __future__ import annotations
@@ -29,10 +38,14 @@ from dataclasses import dataclass
 from typing import Any
 
 __all__ = [
+    "ActuatorLimits",
     "CompensatorProperties",
     "TorsionalProperties",
+    "actuator_limits",
     "compensator_properties",
     "torsional_properties",
+    "with_nameplate_factors",
+    "within_limit",
 ]
 
 
@@ -62,8 +75,17 @@ class CompensatorProperties:
     gas_stiffness_n_m: float  # k_T of eq A25
     damping_coefficient: float  # B, N (s/m)^alpha
     damping_exponent: float  # alpha
-    velocity_regularisation_m_s: float
     stroke_limits_m: tuple[float, float] | None  # z-down stroke, as published
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """The plant's actuator limits (config ``inputs``, SI units)."""
+
+    rotary_speed_max_rad_s: float  # inputs.rotary_speed_limit_rad_s
+    rotary_accel_max_rad_s2: float  # inputs.rotary_acceleration_limit_rad_s2 (top-drive slew)
+    force_max_n: float  # inputs.compensator_force_limit_n
+    force_rate_max_n_s: float  # inputs.compensator_force_rate_limit_n_s
 
 
 def _polar_moment_m4(od_m: float, id_m: float) -> float:
@@ -129,8 +151,83 @@ def compensator_properties(config: Mapping[str, Any]) -> CompensatorProperties:
             gas_stiffness_n_m=k_gas,
             damping_coefficient=float(comp["damping_coefficient"]),
             damping_exponent=float(comp["damping_exponent"]),
-            velocity_regularisation_m_s=float(comp["velocity_regularisation_m_s"]),
             stroke_limits_m=None if limits is None else (float(limits[0]), float(limits[1])),
         )
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise ValueError(f"configuration has no complete compensator section ({exc})") from exc
+
+
+# ActuatorLimits field -> the configuration key it comes from
+LIMIT_KEYS: dict[str, str] = {
+    "rotary_speed_max_rad_s": "inputs.rotary_speed_limit_rad_s",
+    "rotary_accel_max_rad_s2": "inputs.rotary_acceleration_limit_rad_s2",
+    "force_max_n": "inputs.compensator_force_limit_n",
+    "force_rate_max_n_s": "inputs.compensator_force_rate_limit_n_s",
+}
+
+
+def actuator_limits(config: Mapping[str, Any]) -> ActuatorLimits:
+    """The plant's actuator limits from a resolved configuration mapping (``inputs``)."""
+    values = {}
+    for name, dotted in LIMIT_KEYS.items():
+        section, key = dotted.split(".")
+        try:
+            value = float(config[section][key])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"configuration has no {dotted} ({exc})") from exc
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"configuration {dotted} = {value!r} is not a positive limit")
+        values[name] = value
+    return ActuatorLimits(**values)
+
+
+def within_limit(
+    name: str, requested: float | None, limits: ActuatorLimits, param: str | None = None
+) -> float:
+    """The limit a controller uses for ``name`` (an :class:`ActuatorLimits` field): the
+    plant's when ``requested`` is None or 0, else ``requested`` when it does not exceed the
+    plant's (a controller may be more cautious than its actuator, never less). Raises
+    ``ValueError`` naming the parameter (``param``, default ``name``) and the configuration
+    key otherwise."""
+    plant = float(getattr(limits, name))
+    label = param or name
+    if requested is None or requested == 0.0:
+        return plant
+    requested = float(requested)
+    if not (math.isfinite(requested) and requested > 0.0):
+        raise ValueError(f"{label} = {requested!r} must be > 0 (0: the plant's {plant:g})")
+    if requested > plant:
+        raise ValueError(
+            f"{label} = {requested:g} exceeds the plant's limit {plant:g} "
+            f"({LIMIT_KEYS[name]} in /sim/config): a controller never commands past it"
+        )
+    return requested
+
+
+def with_nameplate_factors(
+    config: Mapping[str, Any], factors: Mapping[str, float]
+) -> dict[str, Any]:
+    """A copy of a resolved configuration mapping with the numeric values at the dotted keys
+    of ``factors`` multiplied by their factors: the nameplate a controller is handed when it
+    differs from the plant (e.g. ``{"compensator.initial_pressure_pa": 1.2}``: k_T + 20 %).
+
+    Raises ``ValueError`` naming the key when it is not a number of the configuration or the
+    factor is not a positive finite number.
+    """
+    import copy
+
+    out = copy.deepcopy(dict(config))
+    for dotted, factor in factors.items():
+        if isinstance(factor, bool) or not isinstance(factor, (int, float)):
+            raise ValueError(f"nameplate factor of {dotted!r} = {factor!r} is not a number")
+        if not (math.isfinite(factor) and factor > 0.0):
+            raise ValueError(f"nameplate factor of {dotted!r} = {factor!r} must be > 0")
+        *path, last = dotted.split(".")
+        node: Any = out
+        for part in path:
+            node = node.get(part) if isinstance(node, dict) else None
+        value = node.get(last) if isinstance(node, dict) else None
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"nameplate factor: {dotted!r} is not a number of the configuration")
+        node[last] = float(value) * float(factor)
+    return out

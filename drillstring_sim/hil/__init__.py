@@ -2,7 +2,9 @@
 
 ``drillstring-sim hil SCENARIO.yaml --out DIR`` (:mod:`.runner`); docs/controllers.md.
 
-What the room may import: the configuration, analysis/ (records and metrics for the KPIs) and
-bag/; the node and the controller nodes it starts as processes on a private DDS domain
+What the room may import: the configuration, analysis/ (records and metrics for the KPIs),
+bag/, control/ (the controller nodes' parameter tables, to check scenario files) and
+provenance (the commit and date of the generated docs); the node and the controller nodes it
+starts as processes on a private DDS domain
 (:mod:`.processes`), through their production entry points, never by importing them.
 """

@@ -1,18 +1,23 @@
 """Node processes on a private DDS domain: what the scenario runner and the test fixture start.
 
-Each bench gets a random ``ROS_DOMAIN_ID`` (1..101, the portable range) and
-``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, so that its nodes see nothing of other benches,
-other users' nodes or the network. Nodes run as ``python -m`` of the package with this
+Each bench leases a ``ROS_DOMAIN_ID`` (:func:`lease_domain`: 1..101, the portable range, never
+the domain of this process's own environment, held with a lock file so that no other bench of
+this machine that leases one, in this process or another, gets the same while it runs) and
+sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, so that its nodes see nothing of other
+benches, other users' nodes or the network. Nodes run as ``python -m`` of the package with this
 interpreter (no dependence on PATH or a sourced ROS install).
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -20,7 +25,10 @@ from typing import Any
 
 __all__ = [
     "NODE_MODULES",
+    "DomainLease",
     "NodeProcess",
+    "error_line",
+    "lease_domain",
     "private_ros_env",
     "ros_param_args",
 ]
@@ -32,6 +40,62 @@ NODE_MODULES: dict[str, list[str]] = {
     "ahc_node": ["-m", "drillstring_sim.node.controllers", "ahc_node"],
     "example_controller": ["-m", "drillstring_sim.node.example_controller"],
 }
+
+
+DOMAIN_IDS = range(1, 102)  # the portable range (Fast DDS port arithmetic); 0: everyone's
+DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "drillstring_sim-dds-domains"
+
+
+class DomainLease:
+    """A DDS domain ID held by one bench (an exclusive lock on ``DOMAIN_LOCK_DIR/<id>.lock``,
+    released by :meth:`release` or when the process ends)."""
+
+    def __init__(self, domain_id: int, handle: Any) -> None:
+        self.domain_id = domain_id
+        self._handle = handle
+
+    def release(self) -> None:
+        """Give the domain back."""
+        if self._handle is not None:
+            self._handle.close()
+            self._handle = None
+
+    def __enter__(self) -> DomainLease:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+def lease_domain(exclude: Sequence[int] = ()) -> DomainLease:
+    """A domain ID no other leaseholder of this machine holds, neither ``exclude`` nor this
+    process's own ``ROS_DOMAIN_ID`` (a test session's, tests/conftest.py), tried in random
+    order; RuntimeError when all are taken."""
+    own = os.environ.get("ROS_DOMAIN_ID", "")
+    skip = set(exclude) | ({int(own)} if own.isdigit() else set())
+    ids = [i for i in DOMAIN_IDS if i not in skip]
+    random.SystemRandom().shuffle(ids)
+    DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    for domain_id in ids:
+        handle = (DOMAIN_LOCK_DIR / f"{domain_id}.lock").open("a")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        return DomainLease(domain_id, handle)
+    raise RuntimeError(f"every DDS domain of {DOMAIN_IDS} is leased (see {DOMAIN_LOCK_DIR})")
+
+
+def error_line(text: str) -> str:
+    """The line of a node's output that says why it stopped: the last one that names an
+    error (``sim_node: error: ...``, rclpy's ``[ERROR]``, an exception's last line), else the
+    last line; ``(no output)`` for none."""
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    for line in reversed(lines):
+        if re.search(r"error|exception|fatal", line, re.IGNORECASE):
+            return line
+    return lines[-1] if lines else "(no output)"
 
 
 def private_ros_env(domain_id: int | None = None, base: Mapping[str, str] | None = None) -> dict:

@@ -3,11 +3,17 @@
 Thin adapters over :mod:`drillstring_sim.control` (docs/controllers.md):
 
 - the law is tuned automatically from the latched ``/sim/config`` of the simulator (the string's
-  geometry, the compensator's nameplate, the sea state's heave period); the node does nothing
-  until it has that configuration, then logs the gains it derived;
+  geometry, the compensator's nameplate, the sea state's heave period, the plant's actuator
+  limits; ``nameplate_factors`` scales some of those values first, a controller whose data
+  sheet is not the plant's); the node does nothing until it has that configuration, then logs
+  the gains it derived. A configuration it cannot tune from (or a limit above the plant's) is
+  one error line and exit code 2;
 - every sample is one stamped message set of one output period: ``joint_states`` (top-drive
   speed, surface torque, stroke, hook load) and, for the AHC, ``platform/motion`` (MRU heave and
-  heave rate) with the same stamp. The law's time is the header stamp, i.e. simulation time;
+  heave rate) with the same stamp, read into the measurement dict of
+  :mod:`drillstring_sim.measurements` (its ``JOINT_FIELDS`` and ``MOTION_FIELDS``: the same
+  numbers an in-process loop hands the law). The law's time is the header stamp, i.e.
+  simulation time;
 - each sample produces exactly one command message: in a synchronous lockstep
   (``lockstep_wait_for`` on the command topic) the simulator steps one period per command;
 - before the first sample the initial command is offered (once the simulator subscribes, and
@@ -19,7 +25,8 @@ Thin adapters over :mod:`drillstring_sim.control` (docs/controllers.md):
   throttled rejection, never a crash; the command is then not published.
 
 Subscriptions use the sensor-data QoS (best effort, keep last 5), as do the command publishers
-(sim_node subscribes its inputs best effort).
+(sim_node subscribes its inputs best effort). The parameters are control/parameters.py's; one
+given by name that the node does not have is refused (one line, exit code 2), as sim_node does.
 """
 
 from __future__ import annotations
@@ -32,81 +39,106 @@ from typing import Any, ClassVar
 
 import yaml
 
-from drillstring_sim.control import ActiveHeaveCompensation, SampledController, SoftTorque
+from drillstring_sim.control import (
+    ActiveHeaveCompensation,
+    SampledController,
+    SoftTorque,
+    with_nameplate_factors,
+)
+from drillstring_sim.control.parameters import NODE_PARAMETERS, ControllerParameter
+from drillstring_sim.measurements import JOINT_FIELDS, MOTION_FIELDS
 
-__all__ = ["AhcNode", "ControllerNode", "SoftTorqueNode", "ahc_main", "softtorque_main"]
+__all__ = [
+    "AhcNode",
+    "ControllerNode",
+    "SoftTorqueNode",
+    "ahc_main",
+    "parse_nameplate_factors",
+    "softtorque_main",
+]
 
 CONFIG_TOPIC = "/sim/config"
 JOINT_STATES_TOPIC = "joint_states"
 MOTION_TOPIC = "platform/motion"  # node/motion.py
 LOG_THROTTLE_S = 5.0
+EXIT_BAD_PARAMETERS = 2
 
 
-def _float_descriptor(description: str, low: float, high: float) -> Any:
-    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+def _descriptor(spec: ControllerParameter) -> Any:
+    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 
-    return ParameterDescriptor(
-        description=description,
-        read_only=True,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)],
-    )
+    desc = ParameterDescriptor(description=spec.description, read_only=True)
+    if spec.is_list:
+        desc.type = ParameterType.PARAMETER_STRING_ARRAY
+    else:
+        assert spec.low is not None and spec.high is not None
+        desc.floating_point_range = [
+            FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)
+        ]
+    return desc
 
 
-def _joint(msg: Any, name: str) -> int:
-    try:
-        return list(msg.name).index(name)
-    except ValueError:
-        raise KeyError(f"joint_states has no joint {name!r}") from None
+def parse_nameplate_factors(entries: list[str] | tuple[str, ...]) -> dict[str, float]:
+    """``['compensator.initial_pressure_pa=1.2', ...]`` -> {key: factor}; ValueError naming the
+    entry when it is not ``dotted.key=positive number``."""
+    factors: dict[str, float] = {}
+    for entry in entries:
+        key, sep, text = str(entry).partition("=")
+        try:
+            factor = float(text)
+        except ValueError:
+            factor = math.nan
+        if not sep or not key.strip() or not (math.isfinite(factor) and factor > 0.0):
+            raise ValueError(
+                f"nameplate_factors entry {entry!r}: expected 'dotted.key=factor' (factor > 0)"
+            )
+        factors[key.strip()] = factor
+    return factors
+
+
+def _field(msg: Any, path: tuple[str, ...]) -> float:
+    for name in path:
+        msg = getattr(msg, name)
+    return float(msg)
 
 
 class ControllerNode:
     """Common plumbing of a controller node: config, sampling, staleness, the command.
 
-    Subclasses set ``COMMAND_TOPIC``, ``PARAMETERS`` (name -> (default, low, high,
-    description)) and implement :meth:`build_law` and :meth:`command_value`, and call
-    :meth:`sample` with ``(stamp_ns, measurements)``.
+    Subclasses set ``NODE_NAME``, ``LAW``, ``COMMAND_TOPIC``, ``COMMAND_KEY`` and implement
+    :meth:`build_law`. A sample is the measurement dict of one stamp: the ``joint_states``
+    entries of :data:`~drillstring_sim.measurements.JOINT_FIELDS` and, when the law reads an
+    MRU value, the ``platform/motion`` ones of ``MOTION_FIELDS``, matched by their stamp.
     """
 
     NODE_NAME = ""
+    LAW: ClassVar[type[SampledController]] = SampledController
     COMMAND_TOPIC = ""
     COMMAND_KEY = ""
-    PARAMETERS: ClassVar[dict[str, tuple[float, float, float, str]]] = {}
 
     def __init__(self, node: Any) -> None:
+        from nav_msgs.msg import Odometry
         from rclpy.clock import Clock, ClockType
+        from rclpy.parameter import Parameter
         from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
+        from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64, String
 
         self.node = node
         self.log = node.get_logger()
         self._Float64 = Float64
-        self.params: dict[str, float] = {}
-        for name, (default, low, high, text) in self.PARAMETERS.items():
-            value = node.declare_parameter(
-                name, float(default), _float_descriptor(text, low, high)
-            ).value
-            self.params[name] = float(value)
-        self.params["max_sample_age_s"] = float(
-            node.declare_parameter(
-                "max_sample_age_s",
-                1.0,
-                _float_descriptor(
-                    "reject a sample older than this on the node's clock (s)", 1e-3, 3600.0
-                ),
-            ).value
-        )
-        self.params["initial_command_period_s"] = float(
-            node.declare_parameter(
-                "initial_command_period_s",
-                1.0,
-                _float_descriptor(
-                    "offer the initial command this often (wall s) until the first sample",
-                    0.05,
-                    60.0,
-                ),
-            ).value
-        )
+        self.params: dict[str, Any] = {}
+        for spec in NODE_PARAMETERS[self.NODE_NAME]:
+            default = Parameter.Type.STRING_ARRAY if spec.is_list else float(spec.default)
+            value = node.declare_parameter(spec.name, default, _descriptor(spec)).value
+            if spec.is_list:
+                self.params[spec.name] = list(value or [])
+            else:
+                self.params[spec.name] = float(value)
+        self.nameplate_factors = parse_nameplate_factors(self.params["nameplate_factors"])
         self.law: SampledController | None = None
+        self.fatal: str | None = None  # a configuration the node cannot work with: exit 2
+        self.on_fatal: Callable[[], None] | None = None
         self.samples = 0
         self.commands = 0
         self.rejected = 0
@@ -115,6 +147,20 @@ class ControllerNode:
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.config_sub = node.create_subscription(String, CONFIG_TOPIC, self._on_config, latched)
         self.sensor_qos = qos_profile_sensor_data
+        # what the law reads, by source: joint_states entries and platform/motion entries
+        self._joint_keys = [k for k in self.LAW.MEASUREMENTS if k in JOINT_FIELDS]
+        self._motion_keys = [k for k in self.LAW.MEASUREMENTS if k in MOTION_FIELDS]
+        self._joints: dict[int, dict[str, float]] = {}
+        self._motion: dict[int, dict[str, float]] = {}
+        self.subs = [
+            node.create_subscription(
+                JointState, JOINT_STATES_TOPIC, self._on_joints, self.sensor_qos
+            )
+        ]
+        if self._motion_keys:
+            self.subs.append(
+                node.create_subscription(Odometry, MOTION_TOPIC, self._on_motion, self.sensor_qos)
+            )
         # wall-clock timer: with use_sim_time the ROS clock stands still until /clock runs
         self._initial_timer = node.create_timer(
             0.05, self._offer_initial, clock=Clock(clock_type=ClockType.STEADY_TIME)
@@ -124,16 +170,28 @@ class ControllerNode:
     # configuration ---------------------------------------------------------------------------
 
     def _on_config(self, msg: Any) -> None:
-        if self.law is not None:
+        if self.law is not None or self.fatal is not None:
             return
         try:
             session = yaml.safe_load(msg.data)
             config = session["config"]
+            if self.nameplate_factors:
+                config = with_nameplate_factors(config, self.nameplate_factors)
             self.law = self.build_law(config)
         except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
-            self.log.error(f"cannot tune from {CONFIG_TOPIC}: {exc}")
+            self.fatal = f"cannot tune from {CONFIG_TOPIC}: {exc}"
+            self.log.error(self.fatal)
+            if self.on_fatal is not None:
+                self.on_fatal()
             return
-        self.log.info(f"tuned from {CONFIG_TOPIC}: {self.describe_gains()}")
+        scaled = (
+            " (nameplate scaled: "
+            + ", ".join(f"{k} x {v:g}" for k, v in self.nameplate_factors.items())
+            + ")"
+            if self.nameplate_factors
+            else ""
+        )
+        self.log.info(f"tuned from {CONFIG_TOPIC}{scaled}: {self.describe_gains()}")
 
     def build_law(self, config: dict) -> SampledController:
         """The control law tuned from the resolved configuration mapping."""
@@ -170,6 +228,43 @@ class ControllerNode:
         if now - self._last_log.get(key, -math.inf) >= LOG_THROTTLE_S:
             self._last_log[key] = now
             self.log.warning(text + f" ({self.rejected} rejected so far)")
+
+    @staticmethod
+    def _stamp_ns(msg: Any) -> int:
+        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+    def _on_joints(self, msg: Any) -> None:
+        try:
+            names = list(msg.name)
+            part = {}
+            for key in self._joint_keys:
+                joint, field = JOINT_FIELDS[key]
+                part[key] = float(getattr(msg, field)[names.index(joint)])
+        except (ValueError, IndexError) as exc:
+            self.rejected += 1
+            self._throttled("msg", f"joint_states rejected: {exc}")
+            return
+        self._joints[self._stamp_ns(msg)] = part
+        self._match(self._stamp_ns(msg))
+
+    def _on_motion(self, msg: Any) -> None:
+        part = {key: _field(msg, MOTION_FIELDS[key]) for key in self._motion_keys}
+        self._motion[self._stamp_ns(msg)] = part
+        self._match(self._stamp_ns(msg))
+
+    def _match(self, stamp_ns: int) -> None:
+        """Run the law once every part of the sample of ``stamp_ns`` is in; drop older ones."""
+        stores = [self._joints] + ([self._motion] if self._motion_keys else [])
+        if all(stamp_ns in store for store in stores):
+            m: dict[str, float] = {}
+            for store in stores:
+                m.update(store.pop(stamp_ns))
+                for old in [s for s in store if s < stamp_ns]:
+                    del store[old]
+            self.sample(stamp_ns, m)
+        for store in stores:  # bound the buffers (a part never matched)
+            while len(store) > 50:
+                del store[min(store)]
 
     def sample(self, stamp_ns: int, measurements: dict[str, float]) -> None:
         """One sample of the plant: check its age, run the law, publish the command."""
@@ -208,44 +303,9 @@ class SoftTorqueNode(ControllerNode):
     """
 
     NODE_NAME = "softtorque_node"
+    LAW = SoftTorque
     COMMAND_TOPIC = "rotary_speed_cmd"
     COMMAND_KEY = "rotary_speed_cmd_rad_s"
-    PARAMETERS: ClassVar[dict[str, tuple[float, float, float, str]]] = {
-        "speed_setpoint_rad_s": (
-            -1.0,
-            -1.0,
-            25.0,
-            "top-drive speed set-point (rad/s); < 0: the config's top_drive.rotary_speed_rad_s",
-        ),
-        "impedance_factor": (
-            1.0,
-            0.1,
-            20.0,
-            "Z / zeta: top-drive impedance over the string's characteristic impedance",
-        ),
-        "mean_periods": (
-            1.0,
-            0.1,
-            20.0,
-            "surface-torque mean time constant, in first torsional mode periods",
-        ),
-        "tracking_periods": (
-            10.0,
-            0.5,
-            1000.0,
-            "set-point tracking integral time, in torque-mean time constants",
-        ),
-        "speed_max_rad_s": (25.0, 0.1, 25.0, "top-drive speed command limit (rad/s)"),
-        "accel_max_rad_s2": (50.0, 0.1, 1000.0, "top-drive acceleration limit (rad/s^2)"),
-    }
-
-    def __init__(self, node: Any) -> None:
-        from sensor_msgs.msg import JointState
-
-        super().__init__(node)
-        self.sub = node.create_subscription(
-            JointState, JOINT_STATES_TOPIC, self._on_joints, self.sensor_qos
-        )
 
     def build_law(self, config: dict) -> SoftTorque:
         p = self.params
@@ -256,22 +316,11 @@ class SoftTorqueNode(ControllerNode):
             impedance_factor=p["impedance_factor"],
             mean_periods=p["mean_periods"],
             tracking_periods=p["tracking_periods"],
+            engage_drop=p["engage_drop"],
+            filter_factor=p["filter_factor"],
             speed_max_rad_s=p["speed_max_rad_s"],
             accel_max_rad_s2=p["accel_max_rad_s2"],
         )
-
-    def _on_joints(self, msg: Any) -> None:
-        try:
-            i = _joint(msg, "top_drive")
-            m = {
-                "top_drive_speed_rad_s": float(msg.velocity[i]),
-                "surface_torque_nm": float(msg.effort[i]),
-            }
-        except (KeyError, IndexError) as exc:
-            self.rejected += 1
-            self._throttled("msg", f"joint_states rejected: {exc}")
-            return
-        self.sample(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, m)
 
 
 class AhcNode(ControllerNode):
@@ -283,37 +332,9 @@ class AhcNode(ControllerNode):
     """
 
     NODE_NAME = "ahc_node"
+    LAW = ActiveHeaveCompensation
     COMMAND_TOPIC = "compensator/force_cmd"
     COMMAND_KEY = "compensator_force_cmd_n"
-    PARAMETERS: ClassVar[dict[str, tuple[float, float, float, str]]] = {
-        "feedforward_gain": (1.0, 0.0, 2.0, "g_ff: 1 cancels the heave-induced passive force"),
-        "position_stiffness_factor": (
-            1.0,
-            0.0,
-            100.0,
-            "earth-frame position stiffness over the gas-spring stiffness k_T",
-        ),
-        "integral_periods": (5.0, 0.1, 1000.0, "position integral time, in heave periods"),
-        "force_max_n": (5.0e5, 1.0, 5.0e5, "active force limit (N)"),
-        "force_rate_max_n_s": (5.0e5, 1.0, 1.0e8, "active force rate limit (N/s)"),
-        "stroke_margin_m": (0.25, 0.0, 10.0, "guard engages this close to a stroke limit (m)"),
-        "guard_factor": (3.0, 0.0, 100.0, "stroke guard stiffness over k_T"),
-        "hook_load_max_n": (0.0, 0.0, 1.0e8, "hook-load limit (N); 0: none"),
-    }
-
-    def __init__(self, node: Any) -> None:
-        from nav_msgs.msg import Odometry
-        from sensor_msgs.msg import JointState
-
-        super().__init__(node)
-        self._joints: dict[int, dict[str, float]] = {}
-        self._motion: dict[int, dict[str, float]] = {}
-        self.subs = [
-            node.create_subscription(
-                JointState, JOINT_STATES_TOPIC, self._on_joints, self.sensor_qos
-            ),
-            node.create_subscription(Odometry, MOTION_TOPIC, self._on_motion, self.sensor_qos),
-        ]
 
     def build_law(self, config: dict) -> ActiveHeaveCompensation:
         p = self.params
@@ -329,56 +350,28 @@ class AhcNode(ControllerNode):
             hook_load_max_n=p["hook_load_max_n"] or None,
         )
 
-    @staticmethod
-    def _stamp_ns(msg: Any) -> int:
-        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-    def _on_joints(self, msg: Any) -> None:
-        try:
-            i = _joint(msg, "compensator")
-            part = {"stroke_m": float(msg.position[i]), "hook_load_n": float(msg.effort[i])}
-        except (KeyError, IndexError) as exc:
-            self.rejected += 1
-            self._throttled("msg", f"joint_states rejected: {exc}")
-            return
-        self._joints[self._stamp_ns(msg)] = part
-        self._match(self._stamp_ns(msg))
-
-    def _on_motion(self, msg: Any) -> None:
-        part = {
-            "heave_m": float(msg.pose.pose.position.z),
-            "heave_velocity_m_s": float(msg.twist.twist.linear.z),
-        }
-        self._motion[self._stamp_ns(msg)] = part
-        self._match(self._stamp_ns(msg))
-
-    def _match(self, stamp_ns: int) -> None:
-        """Run the law once both halves of the sample of ``stamp_ns`` are in; drop older ones."""
-        if stamp_ns in self._joints and stamp_ns in self._motion:
-            m = {**self._joints.pop(stamp_ns), **self._motion.pop(stamp_ns)}
-            for store in (self._joints, self._motion):
-                for old in [s for s in store if s < stamp_ns]:
-                    del store[old]
-            self.sample(stamp_ns, m)
-        for store in (self._joints, self._motion):  # bound the buffers (a half never matched)
-            while len(store) > 50:
-                del store[min(store)]
-
 
 def _main(cls: type[ControllerNode], args: list[str] | None) -> int:
+    """Run a controller node until SIGINT or a fatal configuration; the exit code (0, or 2
+    for a bad parameter or a configuration it cannot tune from, with one error line)."""
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from rclpy.parameter import Parameter
+    from rclpy.task import Future
+
+    from drillstring_sim.node.param_args import unknown_parameters
 
     argv = sys.argv if args is None else args
     try:
         rclpy.init(args=argv)
     except RCLError as exc:
         print(f"{cls.NODE_NAME}: error: cannot start ROS: {exc}".splitlines()[0], file=sys.stderr)
-        return 2
+        return EXIT_BAD_PARAMETERS
     node = None
+    code = 0
     try:
         # simulation time by default: the samples are stamped with the simulator's time base
         node = Node(
@@ -386,11 +379,33 @@ def _main(cls: type[ControllerNode], args: list[str] | None) -> int:
             parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)],
             allow_undeclared_parameters=False,
         )
-        adapter = cls(node)
+        try:
+            adapter = cls(node)
+        except (InvalidParameterValueException, InvalidParameterTypeException, ValueError) as exc:
+            print(f"{cls.NODE_NAME}: error: {str(exc).splitlines()[0]}", file=sys.stderr)
+            return EXIT_BAD_PARAMETERS
+        named, wildcard = unknown_parameters(node, list(argv))
+        if named:
+            known = ", ".join(p.name for p in NODE_PARAMETERS[cls.NODE_NAME])
+            print(
+                f"{cls.NODE_NAME}: error: unknown parameter(s) {', '.join(named)}; known: {known}",
+                file=sys.stderr,
+            )
+            return EXIT_BAD_PARAMETERS
+        if wildcard:
+            node.get_logger().info(
+                "ignored parameter(s) of a wildcard params-file section that this node does "
+                f"not have: {', '.join(wildcard)}"
+            )
+        stop = Future()
+        adapter.on_fatal = lambda: stop.set_result(True)
         node.get_logger().info(
             f"waiting for {CONFIG_TOPIC}; publishing {node.resolve_topic_name(cls.COMMAND_TOPIC)}"
         )
-        rclpy.spin(node)
+        rclpy.spin_until_future_complete(node, stop)
+        if adapter.fatal is not None:
+            print(f"{cls.NODE_NAME}: error: {adapter.fatal}", file=sys.stderr)
+            code = EXIT_BAD_PARAMETERS
         del adapter
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -399,7 +414,7 @@ def _main(cls: type[ControllerNode], args: list[str] | None) -> int:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    return 0
+    return code
 
 
 def softtorque_main(args: list[str] | None = None) -> int:

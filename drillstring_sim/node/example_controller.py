@@ -12,7 +12,9 @@ shows is the wiring every controller needs against ``sim_node``:
   simulator steps one output period per command, so the loop is deterministic;
 - offer a first command before any sample (the simulator waits for it in a synchronous
   lockstep), once the simulator subscribes;
-- ``use_sim_time`` true (the simulator's /clock) for anything time-based in the node.
+- ``use_sim_time`` true (the simulator's /clock) for anything time-based in the node;
+- refuse a parameter it does not have (a typo such as ``-p gian:=0.5``) with one line and exit
+  code 2, as ``sim_node`` and the reference controllers do, instead of running with a default.
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+
+from drillstring_sim.node.param_args import unknown_parameters
 
 
 class ExampleController(Node):
@@ -58,8 +62,16 @@ class ExampleController(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=sys.argv if args is None else args)
+    argv = sys.argv if args is None else args
+    rclpy.init(args=argv)
     node = ExampleController()
+    unknown, _ = unknown_parameters(node, argv)  # given by name, not declared
+    if unknown:
+        print(f"example_controller: error: unknown parameter(s) {', '.join(unknown)}; "
+              "known: speed_rad_s, gain", file=sys.stderr)  # fmt: skip
+        node.destroy_node()
+        rclpy.shutdown()
+        return 2
     try:
         rclpy.spin(node)
     except KeyboardInterrupt:
