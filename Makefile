@@ -15,7 +15,7 @@ CONFIG ?= config/default.yaml
 PYTEST_ARGS ?=
 ARGS ?=
 
-.PHONY: help venv run offline test test-slow lint format bench validate docs clean
+.PHONY: help venv run offline test test-slow lint format bench validate docs hil-docs clean
 
 help:
 	@echo "make run        live ROS 2 node sim_node on the default case (bag in bags/)"
@@ -27,6 +27,7 @@ help:
 	@echo "make bench      drillstring-sim bench --element-length 10 --dt 0.001"
 	@echo "make validate   drillstring-sim validate"
 	@echo "make docs       regenerate docs/config.md and config/sim_node.params.yaml"
+	@echo "make hil-docs   run every shipped HIL scenario, rewrite docs/controllers.md's results"
 	@echo "make clean      remove build output and caches (keeps .venv, runs/ and bags/)"
 
 # The virtual environment, created with a checked Python >= 3.11.
@@ -82,6 +83,11 @@ validate: $(STAMP)
 docs: $(STAMP)
 	$(VPY) -m drillstring_sim.config --markdown > docs/config.md
 	$(VPY) -m drillstring_sim.node.params --yaml > config/sim_node.params.yaml
+
+# Every shipped HIL scenario (lockstep, about 40 min on 2 cores), its results written into
+# docs/controllers.md with the command, commit and date; the runs stay in runs/hil-<UTC time>.
+hil-docs: $(STAMP)
+	$(VENV)/bin/drillstring-sim hil --all --out runs/hil-$$(date -u +%Y%m%d_%H%M%S) --write-docs
 
 # Recordings (bags/) and run output (runs/) are results, not build output: clean keeps them.
 clean:

@@ -415,7 +415,10 @@ def test_write_docs_replaces_the_block(tmp_path: Path) -> None:
     from drillstring_sim.hil.report import docs_block, write_docs
 
     docs = tmp_path / "c.md"
-    docs.write_text("head\n<!-- hil:x:begin -->\nold\n<!-- hil:x:end -->\ntail\n")
+    docs.write_text(
+        "head\n<!-- hil:x:begin -->\nold\n<!-- hil:x:end -->\n"
+        "<!-- hil:kpi-definitions:begin -->\n<!-- hil:kpi-definitions:end -->\ntail\n"
+    )
     base = {
         "stick_fraction": 0.4,
         "stick_slip_severity": 1.0,
@@ -467,5 +470,6 @@ def test_write_docs_replaces_the_block(tmp_path: Path) -> None:
     assert "old" not in text and text.startswith("head\n") and text.endswith("tail\n")
     assert docs_block(result) in text and "at commit abc123" in text
     assert "| stick_fraction | 0.4 | 0 | -100.0 % |" in text
+    assert "| `bit_speed_max_over_setpoint` | bit speed maximum / the run's set-point |" in text
     with pytest.raises(ValueError, match="hil:y"):
         write_docs(docs, [{**result, "scenario": "y"}])

@@ -64,8 +64,8 @@ KPI_DOCS: dict[str, str] = {
     "active_force_range_n": "applied active compensator force max - min (N)",
     "surface_torque_max_nm": "surface torque maximum (N m)",
     "oscillation_growth": (
-        "RMS about the mean of the WOB and of the bit speed over the last third of the window "
-        "over that of the first third, the larger of the two (> 1: growing)"
+        "RMS about its trend line of the WOB and of the bit speed over the last third of the "
+        "window over that of the first third, the larger of the two (> 1: growing)"
     ),
     "actuator_saturated_fraction": (
         "share of the window with an applied command at the plant's limit (active force at "
@@ -101,18 +101,24 @@ KPI_KEYS: tuple[str, ...] = (
 )
 
 
-def _rms_about_mean(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean((x - np.mean(x)) ** 2))) if x.size else math.nan
+def _rms_detrended(x: np.ndarray) -> float:
+    """RMS about the least-squares line of ``x`` (a slow drift of the operating point is not
+    an oscillation)."""
+    if x.size < 2:
+        return math.nan
+    k = np.arange(x.size, dtype=float)
+    slope, offset = np.polyfit(k, x, 1)
+    return float(np.sqrt(np.mean((x - (slope * k + offset)) ** 2)))
 
 
 def _growth(x: np.ndarray) -> float:
-    """RMS of the last third over that of the first third (floored at a thousandth of the
-    signal's scale, so a steady signal gives about 1, not 0/0)."""
+    """Detrended RMS of the last third over that of the first third (floored at a thousandth
+    of the signal's scale, so a steady signal gives about 1, not 0/0)."""
     n = x.size // 3
     if n < 2 or not np.all(np.isfinite(x)):
         return math.nan
     floor = 1e-3 * max(float(np.max(np.abs(x))), 1e-12)
-    return (_rms_about_mean(x[-n:]) + floor) / (_rms_about_mean(x[:n]) + floor)
+    return (_rms_detrended(x[-n:]) + floor) / (_rms_detrended(x[:n]) + floor)
 
 
 def _past_limits(

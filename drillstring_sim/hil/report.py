@@ -246,11 +246,13 @@ def default_docs_path() -> Path:
 
 
 def write_docs(path: Path, results: Sequence[Mapping[str, Any]]) -> None:
-    """Replace each result's ``hil:NAME`` block of ``path`` (ValueError when one is missing)."""
+    """Replace each result's ``hil:NAME`` block of ``path`` and the KPI definitions
+    (``hil:kpi-definitions``; ValueError when a block is missing)."""
     from drillstring_sim.provenance import write_block
 
     for result in results:
         write_block(path, f"hil:{result['scenario']}", docs_block(result))
+    write_block(path, "hil:kpi-definitions", "\n".join(kpi_definitions()))
 
 
 def _figures(result: Mapping[str, Any], scn: Any, out_dir: Path) -> list[tuple[str, Path]]:
