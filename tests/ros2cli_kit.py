@@ -12,8 +12,9 @@ Tests skip with the reason where the kit is absent. ``ros2`` (function fixture; 
 ``Ros2(venv, isolated_env(venv, tmp), tmp)`` for a wider scope) is a :class:`Ros2` bound to a
 DDS-isolated environment: this session's random ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE=
 LOCALHOST, ROS_LOG_DIR in a temp dir; ``ros2 daemon stop`` runs at the end; nodes it started are
-stopped through their process group with SIGINT. After the lockstep feature, a test is a few
-lines, e.g. (the fixtures imported into the test module:
+stopped through their process group with SIGINT. A feature the node has is required, never
+skipped on (:meth:`Ros2.require_service` and :meth:`Ros2.require_parameter` fail). A test is a
+few lines, e.g. (the fixtures imported into the test module:
 ``from ros2cli_kit import SPIN_TIME, ros2, ros2_venv  # noqa: F401``, and ``pytest.mark.slow``)::
 
     def test_step(ros2):
@@ -335,16 +336,15 @@ class Ros2:
         out = self.wait_for(args, r"^\s*use_sim_time$")
         return name in {line.strip() for line in out.splitlines()}
 
-    def require_service(self, name: str, why: str, node: str = "/sim_node") -> None:
-        """Skip (with ``why``) when the running ``node`` offers no service ``name`` yet."""
+    def require_service(self, name: str, node: str = "/sim_node") -> None:
+        """Fail (with the services found) when the running ``node`` offers no service ``name``:
+        the node has it, so its absence is a regression, not a reason to skip."""
         found = self.services(node)
-        if name not in found:
-            pytest.skip(f"{name} is not offered by this node ({why}); services: {sorted(found)}")
+        assert name in found, f"{node} offers no {name}; services: {sorted(found)}"
 
-    def require_parameter(self, node: str, name: str, why: str) -> None:
-        """Skip (with ``why``) when the running node does not declare ``name`` yet."""
-        if not self.has_parameter(node, name):
-            pytest.skip(f"{node} has no parameter {name!r} ({why})")
+    def require_parameter(self, node: str, name: str) -> None:
+        """Fail when the running node does not declare ``name`` (a regression)."""
+        assert self.has_parameter(node, name), f"{node} has no parameter {name!r}"
 
     def close(self) -> None:
         """Stop what was started (process group, SIGINT, then SIGKILL) and the daemon."""

@@ -3,12 +3,17 @@ at it in seeded random sequences of steps, ramps and bursts; the cases of the is
 reconstruction and its slew limits; the start-up fixes; the stick/slip consistency.
 
 Offline, coarse mesh (50 m elements), so that the whole file stays within a few seconds of the
-default suite per test."""
+default suite per test; the resim test runs the live node (its bag is what resim replays)."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -236,19 +241,92 @@ def test_heave_step_is_slew_limited(compensator: bool) -> None:
         assert max(tens) < f_t0 + 2.5 * sim.string_stiffness_n_m * step
 
 
-def test_resim_of_recorded_inputs_is_exact() -> None:
-    """Two simulators fed the same per-period inputs (as the node records them and resim
-    replays them) give bit-identical outputs, limiter counts included."""
-    rng = np.random.default_rng(7)
-    runs = []
-    for _ in range(2):
-        sim = Simulator(load_config(None, COARSE))
-        seq = _random_sequence(np.random.default_rng(7), sim.input_limits, 200, 10.0)
-        runs.append([sim.advance(StepInputs(**f)) for f in seq])
-    assert rng is not None
-    for a, b in zip(*runs, strict=True):
-        assert a.wob_n == b.wob_n and a.bit_speed_rad_s == b.bit_speed_rad_s
-        assert a.heave_m == b.heave_m and a.inputs_limited_total == b.inputs_limited_total
+RESIM_PERIODS = 200
+
+
+def test_resim_of_recorded_inputs_is_exact(
+    start_node: Any, rclpy_context: Any, ros_env: dict[str, str], tmp_path: Path
+) -> None:
+    """The seeded random inputs of the documented ranges (holds, steps, ramps and bursts at
+    10 Hz on all four inputs) fed to the live node in a synchronous lockstep; its bag,
+    re-simulated by ``drillstring-sim resim --exact``, is the recording bit for bit (every
+    output topic, stamps included): the node records all that a fresh model needs."""
+    import rclpy
+    from geometry_msgs.msg import Vector3
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    from drillstring_sim.bag import read_bag
+
+    limits = ip.InputLimits.from_config(load_config(None, COARSE))
+    seq = _random_sequence(np.random.default_rng(7), limits, RESIM_PERIODS + 1, 10.0)
+    node = start_node(
+        "-p",
+        "overrides:=['numerics.element_length_m=50']",
+        "-p",
+        "clock_mode:=lockstep",
+        "-p",
+        "lockstep_wait_for:=['rotary_speed_cmd']",
+        "-p",
+        "lockstep_timeout_s:=20.0",
+        "-p",
+        f"duration_s:={RESIM_PERIODS * 0.01}",
+        "-p",
+        f"bag_dir:={tmp_path / 'bags'}",
+    )
+    client = rclpy.create_node("resim_inputs", context=rclpy_context)
+    pubs = {
+        "heave_m": client.create_publisher(Float64, "platform/heave", 10),
+        "drift": client.create_publisher(Vector3, "platform/drift", 10),
+        "compensator_force_n": client.create_publisher(Float64, "compensator/force_cmd", 10),
+        "rotary_speed_rad_s": client.create_publisher(Float64, "rotary_speed_cmd", 10),
+    }
+    sent = [0]
+
+    def publish(k: int) -> None:
+        f = seq[min(k, len(seq) - 1)]
+        pubs["heave_m"].publish(Float64(data=f.get("heave_m", 0.0)))
+        pubs["drift"].publish(Vector3(x=f.get("drift_x_m", 0.0), y=f.get("drift_y_m", 0.0)))
+        pubs["compensator_force_n"].publish(Float64(data=f.get("compensator_force_n", 0.0)))
+        pubs["rotary_speed_rad_s"].publish(Float64(data=f.get("rotary_speed_rad_s", 0.0)))
+        sent[0] += 1
+
+    def on_sample(msg: JointState) -> None:
+        publish(sent[0])
+
+    client.create_subscription(JointState, "joint_states", on_sample, 10)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(client)
+    try:
+        deadline = time.monotonic() + 120.0
+        while (
+            pubs["rotary_speed_rad_s"].get_subscription_count() < 1
+            and node.proc.poll() is None
+            and time.monotonic() < deadline
+        ):
+            executor.spin_once(timeout_sec=0.05)
+        time.sleep(0.3)  # the node's readers of the other inputs match too
+        publish(0)  # the first inputs: the loop starts
+        while node.proc.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert node.proc.poll() == 0, node.output()[-3000:]
+    finally:
+        executor.shutdown()
+        client.destroy_node()
+    assert "lockstep: no new message" not in node.output()
+    bag = next(p for p in (tmp_path / "bags").iterdir() if p.is_dir())
+    rows = np.asarray([m.data for m in read_bag(bag)["/sim/step_inputs"].messages])
+    assert len(rows) == RESIM_PERIODS and not np.isnan(rows[:, 1:]).any()  # all four inputs
+    assert np.ptp(rows[:, 4]) > 1.0 and np.ptp(rows[:, 1]) > 0.1  # and they moved
+    proc = subprocess.run(
+        [sys.executable, "-m", "drillstring_sim.cli", "resim", str(bag), "--exact"],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
 
 
 # ---------------------------------------------------------------------------------------------

@@ -2,9 +2,9 @@
 
 What a ROS 2 engineer does by hand: ``ros2 run``, ``ros2 topic list/hz/echo``, ``ros2 param
 get/set/describe``, ``ros2 service list/call`` and ``ros2 launch`` (tests/ros2cli_kit.py makes the
-venv and isolates DDS). Tests of features that a node may not have yet (the lockstep ``~/step``
-service, read-only and live parameters, ``joint_states``) find out at run time and skip with the
-reason when the feature is absent.
+venv and isolates DDS). A test skips only where the kit is absent; a feature of the node that is
+missing (the lockstep ``~/step`` service, read-only and live parameters, ``joint_states``) fails
+its test.
 
 Slow: the first run makes the venv (pip, 1-3 min) and the first start after each reinstall
 compiles the kernels (~10 s); later runs reuse both (about 40 s in all on 2 cores).
@@ -32,7 +32,6 @@ from ros2cli_kit import (  # noqa: F401 (ros2_venv: a fixture)
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(1500)]
 
 COARSE = "overrides:=['numerics.element_length_m=50']"
-FEATURES = "issue 7 items 1-6 (clock modes, services, parameters) not merged"
 
 
 def _start_wait_s(venv: KitVenv) -> float:
@@ -219,7 +218,7 @@ def test_ros2_launch_with_a_params_file_and_a_config(cli: Ros2, tmp_path: Path) 
     assert [p for p in (tmp_path / "bags").iterdir() if p.is_dir()]  # record: the default
 
 
-# -- features of issue 7 items 1-6: skipped until the node has them ------------------------------
+# -- the bench interface of issue 7: clock modes, services, parameters, joint_states ------------
 
 
 def _start_node(cli: Ros2, *params: str, log_name: str) -> Any:
@@ -233,7 +232,7 @@ def test_ros2_param_set_read_only_refused_and_live_applied(cli: Ros2) -> None:
     proc = _start_node(cli, log_name="params_node")
     try:
         cli.echo_once("/wob", "std_msgs/msg/Float64", deadline_s=_start_wait_s(cli.venv))
-        cli.require_parameter("/sim_node", "clock_mode", FEATURES)
+        cli.require_parameter("/sim_node", "clock_mode")
         out = cli.param_set("/sim_node", "publish_rate_hz", "20.0")
         assert out.startswith("Setting parameter failed") and "read" in out.lower(), out
         assert cli.param_get("/sim_node", "publish_rate_hz") == "Double value is: 100.0"
@@ -248,16 +247,13 @@ def test_ros2_param_set_read_only_refused_and_live_applied(cli: Ros2) -> None:
 def test_ros2_service_call_step_in_lockstep(cli: Ros2) -> None:
     proc = _start_node(cli, "clock_mode:=lockstep", log_name="lockstep_node")
     try:
-        # the node exits 2 during its start where it does not know clock_mode
         deadline = time.monotonic() + _start_wait_s(cli.venv)
         while proc.poll() is None and time.monotonic() < deadline:
             r = cli.run("service", "list", "--no-daemon", *SPIN_TIME)
             if "/sim_node/get_parameters" in r.stdout.split():
                 break
-        log = (cli.cwd / "lockstep_node.log").read_text()
-        if proc.poll() == 2 and "clock_mode" in log:
-            pytest.skip(f"sim_node does not know clock_mode yet ({FEATURES})")
-        cli.require_service("/sim_node/step", FEATURES)
+        assert proc.poll() is None, (cli.cwd / "lockstep_node.log").read_text()[-3000:]
+        cli.require_service("/sim_node/step")
         times = []
         for _ in range(3):
             out = cli.call("/sim_node/step", "std_srvs/srv/Trigger")
@@ -272,7 +268,7 @@ def test_ros2_service_call_step_in_lockstep(cli: Ros2) -> None:
         n = round((t3 - times[2]) / step)
         assert n in (1, 2) and t3 - times[2] == pytest.approx(n * step, rel=1e-6), (times, t3)
     finally:
-        assert cli.interrupt(proc) in (0, 2), cli.logs()
+        assert cli.interrupt(proc) == 0, cli.logs()
 
 
 def test_ros2_topic_echo_once_joint_states(cli: Ros2) -> None:
@@ -280,8 +276,8 @@ def test_ros2_topic_echo_once_joint_states(cli: Ros2) -> None:
     try:
         cli.echo_once("/wob", "std_msgs/msg/Float64", deadline_s=_start_wait_s(cli.venv))
         args = ("topic", "list", "--no-daemon", *SPIN_TIME)
-        if "/joint_states" not in cli.wait_for(args, r"^/wob$").split():
-            pytest.skip(f"sim_node publishes no /joint_states yet ({FEATURES})")
+        topics = cli.wait_for(args, r"^/joint_states$").split()
+        assert "/joint_states" in topics, topics
         out = cli.echo_once("/joint_states", "sensor_msgs/msg/JointState")
         assert "stamp:" in out and "name:" in out and "effort:" in out, out
         assert len(re.findall(r"^- ", out.split("name:", 1)[1].split("position:")[0], re.M)) == 4

@@ -89,15 +89,39 @@ def test_losses_are_located_by_matching_the_published_values() -> None:
     assert drops is None or drops >= 0
 
 
+# What a 10-minute soak can assert about memory (docs/soak.md, "Measured"): in the one-hour soak
+# the resident size after the 60 s warm-up stayed within 221.7..223.1 MiB (221.8 MiB at 60 s,
+# 221.7 at 10 min: flat from the warm-up on), +1.3 MiB at most, a transient. A 10-minute window
+# cannot resolve the 1 MB/h target (0.16 MiB in 10 min, below those transients): the test
+# asserts instead that the RSS never rises more than RSS_BAND_MIB above its value at the warm-up,
+# which the one-hour run met with margin and which any leak of 2 MiB / 9 min = 13 MiB/h or more
+# breaks. The 1 MB/h target is the one-hour soak's to show.
+SOAK_WARMUP_S = 60.0
+RSS_BAND_MIB = 2.0
+
+
+def test_rss_band_of_a_report() -> None:
+    samples = [(t, 200.0 + (0.5 if t == 300.0 else 0.0)) for t in range(0, 600, 5)]
+    assert _rss_rise_after_warmup(_report(rss_samples=samples)) == pytest.approx(0.5)
+    leak = [(t, 200.0 + 13.0 * t / 3600.0) for t in range(0, 600, 5)]
+    assert _rss_rise_after_warmup(_report(rss_samples=leak)) > RSS_BAND_MIB
+
+
+def _rss_rise_after_warmup(report: SoakReport) -> float:
+    after = [v for t, v in report.rss_samples if t >= report.warmup_s]
+    return max(after) - report.rss_warmup_mib
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(1200)
 def test_soak_ten_minutes(tmp_path: Path) -> None:
-    """10 minutes of the live node under a controller-like load (make test-slow)."""
-    report = run_soak(600.0, warmup_s=60.0, out_dir=tmp_path, progress=print)
+    """10 minutes of the live node under a controller-like load (make test-slow): every
+    message recorded, and the resident size within RSS_BAND_MIB of its value at the warm-up."""
+    report = run_soak(600.0, warmup_s=SOAK_WARMUP_S, out_dir=tmp_path, progress=print)
     print(report.format())
     assert report.records_ok, report.format()
-    if not report.memory_ok:
-        # the 1 h soak meets the target (docs/soak.md); a 10-minute window on a loaded machine
-        # can still show the start-up's last settling (+2.7 MiB/h once, 2026-12-20). The records
-        # must be complete in any case (asserted above)
-        pytest.xfail(f"memory growth {report.rss_growth_mib_per_h:+.2f} MiB/h above the target")
+    rise = _rss_rise_after_warmup(report)
+    assert rise <= RSS_BAND_MIB, (
+        f"RSS rose {rise:.2f} MiB above its {report.rss_warmup_mib:.1f} MiB at the warm-up "
+        f"(bound {RSS_BAND_MIB} MiB, from the one-hour soak):\n{report.format()}"
+    )
