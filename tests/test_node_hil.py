@@ -165,9 +165,12 @@ def test_lockstep_step_pause_snapshot_restore_reset(
     from std_msgs.msg import Float64, String
     from std_srvs.srv import SetBool, Trigger
 
+    # an MRU with noise and delay (measurements.py): its delay line is saved and restored with
+    # the model, so the restored periods repeat its samples and resim reproduces them
+    mru = "'sensors.mru_noise_m=0.01','sensors.mru_delay_s=0.03'"
     node = start_node(
         "-p",
-        COARSE,
+        f"overrides:=['numerics.element_length_m=50',{mru}]",
         "-p",
         "clock_mode:=lockstep",
         "-p",
@@ -261,6 +264,10 @@ def test_lockstep_step_pause_snapshot_restore_reset(
     assert failure is None and periods == 50
     for r in results:
         assert r.ok and r.exact, r
+    assert {"platform/motion", "joint_states"} <= {r.topic for r in results}
+    motion = series["/platform/motion"].messages
+    z = [m.pose.pose.position.z for m in motion]
+    assert z[35:45] == z[25:35]  # the restore repeats the MRU's samples, noise and delay
 
 
 def test_step_refused_in_real_time_and_live_parameters(

@@ -7,7 +7,8 @@ the config's embedded motion drove the model). Resets, snapshots and restores ar
 ``sim/events`` and are replayed at the same period. The topics are found under the names the
 node used (namespace and remapping), so a namespaced or remapped bag works as well.
 
-Re-running a fresh Simulator with the same inputs must reproduce every recorded output; this
+Re-running a fresh Simulator with the same inputs must reproduce every recorded output (the
+MRU's ``platform/motion`` too, with the recorded sensor model and seed); this
 command reports, for each output topic, the largest absolute difference and how many messages
 are identical field by field, bit for bit (stamps included; :func:`message_bits`), and exits 0
 only when every topic is within ``rtol * max|recorded| + atol`` (with ``--exact``: only when
@@ -28,6 +29,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from drillstring_sim.measurements import MruSpec
+from drillstring_sim.node.motion import MOTION_TOPIC, MotionReference
 from drillstring_sim.node.session import (
     CONFIG_TOPIC,
     EVENTS_TOPIC,
@@ -264,6 +267,16 @@ def resimulate(
     resolved = {t.name: recorded["topics"].get(t.name, t.name) for t in output_topics()}
     if compact:
         resolved[STATE_TOPIC] = recorded["topics"].get(STATE_TOPIC, STATE_TOPIC)
+    # the MRU (node/motion.py): its sensor model is the recorded config's, its state goes
+    # with the model's snapshot and restore, as in sim_node
+    motion_full = recorded["topics"].get(MOTION_TOPIC)
+    mru: MotionReference | None = None
+    if motion_full in series:
+        resolved[MOTION_TOPIC] = motion_full
+        mru = MotionReference(
+            cfg.numerics.output_period_s, MruSpec.from_mapping(recorded["config"])
+        )
+    mru_snapshot: Any = None
     names = [name for name, full in resolved.items() if full in series]
     recorded_msgs = {name: series[resolved[name]].messages for name in names}
     next_index = dict.fromkeys(names, 0)
@@ -276,12 +289,15 @@ def resimulate(
         for ev in events.get(k, []):
             if ev.get("event") == "snapshot":
                 snapshot = sim.save_state()
+                mru_snapshot = None if mru is None else mru.mru.save_state()
             elif ev.get("event") in ("restore", "reset"):
                 state = initial if ev["event"] == "reset" else snapshot
                 if state is None:
                     failure = f"period {k}: restore without an earlier snapshot in the bag"
                     break
                 sim.restore_state(state)
+                if mru is not None:
+                    mru.mru.restore_state(None if ev["event"] == "reset" else mru_snapshot)
             time_base_ns = int(ev.get("time_base_ns", time_base_ns))
         if failure:
             break
@@ -307,6 +323,8 @@ def resimulate(
         produced = card_messages(out, k, topics_every, profile_every, stamp_ns, topics_spread)
         if compact:
             produced.append((STATE_TOPIC, state_message(out, stamp_ns)))
+        if mru is not None:
+            produced.append((MOTION_TOPIC, mru.message(out, stamp_ns)))
         for topic, msg in produced:
             if topic not in recorded_msgs:
                 continue
