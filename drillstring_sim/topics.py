@@ -46,6 +46,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, Float64MultiArray, MultiArrayDimension
 
+from drillstring_sim.measurements import JOINT_FIELDS
+from drillstring_sim.measurements import surface as surface_measurements
+
 # -- validation ranges of incoming inputs (ROS side, SI units) ---------------------------------
 # The physical ranges of the default configuration (config ``inputs``, model/inputs.py): a
 # node built on another configuration passes ``limits=sim.input_limits.range_abs``.
@@ -68,6 +71,7 @@ BIT_FRAME = "bit"  # at the bit, REP-103 axes (z up)
 TOP_FRAME = "rig_floor"  # at the hook on the rig floor, REP-103 axes (z up)
 # joint_states: names in message order
 JOINT_NAMES: tuple[str, ...] = ("top_drive", "bit", "compensator", "monitor_point", "block")
+_JOINT_INDEX = {name: i for i, name in enumerate(JOINT_NAMES)}
 PROFILE_RATE_HZ = 10.0
 DIAGNOSTICS_RATE_HZ = 1.0
 DIAGNOSTICS_NAME = "drillstring_sim: simulator"
@@ -530,7 +534,10 @@ def joint_state_message(out: Any, stamp_ns: int | None = None) -> JointState:
     = hook load (N). The compensator position is the stroke (m, z-down as
     ``compensator/stroke``). The block: its height in the travel range (m, 0 = lowest), its
     velocity (m/s, up positive) and the hook load (N) it carries. NaN where the model has no
-    such value (compensator velocity, monitor-point torque).
+    such value (compensator velocity, monitor-point torque). The rig's surface measurements
+    (top-drive speed, surface torque, stroke, hook load, block height and velocity) are those of
+    :func:`drillstring_sim.measurements.surface`, where
+    :data:`~drillstring_sim.measurements.JOINT_FIELDS` says which joint and field carries each.
     """
     n = len(JOINT_NAMES)
     values = joint_state_values(out)
@@ -548,24 +555,27 @@ def joint_state_values(out: Any) -> tuple[float, ...]:
     efforts, each in :data:`JOINT_NAMES` order (see :func:`joint_state_message`; node/state.py
     JointStateEncoder serialises them without building the message)."""
     top_angle = float(out.bit_angle_rad) - float(out.bit_twist_rad)
-    tension = float(out.top_tension_n)
-    return (
-        top_angle,
-        float(out.bit_angle_rad),
-        float(out.stroke_m),
-        top_angle + float(out.monitor_twist_rad),
-        float(out.block_position_m),
-        float(out.rotary_speed_rad_s),
-        float(out.bit_speed_rad_s),
-        math.nan,
-        float(out.monitor_speed_rad_s),
-        float(out.block_velocity_m_s),
-        float(out.top_torque_nm),
-        float(out.bit_torque_nm),
-        tension,
-        math.nan,
-        tension,
-    )
+    # the downhole values (simulation outputs a rig does not measure) and the monitor point;
+    # NaN in the places of the surface measurements, filled in below
+    nan = math.nan
+    fields = {
+        "position": [
+            top_angle,
+            float(out.bit_angle_rad),
+            nan,
+            top_angle + float(out.monitor_twist_rad),
+            nan,
+        ],
+        "velocity": [nan, float(out.bit_speed_rad_s), nan, float(out.monitor_speed_rad_s), nan],
+        "effort": [nan, float(out.bit_torque_nm), nan, nan, nan],
+    }
+    measured = surface_measurements(out)
+    for name, value in measured.items():
+        joint, field = JOINT_FIELDS[name]
+        fields[field][_JOINT_INDEX[joint]] = value
+    # the block carries the hook load too (the same measurement as the compensator's effort)
+    fields["effort"][_JOINT_INDEX["block"]] = measured["hook_load_n"]
+    return (*fields["position"], *fields["velocity"], *fields["effort"])
 
 
 def wrench_message(frame: str, force_z_n: float, torque_z_nm: float, t: Time) -> WrenchStamped:
