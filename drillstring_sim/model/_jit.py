@@ -152,10 +152,11 @@ def uncached_kernels() -> list[str]:
     return names
 
 
-# What a cold compile of the default case costs, for the notice: CPU seconds measured on the
-# project's 2-core machine (issue 22: 47 s before the kernels' array layouts were unified, ...
-# after); wall time is that or more on a busy machine.
-COLD_COMPILE_CPU_S = (25, 40)
+# What a cold compile of the default case costs, for the notice: CPU seconds of
+# `drillstring-sim compile` on the project's 2-core machine (issue 22: 29 s for the 46 kernels
+# of 4392383 at a load of 1.6; 36-48 s for the 52 kernels with the drilling of issue 19 at loads
+# of 6-18, CPU time grows somewhat with the load); wall time is that or more on a busy machine.
+COLD_COMPILE_CPU_S = (25, 50)
 
 
 def compile_notice() -> str | None:
