@@ -23,6 +23,7 @@ ALLOWED: dict[str, set[str]] = {
     "analysis": {"bag"},
     "precompile": {"config", "model"},
     "runner": {"config", "model", "analysis", "topics", "bag"},
+    "closedloop": {"config", "model", "control"},
     "sweep": {"config", "model", "runner", "analysis"},
     "node": {"config", "model", "control", "topics", "bag"},
     "hil": {"config", "analysis", "bag"},

@@ -33,6 +33,7 @@ from typing import Any, ClassVar
 import yaml
 
 from drillstring_sim.control import ActiveHeaveCompensation, SampledController, SoftTorque
+from drillstring_sim.control.reference import AHC, SOFTTORQUE, ReferenceController
 
 __all__ = ["AhcNode", "ControllerNode", "SoftTorqueNode", "ahc_main", "softtorque_main"]
 
@@ -50,6 +51,12 @@ def _float_descriptor(description: str, low: float, high: float) -> Any:
         read_only=True,
         floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)],
     )
+
+
+def _table(ref: ReferenceController) -> dict[str, tuple[float, float, float, str]]:
+    """The node's parameters: those of its law in control/reference.py (one table for the
+    node and the in-process loop)."""
+    return {k: (p.default, p.low, p.high, p.description) for k, p in ref.parameters.items()}
 
 
 def _joint(msg: Any, name: str) -> int:
@@ -210,34 +217,7 @@ class SoftTorqueNode(ControllerNode):
     NODE_NAME = "softtorque_node"
     COMMAND_TOPIC = "rotary_speed_cmd"
     COMMAND_KEY = "rotary_speed_cmd_rad_s"
-    PARAMETERS: ClassVar[dict[str, tuple[float, float, float, str]]] = {
-        "speed_setpoint_rad_s": (
-            -1.0,
-            -1.0,
-            25.0,
-            "top-drive speed set-point (rad/s); < 0: the config's top_drive.rotary_speed_rad_s",
-        ),
-        "impedance_factor": (
-            1.0,
-            0.1,
-            20.0,
-            "Z / zeta: top-drive impedance over the string's characteristic impedance",
-        ),
-        "mean_periods": (
-            1.0,
-            0.1,
-            20.0,
-            "surface-torque mean time constant, in first torsional mode periods",
-        ),
-        "tracking_periods": (
-            10.0,
-            0.5,
-            1000.0,
-            "set-point tracking integral time, in torque-mean time constants",
-        ),
-        "speed_max_rad_s": (25.0, 0.1, 25.0, "top-drive speed command limit (rad/s)"),
-        "accel_max_rad_s2": (50.0, 0.1, 1000.0, "top-drive acceleration limit (rad/s^2)"),
-    }
+    PARAMETERS: ClassVar[dict[str, tuple[float, float, float, str]]] = _table(SOFTTORQUE)
 
     def __init__(self, node: Any) -> None:
         from sensor_msgs.msg import JointState
@@ -248,17 +228,9 @@ class SoftTorqueNode(ControllerNode):
         )
 
     def build_law(self, config: dict) -> SoftTorque:
-        p = self.params
-        setpoint = p["speed_setpoint_rad_s"]
-        return SoftTorque.from_config(
-            config,
-            None if setpoint < 0.0 else setpoint,
-            impedance_factor=p["impedance_factor"],
-            mean_periods=p["mean_periods"],
-            tracking_periods=p["tracking_periods"],
-            speed_max_rad_s=p["speed_max_rad_s"],
-            accel_max_rad_s2=p["accel_max_rad_s2"],
-        )
+        law = SOFTTORQUE.build(config, {k: self.params[k] for k in SOFTTORQUE.parameters})
+        assert isinstance(law, SoftTorque)
+        return law
 
     def _on_joints(self, msg: Any) -> None:
         try:
@@ -285,21 +257,7 @@ class AhcNode(ControllerNode):
     NODE_NAME = "ahc_node"
     COMMAND_TOPIC = "compensator/force_cmd"
     COMMAND_KEY = "compensator_force_cmd_n"
-    PARAMETERS: ClassVar[dict[str, tuple[float, float, float, str]]] = {
-        "feedforward_gain": (1.0, 0.0, 2.0, "g_ff: 1 cancels the heave-induced passive force"),
-        "position_stiffness_factor": (
-            1.0,
-            0.0,
-            100.0,
-            "earth-frame position stiffness over the gas-spring stiffness k_T",
-        ),
-        "integral_periods": (5.0, 0.1, 1000.0, "position integral time, in heave periods"),
-        "force_max_n": (5.0e5, 1.0, 5.0e5, "active force limit (N)"),
-        "force_rate_max_n_s": (5.0e5, 1.0, 1.0e8, "active force rate limit (N/s)"),
-        "stroke_margin_m": (0.25, 0.0, 10.0, "guard engages this close to a stroke limit (m)"),
-        "guard_factor": (3.0, 0.0, 100.0, "stroke guard stiffness over k_T"),
-        "hook_load_max_n": (0.0, 0.0, 1.0e8, "hook-load limit (N); 0: none"),
-    }
+    PARAMETERS: ClassVar[dict[str, tuple[float, float, float, str]]] = _table(AHC)
 
     def __init__(self, node: Any) -> None:
         from nav_msgs.msg import Odometry
@@ -316,18 +274,9 @@ class AhcNode(ControllerNode):
         ]
 
     def build_law(self, config: dict) -> ActiveHeaveCompensation:
-        p = self.params
-        return ActiveHeaveCompensation.from_config(
-            config,
-            feedforward_gain=p["feedforward_gain"],
-            position_stiffness_factor=p["position_stiffness_factor"],
-            integral_periods=p["integral_periods"],
-            force_max_n=p["force_max_n"],
-            force_rate_max_n_s=p["force_rate_max_n_s"],
-            stroke_margin_m=p["stroke_margin_m"],
-            guard_factor=p["guard_factor"],
-            hook_load_max_n=p["hook_load_max_n"] or None,
-        )
+        law = AHC.build(config, {k: self.params[k] for k in AHC.parameters})
+        assert isinstance(law, ActiveHeaveCompensation)
+        return law
 
     @staticmethod
     def _stamp_ns(msg: Any) -> int:
