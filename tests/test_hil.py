@@ -133,6 +133,43 @@ def test_hil_runner_writes_kpis_and_report(tmp_path: Path) -> None:
         assert (out / "figures" / f"{fig}.png").is_file()
     # a second run into the same folder is refused, with a one-line error
     assert main(["hil", str(scenario), "--out", str(out)]) == 1
+    # in process: the same laws on the same configuration, the same KPIs (the records differ
+    # only in where the time axis comes from: the bag's stamps or the model's time)
+    inproc = tmp_path / "inproc"
+    assert main(["hil", str(scenario), "--out", str(inproc), "--in-process"]) == 0
+    mine = json.loads((inproc / "kpis.json").read_text())
+    for run in ("baseline", "controlled"):
+        assert mine[run]["clock_mode"] == "in_process" and mine[run]["command_rejections"] == 0
+        for key in KPI_KEYS:
+            if key != "wall_s":
+                assert mine[run][key] == pytest.approx(kpis[run][key], rel=1e-9, nan_ok=True), key
+    assert (inproc / "report.md").is_file() and (inproc / "figures" / "wob.png").is_file()
+
+
+def test_hil_in_process_refuses_what_it_cannot_run(tmp_path: Path, capsys) -> None:
+    from drillstring_sim.cli import main
+
+    def scenario(controllers: str) -> Path:
+        path = tmp_path / f"s{len(list(tmp_path.iterdir()))}.yaml"
+        path.write_text(
+            f"name: x\noverrides: {COARSE}\nduration_s: 1.0\ncontrollers: {controllers}\n"
+        )
+        return path
+
+    cases = [
+        (scenario("[{node: example_controller}]"), ["--in-process"], "runs only as a ROS node"),
+        (
+            scenario("[{node: softtorque_node, parameters: {impedance_factr: 2.0}}]"),
+            ["--in-process"],
+            "unknown parameter 'impedance_factr'",
+        ),
+        (scenario("[{node: ahc_node}]"), ["--in-process", "--real-time"], "as fast as the model"),
+    ]
+    for path, flags, text in cases:
+        code = main(["hil", str(path), "--out", str(tmp_path / "out"), *flags])
+        assert code in (1, 2)
+        assert text in capsys.readouterr().err
+    assert not (tmp_path / "out" / "kpis.json").exists()
 
 
 @pytest.mark.parametrize("name", ["softtorque_kn", "softtorque_s3_3", "ahc_heave1_5"])

@@ -26,7 +26,7 @@ ALLOWED: dict[str, set[str]] = {
     "closedloop": {"config", "model", "control"},
     "sweep": {"config", "model", "runner", "analysis"},
     "node": {"config", "model", "control", "topics", "bag"},
-    "hil": {"config", "analysis", "bag"},
+    "hil": {"config", "analysis", "bag", "closedloop", "control", "model"},
     "testing": {"hil", "analysis", "config"},
     "validation": {"config", "runner", "analysis", "sweep"},
     "bench": {

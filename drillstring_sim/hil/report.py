@@ -44,11 +44,17 @@ def _change(b: Any, c: Any) -> str:
     return f"{100.0 * (c - b) / abs(b):+.1f} %"
 
 
-def write_report(result: dict[str, Any], scn: Any, out_dir: Path) -> Path:
-    """Write ``out_dir/report.md`` (and its figures); returns its path."""
+def write_report(
+    result: dict[str, Any], scn: Any, out_dir: Path, records: dict[str, Any] | None = None
+) -> Path:
+    """Write ``out_dir/report.md`` (and its figures); returns its path. ``records``: the runs'
+    Records (``--in-process``: no bags); default: loaded from the runs' bags."""
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
-    records = {run: load_record(out_dir / result[run]["bag"]) for run in ("baseline", "controlled")}
+    if records is None:
+        records = {
+            run: load_record(out_dir / result[run]["bag"]) for run in ("baseline", "controlled")
+        }
     figs: list[tuple[str, Path]] = []
     for name, attr, label, scale in _SERIES:
         curves = {run: (rec.t_s, getattr(rec, attr)) for run, rec in records.items()}
@@ -80,8 +86,13 @@ def write_report(result: dict[str, Any], scn: Any, out_dir: Path) -> Path:
         f"- controllers: {', '.join(s.node for s in scn.controllers)}; gains: {scn.gains}",
         f"- runs: baseline `{b['clock_mode']}`, controlled `{c['clock_mode']}`"
         + (f" waiting for {', '.join(c['lockstep_wait_for'])}" if c["lockstep_wait_for"] else "")
-        + f" ({c['lockstep_timeouts']} lockstep timeouts)",
-        f"- KPIs over t = {t0:g} .. {scn.duration_s:g} s; bags: `{b['bag']}`, `{c['bag']}`",
+        + (
+            f" ({c['lockstep_timeouts']} lockstep timeouts)"
+            if "lockstep_timeouts" in c
+            else f" ({c.get('command_rejections', 0)} commands refused)"
+        ),
+        f"- KPIs over t = {t0:g} .. {scn.duration_s:g} s; "
+        + (f"bags: `{b['bag']}`, `{c['bag']}`" if b.get("bag") else "in process, no bags"),
         "",
         "| KPI | baseline | controlled | change |",
         "|---|---:|---:|---:|",

@@ -168,10 +168,21 @@ def _cmd(args: argparse.Namespace) -> int:
     except ScenarioError as exc:
         print(f"drillstring-sim hil: error: {exc}", file=sys.stderr)
         return 2
+    if args.in_process and args.real_time:
+        print("drillstring-sim hil: error: --in-process runs as fast as the model", file=sys.stderr)
+        return 2
     try:
-        result = run_scenario(
-            scn, Path(args.out), real_time=args.real_time, timeout_s=args.timeout_s
-        )
+        if args.in_process:
+            from drillstring_sim.hil.inprocess import InProcessError, run_in_process
+
+            try:
+                result = run_in_process(scn, Path(args.out), log=lambda t: print(t, flush=True))
+            except InProcessError as exc:
+                raise HilError(str(exc)) from exc
+        else:
+            result = run_scenario(
+                scn, Path(args.out), real_time=args.real_time, timeout_s=args.timeout_s
+            )
     except (HilError, OSError, ValueError) as exc:
         print(f"drillstring-sim hil: error: {exc}", file=sys.stderr)
         return 1
@@ -180,6 +191,14 @@ def _cmd(args: argparse.Namespace) -> int:
     for key in KPI_KEYS:
         b, c = result["baseline"][key], result["controlled"][key]
         print(f"{key:<{width}}  {b:>14.5g}  {c:>14.5g}")
+    if args.in_process:
+        b, c = result["baseline"], result["controlled"]
+        print(
+            f"in process: wall {b['wall_s']:.2f} s baseline, {c['wall_s']:.2f} s controlled "
+            f"(x{result['wall_ratio_controlled_over_baseline']:.3f}); stepping RTF "
+            f"{b['real_time_factor']:.2f} open loop, {c['real_time_factor']:.2f} closed loop "
+            f"(x{result['rtf_ratio_controlled_over_baseline']:.3f})"
+        )
     print(f"wrote {Path(args.out) / 'kpis.json'} and {Path(args.out) / 'report.md'}")
     return 0
 
@@ -197,6 +216,12 @@ def register(subparsers: Any) -> None:
         "--real-time",
         action="store_true",
         help="pace both runs in real time (default: lockstep, deterministic)",
+    )
+    p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run the reference control laws in this process on the model (no ROS: the same "
+        "commands and outputs as the lockstep, at model speed; docs/controllers.md)",
     )
     p.add_argument(
         "--timeout-s",
