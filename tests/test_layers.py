@@ -24,7 +24,7 @@ ALLOWED: dict[str, set[str]] = {
     "precompile": {"config", "model"},
     "runner": {"config", "model", "analysis", "topics", "bag"},
     "closedloop": {"config", "model", "control"},
-    "sweep": {"config", "model", "runner", "analysis"},
+    "sweep": {"config", "model", "runner", "analysis", "closedloop", "control", "hil"},
     "node": {"config", "model", "control", "topics", "bag"},
     "hil": {"config", "analysis", "bag", "closedloop", "control", "model"},
     "testing": {"hil", "analysis", "config"},

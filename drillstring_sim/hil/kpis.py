@@ -30,7 +30,7 @@ from drillstring_sim import config as config_mod
 from drillstring_sim.analysis.loader import load_record
 from drillstring_sim.analysis.metrics import compute_metrics
 
-__all__ = ["KPI_KEYS", "kpis_from_bag", "kpis_from_record", "scenario_kpis"]
+__all__ = ["KPI_KEYS", "config_kpis", "kpis_from_bag", "kpis_from_record", "scenario_kpis"]
 
 KPI_KEYS: tuple[str, ...] = (
     "stick_fraction",
@@ -88,14 +88,20 @@ def kpis_from_record(
     }
 
 
-def scenario_kpis(record: Any, scenario: Any, cfg: Any) -> dict[str, Any]:
-    """KPIs of a Record of a :class:`~.scenario.Scenario` run on configuration ``cfg``: over
-    the scenario's analysis window, with the heave period and the stroke limits of ``cfg``."""
+def config_kpis(record: Any, cfg: Any, analysis_start_s: float) -> dict[str, Any]:
+    """KPIs of a Record of a run on configuration ``cfg`` over ``[analysis_start_s, end]``,
+    with the heave period and the stroke limits of ``cfg``."""
     heave = cfg.platform.heave
     period = heave.period_s if heave.amplitude_m > 0 and heave.period_s > 0 else None
     comp = cfg.compensator
     limits = comp.stroke_limits_m if comp.enabled else None
-    return kpis_from_record(record, scenario.analysis_start_s, period, limits)
+    return kpis_from_record(record, analysis_start_s, period, limits)
+
+
+def scenario_kpis(record: Any, scenario: Any, cfg: Any) -> dict[str, Any]:
+    """KPIs of a Record of a :class:`~.scenario.Scenario` run on configuration ``cfg`` (over
+    the scenario's analysis window)."""
+    return config_kpis(record, cfg, scenario.analysis_start_s)
 
 
 def kpis_from_bag(bag: Path, scenario: Any) -> dict[str, Any]:

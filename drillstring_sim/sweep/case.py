@@ -207,16 +207,18 @@ def warm_worker() -> dict[str, Any]:
     }
 
 
-def estimated_cost(config: Mapping[str, Any]) -> float:
+def estimated_cost(config: Mapping[str, Any], duration_s: float | None = None) -> float:
     """A case's relative cost: elements x time steps (its run time grows linearly with both).
 
     Used to start the longest cases first, so that a sweep's last cases are short ones and the
-    workers finish together. An estimate only: 1.0 when the configuration lacks the keys.
+    workers finish together. ``duration_s``: the simulated time (default the configuration's
+    ``numerics.record_length_s``). An estimate only: 1.0 when the configuration lacks the keys.
     """
     try:
         numerics = config["numerics"]
         h = float(numerics["element_length_m"])
-        steps = float(numerics["record_length_s"]) / float(numerics["dt_s"])
+        length = numerics["record_length_s"] if duration_s is None else duration_s
+        steps = float(length) / float(numerics["dt_s"])
         elements = sum(
             max(1, math.ceil(float(s["length_m"]) / h - 1e-9)) for s in config["string"]["segments"]
         )

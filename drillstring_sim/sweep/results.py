@@ -35,6 +35,7 @@ TABLE_PARQUET = "results.parquet"
 TABLE_CSV = "results.csv"
 FIXED_COLUMNS = ("index", "case_id")
 STATUS_COLUMNS = ("status", "error", "wall_s", "cpu_s", "worker")
+# a controller sweep's rows also have ``controlled`` and the kpis.* / baseline.kpis.* columns
 
 
 def case_dir(out_dir: Path, case_id: str) -> Path:
@@ -74,7 +75,25 @@ def make_row(
     metrics = dict(result.get("metrics") or {})
     metrics.pop("figures", None)
     row.update(flatten(metrics, "metrics"))
+    if "controlled" in result:  # a controller sweep's case: its KPIs (hil) and its kind
+        row["controlled"] = bool(result["controlled"])
+        row.update(flatten(dict(result.get("kpis") or {}), "kpis"))
     return row
+
+
+def join_baselines(rows: Iterable[Mapping[str, Any]], config_ids: Mapping[str, str]) -> list:
+    """A controller sweep's rows, each controlled one with its baseline's KPIs beside its own
+    (``baseline.kpis.<name>``: the uncontrolled case of the same configuration, ``config_ids``:
+    case_id -> config_id); rows without a baseline are returned as they are."""
+    rows = [dict(r) for r in rows]
+    baselines = {config_ids.get(str(r["case_id"])): r for r in rows if r.get("controlled") is False}
+    for r in rows:
+        base = baselines.get(config_ids.get(str(r["case_id"])))
+        if r.get("controlled") is True and base is not None:
+            for key, value in base.items():
+                if key.startswith("kpis."):
+                    r["baseline." + key] = value
+    return rows
 
 
 def _write_json(path: Path, data: Any) -> None:
@@ -108,11 +127,21 @@ def read_case(out_dir: Path, case_id: str) -> dict[str, Any] | None:
 def columns(rows: Sequence[Mapping[str, Any]], axes: Sequence[str]) -> list[str]:
     """Column order: index, case_id, the axes, status columns, then summary.*, metrics.*."""
     head = [*FIXED_COLUMNS, *axes, *STATUS_COLUMNS]
+    if any("controlled" in r for r in rows):
+        head.append("controlled")
     rest = sorted({k for r in rows for k in r} - set(head))
+
+    def first(prefix: str) -> list[str]:
+        return [c for c in rest if c.startswith(prefix)]
+
+    kpis, base = first("kpis."), first("baseline.kpis.")
+    summary = first("summary.")
     return (
         head
-        + [c for c in rest if c.startswith("summary.")]
-        + [c for c in rest if not c.startswith("summary.")]
+        + kpis
+        + base
+        + summary
+        + [c for c in rest if c not in kpis and c not in base and c not in summary]
     )
 
 

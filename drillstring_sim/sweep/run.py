@@ -30,6 +30,7 @@ from drillstring_sim.sweep.cluster import (
     run_tasks,
     warm_up,
 )
+from drillstring_sim.sweep.control_case import run_control_case
 from drillstring_sim.sweep.spec import Case, Sweep
 
 TABLE_EVERY_S = 10.0
@@ -169,6 +170,11 @@ def run_sweep(
     from tqdm import tqdm
 
     out_dir = Path(out_dir).resolve()
+    if bags and sweep.scenario is not None:
+        raise SweepRunError(
+            "--bags: a controller sweep runs its cases in process and records no bags "
+            "(run a case's configuration with `drillstring-sim hil` to have them)"
+        )
     _check_out_dir(out_dir, resume)
     out_dir.mkdir(parents=True, exist_ok=True)
     res.write_manifest(out_dir, sweep.manifest())
@@ -199,6 +205,14 @@ def run_sweep(
         else:
             outcome.diverged += 1
 
+    config_ids = {c.case_id: c.config_id for c in sweep.cases}
+
+    def table_rows() -> list[dict[str, Any]]:
+        """The rows as the table holds them (a controller sweep's: with its baselines' KPIs)."""
+        if not sweep.baseline:
+            return list(rows.values())
+        return res.join_baselines(rows.values(), config_ids)
+
     bar = tqdm(total=len(todo), disable=True)  # replaced once the cluster is there
     last_table = time.monotonic()
 
@@ -223,7 +237,7 @@ def run_sweep(
         )
         bar.update(1)
         if time.monotonic() - last_table >= TABLE_EVERY_S:
-            res.write_table(out_dir, rows.values(), sweep.axes)
+            res.write_table(out_dir, table_rows(), sweep.axes)
             last_table = time.monotonic()
 
     def on_tick(running: int) -> None:
@@ -241,14 +255,31 @@ def run_sweep(
             stale = res.case_dir(out_dir, case.case_id) / "bag"
             if stale.is_dir():
                 shutil.rmtree(stale)
-        tasks.append(
-            Task(
-                case.case_id,
-                run_case,
-                (case.case_id, case.config, bag_dir),
-                cost=estimated_cost(case.config),
+        if case.controllers is None:
+            tasks.append(
+                Task(
+                    case.case_id,
+                    run_case,
+                    (case.case_id, case.config, bag_dir),
+                    cost=estimated_cost(case.config),
+                )
             )
-        )
+        else:  # a controller sweep's case: the scenario's closed loop in process
+            scn = sweep.scenario
+            tasks.append(
+                Task(
+                    case.case_id,
+                    run_control_case,
+                    (
+                        case.case_id,
+                        case.config,
+                        case.controllers,
+                        scn.duration_s,
+                        scn.analysis_start_s,
+                    ),
+                    cost=estimated_cost(case.config, scn.duration_s),
+                )
+            )
 
     t1 = 0.0
 
@@ -308,9 +339,9 @@ def run_sweep(
     finally:
         bar.close()
         if rows:
-            res.write_table(out_dir, rows.values(), sweep.axes)
+            res.write_table(out_dir, table_rows(), sweep.axes)
         outcome.end_to_end_s = time.perf_counter() - t0
-    outcome.rows = sorted(rows.values(), key=lambda r: int(r["index"]))
+    outcome.rows = sorted(table_rows(), key=lambda r: int(r["index"]))
     log(
         f"sweep: {out_dir}: {outcome.ok} ok, {outcome.diverged} diverged, {outcome.failed} "
         f"failed, {outcome.skipped} skipped (--resume) of {outcome.cases} case(s) in "

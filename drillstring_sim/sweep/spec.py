@@ -57,7 +57,9 @@ from drillstring_sim.config import (
     to_dict,
 )
 
-TOP_KEYS = ("base", "description", "set", "grid", "zip", "random", "report")
+TOP_KEYS = ("base", "scenario", "baseline", "description", "set", "grid", "zip", "random", "report")
+# an axis ``controllers.<node>.<parameter>`` varies a parameter of a scenario's controller
+CONTROLLER_PREFIX = "controllers."
 RANDOM_KEYS = ("samples", "seed", "ranges")
 RANGE_KEYS = ("low", "high", "log")
 MAX_CASES = 100_000
@@ -77,6 +79,10 @@ class Case:
     values: dict[str, Any]  # axis key -> value (as in the sweep file)
     overrides: tuple[str, ...]  # every override applied to the base file, in order
     config: dict[str, Any] = field(repr=False, compare=False)  # resolved raw configuration
+    # a controller sweep's case: the scenario's controllers with this case's parameters
+    # ((node, parameters), ...; empty: the case's baseline); None in a plain sweep
+    controllers: tuple[tuple[str, dict[str, Any]], ...] | None = None
+    config_id: str = ""  # hash of the configuration alone (a case and its baseline share it)
 
 
 @dataclass
@@ -92,11 +98,24 @@ class Sweep:
     cases: list[Case]
     report_metrics: list[str]
     source: dict[str, Any]  # the sweep file as read
+    scenario: Any = None  # hil.scenario.Scenario of a controller sweep (None: a plain sweep)
+    baseline: bool = False  # a controller sweep with one uncontrolled case per configuration
 
     def manifest(self) -> dict[str, Any]:
         """JSON-ready description written to ``DIR/sweep.json``."""
+        scn = self.scenario
         return {
             "sweep": str(self.path),
+            "scenario": None
+            if scn is None
+            else {
+                "file": str(scn.path),
+                "name": scn.name,
+                "duration_s": scn.duration_s,
+                "analysis_start_s": scn.analysis_start_s,
+                "controllers": [[c.node, dict(c.parameters)] for c in scn.controllers],
+                "baseline": self.baseline,
+            },
             "base": str(self.base),
             "description": self.description,
             "axes": list(self.axes),
@@ -104,7 +123,9 @@ class Sweep:
             "overrides": list(self.common),
             "report_metrics": list(self.report_metrics),
             "cases": [
-                {"index": c.index, "case_id": c.case_id, "values": c.values} for c in self.cases
+                {"index": c.index, "case_id": c.case_id, "values": c.values}
+                | ({} if c.controllers is None else {"controlled": bool(c.controllers)})
+                for c in self.cases
             ],
             "source": self.source,
         }
@@ -290,6 +311,100 @@ def _resolve(
     return cfg, to_dict(cfg)
 
 
+def _load_scenario(sweep_path: Path, value: Any) -> Any:
+    """The HIL scenario a controller sweep names (a path relative to the sweep file)."""
+    from drillstring_sim.hil.scenario import ScenarioError, load_scenario
+
+    if not isinstance(value, str) or not value.strip():
+        raise SweepError(
+            f"{_where(sweep_path, 'scenario')}: {value!r}: expected the path of a HIL scenario "
+            "file (relative to the sweep file)"
+        )
+    path = Path(os.path.expanduser(value))
+    if not path.is_absolute():
+        path = sweep_path.parent / path
+    try:
+        scenario = load_scenario(path)
+    except ScenarioError as exc:
+        raise SweepError(f"{_where(sweep_path, 'scenario')}: {exc}") from None
+    from drillstring_sim.control.reference import REFERENCE_CONTROLLERS
+
+    for spec in scenario.controllers:
+        if spec.node not in REFERENCE_CONTROLLERS:
+            raise SweepError(
+                f"{_where(sweep_path, 'scenario')}: controller {spec.node!r} runs only as a ROS "
+                f"node; a controller sweep runs the reference laws in process: "
+                f"{', '.join(REFERENCE_CONTROLLERS)}"
+            )
+    return scenario
+
+
+def _scenario_overrides(scenario: Any) -> list[str]:
+    """The scenario's overrides, then the output period sim_node would set (hil --in-process)."""
+    from drillstring_sim.hil.inprocess import NODE_OUTPUT_PERIOD_OVERRIDE
+
+    return [*scenario.overrides, NODE_OUTPUT_PERIOD_OVERRIDE]
+
+
+def _controller_axis(sweep_path: Path, where: str, key: str, scenario: Any) -> None:
+    """``controllers.<node>.<parameter>``: a controller of the scenario, one of its parameters."""
+    from drillstring_sim.control.reference import reference_controller
+
+    if scenario is None:
+        raise SweepError(
+            f"{_where(sweep_path, where)}: a controller parameter needs a scenario (give "
+            "scenario: FILE instead of base)"
+        )
+    parts = key.split(".")
+    nodes = [c.node for c in scenario.controllers]
+    if len(parts) != 3 or parts[1] not in nodes:
+        raise SweepError(
+            f"{_where(sweep_path, where)}: expected controllers.<node>.<parameter> with a node "
+            f"of the scenario ({', '.join(nodes)})"
+        )
+    params = reference_controller(parts[1]).parameters
+    if parts[2] not in params:
+        raise SweepError(
+            f"{_where(sweep_path, where)}: {parts[1]} has no parameter {parts[2]!r}; known: "
+            + ", ".join(params)
+        )
+
+
+def _case_controllers(
+    sweep_path: Path, scenario: Any, values: Mapping[str, Any], what: str
+) -> tuple[tuple[str, dict[str, Any]], ...]:
+    """The scenario's controllers with the case's parameter values, each checked."""
+    from drillstring_sim.control.reference import reference_controller
+
+    out = []
+    for spec in scenario.controllers:
+        params = dict(spec.parameters)
+        for key, value in values.items():
+            parts = key.split(".")
+            if key.startswith(CONTROLLER_PREFIX) and parts[1] == spec.node:
+                params[parts[2]] = value
+        try:
+            reference_controller(spec.node).resolve(params)
+        except ValueError as exc:
+            raise SweepError(f"{sweep_path}: {what}: {exc}") from None
+        out.append((spec.node, params))
+    return tuple(out)
+
+
+def _controller_case_identity(
+    config: Mapping[str, Any], controllers: Sequence[tuple[str, Mapping[str, Any]]], scenario: Any
+) -> str:
+    """Hash of a controller case: configuration, controllers and parameters, duration, window."""
+    return case_identity(
+        {
+            "config": config,
+            "controllers": [[name, dict(sorted(params.items()))] for name, params in controllers],
+            "duration_s": scenario.duration_s,
+            "analysis_start_s": scenario.analysis_start_s,
+        }
+    )
+
+
 def load_sweep(
     path: str | os.PathLike[str], extra_overrides: Sequence[str] = (), max_cases: int = MAX_CASES
 ) -> Sweep:
@@ -314,9 +429,28 @@ def load_sweep(
         raise SweepError(
             f"{_where(p, str(unknown[0]))}: unknown key; allowed keys here: {', '.join(TOP_KEYS)}"
         )
-    if "base" not in data:
+    scenario = None
+    scenario_overrides: list[str] = []
+    if data.get("scenario") is not None:
+        if "base" in data:
+            raise SweepError(
+                f"{_where(p, 'base')}: a controller sweep takes its configuration from its "
+                "scenario (case and overrides): give base or scenario, not both"
+            )
+        scenario = _load_scenario(p, data["scenario"])
+        base = default_config_path() if scenario.case is None else scenario.case
+        scenario_overrides = _scenario_overrides(scenario)
+    elif "base" not in data:
         raise SweepError(f"{_where(p, 'base')}: missing: name the base configuration file")
-    base = resolve_base(p, data["base"])
+    else:
+        base = resolve_base(p, data["base"])
+    baseline = data.get("baseline", False)
+    if not isinstance(baseline, bool):
+        raise SweepError(
+            f"{_where(p, 'baseline')}: {baseline!r} is not allowed; allowed: true, false"
+        )
+    if baseline and scenario is None:
+        raise SweepError(f"{_where(p, 'baseline')}: needs a scenario (a controller sweep)")
     description = data.get("description") or ""
     if not isinstance(description, str):
         raise SweepError(f"{_where(p, 'description')}: expected text, got {description!r}")
@@ -340,7 +474,10 @@ def load_sweep(
     if n_cases > max_cases:
         raise SweepError(f"{p}: {n_cases} cases; at most {max_cases} are allowed in one sweep")
 
-    common = _common_overrides(p, data.get("set")) + list(extra_overrides)
+    controller_axes = [a for a in axes if a.startswith(CONTROLLER_PREFIX)]
+    for key in controller_axes:
+        _controller_axis(p, kinds[key] + "." + key, key, scenario)
+    common = scenario_overrides + _common_overrides(p, data.get("set")) + list(extra_overrides)
     try:
         base_raw = read_config_file(base)
     except ConfigError as exc:
@@ -356,22 +493,41 @@ def load_sweep(
 
     cases: list[Case] = []
     seen: dict[str, int] = {}
+    configs: dict[str, Case] = {}  # config_id -> the first case of that configuration
     for index, parts in enumerate(itertools.product(*(rows for _, rows in blocks))):
         values: dict[str, Any] = {}
         for part in parts:
             values.update(part)
         values = {k: values[k] for k in axes}
-        overrides = tuple(common + [override_text(k, v) for k, v in values.items()])
+        overrides = tuple(
+            common + [override_text(k, v) for k, v in values.items() if k not in controller_axes]
+        )
         shown = ", ".join(f"{k} = {v!r}" for k, v in values.items())
         _, resolved = _resolve(p, base_raw, list(overrides), f"case {index} ({shown})")
-        case_id = case_identity(resolved)
+        config_id = case_identity(resolved)
+        controllers = None
+        case_id = config_id
+        if scenario is not None:
+            controllers = _case_controllers(p, scenario, values, f"case {index} ({shown})")
+            case_id = _controller_case_identity(resolved, controllers, scenario)
         if case_id in seen:
             raise SweepError(
                 f"{p}: case {index} ({shown}) has the same configuration as case "
                 f"{seen[case_id]}: every case must differ"
             )
         seen[case_id] = index
-        cases.append(Case(index, case_id, values, overrides, resolved))
+        case = Case(index, case_id, values, overrides, resolved, controllers, config_id)
+        cases.append(case)
+        configs.setdefault(config_id, case)
+    if baseline:  # one case without controllers per configuration, after the others
+        for first in list(configs.values()):
+            values = {k: (None if k in controller_axes else v) for k, v in first.values.items()}
+            case_id = _controller_case_identity(first.config, (), scenario)
+            cases.append(
+                Case(
+                    len(cases), case_id, values, first.overrides, first.config, (), first.config_id
+                )
+            )
     return Sweep(
         path=p,
         base=base,
@@ -382,4 +538,6 @@ def load_sweep(
         cases=cases,
         report_metrics=list(metrics),
         source=json.loads(json.dumps(data, default=str)),
+        scenario=scenario,
+        baseline=baseline,
     )
