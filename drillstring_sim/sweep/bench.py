@@ -30,7 +30,12 @@ from drillstring_sim.sweep.cluster import task_name
 from drillstring_sim.sweep.run import SweepOutcome, run_sweep
 from drillstring_sim.sweep.spec import Sweep
 
-TIMING_COLUMNS = ("summary.wall_s", "summary.build_s", "summary.real_time_factor")
+TIMING_COLUMNS = (
+    "summary.wall_s",
+    "summary.build_s",
+    "summary.real_time_factor",
+    "summary.step_s",  # a controller sweep's case
+)
 
 
 def metric_columns(row: Mapping[str, Any]) -> dict[str, Any]:
@@ -38,7 +43,10 @@ def metric_columns(row: Mapping[str, Any]) -> dict[str, Any]:
     return {
         k: v
         for k, v in row.items()
-        if (k.startswith("metrics.") or k.startswith("summary.") or k == "status")
+        if (
+            k.startswith(("metrics.", "summary.", "kpis.", "baseline.kpis."))
+            or k in ("status", "controlled")
+        )
         and k not in TIMING_COLUMNS
     }
 
