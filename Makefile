@@ -40,12 +40,13 @@ $(VPY):
 	         "(run: make PYTHON=/path/to/python3.11 ...)" >&2; exit 1; }
 	$(PYTHON) -m venv $(VENV)
 
-# (Re)install the package with its dev and sweep (Dask) extras whenever the packaging files change.
+# (Re)install the package with its dev, sweep (Dask) and gym (Gymnasium) extras whenever the
+# packaging files change.
 $(STAMP): setup.py setup.cfg package.xml | $(VPY)
 	@$(VPY) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' || { \
 	    echo "error: $(VENV) uses Python < 3.11; remove it (rm -rf $(VENV)) and re-run" >&2; \
 	    exit 1; }
-	$(VPY) -m pip install -e '.[dev,sweep]'
+	$(VPY) -m pip install -e '.[dev,sweep,gym]'
 	@touch $@
 
 venv: $(STAMP)

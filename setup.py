@@ -81,6 +81,8 @@ setup(
             "pyarrow>=15",
             "bokeh>=3.1",  # the Dask dashboard
         ],
+        # drillstring_sim.envs: the plant as Gymnasium environments (Farama's standard RL API)
+        "gym": ["gymnasium>=1.0"],
     },
     zip_safe=False,
     entry_points={

@@ -27,6 +27,7 @@ ALLOWED: dict[str, set[str]] = {
     "sweep": {"config", "model", "runner", "analysis", "closedloop", "control", "hil"},
     "node": {"config", "model", "control", "topics", "bag"},
     "hil": {"config", "analysis", "bag", "closedloop", "control", "model"},
+    "envs": {"config", "model", "control", "closedloop", "analysis", "hil"},
     "testing": {"hil", "analysis", "config"},
     "validation": {"config", "runner", "analysis", "sweep"},
     "bench": {

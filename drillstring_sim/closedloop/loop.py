@@ -195,8 +195,12 @@ class ClosedLoop:
 
     def start(self) -> None:
         """(Re)start the sampling: every law reset, its initial command in force, the
-        measurements' memory cleared, no command held but those. Called by the constructor;
-        call it again after restoring the simulator's state to start a new run from there."""
+        measurements' memory cleared, no command held but those, the counters at 0. Called by
+        the constructor; call it again after restoring the simulator's state to start a new
+        run from there."""
+        self.periods = 0
+        self.rejected_commands = 0
+        self.last_rejection = ""
         self.held = {}
         self.measure_reset()
         for law, routes in self._routes:
