@@ -17,10 +17,24 @@ from drillstring_sim.bench.model import print_table, run_model_benchmark
 
 # The docstring above is the command's --help description. The tools behind the options:
 # the model benchmark (.model, the default), --accuracy (.accuracy), --scaling (.scaling),
-# --compare TREE (.compare), --node and --lockstep N (.node), --startup (.startup).
+# --compare TREE (.compare), --node and --lockstep N (.node), --startup (.startup),
+# --in-process SCENARIO and --env ID (.closedloop).
 
 
 def _run(args: argparse.Namespace) -> int:
+    if getattr(args, "in_process", None) or getattr(args, "env", None):
+        from drillstring_sim.bench.closedloop import (
+            format_result,
+            run_env_benchmark,
+            run_loop_benchmark,
+        )
+
+        if args.in_process:
+            res = run_loop_benchmark(args.in_process, args.periods)
+        else:
+            res = run_env_benchmark(args.env, args.periods or 3000, tuple(args.set))
+        print(json.dumps(res, indent=2) if args.json else format_result(res))
+        return 0
     if getattr(args, "accuracy", False):  # speed against accuracy (accuracy.py)
         from drillstring_sim.bench.accuracy import main as accuracy_main
 
@@ -190,6 +204,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="time this model against the one of another source checkout TREE (e.g. a git "
         "worktree of an older commit), both in this process, in alternating slices: the "
         "speed ratio measured in one run, and whether the outputs are identical",
+    )
+    p.add_argument(
+        "--in-process",
+        metavar="SCENARIO",
+        help="a HIL scenario's open loop against its in-process closed loop, interleaved: "
+        "both real-time factors and the loop's overhead per period",
+    )
+    p.add_argument(
+        "--env",
+        metavar="ID",
+        help="a Gymnasium env (e.g. drillstring_sim/StickSlip-v0) against the model on the same "
+        "mesh and inputs, interleaved: both real-time factors (needs the [gym] extra)",
+    )
+    p.add_argument(
+        "--periods",
+        type=int,
+        default=None,
+        metavar="N",
+        help="with --in-process / --env: output periods to time (default: the scenario's "
+        "duration / 3000)",
     )
     p.add_argument(
         "--set",
