@@ -41,6 +41,9 @@ ALLOWED: dict[str, set[str]] = {
         "validation",
         "node",
         "cli",
+        "closedloop",
+        "hil",
+        "envs",
     },
     "cli": {"*"},
 }

@@ -299,3 +299,23 @@ def test_shipped_controller_sweeps_load() -> None:
         sweep = load_sweep(REPO / "config" / "sweeps" / f"{name}.yaml")
         assert len(sweep.cases) == cases and sweep.scenario is not None and sweep.baseline
         assert any(a.startswith("controllers.") for a in sweep.axes)
+
+
+def test_bench_docs_block_of_a_controller_sweep(tmp_path: Path, tiny) -> None:
+    from drillstring_sim.cli import main
+    from drillstring_sim.sweep.bench import run_bench
+
+    sweep, _ = tiny
+    bench = run_bench(sweep, tmp_path / "bench", [1], progress=False, log=lambda _l: None)
+    assert bench["runs"][0]["identical_to_first"] and bench["date_utc"]
+    (tmp_path / "bench.json").write_text(json.dumps(bench))
+    docs = tmp_path / "docs" / "sweeps.md"
+    docs.parent.mkdir()
+    docs.write_text("# x\n\n<!-- sweep-sweep:begin -->\nold\n<!-- sweep-sweep:end -->\ntail\n")
+    args = ["sweep-report", str(tmp_path / "bench"), "--bench-json", str(tmp_path / "bench.json")]
+    assert main([*args, "--write-docs", str(docs)]) == 0
+    text = docs.read_text()
+    assert "old" not in text and text.endswith("<!-- sweep-sweep:end -->\ntail\n")
+    assert "| 1 | 1 |" in text and "Baselines (the scenario without its controller)" in text
+    maps = list((tmp_path / "docs" / "sweeps" / "sweep").glob("*__map__*.png"))
+    assert maps and all(f"(sweeps/sweep/{p.name})" in text for p in maps)

@@ -108,8 +108,22 @@ def run_bench(
 ) -> dict[str, Any]:
     """Run the benchmark; its JSON report (when interrupted, of the runs that finished, with
     ``interrupted`` true)."""
+    import subprocess
+    import time
+
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(Path(__file__).resolve().parent), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
     report: dict[str, Any] = {
         "interrupted": False,
+        "commit": commit or None,
+        "date_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "sweep": str(sweep.path),
         "cases": len(sweep.cases),
         "cpu_count": os.cpu_count(),
