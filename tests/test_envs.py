@@ -182,3 +182,28 @@ def test_a_reference_controller_through_the_env_reproduces_its_in_process_kpis(
     for name, value in reference["controlled"].items():
         if name in mine:
             assert mine[name] == value or (value != value and mine[name] != mine[name]), name
+
+
+def test_the_docs_example_compares_a_controller_and_a_random_policy() -> None:
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[1] / "docs" / "examples" / "gym_compare.py"
+    out = subprocess.run(
+        [
+            sys.executable,
+            str(script),
+            *("--episode-s", "3", "--analysis-start-s", "1"),
+            *("--set", "numerics.element_length_m=100"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    rows = [ln for ln in out.stdout.splitlines() if ln.startswith("| ") and "policy |" not in ln]
+    assert [r.split("|")[1].strip() for r in rows] == [
+        "stiff top drive (set-point)",
+        "random policy",
+        "SoftTorque (control/softtorque.py)",
+    ]
