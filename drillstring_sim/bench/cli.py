@@ -22,6 +22,13 @@ from drillstring_sim.bench.model import print_table, run_model_benchmark
 
 
 def _run(args: argparse.Namespace) -> int:
+    if getattr(args, "closed_loop_report", False):
+        from drillstring_sim.bench.closedloop import closed_loop_report
+
+        blocks = closed_loop_report(args.write_docs)
+        if not args.write_docs:
+            print("\n\n".join(blocks.values()))
+        return 0
     if getattr(args, "in_process", None) or getattr(args, "env", None):
         from drillstring_sim.bench.closedloop import (
             format_result,
@@ -216,6 +223,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="ID",
         help="a Gymnasium env (e.g. drillstring_sim/StickSlip-v0) against the model on the same "
         "mesh and inputs, interleaved: both real-time factors (needs the [gym] extra)",
+    )
+    p.add_argument(
+        "--closed-loop-report",
+        action="store_true",
+        help="every shipped HIL scenario in process, each Gymnasium env against the model and "
+        "the docs' gym example: markdown tables (docs/controllers.md's generated blocks)",
+    )
+    p.add_argument(
+        "--write-docs",
+        metavar="FILE",
+        default=None,
+        help="with --closed-loop-report: write the blocks into FILE (docs/controllers.md)",
     )
     p.add_argument(
         "--periods",
