@@ -295,7 +295,7 @@ def test_controller_sweep_on_a_dask_scheduler_and_a_worker(tmp_path: Path, tiny)
 
 
 def test_shipped_controller_sweeps_load() -> None:
-    for name, cases in (("softtorque_impedance_heave", 20), ("ahc_gain_heave_period", 15)):
+    for name, cases in (("softtorque_impedance_heave", 15), ("ahc_gain_heave_period", 12)):
         sweep = load_sweep(REPO / "config" / "sweeps" / f"{name}.yaml")
         assert len(sweep.cases) == cases and sweep.scenario is not None and sweep.baseline
         assert any(a.startswith("controllers.") for a in sweep.axes)
