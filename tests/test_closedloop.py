@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from drillstring_sim import config as config_mod
-from drillstring_sim.closedloop import ClosedLoop, LoopSample, RigMeasurements, reference_laws
+from drillstring_sim.closedloop import ClosedLoop, LoopSample, reference_laws
 from drillstring_sim.control import SampledController
 from drillstring_sim.control.reference import REFERENCE_CONTROLLERS, reference_controller
 from drillstring_sim.model import Simulator, SolverError, StepInputs
@@ -26,6 +26,9 @@ COARSE = ["numerics.element_length_m=100"]
 # sim_node's model overrides at its default publish_rate_hz (node/params.py model_overrides)
 NODE_PERIOD = [f"numerics.output_period_s={1.0 / 100.0!r}"]
 CONTROLLERS = [("softtorque_node", {"accel_max_rad_s2": 50.0}), ("ahc_node", {})]
+# an MRU that is not ideal (measurements.py's sensor model): noise, delay and bias travel the
+# same way through both loops
+SENSORS = ["sensors.mru_noise_m=0.01", "sensors.mru_delay_s=0.05", "sensors.mru_bias_m_per_h=0.5"]
 
 
 def _in_process(overrides: list[str], periods: int) -> list[LoopSample]:
@@ -58,12 +61,13 @@ def _poses(msg) -> list[tuple]:
 def test_in_process_loop_equals_the_ros_lockstep_bit_for_bit(lockstep_sim) -> None:
     from drillstring_sim import topics as tp
     from drillstring_sim.bag import read_bag
+    from drillstring_sim.measurements import RigMeasurements
     from drillstring_sim.node.motion import MotionReference
     from drillstring_sim.node.session import step_inputs_row
 
     duration_s, periods = 3.0, 300
     sim = lockstep_sim(
-        overrides=COARSE,
+        overrides=[*COARSE, *SENSORS],
         wait_for=["rotary_speed_cmd", "compensator/force_cmd"],
         duration_s=duration_s,
     )
@@ -73,7 +77,7 @@ def test_in_process_loop_equals_the_ros_lockstep_bit_for_bit(lockstep_sim) -> No
     assert sim.lockstep_timeouts == 0
     bag = read_bag(sim.bag())
 
-    samples = _in_process(COARSE, periods)
+    samples = _in_process([*COARSE, *SENSORS], periods)
     assert len(samples) == periods
 
     # what advance() was given, period by period (NaN: the embedded value)
@@ -99,7 +103,8 @@ def test_in_process_loop_equals_the_ros_lockstep_bit_for_bit(lockstep_sim) -> No
     # every output message of every period, serialised, the same bytes
     profile_every = 10  # sim_node: publish_rate_hz 100 / profile_rate_hz 10
     by_topic: dict[str, list] = {}
-    mru = MotionReference(0.01)
+    cfg = config_mod.load_config(None, [*COARSE, *SENSORS, *NODE_PERIOD])
+    mru = MotionReference(0.01, RigMeasurements.from_config(cfg).mru.spec)
     motion: list[bytes] = []
     for s in samples:
         for name, msg in tp.outputs_to_messages(
@@ -231,6 +236,7 @@ def test_a_solver_failure_or_a_non_finite_output_raises_solver_error(coarse_cfg)
     real = Simulator(coarse_cfg)
 
     class _Fails:
+        cfg = real.cfg
         input_limits = real.input_limits
         t_s = 0.0
         nan = False
@@ -252,19 +258,20 @@ def test_a_solver_failure_or_a_non_finite_output_raises_solver_error(coarse_cfg)
     assert loop.periods == 0
 
 
-def test_rig_measurements_heave_rate_is_the_backward_difference(coarse_cfg) -> None:
-    sim = Simulator(coarse_cfg)
-    mru = RigMeasurements()
-    out1 = sim.advance()
-    first = mru(out1)
-    out2 = sim.advance()
-    second = mru(out2)
-    assert first["heave_velocity_m_s"] == 0.0
-    assert second["heave_velocity_m_s"] == (out2.heave_m - out1.heave_m) / (out2.t_s - out1.t_s)
-    assert second["heave_velocity_m_s"] != 0.0
-    assert second["hook_load_n"] == out2.top_tension_n
-    mru.reset()
-    assert mru(sim.advance())["heave_velocity_m_s"] == 0.0
+def test_the_loop_measures_through_measurements_py_with_the_sensor_model() -> None:
+    from drillstring_sim.measurements import RigMeasurements
+
+    cfg = config_mod.load_config(None, [*COARSE, *SENSORS, *NODE_PERIOD])
+    loop = ClosedLoop(Simulator(cfg), [_Echo()])
+    rig = RigMeasurements.from_config(cfg)
+    heave = []
+    for _ in range(30):
+        out = loop.step()
+        assert loop.last.measurements == rig.measure(out)
+        heave.append(loop.last.measurements["heave_m"] - out.heave_m)
+    assert max(abs(h) for h in heave) > 1e-3  # the MRU's noise, delay and bias are in it
+    loop.start()  # a new run: the MRU's history is forgotten (zero rate in its first period)
+    assert loop.rig.mru.save_state() == ((), None)
 
 
 def test_the_nodes_declare_the_reference_parameters() -> None:

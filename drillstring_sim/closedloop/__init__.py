@@ -12,8 +12,9 @@ ROS lockstep's commands and outputs bit for bit at the speed of the model. The H
 parameters, control/reference.py) from a configuration, tuned from ``config.to_dict(cfg)`` as
 the nodes tune from ``/sim/config``.
 
-What the room may import: the model (the simulator and its types), control/ (the laws) and
-config/ (the resolved configuration the laws are tuned from); nothing of ROS.
+What the room may import: the model (the simulator and its types), control/ (the laws),
+measurements (what the rig measures: the one conversion the ROS loop uses too) and config/ (the
+resolved configuration the laws are tuned from); nothing of ROS.
 """
 
 from __future__ import annotations
@@ -23,13 +24,12 @@ from typing import Any
 
 from drillstring_sim.control import SampledController
 
-from .loop import COMMAND_INPUTS, ClosedLoop, LoopSample, RigMeasurements, sample_time_s, stamp_ns
+from .loop import COMMAND_INPUTS, ClosedLoop, LoopSample, sample_time_s, stamp_ns
 
 __all__ = [
     "COMMAND_INPUTS",
     "ClosedLoop",
     "LoopSample",
-    "RigMeasurements",
     "reference_laws",
     "sample_time_s",
     "stamp_ns",

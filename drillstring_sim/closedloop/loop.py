@@ -10,10 +10,11 @@ controller nodes (docs/controllers.md, "The loop"):
    (the nodes offer it before the first sample; the lockstep steps period 0 with it);
 2. period ``k`` is advanced with the command in force on each input (the newest accepted one,
    held) and the configuration's embedded values for the inputs nobody commands;
-3. its outputs become the rig's measurements (:class:`RigMeasurements`: what ``joint_states``
-   and ``platform/motion`` carry), stamped ``time_base_ns + round(t_s * 1e9)`` as the node
-   stamps them; the sample time a controller sees is that stamp times ``1e-9`` (the nodes'
-   reading of a header stamp);
+3. its outputs become the rig's measurements through :mod:`drillstring_sim.measurements` (the
+   module ``joint_states`` and ``platform/motion`` are made by: the surface signals, the MRU
+   with the configuration's sensor model), stamped ``time_base_ns + round(t_s * 1e9)`` as the
+   node stamps them; the sample time a controller sees is that stamp times ``1e-9`` (the
+   nodes' reading of a header stamp);
 4. each controller's ``update(t, measurements)`` gives the commands applied over period
    ``k + 1``. A command is checked as the node checks an input message (finite, within the
    configuration's input ranges ``Simulator.input_limits.range_abs``): a refused one is counted
@@ -38,13 +39,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from drillstring_sim.control import SampledController
+from drillstring_sim.measurements import RigMeasurements
 from drillstring_sim.model import SolverError, StepInputs, StepOutputs
 
 __all__ = [
     "COMMAND_INPUTS",
     "ClosedLoop",
     "LoopSample",
-    "RigMeasurements",
     "sample_time_s",
     "stamp_ns",
 ]
@@ -66,49 +67,6 @@ def stamp_ns(t_s: float, time_base_ns: int = 0) -> int:
 def sample_time_s(t_ns: int) -> float:
     """A stamp as a control law's sample time (the controller nodes' reading of it)."""
     return t_ns * 1e-9
-
-
-class RigMeasurements:
-    """A period's outputs as the measurements the controllers read (surface signals only).
-
-    The node's conversion, field for field: from ``joint_states`` the top-drive speed
-    (``rotary_speed_rad_s``) and surface torque (``top_torque_nm``), the compensator stroke
-    (``stroke_m``, z down) and the hook load (``top_tension_n``); from ``platform/motion`` the
-    MRU heave (the applied heave, up positive) and heave rate, the backward difference over
-    the output period (0 in the first period, node/motion.py).
-    """
-
-    NAMES: tuple[str, ...] = (
-        "top_drive_speed_rad_s",
-        "surface_torque_nm",
-        "stroke_m",
-        "hook_load_n",
-        "heave_m",
-        "heave_velocity_m_s",
-    )
-
-    def __init__(self) -> None:
-        self._last: tuple[float, float] | None = None  # t, heave of the previous period
-
-    def reset(self) -> None:
-        """Forget the previous period (the next heave rate is 0)."""
-        self._last = None
-
-    def __call__(self, out: StepOutputs) -> dict[str, float]:
-        t, heave = float(out.t_s), float(out.heave_m)
-        rate = 0.0
-        last = self._last
-        if last is not None and t > last[0]:
-            rate = (heave - last[1]) / (t - last[0])
-        self._last = (t, heave)
-        return {
-            "top_drive_speed_rad_s": float(out.rotary_speed_rad_s),
-            "surface_torque_nm": float(out.top_torque_nm),
-            "stroke_m": float(out.stroke_m),
-            "hook_load_n": float(out.top_tension_n),
-            "heave_m": heave,
-            "heave_velocity_m_s": rate,
-        }
 
 
 @dataclass
@@ -147,8 +105,10 @@ class ClosedLoop:
     ``sim``: a :class:`~drillstring_sim.model.Simulator` (at the state to start from);
     ``controllers``: :class:`~drillstring_sim.control.SampledController` objects, each
     commanding inputs of :data:`COMMAND_INPUTS` that no other commands; ``time_base_ns``: the
-    stamps' time base (0, as in lockstep). ValueError for a law with an unknown command or two
-    laws on one input.
+    stamps' time base (0, as in lockstep); ``measurements``: the rig's measurements (default
+    ``measurements.RigMeasurements.from_config(sim.cfg)``: the sensor model of the
+    configuration, as sim_node's), an object with ``measure(out) -> dict`` and ``reset()``.
+    ValueError for a law with an unknown command or two laws on one input.
     """
 
     def __init__(
@@ -157,12 +117,12 @@ class ClosedLoop:
         controllers: Sequence[SampledController] = (),
         *,
         time_base_ns: int = 0,
-        measurements: Callable[[StepOutputs], dict[str, float]] | None = None,
+        measurements: Any = None,
     ) -> None:
         self.sim = sim
         self.controllers = tuple(controllers)
         self.time_base_ns = int(time_base_ns)
-        self.measure = RigMeasurements() if measurements is None else measurements
+        self.rig = RigMeasurements.from_config(sim.cfg) if measurements is None else measurements
         self._routes: list[tuple[SampledController, tuple[tuple[str, str], ...]]] = []
         owner: dict[str, SampledController] = {}
         for law in self.controllers:
@@ -212,9 +172,7 @@ class ClosedLoop:
 
     def measure_reset(self) -> None:
         """Clear the measurement conversion's memory (the MRU's previous sample)."""
-        reset = getattr(self.measure, "reset", None)
-        if reset is not None:
-            reset()
+        self.rig.reset()
 
     @property
     def t_s(self) -> float:
@@ -270,7 +228,7 @@ class ClosedLoop:
         self.periods += 1
         t_ns = self.time_base_ns + round(out.t_s * 1e9)
         t = t_ns * 1e-9
-        m = self.measure(out)
+        m = self.rig.measure(out)
         sample = LoopSample(k, fields, out, t_ns, t, m)
         for law, routes in self._routes:
             before = law.rejected

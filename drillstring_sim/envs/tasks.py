@@ -1,9 +1,8 @@
 """The tasks of the Gymnasium environments: what the agent sees, commands and is rewarded for.
 
 A task names the plant inputs the agent commands (its action, in the plant's units), the
-surface signals it observes (what a rig measures: :class:`~drillstring_sim.closedloop.
-RigMeasurements`), the model outputs that a rig with downhole data would add (``downhole``),
-the action the first period runs with (the neutral command: what the reference law commands
+surface signals it observes (what a rig measures: :mod:`drillstring_sim.measurements`), the
+model outputs that a rig with downhole data would add (``downhole``), the action the first period runs with (the neutral command: what the reference law commands
 before its first sample), and its default reward. Rewards may read the model's outputs (the
 bit speed, the WOB): a reward is a training signal computed by the simulation, not something
 the agent observes.
@@ -40,7 +39,7 @@ class Task:
 
     name: str
     actions: tuple[str, ...]  # plant inputs (StepInputs fields) the agent commands
-    observations: tuple[str, ...]  # RigMeasurements names
+    observations: tuple[str, ...]  # measurements.MEASUREMENT_KEYS names
     weights: Mapping[str, float]  # the default reward's weights
 
     def neutral_action(self, cfg: Any) -> list[float]:
