@@ -2,8 +2,9 @@
 
 A task names the plant inputs the agent commands (its action, in the plant's units), the
 surface signals it observes (what a rig measures: :mod:`drillstring_sim.measurements`), the
-model outputs that a rig with downhole data would add (``downhole``), the action the first period runs with (the neutral command: what the reference law commands
-before its first sample), and its default reward. Rewards may read the model's outputs (the
+model outputs that a rig with downhole data would add (``downhole``), the action the first
+period runs with (the neutral command: what the reference law commands before its first
+sample), and its default reward. Rewards may read the model's outputs (the
 bit speed, the WOB): a reward is a training signal computed by the simulation, not something
 the agent observes.
 
