@@ -147,9 +147,7 @@ SOFTTORQUE = ReferenceController(
             10.0, 0.5, 1000.0, "set-point tracking integral time, in torque-mean time constants"
         ),
         "speed_max_rad_s": Parameter(25.0, 0.1, 25.0, "top-drive speed command limit (rad/s)"),
-        "accel_max_rad_s2": Parameter(
-            50.0, 0.1, 1000.0, "top-drive acceleration limit (rad/s^2)"
-        ),
+        "accel_max_rad_s2": Parameter(50.0, 0.1, 1000.0, "top-drive acceleration limit (rad/s^2)"),
     },
     _softtorque,
 )
@@ -164,9 +162,7 @@ AHC = ReferenceController(
         "position_stiffness_factor": Parameter(
             1.0, 0.0, 100.0, "earth-frame position stiffness over the gas-spring stiffness k_T"
         ),
-        "integral_periods": Parameter(
-            5.0, 0.1, 1000.0, "position integral time, in heave periods"
-        ),
+        "integral_periods": Parameter(5.0, 0.1, 1000.0, "position integral time, in heave periods"),
         "force_max_n": Parameter(5.0e5, 1.0, 5.0e5, "active force limit (N)"),
         "force_rate_max_n_s": Parameter(5.0e5, 1.0, 1.0e8, "active force rate limit (N/s)"),
         "stroke_margin_m": Parameter(
