@@ -25,9 +25,11 @@ ALLOWED: dict[str, set[str]] = {
     "analysis": {"bag"},
     "precompile": {"config", "model"},
     "runner": {"config", "model", "analysis", "topics", "bag"},
-    "sweep": {"config", "model", "runner", "analysis"},
+    "closedloop": {"config", "model", "control", "measurements"},
+    "sweep": {"config", "model", "runner", "analysis", "closedloop", "control", "hil"},
     "node": {"config", "model", "control", "measurements", "topics", "bag"},
-    "hil": {"config", "analysis", "bag", "control", "provenance"},
+    "hil": {"config", "analysis", "bag", "closedloop", "control", "model", "provenance"},
+    "envs": {"config", "model", "control", "closedloop", "analysis", "hil"},
     "testing": {"hil", "analysis", "config"},
     "validation": {"config", "runner", "analysis", "sweep"},
     "bench": {
@@ -42,6 +44,9 @@ ALLOWED: dict[str, set[str]] = {
         "validation",
         "node",
         "cli",
+        "closedloop",
+        "hil",
+        "envs",
     },
     "cli": {"*"},
 }

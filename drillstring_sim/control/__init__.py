@@ -13,6 +13,8 @@ scenario runner and the unit tests drive the same objects.
   actuator limits from a resolved configuration (``sim/config``), for automatic tuning.
 - :mod:`.parameters`: the parameters of the reference controller nodes, as data (the nodes
   declare them, scenario files are checked against them).
+- :mod:`.reference`: the reference controllers by name, their law built from those parameters
+  (one builder for the ROS nodes and the in-process loop).
 
 What the room may import: the standard library and numpy, nothing else of drillstring_sim
 (neither ROS nor the model: a law sees only what a rig measures and its nameplates, handed in
@@ -28,6 +30,7 @@ from .tuning import (
     TorsionalProperties,
     actuator_limits,
     compensator_properties,
+    parse_nameplate_factors,
     torsional_properties,
     with_nameplate_factors,
 )
@@ -43,6 +46,7 @@ __all__ = [
     "TorsionalProperties",
     "actuator_limits",
     "compensator_properties",
+    "parse_nameplate_factors",
     "torsional_properties",
     "with_nameplate_factors",
 ]

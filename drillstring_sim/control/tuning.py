@@ -43,6 +43,7 @@ __all__ = [
     "TorsionalProperties",
     "actuator_limits",
     "compensator_properties",
+    "parse_nameplate_factors",
     "torsional_properties",
     "with_nameplate_factors",
     "within_limit",
@@ -202,6 +203,25 @@ def within_limit(
             f"({LIMIT_KEYS[name]} in /sim/config): a controller never commands past it"
         )
     return requested
+
+
+def parse_nameplate_factors(entries: list[str] | tuple[str, ...]) -> dict[str, float]:
+    """``['compensator.initial_pressure_pa=1.2', ...]`` (the controller nodes'
+    ``nameplate_factors`` parameter) -> {key: factor}; ValueError naming the entry when it is
+    not ``dotted.key=positive number``."""
+    factors: dict[str, float] = {}
+    for entry in entries:
+        key, sep, text = str(entry).partition("=")
+        try:
+            factor = float(text)
+        except ValueError:
+            factor = math.nan
+        if not sep or not key.strip() or not (math.isfinite(factor) and factor > 0.0):
+            raise ValueError(
+                f"nameplate_factors entry {entry!r}: expected 'dotted.key=factor' (factor > 0)"
+            )
+        factors[key.strip()] = factor
+    return factors
 
 
 def with_nameplate_factors(

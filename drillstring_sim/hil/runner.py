@@ -15,6 +15,9 @@ Plays a scenario (:mod:`.scenario`) with fresh processes on a private DDS domain
   and a controller must not be credited for turning faster. The report compares the
   controlled run against both baselines, and a reduction target must hold against each.
 
+``--in-process`` makes the same runs in this process instead (:mod:`.inprocess`: the reference
+laws on the model through :class:`~drillstring_sim.closedloop.ClosedLoop`, bit for bit the
+lockstep's commands and outputs, no bags), judged the same way (:mod:`.results`).
 ``--real-time`` runs every run paced (``clock_mode`` real_time), as a hardware loop would. Each
 run records one bag (``DIR/<run>/<bag>``); ``DIR/kpis.json`` holds the KPIs of every run
 (:mod:`.kpis`), the comparisons and the targets of the scenario with what each run met;
@@ -34,15 +37,18 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from drillstring_sim.hil.kpis import KPI_KEYS, compare, evaluate_targets, kpis_from_bag
+from drillstring_sim.hil.kpis import KPI_KEYS, kpis_from_bag
 from drillstring_sim.hil.processes import NodeProcess, error_line, lease_domain, private_ros_env
-from drillstring_sim.hil.scenario import (
-    ControllerSpec,
-    Scenario,
-    ScenarioError,
-    Variant,
-    load_scenario,
+from drillstring_sim.hil.results import (
+    controlled_runs,
+    judge,
+    matched_label,
+    matched_overrides,
+    nameplate_of,
+    needs_matched_baseline,
+    result_header,
 )
+from drillstring_sim.hil.scenario import ControllerSpec, Scenario, ScenarioError, load_scenario
 
 __all__ = ["HilError", "controlled_runs", "register", "run_once", "run_scenario"]
 
@@ -162,13 +168,6 @@ def run_once(
     return kpis
 
 
-def controlled_runs(result: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """The controlled runs of a result (``kpis.json``): {name: entry}."""
-    if "variants" in result:
-        return dict(result["variants"])
-    return {"controlled": result["controlled"]}
-
-
 def run_scenario(
     scn: Scenario,
     out_dir: Path,
@@ -180,23 +179,10 @@ def run_scenario(
 ) -> dict[str, Any]:
     """Every run of a scenario, ``kpis.json`` and ``report.md``; returns the kpis mapping."""
     from drillstring_sim.hil.report import write_report
-    from drillstring_sim.provenance import measured_where
 
     say = progress or (lambda text: print(text, flush=True))
     out_dir.mkdir(parents=True, exist_ok=True)
-    result: dict[str, Any] = {
-        "scenario": scn.name,
-        "scenario_file": str(scn.path),
-        "case": None if scn.case is None else str(scn.case),
-        "overrides": list(scn.overrides),
-        "analysis_window_s": [scn.analysis_start_s, scn.duration_s],
-        "gains": scn.gains,
-        "nameplate": dict(scn.nameplate),
-        "targets": dict(scn.targets),
-        "real_time": real_time,
-        "command": command,
-        "measured": measured_where(),
-    }
+    result = result_header(scn, real_time=real_time, command=command)
 
     def once(label: str, **kw: Any) -> dict[str, Any]:
         say(f"hil {scn.name}: {label} run ...")
@@ -219,24 +205,18 @@ def run_scenario(
             controllers=scn.controllers_of(variant),
             overrides=scn.overrides_of(variant),
         )
-        entry["nameplate"] = _nameplate_of(scn, variant)
-        comparisons = [("baseline", compare(baseline, entry))]
-        if not comparisons[0][1]["same_speed"]:
-            label = "baseline_matched" + ("" if not scn.variants else f"_{variant.name}")
+        entry["nameplate"] = nameplate_of(scn, variant)
+        if needs_matched_baseline(baseline, entry):
+            label = matched_label(scn, variant)
             speed = entry["top_drive_speed_mean_rad_s"]
             say(
                 f"hil {scn.name}: {variant.name} turned at {speed:.4g} rad/s against the "
                 f"baseline's {baseline['top_drive_speed_mean_rad_s']:.4g} (> 2 % apart): "
                 "a baseline at its mean speed as well"
             )
-            matched[variant.name] = once(
-                label, overrides=[*scn.overrides, f"top_drive.rotary_speed_rad_s={speed!r}"]
-            )
+            matched[variant.name] = once(label, overrides=matched_overrides(scn, entry))
             matched[variant.name]["label"] = label
-            comparisons.append(("baseline_matched", compare(matched[variant.name], entry)))
-        entry["comparison"] = dict(comparisons)
-        entry["targets"] = evaluate_targets(scn.targets, entry, comparisons)
-        entry["targets_met"] = all(t["met"] for t in entry["targets"].values())
+        judge(scn, baseline, entry, matched.get(variant.name))
         runs[variant.name] = entry
     if scn.variants:
         result["variants"] = runs
@@ -247,13 +227,6 @@ def run_scenario(
     (out_dir / "kpis.json").write_text(json.dumps(result, indent=2, allow_nan=True) + "\n")
     write_report(result, scn, out_dir)
     return result
-
-
-def _nameplate_of(scn: Scenario, variant: Variant) -> dict[str, float]:
-    factors = dict(scn.nameplate)
-    for key, value in variant.nameplate.items():
-        factors[key] = factors.get(key, 1.0) * value
-    return factors
 
 
 def shipped_scenarios() -> list[Path]:
@@ -279,11 +252,23 @@ def _print_table(result: dict[str, Any]) -> None:
             print(f"target {name}: {target} {'met' if t['met'] else 'NOT MET'} ({t['value']})")
 
 
+def _print_in_process(result: dict[str, Any]) -> None:
+    b = result["baseline"]
+    for name, c in controlled_runs(result).items():
+        print(
+            f"in process: wall {b['wall_s']:.2f} s baseline, {c['wall_s']:.2f} s {name} "
+            f"(x{c['wall_ratio_over_baseline']:.3f}); stepping RTF "
+            f"{b['real_time_factor']:.2f} open loop, {c['real_time_factor']:.2f} closed loop "
+            f"(x{c['rtf_ratio_over_baseline']:.3f})"
+        )
+
+
 def _command_text(args: argparse.Namespace) -> str:
     """The command line of this run, as a user would type it (for the docs' blocks)."""
     words = ["drillstring-sim", "hil", "--all" if args.all else str(args.scenario)]
     words += ["--out", str(args.out)]
-    words += ["--real-time"] * bool(args.real_time) + ["--write-docs"] * bool(args.write_docs)
+    words += ["--in-process"] * bool(args.in_process) + ["--real-time"] * bool(args.real_time)
+    words += ["--write-docs"] * bool(args.write_docs)
     return " ".join(words)
 
 
@@ -292,6 +277,9 @@ def _cmd(args: argparse.Namespace) -> int:
 
     if bool(args.all) == bool(args.scenario):
         print("drillstring-sim hil: error: give one SCENARIO or --all", file=sys.stderr)
+        return 2
+    if args.in_process and args.real_time:
+        print("drillstring-sim hil: error: --in-process runs as fast as the model", file=sys.stderr)
         return 2
     paths = shipped_scenarios() if args.all else [Path(args.scenario)]
     try:
@@ -309,17 +297,32 @@ def _cmd(args: argparse.Namespace) -> int:
     results = []
     for scn in scenarios:
         try:
-            result = run_scenario(
-                scn,
-                out / scn.name if args.all else out,
-                real_time=args.real_time,
-                timeout_s=args.timeout_s,
-                command=command,
-            )
+            if args.in_process:
+                from drillstring_sim.hil.inprocess import InProcessError, run_in_process
+
+                try:
+                    result = run_in_process(
+                        scn,
+                        out / scn.name if args.all else out,
+                        log=lambda t: print(t, flush=True),
+                        command=command,
+                    )
+                except InProcessError as exc:
+                    raise HilError(str(exc)) from exc
+            else:
+                result = run_scenario(
+                    scn,
+                    out / scn.name if args.all else out,
+                    real_time=args.real_time,
+                    timeout_s=args.timeout_s,
+                    command=command,
+                )
         except (HilError, OSError, ValueError) as exc:
             print(f"drillstring-sim hil: error: {scn.name}: {exc}", file=sys.stderr)
             return 1
         _print_table(result)
+        if args.in_process:
+            _print_in_process(result)
         results.append(result)
         print(f"wrote {(out / scn.name if args.all else out) / 'kpis.json'} and report.md")
     if args.write_docs:
@@ -352,6 +355,13 @@ def register(subparsers: Any) -> None:
         "--real-time",
         action="store_true",
         help="pace every run in real time (default: lockstep, deterministic)",
+    )
+    p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run the reference control laws in this process on the model (no ROS: the same "
+        "commands and outputs as the lockstep, the same runs and KPIs, at model speed; "
+        "docs/controllers.md)",
     )
     p.add_argument(
         "--timeout-s",
