@@ -293,6 +293,99 @@ def test_hil_runner_writes_kpis_and_report(tmp_path: Path) -> None:
         assert (out / "figures" / f"{fig}.png").is_file()
     # a second run into the same folder is refused, with a one-line error
     assert main(["hil", str(scenario), "--out", str(out)]) == 1
+    # in process: the same laws on the same configuration, the same KPIs (the records differ
+    # only in where the time axis comes from: the bag's stamps or the model's time)
+    inproc = tmp_path / "inproc"
+    assert main(["hil", str(scenario), "--out", str(inproc), "--in-process"]) == 0
+    mine = json.loads((inproc / "kpis.json").read_text())
+    _assert_same_kpis(mine, kpis)
+    assert mine["targets_met"] == kpis["targets_met"] and mine["matched_baselines"] == {}
+    report = (inproc / "report.md").read_text()
+    assert "in this process (closedloop), 0 commands refused" in report
+    assert "the comparison is at the same speed" in report and "## KPI definitions" in report
+    assert (inproc / "figures" / "wob.png").is_file()
+
+
+# what tells the transport, not the run: left out of the comparison of the two loops' KPIs
+_TRANSPORT = {
+    "wall_s",
+    "clock_mode",
+    "lockstep_wait_for",
+    "lockstep_timeouts",
+    "bag",
+    "build_s",
+    "step_s",
+    "periods",
+    "simulated_s",
+    "real_time_factor",
+    "command_rejections",
+    "last_command_rejection",
+    "sample_rejections",
+    "wall_ratio_over_baseline",
+    "rtf_ratio_over_baseline",
+    "pacing",  # sim_node's own diagnostics (real-time factor, lag): the ROS runs' alone
+}
+
+
+def _same(mine: object, ros: object, where: str) -> None:
+    if isinstance(ros, dict):
+        assert isinstance(mine, dict), where
+        keys = set(ros) - _TRANSPORT
+        assert keys <= set(mine), (where, keys - set(mine))
+        for key in keys:
+            _same(mine[key], ros[key], f"{where}.{key}")
+    elif isinstance(ros, float):
+        assert mine == pytest.approx(ros, rel=1e-9, abs=1e-12, nan_ok=True), where
+    else:
+        assert mine == ros, where
+
+
+def _assert_same_kpis(mine: dict, ros: dict) -> None:
+    """Every KPI, comparison and target of every run of ``hil --in-process`` (``mine``) is
+    the ROS bench's (``ros``), to the last few ulp (the records' time axes: the bag's stamps
+    or the model's time)."""
+    from drillstring_sim.hil.results import controlled_runs
+
+    runs = {"baseline": (mine["baseline"], ros["baseline"])}
+    for name, entry in controlled_runs(ros).items():
+        runs[name] = (controlled_runs(mine)[name], entry)
+    for name, entry in ros["matched_baselines"].items():
+        runs[entry["label"]] = (mine["matched_baselines"][name], entry)
+    for name, (m, r) in runs.items():
+        assert m["clock_mode"] == "in_process" and m["command_rejections"] == 0, name
+        assert set(KPI_KEYS) <= set(m), name
+        _same(m, r, name)
+
+
+def test_hil_in_process_refuses_what_it_cannot_run(tmp_path: Path, capsys) -> None:
+    from drillstring_sim.cli import main
+
+    def scenario(controllers: str) -> Path:
+        path = tmp_path / f"s{len(list(tmp_path.iterdir()))}.yaml"
+        path.write_text(
+            f"name: x\noverrides: {COARSE}\nduration_s: 1.0\ncontrollers: {controllers}\n"
+        )
+        return path
+
+    cases = [
+        (scenario("[{node: example_controller}]"), ["--in-process"], "runs only as a ROS node"),
+        (
+            scenario("[{node: softtorque_node, parameters: {impedance_factr: 2.0}}]"),
+            ["--in-process"],
+            "unknown parameter(s) impedance_factr",  # the scenario's check, as the ROS bench's
+        ),
+        (
+            scenario("[{node: softtorque_node, parameters: {accel_max_rad_s2: 50.0}}]"),
+            ["--in-process"],
+            "accel_max_rad_s2 = 50 exceeds the plant's limit 3",  # the node's refusal, in process
+        ),
+        (scenario("[{node: ahc_node}]"), ["--in-process", "--real-time"], "as fast as the model"),
+    ]
+    for path, flags, text in cases:
+        code = main(["hil", str(path), "--out", str(tmp_path / "out"), *flags])
+        assert code in (1, 2)
+        assert text in capsys.readouterr().err
+    assert not (tmp_path / "out" / "kpis.json").exists()
 
 
 def test_hil_runner_adds_a_baseline_at_the_controlled_speed(tmp_path: Path) -> None:
@@ -325,6 +418,34 @@ def test_hil_runner_adds_a_baseline_at_the_controlled_speed(tmp_path: Path) -> N
     assert c["bit_speed_max_over_setpoint"] == pytest.approx(c["bit_speed_max_rad_s"] / 9.42)
     report = (tmp_path / "out" / "report.md").read_text()
     assert "a baseline at the controlled run's mean speed" in report
+    assert "| KPI | baseline | baseline_matched | controlled |" in report
+
+
+def test_hil_in_process_runs_the_matched_baseline_as_the_ros_bench(tmp_path: Path) -> None:
+    """A reference law that turns slower than the case (SoftTorque at a high impedance on the
+    coarse K&N string): both loops add the baseline at the controlled run's mean speed, and
+    every KPI of the three runs is the same in process as through ROS."""
+    from drillstring_sim.hil.inprocess import run_in_process
+    from drillstring_sim.hil.runner import run_scenario
+
+    scenario = _short_scenario(
+        tmp_path,
+        "name: stiffer\n"
+        f"case: {CASES / 's2_8_kyllingstad.yaml'}\n"
+        f"overrides: {COARSE}\n"
+        "duration_s: 3.0\nanalysis_start_s: 2.0\n"
+        "controllers:\n  - node: softtorque_node\n    parameters: {impedance_factor: 5.0}\n"
+        "gains: automatic\ntargets: {speed_tracking_max: 0.02, stable: true}\n",
+        "stiffer",
+    )
+    scn = load_scenario(scenario)
+    ros = run_scenario(scn, tmp_path / "ros", timeout_s=300, progress=lambda _: None)
+    assert ros["controlled"]["comparison"]["baseline"]["same_speed"] is False
+    mine = run_in_process(scn, tmp_path / "mine", log=lambda _t: None)
+    assert list(mine["matched_baselines"]) == ["controlled"]
+    _assert_same_kpis(mine, ros)
+    assert mine["controlled"]["targets"]["speed_tracking_max"]["met"] is False
+    report = (tmp_path / "mine" / "report.md").read_text()
     assert "| KPI | baseline | baseline_matched | controlled |" in report
 
 
@@ -473,3 +594,42 @@ def test_write_docs_replaces_the_block(tmp_path: Path) -> None:
     assert "| `bit_speed_max_over_setpoint` | bit speed maximum / the run's set-point |" in text
     with pytest.raises(ValueError, match="hil:y"):
         write_docs(docs, [{**result, "scenario": "y"}])
+
+
+def test_hil_in_process_runs_the_variants_as_the_ros_bench(tmp_path: Path) -> None:
+    """A scenario with variants (a noisy, delayed MRU; a nameplate that is off): in process
+    each variant gets its sensors and its nameplate factors as the ROS nodes do, and every KPI
+    of every run is the ROS bench's."""
+    from drillstring_sim.hil.inprocess import run_in_process
+    from drillstring_sim.hil.runner import run_scenario
+
+    scenario = _short_scenario(
+        tmp_path,
+        "name: mismatch\n"
+        f"case: {CASES / 's3_5_heave1_5.yaml'}\n"
+        f"overrides: {COARSE}\n"
+        "duration_s: 3.0\nanalysis_start_s: 1.0\n"
+        "controllers:\n  - node: ahc_node\n"
+        "variants:\n"
+        "  - name: sensors_only\n"
+        "    overrides: [sensors.mru_noise_m=0.01, sensors.mru_delay_s=0.05]\n"
+        "  - name: kT+20_B-30\n"
+        "    overrides: [sensors.mru_noise_m=0.01]\n"
+        "    nameplate: {compensator.initial_pressure_pa: 1.2, "
+        "compensator.damping_coefficient: 0.7}\n"
+        "targets: {bounce_events_max: 0, stable: true}\n",
+        "mismatch",
+    )
+    scn = load_scenario(scenario)
+    ros = run_scenario(scn, tmp_path / "ros", timeout_s=300, progress=lambda _: None)
+    mine = run_in_process(scn, tmp_path / "mine", log=lambda _t: None)
+    assert list(mine["variants"]) == ["sensors_only", "kT+20_B-30"]
+    _assert_same_kpis(mine, ros)
+    a, b = (mine["variants"][n] for n in ("sensors_only", "kT+20_B-30"))
+    assert b["nameplate"] == {
+        "compensator.initial_pressure_pa": 1.2,
+        "compensator.damping_coefficient": 0.7,
+    }
+    assert a["wob_heave_amplitude_n"] != b["wob_heave_amplitude_n"]  # the nameplate acts
+    report = (tmp_path / "mine" / "report.md").read_text()
+    assert "Robustness: 2 controlled runs against one baseline" in report

@@ -489,10 +489,17 @@ class OutputCollector:
         self._hole: dict[str, list[float]] = {name: [] for name in _HOLE_SERIES}
         self._drilling: dict[str, list[float]] = {name: [] for name in _DRILLING_SERIES}
         self._top_speed: list[float] = []
+        self._raw_rotary: list[float] = []
+        self._raw_force: list[float] = []
 
-    def add(self, out: Any) -> None:
-        """Append one ``StepOutputs``."""
+    def add(self, out: Any, given: Mapping[str, float] | None = None) -> None:
+        """Append one ``StepOutputs``; ``given``: the plant inputs the period was given as sent
+        (StepInputs fields, as a node's ``/sim/step_inputs`` row: a closed loop's commands,
+        before the plant's slew limits), for the record's raw commands (None: none, NaN)."""
         n = len(self._t)
+        given = given or {}
+        self._raw_rotary.append(float(given.get("rotary_speed_rad_s", float("nan"))))
+        self._raw_force.append(float(given.get("compensator_force_n", float("nan"))))
         self._t.append(float(out.t_s))
         for name in _OUTPUT_SCALARS:
             value = getattr(out, name, None)
@@ -537,9 +544,10 @@ class OutputCollector:
             x = np.asarray(series, dtype=float)
             values[_DRILLING_SERIES[name]] = None if np.all(np.isnan(x)) else x
         values["top_drive_speed_rad_s"] = np.asarray(self._top_speed, dtype=float)
-        # the offline runner sends no commands: the embedded inputs drove every period
-        values["rotary_speed_cmd_raw_rad_s"] = np.full(len(self._t), np.nan)
-        values["compensator_force_cmd_raw_n"] = np.full(len(self._t), np.nan)
+        # the commands as sent (NaN where none was: the embedded inputs drove the period, as
+        # in the offline runner)
+        values["rotary_speed_cmd_raw_rad_s"] = np.asarray(self._raw_rotary, dtype=float)
+        values["compensator_force_cmd_raw_n"] = np.asarray(self._raw_force, dtype=float)
         return Record(**values)
 
 

@@ -25,8 +25,9 @@ Thin adapters over :mod:`drillstring_sim.control` (docs/controllers.md):
   throttled rejection, never a crash; the command is then not published.
 
 Subscriptions use the sensor-data QoS (best effort, keep last 5), as do the command publishers
-(sim_node subscribes its inputs best effort). The parameters are control/parameters.py's; one
-given by name that the node does not have is refused (one line, exit code 2), as sim_node does.
+(sim_node subscribes its inputs best effort). The parameters are control/parameters.py's and
+the law is built by control/reference.py, as in the in-process loop; one given by name that the
+node does not have is refused (one line, exit code 2), as sim_node does.
 """
 
 from __future__ import annotations
@@ -43,9 +44,11 @@ from drillstring_sim.control import (
     ActiveHeaveCompensation,
     SampledController,
     SoftTorque,
+    parse_nameplate_factors,
     with_nameplate_factors,
 )
 from drillstring_sim.control.parameters import NODE_PARAMETERS, ControllerParameter
+from drillstring_sim.control.reference import AHC, SOFTTORQUE, ReferenceController
 from drillstring_sim.measurements import JOINT_FIELDS, MOTION_FIELDS
 
 __all__ = [
@@ -88,22 +91,10 @@ def _descriptor(spec: ControllerParameter) -> Any:
     return desc
 
 
-def parse_nameplate_factors(entries: list[str] | tuple[str, ...]) -> dict[str, float]:
-    """``['compensator.initial_pressure_pa=1.2', ...]`` -> {key: factor}; ValueError naming the
-    entry when it is not ``dotted.key=positive number``."""
-    factors: dict[str, float] = {}
-    for entry in entries:
-        key, sep, text = str(entry).partition("=")
-        try:
-            factor = float(text)
-        except ValueError:
-            factor = math.nan
-        if not sep or not key.strip() or not (math.isfinite(factor) and factor > 0.0):
-            raise ValueError(
-                f"nameplate_factors entry {entry!r}: expected 'dotted.key=factor' (factor > 0)"
-            )
-        factors[key.strip()] = factor
-    return factors
+def _law_values(ref: ReferenceController, params: dict[str, Any]) -> dict[str, float]:
+    """The node's values of its law's parameters (control/reference.py builds the law from
+    them, as the in-process loop does; the nameplate factors are applied by the node)."""
+    return {k: params[k] for k in ref.parameters}
 
 
 def _joint(msg: Any, name: str) -> int:
@@ -333,19 +324,9 @@ class SoftTorqueNode(ControllerNode):
     COMMAND_KEY = "rotary_speed_cmd_rad_s"
 
     def build_law(self, config: dict) -> SoftTorque:
-        p = self.params
-        setpoint = p["speed_setpoint_rad_s"]
-        return SoftTorque.from_config(
-            config,
-            None if setpoint < 0.0 else setpoint,
-            impedance_factor=p["impedance_factor"],
-            mean_periods=p["mean_periods"],
-            tracking_periods=p["tracking_periods"],
-            engage_drop=p["engage_drop"],
-            filter_factor=p["filter_factor"],
-            speed_max_rad_s=p["speed_max_rad_s"],
-            accel_max_rad_s2=p["accel_max_rad_s2"],
-        )
+        law = SOFTTORQUE.build(config, _law_values(SOFTTORQUE, self.params))
+        assert isinstance(law, SoftTorque)
+        return law
 
 
 class AhcNode(ControllerNode):
@@ -362,18 +343,9 @@ class AhcNode(ControllerNode):
     COMMAND_KEY = "compensator_force_cmd_n"
 
     def build_law(self, config: dict) -> ActiveHeaveCompensation:
-        p = self.params
-        return ActiveHeaveCompensation.from_config(
-            config,
-            feedforward_gain=p["feedforward_gain"],
-            position_stiffness_factor=p["position_stiffness_factor"],
-            integral_periods=p["integral_periods"],
-            force_max_n=p["force_max_n"],
-            force_rate_max_n_s=p["force_rate_max_n_s"],
-            stroke_margin_m=p["stroke_margin_m"],
-            guard_factor=p["guard_factor"],
-            hook_load_max_n=p["hook_load_max_n"] or None,
-        )
+        law = AHC.build(config, _law_values(AHC, self.params))
+        assert isinstance(law, ActiveHeaveCompensation)
+        return law
 
 
 def _main(cls: type[ControllerNode], args: list[str] | None) -> int:
