@@ -276,7 +276,7 @@ def test_make_test_creates_venv_installs_and_runs_pytest(make_dir: Path) -> None
     out = _make_n(make_dir, "test")
     assert "-m venv .venv" in out
     assert "sys.version_info >= (3, 11)" in out
-    assert ".venv/bin/python -m pip install -e '.[dev,sweep]'" in out
+    assert ".venv/bin/python -m pip install -e '.[dev,sweep,gym]'" in out
     assert out.strip().splitlines()[-1].startswith(".venv/bin/python -m pytest")
     assert "-m slow" not in out  # the default suite: pyproject's addopts deselect slow tests
     assert "-m slow" in _make_n(make_dir, "test-slow")
@@ -295,7 +295,7 @@ def test_make_reinstalls_only_when_setup_py_changes(make_dir: Path) -> None:
     out = _make_n(make_dir, "test")
     assert "pip install" not in out and "-m venv" not in out and "-m pytest" in out
     os.utime(make_dir / "setup.py")  # newer than the stamp
-    assert "pip install -e '.[dev,sweep]'" in _make_n(make_dir, "test")
+    assert "pip install -e '.[dev,sweep,gym]'" in _make_n(make_dir, "test")
 
 
 @needs_make

@@ -49,6 +49,11 @@ SAMPLING_PARAMETERS: dict[str, ControllerParameter] = {
 _COMMON_NAMES = frozenset(p.name for p in COMMON)
 
 
+def _float_default(spec: ControllerParameter) -> float:
+    assert not spec.is_list and isinstance(spec.default, (int, float)), spec.name
+    return float(spec.default)
+
+
 @dataclass(frozen=True)
 class ReferenceController:
     """A reference controller: its name, its command, its law's parameters and builder."""
@@ -80,7 +85,7 @@ class ReferenceController:
         :data:`SAMPLING_PARAMETERS` and ``nameplate_factors`` are checked too and left out of
         the result. ValueError (one line) for an unknown name, a value of the wrong type, or
         one out of range."""
-        values = {k: float(p.default) for k, p in self.parameters.items()}  # type: ignore[arg-type]
+        values = {k: _float_default(p) for k, p in self.parameters.items()}
         for name, value in (given or {}).items():
             if name in self.parameters:
                 self._check(name, self.parameters[name], value)
