@@ -22,6 +22,10 @@ With the auto-driller in the scenario, its state is replayed on each controlled 
 the configured ones). Every run's pacing comes from sim_node's diagnostics in its bag
 (:mod:`.pacing`).
 
+``--in-process`` makes the same runs in this process instead (:mod:`.inprocess`: the reference
+laws on the model through :class:`~drillstring_sim.closedloop.ClosedLoop`, bit for bit the
+lockstep's commands and outputs, no bags), judged the same way (:mod:`.results`).
+
 ``--real-time`` runs every run paced (``clock_mode`` real_time), as a hardware loop would
 (``--fast-baseline``: only the controlled ones; the baselines as fast as they go). Each
 run records one bag (``DIR/<run>/<bag>``); ``DIR/kpis.json`` holds the KPIs of every run
@@ -44,15 +48,18 @@ from typing import Any
 
 import numpy as np
 
-from drillstring_sim.hil.kpis import KPI_KEYS, compare, evaluate_targets, kpis_from_bag
+from drillstring_sim.hil.kpis import KPI_KEYS, kpis_from_bag
 from drillstring_sim.hil.processes import NodeProcess, error_line, lease_domain, private_ros_env
-from drillstring_sim.hil.scenario import (
-    ControllerSpec,
-    Scenario,
-    ScenarioError,
-    Variant,
-    load_scenario,
+from drillstring_sim.hil.results import (
+    controlled_runs,
+    judge,
+    matched_label,
+    matched_overrides,
+    nameplate_of,
+    needs_matched_baseline,
+    result_header,
 )
+from drillstring_sim.hil.scenario import ControllerSpec, Scenario, ScenarioError, load_scenario
 
 __all__ = ["HilError", "controlled_runs", "reanalyse", "register", "run_once", "run_scenario"]
 
@@ -231,13 +238,6 @@ def _judge_drilling(
         result["drilloff"] = drilloff_fit(record, replay, config)
 
 
-def controlled_runs(result: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """The controlled runs of a result (``kpis.json``): {name: entry}."""
-    if "variants" in result:
-        return dict(result["variants"])
-    return {"controlled": result["controlled"]}
-
-
 def run_scenario(
     scn: Scenario,
     out_dir: Path,
@@ -251,24 +251,11 @@ def run_scenario(
     """Every run of a scenario, ``kpis.json`` and ``report.md``; returns the kpis mapping
     (``fast_baseline``: with ``real_time``, the baselines as fast as they go)."""
     from drillstring_sim.hil.report import write_report
-    from drillstring_sim.provenance import measured_where
 
     say = progress or (lambda text: print(text, flush=True))
     out_dir.mkdir(parents=True, exist_ok=True)
-    result: dict[str, Any] = {
-        "scenario": scn.name,
-        "scenario_file": str(scn.path),
-        "case": None if scn.case is None else str(scn.case),
-        "overrides": list(scn.overrides),
-        "analysis_window_s": [scn.analysis_start_s, scn.duration_s],
-        "gains": scn.gains,
-        "nameplate": dict(scn.nameplate),
-        "targets": dict(scn.targets),
-        "real_time": real_time,
-        "fast_baseline": fast_baseline,
-        "command": command,
-        "measured": measured_where(),
-    }
+    result = result_header(scn, real_time=real_time, command=command)
+    result["fast_baseline"] = fast_baseline
 
     store: dict[str, Any] = {}
 
@@ -296,24 +283,18 @@ def run_scenario(
             controllers=scn.controllers_of(variant),
             overrides=scn.overrides_of(variant),
         )
-        entry["nameplate"] = _nameplate_of(scn, variant)
-        comparisons = [("baseline", compare(baseline, entry))]
-        if not comparisons[0][1]["same_speed"]:
-            label = "baseline_matched" + ("" if not scn.variants else f"_{variant.name}")
+        entry["nameplate"] = nameplate_of(scn, variant)
+        if needs_matched_baseline(baseline, entry):
+            label = matched_label(scn, variant)
             speed = entry["top_drive_speed_mean_rad_s"]
             say(
                 f"hil {scn.name}: {variant.name} turned at {speed:.4g} rad/s against the "
                 f"baseline's {baseline['top_drive_speed_mean_rad_s']:.4g} (> 2 % apart): "
                 "a baseline at its mean speed as well"
             )
-            matched[variant.name] = once(
-                label, overrides=[*scn.overrides, f"top_drive.rotary_speed_rad_s={speed!r}"]
-            )
+            matched[variant.name] = once(label, overrides=matched_overrides(scn, entry))
             matched[variant.name]["label"] = label
-            comparisons.append(("baseline_matched", compare(matched[variant.name], entry)))
-        entry["comparison"] = dict(comparisons)
-        entry["targets"] = evaluate_targets(scn.targets, entry, comparisons)
-        entry["targets_met"] = all(t["met"] for t in entry["targets"].values())
+        judge(scn, baseline, entry, matched.get(variant.name))
         runs[variant.name] = entry
     if scn.variants:
         result["variants"] = runs
@@ -374,12 +355,7 @@ def reanalyse(scn: Scenario, out_dir: Path) -> dict[str, Any]:
     runs: dict[str, dict[str, Any]] = {}
     for name, entry in controlled_runs(old).items():
         new = again(name, entry)
-        comparisons = [("baseline", compare(baseline, new))]
-        if name in matched:
-            comparisons.append(("baseline_matched", compare(matched[name], new)))
-        new["comparison"] = dict(comparisons)
-        new["targets"] = evaluate_targets(scn.targets, new, comparisons)
-        new["targets_met"] = all(t["met"] for t in new["targets"].values())
+        judge(scn, baseline, new, matched.get(name))
         runs[name] = new
     result["variants" if "variants" in old else "controlled"] = (
         runs if "variants" in old else runs["controlled"]
@@ -390,13 +366,6 @@ def reanalyse(scn: Scenario, out_dir: Path) -> dict[str, Any]:
     path.write_text(json.dumps(result, indent=2, allow_nan=True) + "\n")
     write_report(result, scn, out_dir)
     return result
-
-
-def _nameplate_of(scn: Scenario, variant: Variant) -> dict[str, float]:
-    factors = dict(scn.nameplate)
-    for key, value in variant.nameplate.items():
-        factors[key] = factors.get(key, 1.0) * value
-    return factors
 
 
 def shipped_scenarios() -> list[Path]:
@@ -435,11 +404,22 @@ def _num(x: Any) -> float:
     return float("nan") if x is None else float(x)
 
 
+def _print_in_process(result: dict[str, Any]) -> None:
+    b = result["baseline"]
+    for name, c in controlled_runs(result).items():
+        print(
+            f"in process: wall {b['wall_s']:.2f} s baseline, {c['wall_s']:.2f} s {name} "
+            f"(x{c['wall_ratio_over_baseline']:.3f}); stepping RTF "
+            f"{b['real_time_factor']:.2f} open loop, {c['real_time_factor']:.2f} closed loop "
+            f"(x{c['rtf_ratio_over_baseline']:.3f})"
+        )
+
+
 def _command_text(args: argparse.Namespace) -> str:
     """The command line of this run, as a user would type it (for the docs' blocks)."""
     words = ["drillstring-sim", "hil", "--all" if args.all else str(args.scenario)]
     words += ["--out", str(args.out)]
-    words += ["--real-time"] * bool(args.real_time)
+    words += ["--in-process"] * bool(args.in_process) + ["--real-time"] * bool(args.real_time)
     words += ["--fast-baseline"] * bool(args.fast_baseline)
     words += ["--reanalyse"] * bool(args.reanalyse) + ["--write-docs"] * bool(args.write_docs)
     return " ".join(words)
@@ -451,6 +431,9 @@ def _cmd(args: argparse.Namespace) -> int:
     if bool(args.all) == bool(args.scenario):
         print("drillstring-sim hil: error: give one SCENARIO or --all", file=sys.stderr)
         return 2
+    if args.in_process and args.real_time:
+        print("drillstring-sim hil: error: --in-process runs as fast as the model", file=sys.stderr)
+        return 2
     paths = shipped_scenarios() if args.all else [Path(args.scenario)]
     try:
         scenarios = [load_scenario(p) for p in paths]
@@ -458,6 +441,12 @@ def _cmd(args: argparse.Namespace) -> int:
         print(f"drillstring-sim hil: error: {exc}", file=sys.stderr)
         return 2
     out = Path(args.out)
+    if args.in_process and (args.reanalyse or args.fast_baseline):
+        print(
+            "drillstring-sim hil: error: --in-process makes its runs anew, as fast as the model",
+            file=sys.stderr,
+        )
+        return 2
     if args.all and args.reanalyse:
         print("drillstring-sim hil: error: --reanalyse takes one SCENARIO", file=sys.stderr)
         return 2
@@ -470,7 +459,19 @@ def _cmd(args: argparse.Namespace) -> int:
     results = []
     for scn in scenarios:
         try:
-            if args.reanalyse:
+            if args.in_process:
+                from drillstring_sim.hil.inprocess import InProcessError, run_in_process
+
+                try:
+                    result = run_in_process(
+                        scn,
+                        out / scn.name if args.all else out,
+                        log=lambda t: print(t, flush=True),
+                        command=command,
+                    )
+                except InProcessError as exc:
+                    raise HilError(str(exc)) from exc
+            elif args.reanalyse:
                 result = reanalyse(scn, out)
             else:
                 result = run_scenario(
@@ -485,6 +486,8 @@ def _cmd(args: argparse.Namespace) -> int:
             print(f"drillstring-sim hil: error: {scn.name}: {exc}", file=sys.stderr)
             return 1
         _print_table(result)
+        if args.in_process:
+            _print_in_process(result)
         results.append(result)
         print(f"wrote {(out / scn.name if args.all else out) / 'kpis.json'} and report.md")
     if args.write_docs:
@@ -517,6 +520,13 @@ def register(subparsers: Any) -> None:
         "--real-time",
         action="store_true",
         help="pace every run in real time (default: lockstep, deterministic)",
+    )
+    p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run the reference control laws in this process on the model (no ROS: the same "
+        "commands and outputs as the lockstep, the same runs and KPIs, at model speed; "
+        "docs/controllers.md)",
     )
     p.add_argument(
         "--fast-baseline",
