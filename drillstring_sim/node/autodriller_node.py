@@ -76,7 +76,6 @@ class AutoDrillerNode(ControllerNode):
                     name, default, ParameterDescriptor(description=text, read_only=True)
                 ).value
             )
-        self.fatal: str | None = None
         self._config: dict | None = None
         self._logged = 0
         node.add_on_set_parameters_callback(self._on_set_parameters)
@@ -115,9 +114,9 @@ class AutoDrillerNode(ControllerNode):
         try:
             return from_parameters(config, values)
         except ValueError as exc:
-            # parameters the plant cannot follow: say so once and end the node (exit 2)
-            self.fatal = f"parameters do not fit the plant in {CONFIG_TOPIC}: {exc}"
-            raise
+            # parameters the plant cannot follow: the base class says so once and ends the
+            # node (exit 2)
+            raise ValueError(f"the parameters do not fit the plant: {exc}") from None
 
     @classmethod
     def known_names(cls) -> set[str]:
@@ -161,17 +160,6 @@ class AutoDrillerNode(ControllerNode):
             self._logged = len(law.events)
 
 
-def unknown_parameters(node: Any, argv: list[str]) -> list[str]:
-    """Parameters given to this node by name (``-p``, its params-file section) that it does
-    not declare; those of wildcard sections are ignored, as sim_node does."""
-    from drillstring_sim.node.startup import addressed_parameter_names
-
-    overrides = list(getattr(node, "_parameter_overrides", {}))
-    unknown = sorted(n for n in overrides if not node.has_parameter(n))
-    addressed = addressed_parameter_names(argv, node.get_name(), node.get_fully_qualified_name())
-    return [n for n in unknown if n in addressed]
-
-
 def main(args: list[str] | None = None) -> int:
     """Console script ``autodriller_node``. Exit codes: 0 normal end, 2 bad parameters."""
     import rclpy
@@ -184,6 +172,8 @@ def main(args: list[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
+
+    from drillstring_sim.node.param_args import unknown_parameters
 
     argv = sys.argv if args is None else args
     try:
@@ -207,7 +197,7 @@ def main(args: list[str] | None = None) -> int:
         ) as exc:
             print(f"{NODE_NAME}: error: {' '.join(str(exc).split())}", file=sys.stderr)
             return EXIT_BAD_PARAMETERS
-        unknown = unknown_parameters(node, argv)
+        unknown, wildcard = unknown_parameters(node, list(argv))
         if unknown:
             known = ", ".join(
                 [
@@ -223,6 +213,11 @@ def main(args: list[str] | None = None) -> int:
                 file=sys.stderr,
             )
             return EXIT_BAD_PARAMETERS
+        if wildcard:
+            node.get_logger().info(
+                "ignored parameter(s) of a wildcard params-file section that this node does "
+                f"not have: {', '.join(wildcard)}"
+            )
         node.get_logger().info(
             f"waiting for {CONFIG_TOPIC}; publishing "
             f"{node.resolve_topic_name(adapter.COMMAND_TOPIC)}"
