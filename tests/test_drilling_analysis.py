@@ -185,3 +185,51 @@ def test_ld_wells_sweep_covers_table_3_and_a_bad_scatter_is_refused(tmp_path: Pa
     )
     with pytest.raises(SweepError, match=r"report\.scatter"):
         load_sweep(bad)
+
+
+def test_drilling_targets_judge_the_worst_step_and_the_drilloff_error() -> None:
+    """The scalar drilling KPIs the scenarios' targets bound are the worst step's (of the
+    per-step table), and each target kind (max, absmax, min) is met only inside its bound."""
+    from drillstring_sim.hil.drilling import drilling_kpis
+    from drillstring_sim.hil.kpis import evaluate_targets
+
+    law, _ = _law(["platform.heave.amplitude_m=0.0"], Setpoints(((0.0, 6e4), (100.0, 9e4))))
+    t = np.arange(1, 20001) * DT
+    # first order, time constant 5 s, a 4 kN overshoot bump on the second step
+    wob = np.where(t < 20.0, 0.0, 6e4 * (1 - np.exp(-np.maximum(t - 20.0, 0) / 5.0)))
+    wob = wob + np.where(t < 100.0, 0.0, 3e4 * (1 - np.exp(-np.maximum(t - 100.0, 0) / 5.0)))
+    wob = wob + 4e3 * np.exp(-(((t - 115.0) / 3.0) ** 2))
+    phase = ["tag" if x < 20.0 else "drill" for x in t]
+    setpoint = np.where(t < 100.0, 6e4, 9e4)
+    replay = _replay(law, t, phase, wob_setpoint_n=setpoint)
+    record = SimpleNamespace(
+        t_s=t, wob_n=wob, rop_m_s=None, window=lambda t0, t1: record
+    )  # the whole record as its window
+    k = drilling_kpis(record, replay, 0.0)
+    steps = wob_step_kpis(t, wob, replay, law.gains.averaging_window_s)
+    assert k["wob_overshoot_pct"] == max(s["overshoot_pct"] for s in steps)
+    assert k["wob_overshoot_pct"] > 0.0
+    assert k["wob_step_mean_error_pct"] == max(abs(s["mean_error_last_half_pct"]) for s in steps)
+    assert k["wob_settling_s"] == max(s["settling_s"] for s in steps)
+    assert math.isnan(k["drilloff_strength_error_pct"])  # no drill-off: NaN, not 0
+    k["block_travel_total_m"] = 24.6
+    k["drilloff_strength_error_pct"] = -7.0
+    bounds = {
+        "wob_overshoot_pct_max": k["wob_overshoot_pct"] * 1.01,
+        "wob_settling_s_max": k["wob_settling_s"] * 0.99,  # just too slow: not met
+        "block_travel_total_min_m": 24.5,
+        "drilloff_strength_error_pct_max": 10.0,  # |-7 %| <= 10 %
+        "wob_mean_error_pct_max": 0.0,  # a bound of 0 on a nonzero error: not met
+    }
+    got = evaluate_targets(bounds, k, [])
+    assert {n: t["met"] for n, t in got.items()} == {
+        "wob_overshoot_pct_max": True,
+        "wob_settling_s_max": False,
+        "block_travel_total_min_m": True,
+        "drilloff_strength_error_pct_max": True,
+        "wob_mean_error_pct_max": False,
+    }
+    k["block_travel_total_m"] = float("nan")  # a run that did not drill: a min is not met
+    assert not evaluate_targets({"block_travel_total_min_m": 0.0}, k, [])[
+        "block_travel_total_min_m"
+    ]["met"]

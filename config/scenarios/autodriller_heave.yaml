@@ -29,3 +29,9 @@ gains: >
   compensator stiffness seen by the WOB loop 2 k_T (gas spring + the AHC's position stiffness
   k_p = k_T) and a natural period of 5 averaging windows (56 s, against 64 s without heave):
   fast enough to follow the 80 s drift's WOB swing, which 10 windows (112 s) amplified.
+targets:                                     # issue 19's targets under 1.5 m heave
+  wob_mean_error_pct_max: 3.0                # mean WOB within 3 % of the set-point (the AHC
+                                             # alone drifts 17 %)
+  bounce_events_max: 0                       # no bit bounce
+  stroke_within_limits: true                 # the compensator's stroke inside +/-3.8 m
+  stable: true

@@ -29,3 +29,12 @@ gains: >
   measurements averaged over T_avg = the first torsional (stick-slip) period; WOB PI with
   w_n = 2 pi / (10 T_avg), zeta = 1, k_p = 2 zeta w_n / k_h, k_i = w_n^2 / k_h, set-point
   weight 0.5; feed ceiling 0.1 m/s, acceleration 0.05 m/s^2 (within the drawworks' limits).
+targets:                                     # issue 19's targets for an auto-driller, no heave
+  wob_overshoot_pct_max: 10.0                # overshoot < 10 % of the set-point, every step
+  wob_settling_s_max: 100.0                  # within +/-5 % by half a 200 s step (the 2 %
+                                             # mean below is over the second half; the PI's
+                                             # design, w_n = 0.098 rad/s and b = 0.5, settles
+                                             # in 3 / w_n + T_avg = 37 s)
+  wob_step_mean_error_pct_max: 2.0           # mean WOB over each step's second half within 2 %
+  bounce_events_max: 0                       # the bit never leaves bottom while drilling
+  stable: true

@@ -25,3 +25,11 @@ controllers:
       compensator_stiffness_factor: 2.0
       bandwidth_periods: 5.0
 gains: automatic from /sim/config, as softtorque_s3_3 and autodriller_heave
+targets:                                     # issue 19: the whole stand, under heave
+  block_travel_total_min_m: 24.5             # the stand: the block from 25 m to the auto-
+                                             # driller's end margin 0.25 m above the lower end
+                                             # (24.75 m), to within 1 %
+  bounce_events_max: 0                       # no bit bounce under the AHC
+  stroke_within_limits: true
+  stable: true                               # all three loops together (real time: the
+                                             # pacing table of a --real-time run)

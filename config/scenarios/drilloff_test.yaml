@@ -31,3 +31,8 @@ gains: >
   automatic from /sim/config, as autodriller_wob_steps, with k_h = the string alone (no
   compensator in line). The drill-off fit uses only surface signals and nameplates: the hook
   load (tared off bottom), the block, the top-drive speed, k_s and the bit radius.
+targets:                                     # issue 19: the drill-off test recovers S
+  drilloff_strength_error_pct_max: 10.0      # S from the surface signals within 10 %
+  bounce_events_max: 0                       # drilling off tends to W_f = 10 kN > 0: on bottom
+                                             # (no "stable": the procedure itself moves the
+                                             # WOB 120 -> 10 -> 120 kN in the window)

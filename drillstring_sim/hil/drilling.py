@@ -20,8 +20,10 @@ bit is on bottom, to the next change or the end of the run):
 "Averaged": over the auto-driller's averaging window (the heave period, or the stick-slip
 period without heave): a step response is judged on the WOB a driller reads, not on the
 stick-slip ripple (``wob_std_n`` gives that). Scalars: ``wob_overshoot_n`` and
-``wob_settling_s`` are the worst step's, ``wob_tracking_rms_n`` the RMS of WOB - set-point over
-the drilling samples of the analysis window.
+``wob_settling_s`` are the worst step's (``wob_overshoot_pct``: the worst overshoot over its
+set-point; ``wob_step_mean_error_pct``: the worst ``|mean_error_last_half_pct|``),
+``wob_tracking_rms_n`` the RMS of WOB - set-point over the drilling samples of the analysis
+window and ``wob_mean_error_pct`` their mean error over the mean set-point.
 
 The drill-off test (:func:`drilloff_fit`) is the rig's procedure: with the block locked the
 string's stretch is drilled away, ``ROP = -(1 / k) dW/dt`` (``k`` the hoisting stiffness, from
@@ -146,15 +148,34 @@ def drilling_kpis(
             block_range_m=[whole["block_min_m"], whole["block_max_m"]],
         )
     else:
-        out.update(rop_mean_m_s=nan, depth_drilled_m=nan, mse_mean_pa=nan, block_travel_m=nan)
+        out.update(
+            rop_mean_m_s=nan,
+            depth_drilled_m=nan,
+            mse_mean_pa=nan,
+            block_travel_m=nan,
+            block_travel_total_m=nan,
+        )
+    out["drilloff_strength_error_pct"] = nan  # the runner's drill-off fit fills it in
     judge = steps_from if steps_from is not None else replay
     if judge is None:
-        out.update(wob_tracking_rms_n=nan, wob_overshoot_n=nan, wob_settling_s=nan, wob_steps=[])
+        out.update(
+            wob_tracking_rms_n=nan,
+            wob_overshoot_n=nan,
+            wob_overshoot_pct=nan,
+            wob_settling_s=nan,
+            wob_step_mean_error_pct=nan,
+            wob_mean_error_pct=nan,
+            wob_steps=[],
+        )
         return out
     window = judge.law.gains.averaging_window_s
     steps = wob_step_kpis(record.t_s, record.wob_n, judge, window)
     out["wob_steps"] = steps
     out["wob_overshoot_n"] = max((s["overshoot_n"] for s in steps), default=nan)
+    out["wob_overshoot_pct"] = max((s["overshoot_pct"] for s in steps), default=nan)
+    out["wob_step_mean_error_pct"] = max(
+        (abs(s["mean_error_last_half_pct"]) for s in steps), default=nan
+    )
     settle = [s["settling_s"] for s in steps]
     out["wob_settling_s"] = (
         nan if not settle else (math.inf if None in settle else max(settle))  # type: ignore[type-var]

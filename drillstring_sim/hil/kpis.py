@@ -1,28 +1,5 @@
 """The KPIs of one HIL run, from its bag, and what a comparison of two runs says.
 
-``stick_fraction``                 stick samples / all samples (``|bit speed| < 0.1 rad/s``)
-``stick_slip_severity``            ``(max - min) / (2 mean)`` of the bit speed
-``bit_speed_max_over_rotary``      bit speed maximum over the nominal rotary speed
-``wob_std_n``                      standard deviation of the WOB
-``wob_heave_amplitude_n``          WOB amplitude at the heave frequency (refined peak)
-``bounce_events``                  entries into WOB = 0
-``top_tension_range_n``            hook-load max - min
-``stroke_range_m``                 compensator stroke max - min
-``surface_torque_max_nm``          surface torque maximum
-``wob_tracking_rms_n``             RMS of WOB - set-point while drilling (auto-driller)
-``wob_overshoot_n``                the worst WOB step's overshoot (per step: ``wob_steps``)
-``wob_settling_s``                 the worst WOB step's settling time to +/-5 %
-``rop_mean_m_s``                   mean rate of penetration
-``depth_drilled_m``                hole depth at the end minus at the start
-``mse_mean_pa``                    Teale's mechanical specific energy, mean while cutting
-``block_travel_m``                 block height at the start minus at the end (lowered)
-``duration_s``                     analysed duration
-================================  ==========================================================
-
-The drilling KPIs (:mod:`.drilling`) are NaN for a run that does not drill, the WOB set-point
-ones for a scenario without the auto-driller; ``pacing`` (:mod:`.pacing`) says whether a
-``--real-time`` run kept real time.
-=======
 ``compute_metrics`` (analysis/metrics.py) gives the spectral, event and range metrics; this
 module picks them out under the names of ``kpis.json`` and adds what a controller benchmark
 needs besides: every ratio normalised by the run's **set-point** (the speed its top drive is
@@ -108,11 +85,25 @@ KPI_DOCS: dict[str, str] = {
     ),
     "wob_tracking_rms_n": "RMS of WOB - the auto-driller's set-point while drilling (N)",
     "wob_overshoot_n": "the worst WOB step's overshoot (N; per step: ``wob_steps``)",
-    "wob_settling_s": "the worst WOB step's settling time to +/-5 % (s)",
+    "wob_settling_s": (
+        "the worst WOB step's settling time to +/-5 % (s; inf: a step still outside the band "
+        "at its end)"
+    ),
+    "wob_overshoot_pct": "the worst WOB step's overshoot, % of its set-point",
+    "wob_step_mean_error_pct": (
+        "the worst WOB step's |mean WOB over its second half - set-point|, % of the set-point"
+    ),
+    "wob_mean_error_pct": (
+        "mean WOB - set-point while drilling in the analysis window, % of the mean set-point"
+    ),
     "rop_mean_m_s": "mean rate of penetration (m/s)",
     "depth_drilled_m": "hole depth at the end minus at the start (m)",
     "mse_mean_pa": "Teale's mechanical specific energy, mean while cutting (Pa)",
     "block_travel_m": "block height at the start minus at the end (m, lowered)",
+    "block_travel_total_m": "the same over the whole run, not only the analysis window (m)",
+    "drilloff_strength_error_pct": (
+        "drill-off test: (S recovered from the surface signals - S configured) / S configured (%)"
+    ),
     "duration_s": "analysed duration (s)",
     "wall_s": "wall time of the whole run, process start to exit (s)",
 }
@@ -133,10 +124,15 @@ KPI_KEYS: tuple[str, ...] = (
     "wob_tracking_rms_n",
     "wob_overshoot_n",
     "wob_settling_s",
+    "wob_overshoot_pct",
+    "wob_step_mean_error_pct",
+    "wob_mean_error_pct",
     "rop_mean_m_s",
     "depth_drilled_m",
     "mse_mean_pa",
     "block_travel_m",
+    "block_travel_total_m",
+    "drilloff_strength_error_pct",
     "duration_s",
     "wall_s",
 )
@@ -373,6 +369,8 @@ def evaluate_targets(
             met = value is not None and math.isfinite(value) and value <= bound
         elif kind == "absmax":
             met = value is not None and math.isfinite(value) and abs(value) <= bound
+        elif kind == "min":
+            met = value is not None and math.isfinite(value) and value >= bound
         else:  # "true"
             met = value is True
         out[name] = {"value": value, "bound": bound, "met": bool(met)}

@@ -52,38 +52,17 @@ def _fmt(x: Any) -> str:
     return str(x)
 
 
-def _drilling_lines(result: dict[str, Any], records: dict[str, Any], scn: Any, fig_dir: Path):
-    """The drilling sections of the report and their figures (empty without drilling)."""
-    from drillstring_sim.analysis.figures import plot_time_histories
-
+def _drilling_tables(result: Mapping[str, Any], level: int = 2) -> list[str]:
+    """The drilling tables of a result (the controlled run's WOB steps, the auto-driller's
+    procedure, the drill-off fit): for report.md and the docs' block; empty without them."""
+    h = "#" * level
     c = next(iter(_runs(result).values()))  # the (first) controlled run
     lines: list[str] = []
-    figs: list[tuple[str, Path]] = []
-    if all(rec.rop_m_s is None for rec in records.values()):
-        return lines, figs
-    for name, attr, label, scale in (
-        ("block", "block_position_m", "block height (m, 0 = lowest)", 1.0),
-        ("rop", "rop_m_s", "ROP (m/h)", 3600.0),
-        ("hole_depth", "hole_depth_m", "hole depth (m)", 1.0),
-    ):
-        curves = {
-            run: (rec.t_s, getattr(rec, attr))
-            for run, rec in records.items()
-            if getattr(rec, attr) is not None
-        }
-        if curves:
-            path = plot_time_histories(
-                curves, label, f"{scn.name}: {name.replace('_', ' ')}", fig_dir / f"{name}.png",
-                scale,
-            )  # fmt: skip
-            figs.append((f"{name.replace('_', ' ')} against time", path))
     steps = c.get("wob_steps") or []
     if steps:
-        path = _plot_wob_setpoint(records, steps, scn, fig_dir / "wob_setpoint.png")
-        figs.insert(0, ("WOB and its set-point (controlled)", path))
         lines += [
             "",
-            "## WOB set-point steps (controlled run)",
+            f"{h} WOB set-point steps (controlled run)",
             "",
             f"WOB at the bit, averaged over the auto-driller's window "
             f"({_fmt(c.get('averaging_window_s'))} s) for the overshoot and the settling (band "
@@ -107,7 +86,7 @@ def _drilling_lines(result: dict[str, Any], records: dict[str, Any], scn: Any, f
     if ad:
         lines += [
             "",
-            "## The auto-driller's procedure (replayed on the controlled run's samples)",
+            f"{h} The auto-driller's procedure (replayed on the controlled run's samples)",
             "",
             f"- tare hook load: {_fmt(ad['tare_hook_load_n'])} N; modes that were in charge: "
             f"{', '.join(ad['modes_in_charge']) or 'none'}; final phase: {ad['final_phase']}",
@@ -121,7 +100,7 @@ def _drilling_lines(result: dict[str, Any], records: dict[str, Any], scn: Any, f
         conf = fit["configured"]
         lines += [
             "",
-            "## Drill-off test",
+            f"{h} Drill-off test",
             "",
             f"Block locked from t = {fit['t_lock_s']:.1f} s to {fit['t_end_s']:.1f} s; ROP = "
             f"dW / (k dt) with k = {fit['stiffness_n_m']:.6g} N/m (the hoisting stiffness from "
@@ -143,8 +122,41 @@ def _drilling_lines(result: dict[str, Any], records: dict[str, Any], scn: Any, f
                     f"{f['strength_error_pct']:+.1f} % | {f['contact_wob_n'] / 1e3:.4g} | "
                     f"{f['contact_error_n'] / 1e3:+.2f} | {f['r2']:.4f} |"
                 )
+    return lines
+
+
+def _drilling_lines(result: dict[str, Any], records: dict[str, Any], scn: Any, fig_dir: Path):
+    """The drilling sections of the report and their figures (empty without drilling)."""
+    from drillstring_sim.analysis.figures import plot_time_histories
+
+    c = next(iter(_runs(result).values()))  # the (first) controlled run
+    figs: list[tuple[str, Path]] = []
+    if all(rec.rop_m_s is None for rec in records.values()):
+        return [], figs
+    for name, attr, label, scale in (
+        ("block", "block_position_m", "block height (m, 0 = lowest)", 1.0),
+        ("rop", "rop_m_s", "ROP (m/h)", 3600.0),
+        ("hole_depth", "hole_depth_m", "hole depth (m)", 1.0),
+    ):
+        curves = {
+            run: (rec.t_s, getattr(rec, attr))
+            for run, rec in records.items()
+            if getattr(rec, attr) is not None
+        }
+        if curves:
+            path = plot_time_histories(
+                curves, label, f"{scn.name}: {name.replace('_', ' ')}", fig_dir / f"{name}.png",
+                scale,
+            )  # fmt: skip
+            figs.append((f"{name.replace('_', ' ')} against time", path))
+    steps = c.get("wob_steps") or []
+    if steps:
+        path = _plot_wob_setpoint(records, steps, scn, fig_dir / "wob_setpoint.png")
+        figs.insert(0, ("WOB and its set-point (controlled)", path))
+    fit = result.get("drilloff")
+    if fit:
         figs.append(("drill-off: ROP against WOB", _plot_drilloff(fit, fig_dir / "drilloff.png")))
-    return lines, figs
+    return _drilling_tables(result), figs
 
 
 def _plot_wob_setpoint(records: dict[str, Any], steps: list, scn: Any, path: Path) -> Path:
@@ -201,7 +213,7 @@ def _plot_drilloff(fit: dict[str, Any], path: Path) -> Path:
     return path
 
 
-def _pacing_lines(result: dict[str, Any]) -> list[str]:
+def _pacing_lines(result: Mapping[str, Any], level: int = 2) -> list[str]:
     keys = ("rtf_min", "rtf_mean", "lag_max_s", "behind_periods_max", "overruns_total",
             "load_mean", "load_max")  # fmt: skip
     runs = {"baseline": result["baseline"], **_runs(result)}
@@ -212,7 +224,7 @@ def _pacing_lines(result: dict[str, Any]) -> list[str]:
         return []
     lines = [
         "",
-        "## Pacing (sim_node's diagnostics)",
+        f"{'#' * level} Pacing (sim_node's diagnostics)",
         "",
         "Real-time factor per 10 s window (the first, the start-up, left out), how far the "
         "stepping fell behind the wall clock, step overruns and load (step time over period). "
@@ -425,7 +437,11 @@ def docs_block(result: Mapping[str, Any]) -> str:
         f"{', '.join(str(x) for x in where['load_average'])} on {where['host_cpus']} CPUs; wall "
         f"times {walls})."
     )
-    return "\n".join([head, "", *scenario_markdown(result, level=4)])
+    lines = [head, "", *scenario_markdown(result, level=4)]
+    lines += _drilling_tables(result, level=5)
+    if result.get("real_time"):  # in lockstep the pacing says nothing about real time
+        lines += _pacing_lines(result, level=5)
+    return "\n".join(lines)
 
 
 def default_docs_path() -> Path:

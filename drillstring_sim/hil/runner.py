@@ -213,22 +213,33 @@ def _judge_drilling(
     scn: Scenario, result: dict[str, Any], store: dict[str, Any], config: dict[str, Any] | None
 ) -> None:
     """The baselines' WOB judged against the (first) controlled run's auto-driller set-points,
-    and the drill-off fit of that run (nothing without the auto-driller)."""
+    and each controlled run's drill-off fit (its ``drilloff_strength_error_pct``; the first's
+    fit is ``result["drilloff"]``); nothing without the auto-driller."""
     from drillstring_sim.hil.drilling import drilling_kpis, drilloff_fit
 
     runs = controlled_runs(result)
     first = next((name for name in runs if store.get(name, (None, None))[1] is not None), None)
     if first is None:
         return
-    record, replay = store[first]
+    replay = store[first][1]
     baselines = {"baseline": result["baseline"]}
     for m in result.get("matched_baselines", {}).values():
         baselines[m["label"]] = m
     for label, entry in baselines.items():
         if label in store:
             entry.update(drilling_kpis(store[label][0], None, scn.analysis_start_s, replay))
-    if config is not None and np.any(replay.mask("drilloff")):
-        result["drilloff"] = drilloff_fit(record, replay, config)
+    if config is None:
+        return
+    # each controlled run's own drill-off test (the first's in the report)
+    for name, entry in runs.items():
+        rec, rep = store.get(name, (None, None))
+        if rep is None or not np.any(rep.mask("drilloff")):
+            continue
+        fit = drilloff_fit(rec, rep, config)
+        surface = fit.get("surface") or {}
+        entry["drilloff_strength_error_pct"] = float(surface.get("strength_error_pct", np.nan))
+        if name == first:
+            result["drilloff"] = fit
 
 
 def controlled_runs(result: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -312,20 +323,29 @@ def run_scenario(
             matched[variant.name]["label"] = label
             comparisons.append(("baseline_matched", compare(matched[variant.name], entry)))
         entry["comparison"] = dict(comparisons)
-        entry["targets"] = evaluate_targets(scn.targets, entry, comparisons)
-        entry["targets_met"] = all(t["met"] for t in entry["targets"].values())
         runs[variant.name] = entry
     if scn.variants:
         result["variants"] = runs
     else:
         result["controlled"] = runs["controlled"]
     result["matched_baselines"] = matched
-    result["targets_met"] = all(r["targets_met"] for r in runs.values())
-    first_bag = out_dir / next(iter(runs.values()))["bag"]
-    _judge_drilling(scn, result, store, _run_config_or_none(first_bag))
+    _finish(scn, result, out_dir, store)
     (out_dir / "kpis.json").write_text(json.dumps(result, indent=2, allow_nan=True) + "\n")
     write_report(result, scn, out_dir)
     return result
+
+
+def _finish(scn: Scenario, result: dict[str, Any], out_dir: Path, store: dict[str, Any]) -> None:
+    """The drilling judgement (:func:`_judge_drilling`), then every controlled run's targets
+    against its comparisons (a drilling target needs the drill-off fit first)."""
+    runs = controlled_runs(result)
+    first_bag = out_dir / next(iter(runs.values()))["bag"]
+    _judge_drilling(scn, result, store, _run_config_or_none(first_bag))
+    for entry in runs.values():
+        comparisons = [(base, cmp) for base, cmp in entry["comparison"].items()]
+        entry["targets"] = evaluate_targets(scn.targets, entry, comparisons)
+        entry["targets_met"] = all(t["met"] for t in entry["targets"].values())
+    result["targets_met"] = all(r["targets_met"] for r in runs.values())
 
 
 def _run_config_or_none(bag: Path) -> dict[str, Any] | None:
@@ -378,15 +398,11 @@ def reanalyse(scn: Scenario, out_dir: Path) -> dict[str, Any]:
         if name in matched:
             comparisons.append(("baseline_matched", compare(matched[name], new)))
         new["comparison"] = dict(comparisons)
-        new["targets"] = evaluate_targets(scn.targets, new, comparisons)
-        new["targets_met"] = all(t["met"] for t in new["targets"].values())
         runs[name] = new
     result["variants" if "variants" in old else "controlled"] = (
         runs if "variants" in old else runs["controlled"]
     )
-    result["targets_met"] = all(r["targets_met"] for r in runs.values())
-    first_bag = out_dir / next(iter(runs.values()))["bag"]
-    _judge_drilling(scn, result, store, _run_config_or_none(first_bag))
+    _finish(scn, result, out_dir, store)
     path.write_text(json.dumps(result, indent=2, allow_nan=True) + "\n")
     write_report(result, scn, out_dir)
     return result

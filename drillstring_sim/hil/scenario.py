@@ -70,7 +70,8 @@ NODE_PARAMETER_TABLE: dict[str, tuple[ControllerParameter, ...]] = {
     **NODE_PARAMETERS,
     "example_controller": _EXAMPLE_PARAMETERS,
 }
-#: target name -> (KPI it bounds, "max" | "min" | "true", what it means)
+#: target name -> (KPI it bounds, "max" | "absmax" | "min" | "reduction" | "true", what it
+#: means); the drilling ones (issue 19) bound the KPIs of hil/drilling.py
 TARGETS: dict[str, tuple[str, str, str]] = {
     "stick_fraction_max": ("stick_fraction", "max", "stick fraction of the controlled run"),
     "severity_reduction_min": (
@@ -91,6 +92,36 @@ TARGETS: dict[str, tuple[str, str, str]] = {
         "|mean top-drive speed - set-point| / set-point of the controlled run",
     ),
     "stable": ("stable", "true", "no growing oscillation, no saturated actuator"),
+    "wob_overshoot_pct_max": (
+        "wob_overshoot_pct",
+        "max",
+        "the worst WOB step's overshoot beyond its set-point, % of the set-point",
+    ),
+    "wob_settling_s_max": (
+        "wob_settling_s",
+        "max",
+        "the worst WOB step's settling time to +/-5 % of its set-point (s)",
+    ),
+    "wob_step_mean_error_pct_max": (
+        "wob_step_mean_error_pct",
+        "max",
+        "the worst WOB step's |mean WOB over its second half - set-point|, % of the set-point",
+    ),
+    "wob_mean_error_pct_max": (
+        "wob_mean_error_pct",
+        "absmax",
+        "|mean WOB - set-point| while drilling in the analysis window, % of the set-point",
+    ),
+    "block_travel_total_min_m": (
+        "block_travel_total_m",
+        "min",
+        "the block lowered over the whole run, start minus end (m): the stand drilled",
+    ),
+    "drilloff_strength_error_pct_max": (
+        "drilloff_strength_error_pct",
+        "absmax",
+        "|S the drill-off fit recovers from surface signals - S configured|, % of S configured",
+    ),
 }
 _KEYS = {
     "name",
