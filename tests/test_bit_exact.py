@@ -50,7 +50,7 @@ def test_rock_and_top_fixed_give_the_bits_of_a895541(case: str) -> None:
 
 @pytest.mark.slow
 def test_against_a895541_stepped_in_this_process(tmp_path: Path) -> None:
-    from drillstring_sim import bench_compare
+    from drillstring_sim.bench import compare as bench_compare
 
     git = shutil.which("git")
     if git is None:

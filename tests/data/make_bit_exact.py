@@ -21,7 +21,7 @@ sys.path.insert(0, str(HERE.parent))
 
 from bit_exact_cases import CASES, run_case  # noqa: E402
 
-from drillstring_sim import bench_compare  # noqa: E402
+from drillstring_sim.bench import compare as bench_compare  # noqa: E402
 
 
 def main(tree: str) -> None:
