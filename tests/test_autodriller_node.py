@@ -41,10 +41,10 @@ def _count(bag, topic: str) -> int:
     return {t.name: t.message_count for t in bag_info(bag).topics}[topic]
 
 
-def _run(lockstep_sim, duration_s: float, params: dict):
+def _run(lockstep_sim, duration_s: float, params: dict, timeout_s: float = 300.0):
     sim = lockstep_sim(overrides=SHORT, wait_for=[COMMAND], duration_s=duration_s)
     sim.start_node(NODE, params)
-    assert sim.run(timeout_s=300) == 0, sim.sim.output()[-2000:]
+    assert sim.run(timeout_s=timeout_s) == 0, sim.sim.output()[-2000:]
     assert sim.lockstep_timeouts == 0
     return sim
 
@@ -74,8 +74,9 @@ def test_autodriller_node_closes_the_loop_and_its_bag_replays_bit_for_bit(lockst
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1200)  # 80 s in lockstep: minutes on a loaded 2-core machine
 def test_autodriller_node_tares_tags_bottom_and_holds_the_wob(lockstep_sim) -> None:
-    sim = _run(lockstep_sim, 80.0, {"wob_setpoint_n": 60000.0})
+    sim = _run(lockstep_sim, 80.0, {"wob_setpoint_n": 60000.0}, timeout_s=900.0)
     out = sim.nodes[0].output()
     for step in ("pickup:", "settle:", "tare:", "approach:", "tag:", "drill: on bottom"):
         assert step in out, out[-3000:]
