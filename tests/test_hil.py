@@ -473,3 +473,22 @@ def test_write_docs_replaces_the_block(tmp_path: Path) -> None:
     assert "| `bit_speed_max_over_setpoint` | bit speed maximum / the run's set-point |" in text
     with pytest.raises(ValueError, match="hil:y"):
         write_docs(docs, [{**result, "scenario": "y"}])
+    # a drilling scenario's block holds its WOB step table and drill-off fit; a real-time
+    # run's its pacing (a lockstep run's pacing says nothing about real time: left out)
+    step = {"t_start_s": 350.0, "t_end_s": 550.0, "from_n": 6e4, "setpoint_n": 9e4,
+            "overshoot_n": 450.0, "overshoot_pct": 0.5, "settling_s": 18.3,
+            "mean_last_half_n": 89812.0, "mean_error_last_half_pct": -0.21,
+            "rms_last_half_n": 1259.0}  # fmt: skip
+    fit = {"t_lock_s": 320.0, "t_end_s": 520.0, "stiffness_n_m": 284405.0,
+           "rotary_speed_rad_s": 5.0, "bit_radius_m": 0.1555,
+           "configured": {"drilling_strength_pa": 5e7, "contact_wob_n": 1e4},
+           "surface": {"drilling_strength_pa": 4.8e7, "strength_error_pct": -4.0,
+                       "contact_wob_n": 1.1e4, "contact_error_n": 1e3, "r2": 0.999}}  # fmt: skip
+    drilling = {**result, "controlled": {**ctl, "wob_steps": [step], "averaging_window_s": 6.4},
+                "drilloff": fit}  # fmt: skip
+    block = docs_block(drilling)
+    assert "| 1 | 350.0 | 60.0 | 90.0 | 0.45 | 0.5 % | 18.3 |" in block
+    assert "##### Drill-off test" in block and "| -4.0 % |" in block
+    assert "Pacing" not in block
+    paced = {**drilling, "real_time": True, "baseline": {**base, "pacing": {"rtf_min": 0.99}}}
+    assert "##### Pacing (sim_node's diagnostics)" in docs_block(paced)
