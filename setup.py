@@ -93,6 +93,8 @@ setup(
             "foxglove-sdk>=0.30",
             "playwright>=1.45",
         ],
+        # drillstring_sim.envs: the plant as Gymnasium environments (Farama's standard RL API)
+        "gym": ["gymnasium>=1.0"],
     },
     zip_safe=False,
     entry_points={

@@ -25,10 +25,13 @@ ALLOWED: dict[str, set[str]] = {
     "analysis": {"bag"},
     "precompile": {"config", "model"},
     "runner": {"config", "model", "analysis", "topics", "bag"},
-    "sweep": {"config", "model", "runner", "analysis"},
+    "closedloop": {"config", "model", "control", "measurements"},
+    "sweep": {"config", "model", "runner", "analysis", "closedloop", "control", "hil"},
     "node": {"config", "model", "control", "measurements", "topics", "bag"},
-    # control: the auto-driller replayed on a run's samples (hil/autodriller_replay.py)
-    "hil": {"config", "analysis", "bag", "control", "provenance"},
+    # control: the reference laws (in-process runs) and the auto-driller replayed on a run's
+    # samples (hil/autodriller_replay.py)
+    "hil": {"config", "analysis", "bag", "closedloop", "control", "model", "provenance"},
+    "envs": {"config", "model", "control", "closedloop", "analysis", "hil"},
     "testing": {"hil", "analysis", "config"},
     "validation": {"config", "runner", "analysis", "sweep"},
     "bench": {
@@ -44,6 +47,9 @@ ALLOWED: dict[str, set[str]] = {
         "node",
         "view",  # bench --node --dashboard: the dashboard attached (view/bench_attach.py)
         "cli",
+        "closedloop",
+        "hil",
+        "envs",
     },
     # a client of the node: its topics, the bag reader, node/input_poll's take (no node code)
     "view": {"topics", "bag", "node"},
