@@ -384,8 +384,19 @@ def test_real_time_time_base_qos_and_status_line(
     assert "incompatible QoS on /wob" in out
     status_lines = [ln for ln in out.splitlines() if "| real_time | RTF" in ln]
     assert len(status_lines) >= 2, out
-    for word in ("sim time", "WOB", "kN", "bit", "rad/s", "hook load", "stroke", "stick"):
+    for word in ("model time", "WOB", "kN", "bit", "rad/s", "hook load", "stroke", "stick"):
         assert word in status_lines[-1], status_lines[-1]
+    # the model time, not the epoch, in the periodic lines (seconds since the model's start)
+    model_t = float(status_lines[-1].split("model time ")[1].split()[0])
+    assert 0.0 < model_t < 600.0, status_lines[-1]
+    # one line at once when stepping starts, before the first periodic one: it says what the
+    # stamps are (here a UNIX epoch: the wall clock at start)
+    first = [ln for ln in out.splitlines() if "stepping: model time" in ln]
+    assert len(first) == 1, out
+    assert out.index(first[0]) < out.index(status_lines[0])
+    assert "UNIX epoch at model time 0" in first[0], first[0]
+    epoch = float(first[0].split("bag times = ")[1].split()[0])
+    assert abs(epoch - time.time()) < 3600.0, first[0]
 
     # the bag's log times are the header stamps; sim/applied_inputs carries the same time
     from drillstring_sim.bag import read_bag

@@ -363,6 +363,18 @@ def ns_text(t_ns: int) -> str:
     return f"{t_ns // 1_000_000_000}.{t_ns % 1_000_000_000:09d}"
 
 
+def time_base_text(time_base_ns: int) -> str:
+    """How stamps relate to the model time, for a log line: ``sim time = model time`` (time
+    base 0: lockstep and fast) or ``sim time = 1798176660.093 s (UNIX epoch, the wall clock at
+    start) + model time``."""
+    if time_base_ns == 0:
+        return "stamps, /clock and bag times = model time"
+    return (
+        f"stamps, /clock and bag times = {ns_text(time_base_ns)[:-6]} s (UNIX epoch at model "
+        "time 0) + model time"
+    )
+
+
 class StatusWindow:
     """What the one-line status log summarises over its window."""
 
@@ -430,24 +442,47 @@ class NodeHealth:
     # the one-line status -----------------------------------------------------------------------
 
     def status_line(
-        self, now: float, now_ns: int, mode: str, output_period_s: float, out: Any
+        self,
+        now: float,
+        model_t_s: float,
+        mode: str,
+        output_period_s: float,
+        out: Any,
+        *,
+        time_base_ns: int | None = None,
     ) -> str:
-        """The one-line status of the window ending ``now``: sim time ``now_ns``, clock
-        ``mode``, real-time factor, main outputs of the latest period ``out`` (None: not
-        stepped yet), stick %; starts a new window."""
+        """The one-line status of the window ending ``now``: the model time ``model_t_s`` (s
+        since the model's start, as ``run`` and ``analyze`` count), clock ``mode``, real-time
+        factor, main outputs of the latest period ``out`` (None: not stepped yet), stick %;
+        starts a new window.
+
+        With ``time_base_ns`` (the first line, once stepping starts) it also says how the
+        stamps, /clock and the bag's log times relate to the model time: in real_time they
+        are a UNIX epoch (the wall clock at start), which is where an epoch helps a reader
+        match the log with ``ros2 topic echo`` or a bag; the periodic lines name the model
+        time only.
+        """
         w = self.window
         wall = max(now - w.wall0, 1e-9)
         rtf = w.periods * output_period_s / wall
         if out is None:
-            line = f"sim time {ns_text(now_ns)} s | {mode} | not stepped yet"
+            line = f"model time {model_t_s:.2f} s | {mode} | not stepped yet"
         else:
-            stick = 100.0 * w.stick / w.periods if w.periods else 0.0
-            line = (
-                f"sim time {ns_text(now_ns)[:-6]} s | {mode} | RTF {rtf:.2f} | "
+            figures = (
                 f"WOB {out.wob_n / 1e3:.1f} kN | bit {out.bit_speed_rad_s:.2f} rad/s | "
-                f"hook load {out.top_tension_n / 1e3:.1f} kN | stroke {out.stroke_m:.3f} m | "
-                f"stick {stick:.0f} % of {w.periods} periods in {wall:.0f} s"
+                f"hook load {out.top_tension_n / 1e3:.1f} kN | stroke {out.stroke_m:.3f} m"
             )
+            if time_base_ns is not None:  # the first period: no window to report yet
+                line = (
+                    f"stepping: model time {model_t_s:.2f} s | {mode} | {figures} | "
+                    f"{time_base_text(time_base_ns)}"
+                )
+            else:
+                stick = 100.0 * w.stick / w.periods if w.periods else 0.0
+                line = (
+                    f"model time {model_t_s:.2f} s | {mode} | RTF {rtf:.2f} | {figures} | "
+                    f"stick {stick:.0f} % of {w.periods} periods in {wall:.0f} s"
+                )
         self.window = StatusWindow(now)
         return line
 

@@ -132,6 +132,7 @@ class SimNode:
         self._commands = CommandQueue()  # reset / snapshot / restore for the stepping thread
         self._periods = 0  # periods stepped (and rows of /sim/step_inputs recorded)
         self._last_out: Any = None
+        self._status_logged = False  # the first status line (at the first period) written
         # the one time base (see the class docstring); set again in start() for real time
         self.time_base_ns = 0
         self._now_ns = 0  # stamp of the latest published period (the node's current time)
@@ -628,7 +629,10 @@ class SimNode:
                 if now - last_diag >= DIAGNOSTICS_PERIOD_S:
                     last_diag = now
                     self._publish_diagnostics()
-                if p.status_period_s > 0 and now - self.health.window.wall0 >= p.status_period_s:
+                if p.status_period_s > 0 and (
+                    now - self.health.window.wall0 >= p.status_period_s
+                    or (not self._status_logged and self._last_out is not None)
+                ):
                     self._log_status(now)
             if pending is not None:  # the last computed period (duration reached or stopped)
                 self._publish_pending(pending)
@@ -712,11 +716,20 @@ class SimNode:
         self.health.window.add(out)
 
     def _log_status(self, now: float) -> None:
-        """The one-line status: sim time, mode, real-time factor, main outputs, stick %."""
+        """The one-line status: model time, mode, real-time factor, main outputs, stick %; the
+        first, once the first period is out, also says what the stamps' time base is."""
         mode = self.clock.mode.value + (" (paused)" if self.clock.paused else "")
+        first = not self._status_logged and self._last_out is not None
+        out = self._last_out
         line = self.health.status_line(
-            now, self._now_ns, mode, self.params.output_period_s, self._last_out
+            now,
+            self.sim.t_s if out is None else float(out.t_s),  # the period last published
+            mode,
+            self.params.output_period_s,
+            out,
+            time_base_ns=self.time_base_ns if first else None,
         )
+        self._status_logged = self._status_logged or first
         self.log.info(line)
 
     def _publish_diagnostics(self, error: str | None = None) -> None:
