@@ -534,6 +534,53 @@ def run_simulation(
     return RunResult(exit_code, out_dir, summary, message)
 
 
+def _num(x: Any, fmt: str, scale: float = 1.0) -> str:
+    """A summary figure for a person: formatted, or "n/a" when missing or not finite."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        return "n/a"
+    return format(x * scale, fmt)
+
+
+def headline(summary: dict[str, Any], out_dir: Path) -> list[str]:
+    """The run's headline figures, as ``run`` prints them (all of them in summary.json):
+    the model, the WOB and its largest spectral peak, the bit speed and stick-slip, the
+    events, the compensator stroke, the string's top and mid-seawater lateral range."""
+    wob = summary.get("wob_n") or {}
+    bit = summary.get("bit_speed_rad_s") or {}
+    stroke = summary.get("stroke_m") or {}
+    top = summary.get("top_displacement_m") or {}
+    lat = summary.get("lateral_mid_seawater_m") or {}
+    peaks = summary.get("wob_peaks") or []
+    stick = summary.get("stick_fraction")
+    lines = [
+        f"  model       {summary.get('n_elements')} elements, {summary.get('dofs')} DOF, dt "
+        f"{_num(summary.get('dt_s'), '.3g', 1e3)} ms; static hook load "
+        f"{_num(summary.get('hook_load_static_n'), '.1f', 1e-3)} kN",
+        f"  WOB         mean {_num(wob.get('mean'), '.1f', 1e-3)} kN, "
+        f"{_num(wob.get('min'), '.1f', 1e-3)} .. {_num(wob.get('max'), '.1f', 1e-3)} kN"
+        + (
+            f"; largest spectral peak {_num(peaks[0].get('freq_hz'), '.3f')} Hz, "
+            f"{_num(peaks[0].get('amp_n'), '.2f', 1e-3)} kN"
+            if peaks
+            else ""
+        ),
+        f"  bit speed   mean {_num(bit.get('mean'), '.2f')} rad/s, "
+        f"{_num(bit.get('min'), '.2f')} .. {_num(bit.get('max'), '.2f')} rad/s; in stick "
+        f"{_num(stick, '.1f', 100.0)} % of the time",
+        f"  events      {summary.get('bit_bounce_events', 'n/a')} bit bounce, "
+        f"{summary.get('reverse_rotation_events', 'n/a')} reverse rotation; Newton iterations "
+        f"at most {summary.get('newton_iterations_max', 'n/a')}",
+        f"  stroke      {_num(stroke.get('min'), '.3f')} .. {_num(stroke.get('max'), '.3f')} m, "
+        f"string top {_num(top.get('min'), '.3f')} .. {_num(top.get('max'), '.3f')} m "
+        "(down positive)",
+        f"  lateral     {_num(lat.get('min'), '.2f')} .. {_num(lat.get('max'), '.2f')} m at mid "
+        "seawater depth",
+        f"  results     {out_dir / SUMMARY_FILENAME}; bag {out_dir / BAG_SUBFOLDER} "
+        f"(figures: drillstring-sim analyze {out_dir / BAG_SUBFOLDER})",
+    ]
+    return lines
+
+
 def _write_summary(out_dir: Path, summary: dict[str, Any]) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / SUMMARY_FILENAME
@@ -587,6 +634,8 @@ def _run_command(args: argparse.Namespace) -> int:
             signal.signal(signum, handler)
     if result.message:
         print(f"drillstring-sim run: {result.message}", file=sys.stderr)
+    if result.exit_code == EXIT_OK:
+        print("\n".join(headline(result.summary, result.out_dir)), flush=True)
     return result.exit_code
 
 

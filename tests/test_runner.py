@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -169,10 +170,26 @@ def test_no_profile(tmp_path: Path) -> None:
     assert json.loads((out / "summary.json").read_text())["include_profile"] is False
 
 
-def test_progress_bar_on_stderr(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert _run([CONFIG, "--duration", "0.3", "--out", str(tmp_path / "pb"), *COARSE]) == 0
-    err = capsys.readouterr().err
-    assert "sim time" in err and "RTF" in err
+def test_progress_bar_on_stderr_headline_on_stdout(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out_dir = tmp_path / "pb"
+    assert _run([CONFIG, "--duration", "0.3", "--out", str(out_dir), *COARSE]) == 0
+    captured = capsys.readouterr()
+    assert "sim time" in captured.err and "RTF" in captured.err
+    # the headline figures, as summary.json holds them, rounded for a person
+    summary = json.loads((out_dir / "summary.json").read_text())
+    lines = {ln.split()[0]: ln for ln in captured.out.splitlines() if ln.strip()}
+    assert set(lines) == {"model", "WOB", "bit", "events", "stroke", "lateral", "results"}
+    assert f"mean {summary['wob_n']['mean'] / 1e3:.1f} kN" in lines["WOB"]
+    assert f"in stick {100 * summary['stick_fraction']:.1f} %" in lines["bit"]
+    assert (
+        f"{summary['stroke_m']['min']:.3f} .. {summary['stroke_m']['max']:.3f} m"
+        in (lines["stroke"])
+    )
+    assert str(out_dir / "summary.json") in lines["results"]
+    assert f"drillstring-sim analyze {out_dir / 'bag'}" in lines["results"]
+    assert not re.search(r"\d\.\d{6,}", captured.out), captured.out  # nothing unrounded
 
 
 def test_bad_config_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
