@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 from pathlib import Path
 
@@ -401,3 +402,91 @@ def test_compute_metrics_estimates_forcing_periods() -> None:
     drift = m["spectra"]["top_displacement"]["components"]["drift"]
     assert drift["bin_freq_hz"] == pytest.approx(0.0125)
     assert m["record"]["frequency_resolution_hz"] == pytest.approx(1 / 240.0)
+
+
+# --- what the figures and `analyze` say to a person (issue 23 part 4) --------------------------
+
+
+@pytest.mark.parametrize("n", [3, 5])
+def test_spectrum_peak_labels_do_not_overlap(n: int) -> None:
+    """Peaks two bins apart (0.10, 0.20, 0.30 Hz in a 20 s record, 0.05 Hz bins) get labels
+    that do not cover each other, each inside the panel; measured on the drawn figure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from drillstring_sim.analysis.figures import place_peak_labels
+
+    t = np.arange(2000) * DT
+    freqs = (0.10, 0.20, 0.30, 0.40, 0.50)[:n]
+    x = sum((3.0 - i * 0.4) * np.sin(2 * np.pi * f * t) for i, f in enumerate(freqs))
+    peaks = peak_table(x, DT, n=n, fmax_hz=1.0)
+    assert len(peaks) == n
+    fig, ax = plt.subplots(figsize=(8.0, 3.0), layout="constrained")
+    freq, amp = amplitude_spectrum(x, DT)
+    ax.plot(freq, amp)
+    ax.set_xlim(0.0, 1.0)
+    ax.set_ylim(0.0, 1.6 * amp.max())
+    notes = place_peak_labels(ax, peaks)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    boxes = [a.get_bbox_patch().get_window_extent(renderer) for a in notes]
+    panel = ax.get_window_extent(renderer)
+    plt.close(fig)
+    for i, a in enumerate(boxes):
+        assert panel.x0 - 1 <= a.x0 and a.x1 <= panel.x1 + 1, (a, panel)
+        for b in boxes[i + 1 :]:
+            assert not a.overlaps(b), (a, b)
+
+
+def test_label_slots_keep_order_and_distance() -> None:
+    from drillstring_sim.analysis.figures import label_slots
+
+    xs = label_slots([0.1, 0.12, 0.15, 0.9], 0.2)
+    assert xs == sorted(xs)
+    assert all(b - a >= 0.2 - 1e-12 for a, b in itertools.pairwise(xs))
+    assert 0.1 - 1e-12 <= xs[0] and xs[-1] <= 0.9 + 1e-12
+    assert label_slots([0.5], 0.3) == [0.5]  # room for it: where it is wanted
+
+
+def test_run_label_names_the_run(tmp_path: Path) -> None:
+    from drillstring_sim.analysis.cli import run_label
+
+    assert run_label(tmp_path / "runs" / "heave15" / "bag") == "heave15"
+    assert run_label(tmp_path / "bags" / "2026_12_25-10_00_00") == "2026_12_25-10_00_00"
+    assert run_label(tmp_path / "x" / "trip.mcap") == "trip"
+    folder = tmp_path / "runs" / "drift" / "bag"
+    folder.mkdir(parents=True)
+    (folder / "metadata.yaml").write_text("x: 1\n")
+    assert run_label(folder / "bag_0.mcap") == "drift"
+
+
+def test_analyze_counts_from_the_records_start_and_says_where(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A real-time node's bag is stamped with a UNIX epoch: --t-start counts from the record's
+    start, and the terminal says where the figures went, in rounded figures with units."""
+    import re
+
+    sig = synthetic_record(30.0)
+    epoch = 1798176660.0
+    folder = tmp_path / "bags" / "live"
+    write_synthetic_bag(folder, {**sig, "t": sig["t"] + epoch})
+    out = tmp_path / "analysis"
+    args = analysis_parser().parse_args(
+        ["analyze", str(folder), "--out", str(out), "--t-start", "10", "--heave-period", "11.2"]
+    )
+    assert args.func(args) == 0
+    text = capsys.readouterr().out
+    data = json.loads((out / "metrics.json").read_text())
+    rec = data["record"]
+    assert rec["start_s"] == pytest.approx(epoch - DT, abs=1e-3)
+    lo, hi = rec["window_from_start_s"]
+    assert lo == pytest.approx(10.0, abs=2 * DT) and hi == pytest.approx(30.0, abs=2 * DT)
+    assert rec["duration_s"] == pytest.approx(20.0, abs=2 * DT)
+    assert data["figures_dir"] == str(out)
+    assert f"{len(EXPECTED_FIGURES)} figures (PNG) and metrics.json in {out}" in text
+    assert "from the record's start" in text and "kN" in text and "rad/s" in text
+    assert not re.search(r"\d\.\d{5,}", text), text  # nothing unrounded (peaks: 4 decimals)
+    assert "e+09" not in text and "1798176" not in text

@@ -96,6 +96,7 @@ SPECTRUM_QUANTITIES: dict[str, tuple[str, str, float, str]] = {
 }
 
 Curve = tuple[np.ndarray, np.ndarray]
+START_XLABEL = "time from the record's start (s)"
 
 
 def _finish(fig: plt.Figure, path: str | Path) -> Path:
@@ -110,7 +111,7 @@ def plot_hole_contact(record: Record, path: str | Path) -> Path:
     """Four panels over time: contact nodes, largest contact force, wall friction torque and the
     largest radial displacement below the mudline (issue 9: the BHA in the hole)."""
     fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
-    t = record.t_s
+    t = record.since_start(record.t_s)
     panels = (
         (record.contact_nodes, 1.0, "contact nodes"),
         (record.contact_force_max_n, 1e-3, "max contact force (kN)"),
@@ -121,7 +122,7 @@ def plot_hole_contact(record: Record, path: str | Path) -> Path:
         ax.plot(t, scale * np.asarray(y), lw=0.6)
         ax.set_ylabel(label, fontsize=8)
         ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("time (s)")
+    axes[-1].set_xlabel(START_XLABEL)
     axes[0].set_title("Hole section: wall contact and BHA lateral motion")
     return _finish(fig, path)
 
@@ -133,18 +134,95 @@ def plot_time_histories(
     path: str | Path,
     scale: float = 1.0,
     xlabel: str = "time (s)",
+    window_s: tuple[float, float | None] | None = None,
+    window_label: str = "analysis window",
+    references: Mapping[str, float] | None = None,
 ) -> Path:
-    """One quantity against time; ``curves`` maps a case label to ``(t_s, y)``."""
+    """One quantity against time; ``curves`` maps a case label to ``(t_s, y)``.
+
+    ``window_s`` ``(start, end)`` (end None: to the end of the curves) is shaded and named
+    ``window_label`` (e.g. the window the KPIs are computed over); ``references`` maps a label
+    to a level in the curves' SI unit (scaled like them), drawn as a dashed line (a set-point).
+    """
     fig, ax = plt.subplots(figsize=(8.0, 3.6), layout="constrained")
     for label, (t, y) in curves.items():
         ax.plot(np.asarray(t), np.asarray(y) * scale, lw=0.9, label=label)
+    if window_s is not None:
+        ends = [float(np.max(t)) for t, _ in curves.values() if np.size(t)]
+        end = window_s[1] if window_s[1] is not None else (max(ends) if ends else window_s[0])
+        ax.axvspan(window_s[0], end, color="0.85", alpha=0.5, lw=0, zorder=0, label=window_label)
+    for i, (label, level) in enumerate((references or {}).items()):
+        if np.isfinite(level):
+            ax.axhline(level * scale, ls="--", lw=1.0, color=f"C{len(curves) + i}", label=label)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    if len(curves) > 1 or any(curves):
+    if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="best", fontsize=8)
     return _finish(fig, path)
+
+
+PEAK_LABEL_WIDTH = 0.3  # a two-line peak label at 7 pt, as a fraction of an 8-inch panel
+
+
+def _axes_x(ax: plt.Axes, x: float) -> float:
+    lo, hi = ax.get_xlim()
+    return (x - lo) / (hi - lo) if hi > lo else 0.5
+
+
+def label_slots(wanted: Sequence[float], width: float) -> list[float]:
+    """Centres in [width/2, 1 - width/2] (axes fraction) for labels of ``width`` wanted at
+    the increasing positions ``wanted``: each as near its own as keeps every two centres at
+    least ``width`` apart (forward, then backward from the right edge)."""
+    half = 0.5 * width
+    xs = [min(max(x, half), 1.0 - half) for x in wanted]
+    for i in range(1, len(xs)):
+        xs[i] = max(xs[i], xs[i - 1] + width)
+    if xs:
+        xs[-1] = min(xs[-1], 1.0 - half)
+    for i in range(len(xs) - 2, -1, -1):
+        xs[i] = min(xs[i], xs[i + 1] - width)
+    return xs
+
+
+def place_peak_labels(
+    ax: plt.Axes, peaks: Sequence[Mapping[str, float]], scale: float = 1.0
+) -> list[plt.Annotation]:
+    """Mark and label spectral peaks (``peak_table`` rows) so that no two labels overlap.
+
+    Peaks of a spectrum often sit a bin or two apart (0.10, 0.15 and 0.25 Hz in a 20 s
+    record), so a label beside each peak covers its neighbour's. The labels go instead into
+    one row along the top of the panel, in the order of their frequencies, each as near
+    above its peak as the others leave room for (at least a slot of ``1 / len(peaks)`` of the
+    panel's width, at most :data:`PEAK_LABEL_WIDTH`, between two label centres), with a line
+    to its peak.
+    """
+    rows = sorted(peaks, key=lambda p: p["bin_freq_hz"])
+    xs = label_slots(
+        [_axes_x(ax, p["bin_freq_hz"]) for p in rows],
+        min(PEAK_LABEL_WIDTH, 1.0 / max(1, len(rows))),
+    )
+    notes = []
+    for p, x_text in zip(rows, xs, strict=True):
+        x, y = p["bin_freq_hz"], p["bin_amp"] * scale
+        ax.plot(x, y, "v", color="C3", ms=5)
+        notes.append(
+            ax.annotate(
+                f"{p['bin_freq_hz']:.4f} Hz: {p['bin_amp'] * scale:.3g}\n"
+                f"(true {p['true_freq_hz']:.4f} Hz: {p['true_amp'] * scale:.3g})",
+                (x, y),
+                xycoords="data",
+                xytext=(x_text, 0.97),
+                textcoords="axes fraction",
+                ha="center",
+                va="top",
+                fontsize=7,
+                bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "0.7", "alpha": 0.9},
+                arrowprops={"arrowstyle": "-", "color": "C3", "lw": 0.6, "alpha": 0.7},
+            )
+        )
+    return notes
 
 
 def plot_spectra(
@@ -174,18 +252,8 @@ def plot_spectra(
         freq, amp = amplitude_spectrum(x, dt)
         keep = (freq <= fmax_hz) & (freq > 0.0)
         ax.plot(freq[keep], amp[keep] * scale, lw=0.9, color="C0")
-        for p in peak_table(x, dt, n=n_labels, fmax_hz=fmax_hz):
-            ax.plot(p["bin_freq_hz"], p["bin_amp"] * scale, "v", color="C3", ms=5)
-            ax.annotate(
-                f"{p['bin_freq_hz']:.4f} Hz: {p['bin_amp'] * scale:.3g}\n"
-                f"(true {p['true_freq_hz']:.4f} Hz: {p['true_amp'] * scale:.3g})",
-                (p["bin_freq_hz"], p["bin_amp"] * scale),
-                textcoords="offset points",
-                xytext=(5, 3),
-                fontsize=7,
-                va="bottom",
-            )
-        ax.set_xlim(0.0, fmax_hz)
+        ax.set_xlim(0.0, fmax_hz)  # before the labels: they are placed in axes fractions
+        place_peak_labels(ax, peak_table(x, dt, n=n_labels, fmax_hz=fmax_hz), scale)
         ax.set_ylabel(ylabel)
         ax.set_title(
             f"{label}  (record {x.size * dt:.0f} s, "
@@ -193,8 +261,8 @@ def plot_spectra(
             fontsize=9,
         )
         positive = amp[keep] * scale
-        if positive.size:
-            ax.set_ylim(0.0, 1.35 * float(positive.max()) or 1.0)
+        if positive.size:  # room above the highest peak for the row of labels
+            ax.set_ylim(0.0, 1.6 * float(positive.max()) or 1.0)
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("frequency (Hz)")
     fig.suptitle(title)
@@ -278,17 +346,27 @@ def figures_for_record(
     label: str = "",
     fmax_hz: float = 1.0,
 ) -> dict[str, Path]:
-    """Write every figure of one record into ``out_dir``; returns ``{name: path}``."""
+    """Write every figure of one record into ``out_dir``; returns ``{name: path}``.
+
+    ``label`` names the run in the legends (``analyze``: the run's folder). Time axes count
+    from the record's start (:attr:`~.loader.Record.start_s`): a live node's stamps are a UNIX
+    epoch in real time, and seconds of 1.8e9 would leave matplotlib an offset of +1.798e9."""
     out = Path(out_dir)
     label = label or "record"
     paths: dict[str, Path] = {}
     t = record.t_s
+    t_axis = record.since_start(t)
     for attr, (stem, ylabel, scale, title) in TIME_HISTORY_QUANTITIES.items():
         y = getattr(record, attr)
         if not np.any(np.isfinite(y)):
             continue
         paths[stem] = plot_time_histories(
-            {label: (t, y)}, ylabel, title, out / f"{stem}.png", scale=scale
+            {label: (t_axis, y)},
+            ylabel,
+            title,
+            out / f"{stem}.png",
+            scale=scale,
+            xlabel=START_XLABEL,
         )
     for name, (attr, ylabel, scale, title) in SPECTRUM_QUANTITIES.items():
         x = getattr(record, attr)
@@ -322,9 +400,9 @@ def figures_for_record(
     if times:
         paths["lateral_profiles"] = plot_lateral_profiles(
             record.profile_z_m,
-            times,
+            [float(x) for x in record.since_start(np.asarray(times))],
             profiles,
-            "Lateral profile of the seawater section",
+            f"Lateral profile of the seawater section ({label})",
             out / "lateral_profiles.png",
         )
     return paths

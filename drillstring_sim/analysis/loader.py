@@ -94,6 +94,24 @@ class Record:
         return float(self.t_s.size * self.dt_s)
 
     @property
+    def start_s(self) -> float:
+        """The start of the record on its own time base: the beginning of its first output
+        period (the first sample ends it), kept through :meth:`window`. 0 for an offline run or
+        a lockstep / fast node (their stamps are the model time), the UNIX epoch at the start
+        for a real-time node; figures and ``analyze --t-start`` count from here."""
+        start = self.meta.get("start_s")
+        if isinstance(start, (int, float)):
+            return float(start)
+        if self.t_s.size == 0:
+            return float("nan")
+        dt = self.dt_s
+        return float(self.t_s[0] - (dt if np.isfinite(dt) else 0.0))
+
+    def since_start(self, t_s: np.ndarray | float) -> np.ndarray:
+        """Times of this record's time base as seconds from its :attr:`start_s`."""
+        return np.asarray(t_s, dtype=float) - self.start_s
+
+    @property
     def rotary_speed_rad_s(self) -> float:
         """Nominal rotary speed: median of the commanded speed over the record."""
         rot = self.rotary_speed_cmd_rad_s[np.isfinite(self.rotary_speed_cmd_rad_s)]
@@ -110,7 +128,9 @@ class Record:
             value = getattr(self, name)
             if name in ("profile_t_s", "profile_u_m", "profile_v_m"):
                 values[name] = value[pkeep]
-            elif name in ("profile_z_m", "meta"):
+            elif name == "meta":  # the window keeps the whole record's start
+                values[name] = {**value, "start_s": self.start_s}
+            elif name == "profile_z_m":
                 values[name] = value
             elif value is None:
                 values[name] = None
