@@ -103,7 +103,9 @@ def test_example_controller_with_the_fixture(lockstep_sim) -> None:
     assert cmd.size in (100, 101) and cmd[0] == pytest.approx(4.0)
 
 
-def test_hil_runner_writes_kpis_and_report(tmp_path: Path) -> None:
+def test_hil_runner_writes_kpis_and_report(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from drillstring_sim.cli import main
 
     scenario = tmp_path / "short.yaml"
@@ -117,6 +119,9 @@ def test_hil_runner_writes_kpis_and_report(tmp_path: Path) -> None:
     )
     out = tmp_path / "out"
     assert main(["hil", str(scenario), "--out", str(out), "--timeout-s", "300"]) == 0
+    err = capsys.readouterr().err  # the progress of each run, as run shows its own
+    for run in ("baseline", "controlled"):
+        assert f"hil short: {run}: model time 3.0 of 3 s" in err, err
     kpis = json.loads((out / "kpis.json").read_text())
     for run in ("baseline", "controlled"):
         assert set(KPI_KEYS) <= set(kpis[run])
@@ -158,3 +163,42 @@ def test_bad_scenarios_are_refused(tmp_path: Path, text: str, message: str) -> N
     with pytest.raises(ScenarioError, match=None) as info:
         load_scenario(path)
     assert message in str(info.value)
+
+
+def test_run_progress_reads_the_node_status_lines(tmp_path: Path) -> None:
+    """hil's progress (issue 23 part 4): the model time of the node's status lines, read as
+    the log grows (a partial last line waits for its end), printed as plain lines off a
+    terminal, the last state at close."""
+    import io
+
+    from drillstring_sim.hil.progress import RunProgress, parse_status
+
+    first = (
+        "[INFO] [sim_node]: stepping: model time 0.01 s | lockstep | WOB 80.0 kN | bit 0.00 "
+        "rad/s | hook load 857.8 kN | stroke 0.000 m | stamps, /clock and bag times = model time"
+    )
+    periodic = (
+        "[INFO] [sim_node]: model time 12.34 s | lockstep (paused) | RTF 1.23 | WOB 80.0 kN | "
+        "bit 5.02 rad/s | hook load 857.8 kN | stroke 0.003 m | stick 12 % of 1000 periods in 1 s"
+    )
+    assert parse_status(first) == (0.01, None)
+    assert parse_status(first + "\n" + periodic) == (12.34, 1.23)
+    assert parse_status("recording to bag /x") is None
+    log = tmp_path / "sim_node.log"
+    stream = io.StringIO()
+    progress = RunProgress("hil x: controlled", 40.0, log, stream=stream)
+    progress.poll()  # no log yet
+    assert stream.getvalue() == ""
+    log.write_text(first + "\n" + periodic[:30])
+    progress.poll()
+    assert progress.model_t_s == 0.01 and progress.rtf is None
+    assert "hil x: controlled: model time 0.0 of 40 s" in stream.getvalue()
+    with log.open("a") as f:
+        f.write(periodic[30:] + "\n")
+    progress.poll()  # within PLAIN_PERIOD_S of the last line: read, not printed
+    assert progress.model_t_s == 12.34 and progress.rtf == 1.23
+    progress.close(completed=True)
+    last = stream.getvalue().splitlines()[-1]
+    assert (
+        last.startswith("hil x: controlled: model time 40.0 of 40 s, RTF 1.23") and "done" in last
+    )

@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from drillstring_sim.analysis.figures import plot_spectra, plot_time_histories
+from drillstring_sim.analysis.figures import START_XLABEL, plot_spectra, plot_time_histories
 from drillstring_sim.analysis.loader import load_record
 from drillstring_sim.hil.kpis import KPI_KEYS
 
@@ -50,15 +50,30 @@ def write_report(result: dict[str, Any], scn: Any, out_dir: Path) -> Path:
     fig_dir.mkdir(exist_ok=True)
     records = {run: load_record(out_dir / result[run]["bag"]) for run in ("baseline", "controlled")}
     figs: list[tuple[str, Path]] = []
+    t0 = scn.analysis_start_s
+    # the driller's set-point: the rotary speed the baseline was commanded
+    setpoint = result.get("setpoint_rad_s", records["baseline"].rotary_speed_rad_s)
     for name, attr, label, scale in _SERIES:
-        curves = {run: (rec.t_s, getattr(rec, attr)) for run, rec in records.items()}
+        # time from each record's start (a real-time run's stamps are a UNIX epoch)
+        curves = {
+            run: (rec.since_start(rec.t_s), getattr(rec, attr)) for run, rec in records.items()
+        }
         path = plot_time_histories(
-            curves, label, f"{scn.name}: {name.replace('_', ' ')}", fig_dir / f"{name}.png", scale
+            curves,
+            label,
+            f"{scn.name}: {name.replace('_', ' ')}",
+            fig_dir / f"{name}.png",
+            scale,
+            xlabel=START_XLABEL,
+            window_s=(t0, scn.duration_s),
+            window_label=f"KPI window (t >= {t0:g} s)",
+            references={f"set-point {setpoint:.3g} rad/s": setpoint}
+            if name == "bit_speed"
+            else None,
         )
         figs.append((f"{name.replace('_', ' ')} against time", path))
-    t0 = scn.analysis_start_s
     for name, attr, label, scale in _SERIES[:2]:
-        windows = {run: rec.window(t0, None) for run, rec in records.items()}
+        windows = {run: rec.window(rec.start_s + t0, None) for run, rec in records.items()}
         curves = {run: (w.t_s, getattr(w, attr)) for run, w in windows.items()}
         path = plot_spectra(
             curves,

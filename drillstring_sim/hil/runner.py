@@ -27,6 +27,7 @@ from typing import Any
 
 from drillstring_sim.hil.kpis import KPI_KEYS, kpis_from_bag
 from drillstring_sim.hil.processes import NodeProcess, private_ros_env
+from drillstring_sim.hil.progress import RunProgress
 from drillstring_sim.hil.scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = ["HilError", "register", "run_scenario"]
@@ -45,7 +46,7 @@ def _sim_params(scn: Scenario, run_dir: Path, clock_mode: str, wait_for: list[st
         "duration_s": scn.duration_s,
         "bag_dir": str(run_dir),
         "record": True,
-        "status_period_s": 30.0,
+        "status_period_s": 1.0,  # the model time for the progress (progress.py)
     }
     if scn.case is not None:
         params["config_file"] = str(scn.case)
@@ -79,6 +80,8 @@ def run_once(
     clock_mode = "real_time" if real_time else ("lockstep" if controlled else "fast")
     t0 = time.monotonic()
     sim: NodeProcess | None = None
+    progress: RunProgress | None = None
+    rc: int | None = None
     try:
         if controlled:
             for spec in scn.controllers:
@@ -92,9 +95,10 @@ def run_once(
             run_dir / "sim_node.log",
         )
         deadline = t0 + timeout_s
-        rc = None
+        progress = RunProgress(f"hil {scn.name}: {run}", scn.duration_s, sim.log_path)
         while rc is None:
             rc = sim.wait(0.5)
+            progress.poll()
             for c in controllers:
                 if not c.running():
                     raise HilError(
@@ -119,6 +123,8 @@ def run_once(
             raise HilError(f"{run}: sim_node exited with code {rc}: " + " | ".join(tail))
         log = sim.output()
     finally:
+        if progress is not None:
+            progress.close(completed=rc == 0)
         for c in controllers:
             c.stop()
         if sim is not None and sim.running():
