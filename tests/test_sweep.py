@@ -251,6 +251,11 @@ def test_sweep_on_local_cluster_matches_serial_runs(
     md = write_report(out, ["summary.stick_fraction", "metrics.wob.min"])
     text = md.read_text()
     assert "2 diverged, 2 ok" in text and "## Cases that did not complete" in text
+    # the table's columns carry their units (the axes' from the config schema)
+    head = next(ln for ln in text.splitlines() if ln.startswith("| index |"))
+    assert "| platform.heave.amplitude_m (m) |" in head, head
+    assert "| numerics.newton_tolerance (" in head, head
+    assert "| stick_fraction (-) | wob.min (N) |" in head, head
     pngs = sorted(p.name for p in (out / "report").glob("*.png"))
     assert "summary.stick_fraction__vs__platform.heave.amplitude_m.png" in pngs
     assert any("__map__platform.heave.amplitude_m__numerics.newton_tolerance" in p for p in pngs)
@@ -704,3 +709,23 @@ def test_bench_workers_reports_speedup_and_identical_results(
         first["end_to_end_s"] / second["end_to_end_s"], rel=0.01
     )
     assert (tmp_path / "b" / "bench-r1-w2" / "results.parquet").is_file()
+
+
+def test_report_columns_name_their_units() -> None:
+    from drillstring_sim.sweep.report import column_unit, with_unit
+
+    assert column_unit("platform.heave.amplitude_m") == "m"
+    assert column_unit("string.segments.0.length_m") == "m"
+    assert column_unit("compensator.gas_volume_m3") == "m^3"
+    assert column_unit("metrics.spectra.wob.components.heave.true_amp") == "N"
+    assert column_unit("metrics.stroke.range") == "m"
+    assert column_unit("metrics.mid_seawater_u_speed.max") == "m/s"
+    assert column_unit("metrics.top_tension.range") == "N"
+    assert column_unit("metrics.spectra.bit_speed.peaks.0.true_freq_hz") == "Hz"
+    assert column_unit("metrics.stick_slip.stick_time_s") == "s"
+    assert column_unit("metrics.events.bounce_entries") == "-"
+    assert column_unit("summary.wob_n.mean") == "N"
+    assert column_unit("summary.stick_fraction") == "-"
+    assert column_unit("no.such.key") is None
+    assert with_unit("wob.min", "metrics.wob.min") == "wob.min (N)"
+    assert with_unit("x", "no.such.key") == "x"

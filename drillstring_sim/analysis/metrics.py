@@ -315,3 +315,82 @@ def metric_value(m: Any, *path: str | int) -> float:
         return float(node)
     except (TypeError, ValueError):
         return float("nan")
+
+
+# -- units of the metrics (metrics.json, summary.json and the sweep's columns) ------------------
+# The series of the stats blocks and spectra, by name: compute_metrics' keys and the sweep's
+# top_tension (sweep/case.py).
+SERIES_UNITS: dict[str, str] = {
+    "wob": "N",
+    "bit_speed": "rad/s",
+    "monitor_speed": "rad/s",
+    "bit_torque": "N m",
+    "top_displacement": "m",
+    "stroke": "m",
+    "mid_seawater_u": "m",
+    "mid_seawater_u_speed": "m/s",
+    "twist": "rad",
+    "monitor_twist": "rad",
+    "top_tension": "N",
+}
+# key suffixes that carry a unit (the project's naming rule: the unit ends the name)
+_SUFFIX_UNITS: tuple[tuple[str, str], ...] = (
+    ("_rad_s", "rad/s"),
+    ("_m_s", "m/s"),
+    ("_nm", "N m"),
+    ("_hz", "Hz"),
+    ("_pa", "Pa"),
+    ("_rad", "rad"),
+    ("_s", "s"),
+    ("_n", "N"),
+    ("_m", "m"),
+)
+_DIMENSIONLESS = {
+    "cycles",
+    "samples",
+    "severity",
+    "max_over_rotary",
+    "min_over_rotary",
+    "points",
+    "spread",
+    "real_time_factor",
+    "dofs",
+    "n_elements",
+    "n_outputs",
+    "messages",
+    "newton_iterations_max",
+    "completed",
+}
+_STATS = {"min", "max", "mean", "range", "max_abs", "bin_amp", "true_amp", "amp"}
+
+
+def _suffix_unit(name: str) -> str | None:
+    for suffix, unit in _SUFFIX_UNITS:
+        if name.endswith(suffix):
+            return unit
+    return None
+
+
+def metric_unit(column: str) -> str | None:
+    """The unit of a metric given by its dotted path in metrics.json or summary.json (a
+    sweep's column: ``metrics.stroke.range`` -> ``m``, ``metrics.spectra.wob.components.heave
+    .true_amp`` -> ``N``, ``summary.wob_n.mean`` -> ``N``, ``summary.stick_fraction`` -> ``-``);
+    None when it is not known."""
+    parts = [p for p in column.split(".") if p]
+    if parts and parts[0] in ("metrics", "summary"):
+        parts = parts[1:]
+    if not parts:
+        return None
+    leaf = parts[-1]
+    if leaf in _DIMENSIONLESS or leaf.endswith(("_entries", "_events", "_fraction")):
+        return "-"
+    if leaf not in _STATS:
+        return _suffix_unit(leaf)
+    # a statistic or an amplitude: the unit of the series it belongs to, nearest first
+    for part in reversed(parts[:-1]):
+        if part in SERIES_UNITS:
+            return SERIES_UNITS[part]
+        unit = _suffix_unit(part)
+        if unit is not None:
+            return unit
+    return None

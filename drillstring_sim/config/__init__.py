@@ -15,6 +15,7 @@ Public API (every name is importable from here; the modules are the package's ow
     apply_overrides(cfg_or_dict, ["numerics.dt_s=0.002", ...])
     default_config_path() -> Path; cases_dir() -> Path; config_dir() -> Path
     schema_markdown() -> str                                  # the text of docs/config.md
+    key_unit("platform.heave.amplitude_m") -> "m"             # a key's unit (None: no key)
 
 The room: ``errors.py`` (ConfigError), ``schema.py`` (the sections, each key's unit, meaning,
 range and default; the presets), ``checker.py`` (raw data against the schema, every error
@@ -64,6 +65,7 @@ from .schema import (
     Waves,
     WellConfig,
     key,
+    key_unit,
 )
 
 __all__ = [
@@ -98,6 +100,7 @@ __all__ = [
     "default_config_path",
     "expand_preset",
     "key",
+    "key_unit",
     "load_config",
     "load_config_dict",
     "parse_yaml",

@@ -668,3 +668,35 @@ def _join(path: str, name: str) -> str:
 
 def _field_names(cls: Any) -> list[str]:
     return [f.name for f in dataclasses.fields(cls)]
+
+
+def key_unit(path: str) -> str | None:
+    """The unit of a configuration key given as a dotted path (``platform.heave.amplitude_m``
+    -> ``m``; list entries and mapping names as in ``--set``: ``string.segments.0.length_m``,
+    ``string.materials.steel.density_kg_m3``); ``-`` for a dimensionless key, None for a path
+    that is not a key."""
+    cls: Any = SimConfig
+    parts = path.split(".")
+    meta: Mapping[str, Any] | None = None
+    i = 0
+    while i < len(parts):
+        if not dataclasses.is_dataclass(cls):
+            return None
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        f = fields.get(parts[i])
+        if f is None:
+            return None
+        tp = _is_optional(_hints(cls)[f.name])[1]
+        meta = f.metadata
+        origin, args = typing.get_origin(tp), typing.get_args(tp)
+        if origin is tuple and args and dataclasses.is_dataclass(args[0]):
+            i += 1  # the list index
+            tp = args[0]
+        elif origin is dict and len(args) == 2 and dataclasses.is_dataclass(args[1]):
+            i += 1  # the mapping's name
+            tp = args[1]
+        cls = tp
+        i += 1
+    if dataclasses.is_dataclass(cls) or meta is None:
+        return None
+    return str(meta.get("unit", "-"))

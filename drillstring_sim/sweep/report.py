@@ -78,6 +78,24 @@ def choose_metrics(rows: Sequence[Mapping[str, Any]], requested: Sequence[str] =
     return [m for m in DEFAULT_METRICS if any(math.isfinite(_number(r.get(m))) for r in rows)]
 
 
+def column_unit(column: str) -> str | None:
+    """The unit of a results column: an axis (a configuration key: its schema's unit) or a
+    metric (``summary.*`` / ``metrics.*``: analysis.metrics.metric_unit); None unknown."""
+    from drillstring_sim.analysis.metrics import metric_unit
+    from drillstring_sim.config import key_unit
+
+    if column.startswith(("metrics.", "summary.")):
+        return metric_unit(column)
+    return key_unit(column)
+
+
+def with_unit(name: str, column: str) -> str:
+    """``name`` with its column's unit: ``stroke.range (m)``; ``(-)`` dimensionless; as is
+    when the unit is not known."""
+    unit = column_unit(column)
+    return f"{name} ({unit})" if unit else name
+
+
 def _label(values: Mapping[str, Any]) -> str:
     return ", ".join(
         f"{k.rsplit('.', 1)[-1]} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
@@ -121,8 +139,8 @@ def plot_metric_vs_axis(
             )
         if others:
             ax.legend(fontsize=7)
-    ax.set_xlabel(axis)
-    ax.set_ylabel(metric.replace("metrics.", "").replace("summary.", ""))
+    ax.set_xlabel(with_unit(axis, axis))
+    ax.set_ylabel(with_unit(metric.replace("metrics.", "").replace("summary.", ""), metric))
     ax.set_title(f"{metric}\nagainst {axis}", fontsize=9)
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
@@ -160,10 +178,10 @@ def plot_heat_map(
     for j, i in itertools.product(range(len(ys)), range(len(xs))):
         if math.isfinite(grid[j, i]):
             ax.text(i, j, f"{grid[j, i]:.3g}", ha="center", va="center", fontsize=7, color="w")
-    ax.set_xlabel(x_axis)
-    ax.set_ylabel(y_axis)
-    ax.set_title(metric, fontsize=9)
-    fig.colorbar(im, ax=ax)
+    ax.set_xlabel(with_unit(x_axis, x_axis))
+    ax.set_ylabel(with_unit(y_axis, y_axis))
+    ax.set_title(with_unit(metric, metric), fontsize=9)
+    fig.colorbar(im, ax=ax, label=column_unit(metric) or "")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -222,13 +240,21 @@ def write_report(out_dir: Path, metrics: Sequence[str] = ()) -> Path:
         + (", ".join(f"`{o}`" for o in manifest.get("overrides", [])) or "none"),
         f"- cases: {len(manifest.get('cases', []))} planned, {len(rows)} with results: "
         + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())),
+        "- units: SI (N, m, s, rad/s) as in metrics.json; `-` dimensionless",
         "- wall time per case: "
         + (f"mean {sum(walls) / len(walls):.1f} s, max {max(walls):.1f} s" if walls else "n/a"),
         "",
         "## Cases",
         "",
     ]
-    head = ["index", *axes, "status", *[m.split(".", 1)[-1] for m in chosen]]
+    # every number column names its unit ("-": dimensionless), from the config schema (axes)
+    # and the metric definitions (analysis.metrics.metric_unit)
+    head = [
+        "index",
+        *[with_unit(a, a) for a in axes],
+        "status",
+        *[with_unit(m.split(".", 1)[-1], m) for m in chosen],
+    ]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows[:MAX_TABLE_ROWS]:
         cells = [r.get("index"), *[r.get(a) for a in axes], r.get("status")]
