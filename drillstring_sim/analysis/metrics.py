@@ -82,7 +82,9 @@ def stick_slip_cycles(
 
     Returns ``cycles`` (complete cycles), per-cycle means ``stick_time_s``, ``slip_time_s``,
     ``period_s`` and ``frequency_hz`` (NaN without a complete cycle), ``stick_fraction`` over the
-    whole record, and the per-cycle lists ``stick_times_s``, ``slip_times_s``.
+    whole record and the times stuck and turning over it (``stick_total_s``, ``slip_total_s``:
+    samples times the sample interval, the initial wind-up included), and the per-cycle lists
+    ``stick_times_s``, ``slip_times_s``.
 
     ``min_slip_s`` > 0: two stick intervals separated by a slip shorter than this are one stick
     (a bit speed that crosses the threshold for a sample or two inside a stick does not count
@@ -119,6 +121,9 @@ def stick_slip_cycles(
         "period_s": period,
         "frequency_hz": 1.0 / period if period > 0 else float("nan"),
         "stick_fraction": float(np.count_nonzero(stick) / n) if n else float("nan"),
+        # over the whole record, the initial wind-up included: stuck and turning, in seconds
+        "stick_total_s": float(np.count_nonzero(stick) * dt) if n > 1 else float("nan"),
+        "slip_total_s": float((n - np.count_nonzero(stick)) * dt) if n > 1 else float("nan"),
         "stick_times_s": stick_times,
         "slip_times_s": slip_times,
     }
@@ -260,7 +265,7 @@ def compute_metrics(
                 "spread": poincare_spread(pts, np.column_stack((x, y))),
             }
 
-    return {
+    result: dict[str, Any] = {
         "record": {
             "t_start_s": float(t[0]),
             "t_end_s": float(t[-1]),
@@ -287,6 +292,44 @@ def compute_metrics(
         "mid_seawater_u_speed": _stats(rec.mid_seawater_u_speed_m_s),
         "poincare": poincare,
     }
+    if rec.rop_m_s is not None:
+        result["drilling"] = drilling_metrics(rec)
+    return result
+
+
+def drilling_metrics(rec: Record) -> dict[str, Any]:
+    """Drilling ahead over a record (issue 19): ROP, depth drilled, MSE, block travel.
+
+    ``rop_mean_m_s``: time mean of the ROP (stick and lift-off included: what a driller's
+    footage over the time gives); ``depth_drilled_m``: hole depth at the end minus at the start;
+    ``mse_mean_pa``: mean of Teale's MSE over the samples that cut (the model reports 0 when
+    nothing was cut); ``block_travel_m``: block height at the start minus at the end (positive:
+    lowered), with its range.
+    """
+    nan = float("nan")
+    rop = np.asarray(rec.rop_m_s, dtype=float)
+    out: dict[str, Any] = {
+        "rop_mean_m_s": float(np.nanmean(rop)) if np.any(np.isfinite(rop)) else nan,
+        "rop_max_m_s": float(np.nanmax(rop)) if np.any(np.isfinite(rop)) else nan,
+        "cutting_fraction": float(np.mean(rop > 0.0)),
+    }
+    hole = rec.hole_depth_m
+    out["depth_drilled_m"] = (
+        float(hole[-1] - hole[0]) if hole is not None and np.isfinite(hole[[0, -1]]).all() else nan
+    )
+    mse = rec.mse_pa
+    cutting = rop > 0.0
+    out["mse_mean_pa"] = (
+        float(np.mean(mse[cutting])) if mse is not None and np.any(cutting) else nan
+    )
+    block = rec.block_position_m
+    if block is not None and np.isfinite(block[[0, -1]]).all():
+        out["block_travel_m"] = float(block[0] - block[-1])
+        out["block_min_m"] = float(np.nanmin(block))
+        out["block_max_m"] = float(np.nanmax(block))
+    else:
+        out["block_travel_m"] = out["block_min_m"] = out["block_max_m"] = nan
+    return out
 
 
 def to_json(value: Any) -> Any:

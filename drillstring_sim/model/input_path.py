@@ -11,6 +11,11 @@ alike. :class:`InputPath` holds the embedded encoding and the period's (the arra
 loop reads), turns a :class:`~.types.StepInputs` into the period's plan, checks an active
 compensator force for plausibility (a warning, once) and, at the period's end, lets the
 reconstruction state follow the embedded inputs.
+
+The drawworks command (issue 19, drawworks.py) is not reconstructed: the block's drive ramps
+to it at its own acceleration limit. :meth:`InputPath.block_command` takes the period's command
+(a controller's, else the embedded ``drawworks.block_velocity_m_s``) and checks it; the row
+IN_BLOCK of the path stays KIN_ZERO (stepping.block_kinematics writes the block's travel).
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import math
 
 import numpy as np
 
+from . import drawworks as dwk
 from . import inputs as ip
 from . import stepping as stp
 from .inputs import INPUT_FIELDS
@@ -39,6 +45,7 @@ def embedded_path(cfg) -> tuple[np.ndarray, np.ndarray]:
         (stp.KIN_DRIFT, (*drift, math.sin(dr.direction_rad))),
         (stp.KIN_RAMP, (td.rotary_speed_rad_s, td.ramp_time_s)),
         (stp.KIN_ZERO, ()),
+        (stp.KIN_ZERO, ()),  # the block travel: stepping.block_kinematics writes it
     )
     mode = np.empty(stp.N_IN, dtype=np.int64)
     par = np.zeros((stp.N_IN, stp.N_KIN_PAR))
@@ -72,12 +79,67 @@ class InputPath:
         self._k_gas_n_m = k_gas_n_m
         self._string_stiffness_n_m = string_stiffness_n_m
         self._wob_static_n = cfg.bit_rock.wob_static_n
+        self.drawworks = dwk.DrawworksLimits.from_config(cfg)
 
     def embedded_inputs(self, t_s: float) -> StepInputs:
-        """The config's platform motion (eqs 40-41) and rotary speed at ``t_s``."""
+        """The config's platform motion (eqs 40-41), rotary speed and block velocity command
+        (none without the drawworks) at ``t_s``."""
         kin = np.empty((stp.N_IN, 3))
         stp.input_kinematics(t_s, self.embedded_mode, self.embedded_par, kin)
-        return StepInputs(**dict(zip(INPUT_FIELDS, kin[:, 0].tolist(), strict=True)))
+        values = kin[: len(INPUT_FIELDS), 0].tolist()
+        dw = self.drawworks
+        return StepInputs(
+            **dict(zip(INPUT_FIELDS, values, strict=True)),
+            block_velocity_m_s=dw.block_velocity_m_s if dw.enabled else None,
+        )
+
+    def block_command(
+        self, inputs: StepInputs | None, shaper: ip.ShaperState, current_m_s: float
+    ) -> tuple[float, int]:
+        """The block velocity command of the coming period (held over it, drawworks.py) and
+        whether the period counts as input-limited (1, else 0): a controller's command, else
+        the embedded ``drawworks.block_velocity_m_s``. A command that is not a finite number is
+        refused (warned once; the block keeps ``current_m_s``), one beyond the drive's speed
+        limit is warned once and driven at the limit (counted as limited, in ``shaper``'s run
+        total too); with the drawworks disabled a command is warned about once and ignored."""
+        dw = self.drawworks
+        value = None if inputs is None else inputs.block_velocity_m_s
+        if value is None:
+            if not dw.enabled:
+                return current_m_s, 0
+            cmd = dw.block_velocity_m_s
+        else:
+            try:
+                cmd = float(value)
+            except (TypeError, ValueError):
+                cmd = math.nan
+            if not math.isfinite(cmd):
+                ip.warn_once(
+                    shaper,
+                    "block:not_finite",
+                    f"block velocity command {value!r} is not a finite number: refused, the "
+                    f"block keeps its command of {current_m_s:g} m/s",
+                )
+                return current_m_s, 0
+            if not dw.enabled:
+                if cmd != 0.0:
+                    ip.warn_once(
+                        shaper,
+                        "block:disabled",
+                        "block velocity command ignored: drawworks.enabled is false (the "
+                        "paper's fixed top)",
+                    )
+                return current_m_s, 0
+        if abs(cmd) > dw.speed_limit_m_s:
+            ip.warn_once(
+                shaper,
+                "block:speed",
+                f"block velocity command {cmd:g} m/s is beyond the drive's speed limit "
+                f"(drawworks.speed_limit_m_s = {dw.speed_limit_m_s:g} m/s): driven at the limit",
+            )
+            shaper.limited_total += 1
+            return cmd, 1
+        return cmd, 0
 
     def plan(
         self, inputs: StepInputs | None, shaper: ip.ShaperState, t_s: float

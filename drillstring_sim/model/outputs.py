@@ -6,6 +6,11 @@ checks that state for finiteness (a non-finite state raises SolverError, naming 
 once a run, where the state leaves the validity of the model: a compensator stroke beyond a real
 compensator's, a negative top tension (a hook cannot push). :meth:`OutputCollector.state_text`
 describes the state for those errors and for the solver's (simulator.py).
+
+Drilling (issue 19, docs/model.md "Drilling ahead"): the period's ROP, depth of cut and Teale's
+MSE from the sums the steps left in the loop's float array (stepping ``F_CUT`` ..
+``F_WOB_INT``), the bit and hole depths from the rig floor, the block's state; the compensator
+stroke is measured from the block (the compensator frame: heave plus block travel).
 """
 
 from __future__ import annotations
@@ -14,10 +19,12 @@ import math
 
 import numpy as np
 
+from . import drawworks as dwk
 from . import inputs as ip
 from . import integrator as it
 from . import stepping as stp
 from ._jit import njit
+from .bitrock import mechanical_specific_energy
 from .mesh import DOF_PER_NODE, TH
 from .system import N_HOLE, StringSystem
 from .types import INPUT_FIELDS, SolverError, StepOutputs
@@ -36,7 +43,11 @@ class OutputCollector:
         static_d: np.ndarray,
         limits: ip.InputLimits,
         steps_per_output: int,
+        loop: tuple[np.ndarray, np.ndarray, np.ndarray],
+        period_s: float,
     ) -> None:
+        """``loop``: the compiled loop's float and integer arrays and the residual's parameter
+        vector (stepping ``fs``, ``ns``, integrator ``p``: read at each period's end)."""
         cfg = system.cfg
         self._system = system
         self._work = work
@@ -52,6 +63,15 @@ class OutputCollector:
         self._sea_u = DOF_PER_NODE * system.seawater_nodes
         self._sea_v = self._sea_u + 2
         self._sea_z = system.mesh.node_z_m[system.seawater_nodes]
+        self._fs, self._ns, self._p = loop
+        self._drawworks = dwk.DrawworksLimits.from_config(cfg)
+        self._period_s = period_s
+        br = cfg.bit_rock
+        self._bit_radius_m = br.bit_radius_m
+        self._rock_offset_m = br.wob_static_n / br.rock_stiffness_n_m  # W_b0 / k_c (A30)
+        self._bit_z_m = float(system.mesh.node_z_m[system.bit_w // DOF_PER_NODE])
+        self._hole0_m: float | None = None  # at the first period (w_b0 is known by then)
+        self._pen_on = br.penetration.model == "detournay"
 
     def state_text(self, st) -> str:
         """The state ``st`` (the simulator's) in words: bit, WOB, top, stroke, applied inputs."""
@@ -60,7 +80,7 @@ class OutputCollector:
         sh = st.shaper
         inputs = ", ".join(f"{k} {sh.value[k]:.6g}" for k in INPUT_FIELDS)
         top = f"top w {st.d[sys_.top_w]:.6g} m"
-        if self._compensator:  # stroke z down from the platform (of the step)
+        if self._compensator:  # stroke z down from the platform and block (of the step)
             stroke = st.d[sys_.top_w] - self._work["s"][it.S_WPLAT]
             top += f", stroke {stroke:.4g} m, top tension {diag[it.D_FCOMP]:.4g} N"
         return (
@@ -93,7 +113,8 @@ class OutputCollector:
         top_torque = float(diag[it.D_TMOTOR]) if self._pi_mode else float(react[1])
         mid = sys_.mid_seawater_node
         mon = sys_.monitor_node
-        w_plat = -float(kin[stp.IN_HEAVE, 0])
+        # the compensator frame: platform heave and block travel (z down)
+        w_plat = -float(kin[stp.IN_HEAVE, 0]) - float(kin[stp.IN_BLOCK, 0])
         finite, r_max, j = _scan_state(d, self._hole_u)
         if not finite:
             raise SolverError(
@@ -112,6 +133,13 @@ class OutputCollector:
                 "validity of the passive compensator model (configure "
                 "compensator.stroke_limits_m for end stops)",
             )
+        block_hit = int(self._ns[stp.N_BLK_HIT])
+        if block_hit != dwk.AT_NO_END:  # once per end and run
+            ip.warn_once(
+                st.shaper,
+                f"drawworks:{dwk.end_name(block_hit)}_end",
+                dwk.end_warning(self._drawworks, block_hit, st.t_s, st.block_command_m_s),
+            )
         if top_tension < 0.0:
             ip.warn_once(
                 st.shaper,
@@ -120,6 +148,15 @@ class OutputCollector:
                 "string down, which a hook cannot do; the string buckles in the sea, outside "
                 "the validity of the model (moderate rotations, no riser)",
             )
+        cut = angle = mse = 0.0
+        if self._pen_on:  # the period's sums of stepping.advance_rock
+            cut, angle, work, wob_int = self._fs[stp.F_CUT : stp.F_WOB_INT + 1].tolist()
+            if cut > 0.0:
+                mse = mechanical_specific_energy(
+                    wob_int / self._period_s, work, cut, self._bit_radius_m
+                )
+        if self._hole0_m is None:  # the rock surface z_r = w_b0 - W_b0 / k_c (A30, bitrock.py)
+            self._hole0_m = self._bit_z_m + float(self._p[it.P_WB0]) - self._rock_offset_m
         return StepOutputs(
             t_s=st.t_s,
             wob_n=wob,
@@ -150,6 +187,15 @@ class OutputCollector:
             wall_torque_nm=float(diag[it.D_TWALL]),
             hole_lateral_max_m=r_max,
             hole_lateral_max_depth_m=z_max,
+            rop_m_s=cut / self._period_s,
+            depth_of_cut_m=2.0 * math.pi * cut / angle if angle > 0.0 else 0.0,
+            mse_pa=mse,
+            bit_depth_m=self._bit_z_m + float(d[sys_.bit_w]),
+            hole_depth_m=self._hole0_m + st.drilled_m,
+            block_position_m=float(st.block_position_m),
+            block_velocity_m_s=float(st.block_velocity_m_s),
+            block_velocity_cmd_m_s=float(st.block_command_m_s),
+            block_end_stop=block_hit != dwk.AT_NO_END,
             stick=bool(st.stick),
             bounce=wob <= 0.0,
             reverse=(not st.stick) and speed < -self._stick_velocity,

@@ -25,6 +25,8 @@ ladder (refresh at the accepted state, subdivision), the period driver (``advanc
 loop and the Python path) and the snapshot (``save_state`` / ``restore_state``). Built once
 around them: the public types (types.py), the kernels' parameters (parameters.py), the input path
 (input_path.py), the outputs and validity warnings (outputs.py) and the 3-D profile (profile.py).
+Drilling (issue 19): the block moves a time step at a time (stepping.block_kinematics), the
+rock surface advances after each accepted step (stepping.advance_rock), in both paths alike.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import drawworks as dwk
 from . import inputs as ip
 from . import integrator as it
 from . import newton as nw
@@ -96,6 +99,11 @@ class _State:
     increment: np.ndarray | None = None
     subdivisions: int = 0
     extras: dict = field(default_factory=dict)
+    # drilling (issue 19): the hole drilled since the start, the block (drawworks.py)
+    drilled_m: float = 0.0
+    block_position_m: float = 0.0
+    block_velocity_m_s: float = 0.0
+    block_command_m_s: float = 0.0
 
 
 class Simulator:
@@ -163,6 +171,12 @@ class Simulator:
         self._kin_mode, self._kin_par = path.mode, path.par
         self._kin = np.zeros((stp.N_IN, 3))
         self._fs, self._ns = loop_parameters(sys_, self.dt_s)
+        # drilling (issue 19): the penetration law and the drawworks, each skipped when off
+        self._pen_on = self._fs[stp.F_PEN_ON] != 0.0
+        self._drawworks = dw = path.drawworks
+        self._dw_on = dw.enabled
+        self._blk_step = (0.0, 0.0, 0.0, 0.0, 0.0, 0)  # the step's x0, v0, acc, x1, v1, hit
+        self._drilling = self._pen_on or self._dw_on  # drilling state to carry in the loop
         self.compiled_steps = True
         w = self._work
         # stepping.run_steps's arguments that are the same arrays for the simulator's life
@@ -195,7 +209,14 @@ class Simulator:
         # (a steady rotation at 0 rad/s is the static state, bit stuck: nothing to twist)
         # the per-period outputs and validity warnings (outputs.py)
         self._out = OutputCollector(
-            sys_, self._work, self._react, self.static.d, self._limits, self.steps_per_output
+            sys_,
+            self._work,
+            self._react,
+            self.static.d,
+            self._limits,
+            self.steps_per_output,
+            (self._fs, self._ns, self._p),
+            self.output_period_s,
         )
         applied = {
             "heave_m": emb.heave_m,
@@ -227,6 +248,8 @@ class Simulator:
             slow_steps=0,
             refreshes=0,
             increment=np.zeros(n),
+            block_position_m=dw.initial_position_m,
+            block_command_m_s=dw.block_velocity_m_s if dw.enabled else 0.0,
         )
         self._last_om = rotary0
         self._bad_matrix_dof = -1
@@ -479,7 +502,7 @@ class Simulator:
 
     def _fill_step_values(self, s: np.ndarray, t1: float, kin: np.ndarray) -> None:
         st = self._st
-        stp.step_values(s, t1, kin, st.pi_integral, st.stick, st.bit_dir)
+        stp.step_values(s, t1, kin, st.pi_integral, st.stick, st.bit_dir, st.drilled_m)
 
     def _prescribed_top(
         self, kin: np.ndarray, top_angle: float, top_speed: float, top_acc: float
@@ -628,6 +651,9 @@ class Simulator:
             for j in range(m if ok else 0):
                 tj = t1 if j == m - 1 else t_start + (j + 1) * h
                 kin = self._kin_at(tj)
+                if self._dw_on:  # the block on its step's path (the step's end on the last)
+                    row = dwk.substep_row(self._blk_step, tj - t_start, j == m - 1)
+                    kin[stp.IN_BLOCK] = row[0] - self._drawworks.initial_position_m, *row[1:]
                 om1 = float(kin[stp.IN_ROTARY, 0])
                 angle_j = angle + 0.5 * h * (om_prev + om1)
                 self._fill_step_values(w["s"], tj, kin)
@@ -716,6 +742,14 @@ class Simulator:
         ns[stp.N_IT_MAX] = 0
         ns[stp.N_IT_SUM] = 0
         ns[stp.N_HIT] = 0
+        ns[stp.N_BLK_HIT] = 0
+        if self._pen_on:
+            self._fs[stp.F_CUT : stp.F_WOB_INT + 1] = 0.0  # the period's cut (advance_rock)
+        limited_block = 0
+        if self._dw_on or (inputs is not None and inputs.block_velocity_m_s is not None):
+            st.block_command_m_s, limited_block = path.block_command(
+                inputs, st.shaper, st.block_command_m_s
+            )
         subdivided = 0
         k = 0
         while k < n_sub:
@@ -727,7 +761,7 @@ class Simulator:
             k += 1
         kin = self._kin  # the last step's (either path leaves it there)
         path.end_period(st.shaper, kin, plan)
-        limited = 0 if plan is None else plan.limited
+        limited = (0 if plan is None else plan.limited) + limited_block
         iters_mean = int(ns[stp.N_IT_SUM]) / n_sub
         return self._out.collect(
             st, kin, int(ns[stp.N_IT_MAX]), iters_mean, bool(ns[stp.N_HIT]), limited, subdivided
@@ -744,6 +778,9 @@ class Simulator:
         ns = self._ns
         t1 = st.t_s + dt
         kin = self._kin_at(t1, self._kin)  # where run_steps leaves it too
+        if self._dw_on:  # the block's step, kept until accepted (and for substeps)
+            blk = (st.block_position_m, st.block_velocity_m_s, st.block_command_m_s)
+            self._blk_step = stp.python_block_step(self._fs, kin, *blk)
         om0 = self._last_om
         om1 = float(kin[stp.IN_ROTARY, 0])
         top_angle = st.top_angle_rad + 0.5 * dt * (om0 + om1)
@@ -780,6 +817,15 @@ class Simulator:
             st.pi_integral = float(self._work["diag"][it.D_PI_INT])
         if self._work["diag"][it.D_HIT] != 0.0:
             ns[stp.N_HIT] = 1
+        if self._dw_on:  # the block's step, as run_steps keeps it
+            _, _, _, st.block_position_m, st.block_velocity_m_s, hit = self._blk_step
+            if hit != dwk.AT_NO_END:
+                ns[stp.N_BLK_HIT] = hit
+        if self._pen_on:  # the cut of the accepted step (stepping.advance_rock)
+            fs = self._fs
+            fs[stp.F_DRILLED] = st.drilled_m
+            stp.advance_rock(fs, st.d, st.v, self._idx, self._p, st.stick, st.bit_dir)
+            st.drilled_m = float(fs[stp.F_DRILLED])
         return int(split)
 
     def _run_steps(self, k0: int, max_it: int | None = None) -> int:
@@ -794,6 +840,10 @@ class Simulator:
             st.last_refresh_t_s,
         )  # fmt: skip
         ns[: stp.N_SWAPS + 1] = (1 if st.stick else 0, st.slow_steps, st.step, 0)
+        if self._drilling:
+            fs[stp.F_DRILLED : stp.F_BLK_CMD + 1] = (
+                st.drilled_m, st.block_position_m, st.block_velocity_m_s, st.block_command_m_s,
+            )  # fmt: skip
         k = stp.run_steps(
             k0, self.steps_per_output, st.d, st.v, st.a, self._d1, self._v1, self._a1,
             st.increment, self._increment1, st.damp_band, st.factor, st.stick_column,
@@ -812,6 +862,10 @@ class Simulator:
         )  # fmt: skip
         stick, slow, step = ns[: stp.N_SWAPS].tolist()
         st.stick, st.slow_steps, st.step = stick != 0, slow, step
+        if self._drilling:
+            st.drilled_m, st.block_position_m, st.block_velocity_m_s = fs[
+                stp.F_DRILLED : stp.F_BLK_V + 1
+            ].tolist()
         return k
 
     # ------------------------------------------------------------------ state

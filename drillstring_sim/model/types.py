@@ -33,6 +33,7 @@ class StepInputs:
     drift_y_m: float | None = None
     rotary_speed_rad_s: float | None = None
     compensator_force_n: float | None = None
+    block_velocity_m_s: float | None = None  # drawworks command, up positive (drawworks.py)
 
 
 @dataclass
@@ -68,6 +69,16 @@ class StepOutputs:
     wall_torque_nm: float
     hole_lateral_max_m: float  # largest radial displacement below the mudline
     hole_lateral_max_depth_m: float  # where it is
+    # drilling (issue 19): period means of the cut, depths from the rig floor (z = 0)
+    rop_m_s: float  # rate of penetration: hole deepened over the period / period
+    depth_of_cut_m: float  # per bit revolution over the period (0: the bit did not turn)
+    mse_pa: float  # Teale's mechanical specific energy at the bit (0: nothing was cut)
+    bit_depth_m: float
+    hole_depth_m: float  # the rock surface under the bit
+    block_position_m: float  # block height in its travel range (0 = lowest)
+    block_velocity_m_s: float  # up positive
+    block_velocity_cmd_m_s: float  # the command that drove the period (an applied input)
+    block_end_stop: bool  # an end of the travel held the block against its command
     stick: bool
     bounce: bool
     reverse: bool
