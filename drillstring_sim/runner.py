@@ -94,6 +94,8 @@ class _Record:
     top_displacement_m: list[float] = field(default_factory=list)
     mid_u_m: list[float] = field(default_factory=list)
     mid_v_m: list[float] = field(default_factory=list)
+    rop_m_s: list[float] = field(default_factory=list)
+    hole_depth_m: list[float] = field(default_factory=list)
     newton_max: int = 0
 
     def add(self, out: Any) -> None:
@@ -107,6 +109,8 @@ class _Record:
         self.top_displacement_m.append(float(out.top_displacement_m))
         self.mid_u_m.append(float(out.mid_seawater_u_m))
         self.mid_v_m.append(float(out.mid_seawater_v_m))
+        self.rop_m_s.append(float(out.rop_m_s))
+        self.hole_depth_m.append(float(out.hole_depth_m))
         self.newton_max = max(self.newton_max, int(out.newton_iterations_max))
 
     def __len__(self) -> int:
@@ -157,6 +161,8 @@ def summarize(rec: _Record, *, period_s: float) -> dict[str, Any]:
         "top_displacement_m": _stats(rec.top_displacement_m, ("min", "max")),
         "lateral_mid_seawater_m": _stats(rec.mid_u_m, ("min", "max")),
         "lateral_mid_seawater_v_m": _stats(rec.mid_v_m, ("min", "max")),
+        "rop_m_s": _stats(rec.rop_m_s),
+        "hole_depth_m": _stats(rec.hole_depth_m, ("min", "max")),
         "newton_iterations_max": rec.newton_max,
     }
 
@@ -172,6 +178,8 @@ CONVENTIONS = {
     "real_time_factor": "simulated seconds per wall-clock second of stepping",
     "reverse_rotation_events": "entries into reverse rotation (bit speed < 0) while not in stick",
     "bit_bounce_events": "entries into bounce (WOB == 0)",
+    "rop_m_s": "rate of penetration (the topic drilling/rop): hole deepened per second",
+    "hole_depth_m": "measured depth of the rock surface under the bit (drilling/hole_depth)",
 }
 
 
@@ -541,10 +549,18 @@ def _num(x: Any, fmt: str, scale: float = 1.0) -> str:
     return format(x * scale, fmt)
 
 
+def _num_or_none(x: Any) -> float:
+    """A summary number as a float (nan when missing)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return float("nan")
+    return float(x)
+
+
 def headline(summary: dict[str, Any], out_dir: Path) -> list[str]:
     """The run's headline figures, as ``run`` prints them (all of them in summary.json):
     the model, the WOB and its largest spectral peak, the bit speed and stick-slip, the
-    events, the compensator stroke, the string's top and mid-seawater lateral range."""
+    drilling (when the hole deepened: ROP in m/h, the hole depth), the events, the
+    compensator stroke, the string's top and mid-seawater lateral range."""
     wob = summary.get("wob_n") or {}
     bit = summary.get("bit_speed_rad_s") or {}
     stroke = summary.get("stroke_m") or {}
@@ -552,6 +568,9 @@ def headline(summary: dict[str, Any], out_dir: Path) -> list[str]:
     lat = summary.get("lateral_mid_seawater_m") or {}
     peaks = summary.get("wob_peaks") or []
     stick = summary.get("stick_fraction")
+    rop = summary.get("rop_m_s") or {}
+    hole = summary.get("hole_depth_m") or {}
+    drilled = _num_or_none(hole.get("max")) - _num_or_none(hole.get("min"))
     lines = [
         f"  model       {summary.get('n_elements')} elements, {summary.get('dofs')} DOF, dt "
         f"{_num(summary.get('dt_s'), '.3g', 1e3)} ms; static hook load "
@@ -567,6 +586,15 @@ def headline(summary: dict[str, Any], out_dir: Path) -> list[str]:
         f"  bit speed   mean {_num(bit.get('mean'), '.2f')} rad/s, "
         f"{_num(bit.get('min'), '.2f')} .. {_num(bit.get('max'), '.2f')} rad/s; in stick "
         f"{_num(stick, '.1f', 100.0)} % of the time",
+        *(
+            [
+                f"  drilling    ROP mean {_num(rop.get('mean'), '.2f', 3600.0)} m/h, max "
+                f"{_num(rop.get('max'), '.2f', 3600.0)} m/h; hole depth "
+                f"{_num(hole.get('min'), '.2f')} .. {_num(hole.get('max'), '.2f')} m"
+            ]
+            if drilled > 0.0
+            else []
+        ),
         f"  events      {summary.get('bit_bounce_events', 'n/a')} bit bounce, "
         f"{summary.get('reverse_rotation_events', 'n/a')} reverse rotation; Newton iterations "
         f"at most {summary.get('newton_iterations_max', 'n/a')}",

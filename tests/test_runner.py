@@ -170,7 +170,9 @@ def test_no_profile(tmp_path: Path) -> None:
     assert json.loads((out / "summary.json").read_text())["include_profile"] is False
 
 
-def test_an_offline_run_drills_on_its_embedded_block_velocity(tmp_path: Path) -> None:
+def test_an_offline_run_drills_on_its_embedded_block_velocity(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """Issue 19: the embedded input path has a block velocity, so an offline run drills; the
     bag holds the drilling topics and the block joint."""
     from drillstring_sim.bag import read_bag
@@ -193,6 +195,20 @@ def test_an_offline_run_drills_on_its_embedded_block_velocity(tmp_path: Path) ->
     assert hole[-1] > hole[0] and max(bag["/drilling/rop"].values()) > 0.0
     joints = bag["/joint_states"].messages
     assert joints[-1].name[4] == "block" and joints[-1].position[4] < joints[0].position[4]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["hole_depth_m"]["max"] == pytest.approx(max(hole))
+    assert summary["rop_m_s"]["mean"] > 0.0
+    headline = "\n".join(runner.headline(summary, out))
+    assert f"ROP mean {summary['rop_m_s']['mean'] * 3600:.2f} m/h" in headline, headline
+    # analyze names the drilling figures too (its metrics' drilling block, rounded)
+    from drillstring_sim.cli import main as cli_main
+
+    capsys.readouterr()
+    assert cli_main(["analyze", str(out / "bag"), "--out", str(tmp_path / "an")]) == 0
+    text = capsys.readouterr().out
+    metrics = json.loads((tmp_path / "an" / "metrics.json").read_text())
+    rop_mean = metrics["drilling"]["rop_mean_m_s"] * 3600
+    assert f"  drilling: ROP mean {rop_mean:.2f} m/h" in text, text
 
 
 def test_progress_bar_on_stderr_headline_on_stdout(
