@@ -132,12 +132,25 @@ def _run_analyze(args: argparse.Namespace) -> int:
         f"  events: {ev['bounce_entries']} bit bounce, {ev['reverse_entries']} reverse rotation,"
         f" {ev['negative_torque_entries']} negative torque on bit"
     )
+    dr = data.get("drilling")
+    if dr:  # a record with the drilling topics (issue 19)
+        print(
+            f"  drilling: ROP mean {_g(_h(dr['rop_mean_m_s']), '.2f', 'm/h')}, max "
+            f"{_g(_h(dr['rop_max_m_s']), '.2f', 'm/h')}; drilled "
+            f"{_g(dr['depth_drilled_m'], '.3f', 'm')}; cutting "
+            f"{_g(None if dr['cutting_fraction'] is None else 100 * dr['cutting_fraction'], '.1f')}"
+            f" % of the time; MSE mean {_g(_k(_k(dr['mse_mean_pa'])), '.3g', 'MPa')}"
+        )
     print(f"  {len(data['figures'])} figures (PNG) and {METRICS_FILE} in {data['figures_dir']}")
     return 0
 
 
 def _k(x: Any) -> Any:
     return x * 1e-3 if isinstance(x, (int, float)) and not isinstance(x, bool) else x
+
+
+def _h(x: Any) -> Any:  # m/s -> m/h
+    return x * 3600.0 if isinstance(x, (int, float)) and not isinstance(x, bool) else x
 
 
 def register(subparsers: Any) -> None:
