@@ -54,14 +54,14 @@ def _drilling_lines(result: dict[str, Any], records: dict[str, Any], scn: Any, f
         ("hole_depth", "hole_depth_m", "hole depth (m)", 1.0),
     ):
         curves = {
-            run: (rec.t_s, getattr(rec, attr))
+            run: (rec.since_start(rec.t_s), getattr(rec, attr))
             for run, rec in records.items()
             if getattr(rec, attr) is not None
         }
         if curves:
             path = plot_time_histories(
                 curves, label, f"{scn.name}: {name.replace('_', ' ')}", fig_dir / f"{name}.png",
-                scale,
+                scale, xlabel=START_XLABEL,
             )  # fmt: skip
             figs.append((f"{name.replace('_', ' ')} against time", path))
     steps = c.get("wob_steps") or []
@@ -140,14 +140,15 @@ def _plot_wob_setpoint(records: dict[str, Any], steps: list, scn: Any, path: Pat
 
     fig, ax = plt.subplots(figsize=(8.0, 3.6), layout="constrained")
     for run, rec in records.items():
-        ax.plot(rec.t_s, rec.wob_n / 1e3, lw=0.6, label=f"{run}: WOB at the bit")
+        t_run = rec.since_start(rec.t_s)  # the scenario's time, as the steps count it
+        ax.plot(t_run, rec.wob_n / 1e3, lw=0.6, label=f"{run}: WOB at the bit")
     t = [s["t_start_s"] for s in steps] + [steps[-1]["t_end_s"]]
     r = [s["setpoint_n"] / 1e3 for s in steps]
     ax.step(t, [*r, r[-1]], where="post", color="k", lw=1.2, label="set-point")
     for s in steps:
         band = np.array([0.95, 1.05]) * s["setpoint_n"] / 1e3
         ax.fill_between([s["t_start_s"], s["t_end_s"]], *band, color="k", alpha=0.08, lw=0)
-    ax.set_xlabel("time (s)")
+    ax.set_xlabel(START_XLABEL)
     ax.set_ylabel("WOB (kN)")
     ax.set_title(f"{scn.name}: WOB, set-point and its +/-5 % band")
     ax.grid(True, alpha=0.3)
