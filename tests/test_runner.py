@@ -422,10 +422,14 @@ def test_summarize_counts_events_from_flags() -> None:
                 top_displacement_m=-0.01 * k,
                 mid_seawater_u_m=2.0,
                 mid_seawater_v_m=0.0,
+                rop_m_s=0.0 if stick else 0.01,
+                hole_depth_m=1500.0 + 0.001 * k,
                 newton_iterations_max=k,
             )
         )
     summary = runner.summarize(rec, period_s=0.01)
+    assert summary["hole_depth_m"] == {"min": 1500.0, "max": pytest.approx(1500.008)}
+    assert summary["rop_m_s"]["max"] == 0.01 and summary["rop_m_s"]["min"] == 0.0
     assert summary["reverse_rotation_events"] == 2
     assert summary["bit_bounce_events"] == 2
     assert summary["stick_fraction"] == pytest.approx(3 / 9)
