@@ -203,6 +203,13 @@ def test_dashboard_in_headless_chromium(
             n1 = int(page.evaluate("() => document.body.dataset.refreshes || 0"))
             rate_hz = (n1 - n0) / 3.0
             print(f"page load {load_s:.2f} s (to the first values), refresh {rate_hz:.1f} Hz")
+            # only the BokehJS the page uses (view/server.py PAGE_COMPONENTS): no tables,
+            # WebGL or MathJax bundle to parse before the first value
+            scripts = page.evaluate(
+                "() => performance.getEntriesByType('resource').map(r => r.name)"
+                ".filter(n => n.includes('.js')).map(n => n.split('/').pop().split('?')[0])"
+            )
+            assert sorted(scripts) == ["bokeh-widgets.min.js", "bokeh.min.js"], scripts
             # the rate is the benchmark's target (bench --node --dashboard); here: it refreshes
             assert n1 > n0, "the page did not refresh in 3 s"
 

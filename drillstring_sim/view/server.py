@@ -2,7 +2,10 @@
 
 Only the loopback address is bound (the page can command the simulator: it is not offered to
 the network; ``docs/security.md``). Port 0 picks a free port. The page, BokehJS and its CSS
-come from this server (Bokeh's own static files): no internet needed.
+come from this server (Bokeh's own static files): no internet needed. Of BokehJS the page gets
+only the parts it uses (:data:`PAGE_COMPONENTS`): a Bokeh server sends every component to every
+page (its tables, WebGL and MathJax bundles too, 2.3 of its 3.9 MB of script), which a browser
+on a busy host spends seconds parsing before the first value shows.
 
 ``drillstring-sim dashboard --with-node`` starts ``sim_node`` (its production entry point,
 ``python -m drillstring_sim.node.launch``, the ``sim_node`` console script) as a child with the
@@ -25,13 +28,9 @@ from typing import Any
 HOST = "127.0.0.1"
 DEFAULT_PORT = 5006  # Bokeh's default
 NODE_STOP_TIMEOUT_S = 30.0
-
-
-def free_port(host: str = HOST) -> int:
-    """A port free on ``host`` now (the OS's choice for port 0)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
+# The BokehJS bundles the page needs: the core (plots) and the widgets (controls). Not
+# bokeh-tables (no DataTable), bokeh-gl (no WebGL output), bokeh-mathjax (no TeX in a label).
+PAGE_COMPONENTS = ["bokeh", "bokeh-widgets"]
 
 
 def check_port(port: int, host: str = HOST) -> str | None:
@@ -77,6 +76,18 @@ def stop_node(proc: subprocess.Popen[bytes] | None) -> int | None:
         return proc.wait(5)
 
 
+def _page_tornado() -> type:
+    """Bokeh's Tornado application, serving the page only :data:`PAGE_COMPONENTS`."""
+    from bokeh.resources import Resources
+    from bokeh.server.tornado import BokehTornado
+
+    class PageTornado(BokehTornado):
+        def resources(self, absolute_url: str | bool | None = None) -> Resources:
+            return super().resources(absolute_url).clone(components=list(PAGE_COMPONENTS))
+
+    return PageTornado
+
+
 def serve(
     app: Callable[[Any], None],
     port: int,
@@ -90,25 +101,34 @@ def serve(
 
     from bokeh.application import Application
     from bokeh.application.handlers.function import FunctionHandler
-    from bokeh.server.server import Server
+    from bokeh.server.server import BaseServer
+    from bokeh.server.util import bind_sockets
+    from tornado.httpserver import HTTPServer
     from tornado.ioloop import IOLoop, PeriodicCallback
 
     # a closed browser tab is not worth a warning in the node's terminal
     logging.getLogger("bokeh.server.views.ws").setLevel(logging.ERROR)
-    if port == 0:
-        port = free_port()
+    # Bokeh's documented way to set up its server part by part (bokeh.server.server.BaseServer):
+    # the Tornado application is ours, to send the page only the BokehJS it uses
+    sockets, port = bind_sockets(HOST, port)  # port 0: the OS's choice
     origins = [f"{HOST}:{port}", f"localhost:{port}"]
+    try:
+        tornado_app = _page_tornado()(
+            {"/": Application(FunctionHandler(app))},
+            extra_websocket_origins=origins,
+            absolute_url=f"http://{HOST}:{port}",
+            # one unused session is dropped after a minute (a closed tab)
+            unused_session_lifetime_milliseconds=60_000,
+            check_unused_sessions_milliseconds=10_000,
+        )
+        http_server = HTTPServer(tornado_app)
+        http_server.add_sockets(sockets)
+    except Exception:
+        for sock in sockets:
+            sock.close()
+        raise
     loop = IOLoop.current()
-    server = Server(
-        {"/": Application(FunctionHandler(app))},
-        io_loop=loop,
-        address=HOST,
-        port=port,
-        allow_websocket_origin=origins,
-        # one unused session is dropped after a minute (a closed tab)
-        unused_session_lifetime_milliseconds=60_000,
-        check_unused_sessions_milliseconds=10_000,
-    )
+    server = BaseServer(loop, tornado_app, http_server)
     server.start()
     url = f"http://{HOST}:{port}/"
     stopped: dict[str, int] = {}
