@@ -243,6 +243,17 @@ def test_page_model_shows_the_recording_in_either_unit_system(rec: Recording) ->
     assert max(src.data["wob_hi"]) == pytest.approx(85.0 / 4.4482216152605, abs=0.02)
     hook = next(c for c in s.charts if c[0] == "Hook load")[1]
     assert hook.yaxis[0].axis_label == "klbf"
+    # the 10 min window: the same source redrawn with its 1 s buckets, the min-max bands shown
+    n_short = len(src.data["t"])
+    s._on_window("active", 0, 1)
+    wob = next(c for c in s.charts if c[0] == "WOB")
+    assert wob[2]["long"] is wob[2]["short"]  # one source per chart
+    n_long = len(src.data["t"])
+    assert 0 < n_long < n_short, (n_long, n_short)
+    assert {type(r.glyph).__name__ for r in wob[1].renderers if r.visible} == {"Line", "VArea"}
+    s._on_window("active", 1, 0)
+    assert len(src.data["t"]) == n_short
+    assert {type(r.glyph).__name__ for r in wob[1].renderers if r.visible} == {"Line"}
 
 
 def test_a_bag_without_the_simulator_s_topics_is_refused(tmp_path: Path) -> None:

@@ -217,40 +217,35 @@ class Session:
             fig.xgrid.grid_line_color = None
             fig.axis.minor_tick_line_color = None
             fig.min_border_left = 60
-            sources = {}
-            for window in WINDOWS:
-                cols: dict[str, list[float]] = {"t": []}
-                for sig, _ in sigs:
-                    cols |= {f"{sig}_mean": [], f"{sig}_lo": [], f"{sig}_hi": []}
-                src = ColumnDataSource(cols)
-                sources[window] = src
-                for sig, colour in sigs:
-                    if window == "long":  # the min-max band: spikes shorter than 1 s
-                        band = fig.varea(
-                            x="t",
-                            y1=f"{sig}_lo",
-                            y2=f"{sig}_hi",
-                            source=src,
-                            fill_color=colour,
-                            fill_alpha=0.25,
-                            visible=False,
-                        )
-                        band.tags = [window]
-                    extra = (
-                        {"legend_label": rs.SIGNAL_BY_NAME[sig].label}
-                        if (len(sigs) > 1 and window == "short")
-                        else {}
-                    )
-                    line = fig.line(
-                        x="t",
-                        y=f"{sig}_mean",
-                        source=src,
-                        line_color=colour,
-                        line_width=1.5,
-                        visible=(window == "short"),
-                        **extra,
-                    )
-                    line.tags = [window]
+            # one source for both windows (a switch of window redraws the chart whole): the
+            # mean line drawn in both, the min-max band of each bucket in the long one; half
+            # the models a page has to build (and load) of one source and line per window
+            cols: dict[str, list[float]] = {"t": []}
+            for sig, _ in sigs:
+                cols |= {f"{sig}_mean": [], f"{sig}_lo": [], f"{sig}_hi": []}
+            src = ColumnDataSource(cols)
+            sources = dict.fromkeys(WINDOWS, src)
+            for sig, colour in sigs:
+                band = fig.varea(  # the min-max band: spikes shorter than a bucket (1 s)
+                    x="t",
+                    y1=f"{sig}_lo",
+                    y2=f"{sig}_hi",
+                    source=src,
+                    fill_color=colour,
+                    fill_alpha=0.25,
+                    visible=False,
+                )
+                band.tags = ["long"]
+                extra = {"legend_label": rs.SIGNAL_BY_NAME[sig].label} if len(sigs) > 1 else {}
+                line = fig.line(
+                    x="t",
+                    y=f"{sig}_mean",
+                    source=src,
+                    line_color=colour,
+                    line_width=1.5,
+                    **extra,
+                )
+                line.tags = list(WINDOWS)
             if len(sigs) > 1:
                 fig.legend.location = "top_left"
                 fig.legend.label_text_font_size = "9px"
@@ -513,7 +508,7 @@ class Session:
         for k in self._seen:
             self._seen[k] = -1
         for _title, _fig, sources, _sigs in self.charts:
-            for src in sources.values():
+            for src in set(sources.values()):
                 src.data = {k: [] for k in src.data}
         self.refresh(force=True)
 
