@@ -112,16 +112,15 @@ class RunProgress:
         )
 
     def close(self, completed: bool = False) -> None:
-        """The last poll (the plain line printed once more: the final state; ``completed``:
-        the node ended its run, so the model time is the whole duration, logged or not);
-        the bar removed."""
-        self.poll(final=not completed)
+        """The end of the run: ``completed`` (the node ended its run: the model time is the
+        whole duration; the runner says so itself) or not (the last state it reached, printed
+        once more); the bar removed."""
         if completed:
             self.model_t_s = max(self.model_t_s, self.duration_s)
             if self._bar is not None:
                 self._bar.n = round(self.duration_s, 6)
                 self._bar.refresh()
-            else:
-                print(self.line() + ", done", file=self.stream, flush=True)
+        else:
+            self.poll(final=True)
         if self._bar is not None:
             self._bar.close()
