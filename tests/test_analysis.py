@@ -6,6 +6,7 @@ import argparse
 import itertools
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -490,3 +491,38 @@ def test_analyze_counts_from_the_records_start_and_says_where(
     assert "from the record's start" in text and "kN" in text and "rad/s" in text
     assert not re.search(r"\d\.\d{5,}", text), text  # nothing unrounded (peaks: 4 decimals)
     assert "e+09" not in text and "1798176" not in text
+
+
+def test_time_history_marks_the_window_and_the_set_point(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """hil's figures: the KPI window shaded, the set-point a dashed level, legends naming the
+    runs (read off the figure before it is written)."""
+    import drillstring_sim.analysis.figures as figs
+
+    seen: dict[str, object] = {}
+    finish = figs._finish
+
+    def keep(fig: Any, path: Path) -> Path:
+        ax = fig.axes[0]
+        seen["labels"] = ax.get_legend_handles_labels()[1]
+        seen["levels"] = [ln.get_ydata()[0] for ln in ax.get_lines() if ln.get_linestyle() == "--"]
+        seen["xlim"] = ax.get_xlim()
+        return finish(fig, path)
+
+    monkeypatch.setattr(figs, "_finish", keep)
+    t = np.arange(1, 1001) * DT
+    y = 5.0 + np.sin(t)
+    figs.plot_time_histories(
+        {"baseline": (t, y), "controlled": (t, 0.9 * y)},
+        "bit speed (rpm)",
+        "x",
+        tmp_path / "a.png",
+        scale=60 / (2 * np.pi),
+        window_s=(2.0, 10.0),
+        window_label="KPI window",
+        references={"set-point 5 rad/s": 5.0},
+    )
+    assert seen["labels"] == ["baseline", "controlled", "KPI window", "set-point 5 rad/s"]
+    assert seen["levels"] == [pytest.approx(5.0 * 60 / (2 * np.pi))]  # scaled as the curves
+    assert seen["xlim"][0] < 1.0 and (tmp_path / "a.png").stat().st_size > 5000

@@ -464,6 +464,8 @@ def _figures(
     records = {run: load_record(out_dir / bag) for run, bag in bags.items()}
     figs: list[tuple[str, Path]] = []
     t0 = scn.analysis_start_s
+    # the window the KPIs are computed over (as the runner reports it)
+    win = tuple(result.get("analysis_window_s") or (t0, scn.duration_s))
     # the driller's set-point: the rotary speed the baseline was commanded
     setpoint = result.get("setpoint_rad_s", records["baseline"].rotary_speed_rad_s)
     for name, attr, label, scale in _SERIES:
@@ -478,8 +480,8 @@ def _figures(
             fig_dir / f"{name}.png",
             scale,
             xlabel=START_XLABEL,
-            window_s=(t0, scn.duration_s),
-            window_label=f"KPI window (t >= {t0:g} s)",
+            window_s=(float(win[0]), float(win[1])),
+            window_label=f"KPI window (t = {win[0]:g}..{win[1]:g} s)",
             references={f"set-point {setpoint:.3g} rad/s": setpoint}
             if name == "bit_speed"
             else None,
