@@ -16,6 +16,8 @@ scenario runner and the unit tests drive the same objects.
   for automatic tuning.
 - :mod:`.parameters`: the parameters of the reference controller nodes, as data (the nodes
   declare them, scenario files are checked against them).
+- :mod:`.reference`: the reference controllers by name, their law built from those parameters
+  (one builder for the ROS nodes and the in-process loop).
 
 What the room may import: the standard library and numpy, nothing else of drillstring_sim
 (neither ROS nor the model: a law sees only what a rig measures and its nameplates, handed in
@@ -37,6 +39,7 @@ from .tuning import (
     compensator_properties,
     drawworks_properties,
     heave_period_s,
+    parse_nameplate_factors,
     torsional_properties,
     with_nameplate_factors,
 )
@@ -61,6 +64,7 @@ __all__ = [
     "compensator_properties",
     "drawworks_properties",
     "heave_period_s",
+    "parse_nameplate_factors",
     "torsional_properties",
     "with_nameplate_factors",
 ]

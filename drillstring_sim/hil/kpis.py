@@ -1,28 +1,5 @@
 """The KPIs of one HIL run, from its bag, and what a comparison of two runs says.
 
-``stick_fraction``                 stick samples / all samples (``|bit speed| < 0.1 rad/s``)
-``stick_slip_severity``            ``(max - min) / (2 mean)`` of the bit speed
-``bit_speed_max_over_rotary``      bit speed maximum over the nominal rotary speed
-``wob_std_n``                      standard deviation of the WOB
-``wob_heave_amplitude_n``          WOB amplitude at the heave frequency (refined peak)
-``bounce_events``                  entries into WOB = 0
-``top_tension_range_n``            hook-load max - min
-``stroke_range_m``                 compensator stroke max - min
-``surface_torque_max_nm``          surface torque maximum
-``wob_tracking_rms_n``             RMS of WOB - set-point while drilling (auto-driller)
-``wob_overshoot_n``                the worst WOB step's overshoot (per step: ``wob_steps``)
-``wob_settling_s``                 the worst WOB step's settling time to +/-5 %
-``rop_mean_m_s``                   mean rate of penetration
-``depth_drilled_m``                hole depth at the end minus at the start
-``mse_mean_pa``                    Teale's mechanical specific energy, mean while cutting
-``block_travel_m``                 block height at the start minus at the end (lowered)
-``duration_s``                     analysed duration
-================================  ==========================================================
-
-The drilling KPIs (:mod:`.drilling`) are NaN for a run that does not drill, the WOB set-point
-ones for a scenario without the auto-driller; ``pacing`` (:mod:`.pacing`) says whether a
-``--real-time`` run kept real time.
-=======
 ``compute_metrics`` (analysis/metrics.py) gives the spectral, event and range metrics; this
 module picks them out under the names of ``kpis.json`` and adds what a controller benchmark
 needs besides: every ratio normalised by the run's **set-point** (the speed its top drive is
@@ -57,8 +34,10 @@ __all__ = [
     "SATURATED_MAX",
     "SPEED_MATCH_TOLERANCE",
     "compare",
+    "config_kpis",
     "evaluate_targets",
     "kpis_from_bag",
+    "kpis_from_config",
     "kpis_from_record",
     "run_config",
 ]
@@ -108,11 +87,25 @@ KPI_DOCS: dict[str, str] = {
     ),
     "wob_tracking_rms_n": "RMS of WOB - the auto-driller's set-point while drilling (N)",
     "wob_overshoot_n": "the worst WOB step's overshoot (N; per step: ``wob_steps``)",
-    "wob_settling_s": "the worst WOB step's settling time to +/-5 % (s)",
+    "wob_settling_s": (
+        "the worst WOB step's settling time to +/-5 % (s; inf: a step still outside the band "
+        "at its end)"
+    ),
+    "wob_overshoot_pct": "the worst WOB step's overshoot, % of its set-point",
+    "wob_step_mean_error_pct": (
+        "the worst WOB step's |mean WOB over its second half - set-point|, % of the set-point"
+    ),
+    "wob_mean_error_pct": (
+        "mean WOB - set-point while drilling in the analysis window, % of the mean set-point"
+    ),
     "rop_mean_m_s": "mean rate of penetration (m/s)",
     "depth_drilled_m": "hole depth at the end minus at the start (m)",
     "mse_mean_pa": "Teale's mechanical specific energy, mean while cutting (Pa)",
     "block_travel_m": "block height at the start minus at the end (m, lowered)",
+    "block_travel_total_m": "the same over the whole run, not only the analysis window (m)",
+    "drilloff_strength_error_pct": (
+        "drill-off test: (S recovered from the surface signals - S configured) / S configured (%)"
+    ),
     "duration_s": "analysed duration (s)",
     "wall_s": "wall time of the whole run, process start to exit (s)",
 }
@@ -133,10 +126,15 @@ KPI_KEYS: tuple[str, ...] = (
     "wob_tracking_rms_n",
     "wob_overshoot_n",
     "wob_settling_s",
+    "wob_overshoot_pct",
+    "wob_step_mean_error_pct",
+    "wob_mean_error_pct",
     "rop_mean_m_s",
     "depth_drilled_m",
     "mse_mean_pa",
     "block_travel_m",
+    "block_travel_total_m",
+    "drilloff_strength_error_pct",
     "duration_s",
     "wall_s",
 )
@@ -284,6 +282,35 @@ def run_config(bag: Path) -> dict[str, Any]:
     return yaml.safe_load(config.messages[0].data)["config"]
 
 
+def kpis_from_config(
+    record: Any,
+    config: Mapping[str, Any],
+    t_start_s: float,
+    *,
+    replay: Any | None = None,
+    steps_from: Any | None = None,
+) -> dict[str, Any]:
+    """KPIs of a Record over ``[t_start_s, end]`` of a run on the resolved configuration
+    mapping ``config`` (what ``/sim/config`` carries, ``config.to_dict(cfg)``): the set-point,
+    the heave period, the stroke limits and the plant's limits from it; the drilling ones
+    (``replay``: the auto-driller replayed on this run; ``steps_from``: the replay whose
+    set-points judge it, default ``replay``). The one definition of the KPIs for a bag
+    (:func:`kpis_from_bag`) and an in-process run (:func:`config_kpis`)."""
+    from drillstring_sim.hil.drilling import drilling_kpis
+
+    heave = config["platform"]["heave"]
+    period = (
+        float(heave["period_s"]) if heave["amplitude_m"] > 0 and heave["period_s"] > 0 else None
+    )
+    comp = config["compensator"]
+    limits = comp.get("stroke_limits_m") if comp["enabled"] else None
+    setpoint = float(config["top_drive"]["rotary_speed_rad_s"])
+    kpis = kpis_from_record(record, t_start_s, period, setpoint, limits, config)
+    kpis.update(drilling_kpis(record, replay, t_start_s, steps_from))
+    kpis["sensors"] = dict(config.get("sensors") or {})  # the MRU's sensor model of the run
+    return kpis
+
+
 def kpis_from_bag(
     bag: Path,
     t_start_s: float,
@@ -293,28 +320,26 @@ def kpis_from_bag(
     record: Any | None = None,
     pacing: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """KPIs of a run's bag over ``[t_start_s, end]``: the set-point, the heave period, the
-    stroke limits and the plant's limits from the configuration the bag recorded; the drilling
-    ones (``replay``: the auto-driller replayed on this run; ``steps_from``: the replay whose
-    set-points judge it, default ``replay``) and the pacing (``record``, ``pacing``: already
-    read from the bag, else read here)."""
-    from drillstring_sim.hil.drilling import drilling_kpis
+    """KPIs of a run's bag over ``[t_start_s, end]``, with the configuration the bag recorded
+    (:func:`kpis_from_config`), and sim_node's pacing from its diagnostics (``record``,
+    ``pacing``: already read from the bag, else read here)."""
     from drillstring_sim.hil.pacing import pacing_kpis
 
-    config = run_config(bag)
-    heave = config["platform"]["heave"]
-    period = (
-        float(heave["period_s"]) if heave["amplitude_m"] > 0 and heave["period_s"] > 0 else None
-    )
-    comp = config["compensator"]
-    limits = comp.get("stroke_limits_m") if comp["enabled"] else None
     record = load_record(bag) if record is None else record
-    setpoint = float(config["top_drive"]["rotary_speed_rad_s"])
-    kpis = kpis_from_record(record, t_start_s, period, setpoint, limits, config)
-    kpis.update(drilling_kpis(record, replay, t_start_s, steps_from))
+    kpis = kpis_from_config(
+        record, run_config(bag), t_start_s, replay=replay, steps_from=steps_from
+    )
     kpis["pacing"] = pacing_kpis(bag) if pacing is None else pacing
-    kpis["sensors"] = dict(config.get("sensors") or {})  # the MRU's sensor model of the run
     return kpis
+
+
+def config_kpis(record: Any, cfg: Any, t_start_s: float) -> dict[str, Any]:
+    """KPIs of a Record of an in-process run on the configuration ``cfg`` (a SimConfig) over
+    ``[t_start_s, end]``: :func:`kpis_from_config` of ``config.to_dict(cfg)``, the mapping
+    sim_node records on ``/sim/config``, so that both loops' KPIs are the same numbers."""
+    from drillstring_sim import config as config_mod
+
+    return kpis_from_config(record, config_mod.to_dict(cfg), t_start_s)
 
 
 def _reduction(baseline: Any, controlled: Any) -> float:
@@ -373,6 +398,8 @@ def evaluate_targets(
             met = value is not None and math.isfinite(value) and value <= bound
         elif kind == "absmax":
             met = value is not None and math.isfinite(value) and abs(value) <= bound
+        elif kind == "min":
+            met = value is not None and math.isfinite(value) and value >= bound
         else:  # "true"
             met = value is True
         out[name] = {"value": value, "bound": bound, "met": bool(met)}

@@ -9,7 +9,8 @@ and compensator stroke against time, and the amplitude spectra of the WOB and th
 over the analysis window. A run that drills adds the WOB against its set-point, the block and
 the ROP, the auto-driller's procedure and a table per WOB step; a drill-off test its fit; every
 run its pacing. ``write_docs`` replaces the ``<!-- hil:NAME:begin -->`` block of a scenario in
-docs/controllers.md (the command, the commit and the date first).
+docs/controllers.md (the command, the commit and the date first). A result of
+``hil --in-process`` has the same layout (no bags: its Records are handed in).
 """
 
 from __future__ import annotations
@@ -52,38 +53,17 @@ def _fmt(x: Any) -> str:
     return str(x)
 
 
-def _drilling_lines(result: dict[str, Any], records: dict[str, Any], scn: Any, fig_dir: Path):
-    """The drilling sections of the report and their figures (empty without drilling)."""
-    from drillstring_sim.analysis.figures import START_XLABEL, plot_time_histories
-
+def _drilling_tables(result: Mapping[str, Any], level: int = 2) -> list[str]:
+    """The drilling tables of a result (the controlled run's WOB steps, the auto-driller's
+    procedure, the drill-off fit): for report.md and the docs' block; empty without them."""
+    h = "#" * level
     c = next(iter(_runs(result).values()))  # the (first) controlled run
     lines: list[str] = []
-    figs: list[tuple[str, Path]] = []
-    if all(rec.rop_m_s is None for rec in records.values()):
-        return lines, figs
-    for name, attr, label, scale in (
-        ("block", "block_position_m", "block height (m, 0 = lowest)", 1.0),
-        ("rop", "rop_m_s", "ROP (m/h)", 3600.0),
-        ("hole_depth", "hole_depth_m", "hole depth (m)", 1.0),
-    ):
-        curves = {
-            run: (rec.since_start(rec.t_s), getattr(rec, attr))
-            for run, rec in records.items()
-            if getattr(rec, attr) is not None
-        }
-        if curves:
-            path = plot_time_histories(
-                curves, label, f"{scn.name}: {name.replace('_', ' ')}", fig_dir / f"{name}.png",
-                scale, xlabel=START_XLABEL,
-            )  # fmt: skip
-            figs.append((f"{name.replace('_', ' ')} against time", path))
     steps = c.get("wob_steps") or []
     if steps:
-        path = _plot_wob_setpoint(records, steps, scn, fig_dir / "wob_setpoint.png")
-        figs.insert(0, ("WOB and its set-point (controlled)", path))
         lines += [
             "",
-            "## WOB set-point steps (controlled run)",
+            f"{h} WOB set-point steps (controlled run)",
             "",
             f"WOB at the bit, averaged over the auto-driller's window "
             f"({_fmt(c.get('averaging_window_s'))} s) for the overshoot and the settling (band "
@@ -107,7 +87,7 @@ def _drilling_lines(result: dict[str, Any], records: dict[str, Any], scn: Any, f
     if ad:
         lines += [
             "",
-            "## The auto-driller's procedure (replayed on the controlled run's samples)",
+            f"{h} The auto-driller's procedure (replayed on the controlled run's samples)",
             "",
             f"- tare hook load: {_fmt(ad['tare_hook_load_n'])} N; modes that were in charge: "
             f"{', '.join(ad['modes_in_charge']) or 'none'}; final phase: {ad['final_phase']}",
@@ -121,7 +101,7 @@ def _drilling_lines(result: dict[str, Any], records: dict[str, Any], scn: Any, f
         conf = fit["configured"]
         lines += [
             "",
-            "## Drill-off test",
+            f"{h} Drill-off test",
             "",
             f"Block locked from t = {fit['t_lock_s']:.1f} s to {fit['t_end_s']:.1f} s; ROP = "
             f"dW / (k dt) with k = {fit['stiffness_n_m']:.6g} N/m (the hoisting stiffness from "
@@ -143,8 +123,41 @@ def _drilling_lines(result: dict[str, Any], records: dict[str, Any], scn: Any, f
                     f"{f['strength_error_pct']:+.1f} % | {f['contact_wob_n'] / 1e3:.4g} | "
                     f"{f['contact_error_n'] / 1e3:+.2f} | {f['r2']:.4f} |"
                 )
+    return lines
+
+
+def _drilling_lines(result: dict[str, Any], records: dict[str, Any], scn: Any, fig_dir: Path):
+    """The drilling sections of the report and their figures (empty without drilling)."""
+    from drillstring_sim.analysis.figures import START_XLABEL, plot_time_histories
+
+    c = next(iter(_runs(result).values()))  # the (first) controlled run
+    figs: list[tuple[str, Path]] = []
+    if all(rec.rop_m_s is None for rec in records.values()):
+        return [], figs
+    for name, attr, label, scale in (
+        ("block", "block_position_m", "block height (m, 0 = lowest)", 1.0),
+        ("rop", "rop_m_s", "ROP (m/h)", 3600.0),
+        ("hole_depth", "hole_depth_m", "hole depth (m)", 1.0),
+    ):
+        curves = {
+            run: (rec.since_start(rec.t_s), getattr(rec, attr))
+            for run, rec in records.items()
+            if getattr(rec, attr) is not None
+        }
+        if curves:
+            path = plot_time_histories(
+                curves, label, f"{scn.name}: {name.replace('_', ' ')}", fig_dir / f"{name}.png",
+                scale, xlabel=START_XLABEL,
+            )  # fmt: skip
+            figs.append((f"{name.replace('_', ' ')} against time", path))
+    steps = c.get("wob_steps") or []
+    if steps:
+        path = _plot_wob_setpoint(records, steps, scn, fig_dir / "wob_setpoint.png")
+        figs.insert(0, ("WOB and its set-point (controlled)", path))
+    fit = result.get("drilloff")
+    if fit:
         figs.append(("drill-off: ROP against WOB", _plot_drilloff(fit, fig_dir / "drilloff.png")))
-    return lines, figs
+    return _drilling_tables(result), figs
 
 
 def _plot_wob_setpoint(records: dict[str, Any], steps: list, scn: Any, path: Path) -> Path:
@@ -204,7 +217,7 @@ def _plot_drilloff(fit: dict[str, Any], path: Path) -> Path:
     return path
 
 
-def _pacing_lines(result: dict[str, Any]) -> list[str]:
+def _pacing_lines(result: Mapping[str, Any], level: int = 2) -> list[str]:
     keys = ("rtf_min", "rtf_mean", "lag_max_s", "behind_periods_max", "overruns_total",
             "load_mean", "load_max")  # fmt: skip
     runs = {"baseline": result["baseline"], **_runs(result)}
@@ -215,7 +228,7 @@ def _pacing_lines(result: dict[str, Any]) -> list[str]:
         return []
     lines = [
         "",
-        "## Pacing (sim_node's diagnostics)",
+        f"{'#' * level} Pacing (sim_node's diagnostics)",
         "",
         "Real-time factor per 10 s window (the first, the start-up, left out), how far the "
         "stepping fell behind the wall clock, step overruns and load (step time over period). "
@@ -365,12 +378,19 @@ def _robustness_table(result: Mapping[str, Any]) -> list[str]:
 def _run_line(result: Mapping[str, Any]) -> str:
     runs = _runs(result)
     first = next(iter(runs.values()))
-    timeouts = sum(int(r["lockstep_timeouts"]) for r in runs.values())
     ctl = ", ".join(c["node"] for c in first["controllers"])
+    if first["clock_mode"] == "in_process":  # hil --in-process: no DDS, no lockstep
+        refused = sum(int(r.get("command_rejections", 0)) for r in runs.values())
+        loop = f", in this process (closedloop), {refused} commands refused"
+    else:
+        timeouts = sum(int(r["lockstep_timeouts"]) for r in runs.values())
+        loop = (
+            f" on {', '.join(first['lockstep_wait_for'])}" if first["lockstep_wait_for"] else ""
+        ) + f", {timeouts} lockstep timeouts"
     return (
         f"{ctl}; controlled run(s) `{first['clock_mode']}`"
-        + (f" on {', '.join(first['lockstep_wait_for'])}" if first["lockstep_wait_for"] else "")
-        + f", {timeouts} lockstep timeouts; baseline `{result['baseline']['clock_mode']}`; KPIs "
+        + loop
+        + f"; baseline `{result['baseline']['clock_mode']}`; KPIs "
         f"over t = {result['analysis_window_s'][0]:g}..{result['analysis_window_s'][1]:g} s"
         f"; commands past the plant's limits: "
         + ", ".join(f"{r['commands_past_limits']}" for r in runs.values())
@@ -428,7 +448,11 @@ def docs_block(result: Mapping[str, Any]) -> str:
         f"{', '.join(str(x) for x in where['load_average'])} on {where['host_cpus']} CPUs; wall "
         f"times {walls})."
     )
-    return "\n".join([head, "", *scenario_markdown(result, level=4)])
+    lines = [head, "", *scenario_markdown(result, level=4)]
+    lines += _drilling_tables(result, level=5)
+    if result.get("real_time"):  # in lockstep the pacing says nothing about real time
+        lines += _pacing_lines(result, level=5)
+    return "\n".join(lines)
 
 
 def default_docs_path() -> Path:
@@ -447,21 +471,28 @@ def write_docs(path: Path, results: Sequence[Mapping[str, Any]]) -> None:
 
 
 def _figures(
-    result: Mapping[str, Any], scn: Any, out_dir: Path
+    result: Mapping[str, Any],
+    scn: Any,
+    out_dir: Path,
+    given: Mapping[str, Any] | None = None,
 ) -> tuple[list[tuple[str, Path]], dict[str, Any], Path]:
-    """The figures of every plotted run, their records and the figures' folder."""
+    """The figures of every plotted run, their records (``given``, or loaded from the runs'
+    bags) and the figures' folder."""
     from drillstring_sim.analysis.figures import START_XLABEL, plot_spectra, plot_time_histories
     from drillstring_sim.analysis.loader import load_record
 
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
-    bags = {"baseline": result["baseline"]["bag"]}
+    entries = {"baseline": result["baseline"]}
     for name, entry in list(_runs(result).items())[: MAX_PLOTTED_RUNS - 1]:
-        bags[name] = entry["bag"]
+        entries[name] = entry
         if name in result.get("matched_baselines", {}):
             m = result["matched_baselines"][name]
-            bags[m["label"]] = m["bag"]
-    records = {run: load_record(out_dir / bag) for run, bag in bags.items()}
+            entries[m["label"]] = m
+    records = {
+        run: given[run] if given is not None else load_record(out_dir / entry["bag"])
+        for run, entry in entries.items()
+    }
     figs: list[tuple[str, Path]] = []
     t0 = scn.analysis_start_s
     # the window the KPIs are computed over (as the runner reports it)
@@ -502,9 +533,12 @@ def _figures(
     return figs, records, fig_dir
 
 
-def write_report(result: dict[str, Any], scn: Any, out_dir: Path) -> Path:
-    """Write ``out_dir/report.md`` (and its figures); returns its path."""
-    figs, records, fig_dir = _figures(result, scn, out_dir)
+def write_report(
+    result: dict[str, Any], scn: Any, out_dir: Path, records: Mapping[str, Any] | None = None
+) -> Path:
+    """Write ``out_dir/report.md`` (and its figures); returns its path. ``records``: the runs'
+    Records by run name (``--in-process``: no bags); default: loaded from the runs' bags."""
+    figs, records, fig_dir = _figures(result, scn, out_dir, records)
     runs = _runs(result)
     lines = [
         f"# HIL scenario `{scn.name}`",
@@ -516,6 +550,19 @@ def write_report(result: dict[str, Any], scn: Any, out_dir: Path) -> Path:
         f"{result['measured']['date_utc']}",
         f"- set-point {result['setpoint_rad_s']:g} rad/s: every ratio KPI is normalised by the "
         "run's set-point (KPI definitions below)",
+        *(
+            [
+                "- in process (`hil --in-process`): the reference laws on the model through "
+                "closedloop, the same runs, commands and KPIs as the ROS bench's lockstep, no "
+                "bags; wall times: "
+                + ", ".join(
+                    f"{n} {e['wall_s']:.2f} s (RTF {e['real_time_factor']:.2f})"
+                    for n, e in (("baseline", result["baseline"]), *runs.items())
+                )
+            ]
+            if result.get("in_process")
+            else []
+        ),
         "",
         *scenario_markdown(result, level=2),
     ]
