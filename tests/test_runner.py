@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -169,7 +170,9 @@ def test_no_profile(tmp_path: Path) -> None:
     assert json.loads((out / "summary.json").read_text())["include_profile"] is False
 
 
-def test_an_offline_run_drills_on_its_embedded_block_velocity(tmp_path: Path) -> None:
+def test_an_offline_run_drills_on_its_embedded_block_velocity(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """Issue 19: the embedded input path has a block velocity, so an offline run drills; the
     bag holds the drilling topics and the block joint."""
     from drillstring_sim.bag import read_bag
@@ -192,12 +195,42 @@ def test_an_offline_run_drills_on_its_embedded_block_velocity(tmp_path: Path) ->
     assert hole[-1] > hole[0] and max(bag["/drilling/rop"].values()) > 0.0
     joints = bag["/joint_states"].messages
     assert joints[-1].name[4] == "block" and joints[-1].position[4] < joints[0].position[4]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["hole_depth_m"]["max"] == pytest.approx(max(hole))
+    assert summary["rop_m_s"]["mean"] > 0.0
+    headline = "\n".join(runner.headline(summary, out))
+    assert f"ROP mean {summary['rop_m_s']['mean'] * 3600:.2f} m/h" in headline, headline
+    # analyze names the drilling figures too (its metrics' drilling block, rounded)
+    from drillstring_sim.cli import main as cli_main
+
+    capsys.readouterr()
+    assert cli_main(["analyze", str(out / "bag"), "--out", str(tmp_path / "an")]) == 0
+    text = capsys.readouterr().out
+    metrics = json.loads((tmp_path / "an" / "metrics.json").read_text())
+    rop_mean = metrics["drilling"]["rop_mean_m_s"] * 3600
+    assert f"  drilling: ROP mean {rop_mean:.2f} m/h" in text, text
 
 
-def test_progress_bar_on_stderr(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert _run([CONFIG, "--duration", "0.3", "--out", str(tmp_path / "pb"), *COARSE]) == 0
-    err = capsys.readouterr().err
-    assert "sim time" in err and "RTF" in err
+def test_progress_bar_on_stderr_headline_on_stdout(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out_dir = tmp_path / "pb"
+    assert _run([CONFIG, "--duration", "0.3", "--out", str(out_dir), *COARSE]) == 0
+    captured = capsys.readouterr()
+    assert "sim time" in captured.err and "RTF" in captured.err
+    # the headline figures, as summary.json holds them, rounded for a person
+    summary = json.loads((out_dir / "summary.json").read_text())
+    lines = {ln.split()[0]: ln for ln in captured.out.splitlines() if ln.strip()}
+    assert set(lines) == {"model", "WOB", "bit", "events", "stroke", "lateral", "results"}
+    assert f"mean {summary['wob_n']['mean'] / 1e3:.1f} kN" in lines["WOB"]
+    assert f"in stick {100 * summary['stick_fraction']:.1f} %" in lines["bit"]
+    assert (
+        f"{summary['stroke_m']['min']:.3f} .. {summary['stroke_m']['max']:.3f} m"
+        in (lines["stroke"])
+    )
+    assert str(out_dir / "summary.json") in lines["results"]
+    assert f"drillstring-sim analyze {out_dir / 'bag'}" in lines["results"]
+    assert not re.search(r"\d\.\d{6,}", captured.out), captured.out  # nothing unrounded
 
 
 def test_bad_config_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -389,10 +422,14 @@ def test_summarize_counts_events_from_flags() -> None:
                 top_displacement_m=-0.01 * k,
                 mid_seawater_u_m=2.0,
                 mid_seawater_v_m=0.0,
+                rop_m_s=0.0 if stick else 0.01,
+                hole_depth_m=1500.0 + 0.001 * k,
                 newton_iterations_max=k,
             )
         )
     summary = runner.summarize(rec, period_s=0.01)
+    assert summary["hole_depth_m"] == {"min": 1500.0, "max": pytest.approx(1500.008)}
+    assert summary["rop_m_s"]["max"] == 0.01 and summary["rop_m_s"]["min"] == 0.0
     assert summary["reverse_rotation_events"] == 2
     assert summary["bit_bounce_events"] == 2
     assert summary["stick_fraction"] == pytest.approx(3 / 9)

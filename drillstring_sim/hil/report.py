@@ -128,7 +128,7 @@ def _drilling_tables(result: Mapping[str, Any], level: int = 2) -> list[str]:
 
 def _drilling_lines(result: dict[str, Any], records: dict[str, Any], scn: Any, fig_dir: Path):
     """The drilling sections of the report and their figures (empty without drilling)."""
-    from drillstring_sim.analysis.figures import plot_time_histories
+    from drillstring_sim.analysis.figures import START_XLABEL, plot_time_histories
 
     c = next(iter(_runs(result).values()))  # the (first) controlled run
     figs: list[tuple[str, Path]] = []
@@ -140,14 +140,14 @@ def _drilling_lines(result: dict[str, Any], records: dict[str, Any], scn: Any, f
         ("hole_depth", "hole_depth_m", "hole depth (m)", 1.0),
     ):
         curves = {
-            run: (rec.t_s, getattr(rec, attr))
+            run: (rec.since_start(rec.t_s), getattr(rec, attr))
             for run, rec in records.items()
             if getattr(rec, attr) is not None
         }
         if curves:
             path = plot_time_histories(
                 curves, label, f"{scn.name}: {name.replace('_', ' ')}", fig_dir / f"{name}.png",
-                scale,
+                scale, xlabel=START_XLABEL,
             )  # fmt: skip
             figs.append((f"{name.replace('_', ' ')} against time", path))
     steps = c.get("wob_steps") or []
@@ -164,16 +164,19 @@ def _plot_wob_setpoint(records: dict[str, Any], steps: list, scn: Any, path: Pat
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from drillstring_sim.analysis.figures import START_XLABEL
+
     fig, ax = plt.subplots(figsize=(8.0, 3.6), layout="constrained")
     for run, rec in records.items():
-        ax.plot(rec.t_s, rec.wob_n / 1e3, lw=0.6, label=f"{run}: WOB at the bit")
+        t_run = rec.since_start(rec.t_s)  # the scenario's time, as the steps count it
+        ax.plot(t_run, rec.wob_n / 1e3, lw=0.6, label=f"{run}: WOB at the bit")
     t = [s["t_start_s"] for s in steps] + [steps[-1]["t_end_s"]]
     r = [s["setpoint_n"] / 1e3 for s in steps]
     ax.step(t, [*r, r[-1]], where="post", color="k", lw=1.2, label="set-point")
     for s in steps:
         band = np.array([0.95, 1.05]) * s["setpoint_n"] / 1e3
         ax.fill_between([s["t_start_s"], s["t_end_s"]], *band, color="k", alpha=0.08, lw=0)
-    ax.set_xlabel("time (s)")
+    ax.set_xlabel(START_XLABEL)
     ax.set_ylabel("WOB (kN)")
     ax.set_title(f"{scn.name}: WOB, set-point and its +/-5 % band")
     ax.grid(True, alpha=0.3)
@@ -475,7 +478,7 @@ def _figures(
 ) -> tuple[list[tuple[str, Path]], dict[str, Any], Path]:
     """The figures of every plotted run, their records (``given``, or loaded from the runs'
     bags) and the figures' folder."""
-    from drillstring_sim.analysis.figures import plot_spectra, plot_time_histories
+    from drillstring_sim.analysis.figures import START_XLABEL, plot_spectra, plot_time_histories
     from drillstring_sim.analysis.loader import load_record
 
     fig_dir = out_dir / "figures"
@@ -491,15 +494,32 @@ def _figures(
         for run, entry in entries.items()
     }
     figs: list[tuple[str, Path]] = []
+    t0 = scn.analysis_start_s
+    # the window the KPIs are computed over (as the runner reports it)
+    win = tuple(result.get("analysis_window_s") or (t0, scn.duration_s))
+    # the driller's set-point: the rotary speed the baseline was commanded
+    setpoint = result.get("setpoint_rad_s", records["baseline"].rotary_speed_rad_s)
     for name, attr, label, scale in _SERIES:
-        curves = {run: (rec.t_s, getattr(rec, attr)) for run, rec in records.items()}
+        # time from each record's start (a real-time run's stamps are a UNIX epoch)
+        curves = {
+            run: (rec.since_start(rec.t_s), getattr(rec, attr)) for run, rec in records.items()
+        }
         path = plot_time_histories(
-            curves, label, f"{scn.name}: {name.replace('_', ' ')}", fig_dir / f"{name}.png", scale
+            curves,
+            label,
+            f"{scn.name}: {name.replace('_', ' ')}",
+            fig_dir / f"{name}.png",
+            scale,
+            xlabel=START_XLABEL,
+            window_s=(float(win[0]), float(win[1])),
+            window_label=f"KPI window (t = {win[0]:g}..{win[1]:g} s)",
+            references={f"set-point {setpoint:.3g} rad/s": setpoint}
+            if name == "bit_speed"
+            else None,
         )
         figs.append((f"{name.replace('_', ' ')} against time", path))
-    t0 = scn.analysis_start_s
     for name, attr, label, scale in _SERIES[:2]:
-        windows = {run: rec.window(t0, None) for run, rec in records.items()}
+        windows = {run: rec.window(rec.start_s + t0, None) for run, rec in records.items()}
         curves = {run: (w.t_s, getattr(w, attr)) for run, w in windows.items()}
         path = plot_spectra(
             curves,

@@ -50,6 +50,7 @@ import numpy as np
 
 from drillstring_sim.hil.kpis import KPI_KEYS, kpis_from_bag
 from drillstring_sim.hil.processes import NodeProcess, error_line, lease_domain, private_ros_env
+from drillstring_sim.hil.progress import RunProgress
 from drillstring_sim.hil.results import (
     controlled_runs,
     judge,
@@ -78,7 +79,7 @@ def _sim_params(
         "duration_s": scn.duration_s,
         "bag_dir": str(run_dir),
         "record": True,
-        "status_period_s": 30.0,
+        "status_period_s": 1.0,  # the model time for the progress (progress.py)
     }
     if scn.case is not None:
         params["config_file"] = str(scn.case)
@@ -125,6 +126,8 @@ def run_once(
     clock_mode = "real_time" if real_time else ("lockstep" if controllers else "fast")
     t0 = time.monotonic()
     sim: NodeProcess | None = None
+    progress: RunProgress | None = None
+    rc: int | None = None
     try:
         for spec in controllers:
             nodes.append(NodeProcess(spec.node, spec.parameters, env, run_dir / f"{spec.node}.log"))
@@ -135,9 +138,10 @@ def run_once(
             run_dir / "sim_node.log",
         )
         deadline = t0 + timeout_s
-        rc = None
+        progress = RunProgress(f"hil {scn.name}: {label}", scn.duration_s, sim.log_path)
         while rc is None:
             rc = sim.wait(0.5)
+            progress.poll()
             for c in nodes:
                 if not c.running():
                     raise HilError(
@@ -164,6 +168,8 @@ def run_once(
             )
         log = sim.output()
     finally:
+        if progress is not None:
+            progress.close(completed=rc == 0)
         for c in nodes:
             c.stop()
         if sim is not None and sim.running():
