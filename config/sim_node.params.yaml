@@ -76,7 +76,7 @@
     # Synchronous lockstep: input topics (table names, e.g. rotary_speed_cmd) that must each deliver
     # a new message before the next lockstep_periods periods; [] = step only on ~/step. Allowed: a
     # list of input topics from platform/heave, platform/drift, rotary_speed_cmd,
-    # compensator/force_cmd.
+    # compensator/force_cmd, drawworks/block_velocity_cmd.
     # lockstep_wait_for: [...]  (default: []; rcl cannot read an empty list)
 
     # Synchronous lockstep: longest wait (s) for the listed inputs; then the periods are stepped
