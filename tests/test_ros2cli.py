@@ -241,8 +241,14 @@ def test_ros2_launch_hil_autodriller_with_ahc_in_lockstep(cli: Ros2, tmp_path: P
                 rf"^{re.escape(node)}$",
                 _start_wait_s(cli.venv),
             )
-        # lockstep on both command topics: the simulation advances, the block is hoisted
-        assert "data:" in cli.echo_once("/drawworks/block_velocity_cmd", "std_msgs/msg/Float64")
+        # lockstep on both command topics: the simulation advances, the block is hoisted (the
+        # first command flows once sim_node has compiled its kernels: a reinstalled package's
+        # first start, the nodes are listed before that)
+        assert "data:" in cli.echo_once(
+            "/drawworks/block_velocity_cmd",
+            "std_msgs/msg/Float64",
+            deadline_s=_start_wait_s(cli.venv),
+        )
         end = time.monotonic() + 120.0
         text = ""
         while "pickup: hoisting off bottom" not in text and time.monotonic() < end:
