@@ -15,6 +15,16 @@ Three statuses, all with hardware_id ``drillstring_sim``:
 - ``drillstring_sim: qos`` - incompatible-QoS events per topic; WARN when one happened in the
   window.
 - ``drillstring_sim: solver`` - simulated time, Newton iterations. ERROR on solver failure.
+- ``drillstring_sim: requests`` - calls of the services (``~/step``, ``~/pause``, ``~/reset``,
+  ``~/snapshot``, ``~/restore``), parameter sets and lifecycle transitions, and how many of
+  each were refused (with the last reason); always OK: a refused request is the node doing its
+  job, and each refusal is logged (below).
+
+Repeated events (rejected inputs, refused requests) are logged once per episode with counts
+(:class:`CountedLog`): the first one at once, the rest of the episode as one line when it ends
+(a second without one) or every ``COUNTED_REMIND_S`` while it lasts, each line ending ``(+n, N
+in all)``: the ``+n`` of a key's lines add up to its count on /diagnostics, so that a storm of
+5000 bad messages is 1-2 lines, and none goes uncounted.
 
 Every status also carries the node's fully qualified name (key ``node``), and topics are named
 as the node resolves them (namespace and remapping applied).
@@ -49,6 +59,8 @@ HARDWARE_ID = "drillstring_sim"
 LAG_WARN_PERIODS = 5.0  # "behind the wall clock by more than a few periods"
 BURST_MIN_MESSAGES = 10
 REMIND_PERIOD_S = 10.0
+COUNTED_QUIET_S = 1.0  # CountedLog: an episode ends after this long without an event
+COUNTED_REMIND_S = 10.0  # CountedLog: a line at least this often while an episode lasts
 
 # Levels as ints (rclpy's DiagnosticStatus constants are one-byte ``bytes``), comparable with
 # level_of(status).
@@ -355,6 +367,164 @@ class StatusChangeLog:
                     t.last_log = now
 
 
+# -- repeated events: logged once per episode, with counts; the requests' counters ------------
+
+
+@dataclass
+class _Episode:
+    what: str  # the line's subject, e.g. "rejected input on /rig1/rotary_speed_cmd"
+    pending: int = 0  # events since the last line
+    open: bool = False  # an episode is going on (its first event was logged)
+    last_event: float = 0.0
+    last_line: float = 0.0
+    first_pending: float = 0.0
+    reason: str = ""
+
+
+class CountedLog:
+    """Log a repeated event once per episode, with counts (see the module docstring).
+
+    :meth:`note` counts one event (thread-safe) of a subject ``what`` (e.g. ``rejected input
+    on /wob``) for a ``reason``. Events of one subject whose reasons differ only in their
+    numbers are one kind: the first event of an episode of a kind is logged at once,
+    ``<what>: <reason> (+1, N in all)``; the following ones are counted and logged by
+    :meth:`flush` (the stepping loop calls it with each /diagnostics report, and at the stop
+    with ``force``) as one line ``<what>: n more in T s, last: <reason> (+n, N in all)`` when
+    the episode has ended (``quiet_s`` without an event of its kind), every ``remind_s`` while
+    it lasts, or when forced. ``N`` is the subject's total so far: the ``+n`` of a subject's
+    lines add up to the last line's ``N``.
+    """
+
+    def __init__(
+        self,
+        emit: Callable[[str], None],
+        quiet_s: float = COUNTED_QUIET_S,
+        remind_s: float = COUNTED_REMIND_S,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self._emit = emit
+        self._quiet = quiet_s
+        self._remind = remind_s
+        self._clock = clock
+        self._lock = threading.Lock()
+        self._kinds: dict[tuple[str, str], _Episode] = {}
+        self._totals: dict[str, int] = {}
+
+    def note(self, what: str, reason: str) -> int:
+        """Count one event of subject ``what`` for ``reason``; the subject's total."""
+        now = self._clock()
+        line = None
+        with self._lock:
+            key = (what, _shape(reason))
+            e = self._kinds.get(key)
+            if e is None:
+                e = self._kinds[key] = _Episode(what)
+            total = self._totals[what] = self._totals.get(what, 0) + 1
+            e.last_event = now
+            e.reason = reason
+            if not e.open:
+                e.open = True
+                e.last_line = now
+                line = f"{what}: {reason} (+1, {total} in all)"
+            else:
+                if e.pending == 0:
+                    e.first_pending = now
+                e.pending += 1
+            if line is not None:  # under the lock: the lines' totals come in order
+                self._emit(line)
+        return total
+
+    def total(self, what: str) -> int:
+        """Events of subject ``what`` so far."""
+        with self._lock:
+            return self._totals.get(what, 0)
+
+    def flush(self, force: bool = False) -> None:
+        """Log the counted events whose episode ended, is due a line, or all (``force``)."""
+        now = self._clock()
+        with self._lock:
+            for e in self._kinds.values():
+                quiet = now - e.last_event >= self._quiet
+                if e.pending and (force or quiet or now - e.last_line >= self._remind):
+                    span = max(e.last_event - e.first_pending, 0.0)
+                    self._emit(
+                        f"{e.what}: {e.pending} more in {span:.1f} s, last: {e.reason} "
+                        f"(+{e.pending}, {self._totals[e.what]} in all)"
+                    )
+                    e.pending = 0
+                    e.last_line = now
+                if e.open and not e.pending and (force or quiet):
+                    e.open = False
+
+
+# what the requests status counts: the five services, parameter sets, lifecycle transitions
+REQUEST_NAMES: tuple[str, ...] = (
+    "step",
+    "pause",
+    "reset",
+    "snapshot",
+    "restore",
+    "parameters",
+    "lifecycle",
+)
+
+
+class RequestLog:
+    """Calls of the node's services, parameter sets and lifecycle transitions; each refused one
+    logged once with counts (:class:`CountedLog`, key = the request's name) and counted on
+    /diagnostics (:meth:`status`). Thread-safe (executor threads record, the stepping thread
+    reports)."""
+
+    def __init__(self, log: Any, counted: CountedLog | None = None) -> None:
+        self._lock = threading.Lock()
+        self.calls: dict[str, int] = dict.fromkeys(REQUEST_NAMES, 0)
+        self.refused: dict[str, int] = dict.fromkeys(REQUEST_NAMES, 0)
+        self._last: dict[str, str] = {}
+        self._counted = counted or CountedLog(log.warning)
+
+    def record(self, name: str, ok: bool, reason: str = "") -> None:
+        """One request ``name`` (a :data:`REQUEST_NAMES` entry), granted or refused with
+        ``reason``."""
+        with self._lock:
+            self.calls[name] = self.calls.get(name, 0) + 1
+            if not ok:
+                self.refused[name] = self.refused.get(name, 0) + 1
+                self._last[name] = reason
+        if not ok:
+            self._counted.note(f"refused {_request_label(name)}", reason or "refused")
+
+    def flush(self, force: bool = False) -> None:
+        """The counted refusals' log lines that are due (:meth:`CountedLog.flush`)."""
+        self._counted.flush(force)
+
+    def status(self) -> DiagnosticStatus:
+        """``drillstring_sim: requests``: calls and refusals per request, last reasons."""
+        with self._lock:
+            calls, refused, last = dict(self.calls), dict(self.refused), dict(self._last)
+        values = [
+            _kv("calls_total", sum(calls.values())),
+            _kv("refused_total", sum(refused.values())),
+        ]
+        for name in calls:
+            values.append(_kv(f"{name}/calls", calls[name]))
+            values.append(_kv(f"{name}/refused", refused.get(name, 0)))
+        n = sum(refused.values())
+        if n:
+            text = "; ".join(f"{k} ({refused[k]}: {v})" for k, v in last.items() if refused[k])
+            message = f"{n} request(s) refused so far: {text}"
+        else:
+            message = f"{sum(calls.values())} request(s), none refused"
+        return _status("drillstring_sim: requests", OK, message, values)
+
+
+def _request_label(name: str) -> str:
+    if name == "parameters":
+        return "parameter set"
+    if name == "lifecycle":
+        return "lifecycle transition"
+    return f"~/{name}"
+
+
 # -- the node's own health: QoS counters, the status line, one report's statuses ---------------
 
 
@@ -393,6 +563,9 @@ class NodeHealth:
         self._qos_reported = 0
         self.window = StatusWindow(time.monotonic())
         self._changes = StatusChangeLog(log)
+        # rejected inputs (key: resolved topic) and refused requests, logged once with counts
+        self.rejections = CountedLog(log.warning)
+        self.requests = RequestLog(log)
 
     # incompatible QoS --------------------------------------------------------------------------
 
@@ -479,6 +652,7 @@ class NodeHealth:
             inputs_status(store.summary(now), resolved),
             clock_status(clock.status(), now_ns, resolved),
             qos_status(qos_counts, qos_total - self._qos_reported),
+            self.requests.status(),
         ]
         self._qos_reported = qos_total
         if error is None and last_out is not None:
@@ -498,6 +672,9 @@ class NodeHealth:
             s.values.append(KeyValue(key="node", value=self.node_name))
         return statuses
 
-    def log_changes(self, statuses: list[DiagnosticStatus]) -> None:
-        """Log the statuses' changes to and from WARN/ERROR (:class:`StatusChangeLog`)."""
+    def log_changes(self, statuses: list[DiagnosticStatus], final: bool = False) -> None:
+        """Log the statuses' changes to and from WARN/ERROR (:class:`StatusChangeLog`) and the
+        counted rejections and refusals that are due (all of them when ``final``)."""
         self._changes.update(statuses)
+        self.rejections.flush(force=final)
+        self.requests.flush(force=final)

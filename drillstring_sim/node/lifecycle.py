@@ -12,7 +12,14 @@ lifecycle manager); a manager or ``ros2 lifecycle set /sim_node <transition>`` t
 | shutdown | stop: finalise the bag, exit 0 |
 
 All the work is :class:`~drillstring_sim.node.sim_node.SimNode`'s; this module only maps the
-transitions onto it. The SimNode is made by the ``create`` function start-up hands in
+transitions onto it. A transition the current state does not have is refused (``success:
+false``), by label or by id: rclpy's own service raised on an unknown id (``Transition is not
+registered``), which ended the node - a lifecycle manager that sends ``activate`` by id to an
+active node must get a refusal, not a dead simulator. Every transition requested through the
+service and every parameter set (``ros2 param set``, the parameter services) is counted on
+/diagnostics (``drillstring_sim: requests``), the refused ones also logged once with counts.
+
+The SimNode is made by the ``create`` function start-up hands in
 (:func:`drillstring_sim.node.startup.create`), so this module does not import start-up.
 """
 
@@ -21,9 +28,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 
-from drillstring_sim.node.errors import SolverFailure, StartupError
+from drillstring_sim.node.errors import SolverFailure, StartupError, one_line
 
 
 class SimLifecycleNode(LifecycleNode):
@@ -42,6 +51,51 @@ class SimLifecycleNode(LifecycleNode):
         self._create = create
         self.sim_node: Any = None
         self.startup_error: tuple[int, str] | None = None
+        service = getattr(self, "_service_change_state", None)
+        if service is not None:  # rclpy's change_state service, guarded and counted
+            service.callback = self._guarded_change_state(service.callback)
+
+    def _record(self, name: str, ok: bool, reason: str = "") -> None:
+        """Count a request on the SimNode's /diagnostics (nothing is served before it
+        exists: the executor starts after configure)."""
+        if self.sim_node is not None:
+            self.sim_node.health.requests.record(name, ok, reason)
+
+    def _state_label(self) -> str:
+        try:
+            return str(self._state_machine.current_state[1])
+        except Exception:  # a state machine already finalised
+            return "?"
+
+    def _guarded_change_state(self, upstream: Callable[[Any, Any], Any]) -> Callable:
+        def change_state(request: Any, response: Any) -> Any:
+            state = self._state_label()
+            asked = request.transition.label or f"id {request.transition.id}"
+            why = "refused"
+            try:
+                response = upstream(request, response)
+            except RCLError as exc:  # by id: a transition this state does not have
+                response.success = False
+                why = "not available"
+                self.get_logger().debug(one_line(exc))
+            reason = "" if response.success else f"{asked} {why} in state {state}"
+            self._record("lifecycle", bool(response.success), reason)
+            return response
+
+        return change_state
+
+    def set_parameters_atomically(self, parameter_list: list[Any]) -> Any:
+        """rclpy's, counted (every parameter service goes through here): a refused set, for
+        whatever reason (read-only, wrong type, out of range, undeclared), is counted on
+        /diagnostics and logged once with counts."""
+        names = ", ".join(f"{p.name} = {p.value!r}" for p in parameter_list)
+        try:
+            result = super().set_parameters_atomically(parameter_list)
+        except ParameterNotDeclaredException as exc:
+            self._record("parameters", False, f"{names}: {one_line(exc)}")
+            raise
+        self._record("parameters", bool(result.successful), f"{names}: {result.reason}")
+        return result
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         from drillstring_sim.node.params import ParamError

@@ -378,11 +378,10 @@ class SimNode:
                 msg = deserialize_message(data, topic.msg_class)
                 fields = parse_input(topic.name, msg, limits)
             except ValueError as exc:  # topics.InputRejected
-                n = self.store.reject(topic.name, str(exc))
-                self.log.warning(
-                    f"rejected input on {resolved} (#{n}): {exc}",
-                    throttle_duration_sec=WARN_THROTTLE_S,
-                )
+                reason = getattr(exc, "reason", None) or str(exc)
+                self.store.reject(topic.name, reason)
+                # logged once per episode with counts (diagnostics.CountedLog)
+                self.health.rejections.note(f"rejected input on {resolved}", reason)
                 return
             self.store.accept(topic.name, fields, arrival)
             self.clock.notify_input(topic.name)
@@ -396,6 +395,11 @@ class SimNode:
     # services ---------------------------------------------------------------------------------
 
     def _on_step(self, request: Any, response: Any) -> Any:
+        response = self._step_service(response)
+        self.health.requests.record("step", response.success, response.message)
+        return response
+
+    def _step_service(self, response: Any) -> Any:
         try:
             target = self.clock.request_steps()
         except ValueError as exc:
@@ -419,6 +423,7 @@ class SimNode:
         state = "paused" if request.data else "running"
         response.success, response.message = True, f"{state} at sim time {ns_text(self._now_ns)} s"
         self.log.info(response.message)
+        self.health.requests.record("pause", True)
         return response
 
     def command(self, name: str) -> tuple[bool, str]:
@@ -436,6 +441,7 @@ class SimNode:
 
     def _run_on_loop(self, name: str, response: Any) -> Any:
         response.success, response.message = self.command(name)
+        self.health.requests.record(name, response.success, response.message)
         return response
 
     def _on_reset(self, request: Any, response: Any) -> Any:
@@ -719,7 +725,21 @@ class SimNode:
         )
         self.log.info(line)
 
-    def _publish_diagnostics(self, error: str | None = None) -> None:
+    def final_report(self) -> None:
+        """The last /diagnostics report, published and recorded before the bag is closed, and
+        every counted rejection and refusal still to be logged: for the stop, once the
+        stepping thread and the executor have ended and the waiting inputs are drained, so
+        that the bag's last report counts every input and request the node took."""
+        if self.running:
+            return
+        try:
+            self._publish_diagnostics(final=True)
+        except Exception as exc:  # a destroyed publisher or context: the log lines still come
+            self.log.warning(f"no final /diagnostics report: {one_line(exc)}")
+            self.health.rejections.flush(force=True)
+            self.health.requests.flush(force=True)
+
+    def _publish_diagnostics(self, error: str | None = None, final: bool = False) -> None:
         """One /diagnostics report (diagnostics.NodeHealth), published and recorded."""
         statuses = self.health.statuses(
             self.clock,
@@ -734,7 +754,7 @@ class SimNode:
         )
         arr = diag.diagnostic_array(statuses, self._tp.stamp_from_ns(self._now_ns))
         self._emit(self.diag_topic, self.diag_pub, arr)
-        self.health.log_changes(statuses)
+        self.health.log_changes(statuses, final=final)
 
 
 if __name__ == "__main__":

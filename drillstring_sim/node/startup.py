@@ -269,6 +269,8 @@ def main(args: list[str] | None = None) -> int:
                 node.get_logger().info(
                     f"recorded {drained} input messages that were waiting at the stop"
                 )
+            # the last /diagnostics report (recorded) and the counted log lines still due
+            sim_node.final_report()
         if spinner.error is not None:  # a callback raised: as from spin_once before
             raise spinner.error
         sim_node.close_bag()
