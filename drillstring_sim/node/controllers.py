@@ -20,6 +20,12 @@ Thin adapters over :mod:`drillstring_sim.control` (docs/controllers.md):
 
 Subscriptions use the sensor-data QoS (best effort, keep last 5), as do the command publishers
 (sim_node subscribes its inputs best effort).
+
+SIGINT and SIGTERM only ask the node to stop (:mod:`.stop_signals`, installed before rclpy
+starts, as in ``sim_node``): the executor finishes the callback it is in, then the node is
+destroyed and rclpy shut down, exit code 0, at any moment of the node's life. rclpy's own
+handlers shut the context down under a running callback or a half-built node, which left
+tracebacks such as "publisher's context is invalid" in the controller's log.
 """
 
 from __future__ import annotations
@@ -28,11 +34,12 @@ import math
 import sys
 import time
 from collections.abc import Callable
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import yaml
 
-from drillstring_sim.control import ActiveHeaveCompensation, SampledController, SoftTorque
+if TYPE_CHECKING:  # imported where used: the program installs its stop handlers first
+    from drillstring_sim.control import ActiveHeaveCompensation, SampledController, SoftTorque
 
 __all__ = ["AhcNode", "ControllerNode", "SoftTorqueNode", "ahc_main", "softtorque_main"]
 
@@ -248,6 +255,8 @@ class SoftTorqueNode(ControllerNode):
         )
 
     def build_law(self, config: dict) -> SoftTorque:
+        from drillstring_sim.control import SoftTorque
+
         p = self.params
         setpoint = p["speed_setpoint_rad_s"]
         return SoftTorque.from_config(
@@ -316,6 +325,8 @@ class AhcNode(ControllerNode):
         ]
 
     def build_law(self, config: dict) -> ActiveHeaveCompensation:
+        from drillstring_sim.control import ActiveHeaveCompensation
+
         p = self.params
         return ActiveHeaveCompensation.from_config(
             config,
@@ -365,21 +376,32 @@ class AhcNode(ControllerNode):
                 del store[min(store)]
 
 
+SPIN_WAIT_S = 0.1  # longest executor wait: a stop request is seen within this long
+
+
 def _main(cls: type[ControllerNode], args: list[str] | None) -> int:
+    # first: a signal from now on only asks the node to stop (see the module docstring)
+    from drillstring_sim.node.stop_signals import install_stop_handlers
+
+    stop = install_stop_handlers()
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
 
     argv = sys.argv if args is None else args
     try:
-        rclpy.init(args=argv)
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:
         print(f"{cls.NODE_NAME}: error: cannot start ROS: {exc}".splitlines()[0], file=sys.stderr)
         return 2
     node = None
+    executor = None
     try:
+        if stop.is_set():  # stopped while rclpy started
+            return 0
         # simulation time by default: the samples are stamped with the simulator's time base
         node = Node(
             cls.NODE_NAME,
@@ -390,15 +412,17 @@ def _main(cls: type[ControllerNode], args: list[str] | None) -> int:
         node.get_logger().info(
             f"waiting for {CONFIG_TOPIC}; publishing {node.resolve_topic_name(cls.COMMAND_TOPIC)}"
         )
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set():  # a callback in progress ends before the node is destroyed
+            executor.spin_once(timeout_sec=SPIN_WAIT_S)
         del adapter
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
     return 0
 
 
