@@ -87,8 +87,8 @@ setup(
         "console_scripts": [
             f"drillstring-sim = {PACKAGE}.cli:main",
             f"sim_node = {PACKAGE}.node.launch:main",
-            f"softtorque_node = {PACKAGE}.node.controllers:softtorque_main",
-            f"ahc_node = {PACKAGE}.node.controllers:ahc_main",
+            f"softtorque_node = {PACKAGE}.node.launch:softtorque_main",
+            f"ahc_node = {PACKAGE}.node.launch:ahc_main",
             f"example_controller = {PACKAGE}.node.example_controller:main",
         ],
     },

@@ -9,6 +9,7 @@ the controllers answer a fast-mode simulator's 1 kHz samples.
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -101,3 +102,43 @@ def test_controllers_stop_cleanly_on_sigint_and_sigterm_at_any_moment(
     assert sim.stop() == 0
     for k, (code, text) in enumerate(zip(codes, logs, strict=True)):
         assert code == 0 and "Traceback" not in text, (k, MOMENTS[k], code, text[-3000:])
+
+
+# A module named ``yaml`` first on the path: it loads the real one, then signals its own
+# process, i.e. the signal lands while the program imports its first third-party module.
+_SIGNAL_AT_IMPORT = """
+import os, signal, sys
+here = os.path.dirname(os.path.abspath(__file__))
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != here]
+del sys.modules["yaml"]
+import yaml as real
+sys.modules["yaml"] = real
+os.kill(os.getpid(), getattr(signal, os.environ["SIGNAL_AT_IMPORT"]))
+"""
+
+
+def test_a_signal_while_the_controller_program_imports_ends_it_cleanly(
+    ros_env: dict[str, str], tmp_path: Path
+) -> None:
+    """The chaos bench found it: a SIGINT while ``python -m ...controllers`` imported yaml
+    (before its handlers) left a KeyboardInterrupt traceback; a SIGTERM killed it (-15)."""
+    shim = tmp_path / "shim"
+    shim.mkdir()
+    (shim / "yaml.py").write_text(_SIGNAL_AT_IMPORT)
+    for kind, sig in (("softtorque_node", "SIGINT"), ("ahc_node", "SIGTERM")):
+        env = dict(ros_env, SIGNAL_AT_IMPORT=sig)
+        env["PYTHONPATH"] = os.pathsep.join((str(shim), env.get("PYTHONPATH", "")))
+        r = subprocess.run(
+            [sys.executable, "-m", "drillstring_sim.node.controllers", kind],
+            env=env,
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert r.returncode == 0 and "Traceback" not in r.stderr, (
+            kind,
+            sig,
+            r.returncode,
+            r.stderr,
+        )

@@ -106,8 +106,8 @@ def test_console_scripts(egg_info: Path) -> None:
     assert scripts == {
         "drillstring-sim": f"{PKG}.cli:main",
         "sim_node": f"{PKG}.node.launch:main",
-        "softtorque_node": f"{PKG}.node.controllers:softtorque_main",
-        "ahc_node": f"{PKG}.node.controllers:ahc_main",
+        "softtorque_node": f"{PKG}.node.launch:softtorque_main",
+        "ahc_node": f"{PKG}.node.launch:ahc_main",
         "example_controller": f"{PKG}.node.example_controller:main",
     }
     # Each target module exists and defines main() (parsed, not imported: no rclpy here).

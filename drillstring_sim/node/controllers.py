@@ -21,16 +21,22 @@ Thin adapters over :mod:`drillstring_sim.control` (docs/controllers.md):
 Subscriptions use the sensor-data QoS (best effort, keep last 5), as do the command publishers
 (sim_node subscribes its inputs best effort).
 
-SIGINT and SIGTERM only ask the node to stop (:mod:`.stop_signals`, installed before rclpy
-starts, as in ``sim_node``): the executor finishes the callback it is in, then the node is
-destroyed and rclpy shut down, exit code 0, at any moment of the node's life. rclpy's own
-handlers shut the context down under a running callback or a half-built node, which left
-tracebacks such as "publisher's context is invalid" in the controller's log.
+SIGINT and SIGTERM only ask the node to stop (:mod:`.stop_signals`, installed before anything
+else is imported: first thing of ``python -m drillstring_sim.node.controllers NAME``, and of
+the console scripts, which are :mod:`.launch`'s): the executor finishes the callback it is in,
+then the node is destroyed and rclpy shut down, exit code 0, at any moment of the node's life.
+rclpy's own handlers shut the context down under a running callback or a half-built node,
+which left tracebacks such as "publisher's context is invalid" in the controller's log.
 """
 
 from __future__ import annotations
 
-import math
+if __name__ == "__main__":  # python -m ...controllers NAME: stop handlers before any import
+    from drillstring_sim.node.stop_signals import install_stop_handlers
+
+    install_stop_handlers()
+
+import math  # the imports after the stop handlers above
 import sys
 import time
 from collections.abc import Callable

@@ -11,6 +11,9 @@ The program is started as the console script ``sim_node``, as ``ros2 run drillst
 sim_node`` (the launcher ``lib/drillstring_sim/sim_node``), by ``ros2 launch drillstring_sim
 sim.launch.py``, or as ``python -m drillstring_sim.node.launch`` (the tests, the HIL runner,
 the ``lockstep_sim`` fixture and the bench tools); each imports the node's modules once.
+
+The reference controllers' programs (``softtorque_node``, ``ahc_node``) start here too, for
+the same reason: their stop handlers come before rclpy and the control laws are imported.
 """
 
 from __future__ import annotations
@@ -30,6 +33,22 @@ def main(args: list[str] | None = None) -> int:
     from drillstring_sim.node.startup import main as node_main
 
     return node_main(args)
+
+
+def softtorque_main(args: list[str] | None = None) -> int:
+    """Console script ``softtorque_node``: stop handlers, then the controller node."""
+    install_stop_handlers()
+    from drillstring_sim.node.controllers import softtorque_main as run
+
+    return run(args)
+
+
+def ahc_main(args: list[str] | None = None) -> int:
+    """Console script ``ahc_node``: stop handlers, then the controller node."""
+    install_stop_handlers()
+    from drillstring_sim.node.controllers import ahc_main as run
+
+    return run(args)
 
 
 if __name__ == "__main__":  # python -m drillstring_sim.node.launch
