@@ -27,7 +27,7 @@ from typing import Any
 
 import pytest
 
-from drillstring_sim.hil.processes import NodeProcess, private_ros_env
+from drillstring_sim.hil.processes import NodeProcess, counted_total, private_ros_env
 
 __all__ = ["LockstepSim", "lockstep_sim"]
 
@@ -110,7 +110,7 @@ class LockstepSim:
     @property
     def lockstep_timeouts(self) -> int:
         """How many synchronous waits ended at lockstep_timeout_s (0: every sample answered)."""
-        return 0 if self.sim is None else self.sim.output().count(LOCKSTEP_TIMEOUT_MARK)
+        return 0 if self.sim is None else counted_total(self.sim.output(), "lockstep")
 
     def bag(self) -> Path:
         """The bag folder of the run."""

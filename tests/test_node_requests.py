@@ -236,3 +236,38 @@ def test_refused_requests_and_rejected_inputs_are_counted_once(
     # each refusal's line says what was asked and why
     assert re.search(r"refused lifecycle transition: id 3 not available in state active", log)
     assert "Trying to set a read-only parameter" in log and "no_such_parameter" in log
+
+
+def test_lockstep_timeouts_are_counted_on_diagnostics_and_in_the_log(
+    start_node: Any, tmp_path: Path
+) -> None:
+    """Each synchronous wait that ends at lockstep_timeout_s counts once on /diagnostics and in
+    the log (the log had one throttled line a second: five timeouts a second were one line)."""
+    from drillstring_sim.bag import read_bag
+    from drillstring_sim.hil.processes import counted_total
+
+    node = start_node(
+        "-p",
+        COARSE,
+        "-p",
+        "clock_mode:=lockstep",
+        "-p",
+        "lockstep_wait_for:=[rotary_speed_cmd]",
+        "-p",
+        "lockstep_timeout_s:=0.2",
+        "-p",
+        f"bag_dir:={tmp_path / 'bags'}",
+    )
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while counted_total(node.output(), "lockstep") < 1:
+        assert node.proc.poll() is None and time.monotonic() < deadline, node.output()
+        time.sleep(0.1)
+    time.sleep(3.0)  # no controller answers: about five timeouts a second
+    assert node.stop(signal.SIGTERM) == 0
+    log = node.output()
+    bag = next(p for p in (tmp_path / "bags").iterdir() if p.is_dir())
+    last = read_bag(bag, ["/diagnostics"])["/diagnostics"].messages[-1]
+    clock = next(st for st in last.status if st.name == "drillstring_sim: clock")
+    timeouts = int({kv.key: kv.value for kv in clock.values}["lockstep_timeouts"])
+    assert timeouts >= 10, log[-2000:]
+    assert counted_lines(log)["lockstep"] == (timeouts, timeouts), log[-2000:]

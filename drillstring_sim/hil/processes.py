@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -21,6 +22,7 @@ from typing import Any
 __all__ = [
     "NODE_MODULES",
     "NodeProcess",
+    "counted_total",
     "private_ros_env",
     "ros_param_args",
 ]
@@ -32,6 +34,15 @@ NODE_MODULES: dict[str, list[str]] = {
     "ahc_node": ["-m", "drillstring_sim.node.controllers", "ahc_node"],
     "example_controller": ["-m", "drillstring_sim.node.example_controller"],
 }
+
+
+def counted_total(log: str, subject: str) -> int:
+    """How many events of ``subject`` a node's log counts: the ``N`` of its last counted line
+    ``<subject>: ... (+n, N in all)`` (sim_node logs repeated events once per episode with
+    counts, node/diagnostics.CountedLog), 0 when there is none. E.g. ``lockstep``: the
+    synchronous waits that ended at lockstep_timeout_s."""
+    pattern = re.compile(rf"\]: {re.escape(subject)}: .*\(\+\d+, (\d+) in all\)\s*$", re.M)
+    return max((int(n) for n in pattern.findall(log)), default=0)
 
 
 def private_ros_env(domain_id: int | None = None, base: Mapping[str, str] | None = None) -> dict:

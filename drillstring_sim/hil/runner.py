@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from drillstring_sim.hil.kpis import KPI_KEYS, kpis_from_bag
-from drillstring_sim.hil.processes import NodeProcess, private_ros_env
+from drillstring_sim.hil.processes import NodeProcess, counted_total, private_ros_env
 from drillstring_sim.hil.scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = ["HilError", "register", "run_scenario"]
@@ -127,7 +127,7 @@ def run_once(
     kpis["wall_s"] = wall_s
     kpis["clock_mode"] = clock_mode
     kpis["lockstep_wait_for"] = wait_for
-    kpis["lockstep_timeouts"] = log.count(LOCKSTEP_TIMEOUT_MARK)
+    kpis["lockstep_timeouts"] = counted_total(log, "lockstep")
     kpis["bag"] = str(_bag_folder(run_dir).relative_to(out_dir))
     kpis["controllers"] = [c.node for c in scn.controllers] if controlled else []
     return kpis

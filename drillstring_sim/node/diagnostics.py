@@ -566,6 +566,7 @@ class NodeHealth:
         # rejected inputs (key: resolved topic) and refused requests, logged once with counts
         self.rejections = CountedLog(log.warning)
         self.requests = RequestLog(log)
+        self.timeouts = CountedLog(log.warning)  # synchronous lockstep waits that timed out
 
     # incompatible QoS --------------------------------------------------------------------------
 
@@ -678,3 +679,4 @@ class NodeHealth:
         self._changes.update(statuses)
         self.rejections.flush(force=final)
         self.requests.flush(force=final)
+        self.timeouts.flush(force=final)

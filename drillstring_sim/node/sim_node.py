@@ -64,7 +64,6 @@ from drillstring_sim.node.state import (
 from drillstring_sim.node.stop_signals import install_stop_handlers
 
 DIAGNOSTICS_PERIOD_S = 1.0
-WARN_THROTTLE_S = 1.0
 POLL_WAIT_S = 0.01  # longest sleep of the stepping loop while it takes the inputs (input_poll.py)
 LOOP_WAIT_S = 0.1  # longest sleep of the stepping loop between two housekeeping passes
 STEP_TIMEOUT_S = 30.0  # ~/step answers failure when its periods are not done in time
@@ -607,13 +606,13 @@ class SimNode:
                     if pending is not None:
                         self._publish_pending(pending)
                         pending = None
-                    if grant.timed_out:
-                        self.log.warning(
-                            "lockstep: no new message on "
+                    if grant.timed_out:  # counted on /diagnostics, logged once with counts
+                        self.health.timeouts.note(
+                            "lockstep",
+                            "no new message on "
                             + ", ".join(self.resolved[t] for t in grant.timed_out)
                             + f" within lockstep_timeout_s = {p.lockstep_timeout_s:g} s; "
                             "stepping with the inputs held",
-                            throttle_duration_sec=WARN_THROTTLE_S,
                         )
                     try:
                         out, newest = self._step(StepInputs, SolverError)
@@ -736,8 +735,8 @@ class SimNode:
             self._publish_diagnostics(final=True)
         except Exception as exc:  # a destroyed publisher or context: the log lines still come
             self.log.warning(f"no final /diagnostics report: {one_line(exc)}")
-            self.health.rejections.flush(force=True)
-            self.health.requests.flush(force=True)
+            for counted in (self.health.rejections, self.health.requests, self.health.timeouts):
+                counted.flush(force=True)
 
     def _publish_diagnostics(self, error: str | None = None, final: bool = False) -> None:
         """One /diagnostics report (diagnostics.NodeHealth), published and recorded."""
