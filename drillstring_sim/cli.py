@@ -19,6 +19,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "drillstring_sim.node.replay",
     "drillstring_sim.node.resim",
     "drillstring_sim.bench.soak",
+    "drillstring_sim.bench.chaos",
     "drillstring_sim.analysis.cli",
     "drillstring_sim.validation.cli",
     "drillstring_sim.sweep.cli",
