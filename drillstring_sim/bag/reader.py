@@ -2,8 +2,9 @@
 
 :func:`read_bag` deserialises every message with rclpy (the message classes of the installed ROS
 packages); :func:`read_float64` decodes ``std_msgs/msg/Float64`` topics straight from their CDR
-bytes, which is about a hundred times faster for long records. :func:`bag_info` gives what
-``ros2 bag info`` prints.
+bytes, which is about a hundred times faster for long records. :func:`iter_messages` streams the
+raw messages of some topics in file order without holding the bag in memory (an hour at 100 Hz
+is millions of messages). :func:`bag_info` gives what ``ros2 bag info`` prints.
 """
 
 from __future__ import annotations
@@ -177,6 +178,15 @@ def _resolve(
     if channel is None or (topics and channel.topic not in topics):
         return None
     return schemas.get(channel.schema_id), channel
+
+
+def iter_messages(path: Path | str, topics: Collection[str]) -> Iterator[tuple[str, int, bytes]]:
+    """``(topic, log time ns, CDR bytes)`` of every message of ``topics``, in file order (the
+    order the recorder wrote them: log-time order per topic for a bag written by one writer),
+    each chunk checked against its CRC; one chunk in memory at a time."""
+    wanted = set(topics)
+    for _, channel, message in _iter_raw(path, wanted):
+        yield channel.topic, message.log_time, message.data
 
 
 def read_raw(path: Path | str) -> list[tuple[Schema | None, Channel, Message]]:

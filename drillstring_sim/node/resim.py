@@ -17,6 +17,8 @@ every message is bit-identical).
 from __future__ import annotations
 
 import argparse
+import collections
+import itertools
 import math
 import struct
 import sys
@@ -161,16 +163,20 @@ def find_config_topic(series: dict[str, Any]) -> str | None:
 
 def load_session(bag: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """The recorded session of a sim_node bag (config, node parameters, namespace, resolved
-    topic names, time base), and its series."""
-    from drillstring_sim.bag import BagError, read_bag
+    topic names, time base), and the series of its String topics (``sim/config``,
+    ``sim/events``: small; the per-period topics are streamed by :func:`resimulate`)."""
+    from drillstring_sim.bag import BagError, bag_info, read_bag
 
     try:
-        series = read_bag(bag)
+        info = bag_info(bag)
+        strings = [t.name for t in info.topics if t.msg_type == "std_msgs/msg/String"]
+        series = read_bag(bag, strings)
     except BagError as exc:
         raise ResimError(
             f"cannot read bag {str(bag)!r}: {exc} (a bag whose recorder was killed needs "
             "'drillstring-sim bag repair' first)"
         ) from exc
+    counts = {t.name: t.message_count for t in info.topics}
     config_topic = find_config_topic(series)
     if config_topic is None:
         raise ResimError(
@@ -187,7 +193,7 @@ def load_session(bag: Path) -> tuple[dict[str, Any], dict[str, Any]]:
         names[STEP_INPUTS_TOPIC] = prefix + STEP_INPUTS_TOPIC
         names[EVENTS_TOPIC] = prefix + EVENTS_TOPIC
     step_topic = names.get(STEP_INPUTS_TOPIC, STEP_INPUTS_TOPIC)
-    if step_topic not in series or not len(series[step_topic]):
+    if not counts.get(step_topic):
         raise ResimError(f"bag {str(bag)!r} has no {step_topic}: it was not recorded by sim_node")
     recorded = {
         "config": session["config"],
@@ -196,8 +202,39 @@ def load_session(bag: Path) -> tuple[dict[str, Any], dict[str, Any]]:
         "topics": {str(k): str(v) for k, v in names.items()},
         "time_base_ns": int(session.get("time_base_ns", 0) or 0),
         "config_topic": config_topic,
+        "counts": counts,
     }
     return recorded, series
+
+
+class _Recorded:
+    """The recorded messages of some topics, streamed from the bag in file order: the next one
+    of a topic is read on demand, the messages of other topics read on the way are kept until
+    asked for (the topics of a period lie close together in the file)."""
+
+    def __init__(self, bag: Path, topics: set[str]) -> None:
+        from drillstring_sim.bag import iter_messages
+
+        self._stream = iter_messages(bag, topics)
+        self._queues: dict[str, collections.deque[bytes]] = {t: collections.deque() for t in topics}
+        self._last_t: dict[str, int] = {}
+
+    def next(self, topic: str) -> bytes | None:
+        """The next recorded message of ``topic`` (CDR bytes), None after its last."""
+        queue = self._queues[topic]
+        while not queue:
+            item = next(self._stream, None)
+            if item is None:
+                return None
+            name, t_ns, data = item
+            if t_ns < self._last_t.get(name, t_ns):
+                raise ResimError(
+                    f"{name}: messages not in log-time order in the file (a bag not written "
+                    "by one sim_node session?)"
+                )
+            self._last_t[name] = t_ns
+            self._queues[name].append(data)
+        return queue.popleft()
 
 
 def recorded_events(recorded: dict[str, Any], series: dict[str, Any]) -> dict[int, list[dict]]:
@@ -246,6 +283,9 @@ def resimulate(
     atol: float = DEFAULT_ATOL,
 ) -> tuple[list[TopicComparison], int, str | None]:
     """Re-run the session of ``bag``; returns (per-topic comparisons, periods run, failure)."""
+    from rclpy.serialization import deserialize_message
+
+    from drillstring_sim.bag import get_message_class
     from drillstring_sim.model import Simulator, SolverError, StepInputs
 
     recorded, series = load_session(bag)
@@ -260,19 +300,26 @@ def resimulate(
     events = recorded_events(recorded, series)
     time_base_ns = recorded["time_base_ns"]
     step_topic = recorded["topics"].get(STEP_INPUTS_TOPIC, STEP_INPUTS_TOPIC)
-    rows = [np.asarray(m.data, dtype=np.float64) for m in series[step_topic].messages]
     resolved = {t.name: recorded["topics"].get(t.name, t.name) for t in output_topics()}
+    classes = {t.name: t.msg_class for t in output_topics()}
     if compact:
         resolved[STATE_TOPIC] = recorded["topics"].get(STATE_TOPIC, STATE_TOPIC)
-    names = [name for name, full in resolved.items() if full in series]
-    recorded_msgs = {name: series[resolved[name]].messages for name in names}
-    next_index = dict.fromkeys(names, 0)
+        classes[STATE_TOPIC] = get_message_class("std_msgs/msg/Float64MultiArray")
+    counts = recorded["counts"]
+    names = [name for name, full in resolved.items() if counts.get(full)]
+    stream = _Recorded(bag, {step_topic, *(resolved[n] for n in names)})
+    row_class = get_message_class("std_msgs/msg/Float64MultiArray")
+    compared = dict.fromkeys(names, 0)
     identical = dict.fromkeys(names, 0)
     diffs = dict.fromkeys(names, 0.0)
     scale = dict.fromkeys(names, 0.0)
     failure: str | None = None
     done = 0
-    for k, row in enumerate(rows):
+    for k in itertools.count():
+        raw = stream.next(step_topic)
+        if raw is None:
+            break
+        row = np.asarray(deserialize_message(raw, row_class).data, dtype=np.float64)
         for ev in events.get(k, []):
             if ev.get("event") == "snapshot":
                 snapshot = sim.save_state()
@@ -308,15 +355,16 @@ def resimulate(
         if compact:
             produced.append((STATE_TOPIC, state_message(out, stamp_ns)))
         for topic, msg in produced:
-            if topic not in recorded_msgs:
+            if topic not in compared:
                 continue
-            i = next_index[topic]
-            if i >= len(recorded_msgs[topic]):
+            data = stream.next(resolved[topic])
+            if data is None:
                 continue  # the recording stopped before this output was written
-            next_index[topic] = i + 1
-            if message_bits(msg) == message_bits(recorded_msgs[topic][i]):
+            compared[topic] += 1
+            recorded_msg = deserialize_message(data, classes[topic])
+            if message_bits(msg) == message_bits(recorded_msg):
                 identical[topic] += 1
-            ref = numeric_values(recorded_msgs[topic][i])
+            ref = numeric_values(recorded_msg)
             new = numeric_values(msg)
             if ref.shape != new.shape or not np.array_equal(np.isnan(ref), np.isnan(new)):
                 diffs[topic] = math.inf
@@ -329,7 +377,7 @@ def resimulate(
     results = [
         TopicComparison(
             topic=name,
-            compared=next_index[name],
+            compared=compared[name],
             max_abs_diff=diffs[name],
             max_abs_value=scale[name],
             tolerance=rtol * scale[name] + atol,
