@@ -3,11 +3,9 @@
 - :func:`counted_log_lines`: the node's counted log lines (``<subject>: ... (+n, N in all)``,
   :class:`drillstring_sim.node.diagnostics.CountedLog`), summed per subject;
 - :func:`tracebacks`: Python tracebacks in a log;
-- :func:`classify_bag_inputs`: every input message in the bag checked as the node checks it
-  (``topics.parse_input`` with the recorded configuration's ranges): valid and invalid per topic;
-- :func:`final_diagnostics`: the node's last /diagnostics report in the bag (recorded at the
-  stop, after the drain) as ``{status name: {key: value}}``;
-- :func:`bag_events`: the markers of ``sim/events``.
+- :func:`scan_bag`: streamed through the bag, every input message checked as the node checks
+  it (``topics.parse_input`` with the recorded configuration's ranges), the node's last
+  /diagnostics report (recorded at the stop, after the drain), the markers of ``sim/events``;
 
 and :func:`judge`, every invariant of a finished run (:class:`Invariant`) into its report.
 No ROS graph here: only what the run recorded, and files (the bag through its reader).
@@ -58,10 +56,8 @@ def tracebacks(text: str) -> int:
     return text.count(TRACEBACK)
 
 
-def read_session(bag: Path) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The sim_node session of a bag (its ``sim/config``, under any namespace) and the bag's
-    series of the session's inputs, ``/diagnostics`` and ``sim/events`` (not the outputs)."""
-    from drillstring_sim import topics as tp
+def read_session(bag: Path) -> dict[str, Any]:
+    """The sim_node session of a bag (its ``sim/config``, under any namespace)."""
     from drillstring_sim.bag import bag_info, read_bag
 
     names = {t.name for t in bag_info(bag).topics}
@@ -69,11 +65,7 @@ def read_session(bag: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     if config_topic is None:
         raise ValueError(f"bag {bag} has no sim/config")
     config = read_bag(bag, [config_topic])[config_topic]
-    session = yaml.safe_load(config.messages[0].data)
-    topics = {str(k): str(v) for k, v in (session.get("topics") or {}).items()}
-    wanted = [topics.get(s.name, s.resolved()) for s in tp.INPUT_TOPICS]
-    wanted += [topics.get("/diagnostics", "/diagnostics"), topics.get("/sim/events", "")]
-    return session, read_bag(bag, [n for n in wanted if n in names])
+    return yaml.safe_load(config.messages[0].data)
 
 
 def input_limits(config: dict[str, Any]) -> dict[str, float]:
@@ -91,51 +83,62 @@ def input_limits(config: dict[str, Any]) -> dict[str, float]:
     return dict(InputLimits.from_config(cfg).range_abs)
 
 
-def classify_bag_inputs(
-    series: dict[str, Any], topics: dict[str, str], limits: dict[str, float]
-) -> dict[str, dict[str, int]]:
-    """Per resolved input topic: ``{"valid": n, "invalid": n}`` of the bag's messages, each
-    checked as the node checks it. ``topics``: table name -> resolved name."""
+@dataclass
+class BagScan:
+    """What :func:`scan_bag` found: the inputs checked as the node checks them, the node's
+    last /diagnostics report (``{status name: {key: value}}``), the sim/events markers."""
+
+    inputs: dict[str, dict[str, int]]  # resolved topic -> {"valid": n, "invalid": n}
+    final: dict[str, dict[str, str]]
+    events: list[dict[str, Any]]
+
+
+def scan_bag(bag: Path, session: dict[str, Any], node_name: str) -> BagScan:
+    """Stream the bag's inputs, /diagnostics and sim/events (one message in memory at a
+    time): every input message checked with ``topics.parse_input`` and the recorded
+    configuration's ranges, the last /diagnostics report of ``node_name`` (the node records
+    one at the stop, after the drain), the markers."""
+    from rclpy.serialization import deserialize_message
+
     from drillstring_sim import topics as tp
+    from drillstring_sim.bag import bag_info, get_message_class, iter_messages
 
-    out: dict[str, dict[str, int]] = {}
-    for spec in tp.INPUT_TOPICS:
-        name = topics.get(spec.name, spec.resolved())
-        counts = {"valid": 0, "invalid": 0}
-        for msg in series[name].messages if name in series else []:
+    names = {str(k): str(v) for k, v in (session.get("topics") or {}).items()}
+    limits = input_limits(session["config"])
+    specs = {names.get(s.name, s.resolved()): s for s in tp.INPUT_TOPICS}
+    diag_topic = names.get("/diagnostics", "/diagnostics")
+    events_topic = names.get("/sim/events", "/sim/events")
+    present = {t.name for t in bag_info(bag).topics}
+    inputs = {name: {"valid": 0, "invalid": 0} for name in specs}
+    final: dict[str, dict[str, str]] = {}
+    events: list[dict[str, Any]] = []
+    diag_class = get_message_class("diagnostic_msgs/msg/DiagnosticArray")
+    string_class = get_message_class("std_msgs/msg/String")
+    wanted = (set(specs) | {diag_topic, events_topic}) & present
+    for topic, _, data in iter_messages(bag, wanted):
+        if topic in specs:
+            spec = specs[topic]
             try:
-                tp.parse_input(spec.name, msg, limits)
-                counts["valid"] += 1
+                tp.parse_input(spec.name, deserialize_message(data, spec.msg_class), limits)
+                inputs[topic]["valid"] += 1
             except ValueError:
-                counts["invalid"] += 1
-        out[name] = counts
-    return out
-
-
-def final_diagnostics(series: Any, node_name: str) -> dict[str, dict[str, str]]:
-    """The last /diagnostics report of ``node_name`` (key ``node``) in a recorded series."""
-    for arr in reversed(series.messages):
-        found: dict[str, dict[str, str]] = {}
-        for st in arr.status:
-            values = {kv.key: kv.value for kv in st.values}
-            if values.get("node") == node_name:
-                found[st.name] = values
-        if found:
-            return found
-    return {}
-
-
-def bag_events(series: Any) -> list[dict[str, Any]]:
-    """The ``sim/events`` markers of a recorded series, in order."""
-    out = []
-    for msg in series.messages if series is not None else []:
-        try:
-            ev = yaml.safe_load(msg.data)
-        except yaml.YAMLError:
-            continue
-        if isinstance(ev, dict):
-            out.append(ev)
-    return out
+                inputs[topic]["invalid"] += 1
+        elif topic == diag_topic:
+            found: dict[str, dict[str, str]] = {}
+            for st in deserialize_message(data, diag_class).status:
+                values = {kv.key: kv.value for kv in st.values}
+                if values.get("node") == node_name:
+                    found[st.name] = values
+            if found:
+                final = found
+        else:
+            try:
+                ev = yaml.safe_load(deserialize_message(data, string_class).data)
+            except yaml.YAMLError:
+                continue
+            if isinstance(ev, dict):
+                events.append(ev)
+    return BagScan(inputs, final, events)
 
 
 def _read_json(path: Path) -> dict[str, Any]:
@@ -327,15 +330,13 @@ def _check_bag(self: Any, node_log: str, records: list[Any]) -> None:
         )
     )
     try:
-        session, series = read_session(bag)
+        session = read_session(bag)
+        scan = scan_bag(bag, session, self.node_name)
     except (BagError, ValueError, KeyError) as exc:
         add(Invariant("session readable", False, str(exc)))
         return
-    topics = {str(k): str(v) for k, v in (session.get("topics") or {}).items()}
-    limits = input_limits(session["config"])
-    in_bag = classify_bag_inputs(series, topics, limits)
-    diag_topic = topics.get("/diagnostics", "/diagnostics")
-    final = final_diagnostics(series[diag_topic], self.node_name) if diag_topic in series else {}
+    in_bag, final = scan.inputs, scan.final
+    r.events = dict(Counter(str(e.get("event")) for e in scan.events))
     counted = counted_log_lines(node_log)
     inputs = final.get("drillstring_sim: inputs", {})
     rows, agree = [], True
