@@ -63,7 +63,7 @@ def test_counted_log_lines_add_up_to_the_count() -> None:
         clock.t += 0.5
         log.note("rejected input on /x", "value is inf (not finite)")
         log.flush()
-    assert len(lines) == 5, lines  # its first line, and one 10 s later
+    assert len(lines) == 4, lines  # one episode with the 1e9: a line 10 s after its start
     log.note("rejected input on /y", "r")
     log.flush(force=True)  # the stop: every pending count
     parsed = counted_lines("\n".join(f"[W] [n]: {line}" for line in lines))

@@ -96,6 +96,9 @@ class ChaosReport:
     calls: dict[str, dict[str, int]] = field(default_factory=dict)  # what -> ok/refused/...
     latency_max_s: float = 0.0
     latency_max_starving_s: float = 0.0
+    latency_p50_s: float = math.nan
+    latency_p99_s: float = math.nan
+    host_stall_max_s: float = 0.0  # the longest the host did not run the bench (HostCanary)
     controller_faults: dict[str, int] = field(default_factory=dict)
     starved_s: float = 0.0
     clock_mode_switches: dict[str, int] = field(default_factory=dict)
@@ -112,6 +115,7 @@ class ChaosReport:
     resim_periods: int = 0
     invariants: list[Invariant] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    records: list[dict[str, Any]] = field(default_factory=list)  # every call (chaos.json)
 
     @property
     def ok(self) -> bool:
@@ -150,6 +154,9 @@ class ChaosReport:
             + f"; starved {self.starved_s:.1f} s; sim/events: "
             + (", ".join(f"{k} {v}" for k, v in self.events.items()) or "none")
             + f"; lockstep timeouts (node) {self.lockstep_timeouts}",
+            f"  answer times outside steps: median {self.latency_p50_s * 1e3:.0f} ms, p99 "
+            f"{self.latency_p99_s * 1e3:.0f} ms, max {self.latency_max_s * 1e3:.0f} ms "
+            f"({self.latency_max_starving_s * 1e3:.0f} ms while starved)",
             f"  RSS {self.rss_warmup_mib:.1f} MiB after the warm-up, {self.rss_end_mib:.1f} MiB "
             f"at the end, {self.rss_growth_mib_per_h:+.2f} MiB/h; CPU idle "
             f"{self.cpu_idle_cores:.2f} cores, storm {self.cpu_storm_cores:.2f}, after "
@@ -494,7 +501,7 @@ class _Run:
         import rclpy
 
         if self.storm is not None:
-            self.storm.stop()
+            self.storm.close()
         for child in [self.inputs, *(self.controllers.procs.values() if self.controllers else [])]:
             if child is not None and child.alive():
                 child.stop(signal.SIGKILL if self.interrupted.is_set() else signal.SIGINT)

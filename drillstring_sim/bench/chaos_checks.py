@@ -17,10 +17,11 @@ import json
 import math
 import re
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from drillstring_sim.bench.chaos_plan import CONTROLLERS, STALE_TIMEOUT_MAX_S, silence_windows
@@ -209,9 +210,16 @@ def judge(self: Any, t_storm: float, t_end: float) -> None:
     timed = [c for c in records if c.via == "service"]
     unanswered = [c for c in records if c.ok is None]
     free = [c for c in timed if not c.in_step and c.latency_s is not None]
-    slow = [c for c in free if c.latency_s > ANSWER_LIMIT_S]
+    slow = [c for c in free if c.latency_s - c.host_stall_s > ANSWER_LIMIT_S]
+    late = [c for c in free if c.latency_s > ANSWER_LIMIT_S]
     lat = [c.latency_s for c in free]
     r.latency_max_s = max(lat, default=0.0)
+    if lat:
+        r.latency_p50_s = float(np.percentile(lat, 50))
+        r.latency_p99_s = float(np.percentile(lat, 99))
+    r.records = [asdict(c) for c in records]
+    canary = self.storm.canary if self.storm is not None else None
+    r.host_stall_max_s = canary.worst() if canary is not None else 0.0
     r.latency_max_starving_s = max((c.latency_s for c in free if c.starving), default=0.0)
     add(
         Invariant(
@@ -219,8 +227,13 @@ def judge(self: Any, t_storm: float, t_end: float) -> None:
             not unanswered and not slow,
             f"{len(records)} calls, {len(unanswered)} unanswered; {len(free)} timed outside "
             f"a step: max {r.latency_max_s:.3f} s ({r.latency_max_starving_s:.3f} s while "
-            f"starved), {len(slow)} over {ANSWER_LIMIT_S:g} s"
-            + "".join(f"; slow: {c.what} at {c.sent_s:.1f} s {c.latency_s:.2f} s" for c in slow[:3])
+            f"starved), {len(late)} over {ANSWER_LIMIT_S:g} s, {len(slow)} of them by more than "
+            f"the host's stalls (the worst {r.host_stall_max_s:.2f} s)"
+            + "".join(
+                f"; slow: {c.what} at {c.sent_s:.1f} s {c.latency_s:.2f} s "
+                f"(host {c.host_stall_s:.2f} s)"
+                for c in slow[:3]
+            )
             + "".join(f"; unanswered: {c.what} at {c.sent_s:.1f} s" for c in unanswered[:3]),
         )
     )

@@ -31,6 +31,8 @@ from drillstring_sim.bench.chaos_ros import Monitor, cli_lifecycle_set, cli_para
 CALL_TIMEOUT_S = 10.0  # a call with no answer by then is unanswered (a hang)
 LONG_CALL_TIMEOUT_S = 45.0  # ~/step, reset, snapshot, restore: the node's own limit is 30 s
 POOL_THREADS = 12
+# parameters that change when and how the node steps (a stall keeps them while it lasts)
+CLOCK_PARAMS = ("clock_mode", "lockstep_wait_for", "lockstep_timeout_s", "lockstep_periods")
 SPIN = (
     "import signal, sys\n"
     "signal.signal(signal.SIGTERM, lambda *a: sys.exit(0))\n"
@@ -148,6 +150,45 @@ class Child:
         return self.log_path.read_text(errors="replace")
 
 
+class HostCanary:
+    """How long the host kept this process from running: a thread that sleeps ``period_s``
+    and records how much later it woke (a loaded machine of 2 cores shared by a team runs
+    every process late now and then; a call answered late only by that much did not hang).
+    """
+
+    def __init__(self, period_s: float = 0.01, min_delay_s: float = 0.02) -> None:
+        self.period_s = period_s
+        self.min_delay_s = min_delay_s
+        self._lock = threading.Lock()
+        self._delays: list[tuple[float, float]] = []  # (woke at, how late), late ones only
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="chaos_canary", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            t = time.monotonic()
+            time.sleep(self.period_s)
+            now = time.monotonic()
+            late = now - t - self.period_s
+            if late >= self.min_delay_s:
+                with self._lock:
+                    self._delays.append((now, late))
+
+    def stalled(self, t0: float, t1: float) -> float:
+        """Seconds of [t0, t1] (monotonic) the host did not run this process."""
+        with self._lock:
+            return sum(min(late, now - t0) for now, late in self._delays if t0 < now <= t1 + 0.05)
+
+    def worst(self) -> float:
+        with self._lock:
+            return max((late for _, late in self._delays), default=0.0)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(1.0)
+
+
 @dataclass
 class CallRecord:
     """One request of the bench to the node and what came of it."""
@@ -164,6 +205,7 @@ class CallRecord:
     starving: bool = False
     node_saw: bool = True  # False: refused by the CLI itself (never reached the node)
     expected: bool | None = None  # the plan's expectation for a parameter set
+    host_stall_s: float = 0.0  # of the latency: the host ran nothing of the bench (HostCanary)
 
 
 @dataclass
@@ -300,11 +342,15 @@ class Storm:
         self.incompatible_subscriptions = 0
         self.stalls: list[StallRecord] = []
         self.starved_s = 0.0
+        # held by a synchronous-lockstep stall while it lasts: the actions that would change
+        # the clock under it (mode, lockstep settings, pause, lifecycle) wait for its end
+        self._clock_owner = threading.RLock()
         self._steps_in_flight = 0
         self._starving = False
         self._starve_lock = threading.Lock()
         self._stop = threading.Event()
         self._pool = ThreadPoolExecutor(POOL_THREADS, thread_name_prefix="chaos")
+        self.canary: HostCanary | None = HostCanary()
         self._thread: threading.Thread | None = None
 
     # the scheduler -----------------------------------------------------------------------------
@@ -331,10 +377,30 @@ class Storm:
             self._thread.join(timeout_s)
         self._pool.shutdown(wait=True, cancel_futures=True)
 
+    def close(self) -> None:
+        """The end of the run: the canary too."""
+        self.stop()
+        if self.canary is not None:
+            self.canary.stop()
+
     def now_s(self) -> float:
         return time.monotonic() - self.t0
 
     def _run(self, action: Action) -> None:
+        a = action.args
+        clocky = (
+            action.kind == "lifecycle"
+            or (action.kind == "service" and a["name"] == "pause")
+            or (action.kind == "param" and a["name"] in CLOCK_PARAMS)
+        )
+        owned = clocky and self._clock_owner.acquire(timeout=CALL_TIMEOUT_S)
+        try:
+            self._do(action)
+        finally:
+            if owned:
+                self._clock_owner.release()
+
+    def _do(self, action: Action) -> None:
         try:
             a = action.args
             if action.kind == "service":
@@ -363,6 +429,9 @@ class Storm:
                 )
 
     def _record(self, rec: CallRecord) -> CallRecord:
+        if rec.latency_s is not None and self.canary is not None:
+            t1 = time.monotonic()
+            rec.host_stall_s = self.canary.stalled(t1 - rec.latency_s, t1)
         with self.lock:
             self.records.append(rec)
         return rec
@@ -501,6 +570,7 @@ class Storm:
             with self.lock:
                 self.faults["sync_stall skipped (busy)"] += 1
             return
+        self._clock_owner.acquire()
         try:
             self.param("lockstep_timeout_s", timeout_s, "service", True)
             self.param("lockstep_wait_for", [CONTROLLERS[name]], "service", True)
@@ -518,6 +588,7 @@ class Storm:
                 self.stalls.append(rec)
                 self.faults["sync_stall"] += 1
         finally:
+            self._clock_owner.release()
             lock.release()
 
     def subscriber(self, a: dict[str, Any]) -> None:

@@ -385,14 +385,15 @@ class CountedLog:
     """Log a repeated event once per episode, with counts (see the module docstring).
 
     :meth:`note` counts one event (thread-safe) of a subject ``what`` (e.g. ``rejected input
-    on /wob``) for a ``reason``. Events of one subject whose reasons differ only in their
-    numbers are one kind: the first event of an episode of a kind is logged at once,
-    ``<what>: <reason> (+1, N in all)``; the following ones are counted and logged by
-    :meth:`flush` (the stepping loop calls it with each /diagnostics report, and at the stop
-    with ``force``) as one line ``<what>: n more in T s, last: <reason> (+n, N in all)`` when
-    the episode has ended (``quiet_s`` without an event of its kind), every ``remind_s`` while
-    it lasts, or when forced. ``N`` is the subject's total so far: the ``+n`` of a subject's
-    lines add up to the last line's ``N``.
+    on /wob``) for a ``reason``. The first event of an episode is logged at once, ``<what>:
+    <reason> (+1, N in all)``; the following ones are counted and logged by :meth:`flush` (the
+    stepping loop calls it with each /diagnostics report, and at the stop with ``force``) as
+    one line ``<what>: n more in T s, last: <reason> (+n, N in all)`` when the episode has
+    ended (``quiet_s`` without an event), every ``remind_s`` while it lasts, or when forced.
+    ``N`` is the subject's total so far: the ``+n`` of a subject's lines add up to the last
+    line's ``N``. An episode is the subject's (a storm of mixed bad values is one), or with
+    ``by_reason`` the subject's for each reason up to its numbers (refused requests, rare and
+    each worth its own first line: a read-only parameter, an unknown transition, ...).
     """
 
     def __init__(
@@ -401,11 +402,13 @@ class CountedLog:
         quiet_s: float = COUNTED_QUIET_S,
         remind_s: float = COUNTED_REMIND_S,
         clock: Callable[[], float] = time.monotonic,
+        by_reason: bool = False,
     ) -> None:
         self._emit = emit
         self._quiet = quiet_s
         self._remind = remind_s
         self._clock = clock
+        self._by_reason = by_reason
         self._lock = threading.Lock()
         self._kinds: dict[tuple[str, str], _Episode] = {}
         self._totals: dict[str, int] = {}
@@ -415,7 +418,7 @@ class CountedLog:
         now = self._clock()
         line = None
         with self._lock:
-            key = (what, _shape(reason))
+            key = (what, _shape(reason) if self._by_reason else "")
             e = self._kinds.get(key)
             if e is None:
                 e = self._kinds[key] = _Episode(what)
@@ -480,7 +483,7 @@ class RequestLog:
         self.calls: dict[str, int] = dict.fromkeys(REQUEST_NAMES, 0)
         self.refused: dict[str, int] = dict.fromkeys(REQUEST_NAMES, 0)
         self._last: dict[str, str] = {}
-        self._counted = counted or CountedLog(log.warning)
+        self._counted = counted or CountedLog(log.warning, by_reason=True)
 
     def record(self, name: str, ok: bool, reason: str = "") -> None:
         """One request ``name`` (a :data:`REQUEST_NAMES` entry), granted or refused with
