@@ -49,7 +49,9 @@ if TYPE_CHECKING:  # imported where used: the program installs its stop handlers
 
 __all__ = ["AhcNode", "ControllerNode", "SoftTorqueNode", "ahc_main", "softtorque_main"]
 
-CONFIG_TOPIC = "/sim/config"
+# relative, as the simulator publishes it: /sim/config, or /rig1/sim/config for the controller
+# of a rig in namespace rig1 (an absolute name found no namespaced simulator)
+CONFIG_TOPIC = "sim/config"
 JOINT_STATES_TOPIC = "joint_states"
 MOTION_TOPIC = "platform/motion"  # node/motion.py
 LOG_THROTTLE_S = 5.0
@@ -127,6 +129,7 @@ class ControllerNode:
         self.pub = node.create_publisher(Float64, self.COMMAND_TOPIC, qos_profile_sensor_data)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.config_sub = node.create_subscription(String, CONFIG_TOPIC, self._on_config, latched)
+        self.config_topic = node.resolve_topic_name(CONFIG_TOPIC)
         self.sensor_qos = qos_profile_sensor_data
         # wall-clock timer: with use_sim_time the ROS clock stands still until /clock runs
         self._initial_timer = node.create_timer(
@@ -144,9 +147,9 @@ class ControllerNode:
             config = session["config"]
             self.law = self.build_law(config)
         except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
-            self.log.error(f"cannot tune from {CONFIG_TOPIC}: {exc}")
+            self.log.error(f"cannot tune from {self.config_topic}: {exc}")
             return
-        self.log.info(f"tuned from {CONFIG_TOPIC}: {self.describe_gains()}")
+        self.log.info(f"tuned from {self.config_topic}: {self.describe_gains()}")
 
     def build_law(self, config: dict) -> SampledController:
         """The control law tuned from the resolved configuration mapping."""
@@ -187,7 +190,7 @@ class ControllerNode:
     def sample(self, stamp_ns: int, measurements: dict[str, float]) -> None:
         """One sample of the plant: check its age, run the law, publish the command."""
         if self.law is None:
-            self._throttled("config", f"sample ignored: no {CONFIG_TOPIC} received yet")
+            self._throttled("config", f"sample ignored: no {self.config_topic} received yet")
             return
         t_s = stamp_ns * 1e-9
         now_s = self.node.get_clock().now().nanoseconds * 1e-9
@@ -416,7 +419,8 @@ def _main(cls: type[ControllerNode], args: list[str] | None) -> int:
         )
         adapter = cls(node)
         node.get_logger().info(
-            f"waiting for {CONFIG_TOPIC}; publishing {node.resolve_topic_name(cls.COMMAND_TOPIC)}"
+            f"waiting for {adapter.config_topic}; publishing "
+            f"{node.resolve_topic_name(cls.COMMAND_TOPIC)}"
         )
         executor = SingleThreadedExecutor()
         executor.add_node(node)
