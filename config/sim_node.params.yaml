@@ -95,6 +95,18 @@
     # Record every input and output message to an MCAP bag (rosbag2 layout). Allowed: true or false.
     record: true
 
+    # Put before every TF frame id the node names (sea_level, rig_floor, bit), as
+    # robot_state_publisher's frame_prefix: e.g. 'rig1/' for one of several rigs in a TF tree;
+    # 'world', the fixed frame they share, is never prefixed. Letters, digits, '_' and '/', not
+    # starting with '/'. Allowed: a string.
+    frame_prefix: ''
+
+    # Publish /clock. false: another simulator of the domain publishes it (one /clock per domain, as
+    # ROS expects) and its controllers follow that clock; run this node in real time x1 then, so
+    # that its sim time follows the wall clock like the other's (the node warns at start otherwise).
+    # Allowed: true or false.
+    publish_clock: true
+
     # An input with no message for longer than this (s), after its first, is stale: its last value
     # is held and /diagnostics warns. Allowed: a number in [0.01, 3600].
     stale_timeout_s: 1.0

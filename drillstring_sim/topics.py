@@ -441,7 +441,9 @@ def stamp_from_ns(t_ns: int) -> Time:
     return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 
 
-def lateral_profile_message(out: Any, stamp_ns: int | None = None) -> Path:
+def lateral_profile_message(
+    out: Any, stamp_ns: int | None = None, frame: str = PROFILE_FRAME
+) -> Path:
     """``seawater/lateral_profile``: nav_msgs/Path in frame ``sea_level`` (REP-103).
 
     Each pose is one seawater-section node: ``x = u``, ``y = -v``, ``z = -depth``, identity
@@ -457,12 +459,12 @@ def lateral_profile_message(out: Any, stamp_ns: int | None = None) -> Path:
     t = stamp(out.t_s) if stamp_ns is None else stamp_from_ns(stamp_ns)
     msg = Path()
     msg.header.stamp = t
-    msg.header.frame_id = PROFILE_FRAME
+    msg.header.frame_id = frame
     poses = []
     for depth, ux, vy in zip(z, u, v, strict=True):
         pose = PoseStamped()
         pose.header.stamp = t
-        pose.header.frame_id = PROFILE_FRAME
+        pose.header.frame_id = frame
         pose.pose.position.x = ux
         pose.pose.position.y = -vy
         pose.pose.position.z = -depth
@@ -554,6 +556,7 @@ def outputs_to_messages(
     include_profile: bool,
     stamp_ns: int | None = None,
     only: frozenset[str] | None = None,
+    frame_prefix: str = "",
 ) -> list[tuple[str, Any]]:
     """One output period as ``[(topic name, message), ...]`` in table order.
 
@@ -563,7 +566,8 @@ def outputs_to_messages(
     ``sim/applied_inputs`` are ``stamp_ns`` (default: the model time ``out.t_s``). ``only``:
     just these topics (and the profile if ``include_profile``), e.g. a spread schedule's share
     of a period (node/state.py, CardSchedule). ``/diagnostics`` and ``/clock`` have their own
-    functions.
+    functions. ``frame_prefix`` goes before every frame id (``rig1/bit``: the node's
+    ``frame_prefix`` parameter, for several rigs in one TF tree).
     """
     t = stamp(out.t_s) if stamp_ns is None else stamp_from_ns(stamp_ns)
     result: list[tuple[str, Any]] = []
@@ -578,16 +582,24 @@ def outputs_to_messages(
             result.append((name, Bool(data=bool(getattr(out, _BOOL_OUTPUTS[name])))))
         elif name == "seawater/lateral_profile":
             if include_profile:
-                result.append((name, lateral_profile_message(out, stamp_ns)))
+                result.append(
+                    (name, lateral_profile_message(out, stamp_ns, frame_prefix + PROFILE_FRAME))
+                )
         elif name == "sim/applied_inputs":
             result.append((name, applied_inputs_message(out, stamp_ns)))
         elif name == "joint_states":
             result.append((name, joint_state_message(out, stamp_ns)))
         elif name == "bit/wrench":
-            result.append((name, wrench_message(BIT_FRAME, out.wob_n, out.bit_torque_nm, t)))
+            frame = frame_prefix + BIT_FRAME
+            result.append((name, wrench_message(frame, out.wob_n, out.bit_torque_nm, t)))
         elif name == "top/wrench":
             result.append(
-                (name, wrench_message(TOP_FRAME, out.top_tension_n, -out.top_torque_nm, t))
+                (
+                    name,
+                    wrench_message(
+                        frame_prefix + TOP_FRAME, out.top_tension_n, -out.top_torque_nm, t
+                    ),
+                )
             )
     return result
 

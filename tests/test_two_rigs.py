@@ -14,9 +14,25 @@ import time
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 COARSE = "overrides:=['numerics.element_length_m=50']"
 START_TIMEOUT_S = 120.0
 CONTROLLER_ARGS = ("softtorque_node", "--ros-args", "-r", "__ns:=/rig1")
+
+
+PREFIX = "rig1/"
+
+
+@pytest.fixture(scope="module")
+def out() -> Any:
+    from drillstring_sim import config
+    from drillstring_sim.model import Simulator
+
+    sim = Simulator(config.load_config(None, ["numerics.element_length_m=50"]))
+    for _ in range(5):
+        sim.advance(None)
+    return sim, sim.advance(None)
 
 
 def _wait_for(predicate: Any, timeout_s: float, what: str) -> None:
@@ -67,9 +83,120 @@ def test_a_namespaced_rig_with_its_controller_and_frames(
         log.close()
     assert sim.stop() == 0
     bag = next(p for p in (tmp_path / "bags").iterdir() if p.is_dir())
-    series = read_bag(bag, ["/rig1/bit/wrench", "/rig1/seawater/lateral_profile", "/rig1/wob"])
+    names = ["/rig1/bit/wrench", "/rig1/seawater/lateral_profile", "/rig1/wob"]
+    series = read_bag(bag, [*names, "/rig1/platform/motion", "/rig1/string/markers"])
+    odom = series["/rig1/platform/motion"].messages[0]
+    assert (odom.header.frame_id, odom.child_frame_id) == ("rig1/sea_level", "rig1/rig_floor")
+    markers = series["/rig1/string/markers"].messages[0].markers
+    assert markers and {m.header.frame_id for m in markers} == {"rig1/sea_level"}
     assert series["/rig1/bit/wrench"].messages[0].header.frame_id == "rig1/bit"
     profile = series["/rig1/seawater/lateral_profile"].messages[0]
     assert profile.header.frame_id == "rig1/sea_level"
     assert {p.header.frame_id for p in profile.poses} == {"rig1/sea_level"}
     assert len(series["/rig1/wob"]) > 10
+
+
+# -- frames and parameters (no node) -------------------------------------------------------------
+
+
+def test_frame_prefix_is_checked() -> None:
+    """A prefix that is no TF frame id part is refused at start, with its reason."""
+    from drillstring_sim.node.params import ParamError, validate_params
+
+    assert validate_params({}).frame_prefix == "" and validate_params({}).publish_clock
+    assert validate_params({"frame_prefix": "rig1/"}).frame_prefix == "rig1/"
+    assert validate_params({"frame_prefix": "fleet/rig_2/"}).frame_prefix == "fleet/rig_2/"
+    for bad in ("/rig1/", "rig 1/", "rig1//", "rig-1/", "rig1/\n"):
+        with pytest.raises(ParamError, match="frame_prefix"):
+            validate_params({"frame_prefix": bad})
+    with pytest.raises(ParamError, match="publish_clock"):
+        validate_params({"publish_clock": "no"})
+
+
+def test_every_frame_the_node_names_carries_the_prefix(out: Any) -> None:
+    """The wrenches, the lateral profile (message and encoder), platform/motion (message and
+    encoder), the markers (message and encoder) and the transforms: the rig's frames prefixed,
+    ``world`` shared; the encoders write what rclpy serialises for the prefixed frames."""
+    from nav_msgs.msg import Odometry
+    from nav_msgs.msg import Path as PathMsg
+    from rclpy.serialization import deserialize_message, serialize_message
+    from visualization_msgs.msg import MarkerArray
+
+    from drillstring_sim import topics as tp
+    from drillstring_sim.node import motion, visual
+    from drillstring_sim.node.state import PathEncoder, card_messages
+
+    sim, o = out
+    t_ns = 1_234_567_890_123
+    msgs = dict(tp.outputs_to_messages(o, include_profile=True, frame_prefix=PREFIX))
+    assert msgs["bit/wrench"].header.frame_id == "rig1/bit"
+    assert msgs["top/wrench"].header.frame_id == "rig1/rig_floor"
+    profile = msgs["seawater/lateral_profile"]
+    assert {profile.header.frame_id} | {p.header.frame_id for p in profile.poses} == {
+        "rig1/sea_level"
+    }
+    plain = dict(tp.outputs_to_messages(o, include_profile=True))
+    assert plain["bit/wrench"].header.frame_id == "bit"  # no prefix: the frames as before
+    cards = dict(card_messages(o, 0, 1, 1, t_ns, False, PREFIX))
+    assert cards["bit/wrench"].header.frame_id == "rig1/bit"
+
+    enc = PathEncoder(len(o.lateral_u_m), "rig1/sea_level")
+    ref = tp.lateral_profile_message(o, t_ns, "rig1/sea_level")
+    # the same message read back (the padding bytes differ: rclpy leaves them as its buffer had)
+    assert deserialize_message(enc.encode(o, t_ns), PathMsg) == ref
+
+    mru = motion.MotionReference(0.01, PREFIX)
+    data = mru.encode(o, t_ns)
+    odom = deserialize_message(data, Odometry)
+    assert (odom.header.frame_id, odom.child_frame_id) == ("rig1/sea_level", "rig1/rig_floor")
+    values = (o.drift_x_m, o.drift_y_m, o.heave_m, 0.0, 0.0, 0.0)
+    check = motion.odometry_message(Odometry, t_ns, values, "rig1/sea_level", "rig1/rig_floor")
+    assert data == bytes(serialize_message(check))
+
+    p = sim.string_profile()
+    scene = visual.Scene.from_model(sim.cfg, p, sim.info.hook_load_static_n)
+    got = visual.MarkerEncoder("rig1/sea_level").encode(p, o, scene, t_ns)
+    back = deserialize_message(got, MarkerArray)
+    assert {m.header.frame_id for m in back.markers} == {"rig1/sea_level"}
+    stamp = tp.stamp_from_ns(t_ns)
+    assert back == deserialize_message(
+        serialize_message(visual.string_markers(p, o, scene, stamp, "rig1/sea_level")), MarkerArray
+    )
+    (static,) = visual.static_transforms(stamp, PREFIX)
+    assert (static.header.frame_id, static.child_frame_id) == ("world", "rig1/sea_level")
+    (moving,) = visual.moving_transforms(o, stamp, PREFIX)
+    assert (moving.header.frame_id, moving.child_frame_id) == ("rig1/sea_level", "rig1/rig_floor")
+    view = visual.View3D(sim.cfg, sim.info.hook_load_static_n, PREFIX)
+    markers = dict(view.messages(p, o, stamp, serialized=True))["string/markers"]
+    assert {m.header.frame_id for m in deserialize_message(markers, MarkerArray).markers} == {
+        "rig1/sea_level"
+    }
+
+
+def test_a_rig_that_follows_the_clock_publishes_none(
+    start_node: Any, rclpy_context: Any, tmp_path: Path
+) -> None:
+    """publish_clock false (``sim.launch.py clock:=follow``): no /clock publisher, the outputs
+    flow; the log says so, and warns when the node does not run in real time x1."""
+    from rclpy.node import Node
+
+    sim = start_node(
+        "-p", COARSE, "-p", "record:=false", "-p", "publish_clock:=false", "-r", "__ns:=/rig2"
+    )
+    probe = Node("two_rigs_probe", context=rclpy_context)
+    try:
+        _wait_for(lambda: probe.count_publishers("/rig2/wob") > 0, START_TIMEOUT_S, sim.output())
+        _wait_for(lambda: "/clock not published" in sim.output(), 30.0, sim.output())
+        time.sleep(1.0)
+        assert probe.count_publishers("/clock") == 0
+        assert "does not run in real time x1" not in sim.output()
+    finally:
+        probe.destroy_node()
+    assert sim.stop() == 0
+    fast = start_node(
+        "-p", COARSE, "-p", "record:=false", "-p", "publish_clock:=false", "-p", "clock_mode:=fast"
+    )
+    _wait_for(
+        lambda: "does not run in real time x1" in fast.output(), START_TIMEOUT_S, fast.output()
+    )
+    assert fast.stop() == 0

@@ -37,11 +37,12 @@ MOTION_TYPE = "nav_msgs/msg/Odometry"
 class MotionReference:
     """Builds the ``platform/motion`` message of each period from the model outputs."""
 
-    def __init__(self, period_s: float) -> None:
+    def __init__(self, period_s: float, frame_prefix: str = "") -> None:
         from nav_msgs.msg import Odometry
 
         self._Odometry = Odometry
         self.period_s = float(period_s)
+        self.frames = (frame_prefix + tp.PROFILE_FRAME, frame_prefix + tp.TOP_FRAME)
         self._last: tuple[float, float, float, float] | None = None  # t, x, y, heave
         self._encoder: OdometryEncoder | None = None
 
@@ -58,23 +59,30 @@ class MotionReference:
 
     def message(self, out: Any, t_ns: int) -> Any:
         """The Odometry of one period (``out``: the model's StepOutputs)."""
-        return odometry_message(self._Odometry, t_ns, self._values(out))
+        return odometry_message(self._Odometry, t_ns, self._values(out), *self.frames)
 
     def encode(self, out: Any, t_ns: int) -> bytes:
         """The serialised Odometry of one period: the bytes of ``serialize_message(
         self.message(out, t_ns))``, without building the message."""
         if self._encoder is None:
-            self._encoder = OdometryEncoder()
+            self._encoder = OdometryEncoder(*self.frames)
         return self._encoder.encode(t_ns, self._values(out))
 
 
-def odometry_message(odometry_cls: Any, t_ns: int, values: tuple[float, ...]) -> Any:
-    """``platform/motion``: frame rig_floor in sea_level; pose position = values[0:3], twist
-    linear = values[3:6], orientation identity, covariances zero."""
+def odometry_message(
+    odometry_cls: Any,
+    t_ns: int,
+    values: tuple[float, ...],
+    frame: str = tp.PROFILE_FRAME,
+    child_frame: str = tp.TOP_FRAME,
+) -> Any:
+    """``platform/motion``: frame rig_floor (``child_frame``) in sea_level (``frame``); pose
+    position = values[0:3], twist linear = values[3:6], orientation identity, covariances
+    zero."""
     msg = odometry_cls()
     msg.header.stamp = tp.stamp_from_ns(t_ns)
-    msg.header.frame_id = tp.PROFILE_FRAME
-    msg.child_frame_id = tp.TOP_FRAME
+    msg.header.frame_id = frame
+    msg.child_frame_id = child_frame
     msg.pose.pose.position.x = values[0]
     msg.pose.pose.position.y = values[1]
     msg.pose.pose.position.z = values[2]
@@ -98,12 +106,13 @@ class OdometryEncoder:
     _NSEC = 0x2A5A5A04
     _PROBE = (1.0e6 + 0.125, 2.0e6 + 0.125, 3.0e6 + 0.125, 4.0e6 + 0.125, 5.0e6 + 0.125, 6.125e6)
 
-    def __init__(self) -> None:
+    def __init__(self, frame: str = tp.PROFILE_FRAME, child_frame: str = tp.TOP_FRAME) -> None:
         from nav_msgs.msg import Odometry
         from rclpy.serialization import serialize_message
 
         t_ns = self._SEC * 1_000_000_000 + self._NSEC
-        buf = bytes(serialize_message(odometry_message(Odometry, t_ns, self._PROBE)))
+        frames = (frame, child_frame)
+        buf = bytes(serialize_message(odometry_message(Odometry, t_ns, self._PROBE, *frames)))
         stamp = buf.find(struct.pack("<iI", self._SEC, self._NSEC))
         offsets = [buf.find(struct.pack("<d", v)) for v in self._PROBE]
         if buf[:2] != b"\x00\x01" or stamp < 0 or min(offsets) < 0:
@@ -113,7 +122,7 @@ class OdometryEncoder:
         self._offsets = offsets
         check = (-1.5, 2.25, -3.0, 0.5, -0.75, 1.0e-3)
         if self.encode(12_345_678_901, check) != bytes(
-            serialize_message(odometry_message(Odometry, 12_345_678_901, check))
+            serialize_message(odometry_message(Odometry, 12_345_678_901, check, *frames))
         ):
             raise EncoderError("nav_msgs/Odometry is not laid out at fixed offsets")
 
@@ -129,7 +138,7 @@ class OdometryEncoder:
 
 def attach(sim_node: Any) -> str:
     """Add ``platform/motion`` to a SimNode (before it starts); returns the resolved name."""
-    mru = MotionReference(sim_node.params.output_period_s)
+    mru = MotionReference(sim_node.params.output_period_s, sim_node.params.frame_prefix)
     resolved = sim_node.register_output(MOTION_TOPIC, MOTION_TYPE, tp.QOS_STREAM)
 
     def _produce(out: Any, t_ns: int, k: int) -> list[tuple[str, Any]]:

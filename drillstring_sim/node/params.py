@@ -245,6 +245,25 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
         "bool",
         "Record every input and output message to an MCAP bag (rosbag2 layout).",
     ),
+    # several rigs on one domain (issue 24), docs/ros_interface.md "Several rigs on one domain"
+    ParamSpec(
+        "frame_prefix",
+        "",
+        "str",
+        "Put before every TF frame id the node names (sea_level, rig_floor, bit), as "
+        "robot_state_publisher's frame_prefix: e.g. 'rig1/' for one of several rigs in a TF "
+        "tree; 'world', the fixed frame they share, is never prefixed. Letters, digits, '_' "
+        "and '/', not starting with '/'.",
+    ),
+    ParamSpec(
+        "publish_clock",
+        True,
+        "bool",
+        "Publish /clock. false: another simulator of the domain publishes it (one /clock per "
+        "domain, as ROS expects) and its controllers follow that clock; run this node in "
+        "real time x1 then, so that its sim time follows the wall clock like the other's (the "
+        "node warns at start otherwise).",
+    ),
     ParamSpec(
         "stale_timeout_s",
         1.0,
@@ -331,6 +350,8 @@ class NodeParams:
     bag_dir: str = "bags"
     autostart: bool = True
     record: bool = True
+    frame_prefix: str = ""
+    publish_clock: bool = True
     stale_timeout_s: float = 1.0
     duration_s: float = 0.0
     status_period_s: float = 10.0
@@ -399,6 +420,8 @@ class NodeParams:
             "bag_dir": self.bag_dir,
             "autostart": self.autostart,
             "record": self.record,
+            "frame_prefix": self.frame_prefix,
+            "publish_clock": self.publish_clock,
             "stale_timeout_s": self.stale_timeout_s,
             "duration_s": self.duration_s,
             "status_period_s": self.status_period_s,
@@ -531,6 +554,12 @@ def validate_params(values: dict[str, Any], given: set[str] | None = None) -> No
             f"{checked['clock_mode']!r}; real_time is a deprecated alias: give clock_mode only"
         )
     params = NodeParams(**checked)
+    prefix = params.frame_prefix
+    if prefix and (not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_/]*", prefix) or "//" in prefix):
+        raise ParamError(
+            f"parameter 'frame_prefix': invalid value {prefix!r}; allowed: letters, digits, "
+            "'_' and '/', not starting with '/', no '//' (e.g. 'rig1/')"
+        )
     if params.profile_rate_hz > params.publish_rate_hz:
         spec = SPECS_BY_NAME["profile_rate_hz"]
         raise ParamError(

@@ -294,6 +294,7 @@ def resimulate(
     topics_every = int(recorded["node"].get("topics_every", 1))
     topics_spread = bool(recorded["node"].get("topics_spread", False))
     compact = bool(recorded["node"].get("compact_state", False))
+    frame_prefix = str(recorded["node"].get("frame_prefix", "") or "")
     sim = Simulator(cfg)
     initial = sim.save_state()
     snapshot: Any = None
@@ -351,7 +352,9 @@ def resimulate(
             break
         done += 1
         stamp_ns = time_base_ns + round(out.t_s * 1e9)
-        produced = card_messages(out, k, topics_every, profile_every, stamp_ns, topics_spread)
+        produced = card_messages(
+            out, k, topics_every, profile_every, stamp_ns, topics_spread, frame_prefix
+        )
         if compact:
             produced.append((STATE_TOPIC, state_message(out, stamp_ns)))
         for topic, msg in produced:

@@ -120,13 +120,19 @@ def output_messages(
     include_profile: bool,
     stamp_ns: int | None = None,
     only: frozenset[str] | None = None,
+    frame_prefix: str = "",
 ) -> list[tuple[str, Any]]:
     """One period's output messages by table name (topics.py's conversion), stamped
-    ``stamp_ns`` (default: the model time); ``only``: just these topics (None: all)."""
+    ``stamp_ns`` (default: the model time); ``only``: just these topics (None: all);
+    ``frame_prefix`` before every frame id."""
     from drillstring_sim import topics as tp
 
     return tp.outputs_to_messages(
-        out, include_profile=include_profile, stamp_ns=stamp_ns, only=only
+        out,
+        include_profile=include_profile,
+        stamp_ns=stamp_ns,
+        only=only,
+        frame_prefix=frame_prefix,
     )
 
 

@@ -183,11 +183,16 @@ class SimNode:
         )
         self._bag_topics.append((self.diag_topic, diag_spec.msg_type, diag_spec.qos.rosbag2_yaml()))
         clock_spec = tp.topic("/clock")
-        self.clock_pub = node.create_publisher(
-            clock_spec.msg_class,
-            clock_spec.name,
-            clock_spec.qos.to_rclpy(),
-            event_callbacks=self._no_events,
+        # publish_clock false: another simulator of the domain publishes /clock (one per domain)
+        self.clock_pub = (
+            node.create_publisher(
+                clock_spec.msg_class,
+                clock_spec.name,
+                clock_spec.qos.to_rclpy(),
+                event_callbacks=self._no_events,
+            )
+            if params.publish_clock
+            else None
         )
         self.config_topic = node.resolve_topic_name(CONFIG_TOPIC.lstrip("/"))
         self.step_inputs_topic = node.resolve_topic_name(STEP_INPUTS_TOPIC.lstrip("/"))
@@ -195,7 +200,8 @@ class SimNode:
         self._step_inputs_encoder = ArrayEncoder(1 + len(STEP_INPUT_FIELDS))
         self._clock_encoder = ClockEncoder()
         self._clock_published_mono = -math.inf
-        self._profile_encoder = PathEncoder(len(sim.info.seawater_node_z_m))
+        self._profile_frame = params.frame_prefix + tp.PROFILE_FRAME
+        self._profile_encoder = PathEncoder(len(sim.info.seawater_node_z_m), self._profile_frame)
         self._bag_topics += [
             (self.config_topic, "std_msgs/msg/String", CONFIG_QOS_YAML),
             (self.step_inputs_topic, "std_msgs/msg/Float64MultiArray", None),
@@ -215,7 +221,11 @@ class SimNode:
             {
                 **{self.resolved[t.name]: t.qos.to_rclpy() for t in self.outputs},
                 self.diag_topic: diag_spec.qos.to_rclpy(),
-                node.resolve_topic_name(clock_spec.name): clock_spec.qos.to_rclpy(),
+                **(
+                    {node.resolve_topic_name(clock_spec.name): clock_spec.qos.to_rclpy()}
+                    if self.clock_pub is not None
+                    else {}
+                ),
                 self.config_topic: latched,
                 self.events_topic: QoSProfile(depth=10),
             },
@@ -523,7 +533,8 @@ class SimNode:
     def _publish_clock(self, t_ns: int) -> None:
         """/clock at sim time ``t_ns`` (published, not recorded: the bag's log times are the
         sim time)."""
-        self.clock_pub.publish(self._clock_encoder.encode(t_ns))
+        if self.clock_pub is not None:
+            self.clock_pub.publish(self._clock_encoder.encode(t_ns))
         self._clock_published_mono = time.monotonic()
 
     def stop(self) -> None:
@@ -700,11 +711,12 @@ class SimNode:
             self._record(self.state_topic, t_ns, data)
         topics_due, topic_names, profile_due = self._card.due(k)
         if topics_due:
-            for name, msg in output_messages(out, False, t_ns, topic_names):
+            prefix = self.params.frame_prefix
+            for name, msg in output_messages(out, False, t_ns, topic_names, prefix):
                 self._emit(self.resolved[name], self.pubs[name], msg, t_ns)
         if profile_due:
             if self._profile_encoder.n != len(out.lateral_u_m):
-                self._profile_encoder = PathEncoder(len(out.lateral_u_m))
+                self._profile_encoder = PathEncoder(len(out.lateral_u_m), self._profile_frame)
             data = self._profile_encoder.encode(out, t_ns)
             self.pubs[PROFILE_TOPIC].publish(data)
             self._record(self.resolved[PROFILE_TOPIC], t_ns, data)

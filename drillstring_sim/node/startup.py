@@ -104,8 +104,20 @@ def create(node: Any, argv: list[str] | None = None) -> SimNode:
     node.get_logger().info(
         f"model ready in {time.monotonic() - t0:.2f} s: {sim.info.n_elements} elements, "
         f"{sim.info.dofs} DOF, dt {sim.info.dt_s * 1e3:g} ms, output every "
-        f"{params.output_period_s * 1e3:g} ms, {pace}; /clock published"
+        f"{params.output_period_s * 1e3:g} ms, {pace}; "
+        + (
+            "/clock published"
+            if params.publish_clock
+            else "/clock not published (publish_clock false: another simulator of the "
+            "domain publishes it)"
+        )
     )
+    if not params.publish_clock and (params.clock_mode != "real_time" or params.time_scale != 1):
+        node.get_logger().warning(
+            "publish_clock is false but the node does not run in real time x1: its sim time "
+            "is not the domain's /clock (that of the simulator publishing it); run it in real "
+            "time, or on a domain of its own with publish_clock true"
+        )
     sim_node = SimNode(node, params, cfg, sim)
     from drillstring_sim.node import motion, visual
 

@@ -174,7 +174,7 @@ class PathEncoder:
     _SEC = 0x5A5A5A01  # sentinel stamp of the probe (no other int32 of the message equals it)
     _NSEC = 0x2A5A5A02
 
-    def __init__(self, n: int) -> None:
+    def __init__(self, n: int, frame: str | None = None) -> None:
         from types import SimpleNamespace
 
         from rclpy.serialization import serialize_message
@@ -182,6 +182,7 @@ class PathEncoder:
         from drillstring_sim import topics as tp
 
         self.n = int(n)
+        self.frame = tp.PROFILE_FRAME if frame is None else frame
         if self.n < 2:
             raise EncoderError("PathEncoder needs at least 2 poses")
         i = np.arange(self.n, dtype=np.float64)
@@ -192,7 +193,7 @@ class PathEncoder:
             lateral_z_m=-(3.0e6 + i + 0.125),
         )
         t_ns = self._SEC * 1_000_000_000 + self._NSEC
-        ref = serialize_message(tp.lateral_profile_message(probe, t_ns))
+        ref = serialize_message(tp.lateral_profile_message(probe, t_ns, self.frame))
         buf = bytes(ref)
         x0 = buf.find(struct.pack("<d", 1.0e6 + 0.125))
         x1 = buf.find(struct.pack("<d", 1.0e6 + 1.125))
@@ -302,14 +303,18 @@ def card_messages(
     profile_every: int,
     stamp_ns: int | None,
     spread: bool = False,
+    frame_prefix: str = "",
 ) -> list[tuple[str, Any]]:
     """The table's output messages due in period ``k`` (:class:`CardSchedule`), in table
-    order."""
+    order; ``frame_prefix`` before every frame id."""
     from drillstring_sim import topics as tp
 
     topics, names, profile = CardSchedule(topics_every, profile_every, spread).due(k)
     if topics:
-        return tp.outputs_to_messages(out, include_profile=profile, stamp_ns=stamp_ns, only=names)
+        return tp.outputs_to_messages(
+            out, include_profile=profile, stamp_ns=stamp_ns, only=names, frame_prefix=frame_prefix
+        )
     if profile:
-        return [(PROFILE_TOPIC, tp.lateral_profile_message(out, stamp_ns))]
+        frame = frame_prefix + tp.PROFILE_FRAME
+        return [(PROFILE_TOPIC, tp.lateral_profile_message(out, stamp_ns, frame))]
     return []

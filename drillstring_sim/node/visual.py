@@ -209,10 +209,10 @@ def marker_specs(profile: dict[str, Any], out: Any, scene: Scene) -> list[Marker
     ]
 
 
-def _marker(spec: MarkerSpec, stamp: Time) -> Marker:
+def _marker(spec: MarkerSpec, stamp: Time, frame: str = SEA_FRAME) -> Marker:
     m = Marker()
     m.header.stamp = stamp
-    m.header.frame_id = SEA_FRAME
+    m.header.frame_id = frame
     m.ns = MARKER_NS
     m.id = spec.mid
     m.type = spec.mtype
@@ -229,10 +229,14 @@ def _marker(spec: MarkerSpec, stamp: Time) -> Marker:
     return m
 
 
-def string_markers(profile: dict[str, Any], out: Any, scene: Scene, stamp: Time) -> MarkerArray:
-    """The MarkerArray of one profile period (see the module docstring). The node publishes
-    the same bytes through :class:`MarkerEncoder`, without building this message."""
-    return MarkerArray(markers=[_marker(s, stamp) for s in marker_specs(profile, out, scene)])
+def string_markers(
+    profile: dict[str, Any], out: Any, scene: Scene, stamp: Time, frame: str = SEA_FRAME
+) -> MarkerArray:
+    """The MarkerArray of one profile period (see the module docstring), in ``frame`` (the
+    node's frame prefix and ``sea_level``). The node publishes the same bytes through
+    :class:`MarkerEncoder`, without building this message."""
+    specs = marker_specs(profile, out, scene)
+    return MarkerArray(markers=[_marker(s, stamp, frame) for s in specs])
 
 
 class MarkerEncoder:
@@ -244,6 +248,9 @@ class MarkerEncoder:
     instead of about 4 ms (the node's stepping thread builds it every ``markers_every``
     periods; issue 11, latency)."""
 
+    def __init__(self, frame: str = SEA_FRAME) -> None:
+        self.frame = frame
+
     def encode(self, profile: dict[str, Any], out: Any, scene: Scene, t_ns: int) -> bytes:
         """The serialised MarkerArray of one profile period stamped ``t_ns``."""
         specs = marker_specs(profile, out, scene)
@@ -252,7 +259,7 @@ class MarkerEncoder:
         w.uint32(len(specs))
         for spec in specs:
             w.stamp(sec, nanosec)  # header
-            w.string(SEA_FRAME)
+            w.string(self.frame)
             w.string(MARKER_NS)
             w.int32(spec.mid)
             w.int32(spec.mtype)
@@ -288,7 +295,8 @@ class MarkerEncoder:
 
         from drillstring_sim.node.state import EncoderError
 
-        ref = serialize_message(string_markers(profile, out, scene, tp.stamp_from_ns(t_ns)))
+        stamp = tp.stamp_from_ns(t_ns)
+        ref = serialize_message(string_markers(profile, out, scene, stamp, self.frame))
         got = self.encode(profile, out, scene, t_ns)
         if len(got) != len(ref) or deserialize_message(got, MarkerArray) != deserialize_message(
             ref, MarkerArray
@@ -314,14 +322,16 @@ def transform(parent: str, child: str, xyz: tuple[float, float, float], stamp: T
     return t
 
 
-def static_transforms(stamp: Time) -> list[Any]:
-    """world -> sea_level (identity)."""
-    return [transform(WORLD_FRAME, SEA_FRAME, (0.0, 0.0, 0.0), stamp)]
+def static_transforms(stamp: Time, prefix: str = "") -> list[Any]:
+    """world -> <prefix>sea_level (identity): ``world`` is the fixed frame every rig of a
+    TF tree shares, the rest is the rig's (``frame_prefix``)."""
+    return [transform(WORLD_FRAME, prefix + SEA_FRAME, (0.0, 0.0, 0.0), stamp)]
 
 
-def moving_transforms(out: Any, stamp: Time) -> list[Any]:
-    """sea_level -> rig_floor at the platform position of ``out``."""
-    return [transform(SEA_FRAME, RIG_FLOOR_FRAME, rig_floor_offset(out), stamp)]
+def moving_transforms(out: Any, stamp: Time, prefix: str = "") -> list[Any]:
+    """<prefix>sea_level -> <prefix>rig_floor at the platform position of ``out``."""
+    offset = rig_floor_offset(out)
+    return [transform(prefix + SEA_FRAME, prefix + RIG_FLOOR_FRAME, offset, stamp)]
 
 
 def tf_message_class() -> type | None:
@@ -340,13 +350,15 @@ class View3D:
     are table names (``string/markers`` relative, ``/tf`` and ``/tf_static`` absolute).
     """
 
-    def __init__(self, cfg: Any, hook_load_n: float) -> None:
+    def __init__(self, cfg: Any, hook_load_n: float, frame_prefix: str = "") -> None:
         self.cfg = cfg
         self.hook_load_n = hook_load_n
+        self.frame_prefix = frame_prefix
+        self.frame = frame_prefix + SEA_FRAME  # of the markers
         self.tf_class = tf_message_class()
         self._scene: Scene | None = None
         # serialized messages (messages(serialized=True)): checked against rclpy on first use
-        self._encoder: MarkerEncoder | None = MarkerEncoder()
+        self._encoder: MarkerEncoder | None = MarkerEncoder(self.frame)
         self._encoder_checked = False
         self.encoder_problem = ""  # why the markers are serialised by rclpy (empty: they are not)
 
@@ -369,7 +381,8 @@ class View3D:
         """(name, message): /tf_static (latched), once at start; empty without tf2_msgs."""
         if self.tf_class is None:
             return []
-        return [(TF_STATIC_TOPIC, self.tf_class(transforms=static_transforms(stamp)))]
+        transforms = static_transforms(stamp, self.frame_prefix)
+        return [(TF_STATIC_TOPIC, self.tf_class(transforms=transforms))]
 
     def messages(
         self, profile: dict[str, Any], out: Any, stamp: Time, serialized: bool = False
@@ -399,14 +412,15 @@ class View3D:
             if self._encoder is not None:
                 markers = self._encoder.encode(profile, out, self._scene, t_ns)
         if markers is None:
-            markers = string_markers(profile, out, self._scene, stamp)
+            markers = string_markers(profile, out, self._scene, stamp, self.frame)
             if serialized:
                 from rclpy.serialization import serialize_message
 
                 markers = serialize_message(markers)
         result = [(MARKERS_TOPIC, markers)]
         if self.tf_class is not None:
-            result.append((TF_TOPIC, self.tf_class(transforms=moving_transforms(out, stamp))))
+            transforms = moving_transforms(out, stamp, self.frame_prefix)
+            result.append((TF_TOPIC, self.tf_class(transforms=transforms)))
         return result
 
 
@@ -414,7 +428,7 @@ def attach(sim_node: Any) -> View3D:
     """Add the 3-D view to a SimNode (before it starts): string/markers and /tf every
     ``markers_every`` periods (a live parameter), /tf_static once at the start; returns the
     view. Without tf2_msgs the markers only, which the log says once."""
-    view = View3D(sim_node.cfg, sim_node.sim.info.hook_load_static_n)
+    view = View3D(sim_node.cfg, sim_node.sim.info.hook_load_static_n, sim_node.params.frame_prefix)
     for name, msg_type, qos in view.topics():
         sim_node.register_output(name, msg_type, qos)
     reported = False
@@ -439,6 +453,6 @@ def attach(sim_node: Any) -> View3D:
         sim_node.log.info(
             "tf2_msgs is not installed (no PyPI wheel): /tf and /tf_static are not "
             f"published; {sim_node.resolved[MARKERS_TOPIC]} is drawn in frame "
-            f"{SEA_FRAME!r} without TF"
+            f"{view.frame!r} without TF"
         )
     return view
