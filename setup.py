@@ -101,7 +101,7 @@ setup(
             f"sim_node = {PACKAGE}.node.launch:main",
             f"softtorque_node = {PACKAGE}.node.launch:softtorque_main",
             f"ahc_node = {PACKAGE}.node.launch:ahc_main",
-            f"autodriller_node = {PACKAGE}.node.autodriller_node:main",
+            f"autodriller_node = {PACKAGE}.node.launch:autodriller_main",
             f"example_controller = {PACKAGE}.node.example_controller:main",
         ],
     },

@@ -1,4 +1,5 @@
-"""The reference controller nodes stop cleanly on SIGINT and SIGTERM at any moment (issue 24).
+"""The reference controller nodes (softtorque, AHC, the auto-driller) stop cleanly on SIGINT
+and SIGTERM at any moment (issue 24).
 
 Before, rclpy's own signal handlers shut the context down under whatever the node was doing: a
 SIGTERM during ``hil`` left "publisher's context is invalid" (a sample being answered) or
@@ -17,7 +18,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-COARSE = "overrides:=['numerics.element_length_m=50']"
+# a drawworks: the auto-driller's plant (without one it refuses the configuration, exit 2)
+COARSE = "overrides:=['numerics.element_length_m=50', 'drawworks.enabled=true']"
 START_TIMEOUT_S = 120.0
 # when each controller is signalled: (what it has done by then, seconds after that). "rclpy":
 # its process has mapped rclpy's extension, i.e. the program's own code runs (a signal before
@@ -33,6 +35,13 @@ MOMENTS = (
     ("tuned", 1.5),
     ("tuned", 3.0),
 )
+
+KINDS = ("softtorque_node", "ahc_node", "autodriller_node")
+PROGRAMS = {
+    "softtorque_node": ["-m", "drillstring_sim.node.controllers", "softtorque_node"],
+    "ahc_node": ["-m", "drillstring_sim.node.controllers", "ahc_node"],
+    "autodriller_node": ["-m", "drillstring_sim.node.autodriller_node"],
+}
 
 
 def _reached(proc: subprocess.Popen, log: Path, what: str) -> bool:
@@ -55,25 +64,17 @@ def test_controllers_stop_cleanly_on_sigint_and_sigterm_at_any_moment(
         time.sleep(0.1)
     procs = []
     for k, (what, after) in enumerate(MOMENTS):
-        kind = ("softtorque_node", "ahc_node")[k % 2]
+        kind = KINDS[k % len(KINDS)]
         path = tmp_path / f"controller_{k}.log"
         log = path.open("wb")
         proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "drillstring_sim.node.controllers",
-                kind,
-                "--ros-args",
-                "-r",
-                f"__node:={kind}_{k}",
-            ],
+            [sys.executable, *PROGRAMS[kind], "--ros-args", "-r", f"__node:={kind}_{k}"],
             env=ros_env,
             cwd=tmp_path,
             stdout=log,
             stderr=subprocess.STDOUT,
         )
-        sig = signal.SIGTERM if k % 3 else signal.SIGINT
+        sig = signal.SIGTERM if k % 2 else signal.SIGINT  # each kind gets both
         procs.append([proc, log, path, what, after, sig, None])  # None: when it got there
     try:
         deadline = time.monotonic() + 90.0
@@ -125,11 +126,12 @@ def test_a_signal_while_the_controller_program_imports_ends_it_cleanly(
     shim = tmp_path / "shim"
     shim.mkdir()
     (shim / "yaml.py").write_text(_SIGNAL_AT_IMPORT)
-    for kind, sig in (("softtorque_node", "SIGINT"), ("ahc_node", "SIGTERM")):
+    cases = (("softtorque_node", "SIGINT"), ("ahc_node", "SIGTERM"), ("autodriller_node", "SIGINT"))
+    for kind, sig in cases:
         env = dict(ros_env, SIGNAL_AT_IMPORT=sig)
         env["PYTHONPATH"] = os.pathsep.join((str(shim), env.get("PYTHONPATH", "")))
         r = subprocess.run(
-            [sys.executable, "-m", "drillstring_sim.node.controllers", kind],
+            [sys.executable, *PROGRAMS[kind]],
             env=env,
             cwd=tmp_path,
             capture_output=True,

@@ -108,7 +108,7 @@ def test_console_scripts(egg_info: Path) -> None:
         "sim_node": f"{PKG}.node.launch:main",
         "softtorque_node": f"{PKG}.node.launch:softtorque_main",
         "ahc_node": f"{PKG}.node.launch:ahc_main",
-        "autodriller_node": f"{PKG}.node.autodriller_node:main",
+        "autodriller_node": f"{PKG}.node.launch:autodriller_main",
         "example_controller": f"{PKG}.node.example_controller:main",
     }
     # Each target module exists and defines main() (parsed, not imported: no rclpy here).

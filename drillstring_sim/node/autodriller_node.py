@@ -17,7 +17,12 @@ then exits with code 2 once it has the configuration.
 
 from __future__ import annotations
 
-import math
+if __name__ == "__main__":  # python -m ...autodriller_node: stop handlers before any import
+    from drillstring_sim.node.stop_signals import install_stop_handlers
+
+    install_stop_handlers()
+
+import math  # the imports after the stop handlers above
 import sys
 from typing import Any, ClassVar
 
@@ -32,8 +37,8 @@ from drillstring_sim.control.autodriller import (
     setpoints_from_parameters,
 )
 from drillstring_sim.node.controllers import (
-    CONFIG_TOPIC,
     JOINT_STATES_TOPIC,
+    SPIN_WAIT_S,
     ControllerNode,
     _joint,
 )
@@ -103,7 +108,7 @@ class AutoDrillerNode(ControllerNode):
             return from_parameters(config, values)
         except ValueError as exc:
             # parameters the plant cannot follow: say so once and end the node (exit 2)
-            self.fatal = f"parameters do not fit the plant in {CONFIG_TOPIC}: {exc}"
+            self.fatal = f"parameters do not fit the plant in {self.config_topic}: {exc}"
             raise
 
     @classmethod
@@ -173,7 +178,12 @@ def unknown_parameters(node: Any, argv: list[str]) -> list[str]:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Console script ``autodriller_node``. Exit codes: 0 normal end, 2 bad parameters."""
+    """Console script ``autodriller_node``. Exit codes: 0 normal end (SIGINT and SIGTERM too,
+    at any moment: they only ask the node to stop, as for the other controllers,
+    :mod:`.controllers`), 2 bad parameters."""
+    from drillstring_sim.node.stop_signals import install_stop_handlers
+
+    stop = install_stop_handlers()
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.exceptions import (
@@ -184,15 +194,19 @@ def main(args: list[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
 
     argv = sys.argv if args is None else args
     try:
-        rclpy.init(args=argv)
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:
         print(f"{NODE_NAME}: error: cannot start ROS: {exc}".splitlines()[0], file=sys.stderr)
         return EXIT_BAD_PARAMETERS
     node = None
+    executor = None
     try:
+        if stop.is_set():  # stopped while rclpy started
+            return 0
         node = Node(
             NODE_NAME,
             parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)],
@@ -225,23 +239,25 @@ def main(args: list[str] | None = None) -> int:
             )
             return EXIT_BAD_PARAMETERS
         node.get_logger().info(
-            f"waiting for {CONFIG_TOPIC}; publishing "
+            f"waiting for {adapter.config_topic}; publishing "
             f"{node.resolve_topic_name(adapter.COMMAND_TOPIC)}"
         )
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok() and adapter.fatal is None:
-            executor.spin_once(timeout_sec=0.1)
+        # a callback in progress ends before the node is destroyed
+        while not stop.is_set() and adapter.fatal is None:
+            executor.spin_once(timeout_sec=SPIN_WAIT_S)
         if adapter.fatal is not None:
             print(f"{NODE_NAME}: error: {adapter.fatal}", file=sys.stderr)
             return EXIT_BAD_PARAMETERS
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
     return 0
 
 

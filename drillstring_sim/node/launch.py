@@ -12,8 +12,9 @@ sim_node`` (the launcher ``lib/drillstring_sim/sim_node``), by ``ros2 launch dri
 sim.launch.py``, or as ``python -m drillstring_sim.node.launch`` (the tests, the HIL runner,
 the ``lockstep_sim`` fixture and the bench tools); each imports the node's modules once.
 
-The reference controllers' programs (``softtorque_node``, ``ahc_node``) start here too, for
-the same reason: their stop handlers come before rclpy and the control laws are imported.
+The reference controllers' programs (``softtorque_node``, ``ahc_node``, ``autodriller_node``)
+start here too, for the same reason: their stop handlers come before rclpy and the control laws
+are imported.
 """
 
 from __future__ import annotations
@@ -47,6 +48,14 @@ def ahc_main(args: list[str] | None = None) -> int:
     """Console script ``ahc_node``: stop handlers, then the controller node."""
     install_stop_handlers()
     from drillstring_sim.node.controllers import ahc_main as run
+
+    return run(args)
+
+
+def autodriller_main(args: list[str] | None = None) -> int:
+    """Console script ``autodriller_node``: stop handlers, then the controller node."""
+    install_stop_handlers()
+    from drillstring_sim.node.autodriller_node import main as run
 
     return run(args)
 
