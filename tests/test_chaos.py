@@ -108,12 +108,15 @@ def test_counted_lines_and_call_table() -> None:
             "[sim_node-1] [WARN] [3.0] [sim_node]: refused ~/restore: restore: no snapshot "
             "taken (call ~/snapshot first) (+1, 1 in all)",
             "[INFO] [4.0] [sim_node]: parameters set: time_scale = 2.0",
+            # ros2 launch (output screen, emulate_tty): prefixed, coloured, "\r\n" line ends
+            "[sim_node-1] \x1b[33m[WARN] [5.0] [rig1.sim_node]: refused ~/restore: restore: no "
+            "snapshot taken (call ~/snapshot first) (+1, 2 in all)\x1b[0m\r",
         ]
     )
     counted = counted_log_lines(log)
     assert counted == {
         "rejected input on /wob_cmd": {"lines": 2, "sum": 42, "last": 42},
-        "refused ~/restore": {"lines": 1, "sum": 1, "last": 1},
+        "refused ~/restore": {"lines": 2, "sum": 2, "last": 2},
     }
     records = [
         CallRecord("service", "restore", "restore", "service", 1.0, 0.01, False),

@@ -485,7 +485,17 @@ class _Run:
             r.stop_s = 0.0
             return
         t = time.monotonic()
-        self.node.send(self.stop_sig)
+        if self.o.launch and self.stop_sig == signal.SIGTERM and self.node_pid:
+            # ros2 launch does not stop its processes on SIGTERM: it ends and leaves them running
+            # (launch_service.py: "using SIGTERM can result in orphaned processes"), the bag open.
+            # The SIGTERM goes to the node, as a process manager sends it; ros2 launch ends
+            # when its one process has. SIGINT goes to ros2 launch, which passes it on.
+            try:
+                os.kill(self.node_pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        else:
+            self.node.send(self.stop_sig)
         rc = self.node.wait(STOP_TIMEOUT_S)
         r.stop_s = time.monotonic() - t
         if rc is None:

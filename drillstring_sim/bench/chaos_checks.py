@@ -36,13 +36,16 @@ CPU_IDLE_SLACK = 0.05  # ... plus this many cores
 
 COUNTED_LINE = re.compile(r"\]: (?P<what>.+?): .*\(\+(?P<n>\d+), (?P<total>\d+) in all\)\s*$")
 TRACEBACK = "Traceback (most recent call last)"
+# the colours of a log line written to a terminal (ros2 launch's emulate_tty: the node's
+# output, prefixed "[sim_node-1] ", coloured and ending in "\x1b[0m\r")
+ANSI_ESCAPE = re.compile(r"\x1b\[[0-9;]*m")
 
 
 def counted_log_lines(text: str) -> dict[str, dict[str, int]]:
     """Per subject of the counted lines: ``{"lines", "sum" (of the +n), "last" (N in all)}``."""
     out: dict[str, dict[str, int]] = {}
     for line in text.splitlines():
-        m = COUNTED_LINE.search(line)
+        m = COUNTED_LINE.search(ANSI_ESCAPE.sub("", line))
         if not m:
             continue
         entry = out.setdefault(m["what"], {"lines": 0, "sum": 0, "last": 0})
