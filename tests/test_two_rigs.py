@@ -200,3 +200,164 @@ def test_a_rig_that_follows_the_clock_publishes_none(
         lambda: "does not run in real time x1" in fast.output(), START_TIMEOUT_S, fast.output()
     )
     assert fast.stop() == 0
+
+
+# -- two launched rigs, a storm on one (slow) ----------------------------------------------------
+
+RIG2_CASE = "s3_2_case2_heave_only.yaml"  # rig2's config: another case than rig1's default
+SOLO_S = 25.0  # wall seconds of the solo run of rig2's config: its first periods are compared
+NOT_OUTPUTS = ("/diagnostics", "sim/config", "sim/events")  # wall-time reports, the session
+SHARED = ("/diagnostics", "/tf", "/tf_static")  # every rig of the domain publishes on them
+
+
+def _bag_of(folder: Path) -> Path:
+    bags = [p for p in folder.iterdir() if p.is_dir()]
+    assert len(bags) == 1, bags
+    return bags[0]
+
+
+def _output_digests(bag: Path, ns: str, limit: int | None = None) -> dict[str, list[bytes]]:
+    """Per output topic (relative name): a digest of each message's numbers bit for bit, in
+    file order, streamed from the bag. Stamps are left out (the headers, the first number of
+    ``sim/applied_inputs``): two runs have two time bases."""
+    import hashlib
+
+    from rclpy.serialization import deserialize_message
+
+    from drillstring_sim.bag import get_message_class, iter_messages
+    from drillstring_sim.bag.reader import topic_names
+    from drillstring_sim.node.resim import numeric_values
+    from drillstring_sim.topics import INPUT_TOPICS
+
+    inputs = {f"/{ns}/{t.name}" for t in INPUT_TOPICS}
+    types = {
+        t: ty
+        for t, ty in topic_names(bag).items()
+        if t.startswith(f"/{ns}/") and not t.endswith(NOT_OUTPUTS) and t not in inputs
+    }
+    classes = {t: get_message_class(ty) for t, ty in types.items()}
+    out: dict[str, list[bytes]] = {t[len(ns) + 2 :]: [] for t in types}
+    for topic, _, data in iter_messages(bag, set(types)):
+        seen = out[topic[len(ns) + 2 :]]
+        if limit is None or len(seen) < limit:
+            msg = deserialize_message(data, classes[topic])
+            if topic.endswith("sim/applied_inputs"):
+                msg.data[0] = 0.0  # its first number is the stamp (s), as a header's
+            values = numeric_values(msg)
+            seen.append(hashlib.sha256(values.tobytes()).digest())
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
+def test_two_launched_rigs_and_a_storm_on_one(
+    tmp_path: Path, request: pytest.FixtureRequest
+) -> None:
+    """``ros2 launch`` rig1 (the default config, publishing /clock) and rig2 (another case,
+    ``clock:=follow``) on one domain; ``drillstring-sim chaos --launch --namespace rig1`` with
+    the controllers holds every invariant beside rig2 (its one /clock is rig1's: no time
+    jumps); rig2's bag holds no input and no event, ``resim --exact`` reproduces it, and its
+    outputs equal those of a solo run of its config (launched alone), period by period, bit for
+    bit."""
+    import os
+
+    from ros2cli_kit import Ros2, build_kit_venv, isolated_env, kit_dir
+    from test_chaos import _assert_every_invariant
+
+    from drillstring_sim.bag import read_bag
+    from drillstring_sim.bag.reader import topic_names
+    from drillstring_sim.bench.chaos import ChaosOptions, run_chaos
+    from drillstring_sim.topics import INPUT_TOPICS
+
+    kit = kit_dir()
+    if kit is None:
+        pytest.skip("ros2cli-kit not found: ros2 launch needs it")
+    venv = build_kit_venv(kit)
+    cli = Ros2(venv, isolated_env(venv, tmp_path), tmp_path)
+    request.addfinalizer(cli.close)  # the processes it started, the daemon
+    case = venv.path / "share" / "drillstring_sim" / "config" / "cases" / RIG2_CASE
+    params = tmp_path / "rig2.params.yaml"
+    params.write_text(
+        "/**/sim_node:\n  ros__parameters:\n    overrides: ['numerics.element_length_m=50']\n"
+    )
+
+    def launch(name: str, folder: Path, *extra: str) -> subprocess.Popen:
+        return cli.start(
+            "launch",
+            "drillstring_sim",
+            "sim.launch.py",
+            "namespace:=rig2",
+            f"config_file:={case}",
+            f"params_file:={params}",
+            f"bag_dir:={folder}",
+            *extra,
+            log_name=name,
+        )
+
+    def up(log: str) -> bool:
+        return "active: stepping" in (tmp_path / f"{log}.log").read_text(errors="replace")
+
+    rig2 = launch("rig2", tmp_path / "rig2", "clock:=follow")
+    try:
+        _wait_for(lambda: up("rig2"), 240.0, (tmp_path / "rig2.log").read_text())
+        report = run_chaos(
+            ChaosOptions(
+                duration_s=40.0,
+                seed=24,
+                warmup_s=8.0,
+                cooldown_s=6.0,
+                controllers=True,
+                ros2=str(venv.ros2),
+                launch=True,
+                namespace="rig1",
+                overrides=("numerics.element_length_m=50",),
+                domain=int(os.environ["ROS_DOMAIN_ID"]),
+                out_dir=tmp_path / "chaos",
+                progress=print,
+            )
+        )
+        assert rig2.poll() is None, (tmp_path / "rig2.log").read_text()[-3000:]
+    finally:
+        rc = cli.interrupt(rig2, group=False)
+    rig2_log = (tmp_path / "rig2.log").read_text(errors="replace")
+    assert rc == 0 and "Traceback" not in rig2_log, rig2_log[-3000:]
+    assert "/clock not published" in rig2_log, rig2_log[-3000:]
+    _assert_every_invariant(report)
+
+    # rig1's bag: its own names and frames
+    rig1_bag = _bag_of(tmp_path / "chaos" / "bags")
+    assert all(t.startswith("/rig1/") for t in topic_names(rig1_bag) if t not in SHARED)
+    first = read_bag(rig1_bag, ["/rig1/bit/wrench"])["/rig1/bit/wrench"].messages[0]
+    assert first.header.frame_id == "rig1/bit"
+
+    # rig2's bag: no input, no event; resim --exact reproduces it
+    bag = _bag_of(tmp_path / "rig2")
+    names = topic_names(bag)
+    assert all(t.startswith("/rig2/") for t in names if t not in SHARED), names
+    quiet = [f"/rig2/{t.name.lstrip('/')}" for t in INPUT_TOPICS] + ["/rig2/sim/events"]
+    assert "/rig2/sim/events" in names, names
+    counts = {t: len(s) for t, s in read_bag(bag, [t for t in quiet if t in names]).items()}
+    assert not any(counts.values()), counts
+    r = subprocess.run(
+        [sys.executable, "-m", "drillstring_sim.cli", "resim", "--exact", str(bag)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+
+    # a solo run of rig2's config (alone on the domain, publishing /clock): the same outputs
+    solo = launch("solo", tmp_path / "solo")
+    try:
+        _wait_for(lambda: up("solo"), 240.0, (tmp_path / "solo.log").read_text())
+        time.sleep(SOLO_S)
+    finally:
+        assert cli.interrupt(solo, group=False) == 0
+    alone = _output_digests(_bag_of(tmp_path / "solo"), "rig2")
+    beside = _output_digests(_bag_of(tmp_path / "rig2"), "rig2", max(map(len, alone.values())))
+    assert set(alone) == set(beside) and "wob" in alone and "platform/motion" in alone, alone
+    for topic, digests in alone.items():
+        n = min(len(digests), len(beside[topic]))
+        assert n > 50, (topic, n)  # 25 s at 10 Hz (the profile, the markers) and more
+        diff = next((k for k in range(n) if digests[k] != beside[topic][k]), None)
+        assert diff is None, f"{topic}: message {diff} differs from the solo run's"
