@@ -31,7 +31,7 @@ The invariants (:class:`ChaosReport`, each with its count):
 - inputs silent for longer than ``stale_timeout_s`` are reported stale; controllers stopped by a
   signal exit 0 without a traceback.
 
-Exit 0 when every invariant holds. docs/soak.md (beside the soak) has a one-hour report.
+Exit 0 when every invariant holds. docs/soak.md, beside the soak: the bench and its runs.
 """
 
 from __future__ import annotations
