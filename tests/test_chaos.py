@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -141,6 +142,38 @@ def test_the_verdict_needs_every_judged_invariant() -> None:
     assert r.ok and r.format().endswith("chaos: PASS")
     r.invariants.append(Invariant("b", False, "why"))
     assert not r.ok and "[FAIL] b: why" in r.format()
+
+
+def test_a_controller_is_signalled_once_its_program_catches_the_signal(tmp_path: Path) -> None:
+    """The bench found it beside a second rig: a SIGTERM to a controller it had just restarted
+    landed in the Python interpreter's start-up, before the program's stop handlers, and ended
+    it with -15 ("not clean"). The bench now waits until the process catches SIGTERM."""
+    from drillstring_sim.bench.chaos_storm import (
+        Child,
+        handles_sigterm,
+        wait_until_it_handles_signals,
+    )
+
+    slow_start = (
+        "import signal, time; time.sleep(1.0); "
+        "signal.signal(signal.SIGTERM, lambda *a: exit(0)); time.sleep(30)"
+    )
+    child = Child(
+        "late",
+        [sys.executable, "-c", slow_start],
+        dict(os.environ),
+        tmp_path,
+        tmp_path / "late.log",
+    )
+    try:
+        assert not handles_sigterm(child.pid)
+        t = time.monotonic()
+        wait_until_it_handles_signals(child, threading.Event(), timeout_s=30.0)
+        assert handles_sigterm(child.pid) and time.monotonic() - t >= 0.5
+        assert child.stop(signal.SIGTERM) == 0  # it caught it: a clean stop
+    finally:
+        if child.alive():
+            child.proc.kill()
 
 
 # -- the live node ------------------------------------------------------------------------------

@@ -81,6 +81,31 @@ def descendant(pid: int, needle: str) -> int | None:
     return None
 
 
+def handles_sigterm(pid: int) -> bool:
+    """Whether process ``pid`` catches SIGTERM (the SigCgt mask of /proc/PID/status).
+
+    A controller's program installs its stop handlers first thing (node/stop_signals.py);
+    before that, during the Python interpreter's own start-up (seconds on a loaded machine),
+    a SIGTERM ends it as it ends any Python program (exit -15), before any of its code ran."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("SigCgt:"):
+                return bool((int(line.split()[1], 16) >> (signal.SIGTERM - 1)) & 1)
+    except (OSError, ValueError, IndexError):
+        pass
+    return False
+
+
+def wait_until_it_handles_signals(child: Child, stop: Any, timeout_s: float = 60.0) -> None:
+    """Wait (bounded; ``stop``: a threading.Event that ends the wait) until ``child`` catches
+    SIGTERM, or has exited: a stop signal then lands in the program, not in the interpreter's
+    start-up."""
+    deadline = time.monotonic() + timeout_s
+    while child.alive() and not handles_sigterm(child.pid) and time.monotonic() < deadline:
+        if stop.wait(0.02):
+            return
+
+
 class Child:
     """A process of the bench, in its own session, its output in a log file."""
 
@@ -281,6 +306,7 @@ class Controllers:
                     self.start(name)
             else:  # sigterm | sigint: a clean stop, then a restart
                 sig = signal.SIGTERM if fault == "sigterm" else signal.SIGINT
+                wait_until_it_handles_signals(child, stop)  # a restart may be starting still
                 rc = child.stop(sig, timeout_s=20.0)
                 self.stops.append(StopResult(name, fault, rc, child.log_path))
                 stop.wait(restart_s)
@@ -303,6 +329,8 @@ class Controllers:
         for name, child in self.procs.items():
             with self.locks[name]:
                 if child.alive():
+                    child.cont()
+                    wait_until_it_handles_signals(child, threading.Event())
                     rc = child.stop(sig)
                     how = signal.Signals(sig).name.lower()
                     self.stops.append(StopResult(name, how, rc, child.log_path))
