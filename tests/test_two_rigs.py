@@ -145,12 +145,10 @@ def test_every_frame_the_node_names_carries_the_prefix(out: Any) -> None:
     # the same message read back (the padding bytes differ: rclpy leaves them as its buffer had)
     assert deserialize_message(enc.encode(o, t_ns), PathMsg) == ref
 
-    mru = motion.MotionReference(0.01, PREFIX)
-    data = mru.encode(o, t_ns)
+    data = motion.MotionReference(0.01, frame_prefix=PREFIX).encode(o, t_ns)
     odom = deserialize_message(data, Odometry)
     assert (odom.header.frame_id, odom.child_frame_id) == ("rig1/sea_level", "rig1/rig_floor")
-    values = (o.drift_x_m, o.drift_y_m, o.heave_m, 0.0, 0.0, 0.0)
-    check = motion.odometry_message(Odometry, t_ns, values, "rig1/sea_level", "rig1/rig_floor")
+    check = motion.MotionReference(0.01, frame_prefix=PREFIX).message(o, t_ns)
     assert data == bytes(serialize_message(check))
 
     p = sim.string_profile()
