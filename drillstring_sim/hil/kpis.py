@@ -57,8 +57,10 @@ __all__ = [
     "SATURATED_MAX",
     "SPEED_MATCH_TOLERANCE",
     "compare",
+    "config_kpis",
     "evaluate_targets",
     "kpis_from_bag",
+    "kpis_from_config",
     "kpis_from_record",
     "run_config",
 ]
@@ -284,6 +286,35 @@ def run_config(bag: Path) -> dict[str, Any]:
     return yaml.safe_load(config.messages[0].data)["config"]
 
 
+def kpis_from_config(
+    record: Any,
+    config: Mapping[str, Any],
+    t_start_s: float,
+    *,
+    replay: Any | None = None,
+    steps_from: Any | None = None,
+) -> dict[str, Any]:
+    """KPIs of a Record over ``[t_start_s, end]`` of a run on the resolved configuration
+    mapping ``config`` (what ``/sim/config`` carries, ``config.to_dict(cfg)``): the set-point,
+    the heave period, the stroke limits and the plant's limits from it; the drilling ones
+    (``replay``: the auto-driller replayed on this run; ``steps_from``: the replay whose
+    set-points judge it, default ``replay``). The one definition of the KPIs for a bag
+    (:func:`kpis_from_bag`) and an in-process run (:func:`config_kpis`)."""
+    from drillstring_sim.hil.drilling import drilling_kpis
+
+    heave = config["platform"]["heave"]
+    period = (
+        float(heave["period_s"]) if heave["amplitude_m"] > 0 and heave["period_s"] > 0 else None
+    )
+    comp = config["compensator"]
+    limits = comp.get("stroke_limits_m") if comp["enabled"] else None
+    setpoint = float(config["top_drive"]["rotary_speed_rad_s"])
+    kpis = kpis_from_record(record, t_start_s, period, setpoint, limits, config)
+    kpis.update(drilling_kpis(record, replay, t_start_s, steps_from))
+    kpis["sensors"] = dict(config.get("sensors") or {})  # the MRU's sensor model of the run
+    return kpis
+
+
 def kpis_from_bag(
     bag: Path,
     t_start_s: float,
@@ -293,28 +324,26 @@ def kpis_from_bag(
     record: Any | None = None,
     pacing: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """KPIs of a run's bag over ``[t_start_s, end]``: the set-point, the heave period, the
-    stroke limits and the plant's limits from the configuration the bag recorded; the drilling
-    ones (``replay``: the auto-driller replayed on this run; ``steps_from``: the replay whose
-    set-points judge it, default ``replay``) and the pacing (``record``, ``pacing``: already
-    read from the bag, else read here)."""
-    from drillstring_sim.hil.drilling import drilling_kpis
+    """KPIs of a run's bag over ``[t_start_s, end]``, with the configuration the bag recorded
+    (:func:`kpis_from_config`), and sim_node's pacing from its diagnostics (``record``,
+    ``pacing``: already read from the bag, else read here)."""
     from drillstring_sim.hil.pacing import pacing_kpis
 
-    config = run_config(bag)
-    heave = config["platform"]["heave"]
-    period = (
-        float(heave["period_s"]) if heave["amplitude_m"] > 0 and heave["period_s"] > 0 else None
-    )
-    comp = config["compensator"]
-    limits = comp.get("stroke_limits_m") if comp["enabled"] else None
     record = load_record(bag) if record is None else record
-    setpoint = float(config["top_drive"]["rotary_speed_rad_s"])
-    kpis = kpis_from_record(record, t_start_s, period, setpoint, limits, config)
-    kpis.update(drilling_kpis(record, replay, t_start_s, steps_from))
+    kpis = kpis_from_config(
+        record, run_config(bag), t_start_s, replay=replay, steps_from=steps_from
+    )
     kpis["pacing"] = pacing_kpis(bag) if pacing is None else pacing
-    kpis["sensors"] = dict(config.get("sensors") or {})  # the MRU's sensor model of the run
     return kpis
+
+
+def config_kpis(record: Any, cfg: Any, t_start_s: float) -> dict[str, Any]:
+    """KPIs of a Record of an in-process run on the configuration ``cfg`` (a SimConfig) over
+    ``[t_start_s, end]``: :func:`kpis_from_config` of ``config.to_dict(cfg)``, the mapping
+    sim_node records on ``/sim/config``, so that both loops' KPIs are the same numbers."""
+    from drillstring_sim import config as config_mod
+
+    return kpis_from_config(record, config_mod.to_dict(cfg), t_start_s)
 
 
 def _reduction(baseline: Any, controlled: Any) -> float:

@@ -9,7 +9,8 @@ and compensator stroke against time, and the amplitude spectra of the WOB and th
 over the analysis window. A run that drills adds the WOB against its set-point, the block and
 the ROP, the auto-driller's procedure and a table per WOB step; a drill-off test its fit; every
 run its pacing. ``write_docs`` replaces the ``<!-- hil:NAME:begin -->`` block of a scenario in
-docs/controllers.md (the command, the commit and the date first).
+docs/controllers.md (the command, the commit and the date first). A result of
+``hil --in-process`` has the same layout (no bags: its Records are handed in).
 """
 
 from __future__ import annotations
@@ -362,12 +363,19 @@ def _robustness_table(result: Mapping[str, Any]) -> list[str]:
 def _run_line(result: Mapping[str, Any]) -> str:
     runs = _runs(result)
     first = next(iter(runs.values()))
-    timeouts = sum(int(r["lockstep_timeouts"]) for r in runs.values())
     ctl = ", ".join(c["node"] for c in first["controllers"])
+    if first["clock_mode"] == "in_process":  # hil --in-process: no DDS, no lockstep
+        refused = sum(int(r.get("command_rejections", 0)) for r in runs.values())
+        loop = f", in this process (closedloop), {refused} commands refused"
+    else:
+        timeouts = sum(int(r["lockstep_timeouts"]) for r in runs.values())
+        loop = (
+            f" on {', '.join(first['lockstep_wait_for'])}" if first["lockstep_wait_for"] else ""
+        ) + f", {timeouts} lockstep timeouts"
     return (
         f"{ctl}; controlled run(s) `{first['clock_mode']}`"
-        + (f" on {', '.join(first['lockstep_wait_for'])}" if first["lockstep_wait_for"] else "")
-        + f", {timeouts} lockstep timeouts; baseline `{result['baseline']['clock_mode']}`; KPIs "
+        + loop
+        + f"; baseline `{result['baseline']['clock_mode']}`; KPIs "
         f"over t = {result['analysis_window_s'][0]:g}..{result['analysis_window_s'][1]:g} s"
         f"; commands past the plant's limits: "
         + ", ".join(f"{r['commands_past_limits']}" for r in runs.values())
@@ -444,21 +452,28 @@ def write_docs(path: Path, results: Sequence[Mapping[str, Any]]) -> None:
 
 
 def _figures(
-    result: Mapping[str, Any], scn: Any, out_dir: Path
+    result: Mapping[str, Any],
+    scn: Any,
+    out_dir: Path,
+    given: Mapping[str, Any] | None = None,
 ) -> tuple[list[tuple[str, Path]], dict[str, Any], Path]:
-    """The figures of every plotted run, their records and the figures' folder."""
+    """The figures of every plotted run, their records (``given``, or loaded from the runs'
+    bags) and the figures' folder."""
     from drillstring_sim.analysis.figures import plot_spectra, plot_time_histories
     from drillstring_sim.analysis.loader import load_record
 
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
-    bags = {"baseline": result["baseline"]["bag"]}
+    entries = {"baseline": result["baseline"]}
     for name, entry in list(_runs(result).items())[: MAX_PLOTTED_RUNS - 1]:
-        bags[name] = entry["bag"]
+        entries[name] = entry
         if name in result.get("matched_baselines", {}):
             m = result["matched_baselines"][name]
-            bags[m["label"]] = m["bag"]
-    records = {run: load_record(out_dir / bag) for run, bag in bags.items()}
+            entries[m["label"]] = m
+    records = {
+        run: given[run] if given is not None else load_record(out_dir / entry["bag"])
+        for run, entry in entries.items()
+    }
     figs: list[tuple[str, Path]] = []
     for name, attr, label, scale in _SERIES:
         curves = {run: (rec.t_s, getattr(rec, attr)) for run, rec in records.items()}
@@ -482,9 +497,12 @@ def _figures(
     return figs, records, fig_dir
 
 
-def write_report(result: dict[str, Any], scn: Any, out_dir: Path) -> Path:
-    """Write ``out_dir/report.md`` (and its figures); returns its path."""
-    figs, records, fig_dir = _figures(result, scn, out_dir)
+def write_report(
+    result: dict[str, Any], scn: Any, out_dir: Path, records: Mapping[str, Any] | None = None
+) -> Path:
+    """Write ``out_dir/report.md`` (and its figures); returns its path. ``records``: the runs'
+    Records by run name (``--in-process``: no bags); default: loaded from the runs' bags."""
+    figs, records, fig_dir = _figures(result, scn, out_dir, records)
     runs = _runs(result)
     lines = [
         f"# HIL scenario `{scn.name}`",
@@ -496,6 +514,19 @@ def write_report(result: dict[str, Any], scn: Any, out_dir: Path) -> Path:
         f"{result['measured']['date_utc']}",
         f"- set-point {result['setpoint_rad_s']:g} rad/s: every ratio KPI is normalised by the "
         "run's set-point (KPI definitions below)",
+        *(
+            [
+                "- in process (`hil --in-process`): the reference laws on the model through "
+                "closedloop, the same runs, commands and KPIs as the ROS bench's lockstep, no "
+                "bags; wall times: "
+                + ", ".join(
+                    f"{n} {e['wall_s']:.2f} s (RTF {e['real_time_factor']:.2f})"
+                    for n, e in (("baseline", result["baseline"]), *runs.items())
+                )
+            ]
+            if result.get("in_process")
+            else []
+        ),
         "",
         *scenario_markdown(result, level=2),
     ]
