@@ -104,9 +104,9 @@ setup(
         "console_scripts": [
             f"drillstring-sim = {PACKAGE}.cli:main",
             f"sim_node = {PACKAGE}.node.launch:main",
-            f"softtorque_node = {PACKAGE}.node.controllers:softtorque_main",
-            f"ahc_node = {PACKAGE}.node.controllers:ahc_main",
-            f"autodriller_node = {PACKAGE}.node.autodriller_node:main",
+            f"softtorque_node = {PACKAGE}.node.launch:softtorque_main",
+            f"ahc_node = {PACKAGE}.node.launch:ahc_main",
+            f"autodriller_node = {PACKAGE}.node.launch:autodriller_main",
             f"example_controller = {PACKAGE}.node.example_controller:main",
         ],
     },

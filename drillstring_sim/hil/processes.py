@@ -27,6 +27,7 @@ __all__ = [
     "NODE_MODULES",
     "DomainLease",
     "NodeProcess",
+    "counted_total",
     "error_line",
     "lease_domain",
     "private_ros_env",
@@ -41,6 +42,15 @@ NODE_MODULES: dict[str, list[str]] = {
     "autodriller_node": ["-m", "drillstring_sim.node.autodriller_node"],
     "example_controller": ["-m", "drillstring_sim.node.example_controller"],
 }
+
+
+def counted_total(log: str, subject: str) -> int:
+    """How many events of ``subject`` a node's log counts: the ``N`` of its last counted line
+    ``<subject>: ... (+n, N in all)`` (sim_node logs repeated events once per episode with
+    counts, node/diagnostics.CountedLog), 0 when there is none. E.g. ``lockstep``: the
+    synchronous waits that ended at lockstep_timeout_s."""
+    pattern = re.compile(rf"\]: {re.escape(subject)}: .*\(\+\d+, (\d+) in all\)\s*$", re.M)
+    return max((int(n) for n in pattern.findall(log)), default=0)
 
 
 DOMAIN_IDS = range(1, 102)  # the portable range (Fast DDS port arithmetic); 0: everyone's

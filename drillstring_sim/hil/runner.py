@@ -49,7 +49,13 @@ from typing import Any
 import numpy as np
 
 from drillstring_sim.hil.kpis import KPI_KEYS, kpis_from_bag
-from drillstring_sim.hil.processes import NodeProcess, error_line, lease_domain, private_ros_env
+from drillstring_sim.hil.processes import (
+    NodeProcess,
+    counted_total,
+    error_line,
+    lease_domain,
+    private_ros_env,
+)
 from drillstring_sim.hil.progress import RunProgress
 from drillstring_sim.hil.results import (
     controlled_runs,
@@ -182,7 +188,7 @@ def run_once(
     kpis["wall_s"] = wall_s
     kpis["clock_mode"] = clock_mode
     kpis["lockstep_wait_for"] = wait_for
-    kpis["lockstep_timeouts"] = log.count(LOCKSTEP_TIMEOUT_MARK)
+    kpis["lockstep_timeouts"] = counted_total(log, "lockstep")
     kpis["bag"] = str(bag.relative_to(out_dir))
     kpis["controllers"] = [{"node": c.node, "parameters": c.parameters} for c in controllers]
     kpis["overrides"] = overrides

@@ -17,7 +17,12 @@ then exits with code 2 once it has the configuration.
 
 from __future__ import annotations
 
-import math
+if __name__ == "__main__":  # python -m ...autodriller_node: stop handlers before any import
+    from drillstring_sim.node.stop_signals import install_stop_handlers
+
+    install_stop_handlers()
+
+import math  # the imports after the stop handlers above
 import sys
 from typing import Any, ClassVar
 
@@ -32,7 +37,7 @@ from drillstring_sim.control.autodriller import (
     setpoints_from_parameters,
 )
 from drillstring_sim.control.parameters import COMMON
-from drillstring_sim.node.controllers import CONFIG_TOPIC, ControllerNode, _descriptor
+from drillstring_sim.node.controllers import ControllerNode, _descriptor
 
 __all__ = ["AutoDrillerNode", "main"]
 
@@ -162,7 +167,12 @@ class AutoDrillerNode(ControllerNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Console script ``autodriller_node``. Exit codes: 0 normal end, 2 bad parameters."""
+    """Console script ``autodriller_node``. Exit codes: 0 normal end (SIGINT and SIGTERM too,
+    at any moment: they only ask the node to stop, as for the other controllers,
+    :mod:`.controllers`), 2 bad parameters."""
+    from drillstring_sim.node.stop_signals import install_stop_handlers
+
+    stop = install_stop_handlers()
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.exceptions import (
@@ -173,17 +183,20 @@ def main(args: list[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
 
     from drillstring_sim.node.param_args import unknown_parameters
 
     argv = sys.argv if args is None else args
     try:
-        rclpy.init(args=argv)
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:
         print(f"{NODE_NAME}: error: cannot start ROS: {exc}".splitlines()[0], file=sys.stderr)
         return EXIT_BAD_PARAMETERS
     node = None
     try:
+        if stop.is_set():  # stopped while rclpy started
+            return 0
         node = Node(
             NODE_NAME,
             parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)],
@@ -220,11 +233,12 @@ def main(args: list[str] | None = None) -> int:
                 f"not have: {', '.join(wildcard)}"
             )
         node.get_logger().info(
-            f"waiting for {CONFIG_TOPIC}; publishing "
+            f"waiting for {adapter.config_topic}; publishing "
             f"{node.resolve_topic_name(adapter.COMMAND_TOPIC)}"
         )
-        # the samples from rcl's wait, the rest in an executor thread; ends on a fatal error
-        adapter.spin(until=lambda: adapter.fatal is not None)
+        # the samples from rcl's wait, the rest in an executor thread; until a stop request
+        # (SIGINT, SIGTERM) or a fatal error
+        adapter.spin(until=lambda: stop.is_set() or adapter.fatal is not None)
         if adapter.fatal is not None:
             print(f"{NODE_NAME}: error: {adapter.fatal}", file=sys.stderr)
             return EXIT_BAD_PARAMETERS
@@ -233,8 +247,7 @@ def main(args: list[str] | None = None) -> int:
     finally:
         if node is not None:
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
     return 0
 
 

@@ -2,12 +2,12 @@
 
 Thin adapters over :mod:`drillstring_sim.control` (docs/controllers.md):
 
-- the law is tuned automatically from the latched ``/sim/config`` of the simulator (the string's
-  geometry, the compensator's nameplate, the sea state's heave period, the plant's actuator
-  limits; ``nameplate_factors`` scales some of those values first, a controller whose data
-  sheet is not the plant's); the node does nothing until it has that configuration, then logs
-  the gains it derived. A configuration it cannot tune from (or a limit above the plant's) is
-  one error line and exit code 2;
+- the law is tuned automatically from the latched ``sim/config`` of the simulator of its namespace
+  (``/sim/config``, ``/rig1/sim/config``: the string's geometry, the compensator's nameplate, the
+  sea state's heave period, the plant's actuator limits; ``nameplate_factors`` scales some of those
+  values first, a controller whose data sheet is not the plant's); the node does nothing until it
+  has that configuration, then logs the gains it derived. A configuration it cannot tune from (or a
+  limit above the plant's) is one error line and exit code 2;
 - every sample is one stamped message set of one output period: ``joint_states`` (top-drive
   speed, surface torque, stroke, hook load) and, for the AHC, ``platform/motion`` (MRU heave and
   heave rate) with the same stamp, read into the measurement dict of
@@ -37,11 +37,23 @@ message rebuilds its wait set over every entity of the node (the parameter servi
 timers, the subscriptions) and costs 0.3-0.5 ms of Python here; a synchronous lockstep pays it
 for every sample and every /clock, on the critical path of each period (issue 22,
 ``drillstring-sim bench --lockstep``).
+
+SIGINT and SIGTERM only ask the node to stop (:mod:`.stop_signals`, installed before anything
+else is imported: first thing of ``python -m drillstring_sim.node.controllers NAME``, and of
+the console scripts, which are :mod:`.launch`'s): the executor finishes the callback it is in,
+then the node is destroyed and rclpy shut down, exit code 0, at any moment of the node's life.
+rclpy's own handlers shut the context down under a running callback or a half-built node,
+which left tracebacks such as "publisher's context is invalid" in the controller's log.
 """
 
 from __future__ import annotations
 
-import math
+if __name__ == "__main__":  # python -m ...controllers NAME: stop handlers before any import
+    from drillstring_sim.node.stop_signals import install_stop_handlers
+
+    install_stop_handlers()
+
+import math  # the imports after the stop handlers above
 import sys
 import threading
 import time
@@ -76,11 +88,14 @@ __all__ = [
     "softtorque_main",
 ]
 
-CONFIG_TOPIC = "/sim/config"
+# relative, as the simulator publishes it: /sim/config, or /rig1/sim/config for the controller
+# of a rig in namespace rig1 (an absolute name found no namespaced simulator)
+CONFIG_TOPIC = "sim/config"
 JOINT_STATES_TOPIC = "joint_states"
 MOTION_TOPIC = "platform/motion"  # node/motion.py
 LOG_THROTTLE_S = 5.0
-SPIN_WAIT_S = 0.1  # longest sleep of the sample loop (it looks at the context this often)
+SPIN_WAIT_S = 0.1  # longest sleep of the sample loop: the context and a stop request are seen
+# within this long
 EXIT_BAD_PARAMETERS = 2
 
 
@@ -169,6 +184,7 @@ class ControllerNode:
         self.pub = node.create_publisher(Float64, self.COMMAND_TOPIC, qos_profile_sensor_data)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.config_sub = node.create_subscription(String, CONFIG_TOPIC, self._on_config, latched)
+        self.config_topic = node.resolve_topic_name(CONFIG_TOPIC)
         self.sensor_qos = qos_profile_sensor_data
         # what the law reads, by source: joint_states entries and platform/motion entries
         self._joint_keys = [k for k in self.LAW.MEASUREMENTS if k in JOINT_FIELDS]
@@ -197,7 +213,7 @@ class ControllerNode:
                 config = with_nameplate_factors(config, self.nameplate_factors)
             law = self.build_law(config)
         except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
-            self.fatal = f"cannot tune from {CONFIG_TOPIC}: {exc}"
+            self.fatal = f"cannot tune from {self.config_topic}: {exc}"
             self.log.error(self.fatal)
             if self.on_fatal is not None:
                 self.on_fatal()
@@ -211,7 +227,7 @@ class ControllerNode:
             if self.nameplate_factors
             else ""
         )
-        self.log.info(f"tuned from {CONFIG_TOPIC}{scaled}: {self.describe_gains()}")
+        self.log.info(f"tuned from {self.config_topic}{scaled}: {self.describe_gains()}")
 
     def declare_parameters(self, node: Any) -> dict[str, Any]:
         """Declare the node's ROS parameters (read-only, with their ranges) and return their
@@ -315,7 +331,7 @@ class ControllerNode:
 
     def _sample(self, stamp_ns: int, measurements: dict[str, float]) -> None:
         if self.law is None:
-            self._throttled("config", f"sample ignored: no {CONFIG_TOPIC} received yet")
+            self._throttled("config", f"sample ignored: no {self.config_topic} received yet")
             return
         t_s = stamp_ns * 1e-9
         now_s = self.node.get_clock().now().nanoseconds * 1e-9
@@ -459,27 +475,32 @@ class AhcNode(ControllerNode):
 
 
 def _main(cls: type[ControllerNode], args: list[str] | None) -> int:
-    """Run a controller node until SIGINT or a fatal configuration; the exit code (0, or 2
-    for a bad parameter or a configuration it cannot tune from, with one error line)."""
+    """Run a controller node until SIGINT, SIGTERM or a fatal configuration; the exit code (0,
+    or 2 for a bad parameter or a configuration it cannot tune from, with one error line)."""
+    # first: a signal from now on only asks the node to stop (see the module docstring)
+    from drillstring_sim.node.stop_signals import install_stop_handlers
+
+    stop = install_stop_handlers()
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from rclpy.parameter import Parameter
-    from rclpy.task import Future
+    from rclpy.signals import SignalHandlerOptions
 
     from drillstring_sim.node.param_args import unknown_parameters
 
     argv = sys.argv if args is None else args
     try:
-        rclpy.init(args=argv)
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:
         print(f"{cls.NODE_NAME}: error: cannot start ROS: {exc}".splitlines()[0], file=sys.stderr)
         return EXIT_BAD_PARAMETERS
     node = None
     code = 0
     try:
+        if stop.is_set():  # stopped while rclpy started
+            return 0
         # simulation time by default: the samples are stamped with the simulator's time base
         node = Node(
             cls.NODE_NAME,
@@ -504,25 +525,22 @@ def _main(cls: type[ControllerNode], args: list[str] | None) -> int:
                 "ignored parameter(s) of a wildcard params-file section that this node does "
                 f"not have: {', '.join(wildcard)}"
             )
-        stop = Future()
-        adapter.on_fatal = lambda: stop.set_result(True)
         node.get_logger().info(
-            f"waiting for {CONFIG_TOPIC}; publishing {node.resolve_topic_name(cls.COMMAND_TOPIC)}"
+            f"waiting for {adapter.config_topic}; publishing "
+            f"{node.resolve_topic_name(cls.COMMAND_TOPIC)}"
         )
-        # as rclpy.spin(node), the samples taken straight from rcl's wait; until a fatal
-        # configuration (on_fatal also completes stop, as before)
-        adapter.spin(until=stop.done)
+        # the samples taken straight from rcl's wait (spin), the rest in an executor thread;
+        # until a stop request (SIGINT, SIGTERM) or a fatal configuration. A callback in
+        # progress ends before the node is destroyed (spin shuts its executor down first).
+        adapter.spin(until=lambda a=adapter: stop.is_set() or a.fatal is not None)
         if adapter.fatal is not None:
             print(f"{cls.NODE_NAME}: error: {adapter.fatal}", file=sys.stderr)
             code = EXIT_BAD_PARAMETERS
         del adapter
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
     finally:
         if node is not None:
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
     return code
 
 

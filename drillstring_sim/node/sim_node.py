@@ -66,7 +66,6 @@ from drillstring_sim.node.state import (
 from drillstring_sim.node.stop_signals import install_stop_handlers
 
 DIAGNOSTICS_PERIOD_S = 1.0
-WARN_THROTTLE_S = 1.0
 POLL_WAIT_S = 0.01  # longest sleep of the stepping loop while it takes the inputs (input_poll.py)
 LOOP_WAIT_S = 0.1  # longest sleep of the stepping loop between two housekeeping passes
 STEP_TIMEOUT_S = 30.0  # ~/step answers failure when its periods are not done in time
@@ -201,11 +200,16 @@ class SimNode:
         )
         self._bag_topics.append((self.diag_topic, diag_spec.msg_type, diag_spec.qos.rosbag2_yaml()))
         clock_spec = tp.topic("/clock")
-        self.clock_pub = node.create_publisher(
-            clock_spec.msg_class,
-            clock_spec.name,
-            clock_spec.qos.to_rclpy(),
-            event_callbacks=self._no_events,
+        # publish_clock false: another simulator of the domain publishes /clock (one per domain)
+        self.clock_pub = (
+            node.create_publisher(
+                clock_spec.msg_class,
+                clock_spec.name,
+                clock_spec.qos.to_rclpy(),
+                event_callbacks=self._no_events,
+            )
+            if params.publish_clock
+            else None
         )
         self.config_topic = node.resolve_topic_name(CONFIG_TOPIC.lstrip("/"))
         self.step_inputs_topic = node.resolve_topic_name(STEP_INPUTS_TOPIC.lstrip("/"))
@@ -213,7 +217,8 @@ class SimNode:
         self._step_inputs_encoder = ArrayEncoder(1 + len(STEP_INPUT_FIELDS))
         self._clock_encoder = ClockEncoder()
         self._clock_published_mono = -math.inf
-        self._profile_encoder = PathEncoder(len(sim.info.seawater_node_z_m))
+        self._profile_frame = params.frame_prefix + tp.PROFILE_FRAME
+        self._profile_encoder = PathEncoder(len(sim.info.seawater_node_z_m), self._profile_frame)
         self._bag_topics += [
             (self.config_topic, "std_msgs/msg/String", CONFIG_QOS_YAML),
             (self.step_inputs_topic, "std_msgs/msg/Float64MultiArray", None),
@@ -233,7 +238,11 @@ class SimNode:
             {
                 **{self.resolved[t.name]: t.qos.to_rclpy() for t in self.outputs},
                 self.diag_topic: diag_spec.qos.to_rclpy(),
-                node.resolve_topic_name(clock_spec.name): clock_spec.qos.to_rclpy(),
+                **(
+                    {node.resolve_topic_name(clock_spec.name): clock_spec.qos.to_rclpy()}
+                    if self.clock_pub is not None
+                    else {}
+                ),
                 self.config_topic: latched,
                 self.events_topic: QoSProfile(depth=10),
             },
@@ -418,11 +427,10 @@ class SimNode:
                 msg = deserialize_message(data, topic.msg_class)
                 fields = parse_input(topic.name, msg, limits)
             except ValueError as exc:  # topics.InputRejected
-                n = self.store.reject(topic.name, str(exc))
-                self.log.warning(
-                    f"rejected input on {resolved} (#{n}): {exc}",
-                    throttle_duration_sec=WARN_THROTTLE_S,
-                )
+                reason = getattr(exc, "reason", None) or str(exc)
+                self.store.reject(topic.name, reason)
+                # logged once per episode with counts (diagnostics.CountedLog)
+                self.health.rejections.note(f"rejected input on {resolved}", reason)
                 return
             self.store.accept(topic.name, fields, arrival)
             self.clock.notify_input(topic.name)
@@ -436,6 +444,11 @@ class SimNode:
     # services ---------------------------------------------------------------------------------
 
     def _on_step(self, request: Any, response: Any) -> Any:
+        response = self._step_service(response)
+        self.health.requests.record("step", response.success, response.message)
+        return response
+
+    def _step_service(self, response: Any) -> Any:
         try:
             target = self.clock.request_steps()
         except ValueError as exc:
@@ -459,6 +472,7 @@ class SimNode:
         state = "paused" if request.data else "running"
         response.success, response.message = True, f"{state} at sim time {ns_text(self._now_ns)} s"
         self.log.info(response.message)
+        self.health.requests.record("pause", True)
         return response
 
     def command(self, name: str) -> tuple[bool, str]:
@@ -476,6 +490,7 @@ class SimNode:
 
     def _run_on_loop(self, name: str, response: Any) -> Any:
         response.success, response.message = self.command(name)
+        self.health.requests.record(name, response.success, response.message)
         return response
 
     def _on_reset(self, request: Any, response: Any) -> Any:
@@ -558,7 +573,8 @@ class SimNode:
     def _publish_clock(self, t_ns: int) -> None:
         """/clock at sim time ``t_ns`` (published, not recorded: the bag's log times are the
         sim time)."""
-        self.clock_pub.publish(self._clock_encoder.encode(t_ns))
+        if self.clock_pub is not None:
+            self.clock_pub.publish(self._clock_encoder.encode(t_ns))
         self._clock_published_mono = time.monotonic()
 
     def stop(self) -> None:
@@ -639,13 +655,13 @@ class SimNode:
                     if pending is not None:
                         self._publish_pending(pending)
                         pending = None
-                    if grant.timed_out:
-                        self.log.warning(
-                            "lockstep: no new message on "
+                    if grant.timed_out:  # counted on /diagnostics, logged once with counts
+                        self.health.timeouts.note(
+                            "lockstep",
+                            "no new message on "
                             + ", ".join(self.resolved[t] for t in grant.timed_out)
                             + f" within lockstep_timeout_s = {p.lockstep_timeout_s:g} s; "
                             "stepping with the inputs held",
-                            throttle_duration_sec=WARN_THROTTLE_S,
                         )
                     try:
                         out, newest = self._step(StepInputs, SolverError)
@@ -788,7 +804,8 @@ class SimNode:
         if names is None:
             names = self._table_names
         others = names - scalars - {JOINT_STATES}
-        messages = output_messages(out, False, t_ns, others) if others else []
+        prefix = self.params.frame_prefix
+        messages = output_messages(out, False, t_ns, others, prefix) if others else []
         encode = self._scalar_encoder.encode
         messages += [(name, encode(out, name)) for name in names & scalars]
         if JOINT_STATES in names:
@@ -799,7 +816,7 @@ class SimNode:
 
     def _publish_profile(self, out: Any, t_ns: int, *, record: bool) -> bytes:
         if self._profile_encoder.n != len(out.lateral_u_m):
-            self._profile_encoder = PathEncoder(len(out.lateral_u_m))
+            self._profile_encoder = PathEncoder(len(out.lateral_u_m), self._profile_frame)
         data = self._profile_encoder.encode(out, t_ns)
         self.pubs[PROFILE_TOPIC].publish(data)
         if record:
@@ -874,7 +891,21 @@ class SimNode:
         self._status_logged = self._status_logged or first
         self.log.info(line)
 
-    def _publish_diagnostics(self, error: str | None = None) -> None:
+    def final_report(self) -> None:
+        """The last /diagnostics report, published and recorded before the bag is closed, and
+        every counted rejection and refusal still to be logged: for the stop, once the
+        stepping thread and the executor have ended and the waiting inputs are drained, so
+        that the bag's last report counts every input and request the node took."""
+        if self.running:
+            return
+        try:
+            self._publish_diagnostics(final=True)
+        except Exception as exc:  # a destroyed publisher or context: the log lines still come
+            self.log.warning(f"no final /diagnostics report: {one_line(exc)}")
+            for counted in (self.health.rejections, self.health.requests, self.health.timeouts):
+                counted.flush(force=True)
+
+    def _publish_diagnostics(self, error: str | None = None, final: bool = False) -> None:
         """One /diagnostics report (diagnostics.NodeHealth), published and recorded."""
         statuses = self.health.statuses(
             self.clock,
@@ -890,7 +921,7 @@ class SimNode:
         )
         arr = diag.diagnostic_array(statuses, self._tp.stamp_from_ns(self._now_ns))
         self._emit(self.diag_topic, self.diag_pub, arr)
-        self.health.log_changes(statuses)
+        self.health.log_changes(statuses, final=final)
 
 
 if __name__ == "__main__":

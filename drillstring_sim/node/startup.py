@@ -106,8 +106,20 @@ def create(node: Any, argv: list[str] | None = None) -> SimNode:
     log.info(
         f"model ready in {time.monotonic() - t0:.2f} s: {sim.info.n_elements} elements, "
         f"{sim.info.dofs} DOF, dt {sim.info.dt_s * 1e3:g} ms, output every "
-        f"{params.output_period_s * 1e3:g} ms, {pace}; /clock published"
+        f"{params.output_period_s * 1e3:g} ms, {pace}; "
+        + (
+            "/clock published"
+            if params.publish_clock
+            else "/clock not published (publish_clock false: another simulator of the "
+            "domain publishes it)"
+        )
     )
+    if not params.publish_clock and (params.clock_mode != "real_time" or params.time_scale != 1):
+        node.get_logger().warning(
+            "publish_clock is false but the node does not run in real time x1: its sim time "
+            "is not the domain's /clock (that of the simulator publishing it); run it in real "
+            "time, or on a domain of its own with publish_clock true"
+        )
     sim_node = SimNode(node, params, cfg, sim)
     from drillstring_sim.node import motion, visual
 
@@ -221,6 +233,8 @@ def main(args: list[str] | None = None) -> int:
                 node.get_logger().info(
                     f"recorded {drained} input messages that were waiting at the stop"
                 )
+            # the last /diagnostics report (recorded) and the counted log lines still due
+            sim_node.final_report()
         if spinner.error is not None:  # a callback raised: as from spin_once before
             raise spinner.error
         sim_node.close_bag()
