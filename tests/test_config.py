@@ -113,6 +113,7 @@ CASES = sorted(p.name for p in (REPO / "config" / "cases").glob("*.yaml"))
 def test_cases_are_complete() -> None:
     expected = {
         "s2_8_kyllingstad.yaml",
+        "s2_8_ld_wells.yaml",  # Table 3's wells, the Section 2.8 ROP trend (issue 19)
         "s3_1_with_compensator.yaml",
         "s3_1_without_compensator.yaml",
         "s3_2_case1_drift_only.yaml",

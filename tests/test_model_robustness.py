@@ -317,7 +317,10 @@ def test_resim_of_recorded_inputs_is_exact(
     assert "lockstep: no new message" not in node.output()
     bag = next(p for p in (tmp_path / "bags").iterdir() if p.is_dir())
     rows = np.asarray([m.data for m in read_bag(bag)["/sim/step_inputs"].messages])
-    assert len(rows) == RESIM_PERIODS and not np.isnan(rows[:, 1:]).any()  # all four inputs
+    # the inputs it drove, every period (the last column, the block velocity, stays NaN: no
+    # drawworks here)
+    assert len(rows) == RESIM_PERIODS and not np.isnan(rows[:, 1:6]).any()
+    assert np.isnan(rows[:, 6]).all()
     assert np.ptp(rows[:, 4]) > 1.0 and np.ptp(rows[:, 1]) > 0.1  # and they moved
     proc = subprocess.run(
         [sys.executable, "-m", "drillstring_sim.cli", "resim", str(bag), "--exact"],

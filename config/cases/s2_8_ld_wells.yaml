@@ -17,6 +17,10 @@
 # 10.7 times Table 4's gas volume, k_T = 2.0 kN/m), so that the WOB stays within a few kN of
 # its set value over the 40 s while the bit drills (a constant hook load, what a driller
 # holds), and the ROP is the model's.
+# Values the paper leaves out, as in config/default.yaml: hole diameter 0.311 m (12 1/4 in,
+# above), mud = seawater (1025 kg/m^3) inside and outside, wavelength from the dispersion
+# relation (no waves act here), compensator stroke limits +-3.8 m (a 25 ft stroke; the paper
+# gives none), numerics of MODEL_NOTES.md.
 # Reference: docs/config.md, docs/validation.md (claim s2_8_ld_trend).
 
 string:
