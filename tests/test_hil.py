@@ -388,6 +388,40 @@ def test_hil_in_process_refuses_what_it_cannot_run(tmp_path: Path, capsys) -> No
     assert not (tmp_path / "out" / "kpis.json").exists()
 
 
+def test_hil_all_in_process_leaves_out_the_scenarios_without_an_in_process_law(
+    tmp_path: Path, capsys, monkeypatch
+) -> None:
+    """The auto-driller has no in-process law: its shipped scenarios are named as left out, in
+    one line naming the node (``hil SCENARIO --in-process`` refuses them), and ``--all
+    --in-process`` goes on with the others."""
+    import drillstring_sim.hil.runner as runner
+    from drillstring_sim.cli import main
+    from drillstring_sim.hil.inprocess import in_process_refusal
+
+    shipped = {p.stem: p for p in runner.shipped_scenarios()}
+    refused = {n for n, p in shipped.items() if in_process_refusal(load_scenario(p))}
+    assert {"autodriller_wob_steps", "autodriller_heave", "drilloff_test", "drill_stand"} <= refused
+    assert {"softtorque_kn", "ahc_heave1_5"}.isdisjoint(refused)
+    assert "'autodriller_node' runs only as a ROS node" in in_process_refusal(
+        load_scenario(shipped["drill_stand"])
+    )
+    code = main(
+        ["hil", str(shipped["drilloff_test"]), "--in-process", "--out", str(tmp_path / "a")]
+    )
+    assert code == 1 and "'autodriller_node' runs only as a ROS node" in capsys.readouterr().err
+    short = _short_scenario(
+        tmp_path,
+        f"name: short\noverrides: {COARSE}\nduration_s: 0.5\n"
+        "controllers: [{node: softtorque_node}]\n",
+    )
+    monkeypatch.setattr(runner, "shipped_scenarios", lambda: [shipped["drill_stand"], short])
+    assert main(["hil", "--all", "--in-process", "--out", str(tmp_path / "all")]) == 0
+    out = capsys.readouterr().out
+    assert "hil drill_stand: left out (--in-process): controller 'autodriller_node'" in out
+    assert (tmp_path / "all" / "short" / "kpis.json").exists()
+    assert not (tmp_path / "all" / "drill_stand").exists()
+
+
 def test_hil_runner_adds_a_baseline_at_the_controlled_speed(tmp_path: Path) -> None:
     """A controller that turns at 4 rad/s on the 9.42 rad/s case: not the baseline's speed,
     so the runner adds a baseline at the controlled run's mean speed and reports both."""

@@ -51,6 +51,7 @@ from drillstring_sim.hil.scenario import ControllerSpec, Scenario
 __all__ = [
     "NODE_OUTPUT_PERIOD_OVERRIDE",
     "InProcessError",
+    "in_process_refusal",
     "run_in_process",
     "scenario_config",
     "scenario_controllers",
@@ -89,12 +90,30 @@ def scenario_controllers(
     out = []
     for spec in scn.controllers if specs is None else specs:
         if spec.node not in REFERENCE_CONTROLLERS:
-            raise InProcessError(
-                f"{scn.path}: controller {spec.node!r} runs only as a ROS node; in process the "
-                f"reference laws run: {', '.join(REFERENCE_CONTROLLERS)} (or drop --in-process)"
-            )
+            raise InProcessError(f"{scn.path}: {_no_law(spec.node)} (or drop --in-process)")
         out.append((spec.node, dict(spec.parameters)))
     return out
+
+
+def _no_law(node: str) -> str:
+    from drillstring_sim.control.reference import REFERENCE_CONTROLLERS
+
+    return (
+        f"controller {node!r} runs only as a ROS node; in process the reference laws run: "
+        f"{', '.join(REFERENCE_CONTROLLERS)}"
+    )
+
+
+def in_process_refusal(scn: Scenario) -> str | None:
+    """Why the scenario cannot run in process (one line naming the first controller node, of
+    any of its runs, that has no in-process law, e.g. ``autodriller_node``), else None."""
+    from drillstring_sim.control.reference import REFERENCE_CONTROLLERS
+
+    for variant in scn.runs:
+        for spec in scn.controllers_of(variant):
+            if spec.node not in REFERENCE_CONTROLLERS:
+                return _no_law(spec.node)
+    return None
 
 
 def warm_kernels(cfg: Any) -> float:

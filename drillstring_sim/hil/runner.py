@@ -458,6 +458,13 @@ def _cmd(args: argparse.Namespace) -> int:
     command = _command_text(args)
     results = []
     for scn in scenarios:
+        if args.in_process and args.all:
+            from drillstring_sim.hil.inprocess import in_process_refusal
+
+            why = in_process_refusal(scn)
+            if why is not None:  # e.g. the auto-driller's scenarios: the ROS bench runs them
+                print(f"hil {scn.name}: left out (--in-process): {why}", flush=True)
+                continue
         try:
             if args.in_process:
                 from drillstring_sim.hil.inprocess import InProcessError, run_in_process
