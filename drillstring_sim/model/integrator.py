@@ -20,11 +20,26 @@ from ._jit import njit
 from .banded import band_matvec2
 from .bitrock import slip_torque, weight_on_bit
 from .compensator import compensator_force
-from .contact import wall_contact
+from .contact import N_INTERIOR, N_KI, interior_wall_contact, wall_contact
 from .element import internal_force
 from .environment import wave_kinematics_scaled
 from .sealoads import morison_node
-from .system import N_CD, N_CLEAR, N_CUR, N_DO, N_HOLE, N_KH, N_LTRIB, N_RAD, N_SEA, N_WAVE
+from .system import (
+    N_CD,
+    N_CLEAR,
+    N_CUR,
+    N_DO,
+    N_ECLEAR,
+    N_EKH,
+    N_ELEN,
+    N_ERAD,
+    N_HOLE,
+    N_KH,
+    N_LTRIB,
+    N_RAD,
+    N_SEA,
+    N_WAVE,
+)
 from .topdrive import pi_torque
 
 # Parameter vector P.
@@ -89,15 +104,18 @@ N_S = 8
     D_NCONTACT,
     D_FNMAX,
     D_TWALL,
-) = range(14)
-N_D = 14
+    D_NINTERIOR,
+) = range(15)
+N_D = 15  # D_NINTERIOR: interior wall points in contact (contact.interior_wall_contact)
 
 # Per-node matrix estimates K_NODE written by the residual (for the Newton matrix refresh).
 # Contact nodes: radial stiffness dF_n/dr, friction damping, its torsional part, the radial unit
 # vector (e_x, e_y) and the tangential (geometric) stiffness F_n/r; the Newton matrix builds
 # the 2x2 lateral block k_n e_r e_r^T + (F_n/r) e_t e_t^T + c e_t e_t^T from them.
 K_LAT_K, K_LAT_C, K_TOR_C, K_ERX, K_ERY, K_TAN = range(6)
-N_KNODE = 6
+# Row e from K_INTERIOR on: the interior wall points of element e (contact.KI_* per point).
+K_INTERIOR = 6
+N_KNODE = K_INTERIOR + N_INTERIOR * N_KI
 
 
 @njit
@@ -139,7 +157,7 @@ def residual(
     fn_max = 0.0
     t_wall = 0.0
     for j in range(n_nodes):
-        for c in range(N_KNODE):
+        for c in range(K_INTERIOR):  # the interior columns: interior_wall_contact
             knode[j, c] = 0.0
         iu = 6 * j
         iv = 6 * j + 2
@@ -203,9 +221,34 @@ def residual(
                 knode[j, 3] = d[iu] / r_j
                 knode[j, 4] = d[iv] / r_j
                 knode[j, 5] = fn / r_j
+    # The wall on the interior points of the hole elements (contact.py, issue 25); the
+    # loop above has zeroed their knode columns.
+    n_interior = 0
+    for e in range(n_nodes - 1):
+        if node[e, N_ECLEAR] > 0.0:
+            n_on, fmax_e, tw_e = interior_wall_contact(
+                d,
+                v,
+                e,
+                node[e, N_ELEN],
+                node[e, N_ECLEAR],
+                node[e, N_EKH],
+                p[P_MU_W],
+                node[e, N_ERAD],
+                p[P_VREG_W],
+                r,
+                knode,
+                K_INTERIOR,
+            )
+            if n_on > 0:
+                n_interior += n_on
+                if fmax_e > fn_max:
+                    fn_max = fmax_e
+                t_wall += tw_e
     diag[D_NCONTACT] = n_contact
     diag[D_FNMAX] = fn_max
     diag[D_TWALL] = t_wall
+    diag[D_NINTERIOR] = n_interior
 
     # Bit: WOB (A30 corrected) pushes the string up (-z); slip torque (eq 45) resists rotation.
     bw = idx[I_BIT_W]

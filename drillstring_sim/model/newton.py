@@ -20,10 +20,13 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from . import integrator as it
 from ._jit import njit
 from .banded import band_solve
-from .integrator import K_ERX, K_ERY, K_LAT_C, K_LAT_K, K_TAN, K_TOR_C
+from .contact import interior_contact_band
+from .integrator import K_ERX, K_ERY, K_INTERIOR, K_LAT_C, K_LAT_K, K_TAN, K_TOR_C
 
 # Safety factor on the measured contraction rate of modified Newton (see ``iterate``).
 SAFETY = 4.0
@@ -31,6 +34,8 @@ SAFETY = 4.0
 # tolerance is convergence to round-off (``iterate``).
 INCREMENT_FLOOR = 1e-11
 ROUNDOFF_FACTOR = 1e4
+# Damped iteration (``iterate``): halvings of a correction that did not lower the residual.
+MAX_BACKTRACKS = 12
 
 # Prescribed top values: rows (value, rate, acceleration) of the columns below, in the order of
 # the DOF array ``top_dofs`` that ``predict`` takes.
@@ -90,6 +95,10 @@ def newton_matrix(
         keff[5, iu] += -cr * ey  # (theta_j, u_j): e_t,x = -e_y
         keff[3, iu + 2] += cr * ex  # (theta_j, v_j): e_t,y = e_x
         keff[0, iu + 5] += c1 * knode[j, K_TOR_C]
+    # the wall on the interior points of the hole elements (contact.py; none in contact: no-op)
+    interior_contact_band(
+        knode, K_INTERIOR, c1, keff, np.empty(10, dtype=np.int64), np.empty((10, 10))
+    )
     for m in range(slope_dofs.shape[0]):
         keff[0, slope_dofs[m]] += slopes[m]
     for m in range(presc.shape[0]):
@@ -99,6 +108,26 @@ def newton_matrix(
             if j - k >= 0:
                 keff[k, j - k] = 0.0
         keff[0, j] = 1.0
+
+
+@njit
+def remove_compressed_damping(corr, sqrt_beta, c1, free, damp, keff):
+    """Take S corr S out of the damping band ``damp`` and c1 S corr S out of the Newton matrix
+    ``keff`` (the refresh's, before it is factorised; its rows and columns of the prescribed
+    DOFs, ``free`` False, stay the identity's): ``corr`` the compressive tension stiffening of
+    the elements compressed past buckling (DampingModel.compressed_correction, issue 25),
+    S = diag(sqrt(beta)) as in ``newton_matrix``."""
+    kd = corr.shape[0] - 1
+    n = corr.shape[1]
+    for j in range(n):
+        for k in range(kd + 1):
+            x = corr[k, j]
+            if x == 0.0 or j + k >= n:
+                continue
+            x *= sqrt_beta[j + k] * sqrt_beta[j]
+            damp[k, j] -= x
+            if free[j] and free[j + k]:
+                keff[k, j] -= c1 * x
 
 
 @njit
@@ -125,6 +154,16 @@ def correct(factor, r, delta, stick_column, stick_dof, bit_dof, slip_sigma, d, v
         if x > m:
             m = x
     return m
+
+
+@njit
+def _scaled_update(d, v, a, delta, f, c1, c2):
+    """The Newmark update (integrator.newmark_update) of the increment f delta."""
+    for i in range(d.shape[0]):
+        x = f * delta[i]
+        d[i] += x
+        v[i] += c1 * x
+        a[i] += c2 * x
 
 
 @njit
@@ -189,6 +228,7 @@ def iterate(
     rho,
     react,
     counts,
+    damped=False,
 ):
     """Iterate one step from the predicted (d, v, a) to convergence; returns the number of
     corrections, or -1.
@@ -199,12 +239,24 @@ def iterate(
     inexact-Newton acceptance that halves the cost of most steps). With ``exact_end`` (the last
     step of an output period) the residual is always checked, so that the published outputs and
     the reactions ``react`` (top w, top theta, bit theta) are those of a converged state.
-    ``counts`` (calls, residual evaluations, corrections) is incremented for the benchmark."""
+    ``counts`` (calls, residual evaluations, corrections) is incremented for the benchmark.
+
+    ``damped`` (the last rung of the re-solve ladder, ``Simulator._subdivided_step``; issue 25):
+    a correction that does not lower the residual is taken back by halves (at most
+    ``MAX_BACKTRACKS`` times) until it does, and the corrections after it are scaled by the
+    factor found, which doubles again (up to 1) after each correction that lowers the residual.
+    Modified Newton cycles, without it, where the residual's true slope exceeds twice the
+    matrix's: a wall-contact node whose slip velocity crosses the friction regularisation band
+    of eq 44 (slope mu F_n / v_reg, beyond the mass term c2 m once F_n is MN, when a buckled
+    pipe is pressed on the wall), where the correction flips the friction force each iteration
+    (period-2 cycle of the residual seen in issue 25). Every point is checked (no inexact
+    acceptance)."""
     top_w = idx[it.I_TOP_W]
     top_th = idx[it.I_TOP_TH]
     bth = idx[it.I_BIT_TH]
     err_prev = -1.0
     inc = math.inf
+    omega = 1.0  # damped: the factor of the last correction applied
     counts[0] += 1
     for k in range(max_it + 1):
         it.residual(
@@ -216,7 +268,27 @@ def iterate(
         react[1] = r[top_th]
         react[2] = r[bth]
         err = it.free_norm(r, free)
-        if err_prev > 0.0:
+        if damped and err_prev > 0.0 and not (err < err_prev):
+            # take the last correction back by halves until the residual falls
+            for _ in range(MAX_BACKTRACKS):
+                half = 0.5 * omega
+                _scaled_update(d, v, a, delta, -half, c1, c2)
+                omega = half
+                it.residual(
+                    d, v, a, mass_band, damp_band, c_rigid, elem, flags, gauss_s, gauss_w,
+                    grav, node, p, idx, s, r, diag, knode,
+                )  # fmt: skip
+                counts[1] += 1
+                react[0] = r[top_w]
+                react[1] = r[top_th]
+                react[2] = r[bth]
+                err = it.free_norm(r, free)
+                if err < err_prev:
+                    break
+            inc = omega * inc
+        elif damped and err_prev > 0.0:
+            omega = min(1.0, 2.0 * omega)
+        if err_prev > 0.0 and not damped:
             rho[0] = max(err / err_prev, 0.8 * rho[0])
         if err <= tol:
             return k
@@ -227,8 +299,12 @@ def iterate(
         if not math.isfinite(err) or k == max_it:
             return -1
         inc = correct(factor, r, delta, stick_column, stick_dof, bth, slip_sigma, d, v, a, c1, c2)
+        if damped and omega < 1.0:
+            # apply omega delta: take back (1 - omega) of the full correction
+            _scaled_update(d, v, a, delta, omega - 1.0, c1, c2)
+            inc = omega * inc
         counts[2] += 1
-        if not exact_end and SAFETY * rho[0] * err <= tol:
+        if not exact_end and not damped and SAFETY * rho[0] * err <= tol:
             return k + 1
         err_prev = err
     return -1
@@ -279,20 +355,22 @@ def attempt(
     counts,
     increment_out,
     status,
+    damped=False,
 ):
     """One attempt at a time step, in one call from Python (issue 11: the per-step cost of
     entering compiled code is paid once, not four times): ``predict`` from (d0, v0, a0) with
     ``increment``, ``iterate`` to convergence (the bit held if ``stick``), then, if it
     converged, the correction it made into ``increment_out`` (``predictor_increment``: what
     the next step extrapolates if this one is accepted) and in ``status[0]`` whether the top
-    and bit DOFs are finite (1.0) or not (0.0). Returns ``iterate``'s count or -1."""
+    and bit DOFs are finite (1.0) or not (0.0). Returns ``iterate``'s count or -1.
+    ``damped``: ``iterate``'s backtracking (the last rung of the re-solve ladder)."""
     bth = idx[it.I_BIT_TH]
     predict(d0, v0, a0, dt, increment, c1, c2, fixed, top_dofs, top_mask, top, bth, stick, d, v, a)
     stick_dof = bth if stick else -1
     n_it = iterate(
         d, v, a, mass_band, damp_band, c_rigid, elem, flags, gauss_s, gauss_w, grav, node, p,
         idx, s, r, diag, knode, factor, delta, stick_column, stick_dof, slip_sigma,
-        free, c1, c2, tol, max_it, exact_end, rho, react, counts,
+        free, c1, c2, tol, max_it, exact_end, rho, react, counts, damped,
     )  # fmt: skip
     status[0] = 1.0
     if n_it >= 0:

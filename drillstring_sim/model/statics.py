@@ -16,9 +16,10 @@ import scipy.linalg
 
 from . import integrator as it
 from .banded import constrain_band, new_band
+from .contact import interior_contact_band
 from .element import GAUSS_S, GAUSS_W, tangent_band
 from .mesh import DOF_PER_NODE, DU, DV, U, V
-from .system import N_CLEAR, N_CUR, N_HOLE, N_KH, StringSystem
+from .system import N_CLEAR, N_CUR, N_ECLEAR, N_HOLE, N_KH, StringSystem
 
 
 class StaticSolveError(RuntimeError):
@@ -136,9 +137,23 @@ def solve_static(
     exact_tangent = system.cfg.numerics.coupling == "two_way"
     mu_lm = 10.0
     kb = new_band(n)
-    for lam in np.linspace(0.0, 1.0, n_load_steps + 1):
+
+    def stages():
+        """The load steps without the wall on the elements' interior points (contact.py), then,
+        only if the equilibrium found has an interior point beyond its clearance and
+        allowance, one more solve at full load with it: where it does not act, the static
+        state is the one found without it, to the bit."""
+        for lam in np.linspace(0.0, 1.0, n_load_steps + 1):
+            yield lam, False
+        evaluate(d, node_full)
+        if diag[it.D_NINTERIOR] > 0:
+            yield 1.0, True
+
+    for lam, interior_wall in stages():
         node = node_full.copy()
         node[:, N_CUR] *= lam
+        if not interior_wall:
+            node[:, N_ECLEAR] = 0.0
         if lam_prev > 0.0:  # the previous lateral solution, scaled: exact for a linear string
             d[ramped] *= lam / lam_prev
         d[prescribed] = lam * prescribed_values
@@ -159,6 +174,9 @@ def solve_static(
                 kb[0, U::DOF_PER_NODE] += kr * ex * ex + kt * ey * ey
                 kb[0, V::DOF_PER_NODE] += kr * ey * ey + kt * ex * ex
                 kb[2, U::DOF_PER_NODE] += (kr - kt) * ex * ey
+                interior_contact_band(
+                    knode, it.K_INTERIOR, 0.0, kb, np.empty(10, dtype=np.int64), np.empty((10, 10))
+                )
                 constrain_band(kb, prescribed)
                 delta = _solve_sym_band(kb, -r)
             else:

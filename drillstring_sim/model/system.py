@@ -14,14 +14,18 @@ import numpy as np
 from . import element as el
 from .banded import HALF_BANDWIDTH, scatter_element_matrices
 from .compensator import gas_spring_stiffness
-from .contact import hertz_stiffness
+from .contact import INTERIOR_ALLOWANCE_FRACTION, N_INTERIOR, hertz_stiffness
 from .environment import current_speed, resolve_wave_number, wave_depth_factor
 from .mass import DirectionalMatrices, directional_matrices
 from .mesh import DOF_PER_NODE, DU, DV, TH, Mesh, Section, U, V, W, build_mesh
 
 # Node data columns (``StringSystem.node``).
 N_Z, N_SEA, N_DO, N_LTRIB, N_CD, N_CUR, N_HOLE, N_CLEAR, N_KH, N_RAD, N_WAVE = range(11)
-N_NODE_COLS = 11  # N_WAVE: the wave depth factor of A28 (environment.wave_depth_factor)
+# Row e also holds element e's data for the wall on its interior points (contact.py,
+# issue 25): the clearance plus allowance (0: not a hole element), K_h per interior point, the
+# torque arm and the element length.
+N_ECLEAR, N_EKH, N_ERAD, N_ELEN = range(11, 15)
+N_NODE_COLS = 15  # N_WAVE: the wave depth factor of A28 (environment.wave_depth_factor)
 
 
 @dataclass
@@ -240,5 +244,17 @@ def _node_data(cfg, mesh: Mesh, sections: list[Section]) -> np.ndarray:
         k_h = override if override is not None else hertz_stiffness(e_e[big], od_e[big], id_e[big])
         node[i, N_KH] = k_h * l_trib / l_ref
         node[i, N_RAD] = 0.5 * od_e[big]
+    # The wall on the interior points of the hole elements (contact.py): each point carries
+    # the Hertz law of its share of the element, l / N_INTERIOR, per well.contact_length_m, of
+    # the element's own section, beyond its clearance plus the allowance.
+    for e in range(mesh.n_elements):
+        if mesh.elem_in_sea[e]:
+            continue
+        clear = 0.5 * (hole_d - od_e[e])
+        k_h = override if override is not None else hertz_stiffness(e_e[e], od_e[e], id_e[e])
+        node[e, N_ECLEAR] = clear * (1.0 + INTERIOR_ALLOWANCE_FRACTION)
+        node[e, N_EKH] = k_h * mesh.elem_length_m[e] / N_INTERIOR / l_ref
+        node[e, N_ERAD] = 0.5 * od_e[e]
+        node[e, N_ELEN] = mesh.elem_length_m[e]
 
     return node
