@@ -19,6 +19,7 @@ import numpy as np
 import scipy.linalg
 
 from .banded import band_matvec, band_to_dense, scatter_element_matrices
+from .element import EL_EI, GAUSS_S, GAUSS_W, compressed_tension_stiffening
 from .mesh import DOF_PER_NODE, DU, DV, TH, U, V, W
 from .system import StringSystem
 
@@ -139,6 +140,10 @@ class DampingModel:
     linear_stiffness_band: np.ndarray  # k1 + k2 + k3, whose damping is in linear_band
     rigid_rotation_force: np.ndarray  # C @ (1 on theta DOFs): drag torque per unit spin rate
     unstable_lateral_modes: int
+    # per element: the compression beyond which its section buckles where it is (issue 25;
+    # ``compression_limits``); beyond it the coupling damping drops the element's
+    # compressive tension stiffening (``compressed_correction``)
+    compression_limit_n: np.ndarray
 
     def coupling_band(self, tangent_band: np.ndarray) -> np.ndarray:
         """Coupling damping (eq 36b, corrected as MODEL_NOTES.md §4) from the tangent K_T:
@@ -161,6 +166,24 @@ class DampingModel:
         for k in range(kd + 1):
             out[k, : n - k] *= s[k:] * s[: n - k]
         return out
+
+    def compressed_correction(self, system: StringSystem, d: np.ndarray, out: np.ndarray) -> int:
+        """Into ``out`` (a zeroed lower band), the tension-stiffening part K_e(d) - K_e(d at
+        w' = 0) of every element compressed beyond ``compression_limit_n`` (its section's
+        buckling load); returns how many. The coupling damping S (K_T - k1 - k2 - k3) S of
+        ``coupling_band`` is positive semi-definite only where K_T is: past buckling, the
+        compressive tension stiffening of those elements (eq 32b, k42/k52/k62 with N < 0) is
+        negative, and as damping it feeds energy into the buckling modes it should damp (issue
+        25: 5 in pipe pressed with 0.5 MN in the hole whirled at 10-35 m/s, without rotation
+        and whatever the Newmark numerical damping, until no step could be solved; calm with
+        the coupling damping off). The Newton matrix refresh removes S out S from the
+        damping there (newton.remove_compressed_damping): the element is damped as at zero
+        axial strain. Below the buckling loads nothing changes, to the bit."""
+        if not np.any(self.sqrt_beta):
+            return 0
+        return compressed_tension_stiffening(
+            d, system.elem, system.flags, GAUSS_S, GAUSS_W, self.compression_limit_n, out
+        )
 
     def fluid_drag_torque_nm(self, spin_rad_s: float) -> float:
         """Steady drag torque alpha m4 Omega of the mass-proportional torsional damping
@@ -229,4 +252,34 @@ def build_damping(system: StringSystem, static_tangent_band: np.ndarray) -> Damp
         linear_stiffness_band=k_lin,
         rigid_rotation_force=rigid,
         unstable_lateral_modes=n_unstable,
+        compression_limit_n=compression_limits(system),
     )
+
+
+def compression_limits(system: StringSystem) -> np.ndarray:
+    """Per element, the axial compression (N) at which its section buckles where it lies:
+
+    * in the sea (no wall): first-order buckling of a vertical string under its own buoyed
+      weight w, F = 1.94 (EI w^2)^(1/3) (Lubinski, A. (1950), "A study of the buckling of
+      rotary drilling strings", API Drilling and Production Practice): 7.8 kN for the 5 in
+      pipe of Table 4, 107 kN for its 9 in collar;
+    * in the hole: the larger of that and the sinusoidal buckling load of a string lying on
+      the low side of a hole inclined by alpha, F = 2 sqrt(EI w sin(alpha) / r), r the radial
+      clearance (Dawson, R. and Paslay, P.R. (1984), "Drillpipe buckling in inclined holes",
+      J. Petroleum Technology 36(10), SPE-11167-PA): 14.7 kN for the pipe, 339 kN for the
+      collar at the default 1 deg.
+
+    The shipped cases stay below (the largest compression is half the collar's sinusoidal
+    load, s3_1 without compensator; issue 25), so the coupling damping is the paper's there."""
+    cfg = system.cfg
+    mesh = system.mesh
+    ei = system.elem[:, EL_EI]
+    w = np.maximum(system.buoyed_weight_n_m, 0.0)
+    limit = 1.94 * np.cbrt(ei * w * w)
+    hole = ~mesh.elem_in_sea
+    od = np.array([mesh.sections[i].od_m for i in mesh.elem_segment])
+    r = 0.5 * (cfg.well.hole_diameter_m - od)
+    sin_a = math.sin(cfg.well.inclination_rad)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dawson = np.where(hole & (r > 0.0), 2.0 * np.sqrt(ei * w * sin_a / r), 0.0)
+    return np.maximum(limit, dawson)

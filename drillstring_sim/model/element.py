@@ -653,3 +653,118 @@ def tangent_dense_numpy(d: np.ndarray, elem: np.ndarray, flags: np.ndarray) -> n
         sl = slice(6 * e, 6 * e + 12)
         kg[sl, sl] += ke[e]
     return kg
+
+
+# ---------------------------------------------------------------------------------------------
+# The tension-stiffening part of the tangent of elements compressed past buckling (issue 25).
+# ---------------------------------------------------------------------------------------------
+
+
+@njit
+def _element_tangent_lower(d, b, length, ea, ei, gj, egi, xi, gauss_s, gauss_w, zero_axial, ke):
+    """Lower triangle of one element's tangent d2V/dd2 into ``ke`` (12 x 12, zeroed here), as
+    ``tangent_band`` forms it; with ``zero_axial`` at zero axial strain w' (the other strains
+    as they are)."""
+    ng = gauss_s.shape[0]
+    dn = np.empty(4)
+    ddn = np.empty(4)
+    s = np.empty((ng, 6))
+    h = np.empty((6, 6))
+    idx = np.zeros((ng, 6, 4), dtype=np.int64)
+    val = np.zeros((ng, 6, 4))
+    nnz = (2, 4, 4, 4, 4, 2)
+    gv = np.zeros(12)
+    inv_l = 1.0 / length
+    for i in range(12):
+        for j in range(12):
+            ke[i, j] = 0.0
+    m = 0.0
+    for k in range(ng):
+        _shape(gauss_s[k], length, dn, ddn)
+        _strain_rows(gauss_s[k], length, dn, ddn, idx[k], val[k])
+        s[k, 0] = 0.0 if zero_axial else (d[b + 10] - d[b + 4]) * inv_l
+        s[k, 5] = (d[b + 11] - d[b + 5]) * inv_l
+        for r in range(1, 5):
+            acc = 0.0
+            for mm in range(4):
+                acc += val[k, r, mm] * d[b + idx[k, r, mm]]
+            s[k, r] = acc
+        m += gauss_w[k] * (s[k, 1] * s[k, 1] + s[k, 2] * s[k, 2])
+        for mm in range(4):
+            gv[idx[k, 1, mm]] += gauss_w[k] * s[k, 1] * val[k, 1, mm]
+            gv[idx[k, 2, mm]] += gauss_w[k] * s[k, 2] * val[k, 2, mm]
+    for k in range(ng):
+        wl = gauss_w[k] * length
+        strain_hessian(s[k], ea, ei, gj, egi, xi, m, h)
+        for r in range(6):
+            for c in range(6):
+                hrc = h[r, c]
+                if hrc == 0.0:
+                    continue
+                for mm in range(nnz[r]):
+                    im = idx[k, r, mm]
+                    vm = wl * val[k, r, mm]
+                    for n in range(nnz[c]):
+                        jn = idx[k, c, n]
+                        if jn > im:
+                            break
+                        vv = vm * val[k, c, n]
+                        ke[im, jn] += hrc * vv
+    kr = xi * ea * length
+    for i in range(12):
+        for j in range(i + 1):
+            ke[i, j] += kr * gv[i] * gv[j]
+
+
+@njit
+def element_axial_force(d, e, elem, xi, gauss_s, gauss_w):
+    """Axial force N (tension positive, constant along the element) of element ``e``:
+    N = EA (a + xi (3/2 a^2 + 1/2 a^3 + (1 + a) m/2)), a = w', m the element mean of
+    u'^2 + v'^2 (the corrected energy of MODEL_NOTES.md §3 with the Green membrane strain;
+    the small EI terms left out, as ``Simulator.string_profile`` reports it)."""
+    b = 6 * e
+    length = elem[e, 0]
+    ea = elem[e, 1]
+    a = (d[b + 10] - d[b + 4]) / length
+    m = 0.0
+    dn = np.empty(4)
+    ddn = np.empty(4)
+    for k in range(gauss_s.shape[0]):
+        _shape(gauss_s[k], length, dn, ddn)
+        p = dn[0] * d[b] + dn[1] * d[b + 1] + dn[2] * d[b + 6] + dn[3] * d[b + 7]
+        q = dn[0] * d[b + 2] + dn[1] * d[b + 3] + dn[2] * d[b + 8] + dn[3] * d[b + 9]
+        m += gauss_w[k] * (p * p + q * q)
+    return ea * (a + xi * (1.5 * a * a + 0.5 * a * a * a + 0.5 * (1.0 + a) * m))
+
+
+@njit
+def compressed_tension_stiffening(d, elem, flags, gauss_s, gauss_w, limit_n, k_band):
+    """Add to ``k_band`` (lower band, zeroed by the caller) K_e(d) - K_e(d at w' = 0) of every
+    element whose compression exceeds ``limit_n[e]`` (its section's buckling load,
+    damping.py): the tangent's part that the axial strain of a compressed element contributes
+    (tension stiffening of eq 32b turned negative: k42, k52, k62, k7 and the axial parts of
+    the coupling blocks). Returns the number of such elements. A quick test on EA w' skips the
+    others (m >= 0 only adds tension)."""
+    xi = flags[0]
+    count = 0
+    ke = np.empty((12, 12))
+    k0 = np.empty((12, 12))
+    for e in range(elem.shape[0]):
+        b = 6 * e
+        length = elem[e, 0]
+        ea = elem[e, 1]
+        a = (d[b + 10] - d[b + 4]) / length
+        if ea * (a + xi * (1.5 * a * a + 0.5 * a * a * a)) >= -limit_n[e]:
+            continue
+        if element_axial_force(d, e, elem, xi, gauss_s, gauss_w) >= -limit_n[e]:
+            continue
+        count += 1
+        ei = elem[e, 2]
+        gj = elem[e, 3]
+        egi = elem[e, 4]
+        _element_tangent_lower(d, b, length, ea, ei, gj, egi, xi, gauss_s, gauss_w, False, ke)
+        _element_tangent_lower(d, b, length, ea, ei, gj, egi, xi, gauss_s, gauss_w, True, k0)
+        for i in range(12):
+            for j in range(i + 1):
+                k_band[i - j, b + j] += ke[i, j] - k0[i, j]
+    return count
