@@ -1,5 +1,5 @@
 """``drillstring-sim bench --compare``: another checkout's model imported beside this one and
-stepped in alternating slices (bench_compare.py)."""
+stepped in alternating slices (bench/compare.py)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from drillstring_sim import bench_compare
+from drillstring_sim.bench import compare as bench_compare
 
 pytestmark = pytest.mark.timeout(600)
 

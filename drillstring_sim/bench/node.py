@@ -1,9 +1,9 @@
 """Benchmark of the live node (``drillstring-sim bench --node`` prints what this returns), and
 of lockstep stepping (``drillstring-sim bench --lockstep N``: :func:`run_lockstep_benchmark`).
 
-:func:`run_node_benchmark` starts ``sim_node`` as a subprocess (real time, default config unless
-overridden), on a private DDS domain restricted to localhost, and measures with a probe node in
-this process:
+:func:`run_node_benchmark` starts ``sim_node`` as a subprocess through its production entry point
+(``python -m drillstring_sim.node.launch``; real time, default config unless overridden), on a
+private DDS domain restricted to localhost, and measures with a probe node in this process:
 
 - publish-period jitter of ``wob``: deviation of each inter-arrival time from the nominal period
   (median and p99 of ``|dt - T|``), and the arrival rate;
@@ -237,7 +237,7 @@ def run_node_benchmark(
         args = [
             sys.executable,
             "-m",
-            "drillstring_sim.node.sim_node",
+            "drillstring_sim.node.launch",
             "--ros-args",
             "-p",
             "record:=false",
@@ -426,7 +426,7 @@ def run_node_benchmark(
 def stream_inputs(topic: str, rate_hz: float, duration_s: float) -> int:
     """Publish ``topic`` (std_msgs/Float64, 0.0) at ``rate_hz`` for ``duration_s`` on the
     domain of the environment; print and return the number sent. Run in a process of its own
-    (``python -m drillstring_sim.node.bench_node --stream TOPIC HZ S``) so that it takes no
+    (``python -m drillstring_sim.bench.node --stream TOPIC HZ S``) so that it takes no
     GIL from the probe."""
     import rclpy
     from rclpy.qos import qos_profile_sensor_data
@@ -459,7 +459,7 @@ def stream_inputs(topic: str, rate_hz: float, duration_s: float) -> int:
 def _start_stream(
     env: dict[str, str], tmp: str, rate_hz: float, duration_s: float
 ) -> subprocess.Popen[bytes]:
-    args = [sys.executable, "-m", "drillstring_sim.node.bench_node", "--stream"]
+    args = [sys.executable, "-m", "drillstring_sim.bench.node", "--stream"]
     args += ["platform/heave", repr(float(rate_hz)), repr(float(duration_s))]
     return subprocess.Popen(args, env=env, cwd=tmp, stdout=subprocess.PIPE)
 
@@ -492,7 +492,7 @@ def _start_node(
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     repo = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = os.pathsep.join(p for p in (repo, env.get("PYTHONPATH", "")) if p)
-    args = [sys.executable, "-m", "drillstring_sim.node.sim_node", "--ros-args"]
+    args = [sys.executable, "-m", "drillstring_sim.node.launch", "--ros-args"]
     args += ["-p", "record:=false", "-p", "status_period_s:=0.0"]
     for p in extra_params:
         args += ["-p", p]
@@ -618,4 +618,4 @@ if __name__ == "__main__":  # the input stream of run_node_benchmark(input_strea
     if len(sys.argv) == 5 and sys.argv[1] == "--stream":
         stream_inputs(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))
     else:
-        sys.exit("usage: python -m drillstring_sim.node.bench_node --stream TOPIC HZ S")
+        sys.exit("usage: python -m drillstring_sim.bench.node --stream TOPIC HZ S")
