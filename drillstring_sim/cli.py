@@ -21,6 +21,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "drillstring_sim.bench.soak",
     "drillstring_sim.analysis.cli",
     "drillstring_sim.validation.cli",
+    "drillstring_sim.validation.fuzz",
     "drillstring_sim.sweep.cli",
     "drillstring_sim.sweep.report",
     "drillstring_sim.hil.runner",

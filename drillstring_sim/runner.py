@@ -32,7 +32,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -77,6 +77,15 @@ def _model_api() -> tuple[Callable[[Any], Any], tuple[type[Exception], ...]]:
     if isinstance(static_error, type) and issubclass(static_error, Exception):
         errors.append(static_error)
     return model.Simulator, tuple(errors)
+
+
+def _step_inputs(fields: Mapping[str, float] | None) -> Any:
+    """``StepInputs`` of the given fields (None: None, the embedded motion)."""
+    if fields is None:
+        return None
+    from drillstring_sim.model import StepInputs
+
+    return StepInputs(**fields)
 
 
 # -- record statistics ---------------------------------------------------------------------------
@@ -288,6 +297,7 @@ def simulate(
     on_output: Callable[[int, StepOutputs], None] | None = None,
     stop: StopRequest | None = None,
     untimed_outputs: int = 0,
+    inputs: Callable[[int], Mapping[str, float] | None] | None = None,
 ) -> SimulationRun:
     """Build ``Simulator(cfg)``, advance it to ``duration_s`` and return the run with its record.
 
@@ -306,7 +316,11 @@ def simulate(
     - ``stop``: armed while stepping; a request ends the run between two output periods, and a
       ``KeyboardInterrupt`` while stepping ends it as interrupted instead of propagating;
     - ``untimed_outputs``: the first output periods are stepped before ``wall_s`` and ``cpu_s``
-      start (e.g. one, which also compiles what the build left to compile).
+      start (e.g. one, which also compiles what the build left to compile);
+    - ``inputs(k)``: the controller inputs of output period ``k``, a mapping of
+      :class:`~drillstring_sim.model.StepInputs` fields (the latest value of each input, as
+      the node passes them; the fields left out, or a None mapping, follow the embedded
+      motion), given to ``advance(StepInputs(...))``; None: ``advance()`` every period.
 
     The model's failures (``SolverError``, ``StaticSolveError``) do not raise: they end the run
     and are its ``error``. ValueError for a negative or non-finite ``duration_s``.
@@ -338,7 +352,7 @@ def simulate(
         for k in range(n_periods):
             if stop is not None and stop.requested.is_set():
                 raise KeyboardInterrupt(stop.reason)
-            out = sim.advance()
+            out = sim.advance(None if inputs is None else _step_inputs(inputs(k)))
             if on_output is not None:
                 on_output(k, out)
             run.series.add(out)

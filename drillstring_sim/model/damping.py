@@ -167,7 +167,9 @@ class DampingModel:
             out[k, : n - k] *= s[k:] * s[: n - k]
         return out
 
-    def compressed_correction(self, system: StringSystem, d: np.ndarray, out: np.ndarray) -> int:
+    def compressed_correction(
+        self, system: StringSystem, d: np.ndarray, out: np.ndarray, worst: np.ndarray
+    ) -> int:
         """Into ``out`` (a zeroed lower band), the tension-stiffening part K_e(d) - K_e(d at
         w' = 0) of every element compressed beyond ``compression_limit_n`` (its section's
         buckling load); returns how many. The coupling damping S (K_T - k1 - k2 - k3) S of
@@ -178,11 +180,12 @@ class DampingModel:
         and whatever the Newmark numerical damping, until no step could be solved; calm with
         the coupling damping off). The Newton matrix refresh removes S out S from the
         damping there (newton.remove_compressed_damping): the element is damped as at zero
-        axial strain. Below the buckling loads nothing changes, to the bit."""
+        axial strain. Below the buckling loads nothing changes, to the bit. ``worst`` (2): the
+        element compressed the most beyond its limit and the multiple of it."""
         if not np.any(self.sqrt_beta):
             return 0
         return compressed_tension_stiffening(
-            d, system.elem, system.flags, GAUSS_S, GAUSS_W, self.compression_limit_n, out
+            d, system.elem, system.flags, GAUSS_S, GAUSS_W, self.compression_limit_n, out, worst
         )
 
     def fluid_drag_torque_nm(self, spin_rad_s: float) -> float:

@@ -738,15 +738,18 @@ def element_axial_force(d, e, elem, xi, gauss_s, gauss_w):
 
 
 @njit
-def compressed_tension_stiffening(d, elem, flags, gauss_s, gauss_w, limit_n, k_band):
+def compressed_tension_stiffening(d, elem, flags, gauss_s, gauss_w, limit_n, k_band, worst):
     """Add to ``k_band`` (lower band, zeroed by the caller) K_e(d) - K_e(d at w' = 0) of every
     element whose compression exceeds ``limit_n[e]`` (its section's buckling load,
     damping.py): the tangent's part that the axial strain of a compressed element contributes
     (tension stiffening of eq 32b turned negative: k42, k52, k62, k7 and the axial parts of
     the coupling blocks). Returns the number of such elements. A quick test on EA w' skips the
-    others (m >= 0 only adds tension)."""
+    others (m >= 0 only adds tension). ``worst`` (2): the element whose compression is the
+    largest multiple of its limit and that multiple (-1, 0 when there is none)."""
     xi = flags[0]
     count = 0
+    worst[0] = -1.0
+    worst[1] = 0.0
     ke = np.empty((12, 12))
     k0 = np.empty((12, 12))
     for e in range(elem.shape[0]):
@@ -756,9 +759,13 @@ def compressed_tension_stiffening(d, elem, flags, gauss_s, gauss_w, limit_n, k_b
         a = (d[b + 10] - d[b + 4]) / length
         if ea * (a + xi * (1.5 * a * a + 0.5 * a * a * a)) >= -limit_n[e]:
             continue
-        if element_axial_force(d, e, elem, xi, gauss_s, gauss_w) >= -limit_n[e]:
+        axial = element_axial_force(d, e, elem, xi, gauss_s, gauss_w)
+        if axial >= -limit_n[e]:
             continue
         count += 1
+        if -axial / limit_n[e] > worst[1]:
+            worst[0] = e
+            worst[1] = -axial / limit_n[e]
         ei = elem[e, 2]
         gj = elem[e, 3]
         egi = elem[e, 4]

@@ -230,6 +230,9 @@ class Simulator:
         )
         self._last_om = rotary0
         self._bad_matrix_dof = -1
+        # the compressive tension stiffening of buckled elements (_refresh; zero between uses)
+        self._buckled_band = new_band(n)
+        self._buckled_worst = np.zeros(2)
         self._initial_acceleration()
         if not self._refresh(self._st.d, self._st.v):
             raise SolverError(
@@ -403,6 +406,15 @@ class Simulator:
             st.damp_band,
             keff,
         )
+        # Past its section's buckling load, an element's compressive tension stiffening is
+        # taken out of the coupling damping, where it would feed the buckling (damping.py)
+        buckled = dm.compressed_correction(sys_, d, self._buckled_band, self._buckled_worst)
+        if buckled:
+            nw.remove_compressed_damping(
+                self._buckled_band, dm.sqrt_beta, c1, self._free, st.damp_band, keff
+            )
+            self._buckled_band[:] = 0.0
+            self._warn_buckled(d)
         info = band_cholesky(keff, st.factor)
         shift = 1e-3
         while info != 0:
@@ -440,6 +452,29 @@ class Simulator:
         st.last_refresh_t_s = st.t_s
         st.refreshes += 1
         return True
+
+    def _warn_buckled(self, d: np.ndarray) -> None:
+        """Say once, in physical words, that the string is compressed past buckling, where, by
+        how much, and what the model does about it (damping.compression_limits)."""
+        e = int(self._buckled_worst[0])
+        sys_ = self.system
+        mesh = sys_.mesh
+        seg = self.cfg.string.segments[int(mesh.elem_segment[e])].name
+        z = 0.5 * (mesh.node_z_m[e] + mesh.node_z_m[e + 1])
+        limit = float(self.damping.compression_limit_n[e])
+        where = "in the sea" if mesh.elem_in_sea[e] else "in the hole"
+        ip.warn_once(
+            self._st.shaper,
+            "validity:buckling",
+            f"the {seg} at {z:.0f} m depth {where} is compressed with "
+            f"{self._buckled_worst[1] * limit / 1e3:.0f} kN at t = {self._st.t_s:.3f} s, "
+            f"{self._buckled_worst[1]:.3g} x its buckling load of {limit / 1e3:.3g} kN: it "
+            "buckles there (a helix against the wall in the hole, loops in the sea); the "
+            "model damps it as unstressed and holds it within the hole, but does not resolve "
+            "a helix shorter than two elements (numerics.element_length_m) and knows no "
+            "yield: its lateral outputs there are indicative (docs/model.md, 'Compressed "
+            "past buckling')",
+        )
 
     def _refresh_at_state(self) -> bool:
         """Refresh at the accepted state, with the nodal slopes (contact, WOB) evaluated there,
