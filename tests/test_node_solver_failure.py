@@ -31,7 +31,9 @@ _calls = [0]
 def advance(self, inputs=None):
     _calls[0] += 1  # call 1 is the node's warm-up period
     if _calls[0] == {fail_at}:
-        raise SolverError("injected failure", self.t_s)
+        # the model's own account of the state, in physical words (model/envelope.py)
+        what, advice = self.failure_words()
+        raise SolverError(f"{{what}}. injected failure", self.t_s, physical=what, advice=advice)
     return _advance(self, inputs)
 
 
@@ -71,6 +73,10 @@ def test_solver_failure_pauses_restores_and_resim_repeats_it(
     try:
         log = _wait_for_log(tmp_path, "paused (on_solver_error = pause)", proc, 120.0)
         assert "injected failure" in log and "model back to the initial state" in log, log
+        # the ERROR line says what physically happened and what the user can do (issue 25)
+        line = next(x for x in log.splitlines() if "paused (on_solver_error = pause)" in x)
+        assert "no monitored quantity near its limit" in line, line
+        assert "to go on: restore the last snapshot (~/restore) or reset (~/reset)" in line
         time.sleep(1.0)
         assert proc.poll() is None, log  # the session goes on
     finally:

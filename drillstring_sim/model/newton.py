@@ -111,12 +111,15 @@ def newton_matrix(
 
 
 @njit
-def remove_compressed_damping(corr, sqrt_beta, c1, free, damp, keff):
+def remove_compressed_damping(count, corr, sqrt_beta, c1, free, damp, keff):
     """Take S corr S out of the damping band ``damp`` and c1 S corr S out of the Newton matrix
     ``keff`` (the refresh's, before it is factorised; its rows and columns of the prescribed
     DOFs, ``free`` False, stay the identity's): ``corr`` the compressive tension stiffening of
     the elements compressed past buckling (DampingModel.compressed_correction, issue 25),
-    S = diag(sqrt(beta)) as in ``newton_matrix``."""
+    S = diag(sqrt(beta)) as in ``newton_matrix``. ``count`` 0 (no such element, the usual
+    case): nothing to do (called at every refresh all the same, so that it is compiled)."""
+    if count == 0:
+        return
     kd = corr.shape[0] - 1
     n = corr.shape[1]
     for j in range(n):

@@ -4,7 +4,8 @@
 :class:`~.types.StepOutputs` (docs/architecture.md "Model stepping API": model frame, z down),
 checks that state for finiteness (a non-finite state raises SolverError, naming it) and warns,
 once a run, where the state leaves the validity of the model: a compensator stroke beyond a real
-compensator's, a negative top tension (a hook cannot push). :meth:`OutputCollector.state_text`
+compensator's, an end stop hit (with the stroke speed), a negative top tension (a hook cannot
+push). :meth:`OutputCollector.state_text`
 describes the state for those errors and for the solver's (simulator.py).
 """
 
@@ -97,7 +98,10 @@ class OutputCollector:
         finite, r_max, j = _scan_state(d, self._hole_u)
         if not finite:
             raise SolverError(
-                f"non-finite state at t = {st.t_s:.4f} s; {self.state_text(st)}", st.t_s
+                f"non-finite state at t = {st.t_s:.4f} s; {self.state_text(st)}",
+                st.t_s,
+                physical="the state became non-finite",
+                advice="restore the last snapshot (~/restore) or reset (~/reset)",
             )
         speed = float(v[bth])
         z_max = float(sys_.mesh.node_z_m[self._hole_nodes[j]]) if j >= 0 else 0.0
@@ -111,6 +115,16 @@ class OutputCollector:
                 f"+/-{lim:g} m of a real compensator (inputs.plausible_stroke_m): outside the "
                 "validity of the passive compensator model (configure "
                 "compensator.stroke_limits_m for end stops)",
+            )
+        if hit and self._compensator:
+            rate = float(v[tw] + kin[stp.IN_HEAVE, 1])  # stroke rate, z down
+            ip.warn_once(
+                st.shaper,
+                "validity:end_stop",
+                f"the compensator hit an end stop at t = {st.t_s:.3f} s: stroke {stroke:.3g} m, "
+                f"moving at {rate:.3g} m/s (compensator.stroke_limits_m); the stop "
+                f"(compensator.end_stop_stiffness_n_m) takes the load: top tension "
+                f"{top_tension / 1e3:.0f} kN",
             )
         if top_tension < 0.0:
             ip.warn_once(

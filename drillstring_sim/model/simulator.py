@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import envelope
 from . import inputs as ip
 from . import integrator as it
 from . import newton as nw
@@ -51,6 +52,7 @@ from .banded import (
 from .bitrock import karnopp_switch, slip_torque
 from .damping import DampingModel, build_damping
 from .element import GAUSS_S, GAUSS_W, tangent_band
+from .envelope import Finding
 from .input_path import InputPath
 from .integrator import newmark_coefficients
 from .mesh import DOF_PER_NODE, TH
@@ -409,10 +411,10 @@ class Simulator:
         # Past its section's buckling load, an element's compressive tension stiffening is
         # taken out of the coupling damping, where it would feed the buckling (damping.py)
         buckled = dm.compressed_correction(sys_, d, self._buckled_band, self._buckled_worst)
+        nw.remove_compressed_damping(
+            buckled, self._buckled_band, dm.sqrt_beta, c1, self._free, st.damp_band, keff
+        )
         if buckled:
-            nw.remove_compressed_damping(
-                self._buckled_band, dm.sqrt_beta, c1, self._free, st.damp_band, keff
-            )
             self._buckled_band[:] = 0.0
             self._warn_buckled(d)
         info = band_cholesky(keff, st.factor)
@@ -686,8 +688,39 @@ class Simulator:
         st.slow_steps = 1  # refactorise with the full step before the next one
         st.subdivisions += 1
         if not ok:
-            raise SolverError(self._divergence_message(t1), t1)
+            what, advice = self.failure_words()
+            raise SolverError(
+                f"{what}. {self._divergence_message(t1)}", t1, physical=what, advice=advice
+            )
         return total, angle
+
+    def envelope(self) -> list[Finding]:
+        """What the string is doing at the accepted state against the model's limits, most
+        severe first (model/envelope.py), from a residual evaluated there (the work arrays of
+        the stepping path are left alone)."""
+        st = self._st
+        sys_ = self.system
+        w = self._work
+        scratch = {
+            "r": np.zeros_like(w["r"]),
+            "diag": w["diag"].copy(),
+            "knode": w["knode"].copy(),
+            "s": w["s"].copy(),
+        }
+        it.residual(
+            st.d, st.v, st.a, self._mass_m, st.damp_band, self._c_rigid, sys_.elem, sys_.flags,
+            GAUSS_S, GAUSS_W, sys_.gravity_load_n, sys_.node, self._p, self._idx,
+            scratch["s"], scratch["r"], scratch["diag"], scratch["knode"],
+        )  # fmt: skip
+        react = np.array([scratch["r"][sys_.top_w], scratch["r"][sys_.top_th], 0.0])
+        return envelope.diagnose(
+            sys_, self.damping, st, scratch, react, self.static.hook_load_n, self._limits
+        )
+
+    def failure_words(self) -> tuple[str, str]:
+        """(what physically happened, what the user can do) at the accepted state, for a
+        SolverError's ``physical`` and ``advice`` (envelope.words)."""
+        return envelope.words(self.envelope())
 
     def _state_text(self) -> str:
         return self._out.state_text(self._st)

@@ -17,11 +17,17 @@ __all__ = ["INPUT_FIELDS", "ModelInfo", "SolverError", "StepInputs", "StepOutput
 
 class SolverError(RuntimeError):
     """A time step did not converge, even subdivided, or the state became non-finite; the
-    message names the time, the largest residual and the state (bit, WOB, stroke, inputs)."""
+    message names the time, the largest residual and the state (bit, WOB, stroke, inputs).
 
-    def __init__(self, message: str, t_s: float) -> None:
+    ``physical``: what the string was doing, in physical words, the quantities furthest beyond
+    their limits (model/envelope.py; the message starts with it); ``advice``: what the user can
+    do (restore, reset, which input to change). Empty when the raiser gives none."""
+
+    def __init__(self, message: str, t_s: float, physical: str = "", advice: str = "") -> None:
         super().__init__(message)
         self.t_s = t_s
+        self.physical = physical
+        self.advice = advice
 
 
 @dataclass

@@ -30,7 +30,13 @@ class StartupError(RuntimeError):
 
 
 class SolverFailure(RuntimeError):
-    """The model diverged (SolverError or non-finite outputs); the message says what and when."""
+    """The model diverged (SolverError or non-finite outputs); the message says what and when,
+    in physical words first where the model gave them (SolverError.physical), and ``advice``
+    what the user can do (SolverError.advice: restore, reset, which input to change)."""
+
+    def __init__(self, message: str, advice: str = "") -> None:
+        super().__init__(message)
+        self.advice = advice
 
 
 def one_line(exc: BaseException) -> str:

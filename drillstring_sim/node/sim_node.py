@@ -614,7 +614,7 @@ class SimNode:
                     except SolverFailure as exc:
                         if p.on_solver_error == "exit":
                             raise
-                        self._pause_after_failure(str(exc))
+                        self._pause_after_failure(str(exc), exc.advice)
                         self.clock.period_done(grant)
                         continue
                     if grant.hold_output and p.publish_at == "deadline":
@@ -644,21 +644,24 @@ class SimNode:
             self.stop_event.set()
             self.clock.close()
 
-    def _pause_after_failure(self, text: str) -> None:
+    def _pause_after_failure(self, text: str, advice: str = "") -> None:
         """on_solver_error = pause: report, restore the last snapshot (or the initial state),
         pause. The failed period counts (its sim/step_inputs row is in the bag) and the markers
-        ``solver_error`` and ``restore``/``reset`` on sim/events let resim repeat it."""
+        ``solver_error`` and ``restore``/``reset`` on sim/events let resim repeat it. The ERROR
+        line and /diagnostics say what physically happened (the message starts with it) and
+        what the user can do (the model's ``advice``: which input to change)."""
         self._periods += 1
         back = "restore" if self._snapshot is not None else "reset"
         self._event("solver_error")
         self._command(back)
         self.clock.set_paused(True)
         where = "the last ~/snapshot" if back == "restore" else "the initial state"
+        todo = f"to go on: {advice}; " if advice else "to go on: change the inputs; "
         self.log.error(
-            f"{text}; model back to {where}, paused (on_solver_error = pause): change the "
-            "inputs, then ~/pause false or ~/step to go on"
+            f"{text}; model back to {where}, paused (on_solver_error = pause); {todo}then "
+            "~/pause false or ~/step"
         )
-        self._publish_diagnostics(error=text)
+        self._publish_diagnostics(error=f"{text}; model back to {where}, paused; {todo}")
 
     def _step(self, step_inputs_cls: Any, solver_error: Any) -> tuple[Any, float | None]:
         """Simulate one period with the latest inputs; record what advance() was given."""
@@ -671,7 +674,9 @@ class SimNode:
         try:
             out = self.sim.advance(step_inputs_cls(**fields))
         except solver_error as exc:
-            raise SolverFailure(f"solver failed at t = {self.sim.t_s:.3f} s: {exc}") from exc
+            raise SolverFailure(
+                f"solver failed at t = {self.sim.t_s:.3f} s: {exc}", getattr(exc, "advice", "")
+            ) from exc
         bad = non_finite_fields(out)
         if bad:
             raise SolverFailure(f"non-finite outputs at t = {out.t_s:.3f} s: {', '.join(bad)}")
