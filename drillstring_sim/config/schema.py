@@ -549,15 +549,24 @@ class InputsConfig:
     heave_limit_m: float = key(
         3.0,
         unit="m",
-        doc="physical range of the platform heave |h| (6 m double amplitude, beyond the usual "
-        "drilling limit of a 7.6 m stroke compensator); also bounds platform.heave.amplitude_m",
+        doc="physical range of the platform heave |h| (6 m double amplitude, beyond the 4.9 m "
+        "(16 ft) of ship heave the JOIDES Resolution drills in with its compensators, ODP "
+        "Technical Note 31); also bounds platform.heave.amplitude_m",
         range_=_pos(20.0),
     )
     heave_speed_limit_m_s: float = key(
-        3.0, unit="m/s", doc="slew limit: vessel heave speed", range_=_pos(20.0)
+        3.0,
+        unit="m/s",
+        doc="slew limit: vessel heave speed (the whole +/-3 m range at a 6.3 s period, "
+        "2 pi A / T; the paper's shortest heave period, section 3.6: 1.5 m at 5.2 s, 1.81 m/s)",
+        range_=_pos(20.0),
     )
     heave_acceleration_limit_m_s2: float = key(
-        3.0, unit="m/s^2", doc="slew limit: vessel heave acceleration", range_=_pos(20.0)
+        3.0,
+        unit="m/s^2",
+        doc="slew limit: vessel heave acceleration (0.31 g: the +/-3 m range at 6.3 s, "
+        "(2 pi / T)^2 A; section 3.6 of the paper: 2.19 m/s^2)",
+        range_=_pos(20.0),
     )
     drift_limit_fraction_of_depth: float = key(
         0.1,
@@ -566,10 +575,17 @@ class InputsConfig:
         range_=_pos(1.0),
     )
     drift_speed_limit_m_s: float = key(
-        3.0, unit="m/s", doc="slew limit: drift speed of the vessel", range_=_pos(20.0)
+        3.0,
+        unit="m/s",
+        doc="slew limit: drift speed of the vessel (the paper's fastest drift, section 3.4, "
+        "TL = 40 s: 2.4 m/s)",
+        range_=_pos(20.0),
     )
     drift_acceleration_limit_m_s2: float = key(
-        0.5, unit="m/s^2", doc="slew limit: drift acceleration of the vessel", range_=_pos(10.0)
+        0.5,
+        unit="m/s^2",
+        doc="slew limit: drift acceleration of the vessel (section 3.4: 0.37 m/s^2)",
+        range_=_pos(10.0),
     )
     rotary_speed_limit_rad_s: float = key(
         25.0,
