@@ -105,7 +105,7 @@ def test_a_short_sequence_runs_through_the_stepping_api() -> None:
     assert res.line().startswith(f"seed 3: {spec.case}, 50 m elements")
 
 
-def test_a_failure_is_reported_with_its_seed_and_physical_words(tmp_path) -> None:
+def test_a_failure_is_reported_with_its_seed_and_physical_words(tmp_path, capsys) -> None:
     """Newton bounded to one correction, to an unreachable tolerance: the sequence fails, the
     command names its seed and exits 1; the result holds the model's physical words."""
     bad = [
@@ -126,13 +126,8 @@ def test_a_failure_is_reported_with_its_seed_and_physical_words(tmp_path) -> Non
     assert run.returncode == 1, run.stdout + run.stderr
     assert "1 sequences of 0.2 s, 1 failed (seeds 5)" in run.stdout
     assert (tmp_path / "r.json").is_file()
-    listed = subprocess.run(
-        [sys.executable, "-m", "drillstring_sim.cli", "fuzz", "--list", "--seeds", "0-2"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert listed.returncode == 0 and listed.stdout.count("seed ") == 3
+    assert fuzz.main(["--list", "--seeds", "0-2"]) == 0
+    assert capsys.readouterr().out.count("seed ") == 3
 
 
 # The slow suite's sequences: 20 seeds of the draw over every mesh but 5 m (5 m: 0.2-0.5 x real
