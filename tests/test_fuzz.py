@@ -4,9 +4,10 @@ Default suite: the generator is seeded and reproducible, spreads over the docume
 1-100 Hz, restricting one choice leaves the others alone; one short sequence runs through the
 stepping API; a failure is reported with its seed and its physical words.
 
-Slow suite: 20 sequences of 120 s over the shipped cases, meshes and the compensator on and off,
-among them the four that ended the run before issue 25's mends (seeds 13, 15, 19, 24 on the
-20 m mesh: bit landings and a rig pushing the string into the rock, 3.4-7 MN WOB): none fails.
+Slow suite: the 20 sequences of 120 s of ``fuzz.suite_specs`` (``drillstring-sim fuzz
+--suite``) over the shipped cases, meshes and the compensator on and off, among them the four
+that ended the run before issue 25's mends (seeds 13, 15, 19, 24, pinned to the case and 20 m
+mesh they were drawn with): none fails.
 """
 
 from __future__ import annotations
@@ -75,19 +76,56 @@ def test_inputs_stay_in_the_documented_ranges_and_are_published_at_1_to_100_hz()
     assert ranges["heave_m"] == (-3.0, 3.0) and ranges["drift_x_m"] == (-120.0, 120.0)
     assert ranges["rotary_speed_rad_s"] == (0.0, 25.0)
     assert ranges["compensator_force_n"] == (-5e5, 5e5)
-    spread = {name: [] for name in fuzz.INPUT_FIELDS}
+    assert ranges["block_velocity_m_s"] == (-1.0, 1.0)  # drawworks.speed_limit_m_s
+    spread: dict[str, list[float]] = {}
     for seed in range(8):
-        spec = fuzz.draw_spec(seed, cases=["default"])
+        # the default case (no drawworks) and a drilling scenario (drawworks on)
+        case = "default" if seed % 2 else "scenarios/drill_stand"
+        spec = fuzz.draw_spec(seed, cases=[case])
         vals = _values(spec, 12000)
         for name, x in vals.items():
             lo, hi = ranges[name]
             assert np.all((x >= lo) & (x <= hi)), (seed, name)
-            spread[name].append(float(np.ptp(x)))
+            spread.setdefault(name, []).append(float(np.ptp(x)))
             changes = np.nonzero(np.diff(x))[0]
             assert changes.size > 20, (seed, name)  # a walk that publishes
+    assert set(spread) == set(fuzz.INPUT_FIELDS)
     for name, s in spread.items():
         lo, hi = ranges[name]
         assert max(s) > 0.3 * (hi - lo), name  # the walks reach across the range
+
+
+def test_the_block_command_is_driven_only_where_the_drawworks_is_on() -> None:
+    """The drawworks command (issue 19) is a walk of its own: drawn for every seed, driven
+    only where the sequence's config has the drawworks on, so that the other walks are the
+    same with it or without it."""
+    name = fuzz.DRAWWORKS_INPUT
+    on_seen = 0
+    for seed in range(12):
+        off = fuzz.draw_spec(seed, cases=["default"])
+        on = fuzz.draw_spec(seed, cases=["default"], overrides=["drawworks.enabled=true"])
+        assert name not in {w.name for w in off.walks}
+        assert [w for w in on.walks if w.name != name] == list(off.walks)
+        on_seen += name in {w.name for w in on.walks}
+        if name in {w.name for w in on.walks}:
+            cfg = on.load_config()
+            x = _values(on, 3000)[name]
+            assert np.all(np.abs(x) <= cfg.drawworks.speed_limit_m_s)
+            # the run takes them: the applied block command follows the walk
+            short = fuzz.draw_spec(
+                seed,
+                cases=["default"],
+                meshes=(50.0,),
+                duration_s=2.0,
+                overrides=["drawworks.enabled=true"],
+            )
+            seen = []
+            res = fuzz.run_sequence(short, on_output=seen.append)
+            assert res.ok, res.line()
+            cmd = np.array([o.block_velocity_cmd_m_s for o in seen])
+            assert np.ptp(cmd) > 0.0 and np.all(np.abs(cmd) <= 1.0)
+            break
+    assert on_seen == 1
 
 
 def test_a_short_sequence_runs_through_the_stepping_api() -> None:
@@ -130,16 +168,22 @@ def test_a_failure_is_reported_with_its_seed_and_physical_words(tmp_path, capsys
     assert capsys.readouterr().out.count("seed ") == 3
 
 
-# The slow suite's sequences: 20 seeds of the draw over every mesh but 5 m (5 m: 0.2-0.5 x real
-# time, and the mends act alike there; the 5 m mesh is in the by-hand campaigns), with the four
-# that failed before the mends; the list is the draw's, not picked by outcome (docs/model.md).
-SLOW_SEEDS = (13, 15, 19, 24, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 14, 16, 17, 18)
+def test_the_suite_pins_the_former_failures_and_covers_the_inputs() -> None:
+    specs = fuzz.suite_specs()
+    assert len(specs) == 20 and len({s.seed for s in specs}) == 20
+    for sp, (seed, case, mesh) in zip(specs, fuzz.FORMER_FAILURES, strict=False):
+        assert (sp.seed, sp.case, sp.element_length_m) == (seed, case, mesh)
+        assert sp.walks == fuzz.draw_spec(seed, cases=["default"]).walks  # its seed's walks
+    assert {s.compensator for s in specs} == {True, False}
+    assert {s.element_length_m for s in specs} == {10.0, 20.0, 50.0}
+    driven = {w.name for s in specs for w in s.walks}
+    assert driven == set(fuzz.INPUT_FIELDS)  # the drawworks command among them
 
 
 @pytest.mark.slow
 @pytest.mark.timeout(3600)
 def test_twenty_sequences_of_120_s_never_fail() -> None:
-    specs = [fuzz.draw_spec(s, meshes=(10.0, 20.0, 50.0)) for s in SLOW_SEEDS]
+    specs = fuzz.suite_specs()
     lines: list[str] = []
     results = fuzz.run_campaign(specs, jobs=2, log=lines.append)
     failed = [r.line() for r in results if not r.ok]

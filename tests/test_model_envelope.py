@@ -7,7 +7,9 @@ suite found (docs/model.md "The model's envelope"):
 * the compressive tension stiffening of elements past buckling: K_e(d) - K_e(d at w' = 0) by
   the numpy reference tangent, only beyond the element's limit; the limits (Lubinski,
   Dawson & Paslay) by hand;
-* the damped Newton iteration (backtracking) converges where modified Newton cycles;
+* the damped Newton iteration (backtracking), on a step of the model, converges where modified
+  Newton with a too soft matrix does not, and it runs only after the finest subdivision fails;
+* the removal of the compressed elements' damping, and the Hermite values of the interior points;
 * a string pushed into the rock with the whole heave, without compensator, stays calm (it
   whirled at 10-35 m/s until no step could be solved before);
 * a step that cannot be solved says what physically happened and what to do.
@@ -24,6 +26,7 @@ from drillstring_sim.config import load_config
 from drillstring_sim.model import Simulator, SolverError, StepInputs, envelope
 from drillstring_sim.model import contact as ct
 from drillstring_sim.model import element as el
+from drillstring_sim.model import newton as nw
 from drillstring_sim.model.banded import band_to_dense, new_band
 from drillstring_sim.model.damping import compression_limits
 
@@ -207,39 +210,135 @@ def test_compression_limits_by_hand() -> None:
 # the damped iteration
 
 
-def test_damped_iteration_converges_where_modified_newton_cycles() -> None:
-    """A 1-D residual whose slope inside a narrow band is 20 times the matrix's (the friction
-    of a wall-contact node whose slip velocity crosses its regularisation band, eq 44):
-    modified Newton with the small slope cycles, the damped iteration converges."""
+def _soft_factor(sim: Simulator, c: float) -> tuple[np.ndarray, np.ndarray]:
+    """The simulator's Newton matrix K (its band Cholesky factor, whose diagonal row holds the
+    reciprocals 1/L_jj) and the bordered column K^-1 e scaled as for c K: a matrix c times the
+    true one, whose corrections are 1/c times too long."""
+    st = sim._st
+    factor = st.factor.copy()
+    factor[1:] *= math.sqrt(c)
+    factor[0] /= math.sqrt(c)
+    return factor, st.stick_column / c
 
-    def res(x: float) -> float:
-        return x - 1.0 + 20.0 * 0.05 * math.tanh((x - 1.0) / 0.05)
 
-    def run(damped: bool) -> tuple[bool, int]:
-        x, err_prev, omega, step = 3.0, -1.0, 1.0, 0.0
-        for k in range(60):
-            r = res(x)
-            err = abs(r)
-            if damped and err_prev > 0.0 and not err < err_prev:
-                for _ in range(12):
-                    x -= 0.5 * omega * step
-                    omega *= 0.5
-                    r = res(x)
-                    err = abs(r)
-                    if err < err_prev:
-                        break
-            elif damped and err_prev > 0.0:
-                omega = min(1.0, 2.0 * omega)
-            if err < 1e-10:
-                return True, k
-            step = -r  # the matrix: slope 1
-            x += omega * step
-            err_prev = err
-        return False, 60
+def _attempt(sim: Simulator, factor, column, damped: bool) -> tuple[int, np.ndarray]:
+    """newton.attempt from the simulator's accepted state with the given factor and column
+    (the simulator's arrays untouched but the trial ones); (corrections or -1, trial d)."""
+    st = sim._st
+    args = list(sim._attempt_args(st.stick, True))
+    for i, x in enumerate(args):
+        if x is st.factor:
+            args[i] = factor
+        elif x is st.stick_column:
+            args[i] = column
+        elif x is sim._rho:
+            args[i] = sim._rho.copy()
+    n_it = nw.attempt(*args, damped)
+    return n_it, sim._d1.copy()
 
-    assert run(False) == (False, 60)
-    ok, n = run(True)
-    assert ok and n < 40
+
+def test_damped_iteration_converges_where_modified_newton_diverges() -> None:
+    """newton.attempt on one step of the model with a Newton matrix 0.45 x the true one (each
+    correction 2.2 x too long: modified Newton overshoots by 1.2 x each iteration and does not
+    converge): the damped iteration (backtracking, the last rung of the re-solve ladder) takes
+    the corrections back by halves and converges to the step's solution, the one the true
+    matrix finds."""
+    sim = Simulator(
+        load_config(None, ["numerics.element_length_m=50", "numerics.max_newton_iterations=60"])
+    )
+    for _ in range(20):
+        sim.advance()
+    good, column = _soft_factor(sim, 1.0)
+    n_ref, d_ref = _attempt(sim, good, column, False)
+    assert n_ref > 0
+    soft, soft_column = _soft_factor(sim, 0.45)
+    n_plain, _ = _attempt(sim, soft, soft_column, False)
+    assert n_plain == -1
+    n_damped, d_damped = _attempt(sim, soft, soft_column, True)
+    assert 0 < n_damped <= 60
+    scale = np.max(np.abs(d_ref - sim._st.d))
+    assert np.max(np.abs(d_damped - d_ref)) < 1e-6 * scale
+    # with the true matrix the damped iteration is modified Newton, checked at every point
+    n_true, d_true = _attempt(sim, good, column, True)
+    assert n_true > 0 and np.max(np.abs(d_true - d_ref)) < 1e-6 * scale
+
+
+def test_the_damped_rung_runs_only_after_the_finest_level_fails(monkeypatch) -> None:
+    """Newton bounded to one correction, to an unreachable tolerance, one subdivision level:
+    the step is tried whole, then in 2 substeps, then in 2 substeps with the damped iteration,
+    and only then the run ends; the steps before it are plain."""
+    calls: list[bool] = []
+    real = nw.attempt
+
+    def spy(*args):
+        calls.append(bool(args[-1]))
+        return real(*args)
+
+    sim = Simulator(load_config(None, ["numerics.element_length_m=50", *QUIET]))
+    sim.advance()
+    monkeypatch.setattr(nw, "attempt", spy)
+    for _ in range(5):
+        sim.advance()
+    assert calls and not any(calls)  # the ordinary steps (stepped in Python or compiled)
+    sim = Simulator(
+        load_config(
+            None,
+            [
+                "numerics.element_length_m=50",
+                "numerics.max_newton_iterations=1",
+                "numerics.newton_tolerance=1e-16",
+                "numerics.max_step_subdivision_levels=1",
+                *QUIET,
+            ],
+        )
+    )
+    calls.clear()
+    with pytest.raises(SolverError):
+        sim.advance()
+    assert calls[-1] is True and calls.count(True) >= 1
+    first = calls.index(True)
+    assert first > 0 and not any(calls[:first])
+    assert sim._damped is False  # reset for the next step
+
+
+def test_remove_compressed_damping_takes_s_corr_s_out_of_the_free_rows() -> None:
+    rng = np.random.default_rng(5)
+    n = 24
+    corr = new_band(n)
+    corr[:] = rng.standard_normal(corr.shape)
+    sqrt_beta = rng.uniform(0.01, 0.1, n)
+    free = np.ones(n, dtype=np.bool_)
+    free[[4, 10]] = False  # prescribed: their rows and columns of keff stay as they are
+    damp = rng.standard_normal(corr.shape)
+    keff = rng.standard_normal(corr.shape)
+    damp0, keff0 = damp.copy(), keff.copy()
+    c1 = 2000.0
+    nw.remove_compressed_damping(0, corr, sqrt_beta, c1, free, damp, keff)
+    assert np.array_equal(damp, damp0) and np.array_equal(keff, keff0)  # none: untouched
+    nw.remove_compressed_damping(3, corr, sqrt_beta, c1, free, damp, keff)
+    s = np.diag(sqrt_beta)
+    full = band_to_dense(corr)
+    expected_damp = band_to_dense(damp0) - s @ full @ s
+    mask = np.outer(free, free)
+    expected_keff = band_to_dense(keff0) - c1 * np.where(mask, s @ full @ s, 0.0)
+    np.testing.assert_allclose(band_to_dense(damp), expected_damp, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(band_to_dense(keff), expected_keff, rtol=1e-12, atol=1e-9)
+
+
+def test_hermite_values_interpolate_the_nodal_values_and_slopes() -> None:
+    length = 20.0
+    assert ct.hermite_values(0.0, length) == pytest.approx((1.0, 0.0, 0.0, 0.0))
+    assert ct.hermite_values(1.0, length) == pytest.approx((0.0, 0.0, 1.0, 0.0))
+    h = 1e-6
+    for s, expected in ((0.0, (0.0, 1.0, 0.0, 0.0)), (1.0, (0.0, 0.0, 0.0, 1.0))):
+        lo = np.array(ct.hermite_values(max(s - h, 0.0), length))
+        hi = np.array(ct.hermite_values(min(s + h, 1.0), length))
+        slope = (hi - lo) / ((min(s + h, 1.0) - max(s - h, 0.0)) * length)  # d/dz
+        np.testing.assert_allclose(slope, expected, atol=1e-5)
+    for s in ct.INTERIOR_POINTS:  # a rigid shift and a rigid tilt are reproduced
+        v = ct.hermite_values(s, length)
+        assert v[0] + v[2] == pytest.approx(1.0)
+        assert v[1] + v[3] + length * v[2] == pytest.approx(s * length)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -255,6 +255,7 @@ class Simulator:
         )
         self._last_om = rotary0
         self._bad_matrix_dof = -1
+        self._damped = False  # the damped Newton iteration (_subdivided_step's last rung)
         # the compressive tension stiffening of buckled elements (_refresh; zero between uses)
         self._buckled_band = new_band(n)
         self._buckled_worst = np.zeros(2)
@@ -550,8 +551,9 @@ class Simulator:
     def _attempt(self, stick: bool, exact_end: bool, extrapolate: bool = True) -> int:
         """One attempt at the step (newton.attempt: predict, iterate to convergence, the
         correction for the next step's predictor into ``_increment1``, the finite check into
-        ``_status``); returns the number of corrections or -1."""
-        return nw.attempt(*self._attempt_args(stick, exact_end, extrapolate))
+        ``_status``); returns the number of corrections or -1. With ``_damped`` (the last
+        rung of ``_subdivided_step``) the iteration backtracks (newton.iterate)."""
+        return nw.attempt(*self._attempt_args(stick, exact_end, extrapolate), self._damped)
 
     def _attempt_args(self, stick: bool, exact_end: bool, extrapolate: bool = True) -> tuple:
         """The arguments of newton.attempt for this step from the accepted state, with the
@@ -657,9 +659,11 @@ class Simulator:
     def _subdivided_step(self, t1: float, om0: float) -> tuple[int, float]:
         """Re-solve the step from the current state to ``t1`` in 2, 4, ... substeps, up to
         2**numerics.max_step_subdivision_levels, restoring the step's start state exactly
-        before each level. Leaves the result in the trial arrays (as ``_solve_step`` does) and
-        returns (Newton corrections, top angle at t1); raises SolverError naming the state if
-        the finest level fails too."""
+        before each level; should the finest level fail, it is tried once more with the damped
+        Newton iteration (newton.iterate ``damped``: backtracking, issue 25), which only runs
+        where the step would otherwise end the run. Leaves the result in the trial arrays (as
+        ``_solve_step`` does) and returns (Newton corrections, top angle at t1); raises
+        SolverError naming the state if the damped rung fails too."""
         st = self._st
         w = self._work
         dt_full = self.dt_s
@@ -678,7 +682,12 @@ class Simulator:
         total = 0
         ok = False
         angle = st.top_angle_rad
-        for level in range(1, self.cfg.numerics.max_step_subdivision_levels + 1):
+        levels = self.cfg.numerics.max_step_subdivision_levels
+        rungs = [(level, False) for level in range(1, levels + 1)]
+        if levels:
+            rungs.append((levels, True))
+        for level, damped in rungs:
+            self._damped = damped
             m = 2**level
             h = (t1 - t_start) / m
             self._set_dt(h)
@@ -710,6 +719,7 @@ class Simulator:
                 break
             st.d[:], st.v[:], st.a[:] = saved[0], saved[1], saved[2]
             st.stick, st.bit_dir, st.pi_integral = saved[3], saved[4], saved[5]
+        self._damped = False
         self._set_dt(dt_full)
         st.slow_steps = 1  # refactorise with the full step before the next one
         st.subdivisions += 1

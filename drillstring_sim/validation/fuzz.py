@@ -12,11 +12,13 @@ which inputs a "controller" drives (each with probability 0.85; the others follo
 embedded motion, as when a topic is never published) and, per driven input, a reflected random
 walk over its documented range (the config's ``inputs.*``, the ranges the ROS boundary enforces:
 heave +/-3 m, drift +/-0.1 x the water depth in x and in y, rotary speed 0-25 rad/s, active
-compensator force +/-0.5 MN) with random steps to a uniform value and random holds, published
-at a rate drawn log-uniformly in 1-100 Hz and redrawn at random times. Every choice comes from
-its own ``numpy.random.SeedSequence([seed, purpose])`` stream, so a sequence is the same on
-every machine, does not depend on the others of a campaign, and restricting one choice (say the
-mesh) leaves the others as they were.
+compensator force +/-0.5 MN; with ``drawworks.enabled``, as in the drilling scenarios, also
+the block velocity command within +/- ``drawworks.speed_limit_m_s``, 1 m/s, the range
+``drawworks/block_velocity_cmd`` accepts) with random steps to a uniform value and random
+holds, published at a rate drawn log-uniformly in 1-100 Hz and redrawn at random times.
+Every choice comes from its own ``numpy.random.SeedSequence([seed, purpose])`` stream, so a
+sequence is the same on every machine, does not depend on the others of a campaign, and
+restricting one choice (say the mesh) leaves the others as they were.
 
 A sequence **fails** when its run ends early: ``SolverError`` (a step that does not converge
 even subdivided, a non-finite state), ``StaticSolveError`` at set-up, or any other exception.
@@ -40,7 +42,15 @@ from typing import Any
 
 import numpy as np
 
-INPUT_FIELDS = ("heave_m", "drift_x_m", "drift_y_m", "rotary_speed_rad_s", "compensator_force_n")
+INPUT_FIELDS = (
+    "heave_m",
+    "drift_x_m",
+    "drift_y_m",
+    "rotary_speed_rad_s",
+    "compensator_force_n",
+    "block_velocity_m_s",  # the drawworks command: driven only where the drawworks is on
+)
+DRAWWORKS_INPUT = "block_velocity_m_s"
 MESHES_M = (5.0, 10.0, 20.0, 50.0)
 PUBLISH_RATE_HZ = (1.0, 100.0)
 DEFAULT_DURATION_S = 120.0
@@ -156,12 +166,15 @@ def draw_spec(
     """The sequence of ``seed``: case, mesh, compensator and input walks drawn from it.
 
     ``cases``, ``meshes`` and ``compensator`` restrict the draw; each choice has its own
-    stream, so that restricting one leaves the others as they were."""
+    stream, so that restricting one leaves the others as they were. The block velocity
+    command is driven only where the sequence's config has the drawworks on (its walk is
+    drawn all the same, so that the other walks do not depend on it)."""
     names = list(cases) if cases else shipped_cases()
     case = names[int(_rng(seed, _CASE).integers(len(names)))]
     mesh = float(meshes[int(_rng(seed, _MESH).integers(len(meshes)))])
     comp = bool(_rng(seed, _COMPENSATOR).integers(2)) if compensator is None else compensator
     walks = []
+    drawworks = _drawworks_on(case, mesh, bool(comp), overrides)
     for k, name in enumerate(INPUT_FIELDS):
         rng = _rng(seed, _WALK + k)
         driven = rng.uniform() < 0.85
@@ -171,29 +184,74 @@ def draw_spec(
             steps = 0.0
         hold = float(rng.uniform(0.0, 0.5))
         rate_change = _log_uniform(rng, 0.01, 0.5)
-        if driven:
+        if driven and (name != DRAWWORKS_INPUT or drawworks):
             walks.append(InputWalk(name, vol, steps, hold, rate_change))
     return FuzzSpec(seed, case, mesh, bool(comp), float(duration_s), tuple(walks), tuple(overrides))
+
+
+def _drawworks_on(case: str, mesh: float, compensator: bool, overrides: Sequence[str]) -> bool:
+    """Whether the sequence's config (case, its overrides, the fuzz's, the extra ones) has the
+    drawworks on."""
+    probe = FuzzSpec(0, case, mesh, compensator, 0.0, (), tuple(overrides))
+    return bool(probe.load_config().drawworks.enabled)
+
+
+# ------------------------------------------------------------------------------ the suite
+# The suite (the slow test, ``drillstring-sim fuzz --suite``, the table of docs/model.md "The
+# model's envelope"): first the four sequences that ended the run before issue 25's mends
+# (commit 3529791's campaign, seeds 0-39 on 20 and 50 m, when the shipped cases were the 23 of
+# sections 2.8-3.6 and five scenarios), pinned to the case and mesh they were drawn with then,
+# so that a case shipped since does not move them (their walks and compensator are their
+# seed's: each choice has its own stream); then 16 seeds of the draw over every shipped case on
+# 10, 20 and 50 m (5 m runs at 0.2-0.5 x real time; it is in the by-hand campaigns), not
+# picked by outcome.
+FORMER_FAILURES: tuple[tuple[int, str, float], ...] = (
+    (13, "cases/s3_1_with_compensator", 20.0),
+    (15, "cases/s2_8_kyllingstad", 20.0),
+    (19, "cases/s3_2_case3_heave_and_drift", 20.0),
+    (24, "cases/s3_4_tl40", 20.0),
+)
+SUITE_SEEDS = (1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 14, 16, 17, 18)
+SUITE_MESHES_M = (10.0, 20.0, 50.0)
+
+
+def suite_specs(
+    duration_s: float = DEFAULT_DURATION_S, overrides: Sequence[str] = ()
+) -> list[FuzzSpec]:
+    """The suite's 20 sequences (above), ``duration_s`` each."""
+    pinned = [
+        draw_spec(s, cases=[case], meshes=(mesh,), duration_s=duration_s, overrides=overrides)
+        for s, case, mesh in FORMER_FAILURES
+    ]
+    drawn = [
+        draw_spec(s, meshes=SUITE_MESHES_M, duration_s=duration_s, overrides=overrides)
+        for s in SUITE_SEEDS
+    ]
+    return pinned + drawn
 
 
 # ------------------------------------------------------------------------------ the inputs
 def input_ranges(cfg: Any) -> dict[str, tuple[float, float]]:
     """The documented range of every input for ``cfg`` (config ``inputs``, as the ROS boundary
-    checks them, model/inputs.InputLimits): symmetric, the rotary speed from 0."""
+    checks them, model/inputs.InputLimits): symmetric, the rotary speed from 0; the block
+    velocity command within the drive's speed limit (docs/ros_interface.md "Drilling")."""
     ip = cfg.inputs
     drift = ip.drift_limit_fraction_of_depth * cfg.well.water_depth_m
+    block = cfg.drawworks.speed_limit_m_s
     return {
         "heave_m": (-ip.heave_limit_m, ip.heave_limit_m),
         "drift_x_m": (-drift, drift),
         "drift_y_m": (-drift, drift),
         "rotary_speed_rad_s": (0.0, ip.rotary_speed_limit_rad_s),
         "compensator_force_n": (-ip.compensator_force_limit_n, ip.compensator_force_limit_n),
+        "block_velocity_m_s": (-block, block),
     }
 
 
 def embedded_start(cfg: Any) -> dict[str, float]:
-    """The embedded inputs at t = 0 (eqs 40-41, the configured rotary speed, no force), where
-    the walks start (StepInputs frame: heave up, drift along the drift direction)."""
+    """The embedded inputs at t = 0 (eqs 40-41, the configured rotary speed, no force, the
+    configured block velocity command), where the walks start (StepInputs frame: heave up,
+    drift along the drift direction)."""
     pf = cfg.platform
     hv, dr = pf.heave, pf.drift
     s0 = dr.mean_m + dr.amplitude_m * math.sin(-dr.phase_rad)
@@ -204,6 +262,7 @@ def embedded_start(cfg: Any) -> dict[str, float]:
         "drift_y_m": s0 * math.sin(dr.direction_rad),
         "rotary_speed_rad_s": 0.0 if td.ramp_time_s > 0.0 else td.rotary_speed_rad_s,
         "compensator_force_n": 0.0,
+        "block_velocity_m_s": cfg.drawworks.block_velocity_m_s,
     }
 
 
@@ -428,10 +487,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--markdown", type=Path, help="write the results as a table (with command, commit, date)"
     )
+    parser.add_argument(
+        "--suite",
+        action="store_true",
+        help="the slow suite's 20 sequences (the four former failures, then 16 drawn seeds; "
+        "--duration and --set apply, --seeds, --case, --mesh and --compensator do not)",
+    )
     parser.add_argument("--list", action="store_true", help="print the sequences, run nothing")
 
 
 def specs_from_args(args: argparse.Namespace) -> list[FuzzSpec]:
+    if getattr(args, "suite", False):
+        return suite_specs(args.duration, args.set)
     comp = None if args.compensator is None else args.compensator == "on"
     return [
         draw_spec(
