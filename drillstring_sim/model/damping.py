@@ -21,6 +21,7 @@ import scipy.linalg
 from .banded import band_matvec, band_to_dense, scatter_element_matrices
 from .element import EL_EI, GAUSS_S, GAUSS_W, compressed_tension_stiffening
 from .mesh import DOF_PER_NODE, DU, DV, TH, U, V, W
+from .newton import remove_compressed_damping
 from .system import StringSystem
 
 
@@ -187,6 +188,27 @@ class DampingModel:
         return compressed_tension_stiffening(
             d, system.elem, system.flags, GAUSS_S, GAUSS_W, self.compression_limit_n, out, worst
         )
+
+    def drop_compressed(
+        self,
+        system: StringSystem,
+        d: np.ndarray,
+        c1: float,
+        free: np.ndarray,
+        damp_band: np.ndarray,
+        keff: np.ndarray,
+        scratch: np.ndarray,
+        worst: np.ndarray,
+    ) -> int:
+        """At a Newton-matrix refresh: ``compressed_correction`` into ``scratch`` (a zeroed
+        lower band, left zeroed), taken out of ``damp_band`` and, times ``c1``, out of the
+        Newton matrix ``keff`` (newton.remove_compressed_damping); returns how many elements
+        (0: nothing changed, the usual case), ``worst`` as ``compressed_correction``'s."""
+        count = self.compressed_correction(system, d, scratch, worst)
+        remove_compressed_damping(count, scratch, self.sqrt_beta, c1, free, damp_band, keff)
+        if count:
+            scratch[:] = 0.0
+        return count
 
     def fluid_drag_torque_nm(self, spin_rad_s: float) -> float:
         """Steady drag torque alpha m4 Omega of the mass-proportional torsional damping

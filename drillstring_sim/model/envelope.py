@@ -176,6 +176,47 @@ def diagnose(
     return out
 
 
+def at_state(
+    system, damping, st, work, mass_band, c_rigid, p, idx, hook_load_n: float, limits
+) -> list[Finding]:
+    """``diagnose`` at the simulator's accepted state ``st``, from a residual evaluated there
+    into scratch copies of the work arrays ``work`` (the stepping path's are left alone)."""
+    scratch = {
+        "r": np.zeros_like(work["r"]),
+        "diag": work["diag"].copy(),
+        "knode": work["knode"].copy(),
+        "s": work["s"].copy(),
+    }
+    it.residual(
+        st.d, st.v, st.a, mass_band, st.damp_band, c_rigid, system.elem, system.flags,
+        GAUSS_S, GAUSS_W, system.gravity_load_n, system.node, p, idx,
+        scratch["s"], scratch["r"], scratch["diag"], scratch["knode"],
+    )  # fmt: skip
+    react = np.array([scratch["r"][system.top_w], scratch["r"][system.top_th], 0.0])
+    return diagnose(system, damping, st, scratch, react, hook_load_n, limits)
+
+
+def buckling_warning(system, damping, worst: np.ndarray, t_s: float) -> str:
+    """The once-a-run warning of the first Newton-matrix refresh that finds an element
+    compressed past its section's buckling load (``worst``: the element and the multiple of
+    its load, element.compressed_tension_stiffening): which section, where, how much, and what
+    the model does about it (docs/model.md items 15-16)."""
+    e = int(worst[0])
+    mesh = system.mesh
+    z = 0.5 * (mesh.node_z_m[e] + mesh.node_z_m[e + 1])
+    limit = float(damping.compression_limit_n[e])
+    where = "in the sea" if mesh.elem_in_sea[e] else "in the hole"
+    return (
+        f"the {_segment_name(system, e)} at {z:.0f} m depth {where} is compressed with "
+        f"{worst[1] * limit / 1e3:.0f} kN at t = {t_s:.3f} s, {worst[1]:.3g} x its buckling "
+        f"load of {limit / 1e3:.3g} kN: it buckles there (a helix against the wall in the "
+        "hole, loops in the sea); the model damps it as unstressed and holds it within the "
+        "hole, but does not resolve a helix shorter than two elements "
+        "(numerics.element_length_m) and knows no yield: its lateral outputs there are "
+        "indicative (docs/model.md, 'Compressed past buckling')"
+    )
+
+
 def words(findings: list[Finding], n: int = 3) -> tuple[str, str]:
     """(what physically happened, what the user can do) from the ``n`` most severe findings."""
     top = findings[:n]

@@ -5,8 +5,9 @@
 checks that state for finiteness (a non-finite state raises SolverError, naming it) and warns,
 once a run, where the state leaves the validity of the model: a compensator stroke beyond a real
 compensator's, an end stop hit (with the stroke speed), a negative top tension (a hook cannot
-push). :meth:`OutputCollector.state_text`
-describes the state for those errors and for the solver's (simulator.py).
+push), a slope beyond the moderate rotations of the formulation (model/envelope.py).
+:meth:`OutputCollector.state_text` describes the state for those errors and for the solver's
+(simulator.py).
 
 Drilling (issue 19, docs/model.md "Drilling ahead"): the period's ROP, depth of cut and Teale's
 MSE from the sums the steps left in the loop's float array (stepping ``F_CUT`` ..
@@ -26,7 +27,8 @@ from . import integrator as it
 from . import stepping as stp
 from ._jit import njit
 from .bitrock import mechanical_specific_energy
-from .mesh import DOF_PER_NODE, TH
+from .envelope import SLOPE_LIMIT_RAD
+from .mesh import DOF_PER_NODE, DU, DV, TH
 from .system import N_HOLE, StringSystem
 from .types import INPUT_FIELDS, SolverError, StepOutputs
 
@@ -163,6 +165,19 @@ class OutputCollector:
                 "string down, which a hook cannot do; the string buckles in the sea, outside "
                 "the validity of the model (moderate rotations, no riser)",
             )
+        if "validity:slope" not in st.shaper.warned_keys:
+            slope = np.hypot(d[DU::DOF_PER_NODE], d[DV::DOF_PER_NODE])
+            j_s = int(np.argmax(slope))
+            if slope[j_s] > SLOPE_LIMIT_RAD:  # model/envelope.py: moderate rotations
+                ip.warn_once(
+                    st.shaper,
+                    "validity:slope",
+                    f"the string at {sys_.mesh.node_z_m[j_s]:.0f} m leans {slope[j_s]:.3g} rad "
+                    f"({math.degrees(slope[j_s]):.0f} deg) at t = {st.t_s:.3f} s, beyond the "
+                    f"{SLOPE_LIMIT_RAD:g} rad of moderate rotations the model is made for "
+                    "(eq 12; docs/model.md 'Large slopes at the top'): its outputs there are "
+                    "indicative; move the vessel back over the well, more slowly",
+                )
         cut = angle = mse = 0.0
         if self._pen_on:  # the period's sums of stepping.advance_rock
             cut, angle, work, wob_int = self._fs[stp.F_CUT : stp.F_WOB_INT + 1].tolist()

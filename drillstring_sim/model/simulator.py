@@ -55,7 +55,6 @@ from .banded import (
 from .bitrock import karnopp_switch, slip_torque
 from .damping import DampingModel, build_damping
 from .element import GAUSS_S, GAUSS_W, tangent_band
-from .envelope import Finding
 from .input_path import InputPath
 from .integrator import newmark_coefficients
 from .mesh import DOF_PER_NODE, TH
@@ -432,15 +431,14 @@ class Simulator:
             st.damp_band,
             keff,
         )
-        # Past its section's buckling load, an element's compressive tension stiffening is
-        # taken out of the coupling damping, where it would feed the buckling (damping.py)
-        buckled = dm.compressed_correction(sys_, d, self._buckled_band, self._buckled_worst)
-        nw.remove_compressed_damping(
-            buckled, self._buckled_band, dm.sqrt_beta, c1, self._free, st.damp_band, keff
-        )
-        if buckled:
-            self._buckled_band[:] = 0.0
-            self._warn_buckled(d)
+        # past its section's buckling load, an element is damped as unstressed (damping.py)
+        buckled, worst = self._buckled_band, self._buckled_worst
+        if dm.drop_compressed(sys_, d, c1, self._free, st.damp_band, keff, buckled, worst):
+            ip.warn_once(
+                self._st.shaper,
+                "validity:buckling",
+                envelope.buckling_warning(sys_, dm, worst, self._st.t_s),
+            )
         info = band_cholesky(keff, st.factor)
         shift = 1e-3
         while info != 0:
@@ -478,29 +476,6 @@ class Simulator:
         st.last_refresh_t_s = st.t_s
         st.refreshes += 1
         return True
-
-    def _warn_buckled(self, d: np.ndarray) -> None:
-        """Say once, in physical words, that the string is compressed past buckling, where, by
-        how much, and what the model does about it (damping.compression_limits)."""
-        e = int(self._buckled_worst[0])
-        sys_ = self.system
-        mesh = sys_.mesh
-        seg = self.cfg.string.segments[int(mesh.elem_segment[e])].name
-        z = 0.5 * (mesh.node_z_m[e] + mesh.node_z_m[e + 1])
-        limit = float(self.damping.compression_limit_n[e])
-        where = "in the sea" if mesh.elem_in_sea[e] else "in the hole"
-        ip.warn_once(
-            self._st.shaper,
-            "validity:buckling",
-            f"the {seg} at {z:.0f} m depth {where} is compressed with "
-            f"{self._buckled_worst[1] * limit / 1e3:.0f} kN at t = {self._st.t_s:.3f} s, "
-            f"{self._buckled_worst[1]:.3g} x its buckling load of {limit / 1e3:.3g} kN: it "
-            "buckles there (a helix against the wall in the hole, loops in the sea); the "
-            "model damps it as unstressed and holds it within the hole, but does not resolve "
-            "a helix shorter than two elements (numerics.element_length_m) and knows no "
-            "yield: its lateral outputs there are indicative (docs/model.md, 'Compressed "
-            "past buckling')",
-        )
 
     def _refresh_at_state(self) -> bool:
         """Refresh at the accepted state, with the nodal slopes (contact, WOB) evaluated there,
@@ -551,8 +526,7 @@ class Simulator:
     def _attempt(self, stick: bool, exact_end: bool, extrapolate: bool = True) -> int:
         """One attempt at the step (newton.attempt: predict, iterate to convergence, the
         correction for the next step's predictor into ``_increment1``, the finite check into
-        ``_status``); returns the number of corrections or -1. With ``_damped`` (the last
-        rung of ``_subdivided_step``) the iteration backtracks (newton.iterate)."""
+        ``_status``); returns the number of corrections or -1 (``_damped``: backtracking)."""
         return nw.attempt(*self._attempt_args(stick, exact_end, extrapolate), self._damped)
 
     def _attempt_args(self, stick: bool, exact_end: bool, extrapolate: bool = True) -> tuple:
@@ -565,50 +539,16 @@ class Simulator:
         sys_ = self.system
         w = self._work
         return (
-            st.d,
-            st.v,
-            st.a,
-            self.dt_s,
-            st.increment if extrapolate else self._no_increment,
-            self._fixed,
-            self._top_dofs,
-            self._top_mask,
-            self._top,
-            stick,
-            self._d1,
-            self._v1,
-            self._a1,
-            self._mass_m,
-            st.damp_band,
-            self._c_rigid,
-            sys_.elem,
-            sys_.flags,
-            GAUSS_S,
-            GAUSS_W,
-            sys_.gravity_load_n,
-            sys_.node,
-            self._p,
-            self._idx,
-            w["s"],
-            w["r"],
-            w["diag"],
-            w["knode"],
-            st.factor,
-            w["delta"],
-            st.stick_column,
-            st.slip_sigma,
-            self._free_stick if stick else self._free,
-            self._c1,
-            self._c2,
-            self._tol_force,
-            self.cfg.numerics.max_newton_iterations,
-            exact_end,
-            self._rho,
-            self._react,
-            self.newton_counts,
-            self._increment1,
+            st.d, st.v, st.a, self.dt_s, st.increment if extrapolate else self._no_increment,
+            self._fixed, self._top_dofs, self._top_mask, self._top, stick,
+            self._d1, self._v1, self._a1, self._mass_m, st.damp_band, self._c_rigid,
+            sys_.elem, sys_.flags, GAUSS_S, GAUSS_W, sys_.gravity_load_n, sys_.node, self._p,
+            self._idx, w["s"], w["r"], w["diag"], w["knode"], st.factor, w["delta"],
+            st.stick_column, st.slip_sigma, self._free_stick if stick else self._free,
+            self._c1, self._c2, self._tol_force, self.cfg.numerics.max_newton_iterations,
+            exact_end, self._rho, self._react, self.newton_counts, self._increment1,
             self._status,
-        )
+        )  # fmt: skip
 
     def _solve_step(self, t1: float, kin, top_angle, top_speed, top_acc, exact_end: bool) -> int:
         """One time step with the Karnopp stick/slip switching of eq 45; returns the Newton
@@ -659,11 +599,10 @@ class Simulator:
     def _subdivided_step(self, t1: float, om0: float) -> tuple[int, float]:
         """Re-solve the step from the current state to ``t1`` in 2, 4, ... substeps, up to
         2**numerics.max_step_subdivision_levels, restoring the step's start state exactly
-        before each level; should the finest level fail, it is tried once more with the damped
-        Newton iteration (newton.iterate ``damped``: backtracking, issue 25), which only runs
-        where the step would otherwise end the run. Leaves the result in the trial arrays (as
-        ``_solve_step`` does) and returns (Newton corrections, top angle at t1); raises
-        SolverError naming the state if the damped rung fails too."""
+        before each level, the finest once more with the damped Newton iteration (newton.iterate
+        ``damped``, issue 25: only where the run would otherwise end). Leaves the result in the
+        trial arrays (as ``_solve_step`` does) and returns (Newton corrections, top angle at
+        t1); raises SolverError naming the state in physical words if that fails too."""
         st = self._st
         w = self._work
         dt_full = self.dt_s
@@ -683,11 +622,8 @@ class Simulator:
         ok = False
         angle = st.top_angle_rad
         levels = self.cfg.numerics.max_step_subdivision_levels
-        rungs = [(level, False) for level in range(1, levels + 1)]
-        if levels:
-            rungs.append((levels, True))
-        for level, damped in rungs:
-            self._damped = damped
+        for k in range(1, levels + 1 + (levels > 0)):  # the last rung: the finest, damped
+            level, self._damped = min(k, levels), k > levels
             m = 2**level
             h = (t1 - t_start) / m
             self._set_dt(h)
@@ -730,28 +666,13 @@ class Simulator:
             )
         return total, angle
 
-    def envelope(self) -> list[Finding]:
+    def envelope(self) -> list[envelope.Finding]:
         """What the string is doing at the accepted state against the model's limits, most
-        severe first (model/envelope.py), from a residual evaluated there (the work arrays of
-        the stepping path are left alone)."""
-        st = self._st
-        sys_ = self.system
-        w = self._work
-        scratch = {
-            "r": np.zeros_like(w["r"]),
-            "diag": w["diag"].copy(),
-            "knode": w["knode"].copy(),
-            "s": w["s"].copy(),
-        }
-        it.residual(
-            st.d, st.v, st.a, self._mass_m, st.damp_band, self._c_rigid, sys_.elem, sys_.flags,
-            GAUSS_S, GAUSS_W, sys_.gravity_load_n, sys_.node, self._p, self._idx,
-            scratch["s"], scratch["r"], scratch["diag"], scratch["knode"],
+        severe first (model/envelope.py, ``at_state``: the stepping path's arrays untouched)."""
+        return envelope.at_state(
+            self.system, self.damping, self._st, self._work, self._mass_m, self._c_rigid,
+            self._p, self._idx, self.static.hook_load_n, self._limits,
         )  # fmt: skip
-        react = np.array([scratch["r"][sys_.top_w], scratch["r"][sys_.top_th], 0.0])
-        return envelope.diagnose(
-            sys_, self.damping, st, scratch, react, self.static.hook_load_n, self._limits
-        )
 
     def failure_words(self) -> tuple[str, str]:
         """(what physically happened, what the user can do) at the accepted state, for a

@@ -460,7 +460,7 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seeds", default="0-19", help="seeds: 3 | 0-19 | 1,4,7-9 (0-19)")
+    parser.add_argument("--seeds", help="seeds: 3 | 0-19 | 1,4,7-9 (0-19)")
     parser.add_argument(
         "--duration", type=float, default=DEFAULT_DURATION_S, help="s per sequence (120)"
     )
@@ -491,14 +491,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--suite",
         action="store_true",
         help="the slow suite's 20 sequences (the four former failures, then 16 drawn seeds; "
-        "--duration and --set apply, --seeds, --case, --mesh and --compensator do not)",
+        "--duration and --set apply, --case, --mesh and --compensator do not; --seeds, if "
+        "given, picks among them)",
     )
     parser.add_argument("--list", action="store_true", help="print the sequences, run nothing")
 
 
 def specs_from_args(args: argparse.Namespace) -> list[FuzzSpec]:
     if getattr(args, "suite", False):
-        return suite_specs(args.duration, args.set)
+        specs = suite_specs(args.duration, args.set)
+        if args.seeds is not None:
+            wanted = set(parse_seeds(args.seeds))
+            specs = [sp for sp in specs if sp.seed in wanted]
+        return specs
     comp = None if args.compensator is None else args.compensator == "on"
     return [
         draw_spec(
@@ -509,7 +514,7 @@ def specs_from_args(args: argparse.Namespace) -> list[FuzzSpec]:
             duration_s=args.duration,
             overrides=args.set,
         )
-        for s in parse_seeds(args.seeds)
+        for s in parse_seeds(args.seeds or "0-19")
     ]
 
 
