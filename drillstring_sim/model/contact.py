@@ -108,17 +108,27 @@ def interior_wall_contact(
 ):
     """The wall on the interior points of hole element ``e`` (DOFs 6e .. 6e + 11): adds the
     forces to the residual ``r`` (r -= f), writes the Newton-matrix data of each point into
-    ``knode[e, col0 + k N_KI + ...]`` (zero where the point is clear of the wall) and returns
+    ``knode[e, col0 + k N_KI + ...]`` (e_r zero where the point is clear of the wall) and returns
     (points in contact, largest normal force, wall torque). ``clearance_m`` includes the
     allowance (``INTERIOR_ALLOWANCE_FRACTION``)."""
     b = 6 * e
     n_on = 0
     fn_max = 0.0
     torque = 0.0
+    for k in range(N_INTERIOR):  # e_r = 0 marks a point clear of the wall (contact_band)
+        knode[e, col0 + k * N_KI + KI_ERX] = 0.0
+        knode[e, col0 + k * N_KI + KI_ERY] = 0.0
+    # A bound of |(u, v)| along the whole element, in the 1-norm, which is above the radius:
+    # h_1 + h_3 = 1 with both >= 0, |h_2|, |h_4| <= 4 l / 27 on [0, 1]. Within the clearance
+    # (the usual case, a string lying on the wall or clear of it) no point can touch: the
+    # result is the one of the exact test below, to the bit, at a fraction of its cost.
+    bound = max(abs(d[b]) + abs(d[b + 2]), abs(d[b + 6]) + abs(d[b + 8])) + (
+        4.0 / 27.0
+    ) * length_m * (abs(d[b + 1]) + abs(d[b + 3]) + abs(d[b + 7]) + abs(d[b + 9]))
+    if bound <= clearance_m:
+        return n_on, fn_max, torque
     for k in range(N_INTERIOR):
         base = col0 + k * N_KI
-        for c in range(N_KI):
-            knode[e, base + c] = 0.0
         s = INTERIOR_POINTS[k]
         h = hermite_values(s, length_m)
         u = h[0] * d[b] + h[1] * d[b + 1] + h[2] * d[b + 6] + h[3] * d[b + 7]
