@@ -19,17 +19,23 @@ ALLOWED: dict[str, set[str]] = {
     "model": set(),
     "control": set(),
     "bag": set(),
-    "topics": {"model", "bag"},
+    "measurements": {"model"},
+    "provenance": set(),
+    "topics": {"model", "bag", "measurements"},
     "analysis": {"bag"},
     "precompile": {"config", "model"},
     "runner": {"config", "model", "analysis", "topics", "bag"},
-    "sweep": {"config", "model", "runner", "analysis"},
-    "node": {"config", "model", "control", "topics", "bag"},
-    # control: the auto-driller replayed on a run's samples (hil/autodriller_replay.py)
-    "hil": {"config", "analysis", "bag", "control"},
+    "closedloop": {"config", "model", "control", "measurements"},
+    "sweep": {"config", "model", "runner", "analysis", "closedloop", "control", "hil"},
+    "node": {"config", "model", "control", "measurements", "topics", "bag"},
+    # control: the reference laws (in-process runs) and the auto-driller replayed on a run's
+    # samples (hil/autodriller_replay.py)
+    "hil": {"config", "analysis", "bag", "closedloop", "control", "model", "provenance"},
+    "envs": {"config", "model", "control", "closedloop", "analysis", "hil"},
     "testing": {"hil", "analysis", "config"},
     "validation": {"config", "runner", "analysis", "sweep"},
     "bench": {
+        "provenance",
         "config",
         "model",
         "topics",
@@ -41,6 +47,9 @@ ALLOWED: dict[str, set[str]] = {
         "node",
         "view",  # bench --node --dashboard: the dashboard attached (view/bench_attach.py)
         "cli",
+        "closedloop",
+        "hil",
+        "envs",
     },
     # a client of the node: its topics, the bag reader, node/input_poll's take (no node code)
     "view": {"topics", "bag", "node"},

@@ -31,12 +31,8 @@ from drillstring_sim.control.autodriller import (
     from_parameters,
     setpoints_from_parameters,
 )
-from drillstring_sim.node.controllers import (
-    CONFIG_TOPIC,
-    JOINT_STATES_TOPIC,
-    ControllerNode,
-    _joint,
-)
+from drillstring_sim.control.parameters import COMMON
+from drillstring_sim.node.controllers import CONFIG_TOPIC, ControllerNode, _descriptor
 
 __all__ = ["AutoDrillerNode", "main"]
 
@@ -48,6 +44,7 @@ class AutoDrillerNode(ControllerNode):
     """``autodriller_node``: WOB / ROP / torque auto-driller on the drawworks."""
 
     NODE_NAME = NODE_NAME
+    LAW = AutoDriller
     COMMAND_TOPIC = "drawworks/block_velocity_cmd"
     COMMAND_KEY = "block_velocity_cmd_m_s"
     WRITABLE: ClassVar[frozenset[str]] = WRITABLE_PARAMETERS
@@ -58,7 +55,6 @@ class AutoDrillerNode(ControllerNode):
     def __init__(self, node: Any) -> None:
         from rcl_interfaces.msg import ParameterDescriptor, ParameterType
         from rclpy.parameter import Parameter
-        from sensor_msgs.msg import JointState
 
         super().__init__(node)
         self.arrays: dict[str, list[float]] = {}
@@ -84,9 +80,26 @@ class AutoDrillerNode(ControllerNode):
         self._config: dict | None = None
         self._logged = 0
         node.add_on_set_parameters_callback(self._on_set_parameters)
-        self.sub = node.create_subscription(
-            JointState, JOINT_STATES_TOPIC, self._on_joints, self.sensor_qos
-        )
+
+    def declare_parameters(self, node: Any) -> dict[str, Any]:
+        """The law's numeric parameters (the set-points writable, the rest read-only) and the
+        node's common ones (sample age, initial command period, nameplate factors)."""
+        from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+        from rclpy.parameter import Parameter
+
+        params: dict[str, Any] = {}
+        for name, (default, low, high, text) in self.PARAMETERS.items():
+            desc = ParameterDescriptor(
+                description=text,
+                read_only=name not in self.WRITABLE,
+                floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)],
+            )
+            params[name] = float(node.declare_parameter(name, float(default), desc).value)
+        for spec in COMMON:
+            default = Parameter.Type.STRING_ARRAY if spec.is_list else float(spec.default)
+            value = node.declare_parameter(spec.name, default, _descriptor(spec)).value
+            params[spec.name] = list(value or []) if spec.is_list else float(value)
+        return params
 
     # the law from the configuration ----------------------------------------------------------
 
@@ -137,25 +150,12 @@ class AutoDrillerNode(ControllerNode):
 
     # samples ---------------------------------------------------------------------------------
 
-    def _on_joints(self, msg: Any) -> None:
-        try:
-            b = _joint(msg, "block")
-            d = _joint(msg, "top_drive")
-            m = {
-                "hook_load_n": float(msg.effort[b]),
-                "block_position_m": float(msg.position[b]),
-                "block_velocity_m_s": float(msg.velocity[b]),
-                "surface_torque_nm": float(msg.effort[d]),
-                "top_drive_speed_rad_s": float(msg.velocity[d]),
-            }
-        except (KeyError, IndexError) as exc:
-            self.rejected += 1
-            self._throttled("msg", f"joint_states rejected: {exc}")
-            return
-        self.sample(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, m)
+    def sample(self, stamp_ns: int, measurements: dict[str, float]) -> None:
+        """One sample (the base class's), then one log line per procedure step of the law
+        (pick-up, tare, tag, drilling, drill-off, end)."""
+        super().sample(stamp_ns, measurements)
         law = self.law
         if isinstance(law, AutoDriller) and len(law.events) > self._logged:
-            # one log line per procedure step (pick-up, tare, tag, drilling, drill-off, end)
             for t_s, text in law.events[self._logged :]:
                 self.log.info(f"t = {t_s:.2f} s: {text}")
             self._logged = len(law.events)
@@ -214,8 +214,7 @@ def main(args: list[str] | None = None) -> int:
                     *adapter.PARAMETERS,
                     *adapter.ARRAYS,
                     *adapter.BOOLS,
-                    "max_sample_age_s",
-                    "initial_command_period_s",
+                    *(p.name for p in COMMON),
                     "use_sim_time",
                 ]
             )
