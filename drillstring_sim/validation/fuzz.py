@@ -199,8 +199,8 @@ def _drawworks_on(case: str, mesh: float, compensator: bool, overrides: Sequence
 # ------------------------------------------------------------------------------ the suite
 # The suite (the slow test, ``drillstring-sim fuzz --suite``, the table of docs/model.md "The
 # model's envelope"): first the four sequences that ended the run before issue 25's mends
-# (commit 3529791's campaign, seeds 0-39 on 20 and 50 m, when the shipped cases were the 23 of
-# sections 2.8-3.6 and five scenarios), pinned to the case and mesh they were drawn with then,
+# (commit 3529791's campaign, seeds 0-39 on 20 and 50 m, when the shipped cases were the default,
+# 18 cases of sections 2.8-3.6 and five scenarios), pinned to the case and mesh drawn then,
 # so that a case shipped since does not move them (their walks and compensator are their
 # seed's: each choice has its own stream); then 16 seeds of the draw over every shipped case on
 # 10, 20 and 50 m (5 m runs at 0.2-0.5 x real time; it is in the by-hand campaigns), not
