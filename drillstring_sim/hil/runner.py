@@ -220,22 +220,33 @@ def _judge_drilling(
     scn: Scenario, result: dict[str, Any], store: dict[str, Any], config: dict[str, Any] | None
 ) -> None:
     """The baselines' WOB judged against the (first) controlled run's auto-driller set-points,
-    and the drill-off fit of that run (nothing without the auto-driller)."""
+    and each controlled run's drill-off fit (its ``drilloff_strength_error_pct``; the first's
+    fit is ``result["drilloff"]``); nothing without the auto-driller."""
     from drillstring_sim.hil.drilling import drilling_kpis, drilloff_fit
 
     runs = controlled_runs(result)
     first = next((name for name in runs if store.get(name, (None, None))[1] is not None), None)
     if first is None:
         return
-    record, replay = store[first]
+    replay = store[first][1]
     baselines = {"baseline": result["baseline"]}
     for m in result.get("matched_baselines", {}).values():
         baselines[m["label"]] = m
     for label, entry in baselines.items():
         if label in store:
             entry.update(drilling_kpis(store[label][0], None, scn.analysis_start_s, replay))
-    if config is not None and np.any(replay.mask("drilloff")):
-        result["drilloff"] = drilloff_fit(record, replay, config)
+    if config is None:
+        return
+    # each controlled run's own drill-off test (the first's in the report)
+    for name, entry in runs.items():
+        rec, rep = store.get(name, (None, None))
+        if rep is None or not np.any(rep.mask("drilloff")):
+            continue
+        fit = drilloff_fit(rec, rep, config)
+        surface = fit.get("surface") or {}
+        entry["drilloff_strength_error_pct"] = float(surface.get("strength_error_pct", np.nan))
+        if name == first:
+            result["drilloff"] = fit
 
 
 def run_scenario(
@@ -294,19 +305,28 @@ def run_scenario(
             )
             matched[variant.name] = once(label, overrides=matched_overrides(scn, entry))
             matched[variant.name]["label"] = label
-        judge(scn, baseline, entry, matched.get(variant.name))
-        runs[variant.name] = entry
+        runs[variant.name] = entry  # judged by _finish, after the drilling judgement
     if scn.variants:
         result["variants"] = runs
     else:
         result["controlled"] = runs["controlled"]
     result["matched_baselines"] = matched
-    result["targets_met"] = all(r["targets_met"] for r in runs.values())
-    first_bag = out_dir / next(iter(runs.values()))["bag"]
-    _judge_drilling(scn, result, store, _run_config_or_none(first_bag))
+    _finish(scn, result, out_dir, store)
     (out_dir / "kpis.json").write_text(json.dumps(result, indent=2, allow_nan=True) + "\n")
     write_report(result, scn, out_dir)
     return result
+
+
+def _finish(scn: Scenario, result: dict[str, Any], out_dir: Path, store: dict[str, Any]) -> None:
+    """The drilling judgement (:func:`_judge_drilling`), then each controlled run judged
+    (:func:`.results.judge`: comparisons and targets; a drilling target needs the drill-off
+    fit first)."""
+    runs = controlled_runs(result)
+    first_bag = out_dir / next(iter(runs.values()))["bag"]
+    _judge_drilling(scn, result, store, _run_config_or_none(first_bag))
+    for name, entry in runs.items():
+        judge(scn, result["baseline"], entry, result["matched_baselines"].get(name))
+    result["targets_met"] = all(r["targets_met"] for r in runs.values())
 
 
 def _run_config_or_none(bag: Path) -> dict[str, Any] | None:
@@ -354,15 +374,11 @@ def reanalyse(scn: Scenario, out_dir: Path) -> dict[str, Any]:
     result["matched_baselines"] = matched
     runs: dict[str, dict[str, Any]] = {}
     for name, entry in controlled_runs(old).items():
-        new = again(name, entry)
-        judge(scn, baseline, new, matched.get(name))
-        runs[name] = new
+        runs[name] = again(name, entry)  # judged by _finish
     result["variants" if "variants" in old else "controlled"] = (
         runs if "variants" in old else runs["controlled"]
     )
-    result["targets_met"] = all(r["targets_met"] for r in runs.values())
-    first_bag = out_dir / next(iter(runs.values()))["bag"]
-    _judge_drilling(scn, result, store, _run_config_or_none(first_bag))
+    _finish(scn, result, out_dir, store)
     path.write_text(json.dumps(result, indent=2, allow_nan=True) + "\n")
     write_report(result, scn, out_dir)
     return result
