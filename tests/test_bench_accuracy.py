@@ -197,7 +197,9 @@ def test_bench_accuracy_records_a_solver_failure_and_prints_a_table(
     out = capsys.readouterr().out
     assert out.startswith("| dt (ms) | element (m) | DOFs | RTF |")
     row = out.splitlines()[2]
-    assert row.startswith("| 5 | 50 |") and "error: SolverError: time step" in row
+    # the model's physical words first (issue 25, model/envelope.py), then the solver's account
+    assert row.startswith("| 5 | 50 |") and "error: SolverError: " in row
+    assert "time step to t = " in row
 
 
 @pytest.mark.parametrize(
