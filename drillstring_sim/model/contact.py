@@ -103,6 +103,18 @@ def hermite_values(s, length_m):
 
 
 @njit
+def interior_bound(d, b, length_m):
+    """A bound of |(u, v)| along the whole element whose DOFs start at ``b``, in the 1-norm,
+    which is above the radius: h_1 + h_3 = 1 with both >= 0, |h_2|, |h_4| <= 4 l / 27 on
+    [0, 1]. Within the clearance (the usual case, a string lying on the wall or clear of it) no
+    interior point can touch: the result is the one of the exact test of
+    ``interior_wall_contact``, to the bit, at a fraction of its cost."""
+    return max(abs(d[b]) + abs(d[b + 2]), abs(d[b + 6]) + abs(d[b + 8])) + (
+        4.0 / 27.0
+    ) * length_m * (abs(d[b + 1]) + abs(d[b + 3]) + abs(d[b + 7]) + abs(d[b + 9]))
+
+
+@njit
 def interior_wall_contact(
     d, v, e, length_m, clearance_m, kh, mu, radius_m, v_reg_m_s, r, knode, col0
 ):
@@ -118,14 +130,7 @@ def interior_wall_contact(
     for k in range(N_INTERIOR):  # e_r = 0 marks a point clear of the wall (contact_band)
         knode[e, col0 + k * N_KI + KI_ERX] = 0.0
         knode[e, col0 + k * N_KI + KI_ERY] = 0.0
-    # A bound of |(u, v)| along the whole element, in the 1-norm, which is above the radius:
-    # h_1 + h_3 = 1 with both >= 0, |h_2|, |h_4| <= 4 l / 27 on [0, 1]. Within the clearance
-    # (the usual case, a string lying on the wall or clear of it) no point can touch: the
-    # result is the one of the exact test below, to the bit, at a fraction of its cost.
-    bound = max(abs(d[b]) + abs(d[b + 2]), abs(d[b + 6]) + abs(d[b + 8])) + (
-        4.0 / 27.0
-    ) * length_m * (abs(d[b + 1]) + abs(d[b + 3]) + abs(d[b + 7]) + abs(d[b + 9]))
-    if bound <= clearance_m:
+    if interior_bound(d, b, length_m) <= clearance_m:
         return n_on, fn_max, torque
     for k in range(N_INTERIOR):
         base = col0 + k * N_KI

@@ -20,7 +20,15 @@ from ._jit import njit
 from .banded import band_matvec2
 from .bitrock import slip_torque, weight_on_bit
 from .compensator import compensator_force
-from .contact import N_INTERIOR, N_KI, interior_wall_contact, wall_contact
+from .contact import (
+    KI_ERX,
+    KI_ERY,
+    N_INTERIOR,
+    N_KI,
+    interior_bound,
+    interior_wall_contact,
+    wall_contact,
+)
 from .element import internal_force
 from .environment import wave_kinematics_scaled
 from .sealoads import morison_node
@@ -232,11 +240,19 @@ def residual(
                 knode[j, 3] = d[iu] / r_j
                 knode[j, 4] = d[iv] / r_j
                 knode[j, 5] = fn / r_j
-    # The wall on the interior points of the hole elements (contact.py, issue 25); the
-    # loop above has zeroed their knode columns.
+    # The wall on the interior points of the hole elements (contact.py, issue 25). The bound
+    # is tested here, not only in interior_wall_contact: an element within its clearance (the
+    # usual case) costs a few loads and the clearing of its points' e_r (contact_band reads
+    # e_r = 0 as clear), not a call.
     n_interior = 0
     for e in range(n_nodes - 1):
-        if node[e, N_ECLEAR] > 0.0:
+        clear_e = node[e, N_ECLEAR]
+        if clear_e > 0.0:
+            if interior_bound(d, 6 * e, node[e, N_ELEN]) <= clear_e:
+                for k in range(N_INTERIOR):
+                    knode[e, K_INTERIOR + k * N_KI + KI_ERX] = 0.0
+                    knode[e, K_INTERIOR + k * N_KI + KI_ERY] = 0.0
+                continue
             n_on, fmax_e, tw_e = interior_wall_contact(
                 d,
                 v,
