@@ -442,8 +442,9 @@ def test_state_scan_finds_a_non_finite_entry_anywhere(bad: float) -> None:
     hole_u = np.array([0, 6], dtype=np.int64)
     d = np.zeros(1001)
     d[6], d[8] = 3.0, 4.0
-    assert _scan_state(d, hole_u) == (True, 5.0, 1)
+    d[13], d[15] = 0.5, 1.0  # node 2's slopes (u', v'): the largest squared slope
+    assert _scan_state(d, hole_u) == (True, 5.0, 1, 1.25)
     for i in (0, 500, 1000):
         e = d.copy()
         e[i] = bad
-        assert _scan_state(e, hole_u) == (False, 0.0, -1)
+        assert _scan_state(e, hole_u) == (False, 0.0, -1, 0.0)

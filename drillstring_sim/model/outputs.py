@@ -118,7 +118,7 @@ class OutputCollector:
         mon = sys_.monitor_node
         # the compensator frame: platform heave and block travel (z down)
         w_plat = -float(kin[stp.IN_HEAVE, 0]) - float(kin[stp.IN_BLOCK, 0])
-        finite, r_max, j = _scan_state(d, self._hole_u)
+        finite, r_max, j, slope_sq = _scan_state(d, self._hole_u)
         if not finite:
             raise SolverError(
                 f"non-finite state at t = {st.t_s:.4f} s; {self.state_text(st)}",
@@ -165,7 +165,8 @@ class OutputCollector:
                 "string down, which a hook cannot do; the string buckles in the sea, outside "
                 "the validity of the model (moderate rotations, no riser)",
             )
-        if "validity:slope" not in st.shaper.warned_keys:
+        # the numpy scan only where _scan_state's largest u'^2 + v'^2 may be beyond the limit
+        if slope_sq > SLOPE_SCAN_SQ and "validity:slope" not in st.shaper.warned_keys:
             slope = np.hypot(d[DU::DOF_PER_NODE], d[DV::DOF_PER_NODE])
             j_s = int(np.argmax(slope))
             if slope[j_s] > SLOPE_LIMIT_RAD:  # model/envelope.py: moderate rotations
@@ -240,15 +241,27 @@ class OutputCollector:
         )
 
 
+# collect's slope warning scans the state with numpy only where the largest squared slope is
+# above this (the limit's square less a margin far beyond rounding: the warning's own test
+# decides, as before)
+SLOPE_SCAN_SQ = (0.99 * SLOPE_LIMIT_RAD) ** 2
+
+
 @njit
 def _scan_state(d, hole_u):
     """(every entry of ``d`` finite, the largest radial displacement hypot(u, v) over the nodes
-    whose u DOF is ``hole_u[k]``, its index k; -1 when there is none or ``d`` is not finite)."""
+    whose u DOF is ``hole_u[k]``, its index k; -1 when there is none or ``d`` is not finite;
+    the largest squared slope u'^2 + v'^2 over all nodes)."""
     zero = 0.0  # stays 0 unless an entry is inf or nan (a sum the compiler vectorises)
     for i in range(d.shape[0]):
         zero += d[i] * 0.0
     if zero != 0.0 or not math.isfinite(zero):
-        return False, 0.0, -1
+        return False, 0.0, -1, 0.0
+    slope_sq = 0.0
+    for i in range(DU, d.shape[0] - (DV - DU), DOF_PER_NODE):
+        q = d[i] * d[i] + d[i + DV - DU] * d[i + DV - DU]
+        if q > slope_sq:
+            slope_sq = q
     r_max = 0.0
     k_max = -1
     for k in range(hole_u.shape[0]):
@@ -256,4 +269,4 @@ def _scan_state(d, hole_u):
         if k_max < 0 or r > r_max:
             r_max = r
             k_max = k
-    return True, r_max, k_max
+    return True, r_max, k_max, slope_sq
