@@ -102,16 +102,27 @@ def hermite_values(s, length_m):
     )
 
 
+# interior_bound's relative margin: far above its rounding (a few ulp), so that a bound within
+# the clearance is one of the exact values too
+BOUND_MARGIN = 1e-9
+
+
 @njit
 def interior_bound(d, b, length_m):
-    """A bound of |(u, v)| along the whole element whose DOFs start at ``b``, in the 1-norm,
-    which is above the radius: h_1 + h_3 = 1 with both >= 0, |h_2|, |h_4| <= 4 l / 27 on
-    [0, 1]. Within the clearance (the usual case, a string lying on the wall or clear of it) no
-    interior point can touch: the result is the one of the exact test of
-    ``interior_wall_contact``, to the bit, at a fraction of its cost."""
-    return max(abs(d[b]) + abs(d[b + 2]), abs(d[b + 6]) + abs(d[b + 8])) + (
-        4.0 / 27.0
-    ) * length_m * (abs(d[b + 1]) + abs(d[b + 3]) + abs(d[b + 7]) + abs(d[b + 9]))
+    """A bound of |(u, v)| along the whole element whose DOFs start at ``b``: (u, v)(s) =
+    h_1 P_1 + h_2 T_1 + h_3 P_2 + h_4 T_2 with P the nodal (u, v), T the nodal (u', v'),
+    h_1 + h_3 = 1 with both >= 0 and |h_2|, |h_4| <= 4 l / 27 on [0, 1], so |(u, v)| <=
+    max(|P_1|, |P_2|) + 4 l / 27 (|T_1| + |T_2|), raised by ``BOUND_MARGIN``. Within the
+    clearance (the usual case, a string lying on the wall or clear of it) no interior point can
+    touch: the result is the one of the exact test of ``interior_wall_contact``, to the bit, at
+    a fraction of its cost. (A 1-norm bound, issue 25's first, let 72 of the 145 hole elements
+    of the default 10 m mesh on average to the exact test: a string lying on the wall at an
+    angle has |u| + |v| up to sqrt(2) times its radius.)"""
+    p1 = math.sqrt(d[b] * d[b] + d[b + 2] * d[b + 2])
+    p2 = math.sqrt(d[b + 6] * d[b + 6] + d[b + 8] * d[b + 8])
+    t1 = math.sqrt(d[b + 1] * d[b + 1] + d[b + 3] * d[b + 3])
+    t2 = math.sqrt(d[b + 7] * d[b + 7] + d[b + 9] * d[b + 9])
+    return (max(p1, p2) + (4.0 / 27.0) * length_m * (t1 + t2)) * (1.0 + BOUND_MARGIN)
 
 
 @njit

@@ -138,6 +138,36 @@ N_KNODE = K_INTERIOR + N_INTERIOR * N_KI
 
 
 @njit
+def _interior_walls(d, v, node, p, r, knode, fn_max, t_wall):
+    """The wall on the interior points of every hole element (contact.interior_wall_contact,
+    which tests the element's bound again): adds the forces to ``r``, writes ``knode``'s
+    interior columns; returns (points in contact, ``fn_max`` and ``t_wall`` updated)."""
+    n_interior = 0
+    for e in range(node.shape[0] - 1):
+        if node[e, N_ECLEAR] > 0.0:
+            n_on, fmax_e, tw_e = interior_wall_contact(
+                d,
+                v,
+                e,
+                node[e, N_ELEN],
+                node[e, N_ECLEAR],
+                node[e, N_EKH],
+                p[P_MU_W],
+                node[e, N_ERAD],
+                p[P_VREG_W],
+                r,
+                knode,
+                K_INTERIOR,
+            )
+            if n_on > 0:
+                n_interior += n_on
+                if fmax_e > fn_max:
+                    fn_max = fmax_e
+                t_wall += tw_e
+    return n_interior, fn_max, t_wall
+
+
+@njit
 def residual(
     d,
     v,
@@ -240,11 +270,12 @@ def residual(
                 knode[j, 3] = d[iu] / r_j
                 knode[j, 4] = d[iv] / r_j
                 knode[j, 5] = fn / r_j
-    # The wall on the interior points of the hole elements (contact.py, issue 25). The bound
-    # is tested here, not only in interior_wall_contact: an element within its clearance (the
-    # usual case) costs a few loads and the clearing of its points' e_r (contact_band reads
-    # e_r = 0 as clear), not a call.
-    n_interior = 0
+    # The wall on the interior points of the hole elements (contact.py, issue 25): the bound
+    # of each element is tested here (a few loads, and its points' e_r cleared: contact_band
+    # reads e_r = 0 as clear); only if one is past it, _interior_walls does the exact test
+    # (called, not in this loop: with it here, the residual cost half as much again on the
+    # 10 m mesh where no interior point touches).
+    n_past = 0
     for e in range(n_nodes - 1):
         clear_e = node[e, N_ECLEAR]
         if clear_e > 0.0:
@@ -252,26 +283,11 @@ def residual(
                 for k in range(N_INTERIOR):
                     knode[e, K_INTERIOR + k * N_KI + KI_ERX] = 0.0
                     knode[e, K_INTERIOR + k * N_KI + KI_ERY] = 0.0
-                continue
-            n_on, fmax_e, tw_e = interior_wall_contact(
-                d,
-                v,
-                e,
-                node[e, N_ELEN],
-                node[e, N_ECLEAR],
-                node[e, N_EKH],
-                p[P_MU_W],
-                node[e, N_ERAD],
-                p[P_VREG_W],
-                r,
-                knode,
-                K_INTERIOR,
-            )
-            if n_on > 0:
-                n_interior += n_on
-                if fmax_e > fn_max:
-                    fn_max = fmax_e
-                t_wall += tw_e
+            else:
+                n_past += 1
+    n_interior = 0
+    if n_past > 0:
+        n_interior, fn_max, t_wall = _interior_walls(d, v, node, p, r, knode, fn_max, t_wall)
     diag[D_NCONTACT] = n_contact
     diag[D_FNMAX] = fn_max
     diag[D_TWALL] = t_wall
