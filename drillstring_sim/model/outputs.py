@@ -4,8 +4,10 @@
 :class:`~.types.StepOutputs` (docs/architecture.md "Model stepping API": model frame, z down),
 checks that state for finiteness (a non-finite state raises SolverError, naming it) and warns,
 once a run, where the state leaves the validity of the model: a compensator stroke beyond a real
-compensator's, a negative top tension (a hook cannot push). :meth:`OutputCollector.state_text`
-describes the state for those errors and for the solver's (simulator.py).
+compensator's, an end stop hit (with the stroke speed), a negative top tension (a hook cannot
+push), a slope beyond the moderate rotations of the formulation (model/envelope.py).
+:meth:`OutputCollector.state_text` describes the state for those errors and for the solver's
+(simulator.py).
 
 Drilling (issue 19, docs/model.md "Drilling ahead"): the period's ROP, depth of cut and Teale's
 MSE from the sums the steps left in the loop's float array (stepping ``F_CUT`` ..
@@ -25,7 +27,8 @@ from . import integrator as it
 from . import stepping as stp
 from ._jit import njit
 from .bitrock import mechanical_specific_energy
-from .mesh import DOF_PER_NODE, TH
+from .envelope import SLOPE_LIMIT_RAD
+from .mesh import DOF_PER_NODE, DU, DV, TH
 from .system import N_HOLE, StringSystem
 from .types import INPUT_FIELDS, SolverError, StepOutputs
 
@@ -115,10 +118,13 @@ class OutputCollector:
         mon = sys_.monitor_node
         # the compensator frame: platform heave and block travel (z down)
         w_plat = -float(kin[stp.IN_HEAVE, 0]) - float(kin[stp.IN_BLOCK, 0])
-        finite, r_max, j = _scan_state(d, self._hole_u)
+        finite, r_max, j, slope_sq = _scan_state(d, self._hole_u)
         if not finite:
             raise SolverError(
-                f"non-finite state at t = {st.t_s:.4f} s; {self.state_text(st)}", st.t_s
+                f"non-finite state at t = {st.t_s:.4f} s; {self.state_text(st)}",
+                st.t_s,
+                physical="the state became non-finite",
+                advice="restore the last snapshot (~/restore) or reset (~/reset)",
             )
         speed = float(v[bth])
         z_max = float(sys_.mesh.node_z_m[self._hole_nodes[j]]) if j >= 0 else 0.0
@@ -132,6 +138,17 @@ class OutputCollector:
                 f"+/-{lim:g} m of a real compensator (inputs.plausible_stroke_m): outside the "
                 "validity of the passive compensator model (configure "
                 "compensator.stroke_limits_m for end stops)",
+            )
+        if hit and self._compensator:
+            # stroke rate, z down, in the compensator frame (heave plus block travel)
+            rate = float(v[tw] + kin[stp.IN_HEAVE, 1] + kin[stp.IN_BLOCK, 1])
+            ip.warn_once(
+                st.shaper,
+                "validity:end_stop",
+                f"the compensator hit an end stop at t = {st.t_s:.3f} s: stroke {stroke:.3g} m, "
+                f"moving at {rate:.3g} m/s (compensator.stroke_limits_m); the stop "
+                f"(compensator.end_stop_stiffness_n_m) takes the load: top tension "
+                f"{top_tension / 1e3:.0f} kN",
             )
         block_hit = int(self._ns[stp.N_BLK_HIT])
         if block_hit != dwk.AT_NO_END:  # once per end and run
@@ -148,6 +165,20 @@ class OutputCollector:
                 "string down, which a hook cannot do; the string buckles in the sea, outside "
                 "the validity of the model (moderate rotations, no riser)",
             )
+        # the numpy scan only where _scan_state's largest u'^2 + v'^2 may be beyond the limit
+        if slope_sq > SLOPE_SCAN_SQ and "validity:slope" not in st.shaper.warned_keys:
+            slope = np.hypot(d[DU::DOF_PER_NODE], d[DV::DOF_PER_NODE])
+            j_s = int(np.argmax(slope))
+            if slope[j_s] > SLOPE_LIMIT_RAD:  # model/envelope.py: moderate rotations
+                ip.warn_once(
+                    st.shaper,
+                    "validity:slope",
+                    f"the string at {sys_.mesh.node_z_m[j_s]:.0f} m leans {slope[j_s]:.3g} rad "
+                    f"({math.degrees(slope[j_s]):.0f} deg) at t = {st.t_s:.3f} s, beyond the "
+                    f"{SLOPE_LIMIT_RAD:g} rad of moderate rotations the model is made for "
+                    "(eq 12; docs/model.md 'Large slopes at the top'): its outputs there are "
+                    "indicative; move the vessel back over the well, more slowly",
+                )
         cut = angle = mse = 0.0
         if self._pen_on:  # the period's sums of stepping.advance_rock
             cut, angle, work, wob_int = self._fs[stp.F_CUT : stp.F_WOB_INT + 1].tolist()
@@ -210,15 +241,27 @@ class OutputCollector:
         )
 
 
+# collect's slope warning scans the state with numpy only where the largest squared slope is
+# above this (the limit's square less a margin far beyond rounding: the warning's own test
+# decides, as before)
+SLOPE_SCAN_SQ = (0.99 * SLOPE_LIMIT_RAD) ** 2
+
+
 @njit
 def _scan_state(d, hole_u):
     """(every entry of ``d`` finite, the largest radial displacement hypot(u, v) over the nodes
-    whose u DOF is ``hole_u[k]``, its index k; -1 when there is none or ``d`` is not finite)."""
+    whose u DOF is ``hole_u[k]``, its index k; -1 when there is none or ``d`` is not finite;
+    the largest squared slope u'^2 + v'^2 over all nodes)."""
     zero = 0.0  # stays 0 unless an entry is inf or nan (a sum the compiler vectorises)
     for i in range(d.shape[0]):
         zero += d[i] * 0.0
     if zero != 0.0 or not math.isfinite(zero):
-        return False, 0.0, -1
+        return False, 0.0, -1, 0.0
+    slope_sq = 0.0
+    for i in range(DU, d.shape[0] - (DV - DU), DOF_PER_NODE):
+        q = d[i] * d[i] + d[i + DV - DU] * d[i + DV - DU]
+        if q > slope_sq:
+            slope_sq = q
     r_max = 0.0
     k_max = -1
     for k in range(hole_u.shape[0]):
@@ -226,4 +269,4 @@ def _scan_state(d, hole_u):
         if k_max < 0 or r > r_max:
             r_max = r
             k_max = k
-    return True, r_max, k_max
+    return True, r_max, k_max, slope_sq

@@ -33,11 +33,11 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import drawworks as dwk
+from . import envelope
 from . import inputs as ip
 from . import integrator as it
 from . import newton as nw
@@ -69,42 +69,10 @@ from .parameters import (
     top_dofs,
 )
 from .profile import string_profile
+from .state import _State
 from .statics import solve_static
 from .system import build_system
 from .types import ModelInfo, SolverError, StepInputs, StepOutputs
-
-
-@dataclass
-class _State:
-    """Everything that evolves; save_state/restore_state copy it whole."""
-
-    t_s: float
-    step: int
-    d: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
-    stick: bool
-    bit_dir: float
-    pi_integral: float
-    top_angle_rad: float
-    shaper: ip.ShaperState  # input reconstruction (applied values, samples, counters)
-    damp_band: np.ndarray
-    factor: np.ndarray
-    stick_column: np.ndarray
-    last_refresh_t_s: float
-    slow_steps: int
-    refreshes: int
-    slip_sigma: float = 0.0  # slip-torque slope term of the Newton matrix (rank one)
-    # d_n minus its Newmark predictor: the last step's Newton correction, which the next
-    # step's predictor extrapolates (Simulator._attempt_args); zero after a subdivided step
-    increment: np.ndarray | None = None
-    subdivisions: int = 0
-    extras: dict = field(default_factory=dict)
-    # drilling (issue 19): the hole drilled since the start, the block (drawworks.py)
-    drilled_m: float = 0.0
-    block_position_m: float = 0.0
-    block_velocity_m_s: float = 0.0
-    block_command_m_s: float = 0.0
 
 
 class Simulator:
@@ -260,6 +228,10 @@ class Simulator:
         )
         self._last_om = rotary0
         self._bad_matrix_dof = -1
+        self._damped = False  # the damped Newton iteration (_subdivided_step's last rung)
+        # the compressive tension stiffening of buckled elements (_refresh; zero between uses)
+        self._buckled_band = new_band(n)
+        self._buckled_worst = np.zeros(2)
         self._initial_acceleration()
         if not self._refresh(self._st.d, self._st.v):
             raise SolverError(
@@ -434,6 +406,14 @@ class Simulator:
             st.damp_band,
             keff,
         )
+        # past its section's buckling load, an element is damped as unstressed (damping.py)
+        buckled, worst = self._buckled_band, self._buckled_worst
+        if dm.drop_compressed(sys_, d, c1, self._free, st.damp_band, keff, buckled, worst):
+            ip.warn_once(
+                self._st.shaper,
+                "validity:buckling",
+                envelope.buckling_warning(sys_, dm, worst, self._st.t_s),
+            )
         info = band_cholesky(keff, st.factor)
         shift = 1e-3
         while info != 0:
@@ -521,8 +501,8 @@ class Simulator:
     def _attempt(self, stick: bool, exact_end: bool, extrapolate: bool = True) -> int:
         """One attempt at the step (newton.attempt: predict, iterate to convergence, the
         correction for the next step's predictor into ``_increment1``, the finite check into
-        ``_status``); returns the number of corrections or -1."""
-        return nw.attempt(*self._attempt_args(stick, exact_end, extrapolate))
+        ``_status``); returns the number of corrections or -1 (``_damped``: backtracking)."""
+        return nw.attempt(*self._attempt_args(stick, exact_end, extrapolate), self._damped)
 
     def _attempt_args(self, stick: bool, exact_end: bool, extrapolate: bool = True) -> tuple:
         """The arguments of newton.attempt for this step from the accepted state, with the
@@ -534,50 +514,16 @@ class Simulator:
         sys_ = self.system
         w = self._work
         return (
-            st.d,
-            st.v,
-            st.a,
-            self.dt_s,
-            st.increment if extrapolate else self._no_increment,
-            self._fixed,
-            self._top_dofs,
-            self._top_mask,
-            self._top,
-            stick,
-            self._d1,
-            self._v1,
-            self._a1,
-            self._mass_m,
-            st.damp_band,
-            self._c_rigid,
-            sys_.elem,
-            sys_.flags,
-            GAUSS_S,
-            GAUSS_W,
-            sys_.gravity_load_n,
-            sys_.node,
-            self._p,
-            self._idx,
-            w["s"],
-            w["r"],
-            w["diag"],
-            w["knode"],
-            st.factor,
-            w["delta"],
-            st.stick_column,
-            st.slip_sigma,
-            self._free_stick if stick else self._free,
-            self._c1,
-            self._c2,
-            self._tol_force,
-            self.cfg.numerics.max_newton_iterations,
-            exact_end,
-            self._rho,
-            self._react,
-            self.newton_counts,
-            self._increment1,
+            st.d, st.v, st.a, self.dt_s, st.increment if extrapolate else self._no_increment,
+            self._fixed, self._top_dofs, self._top_mask, self._top, stick,
+            self._d1, self._v1, self._a1, self._mass_m, st.damp_band, self._c_rigid,
+            sys_.elem, sys_.flags, GAUSS_S, GAUSS_W, sys_.gravity_load_n, sys_.node, self._p,
+            self._idx, w["s"], w["r"], w["diag"], w["knode"], st.factor, w["delta"],
+            st.stick_column, st.slip_sigma, self._free_stick if stick else self._free,
+            self._c1, self._c2, self._tol_force, self.cfg.numerics.max_newton_iterations,
+            exact_end, self._rho, self._react, self.newton_counts, self._increment1,
             self._status,
-        )
+        )  # fmt: skip
 
     def _solve_step(self, t1: float, kin, top_angle, top_speed, top_acc, exact_end: bool) -> int:
         """One time step with the Karnopp stick/slip switching of eq 45; returns the Newton
@@ -628,9 +574,10 @@ class Simulator:
     def _subdivided_step(self, t1: float, om0: float) -> tuple[int, float]:
         """Re-solve the step from the current state to ``t1`` in 2, 4, ... substeps, up to
         2**numerics.max_step_subdivision_levels, restoring the step's start state exactly
-        before each level. Leaves the result in the trial arrays (as ``_solve_step`` does) and
-        returns (Newton corrections, top angle at t1); raises SolverError naming the state if
-        the finest level fails too."""
+        before each level, the finest once more with the damped Newton iteration (newton.iterate
+        ``damped``, issue 25: only where the run would otherwise end). Leaves the result in the
+        trial arrays (as ``_solve_step`` does) and returns (Newton corrections, top angle at
+        t1); raises SolverError naming the state in physical words if that fails too."""
         st = self._st
         w = self._work
         dt_full = self.dt_s
@@ -649,7 +596,9 @@ class Simulator:
         total = 0
         ok = False
         angle = st.top_angle_rad
-        for level in range(1, self.cfg.numerics.max_step_subdivision_levels + 1):
+        levels = self.cfg.numerics.max_step_subdivision_levels
+        for k in range(1, levels + 1 + (levels > 0)):  # the last rung: the finest, damped
+            level, self._damped = min(k, levels), k > levels
             m = 2**level
             h = (t1 - t_start) / m
             self._set_dt(h)
@@ -681,12 +630,29 @@ class Simulator:
                 break
             st.d[:], st.v[:], st.a[:] = saved[0], saved[1], saved[2]
             st.stick, st.bit_dir, st.pi_integral = saved[3], saved[4], saved[5]
+        self._damped = False
         self._set_dt(dt_full)
         st.slow_steps = 1  # refactorise with the full step before the next one
         st.subdivisions += 1
         if not ok:
-            raise SolverError(self._divergence_message(t1), t1)
+            what, advice = self.failure_words()
+            raise SolverError(
+                f"{what}. {self._divergence_message(t1)}", t1, physical=what, advice=advice
+            )
         return total, angle
+
+    def envelope(self) -> list[envelope.Finding]:
+        """What the string is doing at the accepted state against the model's limits, most
+        severe first (model/envelope.py, ``at_state``: the stepping path's arrays untouched)."""
+        return envelope.at_state(
+            self.system, self.damping, self._st, self._work, self._mass_m, self._c_rigid,
+            self._p, self._idx, self.static.hook_load_n, self._limits,
+        )  # fmt: skip
+
+    def failure_words(self) -> tuple[str, str]:
+        """(what physically happened, what the user can do) at the accepted state, for a
+        SolverError's ``physical`` and ``advice`` (envelope.words)."""
+        return envelope.words(self.envelope())
 
     def _state_text(self) -> str:
         return self._out.state_text(self._st)
