@@ -565,7 +565,6 @@ def test_bad_scenarios_are_refused(tmp_path: Path, text: str, message: str) -> N
 PENDING_DOCS_BLOCKS: dict[str, str] = {
     "drill_stand": "issue 19: 2100 s in real time on the default mesh, needs a quiet host",
     "autodriller_heave": "issue 19: 720 s in lockstep, not yet run on this tree",
-    "drilloff_test": "issue 19: 600 s in lockstep, not yet run on this tree",
 }
 
 

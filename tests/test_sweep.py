@@ -225,7 +225,9 @@ def _check_outputs(out: Path, sweep: Any, serial: dict[str, dict[str, Any]]) -> 
             assert row["metrics.top_tension.max"] > row["metrics.top_tension.min"] > 0
         else:
             assert row["status"] == STATUS_DIVERGED
-            assert row["error"].startswith("SolverError: time step to t = 0.2890 s did not")
+            # the model's physical account first (issue 25), then the solver's
+            assert row["error"].startswith("SolverError: ")
+            assert "time step to t = 0.2890 s did not" in row["error"]
             assert row["summary.completed"] is False
     statuses = sorted(r["status"] for r in rows)
     assert statuses == [STATUS_DIVERGED, STATUS_DIVERGED, STATUS_OK, STATUS_OK]
