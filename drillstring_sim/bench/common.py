@@ -7,9 +7,9 @@ from __future__ import annotations
 import os
 import platform
 import time
-from pathlib import Path
 from typing import Any
 
+from drillstring_sim import provenance
 from drillstring_sim.provenance import git_commit, replace_block
 
 __all__ = ["machine", "replace_block", "write_block"]
@@ -36,13 +36,9 @@ def machine() -> dict[str, Any]:
 
 
 def write_block(path: str, name: str, block: str) -> None:
-    """Replace the ``name`` block of the file at ``path`` (README.md) by ``block``."""
-    p = Path(path)
+    """Replace the ``name`` block of the file at ``path`` (README.md) by ``block``
+    (provenance.write_block; its ValueError names the option ``--readme``)."""
     try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"--readme {path}: cannot read it: {exc}") from None
-    try:
-        p.write_text(replace_block(text, name, block), encoding="utf-8")
+        provenance.write_block(path, name, block)
     except ValueError as exc:
-        raise ValueError(f"--readme {path}: {exc}") from None
+        raise ValueError(f"--readme {exc}") from None
