@@ -564,7 +564,6 @@ def test_bad_scenarios_are_refused(tmp_path: Path, text: str, message: str) -> N
 #: say how to generate it; the list must shrink, never hide a block that has been generated)
 PENDING_DOCS_BLOCKS: dict[str, str] = {
     "drill_stand": "issue 19: 2100 s in real time on the default mesh, needs a quiet host",
-    "autodriller_heave": "issue 19: 720 s in lockstep, not yet run on this tree",
 }
 
 
