@@ -9,8 +9,9 @@ process of their own (:mod:`.chaos_inputs`), service calls, lifecycle transition
 sets from this process (some through the ``ros2`` CLI, some at one instant from several
 threads), controller faults (SIGKILL, SIGSTOP, SIGTERM/SIGINT and restarts), CPU starvation of
 the node, subscriptions with random QoS. After the storm it brings the node back to its start
-state (active, real time x1), lets it idle for ``cooldown_s``, and stops every process with
-SIGINT or SIGTERM (seeded).
+state (active, real time x1), waits until the graph holds no departed participant and the
+controllers' commands come in again (:meth:`_Run.settle`), lets it idle for ``cooldown_s``,
+and stops every process with SIGINT or SIGTERM (seeded).
 
 The invariants (:class:`ChaosReport`, each with its count):
 
@@ -27,7 +28,9 @@ The invariants (:class:`ChaosReport`, each with its count):
 - the bag is finalised and whole (``bag info --check``) and ``resim --exact`` reproduces every
   output of the session bit for bit;
 - the node's RSS after the warm-up grows less than 1 MB/h (judged for runs of 10 minutes or
-  more), and its CPU after the storm returns to its idle level;
+  more), and its CPU after the storm returns to its idle level (measured once the graph
+  settled, the controllers back in the loop: the warm-up's state);
+- after the storm every controller is back in the loop (its commands reach the node);
 - inputs silent for longer than ``stale_timeout_s`` are reported stale; controllers stopped by a
   signal exit 0 without a traceback.
 
@@ -72,6 +75,9 @@ from drillstring_sim.bench.soak import (
 START_TIMEOUT_S = 300.0  # a first start compiles the model's kernels
 STOP_TIMEOUT_S = 60.0
 SAMPLE_PERIOD_S = 1.0
+# after the storm: Fast DDS drops a participant gone without a word when its lease (20 s by
+# default, rmw_fastrtps on Jazzy) runs out; a restarted controller takes a few seconds more
+SETTLE_TIMEOUT_S = 45.0
 NODE_NAME = "sim_node"
 
 
@@ -110,6 +116,11 @@ class ChaosReport:
     cpu_idle_cores: float = math.nan
     cpu_storm_cores: float = math.nan
     cpu_after_cores: float = math.nan
+    # after the storm: the graph rid of departed participants and the controllers' commands in
+    # again (None: not waited for, the node died or the run was interrupted)
+    settled: bool | None = None
+    settle_s: float = math.nan
+    settle_detail: str = ""
     bag: str = ""
     bag_messages: int = 0
     resim_periods: int = 0
@@ -448,7 +459,7 @@ class _Run:
                     self.controllers.resume_all()
                 if self.storm is not None:
                     self.storm.restore()
-                t_cool = time.monotonic()
+                t_cool = self.settle(t_warm + self.warmup_s)
                 self.sleep_sampling(o.cooldown_s, t_warm + self.warmup_s)
                 r.cpu_after_cores = self.cores(t_cool + 0.4 * o.cooldown_s, time.monotonic())
             self.stop_all()
@@ -458,6 +469,47 @@ class _Run:
         if self._tmp is not None:
             self._tmp.cleanup()
         return r
+
+    def settle(self, t0: float) -> float:
+        """After the storm, before the idle that is compared with the warm-up's: wait (at most
+        :data:`SETTLE_TIMEOUT_S`) until the DDS graph holds no departed participant any more
+        (a SIGKILLed controller's readers stay matched, and cost the node a send per message,
+        until their lease runs out: Fast DDS's default lease is 20 s) and, with controllers,
+        until the node receives their commands again. Sets the report's ``settled``; the
+        monotonic time it ended."""
+        r = self.report
+        t_start = time.monotonic()
+        topics = [self.resolve(t) for t in CONTROLLERS.values()] if self.controllers else []
+        dup: list[str] = []
+        missing: list[str] = topics
+        while True:
+            now = time.monotonic()
+            dup = self.monitor.graph_duplicates()
+            got = self.monitor.commanded_since(t_start + 1.0, topics)
+            missing = [t for t in topics if t not in got]
+            if not dup and not missing:
+                r.settled = True
+                break
+            if now - t_start > SETTLE_TIMEOUT_S or not self.sleep_sampling(0.5, t0):
+                r.settled = False if self.node_alive() and not self.interrupted.is_set() else None
+                break
+        r.settle_s = time.monotonic() - t_start
+        r.settle_detail = (
+            f"in {r.settle_s:.1f} s"
+            + (f" ({len(topics)} controllers' commands in again)" if topics else "")
+            if r.settled
+            else f"not within {SETTLE_TIMEOUT_S:.0f} s: "
+            + "; ".join(
+                part
+                for part in (
+                    f"still in the graph twice: {', '.join(dup)}" if dup else "",
+                    f"no command on {', '.join(missing)}" if missing else "",
+                )
+                if part
+            )
+        )
+        self.say(f"after the storm, settled {r.settle_detail}")
+        return time.monotonic()
 
     def _wait_file(self, path: Path, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s

@@ -306,6 +306,14 @@ def judge(self: Any, t_storm: float, t_end: float) -> None:
             + ")",
         )
     )
+    if r.settled is not None:
+        add(
+            Invariant(
+                "after the storm the graph settles and every controller is back in the loop",
+                r.settled,
+                r.settle_detail,
+            )
+        )
     limit = CPU_IDLE_FACTOR * r.cpu_idle_cores + CPU_IDLE_SLACK
     add(
         Invariant(

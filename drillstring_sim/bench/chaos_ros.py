@@ -243,6 +243,26 @@ class Monitor:
         resp, _ = self.call(GetState, f"{self.node_name}/get_state", GetState.Request(), timeout_s)
         return None if resp is None else str(resp.current_state.label)
 
+    def graph_duplicates(self) -> list[str]:
+        """Node names the DDS graph holds more than once: a process gone without leaving (a
+        SIGKILLed controller) stays matched until its participant's lease runs out."""
+        names = Counter(
+            (ns.rstrip("/") + "/" + name) for name, ns in self.watch.get_node_names_and_namespaces()
+        )
+        return sorted(name for name, n in names.items() if n > 1)
+
+    def commanded_since(self, since: float, topics: list[str]) -> list[str]:
+        """Those of ``topics`` (resolved names) that the node reported received in a
+        /diagnostics window reported after ``since`` (monotonic)."""
+        with self.lock:
+            reports = [v for t, v in self.input_reports if t >= since]
+        got = []
+        for topic in topics:
+            key = f"{topic}/received_in_window"
+            if any(_int(v.get(key)) > 0 for v in reports):
+                got.append(topic)
+        return got
+
     def close(self) -> None:
         self._stop.set()
         for th in self._threads:
@@ -251,6 +271,13 @@ class Monitor:
             ex.shutdown(timeout_sec=1.0)
         self.watch.destroy_node()
         self.caller.destroy_node()
+
+
+def _int(text: str | None) -> int:
+    try:
+        return int(text or 0)
+    except ValueError:
+        return 0
 
 
 # -- the stock ros2 command line ------------------------------------------------------------------

@@ -1,7 +1,11 @@
 """Carrying out a chaos plan (:mod:`.chaos_plan`): the bench's processes and its actions.
 
 - :class:`Child`: a process of the bench (the node, a controller, a spinner, the input storm)
-  in its own session, killed with the bench (``PR_SET_PDEATHSIG``), its output in a log file;
+  in its own session, killed with the bench (``PR_SET_PDEATHSIG``), its output in a log file.
+  Every child is forked by one long-lived thread (:func:`_spawn`): Linux sends the death
+  signal when the *thread* that forked the child ends (prctl(2), PR_SET_PDEATHSIG), so a
+  controller restarted by a storm action's pool thread would otherwise get SIGTERM, and stop
+  cleanly and silently, as soon as that thread retired;
 - :class:`Controllers`: the reference controller nodes, started, faulted (SIGKILL, SIGSTOP,
   SIGTERM, SIGINT) and restarted; every incarnation has its own log, and every signalled stop
   its exit code;
@@ -40,6 +44,14 @@ SPIN = (
     "while True:\n    pass\n"
 )
 _LIBC = None
+# the one thread that forks the bench's children (see the module docstring); it lives as long
+# as the bench's process
+_SPAWNER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="chaos_spawner")
+
+
+def _spawn(*args: Any, **kwargs: Any) -> subprocess.Popen:
+    """``subprocess.Popen(*args, **kwargs)``, forked by the spawner thread."""
+    return _SPAWNER.submit(subprocess.Popen, *args, **kwargs).result()
 
 
 def _die_with_parent() -> None:  # runs in the child, before exec
@@ -127,7 +139,7 @@ class Child:
             if cpus:
                 os.sched_setaffinity(0, cpus)
 
-        self.proc = subprocess.Popen(
+        self.proc = _spawn(
             argv, env=env, cwd=cwd, stdout=self._log, stderr=subprocess.STDOUT, preexec_fn=setup
         )
         self.stopped = False  # SIGSTOPped
