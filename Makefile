@@ -13,6 +13,9 @@ VPY := $(VENV)/bin/python
 STAMP := $(VENV)/.drillstring_sim-installed
 CONFIG ?= config/default.yaml
 PYTEST_ARGS ?=
+# the default suite runs on this many pytest-xdist workers, a test file per worker (its module
+# fixtures shared; every worker leases its own DDS domain, tests/conftest.py); 0: in-process
+TEST_WORKERS ?= 2
 ARGS ?=
 
 .PHONY: help venv run offline test test-slow lint format bench validate docs hil-docs clean
@@ -68,7 +71,7 @@ offline: $(STAMP)
 	$(VENV)/bin/drillstring-sim run $(CONFIG) --out runs/default
 
 test: $(STAMP)
-	$(VPY) -m pytest $(PYTEST_ARGS)
+	$(VPY) -m pytest -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
 test-slow: $(STAMP)
 	$(VPY) -m pytest -m slow $(PYTEST_ARGS)

@@ -74,6 +74,9 @@ setup(
         "dev": [
             "pytest>=8",
             "pytest-timeout>=2.2",
+            # the default suite on two workers (make test): most of its time is nodes started
+            # and waited for, which a second worker overlaps (half the wall time on 2 cores)
+            "pytest-xdist>=3.5",
             "ruff>=0.6",
             "colcon-common-extensions",
             "setuptools<80",

@@ -420,3 +420,33 @@ def test_envelope_words_rank_and_advise() -> None:
     what, todo = envelope.words([])
     assert what.startswith("no monitored quantity near its limit")
     assert todo == "restore the last snapshot (~/restore) or reset (~/reset)"
+
+
+def test_a_string_leaning_past_the_formulation_is_warned_once_in_words() -> None:
+    """The slope warning of outputs.collect (model/envelope.py SLOPE_LIMIT_RAD, docs/model.md
+    'Large slopes at the top'): a node bent past the limit is named with its depth, its
+    slope and what to do, once per run; below the limit nothing is said."""
+    from drillstring_sim.model.mesh import DOF_PER_NODE, DU, DV
+
+    sim = Simulator(load_config(None, ["numerics.element_length_m=50"]))
+    out = sim.advance(StepInputs())
+    assert not [w for w in out.warnings if "leans" in w]
+    st, collect = sim._st, sim._out.collect  # the accepted state and its collector
+    node = 3
+    u = DOF_PER_NODE * node
+    saved = st.d.copy()
+    st.d[u + DU], st.d[u + DV] = 0.9 * envelope.SLOPE_LIMIT_RAD, 0.0  # below: silent
+    out = collect(st, sim._kin, 1, 1.0, False, 0, 0)
+    assert not [w for w in out.warnings if "leans" in w]
+    # past it, split over both planes (the slope is |(u', v')|)
+    st.d[u + DU] = st.d[u + DV] = 0.25
+    out = collect(st, sim._kin, 1, 1.0, False, 0, 0)
+    leans = [w for w in out.warnings if "leans" in w]
+    assert len(leans) == 1, out.warnings
+    z = sim.system.mesh.node_z_m[node]
+    assert f"at {z:.0f} m leans {math.hypot(0.25, 0.25):.3g} rad" in leans[0]
+    assert f"{envelope.SLOPE_LIMIT_RAD:g} rad" in leans[0] and "more slowly" in leans[0]
+    st.d[u + DU] = st.d[u + DV] = 0.4  # once per run
+    out = collect(st, sim._kin, 1, 1.0, False, 0, 0)
+    assert len([w for w in out.warnings if "leans" in w]) == 1
+    st.d[:] = saved
