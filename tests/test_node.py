@@ -662,3 +662,34 @@ def test_non_finite_fields_names_each_bad_field() -> None:
     assert non_finite_fields(bad) == ["stroke_m", "lateral_u_m"]
     huge = dataclasses.replace(out, wob_n=1.7e308, top_tension_n=1.7e308)
     assert non_finite_fields(huge) == []
+
+
+_BROKEN_START = """
+import sys
+from drillstring_sim.node import launch, startup
+def create(node, argv):
+    raise ModuleNotFoundError("No module named 'threadpoolctl'")
+startup.create = create
+sys.exit(launch.main())
+"""
+
+
+def test_an_unexpected_error_at_start_up_is_said_not_swallowed(tmp_path: Path) -> None:
+    """rclpy's lifecycle turns an exception in on_configure into ERROR without a word: a venv
+    without threadpoolctl ended sim_node with a bare AssertionError. Now the traceback, then
+    one error line naming the cause, and exit 1."""
+    import subprocess
+    import sys
+
+    r = subprocess.run(
+        [sys.executable, "-c", _BROKEN_START, "--ros-args", "-p", f"bag_dir:={tmp_path}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    out = r.stdout + r.stderr
+    assert r.returncode == 1, out
+    assert "AssertionError" not in out, out
+    last = out.strip().splitlines()[-1]
+    assert last.startswith("sim_node: error: start-up failed: ModuleNotFoundError"), out
+    assert "threadpoolctl" in last and "Traceback" in out

@@ -25,6 +25,7 @@ The SimNode is made by the ``create`` function start-up hands in
 
 from __future__ import annotations
 
+import traceback
 from collections.abc import Callable
 from typing import Any
 
@@ -113,6 +114,10 @@ class SimLifecycleNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         except SolverFailure as exc:
             self.startup_error = (1, str(exc))
+            return TransitionCallbackReturn.FAILURE
+        except Exception as exc:  # rclpy's lifecycle swallows a callback's exception unsaid
+            traceback.print_exc()
+            self.startup_error = (1, f"start-up failed: {type(exc).__name__}: {one_line(exc)}")
             return TransitionCallbackReturn.FAILURE
         return TransitionCallbackReturn.SUCCESS
 
