@@ -13,7 +13,7 @@ VPY := $(VENV)/bin/python
 STAMP := $(VENV)/.drillstring_sim-installed
 CONFIG ?= config/default.yaml
 PYTEST_ARGS ?=
-# the default suite runs on this many pytest-xdist workers, a test file per worker (its module
+# both suites run on this many pytest-xdist workers, a test file per worker (its module
 # fixtures shared; every worker leases its own DDS domain, tests/conftest.py); 0: in-process
 TEST_WORKERS ?= 2
 ARGS ?=
@@ -74,7 +74,7 @@ test: $(STAMP)
 	$(VPY) -m pytest -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
 test-slow: $(STAMP)
-	$(VPY) -m pytest -m slow $(PYTEST_ARGS)
+	$(VPY) -m pytest -m slow -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -346,3 +346,36 @@ def test_chaos_ten_minutes(tmp_path: Path) -> None:
     _assert_every_invariant(report)
     assert any(c["kind"] == "lifecycle" for c in report.calls.values())
     assert report.lockstep_timeouts > 0  # the stalls of the synchronous loop were counted
+
+
+def test_the_watch_survives_subscriptions_made_and_destroyed_while_it_spins() -> None:
+    """The one-hour storm found it 35 minutes in: a storm thread destroyed one of its
+    random-QoS subscriptions while the watch's executor built its wait set, the destroyed
+    subscription's event handler raised InvalidHandle and the watch's thread ended (no more
+    /clock or /diagnostics seen). Subscriptions come and go under the executor's lock now."""
+    import rclpy
+    from rclpy.context import Context
+
+    from drillstring_sim import topics as tp
+    from drillstring_sim.bench.chaos_ros import Monitor
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    monitor = Monitor(ctx, "/sim_node", lambda name: tp.resolve_topic(name, "/"))
+    try:
+        deadline = time.monotonic() + 8.0  # without the lock it ended within 2 s here
+        made = 0
+        while time.monotonic() < deadline and all(t.is_alive() for t in monitor._threads):
+            subs = [
+                monitor.subscribe("wob", "/wob", rel, dur)
+                for rel, dur in itertools.product(
+                    ("reliable", "best_effort"), ("volatile", "transient_local")
+                )
+            ]
+            for sub in subs:
+                monitor.unsubscribe(sub)
+            made += len(subs)
+        assert all(t.is_alive() for t in monitor._threads), f"a spin thread ended after {made}"
+    finally:
+        monitor.close()
+        rclpy.shutdown(context=ctx)

@@ -93,18 +93,28 @@ class Monitor:
         self._stop = threading.Event()
         self._threads = []
         self._executors = []
-        for node in (self.watch, self.caller):
+        # The storm's subscriptions come and go on the watch node from the storm's threads.
+        # rclpy's executor must not build its wait set while one is destroyed (the destroyed
+        # subscription's event handler raises InvalidHandle in add_to_wait_set, which ended
+        # this thread 35 minutes into a one-hour storm): its spin_once and every create or
+        # destroy take this lock.
+        self._watch_lock = threading.Lock()
+        for node, lock in ((self.watch, self._watch_lock), (self.caller, None)):
             ex = SingleThreadedExecutor(context=context)
             ex.add_node(node)
             self._executors.append(ex)
-            th = threading.Thread(target=self._spin, args=(ex,), daemon=True)
+            th = threading.Thread(target=self._spin, args=(ex, lock), daemon=True)
             th.start()
             self._threads.append(th)
 
-    def _spin(self, executor: Any) -> None:
+    def _spin(self, executor: Any, lock: threading.Lock | None) -> None:
         while not self._stop.is_set():
             try:
-                executor.spin_once(timeout_sec=0.05)
+                if lock is None:
+                    executor.spin_once(timeout_sec=0.05)
+                else:
+                    with lock:
+                        executor.spin_once(timeout_sec=0.05)
             except Exception:  # a context shut down under the executor: the end
                 if self._stop.is_set():
                     return
@@ -177,17 +187,19 @@ class Monitor:
 
         # the incompatible ones are on purpose: no warning of rclpy's default handler
         quiet = SubscriptionEventCallbacks(incompatible_qos=lambda _info: None)
-        return self.watch.create_subscription(
-            spec.msg_class,
-            resolved,
-            count,
-            _qos(reliability, durability),
-            raw=True,
-            event_callbacks=quiet,
-        )
+        with self._watch_lock:
+            return self.watch.create_subscription(
+                spec.msg_class,
+                resolved,
+                count,
+                _qos(reliability, durability),
+                raw=True,
+                event_callbacks=quiet,
+            )
 
     def unsubscribe(self, sub: Any) -> None:
-        self.watch.destroy_subscription(sub)
+        with self._watch_lock:
+            self.watch.destroy_subscription(sub)
 
     # calling -----------------------------------------------------------------------------------
 
