@@ -290,6 +290,17 @@ def test_step_refused_in_real_time_and_live_parameters(
     assert not result.successful and "out of range" in result.reason, result
     (result,) = c.set_params("/sim_node", lockstep_wait_for=["wob"])
     assert not result.successful and "not an input topic" in result.reason, result
+    # an empty list as the stock CLI sends it (`ros2 param set ... "[]"`: a BOOL_ARRAY) is
+    # the empty string array; a non-empty bool array is still refused
+    from rcl_interfaces.msg import Parameter as ParamMsg
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    for bools, ok in (([], True), ([True], False)):
+        value = ParameterValue(type=ParameterType.PARAMETER_BOOL_ARRAY, bool_array_value=bools)
+        req = SetParameters.Request(parameters=[ParamMsg(name="lockstep_wait_for", value=value)])
+        (result,) = c.call(SetParameters, "/sim_node/set_parameters", req).results
+        assert result.successful is ok, (bools, result)
 
     # live: lockstep now; steps of 3 periods
     (r1, r2) = c.set_params("/sim_node", lockstep_periods=3, clock_mode="lockstep")

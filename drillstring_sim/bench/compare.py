@@ -79,11 +79,21 @@ def import_other(tree: str | Path, cache_root: Path | None = None) -> Any:
             shutil.rmtree(tmp, ignore_errors=True)
     if OTHER_PACKAGE in sys.modules:
         loaded = Path(sys.modules[OTHER_PACKAGE].__file__).resolve().parent
-        if loaded != dst.resolve():
-            raise ValueError(f"{OTHER_PACKAGE} is already imported from {loaded}")
+        if loaded != dst.resolve():  # another tree's (or copy's) before: forget it first
+            _forget_other(loaded.parent)
     if str(root) not in sys.path:
         sys.path.append(str(root))  # last: the copy's folder shadows nothing
+    importlib.invalidate_caches()
     return importlib.import_module(OTHER_PACKAGE)
+
+
+def _forget_other(root: Path) -> None:
+    """Drop the ``drillstring_sim_other`` package imported from the copy in ``root`` (its
+    modules and its sys.path entry), so that another tree can be imported under that name in
+    the same process; what still refers to the old modules keeps them."""
+    for name in [m for m in sys.modules if m == OTHER_PACKAGE or m.startswith(OTHER_PACKAGE + ".")]:
+        del sys.modules[name]
+    sys.path[:] = [p for p in sys.path if Path(p).resolve() != root.resolve()]
 
 
 def _build(package: str, overrides: list[str]) -> Any:

@@ -89,6 +89,7 @@ class SimLifecycleNode(LifecycleNode):
         """rclpy's, counted (every parameter service goes through here): a refused set, for
         whatever reason (read-only, wrong type, out of range, undeclared), is counted on
         /diagnostics and logged once with counts."""
+        parameter_list = [_empty_array_as_strings(p) for p in parameter_list]
         names = ", ".join(f"{p.name} = {p.value!r}" for p in parameter_list)
         try:
             result = super().set_parameters_atomically(parameter_list)
@@ -148,3 +149,29 @@ class SimLifecycleNode(LifecycleNode):
         if self.sim_node is not None:
             self.sim_node.stop()
         return TransitionCallbackReturn.SUCCESS
+
+
+def _empty_array_as_strings(param: Any) -> Any:
+    """An empty array for a string-array parameter, whatever its element type, as the empty
+    string array: the stock CLI sends ``ros2 param set /sim_node lockstep_wait_for "[]"`` as
+    a BOOL_ARRAY (ros2param reads the YAML ``[]`` as booleans, all of none), which rclpy
+    would refuse as the wrong type."""
+    from rclpy.parameter import Parameter
+
+    from drillstring_sim.node.params import SPECS_BY_NAME
+
+    spec = SPECS_BY_NAME.get(param.name)
+    arrays = (
+        Parameter.Type.BOOL_ARRAY,
+        Parameter.Type.INTEGER_ARRAY,
+        Parameter.Type.DOUBLE_ARRAY,
+        Parameter.Type.BYTE_ARRAY,
+    )
+    if (
+        spec is not None
+        and spec.kind in ("str_array", "topic_array")
+        and param.type_ in arrays
+        and len(param.value) == 0
+    ):
+        return Parameter(param.name, Parameter.Type.STRING_ARRAY, [])
+    return param
