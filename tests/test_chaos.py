@@ -379,3 +379,33 @@ def test_the_watch_survives_subscriptions_made_and_destroyed_while_it_spins() ->
     finally:
         monitor.close()
         rclpy.shutdown(context=ctx)
+
+
+def test_the_run_queue_watch_sees_a_starved_process_and_not_an_idle_one() -> None:
+    """A call answered late is excused by the time the node's threads waited for a CPU
+    (RunQueueWatch): two spinners on one CPU each wait about half the time; a sleeper waits
+    for none."""
+    from drillstring_sim.bench.chaos_storm import RunQueueWatch
+
+    cpu = min(os.sched_getaffinity(0))
+    spin = [sys.executable, "-c", "while True: pass"]
+    sleep = [sys.executable, "-c", "import time; time.sleep(30)"]
+    procs = [subprocess.Popen(argv) for argv in (spin, spin, sleep)]
+    try:
+        for p in procs[:2]:
+            os.sched_setaffinity(p.pid, {cpu})
+        watches = [RunQueueWatch(p.pid, period_s=0.05) for p in (procs[0], procs[2])]
+        time.sleep(0.3)
+        t0 = time.monotonic()
+        time.sleep(1.5)
+        t1 = time.monotonic()
+        time.sleep(0.3)
+        starved, idle = (w.waited(t0, t1) for w in watches)
+        for w in watches:
+            w.stop()
+        assert 0.3 < starved < 1.6, starved
+        assert idle < 0.05, idle
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()

@@ -213,7 +213,13 @@ def judge(self: Any, t_storm: float, t_end: float) -> None:
     timed = [c for c in records if c.via == "service"]
     unanswered = [c for c in records if c.ok is None]
     free = [c for c in timed if not c.in_step and c.latency_s is not None]
-    slow = [c for c in free if c.latency_s - c.host_stall_s > ANSWER_LIMIT_S]
+    # a late answer is excused by as much as the host kept the bench from running or a
+    # thread of the node waiting to run (not while the bench starves the node on purpose)
+    watch = getattr(self.storm, "runqueue", None) if self.storm is not None else None
+    for c in free:
+        if watch is not None and c.latency_s > ANSWER_LIMIT_S and c.answered_mono:
+            c.node_wait_s = watch.waited(c.answered_mono - c.latency_s, c.answered_mono)
+    slow = [c for c in free if c.latency_s - _excused(c) > ANSWER_LIMIT_S]
     late = [c for c in free if c.latency_s > ANSWER_LIMIT_S]
     lat = [c.latency_s for c in free]
     r.latency_max_s = max(lat, default=0.0)
@@ -231,10 +237,11 @@ def judge(self: Any, t_storm: float, t_end: float) -> None:
             f"{len(records)} calls, {len(unanswered)} unanswered; {len(free)} timed outside "
             f"a step: max {r.latency_max_s:.3f} s ({r.latency_max_starving_s:.3f} s while "
             f"starved), {len(late)} over {ANSWER_LIMIT_S:g} s, {len(slow)} of them by more than "
-            f"the host's stalls (the worst {r.host_stall_max_s:.2f} s)"
+            f"the host's stalls or the node's run-queue wait (the bench's worst stall "
+            f"{r.host_stall_max_s:.2f} s)"
             + "".join(
                 f"; slow: {c.what} at {c.sent_s:.1f} s {c.latency_s:.2f} s "
-                f"(host {c.host_stall_s:.2f} s)"
+                f"(host {c.host_stall_s:.2f} s, node run queue {c.node_wait_s:.2f} s)"
                 for c in slow[:3]
             )
             + "".join(f"; unanswered: {c.what} at {c.sent_s:.1f} s" for c in unanswered[:3]),
@@ -323,6 +330,12 @@ def judge(self: Any, t_storm: float, t_end: float) -> None:
             f"{r.cpu_after_cores:.3f} (limit {limit:.3f})",
         )
     )
+
+
+def _excused(c: Any) -> float:
+    """Of a call's answer time, what the host took: the bench's stalls, and the node's
+    run-queue wait unless the bench was starving the node (that answer time is the test)."""
+    return c.host_stall_s if c.starving else max(c.host_stall_s, c.node_wait_s)
 
 
 def _check_bag(self: Any, node_log: str, records: list[Any]) -> None:

@@ -226,6 +226,61 @@ class HostCanary:
         self._thread.join(1.0)
 
 
+class RunQueueWatch:
+    """How long the host kept the node's threads waiting to run: every ``period_s`` the
+    run-queue delay of each thread of ``pid`` (/proc/PID/task/TID/schedstat, its second
+    field: the time a runnable thread waited for a CPU). A call answered late because the
+    node's threads were runnable but not run did not find a hung node; one answered late while
+    they were idle did."""
+
+    def __init__(self, pid: int, period_s: float = 0.1) -> None:
+        self.pid = pid
+        self.period_s = period_s
+        self._lock = threading.Lock()
+        self._samples: list[tuple[float, dict[int, int]]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="chaos_runqueue", daemon=True)
+        self._thread.start()
+
+    def _sample(self) -> dict[int, int] | None:
+        waits: dict[int, int] = {}
+        try:
+            tasks = list(Path(f"/proc/{self.pid}/task").iterdir())
+        except OSError:
+            return None
+        for task in tasks:
+            try:
+                waits[int(task.name)] = int((task / "schedstat").read_text().split()[1])
+            except (OSError, ValueError, IndexError):
+                continue
+        return waits
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.period_s):
+            waits = self._sample()
+            if waits is None:
+                return
+            with self._lock:
+                self._samples.append((time.monotonic(), waits))
+                if len(self._samples) > 200_000:  # ~5.5 h at 10 Hz: keep the newest half
+                    del self._samples[:100_000]
+
+    def waited(self, t0: float, t1: float) -> float:
+        """The longest any one thread of the node waited on the run queue within about
+        [t0, t1] (monotonic), in seconds (0 without samples around it)."""
+        with self._lock:
+            before = [w for t, w in self._samples if t <= t0]
+            after = [w for t, w in self._samples if t >= t1]
+        if not before or not after:
+            return 0.0
+        a, b = before[-1], after[0]
+        return max((b[tid] - a[tid] for tid in b if tid in a), default=0) / 1e9
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(1.0)
+
+
 @dataclass
 class CallRecord:
     """One request of the bench to the node and what came of it."""
@@ -243,6 +298,8 @@ class CallRecord:
     node_saw: bool = True  # False: refused by the CLI itself (never reached the node)
     expected: bool | None = None  # the plan's expectation for a parameter set
     host_stall_s: float = 0.0  # of the latency: the host ran nothing of the bench (HostCanary)
+    node_wait_s: float = 0.0  # of the latency: a node thread runnable but not run (RunQueueWatch)
+    answered_mono: float = 0.0  # when the answer came (monotonic)
 
 
 @dataclass
@@ -391,6 +448,7 @@ class Storm:
         self._stop = threading.Event()
         self._pool = ThreadPoolExecutor(POOL_THREADS, thread_name_prefix="chaos")
         self.canary: HostCanary | None = HostCanary()
+        self.runqueue: RunQueueWatch | None = RunQueueWatch(node_pid)
         self._thread: threading.Thread | None = None
 
     # the scheduler -----------------------------------------------------------------------------
@@ -422,6 +480,8 @@ class Storm:
         self.stop()
         if self.canary is not None:
             self.canary.stop()
+        if self.runqueue is not None:
+            self.runqueue.stop()
 
     def now_s(self) -> float:
         return time.monotonic() - self.t0
@@ -472,6 +532,7 @@ class Storm:
         if rec.latency_s is not None and self.canary is not None:
             t1 = time.monotonic()
             rec.host_stall_s = self.canary.stalled(t1 - rec.latency_s, t1)
+        rec.answered_mono = time.monotonic()  # the node's run-queue wait: judged later
         with self.lock:
             self.records.append(rec)
         return rec
