@@ -22,9 +22,14 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(5400)]
 
 
-def _assert_targets(name: str, tmp_path: Path) -> None:
+def _assert_targets(name: str, tmp_path: Path, in_process: bool = False) -> None:
     scn = load_scenario(SCENARIOS / f"{name}.yaml")
-    result = run_scenario(scn, tmp_path / name, timeout_s=2400, progress=print)
+    if in_process:
+        from drillstring_sim.hil.inprocess import run_in_process
+
+        result = run_in_process(scn, tmp_path / name, log=print)
+    else:
+        result = run_scenario(scn, tmp_path / name, timeout_s=2400, progress=print)
     unmet = []
     for run, entry in controlled_runs(result).items():
         assert entry["lockstep_timeouts"] == 0, run
@@ -46,5 +51,9 @@ def test_target_scenario(name: str, tmp_path: Path) -> None:
 
 def test_robustness_to_plant_mismatch(tmp_path: Path) -> None:
     """ahc_heave1_5_mismatch: 1 cm MRU noise, 50 ms delay, k_T +-20 %, B +-30 %: at least
-    50 % WOB heave reduction, no bounce, the stroke inside its limits, never unstable."""
-    _assert_targets("ahc_heave1_5_mismatch", tmp_path)
+    50 % WOB heave reduction, no bounce, the stroke inside its limits, never unstable. In
+    process (`hil --in-process`): its five controlled runs through ROS took 16 min of the slow
+    suite, and the in-process loop gives the ROS lockstep's commands and outputs bit for bit
+    (tests/test_hil.py, the docs' robustness table); the three scenarios above keep the ROS
+    path."""
+    _assert_targets("ahc_heave1_5_mismatch", tmp_path, in_process=True)

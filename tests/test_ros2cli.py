@@ -87,9 +87,18 @@ def _message(response: str) -> str:
 
 
 def test_ros2_run_publishes_wob_at_the_publish_rate(cli: Ros2, running: Any) -> None:
-    rates = cli.hz("/wob", seconds=7.0)
-    assert rates, f"ros2 topic hz /wob printed no rate{cli.logs()}"
-    assert rates[-1] == pytest.approx(100.0, rel=0.15), rates
+    # A node that fell behind the wall clock (a loaded host: the slow suite runs on two
+    # workers) steps back to back until it has caught up (node/pacing.py: no simulated time is
+    # skipped), and `topic hz` then counts 300-500 Hz for a while: up to four windows of 7 s,
+    # the rate of the first steady one
+    seen: list[list[float]] = []
+    for _ in range(4):
+        rates = cli.hz("/wob", seconds=7.0)
+        assert rates, f"ros2 topic hz /wob printed no rate{cli.logs()}"
+        seen.append(rates)
+        if rates[-1] == pytest.approx(100.0, rel=0.15):
+            break
+    assert seen[-1][-1] == pytest.approx(100.0, rel=0.15), seen
 
 
 def test_ros2_topic_echo_once_of_a_stamped_topic(cli: Ros2, running: Any) -> None:
@@ -322,7 +331,9 @@ def test_ros2_topic_echo_once_joint_states(cli: Ros2) -> None:
         assert "/joint_states" in topics, topics
         out = cli.echo_once("/joint_states", "sensor_msgs/msg/JointState")
         assert "stamp:" in out and "name:" in out and "effort:" in out, out
-        assert len(re.findall(r"^- ", out.split("name:", 1)[1].split("position:")[0], re.M)) == 4
+        names = re.findall(r"^- (\S+)", out.split("name:", 1)[1].split("position:")[0], re.M)
+        # issue 19 added the drawworks' travelling block
+        assert names == ["top_drive", "bit", "compensator", "monitor_point", "block"], out
     finally:
         assert cli.interrupt(proc) == 0, cli.logs()
 
@@ -404,7 +415,10 @@ def test_compile_command_fills_the_cache_and_the_node_announces_compilation(
         [exe, "compile"], env=env, cwd=tmp_path, capture_output=True, text=True, timeout=600
     )
     assert first.returncode == 0, first.stdout + first.stderr
-    n = int(re.search(r"^(\d+) kernels ready \((\d+) compiled now\)", first.stdout).group(2))
+    # (after the progress line of issue 22's first start)
+    ready = re.search(r"^(\d+) kernels ready \((\d+) compiled now\)", first.stdout, re.M)
+    assert ready, first.stdout
+    n = int(ready.group(2))
     assert n > 10 and any(os.scandir(tmp_path / "numba"))
     second = subprocess.run(
         [exe, "compile"], env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300

@@ -484,13 +484,15 @@ def test_ld_trend_claim_is_the_sign_of_the_rank_correlations(tmp_path: Path) -> 
 @pytest.mark.slow
 @pytest.mark.timeout(3000)
 def test_validate_runs_the_ld_wells_sweep(tmp_path: Path) -> None:
-    """`validate --cases ld_wells`: the 48 Ledong cases as validate tasks (coarse, 3 s)."""
+    """`validate --cases ld_wells`: the 48 Ledong cases as validate tasks (coarse, 3 s). On
+    200 m elements the statics of four wells (24, 28, 32, 39) does not converge, and 39 not on
+    100 m either: 50 m is the coarsest mesh all 48 stand on."""
     code = validate_main(
         ["ld_wells"],
         tmp_path,
         jobs=2,
         duration_s=3.0,
-        overrides=["numerics.element_length_m=200"],
+        overrides=["numerics.element_length_m=50"],
         log=print,
     )
     assert code == 0

@@ -313,6 +313,8 @@ class _Load:
             "/platform/drift": Vector3(x=dx0 + 1.0 * math.sin(w / 80.0), y=dy0),
             "/rotary_speed_cmd": Float64(data=rot0 + 0.2 * math.sin(w / 30.0)),
             "/compensator/force_cmd": Float64(data=force0 + 1000.0 * math.sin(w / 20.0)),
+            # the block held (issue 19's input: a still drawworks, drilling on or off)
+            "/drawworks/block_velocity_cmd": Float64(data=0.0),
         }
         for name, (_, pub) in self.inputs.items():
             msg = values[name]
