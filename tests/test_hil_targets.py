@@ -32,7 +32,8 @@ def _assert_targets(name: str, tmp_path: Path, in_process: bool = False) -> None
         result = run_scenario(scn, tmp_path / name, timeout_s=2400, progress=print)
     unmet = []
     for run, entry in controlled_runs(result).items():
-        assert entry["lockstep_timeouts"] == 0, run
+        if not in_process:  # (in process there is no lockstep to time out)
+            assert entry["lockstep_timeouts"] == 0, run
         assert entry["commands_past_limits"] == 0, (run, entry["commands_past_limits"])
         unmet += [
             f"{run}: {target} = {t['value']} (bound {t['bound']})"
