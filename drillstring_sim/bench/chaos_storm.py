@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+import bisect
 import ctypes
 import os
 import signal
@@ -23,6 +24,7 @@ import subprocess
 import sys
 import threading
 import time
+from array import array
 from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -231,13 +233,16 @@ class RunQueueWatch:
     run-queue delay of each thread of ``pid`` (/proc/PID/task/TID/schedstat, its second
     field: the time a runnable thread waited for a CPU). A call answered late because the
     node's threads were runnable but not run did not find a hung node; one answered late while
-    they were idle did."""
+    they were idle did. Each sample keeps the largest wait of any one thread since the one
+    before (16 bytes a sample, an hour's run at 10 Hz in 0.6 MB)."""
 
     def __init__(self, pid: int, period_s: float = 0.1) -> None:
         self.pid = pid
         self.period_s = period_s
         self._lock = threading.Lock()
-        self._samples: list[tuple[float, dict[int, int]]] = []
+        self._times = array("d")
+        self._waits = array("d")  # s: the largest one thread's wait since the sample before
+        self._last: dict[int, int] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="chaos_runqueue", daemon=True)
         self._thread.start()
@@ -260,21 +265,23 @@ class RunQueueWatch:
             waits = self._sample()
             if waits is None:
                 return
+            worst = max((w - self._last[t] for t, w in waits.items() if t in self._last), default=0)
+            first = not self._last
+            self._last = waits
+            if first:
+                continue
             with self._lock:
-                self._samples.append((time.monotonic(), waits))
-                if len(self._samples) > 200_000:  # ~5.5 h at 10 Hz: keep the newest half
-                    del self._samples[:100_000]
+                self._times.append(time.monotonic())
+                self._waits.append(worst / 1e9)
 
     def waited(self, t0: float, t1: float) -> float:
-        """The longest any one thread of the node waited on the run queue within about
-        [t0, t1] (monotonic), in seconds (0 without samples around it)."""
+        """About how long one thread of the node waited on the run queue within [t0, t1]
+        (monotonic), in seconds: the samples' largest waits from t0 to the first sample after
+        t1 (0 without samples)."""
         with self._lock:
-            before = [w for t, w in self._samples if t <= t0]
-            after = [w for t, w in self._samples if t >= t1]
-        if not before or not after:
-            return 0.0
-        a, b = before[-1], after[0]
-        return max((b[tid] - a[tid] for tid in b if tid in a), default=0) / 1e9
+            i = bisect.bisect_right(self._times, t0)
+            j = bisect.bisect_left(self._times, t1)
+            return float(sum(self._waits[i : j + 1]))
 
     def stop(self) -> None:
         self._stop.set()
