@@ -221,7 +221,7 @@ def test_validate_short_section_3_3(tmp_path: Path) -> None:
         tmp_path,
         jobs=1,
         duration_s=20.0,
-        overrides=["numerics.element_length_m=50"],
+        overrides=["numerics.element_length_m=20"],
         log=print,
     )
     assert code == 0
@@ -389,7 +389,7 @@ def test_validate_sensitivity_two_variants(tmp_path: Path, monkeypatch: pytest.M
         tmp_path,
         jobs=1,
         duration_s=None,
-        overrides=["numerics.element_length_m=50"],
+        overrides=["numerics.element_length_m=20"],
         log=print,
         sensitivity=True,
         sensitivity_cases=["s3_3_sl15"],
@@ -484,15 +484,15 @@ def test_ld_trend_claim_is_the_sign_of_the_rank_correlations(tmp_path: Path) -> 
 @pytest.mark.slow
 @pytest.mark.timeout(3000)
 def test_validate_runs_the_ld_wells_sweep(tmp_path: Path) -> None:
-    """`validate --cases ld_wells`: the 48 Ledong cases as validate tasks (coarse, 3 s). On
-    200 m elements the statics of four wells (24, 28, 32, 39) does not converge, and 39 not on
-    100 m either: 50 m is the coarsest mesh all 48 stand on."""
+    """`validate --cases ld_wells`: the 48 Ledong cases as validate tasks (20 m, 3 s). The
+    statics of some wells does not converge on coarser meshes: 24, 28, 32 and 39 on 200 m
+    elements, 39 on 100 m, 27, 31, 35, 36 and 40 on 50 m; on 20 m all 48 do."""
     code = validate_main(
         ["ld_wells"],
         tmp_path,
         jobs=2,
         duration_s=3.0,
-        overrides=["numerics.element_length_m=50"],
+        overrides=["numerics.element_length_m=20"],
         log=print,
     )
     assert code == 0
