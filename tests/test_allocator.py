@@ -37,10 +37,17 @@ _THREADS = textwrap.dedent(
 _MALLOC_ENV = (allocator.ENV_ARENA_MAX, allocator.ENV_MMAP_THRESHOLD, "GLIBC_TUNABLES")
 
 
+# what the child keeps of this process's environment: nothing else. In a worker of the
+# parallel suite (pytest -n 2) that had run other test files first, the plain case mapped the
+# 300 KiB block in three tries of three with the whole environment passed on, and never alone
+_KEPT_ENV = ("PATH", "HOME", "LANG", "TMPDIR", "PYTHONPATH")
+
+
 def _run(code: str, *argv: str, **env: str) -> str:
-    """stdout of ``python -c code argv`` without the malloc settings of the environment, with
-    ``env``."""
-    environ = {k: v for k, v in os.environ.items() if k not in _MALLOC_ENV}
+    """stdout of ``python -c code argv`` in a clean environment (no malloc settings, nothing
+    that earlier tests of the process set), with ``env``."""
+    environ = {k: os.environ[k] for k in _KEPT_ENV if k in os.environ}
+    assert not set(environ) & set(_MALLOC_ENV)
     r = subprocess.run(
         [sys.executable, "-c", code, *argv],
         env={**environ, **env},
@@ -134,11 +141,8 @@ def _mapped(mode: str, **env: str) -> tuple[str, int]:
 def test_fixed_mmap_threshold_keeps_large_buffers_off_the_heap() -> None:
     """Without the fix a 300 KiB buffer after a freed 4 MiB one comes from the heap (where it
     leaves a hole when freed); fixed, it is mapped on its own."""
-    # once, in a whole parallel suite (pytest -n 2), the plain case mapped the block; 66 tries
-    # alone and with that worker's environment did not repeat it, the cause is not known: the
-    # plain case is taken at its best of three tries, the fixed one must map it every time
-    outs = [_mapped("plain") for _ in range(3)]
-    assert min(d for _, d in outs) == 0, [o for o, _ in outs]
+    out, dynamic = _mapped("plain")
+    assert dynamic == 0, out
     out, fixed = _mapped("fix")
     assert "set True" in out and fixed == 1, out
     out, chosen = _mapped("fix", MALLOC_MMAP_THRESHOLD_="8388608")  # the environment wins
