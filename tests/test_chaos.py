@@ -261,8 +261,8 @@ def test_chaos_twenty_seconds(tmp_path: Path) -> None:
         ChaosOptions(
             duration_s=20.0,
             seed=2024,
-            warmup_s=6.0,
-            cooldown_s=6.0,
+            warmup_s=10.0,  # the idle CPU over its last 5 s
+            cooldown_s=10.0,  # the CPU after the storm over its last 6 s
             controllers=True,
             overrides=COARSE,
             out_dir=tmp_path,

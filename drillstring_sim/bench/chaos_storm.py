@@ -714,7 +714,9 @@ class Storm:
 
     def restore(self) -> list[str]:
         """The node back to its start state: active, running, real time x1, no synchronous
-        lockstep; what was done."""
+        lockstep, the model reset to its initial state (the idle after the storm is compared
+        with the warm-up's: the same model state, not whatever the storm left it in); what
+        was done."""
         done = []
         for _ in range(3):
             state = self.monitor.lifecycle_state()
@@ -736,4 +738,6 @@ class Storm:
             ("stale_timeout_s", 1.0),
         ):
             self.param(name, value, "service", expected=True)
+        self.service("reset")
+        done.append("reset")
         return done
