@@ -444,7 +444,11 @@ class _Run:
                     resolve=self.resolve,
                 )
                 t_storm = time.monotonic() + 0.2
-                (self.work / "inputs.go").write_text(repr(t_storm))
+                # whole or not at all: the inputs process reads it as soon as it exists (it
+                # once read it empty, between the file's creation and its write)
+                go = self.work / "inputs.go"
+                go.with_suffix(".tmp").write_text(repr(t_storm))
+                os.replace(go.with_suffix(".tmp"), go)
                 self.storm.start(t_storm)
                 self.say(f"storm of {len(self.plan.actions)} actions for {o.duration_s:g} s")
                 ok = self.sleep_sampling(
