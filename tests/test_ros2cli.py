@@ -116,6 +116,8 @@ def test_ros2_param_get_and_set(cli: Ros2, running: Any) -> None:
     assert "numerics.element_length_m=50" in cli.param_get("/sim_node", "overrides")
     assert cli.param_set("/sim_node", "stale_timeout_s", "2.5") == "Set parameter successful"
     assert cli.param_get("/sim_node", "stale_timeout_s") == "Double value is: 2.5"
+    # an empty list as the stock CLI sends it (a BOOL_ARRAY) clears a string-array parameter
+    assert cli.param_set("/sim_node", "lockstep_wait_for", "[]") == "Set parameter successful"
     args = ("param", "describe", "/sim_node", "publish_rate_hz", "--no-daemon", *PARAM_TIMEOUT)
     out = cli.wait_for(args, r"Min value")
     assert "Min value: 0.1" in out and "Max value: 1000.0" in out, out
